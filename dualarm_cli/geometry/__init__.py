@@ -1,0 +1,1 @@
+"""Pure geometry on numpy arrays: planar clusters, convexity, support polygons, equilibrium."""
