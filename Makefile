@@ -9,7 +9,6 @@ install: $(BIN)/dualarm
 
 $(BIN)/dualarm: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
 	@touch $@
 
@@ -20,7 +19,7 @@ demo: install
 	PATH="$(abspath $(BIN)):$$PATH" bash scripts/demo.sh
 
 bench: install
-	$(BIN)/python bench/clustering.py
+	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
 
 objects: install
 	$(BIN)/python objects/make_objects.py

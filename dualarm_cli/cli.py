@@ -4,21 +4,102 @@ from __future__ import annotations
 
 import json
 import sys
+import time
+from pathlib import Path
 
 import click
 
 from . import __version__
-from .errors import DualarmError, NoSolution
+from .errors import DualarmError, InputError, NoSolution
+
+_PATH = click.Path(path_type=Path, dir_okay=True)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
 @click.version_option(__version__, prog_name="dualarm")
 def cli() -> None:
-    """Dual-arm manipulation planning: stable placements, grasps, handovers and regrasps."""
+    """Dual-arm manipulation planning after K. Harada: stable placements, grasps, handovers, regrasps.
+
+    Offline, `build-db` turns a mesh into a database; online commands answer from it.
+    Exit codes: 0 answer on stdout, 1 no solution (JSON with "status": "no_plan"), 2 bad input.
+    """
+
+
+def _note(lines) -> None:
+    for line in lines:
+        click.echo(f"Note: {line}", err=True)
+
+
+@cli.command("build-db")
+@click.option("--object", "object_mesh", type=_PATH, metavar="MESH",
+              help="Object mesh (STL, OBJ, PLY, OFF, GLB, DAE): build an object database for --robot.")
+@click.option("--environment", "env_mesh", type=_PATH, metavar="MESH",
+              help="Environment (fixture) mesh: build an environment database of its planar clusters.")
+@click.option("--robot", default=None, metavar="ROBOT",
+              help="Robot name in robots/ or path to a robot TOML (object databases only)  [default: baxter]")
+@click.option("--out", required=True, type=_PATH, metavar="DB.h5", help="Database file to write (atomically).")
+@click.option("--scale", default=1.0, show_default=True, type=float,
+              help="Multiply vertex coordinates by this (e.g. 0.001 for a mesh in millimetres).")
+@click.option("--mass", default=None, type=float, metavar="KG",
+              help="Object mass in kg  [default: volume x 2700 kg/m^3, aluminium]")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of every random choice of the build.")
+@click.option("--workers", default=0, show_default=True, type=int,
+              help="Worker processes for the IK of the build (0: one per core).")
+def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> None:
+    """Build an object or an environment database (HDF5).
+
+    \b
+    dualarm build-db --object objects/bar.stl --out databases/bar.h5
+    dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
+    """
+    from .builder import BuildParams, build_environment_database, build_object_database
+    from .db.hdf5 import check_writable, write_database
+    from .io.meshes import load_mesh
+    from .io.robotfile import load_robot_spec
+    from .params import MeshParams
+
+    if (object_mesh is None) == (env_mesh is None):
+        raise InputError("build-db: give exactly one of --object MESH or --environment MESH")
+    if env_mesh is not None and (robot is not None or mass is not None):
+        raise InputError("build-db: --robot and --mass apply to object databases only; drop them with --environment")
+    if workers < 0:
+        raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    check_writable(out)
+    params = BuildParams(seed=seed, workers=workers)
+    started = time.perf_counter()
+    if object_mesh is not None:
+        spec = load_robot_spec(robot or "baxter")
+        mesh = load_mesh(object_mesh, scale, "--object")
+        db = build_object_database(mesh, spec, mass, params)
+    else:
+        mesh = load_mesh(env_mesh, scale, "--environment", max_extent=MeshParams().max_environment_extent)
+        db = build_environment_database(mesh, params)
+    _note(mesh.notes)
+    path = write_database(out, db)
+    summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
+               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()),
+               "seconds": round(time.perf_counter() - started, 3)}
+    click.echo(json.dumps(summary))
+
+
+@cli.command("inspect")
+@click.argument("database", type=_PATH)
+@click.option("--json", "as_json", is_flag=True, help="Print the attributes and counts as one JSON object.")
+def inspect_db(database, as_json) -> None:
+    """Summarise a database: kind, counts, parameters and what it was built from.
+
+    \b
+    dualarm inspect databases/bar.h5
+    """
+    from .db.hdf5 import read_database
+    from .db.summary import summarise
+
+    summary = summarise(read_database(database, kind=None))
+    click.echo(json.dumps(summary.as_dict()) if as_json else summary.text())
 
 
 def main() -> None:
-    """Console entry point: runs the CLI and maps dualarm errors to exit codes (1 no plan, 2 bad input)."""
+    """Console entry point: runs the CLI and maps errors to exit codes (1 no plan, 2 bad input)."""
     try:
         cli.main(standalone_mode=False)
     except NoSolution as exc:
@@ -29,10 +110,14 @@ def main() -> None:
         click.echo(f"Error: {exc}", err=True)
         sys.exit(exc.exit_code)
     except click.exceptions.Abort:
-        click.echo("Aborted.", err=True)
+        click.echo("Error: interrupted; nothing was left half-written", err=True)
         sys.exit(130)
+    except click.UsageError as exc:
+        command = exc.ctx.command_path if exc.ctx else "dualarm"
+        click.echo(f"Error: {exc.format_message()} (see `{command} --help`)", err=True)
+        sys.exit(2)
     except click.ClickException as exc:
-        exc.show()
-        sys.exit(2 if exc.exit_code != 0 else 0)
+        click.echo(f"Error: {exc.format_message()}", err=True)
+        sys.exit(exc.exit_code)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)

@@ -1,0 +1,5 @@
+"""``python -m dualarm_cli`` is the ``dualarm`` command."""
+
+from .cli import main
+
+main()

@@ -1,0 +1,169 @@
+"""Writing and reading databases with h5py; atomic writes, checked reads.
+
+A database opens with plain ``h5py``; the layout is in ``docs/database.md``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from ..errors import InputError
+from ..geometry.clusters import Clusters
+from ..io.meshes import check_readable_file, file_sha256
+from ..io.robotfile import RobotSpec
+from . import schema
+
+
+@dataclass(frozen=True)
+class MeshRecord:
+    """The mesh as used (after ``--scale``), in the object's or environment's own frame.
+
+    ``vertices`` ``(V, 3)`` float64 m, ``faces`` ``(F, 3)`` int64; ``mass`` kg and ``com``
+    ``(3,)`` m of the solid (meaningful for objects).
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    mass: float
+    com: np.ndarray
+
+
+@dataclass(frozen=True)
+class Database:
+    """An object or environment database in memory.
+
+    ``attrs`` holds the root attributes: ``schema_version``, ``kind``, the source mesh's
+    path, scale and SHA-256, the robot's name, path and SHA-256 (object databases), every
+    build parameter (``<group>.<name>``) and ``dualarm_version``. ``path`` is where it was
+    read from (None before it is written).
+    """
+
+    kind: str
+    attrs: dict[str, Any]
+    mesh: MeshRecord
+    clusters: Clusters
+    path: Path | None = field(default=None, compare=False)
+
+
+def mesh_digest(vertices: np.ndarray, faces: np.ndarray) -> str:
+    """SHA-256 over the stored mesh arrays, to detect a database whose mesh was altered."""
+    digest = hashlib.sha256()
+    digest.update(np.ascontiguousarray(vertices, dtype="<f8").tobytes())
+    digest.update(np.ascontiguousarray(faces, dtype="<i8").tobytes())
+    return digest.hexdigest()
+
+
+def check_writable(path: Path | str, what: str = "--out") -> Path:
+    """``path`` resolved, or an InputError if its folder is missing or not writable."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{what} {path}: is a directory; give a file name such as {path / 'part.h5'}")
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise InputError(f"{what} {path}: folder {folder} does not exist; create it or choose another path")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise InputError(f"{what} {path}: cannot write there (permission denied); choose a writable path")
+    return path.resolve()
+
+
+def write_database(path: Path | str, db: Database) -> Path:
+    """Write ``db`` to ``path`` atomically: a temporary file in the same folder, then a rename.
+
+    An interrupted write (Ctrl-C, kill, full disk) leaves the old file or none.
+    """
+    path = check_writable(path)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp_name, "w") as f:
+            _write(f, db)
+        os.replace(tmp_name, path)
+    except BaseException as exc:
+        Path(tmp_name).unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise InputError(f"--out {path}: writing failed ({exc.strerror or exc}); check free space and permissions") from None
+        raise
+    return path
+
+
+def _write(f: h5py.File, db: Database) -> None:
+    for key, value in db.attrs.items():
+        f.attrs[key] = value
+    f.attrs["schema_version"] = schema.SCHEMA_VERSION
+    f.attrs["kind"] = db.kind
+    f.attrs["mesh_data_sha256"] = mesh_digest(db.mesh.vertices, db.mesh.faces)
+    f.create_dataset(schema.MESH_VERTICES, data=np.asarray(db.mesh.vertices, dtype=np.float64))
+    f.create_dataset(schema.MESH_FACES, data=np.asarray(db.mesh.faces, dtype=np.int64))
+    f["/mesh"].attrs["mass"] = float(db.mesh.mass)
+    f["/mesh"].attrs["com"] = np.asarray(db.mesh.com, dtype=np.float64)
+    group = f.create_group(schema.CLUSTERS_GROUP)
+    for name, value in zip(Clusters._fields, db.clusters):
+        group.create_dataset(name, data=np.asarray(value))
+
+
+def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = None,
+                  what: str | None = None) -> Database:
+    """Read and check a database: of ``kind`` (None: either), of this schema, intact, and current.
+
+    Current means: built for ``robot`` (when given and the database is an object one)
+    and from a mesh file that, if it still exists, is unchanged. ``what`` names the
+    input in error messages (default ``--object-db`` / ``--env-db``).
+    """
+    what = what or {"object": "--object-db", "environment": "--env-db"}.get(kind, "database")
+    path = check_readable_file(Path(path), what)
+    if not h5py.is_hdf5(path):
+        raise InputError(f"{what} {path}: not an HDF5 file; build a database with `dualarm build-db`")
+    with h5py.File(path, "r") as f:
+        attrs = {k: _plain(v) for k, v in f.attrs.items()}
+        found_kind = attrs.get("kind")
+        if "schema_version" not in attrs or found_kind not in schema.KINDS:
+            raise InputError(f"{what} {path}: not a dualarm database; build one with `dualarm build-db`")
+        if int(attrs["schema_version"]) != schema.SCHEMA_VERSION:
+            raise InputError(f"{what} {path}: built with database schema {attrs['schema_version']}, this dualarm "
+                             f"reads schema {schema.SCHEMA_VERSION}; rebuild it with `dualarm build-db`")
+        if kind is not None and found_kind != kind:
+            flag = "--object" if kind == "object" else "--environment"
+            raise InputError(f"{what} {path}: is an {found_kind} database, but an {kind} database is needed "
+                             f"here; build one with `dualarm build-db {flag} MESH ...`")
+        try:
+            mesh = MeshRecord(vertices=f[schema.MESH_VERTICES][()], faces=f[schema.MESH_FACES][()],
+                              mass=float(f["/mesh"].attrs["mass"]), com=np.asarray(f["/mesh"].attrs["com"]))
+            group = f[schema.CLUSTERS_GROUP]
+            clusters = Clusters(*(group[name][()] for name in Clusters._fields))
+        except KeyError as exc:
+            raise InputError(f"{what} {path}: incomplete database (missing {exc}); rebuild it with `dualarm build-db`") from None
+    if mesh_digest(mesh.vertices, mesh.faces) != attrs.get("mesh_data_sha256"):
+        raise InputError(f"{what} {path}: its mesh does not match its recorded hash (altered or corrupt); "
+                         "rebuild it with `dualarm build-db`")
+    _check_current(path, attrs, robot, what)
+    return Database(kind=found_kind, attrs=attrs, mesh=mesh, clusters=clusters, path=path)
+
+
+def _check_current(path: Path, attrs: dict, robot: RobotSpec | None, what: str) -> None:
+    source = Path(str(attrs.get("mesh_path", "")))
+    if source.is_file() and file_sha256(source) != attrs.get("mesh_sha256"):
+        raise InputError(f"{what} {path}: mesh {source} has changed since the database was built; "
+                         "rebuild it with `dualarm build-db`")
+    if robot is not None and attrs["kind"] == "object" and attrs.get("robot_sha256") != robot.sha256:
+        raise InputError(f"{what} {path}: built for robot {attrs.get('robot_name')!r} "
+                         f"({attrs.get('robot_path')}), not for {robot.name!r} ({robot.path}) as it is now; "
+                         f"rebuild it with `dualarm build-db --robot {robot.name}`")
+
+
+def _plain(value: Any) -> Any:
+    """HDF5 attribute values as plain Python values (str, int, float, list)."""
+    if isinstance(value, bytes):
+        return value.decode()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

@@ -1,0 +1,148 @@
+"""`dualarm build-db` and `dualarm inspect` end to end, including every bad input of the foundation issue."""
+
+import json
+import os
+
+import h5py
+import numpy as np
+import pytest
+import trimesh
+
+
+def assert_input_error(result, *words):
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
+    assert "Traceback" not in result.stderr
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+@pytest.fixture
+def box_stl(tmp_path):
+    path = tmp_path / "box.stl"
+    trimesh.creation.box(extents=(0.02, 0.04, 0.10)).export(path)
+    return path
+
+
+def test_build_object_and_environment_then_inspect(dualarm, tmp_path, box_stl):
+    out = tmp_path / "box.h5"
+    result = dualarm("build-db", "--object", box_stl, "--out", out, "--mass", 0.25)
+    assert result.returncode == 0, result.stderr
+    summary = json.loads(result.stdout)
+    assert summary["kind"] == "object" and summary["clusters"] == 6 and summary["faces"] == 12
+    with h5py.File(out, "r") as f:
+        assert f.attrs["kind"] == "object" and f["/mesh"].attrs["mass"] == 0.25
+    text = dualarm("inspect", out)
+    assert text.returncode == 0, text.stderr
+    assert "object database" in text.stdout and "6 Contacting" in text.stdout and "baxter" in text.stdout
+    as_json = json.loads(dualarm("inspect", out, "--json").stdout)
+    assert as_json["counts"]["convex"] == 6 and as_json["attrs"]["mass_given"]
+
+    env = tmp_path / "env.h5"
+    result = dualarm("build-db", "--environment", box_stl, "--out", env)
+    assert result.returncode == 0, result.stderr
+    assert "environment database" in dualarm("inspect", env).stdout
+
+
+def test_scale_is_applied(dualarm, tmp_path):
+    src = tmp_path / "mm.stl"
+    trimesh.creation.box(extents=(20.0, 40.0, 100.0)).export(src)
+    out = tmp_path / "mm.h5"
+    assert dualarm("build-db", "--object", src, "--out", out, "--scale", 0.001).returncode == 0
+    with h5py.File(out, "r") as f:
+        extents = np.ptp(f["/mesh/vertices"][()], axis=0)
+    np.testing.assert_allclose(sorted(extents), [0.02, 0.04, 0.10], atol=1e-12)
+
+
+def test_missing_file(dualarm, tmp_path):
+    assert_input_error(dualarm("build-db", "--object", tmp_path / "nope.stl", "--out", tmp_path / "o.h5"),
+                       "nope.stl", "no such file")
+
+
+def test_directory_as_mesh(dualarm, tmp_path):
+    assert_input_error(dualarm("build-db", "--object", tmp_path, "--out", tmp_path / "o.h5"), "is a directory")
+
+
+def test_empty_and_unreadable_meshes(dualarm, tmp_path):
+    empty = tmp_path / "empty.stl"
+    empty.write_bytes(b"")
+    assert_input_error(dualarm("build-db", "--object", empty, "--out", tmp_path / "o.h5"), "empty.stl")
+    junk = tmp_path / "junk.obj"
+    junk.write_text("this is not a mesh\n")
+    assert_input_error(dualarm("build-db", "--object", junk, "--out", tmp_path / "o.h5"), "junk.obj")
+    unknown = tmp_path / "part.xyz123"
+    unknown.write_text("1 2 3\n")
+    assert_input_error(dualarm("build-db", "--object", unknown, "--out", tmp_path / "o.h5"), "part.xyz123")
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root reads every file")
+def test_unreadable_permissions(dualarm, tmp_path, box_stl):
+    box_stl.chmod(0)
+    assert_input_error(dualarm("build-db", "--object", box_stl, "--out", tmp_path / "o.h5"), "cannot be read")
+
+
+def test_nan_vertices(dualarm, tmp_path):
+    path = tmp_path / "nan.obj"
+    path.write_text("v 0 0 0\nv 0.05 0 0\nv nan 0.05 0\nv 0 0 0.05\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
+    assert_input_error(dualarm("build-db", "--object", path, "--out", tmp_path / "o.h5"), "nan.obj", "NaN")
+
+
+@pytest.mark.parametrize("size", [50.0, 0.001])
+def test_wrong_units(dualarm, tmp_path, size):
+    path = tmp_path / "units.stl"
+    trimesh.creation.box(extents=(size, size, size)).export(path)
+    assert_input_error(dualarm("build-db", "--object", path, "--out", tmp_path / "o.h5"), "units.stl", "--scale")
+
+
+def test_non_watertight_mesh_is_accepted_with_a_note(dualarm, tmp_path):
+    mesh = trimesh.creation.box(extents=(0.02, 0.04, 0.10))
+    mesh.update_faces(np.arange(len(mesh.faces)) != 0)
+    path = tmp_path / "open.stl"
+    mesh.export(path)
+    out = tmp_path / "open.h5"
+    result = dualarm("build-db", "--object", path, "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert "not watertight" in result.stderr and "convex hull" in result.stderr
+    with h5py.File(out, "r") as f:
+        np.testing.assert_allclose(f["/mesh"].attrs["com"], [0, 0, 0], atol=1e-9)
+        assert f.attrs["mesh_com_source"] == "convex_hull"
+
+
+def test_unwritable_output(dualarm, tmp_path, box_stl):
+    assert_input_error(dualarm("build-db", "--object", box_stl, "--out", tmp_path / "no" / "such" / "o.h5"),
+                       "does not exist")
+    assert_input_error(dualarm("build-db", "--object", box_stl, "--out", tmp_path), "is a directory")
+    if os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o500)
+        assert_input_error(dualarm("build-db", "--object", box_stl, "--out", locked / "o.h5"), "cannot write")
+
+
+def test_database_of_the_wrong_kind(dualarm, tmp_path, box_stl):
+    env = tmp_path / "env.h5"
+    assert dualarm("build-db", "--environment", box_stl, "--out", env).returncode == 0
+    from dualarm_cli.db.hdf5 import read_database
+    from dualarm_cli.errors import InputError
+    with pytest.raises(InputError, match="environment database"):
+        read_database(env, "object")
+    not_db = tmp_path / "plain.h5"
+    with h5py.File(not_db, "w") as f:
+        f["x"] = 1
+    assert_input_error(dualarm("inspect", not_db), "not a dualarm database")
+    assert_input_error(dualarm("inspect", box_stl), "not an HDF5 file")
+
+
+def test_usage_errors_are_one_line(dualarm, tmp_path, box_stl):
+    assert_input_error(dualarm("build-db", "--out", tmp_path / "o.h5"), "exactly one of")
+    assert_input_error(dualarm("build-db", "--object", box_stl), "--out")
+    assert_input_error(dualarm("build-db", "--environment", box_stl, "--robot", "baxter", "--out", tmp_path / "o.h5"),
+                       "object databases only")
+    assert_input_error(dualarm("build-db", "--object", box_stl, "--robot", "nosuchrobot", "--out", tmp_path / "o.h5"),
+                       "nosuchrobot", "baxter")
+
+
+def test_help_on_every_command(dualarm):
+    for command in ([], ["build-db"], ["inspect"]):
+        result = dualarm(*command, "--help")
+        assert result.returncode == 0 and "Usage" in result.stdout
