@@ -76,14 +76,14 @@ def _numbers(items: Any, n: int, what: str) -> np.ndarray:
     except (TypeError, ValueError):
         raise InputError(f"{what}: expected {n} numbers, got {items!r}") from None
     if not np.all(np.isfinite(values)):
-        raise InputError(f"{what}: contains NaN or infinity ({items!r}); give finite numbers")
+        raise InputError(f"{what}: contains NaN or infinity ({list(items)}); give finite numbers")
     return values
 
 
 def _checked_pose(xyz: np.ndarray, quat: np.ndarray, what: str) -> np.ndarray:
     norm = float(np.linalg.norm(quat))
     if abs(norm - 1.0) > _QUAT_NORM_TOL:
-        raise InputError(f"{what}: quaternion {list(quat)} has norm {norm:.4f}; give a unit quaternion (x, y, z, w)")
+        raise InputError(f"{what}: quaternion {[float(v) for v in quat]} has norm {norm:.4f}; give a unit quaternion (x, y, z, w)")
     return from_xyz_quat(xyz, quat / norm)
 
 
