@@ -26,4 +26,19 @@ def as_attrs(params: object, prefix: str) -> dict:
 
 @dataclass(frozen=True)
 class ClusterParams:
-    """Region growing of planar clusters (see docs/clustering.md)."""
+    """Region growing of planar clusters and their tags (see docs/clustering.md)."""
+
+    # growing
+    normal_angle: float = 0.1745       # rad (10 deg): a face joins when its normal is this close to the cluster's
+    plane_distance: float = 5e-4       # m: ... and its vertices are this close to the cluster's plane
+    degenerate_area: float = 1e-14     # m^2: faces smaller than this have no normal; they never seed a cluster
+    seed_area_quantum: float = 1e-9    # relative to the largest face: areas closer than this tie (index breaks ties)
+    # Convexity tag
+    flat_angle: float = 0.0873         # rad (5 deg): neighbouring clusters closer than this in normal meet flat
+    concave_fraction: float = 0.05     # share of the border length that, if concave, makes a cluster concave
+    convex_fraction: float = 0.5       # share of the border length that must be convex for a convex cluster
+    # Contacting tag
+    min_contact_area: float = 1e-5     # m^2 (10 mm^2): smaller clusters never take part in a resting contact
+    hull_tolerance: float = 1e-3       # m: object clusters whose plane the convex hull passes by at most this much
+    support_cone_angle: float = 0.4636  # rad (atan 0.5, friction coefficient 0.5): an upward face this close to +z supports
+    wall_angle: float = 0.1745         # rad (10 deg): a face this close to horizontal-normal (vertical wall) is a side contact
