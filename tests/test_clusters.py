@@ -5,6 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 
 from dualarm_cli.errors import InputError
@@ -23,7 +25,7 @@ def load(path: Path) -> trimesh.Trimesh:
     return trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
 
 
-def perturbed_cylinder(sections: int = 200, subdivisions: int = 1, noise: float = 1e-6, seed: int = 0):
+def perturbed_cylinder(sections: int = 100, subdivisions: int = 2, noise: float = 1e-6, seed: int = 0):
     """A subdivided cylinder (r 3 cm, h 8 cm) with every vertex moved by ~``noise`` m."""
     mesh = trimesh.creation.cylinder(radius=0.03, height=0.08, sections=sections)
     vertices, faces = mesh.vertices, mesh.faces
@@ -46,6 +48,10 @@ def assert_invariants(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) 
     height = np.einsum("fkj,fj->fk", vertices[faces], n) - c.offset[c.face_cluster][:, None]
     assert np.abs(height).max() <= params.plane_distance + 1e-12
     assert np.all(np.einsum("ij,ij->i", mesh.face_normals, n) >= np.cos(params.normal_angle) - 1e-12)
+    # every cluster is one edge-connected piece
+    inner = mesh.face_adjacency[c.face_cluster[mesh.face_adjacency[:, 0]] == c.face_cluster[mesh.face_adjacency[:, 1]]]
+    graph = coo_matrix((np.ones(len(inner)), (inner[:, 0], inner[:, 1])), shape=(len(faces), len(faces)))
+    assert connected_components(graph, directed=False)[0] == c.count
     # boundary loops lie on their plane and enclose the cluster's projected area (Stokes)
     start, loop_cluster = c.boundary_loop_start, c.boundary_loop_cluster
     assert start[0] == 0 and start[-1] == len(c.boundary_points) and np.all(np.diff(start) >= 3)
@@ -126,8 +132,9 @@ def test_distance_bound_alone_splits_a_cylinder_side(sections):
     assert len(side) >= 2 * np.pi / (2 * np.arccos(1 - 2 * params.plane_distance / 0.02))
 
 
-def test_perturbed_subdivided_cylinder_keeps_its_caps_whole():
-    mesh = perturbed_cylinder()
+@pytest.mark.parametrize("sections, subdivisions", [(100, 2), (1600, 0)])
+def test_perturbed_cylinder_keeps_its_caps_whole(sections, subdivisions):
+    mesh = perturbed_cylinder(sections, subdivisions)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
     for sign in (1.0, -1.0):

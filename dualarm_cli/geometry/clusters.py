@@ -172,6 +172,7 @@ class _Grower:
         self.weighted_normal, self.weighted_centre, self.area = weighted_normal, weighted_centre, area
         self.neighbours, self.label = neighbours, label
         self.cos_angle, self.distance = cos_angle, distance
+        self._scratch = np.zeros(len(area), dtype=np.int8)
 
     def _fits(self, faces: np.ndarray, sum_normal: np.ndarray, sum_centre: np.ndarray,
               sum_area: float) -> np.ndarray:
@@ -208,17 +209,34 @@ class _Grower:
             self._evict_misfits(np.concatenate(parts), seed, sum_normal, sum_centre, sum_area)
 
     def _evict_misfits(self, members, seed, sum_normal, sum_centre, sum_area) -> None:
-        """Release members that no longer fit the cluster's final plane (it drifts while growing)."""
+        """Release members that no longer fit the cluster's final plane (it drifts while
+        growing), and then any part no longer connected to the seed, until all fit."""
         while True:
-            bad = ~self._fits(members, sum_normal, sum_centre, sum_area) & (members != seed)
-            if not bad.any():
+            keep = self._fits(members, sum_normal, sum_centre, sum_area) | (members == seed)
+            if keep.all():
                 return
-            out = members[bad]
+            keep[keep] = self._connected_to(seed, members[keep])
+            out = members[~keep]
             self.label[out] = -1
-            members = members[~bad]
+            members = members[keep]
             sum_normal = sum_normal - self.weighted_normal[out].sum(axis=0)
             sum_centre = sum_centre - self.weighted_centre[out].sum(axis=0)
             sum_area -= float(self.area[out].sum())
+
+    def _connected_to(self, seed: int, members: np.ndarray) -> np.ndarray:
+        """``(len(members),)`` bool: which ``members`` the seed reaches through members."""
+        mark = self._scratch
+        mark[members] = 1                               # 1: member not reached, 2: reached
+        mark[seed] = 2
+        new = np.array([seed])
+        while len(new):
+            nb = self.neighbours[new].ravel()
+            nb = nb[nb >= 0]
+            new = np.unique(nb[mark[nb] == 1])
+            mark[new] = 2
+        reached = mark[members] == 2
+        mark[members] = 0
+        return reached
 
 
 def _attach_leftovers(label: np.ndarray, neighbours: np.ndarray, n_clusters: int) -> np.ndarray:
