@@ -88,17 +88,23 @@ def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_c
 
 
 def _hull_gap(vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,
-              cluster_normal: np.ndarray, chunk: int = 1 << 22) -> np.ndarray:
-    """``(C,)`` m: how far the convex hull reaches beyond each cluster along its normal."""
-    try:
-        hull_points = vertices[ConvexHull(vertices).vertices]
-    except (QhullError, ValueError):   # flat or tiny meshes: every vertex is a hull candidate
-        hull_points = vertices
+              cluster_normal: np.ndarray, chunk: int = 1 << 22, hull_above: int = 50_000_000) -> np.ndarray:
+    """``(C,)`` m: how far the convex hull reaches beyond each cluster along its normal.
+
+    The hull's reach along ``n`` is the vertices' largest ``n . v``; qhull thins the
+    vertices first only when clusters times vertices exceeds ``hull_above``.
+    """
+    points = vertices
     n_clusters = len(cluster_normal)
+    if n_clusters * len(vertices) > hull_above:
+        try:
+            points = np.ascontiguousarray(vertices[ConvexHull(vertices).vertices])
+        except (QhullError, ValueError):   # flat point sets: keep every vertex
+            pass
     reach = np.empty(n_clusters)
-    step = max(1, chunk // len(hull_points))
+    step = max(1, chunk // len(points))
     for start in range(0, n_clusters, step):
-        reach[start:start + step] = (hull_points @ cluster_normal[start:start + step].T).max(axis=0)
+        reach[start:start + step] = (cluster_normal[start:start + step] @ points.T).max(axis=1)
     height = np.einsum("fkj,fj->fk", corners, cluster_normal[face_cluster]).max(axis=1)
     own = np.full(n_clusters, -np.inf)
     np.maximum.at(own, face_cluster, height)
