@@ -21,6 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from dualarm_cli.geometry.clusters import cluster_mesh  # noqa: E402
 from dualarm_cli.io.meshes import load_mesh  # noqa: E402
+from dualarm_cli.params import ClusterParams  # noqa: E402
 
 
 def perturbed_cylinder(sections: int = 400, subdivisions: int = 3, noise: float = 1e-6,
@@ -54,14 +55,16 @@ def main() -> None:
     meshes.append(("icosphere(6), all curved", "object", sphere.vertices, sphere.faces))
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    print(f"{'mesh':34s} {'faces':>7s} {'clusters':>8s} {'ms':>8s} {'facets':>7s} {'ms':>8s}  ratio")
+    print("clusters: all, and how many are smaller than min_contact_area; facets: trimesh's groups of >= 2 coplanar faces")
+    print(f"{'mesh':34s} {'faces':>7s} {'clusters':>8s} {'small':>5s} {'ms':>8s} {'facets':>7s} {'ms':>8s}  ratio")
     for name, kind, vertices, faces in meshes:
         runs = 3 if len(faces) > 20000 else 10
         clusters = cluster_mesh(vertices, faces, kind)
         ours = best_ms(lambda: cluster_mesh(vertices, faces, kind), runs)
         n_facets = len(trimesh.Trimesh(vertices, faces, process=False).facets)
         theirs = best_ms(lambda: trimesh.Trimesh(vertices, faces, process=False).facets, runs)
-        print(f"{name:34s} {len(faces):7d} {clusters.count:8d} {ours:8.1f} {n_facets:7d} {theirs:8.1f}  "
+        tiny = int((clusters.area < ClusterParams().min_contact_area).sum())
+        print(f"{name:34s} {len(faces):7d} {clusters.count:8d} {tiny:5d} {ours:8.1f} {n_facets:7d} {theirs:8.1f}  "
               f"{ours / theirs:5.2f}")
 
 

@@ -142,6 +142,26 @@ def test_perturbed_cylinder_keeps_its_caps_whole(sections, subdivisions):
         assert len(np.unique(c.face_cluster[cap])) == 1
 
 
+def test_a_zero_area_face_joins_the_plane_it_lies_in():
+    box = trimesh.creation.box((0.1, 0.06, 0.04))
+    vertices, faces = np.asarray(box.vertices), np.asarray(box.faces)
+    tri = faces[0]
+    longest = np.argmax(np.linalg.norm(vertices[tri] - vertices[np.roll(tri, -1)], axis=1))
+    a, b, c = np.roll(tri, -longest - 1)                    # c-a: the diagonal of the box face's quad
+    vertices = np.vstack([vertices, 0.5 * (vertices[c] + vertices[a])])
+    m = len(vertices) - 1
+    faces = np.vstack([faces[1:], [[a, b, m], [m, b, c], [a, m, c]]])   # a-m-c: zero area, watertight
+    assert trimesh.Trimesh(vertices, faces, process=False).is_watertight
+    clusters = cluster_mesh(vertices, faces, "object")
+    assert clusters.count == 6
+    split = clusters.face_cluster[-3:]
+    assert np.all(split == split[0])
+    assert np.array_equal(clusters.face_cluster == split[0], np.isclose(
+        np.abs((vertices[faces].mean(axis=1) - vertices[a]) @ clusters.normal[split[0]]), 0.0))
+    assert np.isclose(clusters.area.sum(), box.area)
+    assert sorted(np.bincount(clusters.face_cluster)) == [2, 2, 2, 2, 2, 4]
+
+
 def test_open_sheet_is_one_flat_supporting_cluster():
     sheet = trimesh.creation.box((0.3, 0.2, 0.01))
     top = sheet.face_normals[:, 2] > 0.5
@@ -160,6 +180,18 @@ def test_invariants_on_parts_and_fixtures(path):
     mesh = load(path)
     kind = "environment" if path.parent.name == "fixtures" else "object"
     assert_invariants(mesh, cluster_mesh(mesh.vertices, mesh.faces, kind))
+
+
+@pytest.mark.parametrize("path", PARTS + FIXTURES, ids=lambda p: p.name)
+def test_faceted_parts_cluster_into_trimesh_facets(path):
+    """Their facets meet at 11 degrees or more, so each cluster is one coplanar facet."""
+    mesh = load(path)
+    c = cluster_mesh(mesh.vertices, mesh.faces, "object")
+    facet_of_face = np.arange(len(mesh.faces))              # a face in no facet is its own group
+    for k, facet in enumerate(mesh.facets):
+        facet_of_face[facet] = len(mesh.faces) + k
+    pairs = np.unique(np.stack([c.face_cluster, facet_of_face], axis=1), axis=0)
+    assert len(pairs) == c.count == len(np.unique(facet_of_face))
 
 
 @pytest.mark.parametrize("name, expected_inside", [("l_bracket", 2), ("notched_block", 3), ("t_part", 4)])

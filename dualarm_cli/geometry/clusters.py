@@ -240,8 +240,9 @@ class _Grower:
 
 
 def _attach_leftovers(label: np.ndarray, neighbours: np.ndarray, n_clusters: int) -> np.ndarray:
-    """Degenerate faces (never seeds) take the lowest cluster id among their neighbours,
-    repeatedly; those cut off from every cluster get a cluster each."""
+    """Free degenerate faces (never seeds) take the lowest cluster id among their
+    neighbours, without the angle and distance tests, repeatedly; those cut off from every
+    cluster get a cluster each."""
     while True:
         free = np.flatnonzero(label < 0)
         if len(free) == 0:
@@ -262,22 +263,25 @@ def cluster_planes(face_cluster: np.ndarray, corners: np.ndarray, normal: np.nda
     """Per cluster: unit area-weighted ``normal (C, 3)``, ``offset (C,)`` (the plane through the
     centroid), ``area (C,)`` m^2 and area-weighted ``centroid (C, 3)`` m.
 
-    A cluster of degenerate faces only (no normal) gets the normal +z.
+    A cluster of degenerate faces only (no normal, no area) gets the normal +z and the
+    mean of its face centres.
     """
     n_clusters = int(face_cluster.max()) + 1
-    c_area = np.bincount(face_cluster, weights=area, minlength=n_clusters)
-    sum_normal = np.stack([np.bincount(face_cluster, weights=normal[:, k] * area, minlength=n_clusters)
-                           for k in range(3)], axis=1)
     centre = corners.mean(axis=1)
-    sum_centre = np.stack([np.bincount(face_cluster, weights=centre[:, k] * area, minlength=n_clusters)
-                           for k in range(3)], axis=1)
-    count = np.bincount(face_cluster, minlength=n_clusters)
-    mean_centre = np.stack([np.bincount(face_cluster, weights=centre[:, k], minlength=n_clusters)
-                            for k in range(3)], axis=1) / count[:, None]
+    c_area = np.bincount(face_cluster, weights=area, minlength=n_clusters)
+    sum_normal = _sum_per_cluster(face_cluster, normal * area[:, None], n_clusters)
+    sum_centre = _sum_per_cluster(face_cluster, centre * area[:, None], n_clusters)
+    mean_centre = (_sum_per_cluster(face_cluster, centre, n_clusters)
+                   / np.bincount(face_cluster, minlength=n_clusters)[:, None])
     norm = np.linalg.norm(sum_normal, axis=1)
     c_normal = np.where(norm[:, None] > 0, sum_normal / np.where(norm > 0, norm, 1.0)[:, None],
                         np.array([0.0, 0.0, 1.0]))
     c_centroid = np.where(c_area[:, None] > 0, sum_centre / np.where(c_area > 0, c_area, 1.0)[:, None],
                           mean_centre)
-    c_offset = np.einsum("ij,ij->i", c_normal, c_centroid)
-    return c_normal, c_offset, c_area, c_centroid
+    return c_normal, np.einsum("ij,ij->i", c_normal, c_centroid), c_area, c_centroid
+
+
+def _sum_per_cluster(face_cluster: np.ndarray, values: np.ndarray, n_clusters: int) -> np.ndarray:
+    """``(C, k)``: the sums of the rows of ``values (F, k)`` over each cluster's faces."""
+    return np.stack([np.bincount(face_cluster, weights=values[:, k], minlength=n_clusters)
+                     for k in range(values.shape[1])], axis=1)
