@@ -1,5 +1,6 @@
 """Planar clustering: geometric truths on boxes, tessellated cylinders, the parts and fixtures."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -25,13 +26,16 @@ def load(path: Path) -> trimesh.Trimesh:
     return trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
 
 
-def perturbed_cylinder(sections: int = 100, subdivisions: int = 2, noise: float = 1e-6, seed: int = 0):
-    """A subdivided cylinder (r 3 cm, h 8 cm) with every vertex moved by ~``noise`` m."""
-    mesh = trimesh.creation.cylinder(radius=0.03, height=0.08, sections=sections)
-    vertices, faces = mesh.vertices, mesh.faces
-    for _ in range(subdivisions):
-        vertices, faces = trimesh.remesh.subdivide(vertices, faces)
-    vertices = vertices + np.random.default_rng(seed).normal(scale=noise, size=vertices.shape)
+def _bench_module():
+    spec = importlib.util.spec_from_file_location("bench_clustering", ROOT / "bench" / "clustering.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def perturbed_cylinder(sections: int = 100, subdivisions: int = 2, seed: int = 0) -> trimesh.Trimesh:
+    """The bench's perturbed cylinder (1 um noise), smaller."""
+    vertices, faces = _bench_module().perturbed_cylinder(sections, subdivisions, seed=seed)
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
