@@ -98,6 +98,80 @@ def inspect_db(database, as_json) -> None:
     click.echo(json.dumps(summary.as_dict()) if as_json else summary.text())
 
 
+@cli.command("show")
+@click.argument("source", required=False, type=_PATH, metavar="[DB.h5|PLAN.json]")
+@click.option("--out", type=_PATH, metavar="PNG", help="Picture to write (PNG).")
+@click.option("--glb", type=_PATH, metavar="GLB", help="Also (or only) write the scene as a GLB file for any 3D viewer.")
+@click.option("--width", default=1600, show_default=True, type=int, help="Width of the picture in pixels.")
+@click.option("--height", default=900, show_default=True, type=int, help="Height of the picture in pixels.")
+@click.option("--grasps", "grasp_hands", type=click.Choice(["right", "left", "both"]),
+              help="Database form: draw the best grasps of this hand as gripper outlines (object databases).")
+@click.option("--max-grasps", default=12, show_default=True, type=int,
+              help="Database form: how many grasps of each hand to draw, best first.")
+@click.option("--placements", type=_PATH, metavar="FILE.jsonl",
+              help="Placements form: the JSON Lines output of `dualarm plan-place` (needs --object-db and --env-db).")
+@click.option("--object-db", type=_PATH, metavar="DB.h5", help="Placements form: the object database the placements are of.")
+@click.option("--env-db", type=_PATH, metavar="ENV.h5", help="Placements form: the environment database they rest on.")
+@click.option("--env-pose", default=None, metavar="POSE",
+              help="Placements form: pose of the environment in the world, as given to plan-place  [default: identity]")
+@click.option("--top", default=4, show_default=True, type=int, help="Placements form: how many placements to draw, best first.")
+@click.option("--robot-geometry", type=click.Choice(["collision", "visual"]), default=None,
+              help="Plan form: draw the robot's collision shapes (fast) or its visual meshes  [default: collision]")
+def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, object_db, env_db, env_pose, top,
+         robot_geometry) -> None:
+    """Draw a database's clusters, placements or a plan's postures as a PNG (and a GLB).
+
+    \b
+    dualarm show databases/bar.h5 --out clusters.png [--grasps right]
+    dualarm show --placements placements.jsonl --object-db databases/bar.h5 --env-db databases/tray.h5 --out place.png
+    dualarm show plan.json --out plan.png --glb plan.glb
+    """
+    import numpy as np
+
+    from .db.hdf5 import check_writable
+    from .params import RenderParams
+    from .poses import parse_pose
+    from .render import show as render
+
+    params = RenderParams()
+    started = time.perf_counter()
+    form = "placements" if placements is not None else ("database" if source is not None and
+                                                        source.suffix.lower() in (".h5", ".hdf5") else "plan")
+    if out is None and glb is None:
+        raise InputError("show: give --out PNG, --glb GLB or both")
+    if placements is not None and source is not None:
+        raise InputError(f"show: give either {source} or --placements, not both")
+    if placements is None and source is None:
+        raise InputError("show: give a database (DB.h5), a plan (PLAN.json) or --placements FILE with --object-db and --env-db")
+    if (form == "placements") != (object_db is not None or env_db is not None) or \
+            (form == "placements" and (object_db is None or env_db is None)):
+        raise InputError("show: --object-db and --env-db go together with --placements, and --placements needs both")
+    if form != "placements" and env_pose is not None:
+        raise InputError("show: --env-pose applies to --placements only")
+    if form != "database" and grasp_hands is not None:
+        raise InputError("show: --grasps applies to a database (DB.h5) only")
+    if form != "plan" and robot_geometry is not None:
+        raise InputError("show: --robot-geometry applies to a plan (PLAN.json) only")
+    for name, value in (("--width", width), ("--height", height)):
+        if not params.min_size_px <= value <= params.max_size_px:
+            raise InputError(f"{name} {value}: must be between {params.min_size_px} and {params.max_size_px} pixels")
+    for name, value in (("--top", top), ("--max-grasps", max_grasps)):
+        if value < 1:
+            raise InputError(f"{name} {value}: must be at least 1")
+    png = check_writable(out, "--out") if out is not None else None
+    glb_path = check_writable(glb, "--glb") if glb is not None else None
+    if form == "database":
+        sides = {"both": ("right", "left"), None: ()}.get(grasp_hands, (grasp_hands,))
+        picture = render.database_picture(source, sides, max_grasps, params)
+    elif form == "placements":
+        T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
+        picture = render.placements_picture(placements, object_db, env_db, T_world_env, top, params)
+    else:
+        picture = render.plan_file_picture(source, robot_geometry or "collision")
+    written = render.write_picture(picture, png, glb_path, width, height, params)
+    click.echo(json.dumps({"status": "ok", **written, "seconds": round(time.perf_counter() - started, 3)}))
+
+
 def main() -> None:
     """Console entry point: runs the CLI and maps errors to exit codes (1 no plan, 2 bad input)."""
     try:

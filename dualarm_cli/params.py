@@ -42,3 +42,17 @@ class ClusterParams:
     hull_tolerance: float = 1e-3       # m: object clusters whose plane the convex hull passes by at most this much
     support_cone_angle: float = 0.4636  # rad (atan 0.5, friction coefficient 0.5): an upward face this close to +z supports
     wall_angle: float = 0.1745         # rad (10 deg): a face this close to horizontal-normal (vertical wall) is a side contact
+
+
+@dataclass(frozen=True)
+class RenderParams:
+    """Pictures of ``dualarm show`` (see docs/render.md)."""
+
+    supersample: int = 2               # render at this many times the resolution, then average (anti-aliasing)
+    margin: float = 0.06               # share of each panel left free around the scene
+    ambient: float = 0.35              # shade of a face seen edge-on; a face towards the light has 1.0
+    line_depth_tolerance_px: float = 3.0  # outlines and markers this deep (in pixels' worth of depth) behind a surface still show
+    finger_length: float = 0.03        # m: length of the fingers of a drawn gripper outline
+    placement_focus: float = 2.5       # placements: the view spans this many times the placed objects' size
+    min_size_px: int = 64              # smallest --width / --height
+    max_size_px: int = 8192            # largest --width / --height

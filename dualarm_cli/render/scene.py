@@ -1,0 +1,170 @@
+"""Pictures assembled from databases, placements and plans: pure functions returning records.
+
+Colours: the object is always ``OBJECT_RGB`` (the first placement too), fixtures and
+environments ``FIXTURE_RGB``; clusters get distinct hues when Contacting and greys when not.
+"""
+
+from __future__ import annotations
+
+import colorsys
+from typing import Sequence
+
+import numpy as np
+
+from ..db.hdf5 import Database
+from ..params import RenderParams
+from .inputs import GraspSet, PlacementRecord, PlanFile
+from .records import RGB, LegendEntry, Marker, Panel, Part, Picture, Polyline
+
+OBJECT_RGB: RGB = (0.95, 0.45, 0.05)
+FIXTURE_RGB: RGB = (0.78, 0.70, 0.52)
+PLACEMENT_RGB: tuple[RGB, ...] = (OBJECT_RGB, (0.15, 0.55, 0.85), (0.20, 0.65, 0.30), (0.65, 0.30, 0.75),
+                                  (0.85, 0.20, 0.35), (0.10, 0.65, 0.65))
+CONVEXITY_MARKER = {1: "^", 0: "o", -1: "v"}
+GRASP_RGB: dict[str, RGB] = {"right": (0.75, 0.05, 0.10), "left": (0.05, 0.20, 0.75)}
+CONTACT_RGB: RGB = (0.0, 0.0, 0.0)
+EDGE_RGB: RGB = (0.15, 0.15, 0.15)
+_CLUSTER_VIEWS = (np.array([1.0, -0.8, 0.9]), np.array([-1.0, 0.8, -0.9]))
+_PLACEMENT_VIEW = np.array([0.9, -0.7, 1.0])
+_PLAN_VIEW = np.array([1.0, -0.35, 0.55])   # in front of the robot (it faces +x), a little to its right, above
+_GOLDEN = 0.6180339887
+
+
+def cluster_colours(contacting: np.ndarray) -> list[RGB]:
+    """A colour per cluster: well-separated hues for Contacting clusters, greys of varying lightness for the others."""
+    colours = []
+    for c, touching in enumerate(np.asarray(contacting, dtype=bool)):
+        if touching:
+            colours.append(colorsys.hsv_to_rgb((c * _GOLDEN) % 1.0, 0.65, 0.92))
+        else:
+            grey = 0.55 + 0.25 * ((c * _GOLDEN) % 1.0)
+            colours.append((grey, grey, grey))
+    return colours
+
+
+def cluster_picture(db: Database, grasps: Sequence[GraspSet] = (), max_grasps: int = 12,
+                    params: RenderParams = RenderParams()) -> Picture:
+    """The mesh of a database, each planar cluster in its colour, seen from two opposite sides.
+
+    Markers at the cluster centroids give the Convexity tag (shape) and the cluster id;
+    Contacting clusters are coloured, the others grey. ``grasps`` are drawn as gripper
+    outlines (the best ``max_grasps`` of each hand).
+    """
+    clusters, mesh = db.clusters, db.mesh
+    colours = cluster_colours(clusters.contacting)
+    parts = []
+    for c in range(clusters.count):
+        faces = mesh.faces[clusters.face_cluster == c]
+        used, local = np.unique(faces, return_inverse=True)
+        parts.append(Part(f"cluster {c}", f"cluster {c}", mesh.vertices[used], local.reshape(-1, 3).astype(np.int64),
+                          np.eye(4), tuple(colours[c]), "cluster"))
+    lines = [Polyline(np.vstack([loop, loop[:1]]), EDGE_RGB, "-", 0.8)
+             for c in range(clusters.count) for loop in clusters.boundary_loops(c)]
+    markers = [Marker(_point_on_cluster(mesh.vertices, mesh.faces[clusters.face_cluster == c], clusters.centroid[c]),
+                      clusters.normal[c], CONVEXITY_MARKER[int(clusters.convexity[c])], tuple(colours[c]), str(c))
+               for c in range(clusters.count)]
+    legend = [LegendEntry("convex", EDGE_RGB, "^"), LegendEntry("flat", EDGE_RGB, "o"),
+              LegendEntry("concave", EDGE_RGB, "v"), LegendEntry("Contacting", colours_sample(True), "patch"),
+              LegendEntry("not Contacting", colours_sample(False), "patch")]
+    focus = [mesh.vertices]
+    for grasp_set in grasps:
+        outlines = gripper_outlines(grasp_set.T_object_tool[:max_grasps], grasp_set.width[:max_grasps],
+                                    params.finger_length)
+        lines.append(Polyline(outlines, GRASP_RGB[grasp_set.side], "-", 1.2))
+        focus.append(outlines[np.isfinite(outlines[:, 0])])
+        legend.append(LegendEntry(f"{grasp_set.side} grasps (best {min(max_grasps, len(grasp_set.width))} "
+                                  f"of {len(grasp_set.width)})", GRASP_RGB[grasp_set.side], "line:-"))
+    focus = np.vstack(focus)
+    name = db.attrs.get("mesh_path", str(db.path)).rsplit("/", 1)[-1]
+    title = (f"{name} ({db.kind}): {clusters.count} planar clusters, "
+             f"{int(np.count_nonzero(clusters.contacting))} Contacting")
+    parts, lines, markers = tuple(parts), tuple(lines), tuple(markers)
+    panels = tuple(Panel(f"seen from {_direction_words(view)}", parts, view, focus, lines, markers)
+                   for view in _CLUSTER_VIEWS)
+    return Picture(title, panels, tuple(legend))
+
+
+def _point_on_cluster(vertices: np.ndarray, faces: np.ndarray, centroid: np.ndarray) -> np.ndarray:
+    """The centre of the cluster's face nearest to its centroid (a ring's centroid lies in its hole)."""
+    centres = vertices[faces].mean(axis=1)
+    return centres[np.argmin(np.linalg.norm(centres - centroid, axis=1))]
+
+
+def colours_sample(contacting: bool) -> RGB:
+    """The legend's swatch for Contacting (a hue) or not Contacting (a grey) clusters."""
+    return cluster_colours(np.array([False, contacting]))[1]
+
+
+def gripper_outlines(T_object_tool: np.ndarray, width: np.ndarray, finger_length: float,
+                     closing_axis: np.ndarray = np.array([0.0, 1.0, 0.0]),
+                     approach_axis: np.ndarray = np.array([0.0, 0.0, 1.0])) -> np.ndarray:
+    """Outlines of parallel-jaw grippers (N, 4, 4) open to ``width`` (N,) m, as one NaN-broken polyline (P, 3).
+
+    Each outline is a U: two fingers of ``finger_length`` ending at the tool frame's
+    origin plane along the approach axis, the palm joining them, and a wrist stub.
+    """
+    outlines = []
+    for T, w in zip(T_object_tool, width):
+        y, z = 0.5 * w * closing_axis, finger_length * approach_axis
+        points_tool = np.array([y, y - z, -y - z, -y, [np.nan] * 3, -z, -2.0 * z, [np.nan] * 3])
+        outlines.append(points_tool @ T[:3, :3].T + T[:3, 3])
+    return np.vstack(outlines) if outlines else np.zeros((0, 3))
+
+
+def placement_picture(object_db: Database, env_db: Database, T_world_env: np.ndarray,
+                      placements: Sequence[PlacementRecord], params: RenderParams = RenderParams()) -> Picture:
+    """The environment with the object at each placement, one panel per placement (best first).
+
+    The view spans ``params.placement_focus`` times the region the placed objects take,
+    the same for every panel; black dots are the contact points.
+    """
+    env = Part("environment", "environment", env_db.mesh.vertices, env_db.mesh.faces, np.asarray(T_world_env),
+               FIXTURE_RGB, "environment")
+    panels, placed = [], []
+    for rank, p in enumerate(placements):
+        obj = Part(f"object {rank + 1}", "object", object_db.mesh.vertices, object_db.mesh.faces,
+                   p.T_world_object, OBJECT_RGB, "object")
+        placed.append(obj.world_vertices())
+        dots = tuple(Marker(point, None, "o", CONTACT_RGB) for point in p.contact_points)
+        margin = "" if np.isnan(p.stability_margin) else f", margin {1000 * p.stability_margin:.1f} mm"
+        panels.append((f"#{rank + 1}: {1000 * p.distance:.1f} mm from the point{margin}", (env, obj), dots))
+    placed = np.vstack(placed)
+    low, high = placed.min(axis=0), placed.max(axis=0)
+    half = 0.5 * params.placement_focus * max(float(np.max(high - low)), 0.02)
+    corners = 0.5 * (low + high) + half * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+    legend = (LegendEntry("object", OBJECT_RGB, "patch"), LegendEntry("environment", FIXTURE_RGB, "patch"),
+              LegendEntry("contact points", CONTACT_RGB, "o"))
+    name = object_db.attrs.get("mesh_path", "object").rsplit("/", 1)[-1]
+    env_name = env_db.attrs.get("mesh_path", "environment").rsplit("/", 1)[-1]
+    return Picture(f"{name} placed on {env_name}: best {len(placements)}",
+                   tuple(Panel(title, parts, _PLACEMENT_VIEW, corners, (), dots) for title, parts, dots in panels),
+                   legend)
+
+
+def plan_picture(plan: PlanFile, robot_parts: Sequence[Sequence[Part]], object_mesh: tuple[np.ndarray, np.ndarray],
+                 fixture_meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> Picture:
+    """One panel per step of a plan: the robot posed (``robot_parts[i]`` for step i), the fixtures, the object.
+
+    ``object_mesh`` and each of ``fixture_meshes`` are (vertices (V, 3) m, already
+    scaled, faces (F, 3)). Every panel has the same view, in front of the robot.
+    """
+    fixtures = tuple(Part(f.name, f"fixture {f.name}", vertices, faces, f.T_world_fixture, FIXTURE_RGB, "fixture")
+                     for f, (vertices, faces) in zip(plan.fixtures, fixture_meshes))
+    step_parts = []
+    for step, robot in zip(plan.steps, robot_parts):
+        obj = Part("object", "object", object_mesh[0], object_mesh[1], step.T_world_object, OBJECT_RGB, "object")
+        step_parts.append(tuple(robot) + fixtures + (obj,))
+    focus = np.vstack([p.world_vertices() for parts in step_parts for p in parts])
+    panels = tuple(Panel(f"{i + 1}. {step.name}" + (f" ({' + '.join(step.holding)} holding)" if step.holding else ""),
+                         parts, _PLAN_VIEW, focus)
+                   for i, (step, parts) in enumerate(zip(plan.steps, step_parts)))
+    robot_rgb = robot_parts[0][0].rgb if robot_parts and robot_parts[0] else FIXTURE_RGB
+    legend = (LegendEntry(f"robot ({plan.robot.name})", robot_rgb, "patch"),
+              LegendEntry("fixtures", FIXTURE_RGB, "patch"), LegendEntry("object", OBJECT_RGB, "patch"))
+    strategy = f" ({plan.strategy})" if plan.strategy else ""
+    return Picture(f"{plan.path.name}{strategy}: {len(plan.steps)} steps", panels, legend)
+
+
+def _direction_words(direction: np.ndarray) -> str:
+    """'+x -y +z' style description of a view direction."""
+    return " ".join(f"{'+' if v > 0 else '-'}{axis}" for axis, v in zip("xyz", direction) if abs(v) > 1e-9)
