@@ -87,7 +87,7 @@ def _draw_panel(ax, panel: Panel, width: int, height: int, font: float, params: 
             continue
         x, y = xy[0] / params.supersample
         ax.plot([x], [y], marker=marker.shape, color=marker.rgb, markeredgecolor="black",
-                markersize=0.9 * font if marker.label else 0.4 * font, markeredgewidth=0.6)
+                markersize=0.9 * font if marker.label else 0.3 * font, markeredgewidth=0.6)
         if marker.label:
             ax.annotate(marker.label, (x, y), xytext=(0.35 * font, 0.35 * font), textcoords="offset points",
                         fontsize=0.8 * font)

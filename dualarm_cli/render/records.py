@@ -30,6 +30,12 @@ class Part(NamedTuple):
         """The vertices (V, 3) in the world frame, m."""
         return self.vertices @ self.T_world_part[:3, :3].T + self.T_world_part[:3, 3]
 
+    def world_box_corners(self) -> np.ndarray:
+        """The 8 corners (8, 3) of the part's bounding box in its own frame, placed in the world, m."""
+        low, high = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        corners = np.array([[x, y, z] for x in (low[0], high[0]) for y in (low[1], high[1]) for z in (low[2], high[2])])
+        return corners @ self.T_world_part[:3, :3].T + self.T_world_part[:3, 3]
+
 
 class Polyline(NamedTuple):
     """An outline drawn over the surfaces, hidden where a surface is in front of it.

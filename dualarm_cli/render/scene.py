@@ -127,7 +127,7 @@ def placement_picture(object_db: Database, env_db: Database, T_world_env: np.nda
         placed.append(obj.world_vertices())
         dots = tuple(Marker(point, None, "o", CONTACT_RGB) for point in p.contact_points)
         margin = "" if np.isnan(p.stability_margin) else f", margin {1000 * p.stability_margin:.1f} mm"
-        panels.append((f"#{rank + 1}: {1000 * p.distance:.1f} mm from the point{margin}", (env, obj), dots))
+        panels.append((f"#{rank + 1}: {1000 * p.distance:.1f} mm off{margin}", (env, obj), dots))
     placed = np.vstack(placed)
     low, high = placed.min(axis=0), placed.max(axis=0)
     half = 0.5 * params.placement_focus * max(float(np.max(high - low)), 0.02)
@@ -136,7 +136,7 @@ def placement_picture(object_db: Database, env_db: Database, T_world_env: np.nda
               LegendEntry("contact points", CONTACT_RGB, "o"))
     name = object_db.attrs.get("mesh_path", "object").rsplit("/", 1)[-1]
     env_name = env_db.attrs.get("mesh_path", "environment").rsplit("/", 1)[-1]
-    return Picture(f"{name} placed on {env_name}: best {len(placements)}",
+    return Picture(f"{name} placed on {env_name}: best {len(placements)} (mm off: from the asked point)",
                    tuple(Panel(title, parts, _PLACEMENT_VIEW, corners, (), dots) for title, parts, dots in panels),
                    legend)
 
@@ -154,7 +154,7 @@ def plan_picture(plan: PlanFile, robot_parts: Sequence[Sequence[Part]], object_m
     for step, robot in zip(plan.steps, robot_parts):
         obj = Part("object", "object", object_mesh[0], object_mesh[1], step.T_world_object, OBJECT_RGB, "object")
         step_parts.append(tuple(robot) + fixtures + (obj,))
-    focus = np.vstack([p.world_vertices() for parts in step_parts for p in parts])
+    focus = np.vstack([p.world_box_corners() for parts in step_parts for p in parts])
     panels = tuple(Panel(f"{i + 1}. {step.name}" + (f" ({' + '.join(step.holding)} holding)" if step.holding else ""),
                          parts, _PLAN_VIEW, focus)
                    for i, (step, parts) in enumerate(zip(plan.steps, step_parts)))
