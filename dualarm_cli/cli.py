@@ -126,38 +126,36 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
     dualarm show --placements placements.jsonl --object-db databases/bar.h5 --env-db databases/tray.h5 --out place.png
     dualarm show plan.json --out plan.png --glb plan.glb
     """
-    import numpy as np
-
-    from .db.hdf5 import check_writable
     from .params import RenderParams
-    from .poses import parse_pose
-    from .render import show as render
 
     params = RenderParams()
     started = time.perf_counter()
-    form = "placements" if placements is not None else ("database" if source is not None and
-                                                        source.suffix.lower() in (".h5", ".hdf5") else "plan")
+    if (source is None) == (placements is None):
+        raise InputError("show: give one of a database (DB.h5), a plan (PLAN.json) or --placements FILE "
+                         f"(with --object-db and --env-db){'' if source is None else ', not both'}")
+    form = "placements" if placements is not None else "database" if _is_hdf5(source) else "plan"
+    only = {"--grasps": ("database", grasp_hands), "--object-db": ("placements", object_db),
+            "--env-db": ("placements", env_db), "--env-pose": ("placements", env_pose),
+            "--robot-geometry": ("plan", robot_geometry)}
+    for flag, (applies_to, value) in only.items():
+        if value is not None and form != applies_to:
+            raise InputError(f"show: {flag} applies to the {applies_to} form only (this is the {form} form); drop it")
+    if form == "placements" and (object_db is None or env_db is None):
+        raise InputError("show: --placements needs both --object-db DB.h5 and --env-db ENV.h5")
     if out is None and glb is None:
         raise InputError("show: give --out PNG, --glb GLB or both")
-    if placements is not None and source is not None:
-        raise InputError(f"show: give either {source} or --placements, not both")
-    if placements is None and source is None:
-        raise InputError("show: give a database (DB.h5), a plan (PLAN.json) or --placements FILE with --object-db and --env-db")
-    if (form == "placements") != (object_db is not None or env_db is not None) or \
-            (form == "placements" and (object_db is None or env_db is None)):
-        raise InputError("show: --object-db and --env-db go together with --placements, and --placements needs both")
-    if form != "placements" and env_pose is not None:
-        raise InputError("show: --env-pose applies to --placements only")
-    if form != "database" and grasp_hands is not None:
-        raise InputError("show: --grasps applies to a database (DB.h5) only")
-    if form != "plan" and robot_geometry is not None:
-        raise InputError("show: --robot-geometry applies to a plan (PLAN.json) only")
     for name, value in (("--width", width), ("--height", height)):
         if not params.min_size_px <= value <= params.max_size_px:
             raise InputError(f"{name} {value}: must be between {params.min_size_px} and {params.max_size_px} pixels")
     for name, value in (("--top", top), ("--max-grasps", max_grasps)):
         if value < 1:
             raise InputError(f"{name} {value}: must be at least 1")
+    import numpy as np
+
+    from .db.hdf5 import check_writable
+    from .poses import parse_pose
+    from .render import show as render
+
     png = check_writable(out, "--out") if out is not None else None
     glb_path = check_writable(glb, "--glb") if glb is not None else None
     if form == "database":
@@ -170,6 +168,17 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
         picture = render.plan_file_picture(source, robot_geometry or "collision")
     written = render.write_picture(picture, png, glb_path, width, height, params)
     click.echo(json.dumps({"status": "ok", **written, "seconds": round(time.perf_counter() - started, 3)}))
+
+
+def _is_hdf5(path: Path) -> bool:
+    """An HDF5 file by its name or its signature (a plan is JSON)."""
+    if path.suffix.lower() in (".h5", ".hdf5"):
+        return True
+    try:
+        with open(path, "rb") as fh:
+            return fh.read(8) == b"\x89HDF\r\n\x1a\n"
+    except OSError:
+        return False
 
 
 def main() -> None:

@@ -193,7 +193,7 @@ def test_placement_picture_shows_the_object_on_the_environment(dualarm, tmp_path
     object_nodes = [n for n in glb.graph.nodes_geometry if glb.graph[n][1] == "object"]
     first = min(object_nodes, key=lambda n: n.startswith("panel 2"))
     assert np.allclose(glb.graph[first][0], poses[0])
-    assert_input_error(dualarm(*args[:3], "--out", tmp_path / "x.png"), "--object-db")
+    assert_input_error(dualarm(*args[:3], "--out", tmp_path / "x.png"), "needs both --object-db")
     assert_input_error(dualarm(*args, "--out", tmp_path / "x.png", "--grasps", "left"), "--grasps")
 
 
@@ -238,11 +238,11 @@ def test_plan_with_visual_meshes_uses_the_urdf_colours(dualarm, tmp_path, plan_f
 
 def test_bad_plans_and_bad_combinations_are_input_errors(dualarm, tmp_path, plan_file):
     out = ("--out", tmp_path / "x.png")
-    assert_input_error(dualarm("show", *out), "give a database")
+    assert_input_error(dualarm("show", *out), "give one of a database")
     assert_input_error(dualarm("show", plan_file), "--out")
     assert_input_error(dualarm("show", plan_file, *out, "--width", 10), "--width")
     assert_input_error(dualarm("show", plan_file, *out, "--top", 3, "--placements", plan_file), "not both")
-    assert_input_error(dualarm("show", plan_file, *out, "--env-db", plan_file), "--placements")
+    assert_input_error(dualarm("show", plan_file, *out, "--env-db", plan_file), "--env-db applies to the placements")
     plan = json.loads(plan_file.read_text())
     del plan["steps"][1]["q"]["left_e0"]
     broken = tmp_path / "broken.json"
