@@ -27,3 +27,17 @@ def as_attrs(params: object, prefix: str) -> dict:
 @dataclass(frozen=True)
 class ClusterParams:
     """Region growing of planar clusters (see docs/clustering.md)."""
+
+
+@dataclass(frozen=True)
+class IKParams:
+    """Batched inverse kinematics (see docs/robot.md). Tolerances: metres and radians."""
+
+    tol_position: float = 1e-4      # planning: at most 1e-4 m between target and reached tool origin
+    tol_rotation: float = 1e-3      # planning: at most 1e-3 rad between target and reached tool rotation
+    max_iterations: int = 60        # damped least-squares steps per seed
+    restarts: int = 30              # random seeds tried after the first one fails
+    damping: float = 1e-6           # added to the error-dependent Levenberg-Marquardt damping
+    max_step: float = 0.6           # rad, largest joint change of one step
+    stall_ratio: float = 0.999      # restart a seed whose error shrinks less than this over 10 steps
+    chunk: int = 512                # targets per batch handed to one worker (fixes the results' bytes)
