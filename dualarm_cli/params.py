@@ -35,9 +35,10 @@ class IKParams:
 
     tol_position: float = 1e-4      # planning: at most 1e-4 m between target and reached tool origin
     tol_rotation: float = 1e-3      # planning: at most 1e-3 rad between target and reached tool rotation
-    max_iterations: int = 60        # damped least-squares steps per seed
-    restarts: int = 30              # random seeds tried after the first one fails
-    damping: float = 1e-6           # added to the error-dependent Levenberg-Marquardt damping
+    max_iterations: int = 100       # damped least-squares steps per seed
+    restarts: int = 20              # random seeds tried after the first one fails (bench/ik.py: 100)
+    error_damping: float = 0.1      # Levenberg-Marquardt damping per unit of squared error (Sugihara 2011)
+    damping: float = 1e-6           # constant damping added to it
     max_step: float = 0.6           # rad, largest joint change of one step
-    stall_ratio: float = 0.999      # restart a seed whose error shrinks less than this over 10 steps
+    stall_ratio: float = 0.5        # restart a seed whose error shrinks less than this over 10 steps
     chunk: int = 512                # targets per batch handed to one worker (fixes the results' bytes)

@@ -22,6 +22,8 @@ class GripperSpec:
     """A parallel-jaw gripper: finger joint ``i`` takes ``offset[i] + per_width[i] * width``.
 
     Widths (m) are between the finger pads; axes are unit vectors in the tool frame.
+    ``pad_geometries`` names the two collision geometries (pinocchio names: link name, ``_``,
+    index) whose facing surfaces are the pads, so that their distance is the jaw width.
     """
 
     finger_joints: tuple[str, ...]
@@ -31,6 +33,7 @@ class GripperSpec:
     max_width: float
     closing_axis: np.ndarray
     approach_axis: np.ndarray
+    pad_geometries: tuple[str, ...] = ()
 
     def finger_values(self, width: float) -> np.ndarray:
         """Finger joint values ``(len(finger_joints),)`` for a jaw width (m), clipped to the jaw range."""
@@ -115,7 +118,8 @@ def _arm(side: str, data: dict, where: str) -> ArmSpec:
             finger_per_width=np.asarray(g["finger_per_width"], dtype=float),
             min_width=float(g["min_width"]), max_width=float(g["max_width"]),
             closing_axis=_unit(g.get("closing_axis", [0.0, 1.0, 0.0])),
-            approach_axis=_unit(g.get("approach_axis", [0.0, 0.0, 1.0])))
+            approach_axis=_unit(g.get("approach_axis", [0.0, 0.0, 1.0])),
+            pad_geometries=tuple(g.get("pad_geometries", ())))
         arm = ArmSpec(side=side, joints=tuple(data["joints"]), tool_frame=str(data["tool_frame"]), gripper=gripper)
     except KeyError as exc:
         raise InputError(f"{where}: [arms.{side}] lacks {exc.args[0]!r}") from None

@@ -8,12 +8,13 @@ Targets farther from the shoulder than the arm's reach are rejected before any s
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
 from ..params import IKParams
-from .kinematics import Chain, fk_jacobian
+from ._ik_kernel import solve_batch
+from .kinematics import Chain
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,11 @@ class IKResult:
     rotation_error: np.ndarray
     out_of_reach: np.ndarray
     seeds: np.ndarray
+
+    @classmethod
+    def concatenate(cls, parts: list[IKResult]) -> IKResult:
+        """The results of consecutive batches as one."""
+        return cls(*(np.concatenate([getattr(p, f.name) for p in parts]) for f in fields(cls)))
 
 
 def out_of_reach(chain: Chain, T_world_tool: np.ndarray) -> np.ndarray:
@@ -59,65 +65,13 @@ def solve_ik(chain: Chain, T_world_tool: np.ndarray, params: IKParams = IKParams
     N = T_world_tool.shape[0]
     if seeds is None:
         seeds = random_seeds(chain, N, params, seed)
-    lo, hi = chain.lower, chain.upper
-    q = seeds[:, 0].copy()
     far = out_of_reach(chain, T_world_tool)
-    ok = np.zeros(N, bool)
-    pos_err = np.full(N, np.inf)
-    rot_err = np.full(N, np.inf)
-    used = np.ones(N, np.int64)
-    steps = np.zeros(N, np.int64)
-    checkpoint = np.full(N, np.inf)
-    active = np.flatnonzero(~far)
-    R_t, p_t = T_world_tool[:, :3, :3], T_world_tool[:, :3, 3]
-    eye6 = np.eye(6)
-    while active.size:
-        R, p, J = fk_jacobian(chain, q[active])
-        e = np.empty((active.size, 6))
-        e[:, :3] = p_t[active] - p
-        e[:, 3:] = _log_rotation(R_t[active] @ R.transpose(0, 2, 1))
-        pe, re = np.linalg.norm(e[:, :3], axis=1), np.linalg.norm(e[:, 3:], axis=1)
-        pos_err[active], rot_err[active] = pe, re
-        done = (pe <= params.tol_position) & (re <= params.tol_rotation)
-        ok[active[done]] = True
-        keep = ~done
-        active, e, J = active[keep], e[keep], J[keep]
-        if not active.size:
-            break
-        E = 0.5 * np.einsum("ni,ni->n", e, e)
-        A = J @ J.transpose(0, 2, 1) + (E + params.damping)[:, None, None] * eye6
-        dq = (J.transpose(0, 2, 1) @ np.linalg.solve(A, e[:, :, None]))[:, :, 0]
-        big = np.abs(dq).max(axis=1)
-        dq *= np.minimum(1.0, params.max_step / np.maximum(big, 1e-300))[:, None]
-        q[active] = np.clip(q[active] + dq, lo, hi)
-        steps[active] += 1
-        # every 10 steps, a seed whose error has not shrunk enough is given up
-        check = steps[active] % 10 == 0
-        stalled = np.zeros(active.size, bool)
-        idx = active[check]
-        stalled[check] = E[check] > params.stall_ratio * checkpoint[idx]
-        checkpoint[idx] = E[check]
-        stalled |= steps[active] >= params.max_iterations
-        if stalled.any():
-            restart = active[stalled]
-            more = used[restart] < seeds.shape[1]
-            again, dead = restart[more], restart[~more]
-            q[again] = seeds[again, used[again]]
-            used[again] += 1
-            steps[again] = 0
-            checkpoint[again] = np.inf
-            active = np.setdiff1d(active, dead, assume_unique=True)
+    q, ok, pos_err, rot_err, used = solve_batch(
+        chain.R0, chain.p0, chain.axis, chain.B, chain.C, chain.R_tool, chain.p_tool, chain.lower, chain.upper,
+        np.ascontiguousarray(T_world_tool[:, :3, :3]), np.ascontiguousarray(T_world_tool[:, :3, 3]),
+        np.ascontiguousarray(seeds, dtype=float), far, params.tol_position, params.tol_rotation,
+        params.max_iterations, params.error_damping, params.damping, params.max_step, params.stall_ratio)
     return IKResult(ok=ok, q=q, position_error=pos_err, rotation_error=rot_err, out_of_reach=far, seeds=used)
-
-
-def _log_rotation(R: np.ndarray) -> np.ndarray:
-    """Rotation vectors ``(N, 3)`` (axis times angle, rad) of rotation matrices ``(N, 3, 3)``."""
-    v = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
-    sin = np.linalg.norm(v, axis=1)
-    cos = 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0)
-    angle = np.arctan2(sin, cos)
-    scale = np.where(sin > 1e-12, angle / np.maximum(sin, 1e-300), 1.0)
-    return v * scale[:, None]
 
 
 def _finite_limits(chain: Chain) -> tuple[np.ndarray, np.ndarray]:

@@ -64,8 +64,13 @@ class Robot:
             j = _joint_id(self.model, name)
             self.q_home[self.model.idx_qs[j]] = value
         self.arms: dict[str, ArmModel] = {side: ArmModel(spec.arms[side], self.model, self.q_home) for side in SIDES}
-        self.finger_index = {side: np.array([self.model.idx_qs[_joint_id(self.model, n)]
-                                             for n in spec.arms[side].gripper.finger_joints]) for side in SIDES}
+        self.finger_joint_ids = {side: [_joint_id(self.model, n) for n in spec.arms[side].gripper.finger_joints]
+                                 for side in SIDES}
+        self.finger_index = {side: np.array([self.model.idx_qs[j] for j in ids])
+                             for side, ids in self.finger_joint_ids.items()}
+        # the hand: what the last arm joint and the fingers carry
+        self.hand_joint_ids = {side: {_joint_id(self.model, spec.arms[side].joints[-1]), *self.finger_joint_ids[side]}
+                               for side in SIDES}
         self.collision_model: pin.GeometryModel = self._geometry(pin.COLLISION)
         self.collision_model.addAllCollisionPairs()
         pin.removeCollisionPairs(self.model, self.collision_model, str(spec.srdf))

@@ -1,0 +1,175 @@
+"""Collision checking of robot configurations, batched, with pinocchio's geometry model (coal).
+
+A :class:`CollisionChecker` is built once per scene: the robot's collision model (SRDF pairs
+removed), the fixtures as static meshes in the world and, optionally, the object as a free
+body whose world pose each query gives. Queries take ``(N, nq)`` configurations and return
+``(N,)`` bools, True where something collides; one C++ call checks the whole batch
+(``pinocchio.computeCollisionsInParallel`` over a ``GeometryPool``, ``threads`` threads).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation
+
+from ..errors import InputError
+from ..io.robotfile import SIDES
+from .model import Robot
+
+OBJECT_JOINT = "dualarm_object"
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static triangle mesh placed in the world: ``vertices`` (V, 3) m, ``faces`` (F, 3), ``T_world_obstacle`` (4, 4)."""
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    T_world_obstacle: np.ndarray
+
+
+def mesh_geometry(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
+    """A coal triangle-mesh geometry (vertices in metres, in the mesh's own frame)."""
+    bvh = coal.BVHModelOBBRSS()
+    bvh.beginModel(len(faces), len(vertices))
+    bvh.addVertices(np.asarray(vertices, dtype=float))
+    bvh.addTriangles(np.asarray(faces, dtype=np.int64))
+    bvh.endModel()
+    return bvh
+
+
+class CollisionChecker:
+    """Self, fixture, held-object and hand-hand collision queries on batches of configurations.
+
+    Pair groups (indices into ``geometry_model.collisionPairs``): ``self_pairs`` (robot with
+    itself, SRDF pairs removed), ``fixture_pairs`` (moving robot geometry with fixtures),
+    ``object_pairs[side]`` (the object with the robot but the fingers of ``side``, and with
+    nothing for an arm it does not name), ``object_fixture_pairs``, ``hand_pairs`` (right hand
+    with left hand: the last arm link and the fingers of each side).
+    """
+
+    def __init__(self, robot: Robot, fixtures: Sequence[Obstacle] = (),
+                 object_mesh: tuple[np.ndarray, np.ndarray] | None = None, threads: int = 1):
+        self.robot = robot
+        self.threads = max(1, int(threads))
+        self.model = pin.Model(robot.model)
+        self.nq_robot = robot.model.nq
+        gm = robot.collision_model.copy()
+        n_self = len(gm.collisionPairs)
+        robot_geoms = list(range(gm.ngeoms))
+        moving = [g for g in robot_geoms if gm.geometryObjects[g].parentJoint != 0]
+        fixture_geoms = []
+        for fx in fixtures:
+            if any(gm.geometryObjects[g].name == fx.name for g in range(gm.ngeoms)):
+                raise InputError(f"fixture name {fx.name!r} is also a robot geometry; rename the fixture")
+            geom = pin.GeometryObject(fx.name, 0, 0, pin.SE3(np.asarray(fx.T_world_obstacle, dtype=float)),
+                                      mesh_geometry(fx.vertices, fx.faces))
+            fixture_geoms.append(gm.addGeometryObject(geom))
+        self.fixture_pairs = self._add_pairs(gm, [(g, f) for f in fixture_geoms for g in moving])
+        self.self_pairs = np.arange(n_self)
+        self.has_object = object_mesh is not None
+        self.object_pairs: dict[tuple[str, ...], np.ndarray] = {}
+        self.object_fixture_pairs = np.zeros(0, np.int64)
+        if self.has_object:
+            j = self.model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), OBJECT_JOINT)
+            obj = gm.addGeometryObject(pin.GeometryObject("object", j, pin.SE3.Identity(), mesh_geometry(*object_mesh)))
+            fingers = {side: set(robot.finger_joint_ids[side]) for side in SIDES}
+            for holding in ((), ("right",), ("left",), ("right", "left")):
+                skip = set().union(*(fingers[s] for s in holding)) if holding else set()
+                self.object_pairs[holding] = self._add_pairs(
+                    gm, [(g, obj) for g in robot_geoms if gm.geometryObjects[g].parentJoint not in skip])
+            self.object_fixture_pairs = self._add_pairs(gm, [(obj, f) for f in fixture_geoms])
+        hands = {side: [g for g in robot_geoms if gm.geometryObjects[g].parentJoint in robot.hand_joint_ids[side]]
+                 for side in SIDES}
+        self.hand_pairs = self._add_pairs(gm, [(a, b) for a in hands["right"] for b in hands["left"]])
+        self.geometry_model = gm
+        self.pool = pin.GeometryPool(self.model, gm, self.threads)
+        self._active: bytes | None = None
+
+    @staticmethod
+    def _add_pairs(gm: pin.GeometryModel, pairs: list[tuple[int, int]]) -> np.ndarray:
+        index = []
+        for a, b in pairs:
+            pair = pin.CollisionPair(a, b)
+            if not gm.existCollisionPair(pair):
+                gm.addCollisionPair(pair)
+            index.append(gm.findCollisionPair(pair))
+        return np.array(sorted(set(index)), dtype=np.int64)
+
+    def pair_mask(self, *, robot: bool = True, fixtures: bool = True, holding: Sequence[str] | None = None,
+                  object_fixtures: bool = True, hands_only: bool = False) -> np.ndarray:
+        """Which collision pairs a query checks, ``(n_pairs,)`` bool.
+
+        ``holding`` None leaves the object out; ``()`` checks it against the whole robot (object
+        lying in the workspace); ``("right",)`` etc. skips the fingers of the holding arms.
+        """
+        mask = np.zeros(len(self.geometry_model.collisionPairs), bool)
+        if hands_only:
+            mask[self.hand_pairs] = True
+            return mask
+        mask[self.self_pairs] = robot
+        mask[self.fixture_pairs] = fixtures
+        if holding is not None:
+            if not self.has_object:
+                raise ValueError("this CollisionChecker was built without an object mesh")
+            key = tuple(s for s in SIDES if s in holding)
+            mask[self.object_pairs[key]] = True
+            mask[self.object_fixture_pairs] = object_fixtures
+        return mask
+
+    def collides(self, q: np.ndarray, T_world_object: np.ndarray | None = None,
+                 holding: Sequence[str] | None = None, **groups) -> np.ndarray:
+        """``(N,)`` bool, True where configuration ``q[k]`` (N, nq) collides.
+
+        ``T_world_object`` (N, 4, 4) or (4, 4) places the object (needed when ``holding`` is not
+        None); keyword ``groups`` as in :meth:`pair_mask`.
+        """
+        mask = self.pair_mask(holding=holding, **groups)
+        return self.collides_masked(q, mask, T_world_object)
+
+    def hands_collide(self, q: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: the right hand touches the left hand in configuration ``q[k]`` (N, nq)."""
+        return self.collides_masked(q, self.pair_mask(hands_only=True))
+
+    def collides_masked(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None) -> np.ndarray:
+        """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`)."""
+        q_full = self.full_configuration(q, T_world_object)
+        self._set_active(mask)
+        if not mask.any() or not len(q_full):
+            return np.zeros(len(q_full), bool)
+        out = pin.computeCollisionsInParallel(self.threads, self.pool, np.asfortranarray(q_full.T), True)
+        return np.asarray(out, dtype=bool)
+
+    def full_configuration(self, q: np.ndarray, T_world_object: np.ndarray | None = None) -> np.ndarray:
+        """Robot configurations ``(N, nq)`` extended by the object's free-flyer pose (x, y, z, qx, qy, qz, qw)."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        if q.shape[1] != self.nq_robot:
+            raise ValueError(f"expected configurations of {self.nq_robot} values, got shape {q.shape}")
+        if not self.has_object:
+            return q
+        pose = np.zeros((len(q), 7))
+        pose[:, 6] = 1.0
+        if T_world_object is not None:
+            T = np.broadcast_to(np.asarray(T_world_object, dtype=float), (len(q), 4, 4))
+            pose[:, :3] = T[:, :3, 3]
+            pose[:, 3:] = Rotation.from_matrix(T[:, :3, :3]).as_quat()
+        return np.hstack([q, pose])
+
+    def _set_active(self, mask: np.ndarray) -> None:
+        key = mask.tobytes()
+        if key == self._active:
+            return
+        datas = [self.pool.getGeometryData(i) for i in range(self.pool.size())]
+        for gd in datas:
+            for k, on in enumerate(mask):
+                if on:
+                    gd.activateCollisionPair(k)
+                else:
+                    gd.deactivateCollisionPair(k)
+        self._active = key
