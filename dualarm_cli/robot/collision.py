@@ -18,7 +18,10 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from ..io.meshes import load_mesh
 from ..io.robotfile import SIDES
+from ..io.scene import Scene
+from ..params import MeshParams
 from .model import Robot
 
 OBJECT_JOINT = "dualarm_object"
@@ -32,6 +35,16 @@ class Obstacle:
     vertices: np.ndarray
     faces: np.ndarray
     T_world_obstacle: np.ndarray
+
+
+def scene_obstacles(scene: Scene) -> tuple[Obstacle, ...]:
+    """The fixtures of a scene as :class:`Obstacle` records (meshes loaded and validated)."""
+    out = []
+    for fx in scene.fixtures:
+        mesh = load_mesh(fx.mesh, fx.scale, what=f"fixture {fx.name!r} mesh",
+                         max_extent=MeshParams().max_environment_extent)
+        out.append(Obstacle(fx.name, mesh.vertices, mesh.faces, fx.T_world_fixture))
+    return tuple(out)
 
 
 def mesh_geometry(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
