@@ -8,7 +8,7 @@ import pytest
 
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.params import IKParams
-from dualarm_cli.robot.ik import out_of_reach, random_seeds, solve_ik
+from dualarm_cli.robot.ik import out_of_reach, solve_ik
 from dualarm_cli.robot.kinematics import fk, fk_jacobian
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
@@ -60,7 +60,8 @@ def test_far_targets_are_rejected_and_the_reach_bound_holds(robot):
     _, T = random_targets(arm, 2000, 3)
     assert not out_of_reach(arm.chain, T).any()  # the bound never rejects a reachable pose
     far = T[:50].copy()
-    far[:, :3, 3] = arm.chain.shoulder + 1.01 * arm.chain.reach * np.array([0.0, 0.0, 1.0])
+    tool_offset = np.linalg.norm(arm.chain.p_tool)
+    far[:, :3, 3] = arm.chain.shoulder + 1.01 * (arm.chain.reach + tool_offset) * np.array([0.0, 0.0, 1.0])
     res = solve_ik(arm.chain, far, PLANNING)
     assert res.out_of_reach.all() and not res.ok.any()
 
@@ -68,13 +69,14 @@ def test_far_targets_are_rejected_and_the_reach_bound_holds(robot):
 def test_results_are_reproducible_and_independent_of_the_batch(robot):
     arm = robot.arms["left"]
     _, T = random_targets(arm, 64, 4)
-    seeds = random_seeds(arm.chain, 64, PLANNING, seed=7)
-    a = solve_ik(arm.chain, T, PLANNING, seeds=seeds)
-    b = solve_ik(arm.chain, T, PLANNING, seeds=seeds)
-    part = solve_ik(arm.chain, T[10:20], PLANNING, seeds=seeds[10:20])
+    a = solve_ik(arm.chain, T, PLANNING, seed=7)
+    b = solve_ik(arm.chain, T, PLANNING, seed=7)
+    part = solve_ik(arm.chain, T[10:20], PLANNING, seed=7, index0=10)
     assert a.q.tobytes() == b.q.tobytes()
     assert a.q[10:20].tobytes() == part.q.tobytes()
-    assert np.array_equal(solve_ik(arm.chain, T, PLANNING, seed=7).q, a.q)
+    assert (a.seeds > 1).any()  # some targets needed random restarts, so the seeds were exercised
+    other = solve_ik(arm.chain, T, PLANNING, seed=8)
+    assert not np.array_equal(other.q[a.seeds > 1], a.q[a.seeds > 1])
 
 
 def test_one_and_two_workers_return_the_same_bytes(robot):
@@ -90,3 +92,5 @@ def test_one_and_two_workers_return_the_same_bytes(robot):
     for field in ("ok", "q", "position_error", "rotation_error", "out_of_reach", "seeds"):
         assert getattr(one, field).tobytes() == getattr(two, field).tobytes(), field
     assert one.ok.mean() >= 0.98
+    whole = solve_ik(robot.arms["right"].chain, T, params, seed=11)  # no chunking at all
+    assert whole.q.tobytes() == one.q.tobytes()

@@ -2,6 +2,8 @@
 
 One target at a time, one seed at a time: forward kinematics and Jacobian along the chain,
 the error twist, a Levenberg-Marquardt step from a 6x6 Cholesky solve, joint limits clamped.
+Random restarts draw from a counter-based generator (splitmix64) keyed by (seed, target
+index, restart), so a target's result never depends on the batch it is solved in.
 """
 
 from __future__ import annotations
@@ -10,12 +12,38 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, fastmath=False)
-def solve_batch(R0, p0, axis, B, C, R_tool, p_tool, lower, upper,
-                R_target, p_target, seeds, skip, tol_p, tol_r, max_iter, error_damping, damping, max_step, stall_ratio):
-    """Arrays as in :class:`~dualarm_cli.robot.kinematics.Chain`; returns q, ok, pos_err, rot_err, seeds used."""
-    N, S, n = seeds.shape
-    q_out = seeds[:, 0, :].copy()
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+
+
+@numba.njit(cache=True)
+def _mix(z):
+    """splitmix64's output function: a 64-bit hash of a 64-bit state."""
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+@numba.njit(cache=True)
+def random_seed(out, seed, target, restart, lo, hi):
+    """Fill ``out`` (n,) with joint values uniform in [lo, hi), a pure function of (seed, target, restart)."""
+    state = _mix(_mix(_mix(seed + _GOLDEN) ^ np.uint64(target)) ^ np.uint64(restart))
+    for i in range(out.shape[0]):
+        state = state + _GOLDEN
+        u = np.float64(_mix(state) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+        out[i] = lo[i] + u * (hi[i] - lo[i])
+
+
+@numba.njit(cache=True)
+def solve_batch(R0, p0, axis, B, C, R_tool, p_tool, lower, upper, sample_lo, sample_hi,
+                R_target, p_target, q_first, skip, seed, index0, restarts,
+                tol_p, tol_r, max_iter, error_damping, damping, max_step, stall_ratio):
+    """Arrays as in :class:`~dualarm_cli.robot.kinematics.Chain`; returns q, ok, pos_err, rot_err, seeds used.
+
+    Target ``k`` starts from ``q_first[k]``, then from random seeds numbered ``index0 + k``.
+    """
+    N, n = q_first.shape
+    S = restarts + 1
+    q_out = q_first.copy()
     ok = np.zeros(N, np.bool_)
     pos_err = np.full(N, np.inf)
     rot_err = np.full(N, np.inf)
@@ -37,7 +65,10 @@ def solve_batch(R0, p0, axis, B, C, R_tool, p_tool, lower, upper,
             continue
         for s in range(S):
             used[k] = s + 1
-            q[:] = seeds[k, s]
+            if s == 0:
+                q[:] = q_first[k]
+            else:
+                random_seed(q, seed, index0 + k, s, sample_lo, sample_hi)
             E_check = np.inf
             for it in range(max_iter + 1):
                 # forward kinematics, keeping each joint's world axis and origin

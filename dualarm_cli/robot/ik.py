@@ -3,7 +3,8 @@
 :func:`solve_ik` runs Levenberg-Marquardt (damped least squares with the error-dependent
 damping of Sugihara 2011) on every target of a batch, joint limits clamped at each step;
 a seed that stalls or runs out of steps is replaced by the next of its random seeds.
-Targets farther from the shoulder than the arm's reach are rejected before any step.
+Targets whose wrist (the last joint's origin, fixed by the tool pose) lies beyond the arm's
+reach from the shoulder are rejected before any step.
 """
 
 from __future__ import annotations
@@ -40,37 +41,33 @@ class IKResult:
 
 
 def out_of_reach(chain: Chain, T_world_tool: np.ndarray) -> np.ndarray:
-    """(N,) bool: targets whose tool origin lies farther from the shoulder than the arm reaches."""
-    return np.linalg.norm(T_world_tool[:, :3, 3] - chain.shoulder, axis=1) > chain.reach
+    """(N,) bool: targets that put the last joint's origin farther from the shoulder than the arm reaches."""
+    last = T_world_tool[:, :3, 3] - T_world_tool[:, :3, :3] @ (chain.R_tool.T @ chain.p_tool)
+    return np.linalg.norm(last - chain.shoulder, axis=1) > chain.reach
 
 
-def random_seeds(chain: Chain, n_targets: int, params: IKParams, seed: int | np.random.SeedSequence) -> np.ndarray:
-    """Seeds ``(N, 1 + restarts, n)``: first the middle of the joint range, then uniform random within limits."""
-    rng = np.random.default_rng(seed)
-    lo, hi = _finite_limits(chain)
-    seeds = rng.uniform(lo, hi, (n_targets, 1 + params.restarts, chain.n))
-    seeds[:, 0] = 0.5 * (lo + hi)
-    return seeds
+def solve_ik(chain: Chain, T_world_tool: np.ndarray, params: IKParams = IKParams(), seed: int = 0,
+             q_first: np.ndarray | None = None, index0: int = 0) -> IKResult:
+    """Solve ``T_world_tool`` (N, 4, 4) for joint values (rad); deterministic for a given ``seed``.
 
-
-def solve_ik(chain: Chain, T_world_tool: np.ndarray, params: IKParams = IKParams(),
-             seed: int | np.random.SeedSequence = 0, seeds: np.ndarray | None = None) -> IKResult:
-    """Solve ``T_world_tool`` (N, 4, 4) for joint values; deterministic for a given ``seed``.
-
-    ``seeds`` (N, S, n) overrides the random seeds (:func:`random_seeds`); target ``k`` tries
-    ``seeds[k, 0]``, then ``seeds[k, 1]``, ... Each target's result depends only on its own
-    pose and seeds, not on the rest of the batch.
+    Target ``k`` first starts from ``q_first[k]`` ((N, n); default the middle of the joint
+    ranges), then from up to ``params.restarts`` random seeds uniform within the limits. The
+    random seeds are a function of ``(seed, index0 + k, restart)`` alone, so a target's result
+    does not depend on the other targets of the batch: pass ``index0`` when solving a slice.
     """
     T_world_tool = np.asarray(T_world_tool, dtype=float).reshape(-1, 4, 4)
     N = T_world_tool.shape[0]
-    if seeds is None:
-        seeds = random_seeds(chain, N, params, seed)
+    lo, hi = _finite_limits(chain)
+    if q_first is None:
+        q_first = np.tile(0.5 * (lo + hi), (N, 1))
+    q_first = np.ascontiguousarray(np.broadcast_to(np.asarray(q_first, dtype=float), (N, chain.n)))
     far = out_of_reach(chain, T_world_tool)
     q, ok, pos_err, rot_err, used = solve_batch(
         chain.R0, chain.p0, chain.axis, chain.B, chain.C, chain.R_tool, chain.p_tool, chain.lower, chain.upper,
-        np.ascontiguousarray(T_world_tool[:, :3, :3]), np.ascontiguousarray(T_world_tool[:, :3, 3]),
-        np.ascontiguousarray(seeds, dtype=float), far, params.tol_position, params.tol_rotation,
-        params.max_iterations, params.error_damping, params.damping, params.max_step, params.stall_ratio)
+        lo, hi, np.ascontiguousarray(T_world_tool[:, :3, :3]), np.ascontiguousarray(T_world_tool[:, :3, 3]),
+        q_first, far, np.uint64(seed % 2**64), int(index0), int(params.restarts),
+        params.tol_position, params.tol_rotation, params.max_iterations, params.error_damping, params.damping,
+        params.max_step, params.stall_ratio)
     return IKResult(ok=ok, q=q, position_error=pos_err, rotation_error=rot_err, out_of_reach=far, seeds=used)
 
 

@@ -25,7 +25,8 @@ class Chain:
     ``I + sin q K + (1 - cos q) K^2``, so ``R0[i] @ Rot = R0[i] + sin q B[i] + (1 - cos q) C[i]``
     with ``B = R0 K`` and ``C = R0 K^2``. ``R_tool, p_tool`` place the tool in the last joint's
     frame. ``shoulder`` (3,) is joint 0's origin in the world, which no joint moves, and
-    ``reach`` (m) bounds the distance from it to the tool origin.
+    ``reach`` (m) bounds the distance from it to the last joint's origin (which the last
+    joint does not move, so a tool pose fixes it).
     """
 
     R0: np.ndarray       # (n, 3, 3)
@@ -72,7 +73,7 @@ def chain_from_model(model: pin.Model, tool_frame_id: int, what: str) -> Chain:
     K -= K.transpose(0, 2, 1)
     B = R0 @ K
     C = B @ K
-    reach = float(np.linalg.norm(p0[1:], axis=1).sum() + np.linalg.norm(frame.placement.translation))
+    reach = float(np.linalg.norm(p0[1:], axis=1).sum())
     lower = model.lowerPositionLimit.copy()
     upper = model.upperPositionLimit.copy()
     return Chain(R0=R0, p0=p0, axis=axes, B=B, C=C, R_tool=frame.placement.rotation.copy(),

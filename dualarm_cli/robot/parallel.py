@@ -1,8 +1,9 @@
 """Parallel IK: a process pool whose workers each load the robot once and solve chunks of targets.
 
-Targets are cut into chunks of ``IKParams.chunk``; chunk ``c`` draws its random seeds from
-``SeedSequence([seed, c])``. The chunking never depends on the number of workers, so the
-results are the same bytes with 1 worker (solved in this process) or many.
+Targets are cut into chunks of ``IKParams.chunk``. A target's random seeds depend only on
+the seed and its index in the whole batch (see :func:`~dualarm_cli.robot.ik.solve_ik`), so the
+results are the same bytes with 1 worker (solved in this process) or many, and equal to one
+:func:`~dualarm_cli.robot.ik.solve_ik` call on the whole batch.
 """
 
 from __future__ import annotations
@@ -32,9 +33,9 @@ def _init_worker(spec: RobotSpec) -> None:
 
 
 def _solve_chunk(job: tuple, chains: dict[str, Chain] | None = None) -> IKResult:
-    side, T_world_tool, params, seed, index = job
+    side, T_world_tool, q_first, params, seed, index0 = job
     chain = (chains or _worker_chains)[side]
-    return solve_ik(chain, T_world_tool, params, np.random.SeedSequence([seed, index]))
+    return solve_ik(chain, T_world_tool, params, seed, q_first, index0)
 
 
 class ParallelIK:
@@ -56,13 +57,17 @@ class ParallelIK:
             self._pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(spec,))
             self._finalizer = weakref.finalize(self, _shutdown, self._pool)
 
-    def solve(self, side: str, T_world_tool: np.ndarray, params: IKParams = IKParams(), seed: int = 0) -> IKResult:
-        """Solve the ``side`` arm for targets ``T_world_tool`` (N, 4, 4); see :func:`~dualarm_cli.robot.ik.solve_ik`."""
+    def solve(self, side: str, T_world_tool: np.ndarray, params: IKParams = IKParams(), seed: int = 0,
+              q_first: np.ndarray | None = None) -> IKResult:
+        """Solve the ``side`` arm for targets ``T_world_tool`` (N, 4, 4); as :func:`~dualarm_cli.robot.ik.solve_ik`."""
         T_world_tool = np.asarray(T_world_tool, dtype=float).reshape(-1, 4, 4)
         if side not in self._chains:
             raise ValueError(f"side must be one of {sorted(self._chains)}, got {side!r}")
-        jobs = [(side, T_world_tool[i:i + params.chunk], params, seed, c)
-                for c, i in enumerate(range(0, max(len(T_world_tool), 1), params.chunk))]
+        if q_first is not None:
+            q_first = np.broadcast_to(np.asarray(q_first, dtype=float), (len(T_world_tool), self._chains[side].n))
+        starts = range(0, max(len(T_world_tool), 1), params.chunk)
+        jobs = [(side, T_world_tool[i:i + params.chunk], None if q_first is None else q_first[i:i + params.chunk],
+                 params, seed, i) for i in starts]
         if self._pool is None:
             parts = [_solve_chunk(job, self._chains) for job in jobs]
         else:
