@@ -21,6 +21,8 @@ demo: install
 
 bench: install
 	$(BIN)/python bench/clustering.py
+	$(BIN)/python bench/ik.py
+	$(BIN)/python bench/collision.py
 
 objects: install
 	$(BIN)/python objects/make_objects.py

@@ -4,7 +4,9 @@ A :class:`CollisionChecker` is built once per scene: the robot's collision model
 removed), the fixtures as static meshes in the world and, optionally, the object as a free
 body whose world pose each query gives. Queries take ``(N, nq)`` configurations and return
 ``(N,)`` bools, True where something collides; one C++ call checks the whole batch
-(``pinocchio.computeCollisionsInParallel`` over a ``GeometryPool``, ``threads`` threads).
+(``pinocchio.computeCollisionsInParallel`` over a pool of dynamic-AABB-tree broad-phase
+managers, ``threads`` threads), which skips pairs whose bounding boxes are apart; the
+narrow phase runs only on the pairs a query activates.
 """
 
 from __future__ import annotations
@@ -102,7 +104,7 @@ class CollisionChecker:
                  for side in SIDES}
         self.hand_pairs = self._add_pairs(gm, [(a, b) for a in hands["right"] for b in hands["left"]])
         self.geometry_model = gm
-        self.pool = pin.GeometryPool(self.model, gm, self.threads)
+        self.pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(self.model, gm, self.threads)
         self._active: bytes | None = None
 
     @staticmethod

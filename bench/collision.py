@@ -1,0 +1,77 @@
+"""Collision checks per second: full Baxter configurations against the demo table and one fixture.
+
+Random joint vectors for both arms (uniform within the limits, random jaw widths), checked for
+self-collision (SRDF pairs removed) and collision with objects/fixtures/table.stl and
+slot_holder.stl at their scenes/demo.toml poses. Reports checks per second for the batched
+checker with 1 and 2 threads, on all samples (a check stops at the first colliding pair) and
+on collision-free samples only (every pair is tested: the worst case), next to a Python loop
+of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop.
+
+    .venv/bin/python bench/collision.py [--samples 20000] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import fcl
+import numpy as np
+import pinocchio as pin
+
+from dualarm_cli.io.robotfile import SIDES, load_robot_spec
+from dualarm_cli.io.scene import load_scene
+from dualarm_cli.robot.collision import CollisionChecker, scene_obstacles
+from dualarm_cli.robot.model import load_robot
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def rate(fn, n: int) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return n / (time.perf_counter() - t0)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=20_000)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    robot = load_robot(load_robot_spec("baxter"))
+    fixtures = [o for o in scene_obstacles(load_scene(ROOT / "scenes" / "demo.toml")) if o.name in ("table", "slot_holder")]
+    rng = np.random.default_rng(args.seed)
+    q_arm = {s: rng.uniform(robot.arms[s].lower, robot.arms[s].upper, (args.samples, 7)) for s in SIDES}
+    width = {s: rng.uniform(robot.spec.arms[s].gripper.min_width, robot.spec.arms[s].gripper.max_width, args.samples)
+             for s in SIDES}
+    q = robot.configuration(q_arm, width)
+    print(f"Baxter, {args.samples} random configurations, fixtures: table + slot_holder; "
+          f"cores {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}")
+    checkers = {t: CollisionChecker(robot, fixtures, threads=t) for t in (1, 2)}
+    hit = checkers[1].collides(q)
+    free = q[~hit]
+    n_pairs = int(checkers[1].pair_mask().sum())
+    print(f"{n_pairs} pairs checked per configuration ({len(checkers[1].self_pairs)} self, "
+          f"{len(checkers[1].fixture_pairs)} robot-fixture); {100 * hit.mean():.1f}% of the samples collide")
+    for t, checker in checkers.items():
+        checker.collides(q[:10])
+        print(f"batched checker, {t} thread(s): {rate(lambda: checker.collides(q), len(q)):9.0f} checks/s all samples, "
+              f"{rate(lambda: checker.collides(free), len(free)):9.0f} checks/s collision-free samples")
+    c = checkers[1]
+    gm = c.geometry_model
+    data, gd = c.model.createData(), gm.createData()
+    loop = rate(lambda: [pin.computeCollisions(c.model, data, gm, gd, qk, True) for qk in free], len(free))
+    print(f"python loop of pinocchio.computeCollisions: {loop:9.0f} checks/s collision-free samples")
+    # python-fcl would need one Python-level call per pair (the SRDF filter rules out its
+    # broad-phase self-check without a Python callback): time the cheapest such call
+    a, b = fcl.CollisionObject(fcl.Box(0.1, 0.1, 0.1)), fcl.CollisionObject(fcl.Box(0.1, 0.1, 0.1), fcl.Transform(np.array([1.0, 0, 0])))
+    request, calls = fcl.CollisionRequest(), 20_000
+    per_call = 1.0 / rate(lambda: [fcl.collide(a, b, request, fcl.CollisionResult()) for _ in range(calls)], calls)
+    print(f"python-fcl, one box-box call: {per_call * 1e6:.2f} us -> at most {1 / (per_call * n_pairs):9.0f} "
+          "checks/s for the same pairs (placements not even counted)")
+
+
+if __name__ == "__main__":
+    main()
