@@ -41,4 +41,4 @@ class IKParams:
     damping: float = 1e-6           # constant damping added to it
     max_step: float = 0.6           # rad, largest joint change of one step
     stall_ratio: float = 0.5        # restart a seed whose error shrinks less than this over 10 steps
-    chunk: int = 512                # targets per batch handed to one worker (fixes the results' bytes)
+    chunk: int = 512                # targets per job handed to a ParallelIK worker (results do not depend on it)
