@@ -66,7 +66,8 @@ def test_batched_checks_agree_with_direct_coal_queries(robot):
     q_arm, q = random_postures(robot, 300, 0)
     T_tool_object = np.eye(4)
     T_tool_object[:3, 3] = [0.0, 0.0, 0.03]
-    T_world_object = fk(robot.arms["right"].chain, q_arm["right"]) @ T_tool_object
+    T_world_object = robot.tool_pose("right", q) @ T_tool_object
+    np.testing.assert_allclose(T_world_object, fk(robot.arms["right"].chain, q_arm["right"]) @ T_tool_object)
     cases = [dict(holding=("right",)), dict(robot=False), dict(hands_only=True)]
     for case in cases:
         mask = checker.pair_mask(**case)

@@ -16,7 +16,7 @@ import pinocchio as pin
 
 from ..errors import InputError
 from ..io.robotfile import SIDES, ArmSpec, RobotSpec
-from .kinematics import Chain, chain_from_model
+from .kinematics import Chain, chain_from_model, fk
 
 
 class ArmModel:
@@ -112,6 +112,14 @@ class Robot:
         g = self.spec.arms[side].gripper
         w = np.clip(np.atleast_1d(np.asarray(width, dtype=float)), g.min_width, g.max_width)
         return g.finger_offset + w[:, None] * g.finger_per_width
+
+    def tool_pose(self, side: str, q: np.ndarray) -> np.ndarray:
+        """``T_world_tool`` (N, 4, 4) of the ``side`` arm in full configurations ``q`` (N, nq).
+
+        A held object is then at ``tool_pose(side, q) @ T_tool_object``.
+        """
+        arm = self.arms[side]
+        return fk(arm.chain, np.atleast_2d(q)[:, arm.q_index])
 
     def joint_names(self) -> list[str]:
         """Names of the non-fixed joints, in configuration order (one value each for revolute/prismatic)."""
