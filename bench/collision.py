@@ -4,7 +4,7 @@ Random joint vectors for both arms (uniform within the limits, random jaw widths
 self-collision (SRDF pairs removed) and collision with objects/fixtures/table.stl and
 slot_holder.stl at their scenes/demo.toml poses. Reports checks per second for the batched
 checker with 1 and 2 threads, on all samples (a check stops at the first colliding pair) and
-on collision-free samples only (every pair is tested: the worst case), next to a Python loop
+on collision-free samples only (no early exit: the worst case), with a held part, next to a Python loop
 of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop.
 
     .venv/bin/python bench/collision.py [--samples 20000] [--seed 0]
@@ -21,6 +21,7 @@ import fcl
 import numpy as np
 import pinocchio as pin
 
+from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.robot.collision import CollisionChecker, scene_obstacles
@@ -59,6 +60,14 @@ def main() -> None:
         checker.collides(q[:10])
         print(f"batched checker, {t} thread(s): {rate(lambda: checker.collides(q), len(q)):9.0f} checks/s all samples, "
               f"{rate(lambda: checker.collides(free), len(free)):9.0f} checks/s collision-free samples")
+    peg = load_mesh(ROOT / "objects" / "peg.stl")
+    held = CollisionChecker(robot, fixtures, (peg.vertices, peg.faces))
+    T_tool_object = np.eye(4)
+    T_tool_object[2, 3] = 0.03
+    T_world_object = robot.tool_pose("right", q) @ T_tool_object
+    held.collides(q[:10], T_world_object[:10], holding=("right",))
+    print(f"with objects/peg.stl held by the right hand ({int(held.pair_mask(holding=('right',)).sum())} pairs), "
+          f"1 thread: {rate(lambda: held.collides(q, T_world_object, holding=('right',)), len(q)):9.0f} checks/s all samples")
     c = checkers[1]
     gm = c.geometry_model
     data, gd = c.model.createData(), gm.createData()

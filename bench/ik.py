@@ -70,22 +70,24 @@ def main() -> None:
             t0 = time.perf_counter()
             solver.solve("right", T[:1000], PARAMS, seed=args.seed)  # first call: pool start-up
             first = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = solver.solve("right", T, PARAMS, seed=args.seed)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         us = wall / args.targets * 1e6
         rows.append((workers, res, us))
+        own_cpu = f"; CPU time of this process {cpu / args.targets * 1e6:.1f} us/solve" if workers == 1 else ""
         print(f"dualarm  workers={workers}: success {100 * res.ok.mean():.2f}%  {us:6.1f} us/solve  "
               f"{us * workers:6.1f} us/solve/core  (mean seeds {res.seeds.mean():.2f}; first 1000 targets "
-              f"incl. pool start {first:.2f} s)")
+              f"incl. pool start {first:.2f} s{own_cpu})")
 
     n_base = min(args.baseline_targets, args.targets)
     base_rng = np.random.default_rng(args.seed)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ok = [clik(arm, T[k], base_rng)[0] for k in range(n_base)]
     base_us = (time.perf_counter() - t0) / n_base * 1e6
+    base_cpu = (time.process_time() - c0) / n_base * 1e6
     print(f"baseline pinocchio CLIK (per target, first {n_base} targets): success {100 * np.mean(ok):.2f}%  "
-          f"{base_us:7.1f} us/solve")
+          f"{base_us:7.1f} us/solve (CPU {base_cpu:.1f} us/solve)")
     print(f"speed-up over the baseline, one core: {base_us / rows[0][2]:.1f}x; two workers: {base_us / rows[1][2]:.1f}x")
     print("reference: TRAC-IK 99.83% at 370 us/solve on this arm; aim <= 37 us/solve/core at >= 99.5%")
 
