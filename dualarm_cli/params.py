@@ -42,3 +42,18 @@ class ClusterParams:
     hull_tolerance: float = 1e-3       # m: object clusters whose plane the convex hull passes by at most this much
     support_cone_angle: float = 0.4636  # rad (atan 0.5, friction coefficient 0.5): an upward face this close to +z supports
     wall_angle: float = 0.1745         # rad (10 deg): a face this close to horizontal-normal (vertical wall) is a side contact
+
+
+@dataclass(frozen=True)
+class IKParams:
+    """Batched inverse kinematics (see docs/robot.md). Tolerances: metres and radians."""
+
+    tol_position: float = 1e-4      # planning: at most 1e-4 m between target and reached tool origin
+    tol_rotation: float = 1e-3      # planning: at most 1e-3 rad between target and reached tool rotation
+    max_iterations: int = 100       # damped least-squares steps per seed
+    restarts: int = 20              # random seeds tried after the first one fails (bench/ik.py: 100)
+    error_damping: float = 0.1      # Levenberg-Marquardt damping per unit of squared error (Sugihara 2011)
+    damping: float = 1e-6           # constant damping added to it
+    max_step: float = 0.6           # rad, largest joint change of one step
+    stall_ratio: float = 0.5        # restart a seed whose error shrinks less than this over 10 steps
+    chunk: int = 512                # targets per job handed to a ParallelIK worker (results do not depend on it)
