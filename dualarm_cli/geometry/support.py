@@ -1,0 +1,180 @@
+"""Support polygons and static equilibrium of a rigid body resting on contacts.
+
+Pure functions on numpy arrays (metres, kilograms, newtons). Two questions:
+
+- :func:`support_margin`: the signed distance from the centre of mass's projection
+  along gravity to the nearest edge of the support polygon (the convex hull of the
+  contact points projected the same way); positive inside. On a flat support this is
+  the whole stability test.
+- :func:`static_equilibrium`: do contact forces inside linearised Coulomb friction
+  cones exist that balance gravity's force and its torque about the centre of mass?
+  A linear program (``scipy.optimize.linprog``, HiGHS). It is the right test where the
+  contacts are not coplanar: a V-groove, a slot, a wall.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.optimize import linprog
+
+STANDARD_GRAVITY = 9.80665  # m/s^2
+
+
+class SupportPolygon(NamedTuple):
+    """Support polygon of contacts seen along gravity.
+
+    ``polygon`` ``(H, 2)``: hull vertices counter-clockwise in the plane basis ``basis``
+    ``(2, 3)`` (rows ``u``, ``v`` with ``u x v = -gravity direction``); ``com_2d`` ``(2,)``:
+    the centre of mass in that basis; ``margin`` (m): distance from ``com_2d`` to the
+    nearest polygon edge, positive inside, negative (minus the distance to the polygon)
+    outside or when the contacts are collinear.
+    """
+
+    polygon: np.ndarray
+    basis: np.ndarray
+    com_2d: np.ndarray
+    margin: float
+
+
+class Equilibrium(NamedTuple):
+    """Result of the equilibrium linear program.
+
+    ``feasible``: forces exist. ``robustness``: the smallest friction-pyramid generator
+    coefficient, as a fraction of an even share of the weight (1 = every generator of
+    every contact carries the same load; 0 = some contact is unloaded or at the edge of
+    its cone; -inf when infeasible). ``forces`` ``(P, 3)`` (N): the contact forces on the
+    body at the optimum (zeros when infeasible).
+    """
+
+    feasible: bool
+    robustness: float
+    forces: np.ndarray
+
+
+def plane_basis(normal: np.ndarray) -> np.ndarray:
+    """An orthonormal ``(2, 3)`` basis ``(u, v)`` of the plane with unit normal ``normal`` (3,), ``u x v = normal``."""
+    normal = np.asarray(normal, dtype=float)
+    normal = normal / np.linalg.norm(normal)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(helper, normal)
+    u /= np.linalg.norm(u)
+    v = np.cross(normal, u)
+    return np.stack([u, v])
+
+
+def convex_hull_2d(points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    """Convex hull ``(H, 2)`` of ``(P, 2)`` points, counter-clockwise, collinear points dropped.
+
+    Degenerate input gives fewer than 3 vertices (a segment's two ends or one point).
+    """
+    pts = np.unique(np.round(np.asarray(points, dtype=float), 12), axis=0)
+    if len(pts) <= 2:
+        return pts
+    order = np.lexsort((pts[:, 1], pts[:, 0]))
+    pts = pts[order]
+
+    def half(seq: np.ndarray) -> list:
+        chain: list = []
+        for p in seq:
+            while len(chain) >= 2:
+                a, b = chain[-2], chain[-1]
+                if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) > tol:
+                    break
+                chain.pop()
+            chain.append(p)
+        return chain
+
+    lower, upper = half(pts), half(pts[::-1])
+    hull = np.array(lower[:-1] + upper[:-1])
+    return hull
+
+
+def polygon_margin(polygon: np.ndarray, point: np.ndarray) -> float:
+    """Signed distance (m) from ``point`` (2,) to the boundary of a convex CCW ``polygon`` (H, 2), positive inside.
+
+    A polygon of fewer than 3 vertices has no inside: the result is minus the distance
+    to the segment or point.
+    """
+    polygon = np.asarray(polygon, dtype=float)
+    point = np.asarray(point, dtype=float)
+    if len(polygon) == 0:
+        return -np.inf
+    a = polygon
+    b = np.roll(polygon, -1, axis=0)
+    edge = b - a
+    length2 = np.einsum("ij,ij->i", edge, edge)
+    s = np.clip(np.einsum("ij,ij->i", point - a, edge) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+    distance = float(np.min(np.linalg.norm(a + s[:, None] * edge - point, axis=1)))
+    if len(polygon) < 3:
+        return -distance
+    cross = edge[:, 0] * (point[1] - a[:, 1]) - edge[:, 1] * (point[0] - a[:, 0])
+    return distance if np.all(cross >= 0) else -distance
+
+
+def support_margin(points: np.ndarray, com: np.ndarray,
+                   gravity: np.ndarray = (0.0, 0.0, -1.0)) -> SupportPolygon:
+    """Support polygon of contact ``points`` (P, 3) seen along ``gravity`` (3,), and the margin of ``com`` (3,)."""
+    basis = plane_basis(-np.asarray(gravity, dtype=float))
+    pts_2d = np.asarray(points, dtype=float) @ basis.T
+    com_2d = np.asarray(com, dtype=float) @ basis.T
+    polygon = convex_hull_2d(pts_2d)
+    return SupportPolygon(polygon, basis, com_2d, polygon_margin(polygon, com_2d))
+
+
+def friction_pyramid(normals: np.ndarray, mu: float, edges: int) -> np.ndarray:
+    """Generators ``(P, edges, 3)`` of the linearised friction cones at contacts with unit ``normals`` (P, 3).
+
+    ``normals`` point into the body (the direction of the normal force on it). The
+    generators lie on the cone's surface (``n + mu t_k`` with unit tangents ``t_k``
+    evenly spaced), so the pyramid is inscribed in the cone: conservative.
+    """
+    normals = np.asarray(normals, dtype=float)
+    normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    bases = np.stack([plane_basis(n) for n in normals])           # (P, 2, 3)
+    angles = 2.0 * np.pi * np.arange(edges) / edges
+    tangents = (np.cos(angles)[None, :, None] * bases[:, None, 0, :]
+                + np.sin(angles)[None, :, None] * bases[:, None, 1, :])  # (P, edges, 3)
+    return normals[:, None, :] + mu * tangents
+
+
+def static_equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray, mass: float,
+                       mu: float, edges: int = 8, gravity: np.ndarray = (0.0, 0.0, -STANDARD_GRAVITY),
+                       force_cap: float = 4.0) -> Equilibrium:
+    """Static equilibrium of a body of ``mass`` (kg) with centre of mass ``com`` (3,) on point contacts.
+
+    ``points`` (P, 3) are the contact points and ``normals`` (P, 3) the contact normals
+    pointing into the body; ``mu`` the Coulomb friction coefficient; ``edges`` the
+    number of generators of each friction pyramid; ``gravity`` (3,) in m/s^2.
+
+    Solves for generator coefficients ``lambda >= 0`` with ``sum f_i = -mass g`` and
+    ``sum (p_i - com) x f_i = 0``, maximising the smallest coefficient ``t`` under a cap
+    on the total normal force (``force_cap`` times the weight; it bounds the internal
+    squeezing forces that walls facing each other allow).
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    count = len(points)
+    if count == 0:
+        return Equilibrium(False, -np.inf, np.zeros((0, 3)))
+    gravity = np.asarray(gravity, dtype=float)
+    weight = mass * float(np.linalg.norm(gravity))
+    generators = friction_pyramid(normals, mu, edges).reshape(-1, 3)  # (P * edges, 3)
+    arms = np.repeat(points - np.asarray(com, dtype=float), edges, axis=0)
+    # Units of weight for forces: equations are O(1) whatever the mass.
+    a_eq = np.vstack([generators.T, np.cross(arms, generators).T])  # (6, n)
+    b_eq = np.concatenate([-gravity / np.linalg.norm(gravity), np.zeros(3)])
+    n = len(generators)
+    a_eq = np.hstack([a_eq, np.zeros((6, 1))])
+    a_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]),        # t <= lambda_k
+                      np.concatenate([np.ones(n), [0.0]])[None, :]])     # sum lambda <= cap
+    b_ub = np.concatenate([np.zeros(n), [force_cap]])
+    cost = np.zeros(n + 1)
+    cost[-1] = -1.0
+    bounds = [(0.0, None)] * n + [(None, None)]
+    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
+    if result.status != 0:
+        return Equilibrium(False, -np.inf, np.zeros((count, 3)))
+    coefficients = result.x[:n]
+    forces = (coefficients[:, None] * generators).reshape(count, edges, 3).sum(axis=1) * weight
+    return Equilibrium(True, float(result.x[-1] * n), forces)
