@@ -27,3 +27,23 @@ def as_attrs(params: object, prefix: str) -> dict:
 @dataclass(frozen=True)
 class ClusterParams:
     """Region growing of planar clusters (see docs/clustering.md)."""
+
+
+@dataclass(frozen=True)
+class PlaceParams:
+    """The online placement planner (see docs/placement.md). Metres, radians."""
+
+    friction: float = 0.5              # Coulomb coefficient at every contact
+    friction_edges: int = 8            # generators of each linearised friction cone
+    contact_tolerance: float = 0.001   # a point within this of a surface touches it
+    placement_gap: float = 0.0001      # clearance left between touching planes (FCL sees no overlap)
+    max_support_tilt: float = 1.0472   # 60 deg: steeper environment clusters are walls, not supports
+    parallel_angle: float = 0.35       # ~20 deg: planes closer than this are not a second contact
+    rotations: int = 8                 # rotations about the support normal, from the aligned one
+    positions: int = 5                 # the point's projection plus a ring of positions-1 around it
+    position_spread: float = 0.01      # radius of that ring
+    min_robustness: float = 1e-4       # equilibrium LP margin below which a rest counts as marginal
+    force_cap: float = 4.0             # total normal force bound of the LP, in weights
+    duplicate_distance: float = 0.002  # poses closer than this and ...
+    duplicate_angle: float = 0.035     # ... this (2 deg) are one placement
+    coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane

@@ -95,3 +95,11 @@ def test_bar_leaning_on_wall_matches_the_ladder_problem(angle_deg):
     assert static_equilibrium(points, normals, com, MASS, mu=1.2 * mu_critical).feasible
     # Without the wall the bar falls whatever the friction.
     assert not static_equilibrium(points[:2], normals[:2], com, MASS, mu=2.0).feasible
+
+
+def test_inside_loops_honours_holes():
+    from dualarm_cli.geometry.support import inside_loops
+    outer = np.array([[0, 0], [4, 0], [4, 4], [0, 4]], dtype=float)
+    hole = np.array([[1, 1], [1, 3], [3, 3], [3, 1]], dtype=float)
+    points = np.array([[0.5, 0.5], [2, 2], [5, 2], [3.5, 2]])
+    assert inside_loops(points, [outer, hole]).tolist() == [True, False, False, True]

@@ -178,3 +178,21 @@ def static_equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray,
     coefficients = result.x[:n]
     forces = (coefficients[:, None] * generators).reshape(count, edges, 3).sum(axis=1) * weight
     return Equilibrium(True, float(result.x[-1] * n), forces)
+
+
+def inside_loops(points: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:
+    """Even-odd rule: which of ``points`` (P, 2) lie inside the region bounded by ``loops`` [(B, 2), ...].
+
+    Outer boundaries and holes alike are loops; a point inside a hole is outside.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    inside = np.zeros(len(points), dtype=bool)
+    x, y = points[:, 0:1], points[:, 1:2]
+    for loop in loops:
+        a = np.asarray(loop, dtype=float)
+        b = np.roll(a, -1, axis=0)
+        straddles = (a[None, :, 1] > y) != (b[None, :, 1] > y)
+        dy = np.where(b[:, 1] == a[:, 1], 1.0, b[:, 1] - a[:, 1])
+        x_cross = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / dy[None, :]
+        inside ^= (np.count_nonzero(straddles & (x < x_cross), axis=1) % 2).astype(bool)
+    return inside

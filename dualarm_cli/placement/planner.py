@@ -1,0 +1,211 @@
+"""The online object placement planner: stable rests of an object on an environment near a point.
+
+:func:`plan_place` follows Harada's Sec. II (see docs/placement.md): Contacting
+environment clusters near the point, paired with the object's support patches; the
+Convexity Test prunes pairs; each surviving pair is aligned plane to plane, turned
+about the normal and placed around the point, optionally slid against a second
+cluster; candidates are taken nearest first through the Contact Test (touching within
+a tolerance, FCL finds no overlap) and the Stability Test (friction-cone equilibrium
+LP) until ``top`` distinct placements are found.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..db.hdf5 import Database
+from ..errors import InputError, NoSolution
+from ..params import PlaceParams
+from ..poses import rotation_angle, transform_points
+from . import checks
+
+
+class Placement(NamedTuple):
+    """One stable placement (world frame, metres).
+
+    ``T_world_object`` ``(4, 4)``; ``distance`` from the query point to where the
+    centre of mass projects onto the supporting environment plane; ``object_cluster``
+    (-1: a hull facet spanning clusters) and ``env_cluster`` of the aligned pair;
+    ``contact_points`` ``(P, 3)``; ``stability_margin``: support-polygon margin of the
+    centre of mass seen along gravity (positive inside); ``robustness``: the equilibrium
+    LP's margin (see :class:`dualarm_cli.geometry.support.Equilibrium`).
+    """
+
+    T_world_object: np.ndarray
+    distance: float
+    object_cluster: int
+    env_cluster: int
+    contact_points: np.ndarray
+    stability_margin: float
+    robustness: float
+
+
+class PlaceCounts(NamedTuple):
+    """What each stage of the search kept and dropped.
+
+    ``env_clusters``: Contacting environment clusters within the radius; ``pairs``:
+    (object patch, supporting environment cluster) pairs; ``convexity_pruned``: pairs
+    the Convexity Test dropped; ``candidates``: poses generated from the others;
+    ``duplicates``: candidates equal (within tolerance) to one already judged;
+    ``no_contact`` and ``penetration``: rejected by the Contact Test (not touching the
+    support, or FCL finds an overlap); ``unstable``: rejected by the Stability Test;
+    ``accepted``; ``unevaluated``: left once ``top`` placements were found.
+    """
+
+    env_clusters: int
+    pairs: int
+    convexity_pruned: int
+    candidates: int
+    duplicates: int
+    no_contact: int
+    penetration: int
+    unstable: int
+    accepted: int
+    unevaluated: int
+
+
+class PlaceResult(NamedTuple):
+    """``placements`` best (nearest) first, and the search's ``counts``."""
+
+    placements: tuple
+    counts: PlaceCounts
+
+
+class _Candidate(NamedTuple):
+    distance: float
+    order: int
+    T_env_object: np.ndarray
+    object_patch: checks.Patch
+    env_patch: checks.Patch
+
+
+def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, point_env: np.ndarray,
+               top: int = 5, radius: float = 0.1, params: PlaceParams = PlaceParams(),
+               seed: int = 0) -> PlaceResult:
+    """Up to ``top`` stable placements of the object on the environment near ``point_env``.
+
+    ``point_env`` (3,) is in the environment mesh's frame and ``T_world_env`` places the
+    environment in the world (gravity is world -z). ``radius`` (m) bounds the distance
+    from the point to the environment clusters used. ``seed`` turns the ring of
+    positions sampled around the point. Raises :class:`NoSolution` when no Contacting
+    cluster is near the point or nothing rests stably there.
+    """
+    if top < 1:
+        raise InputError(f"--top {top}: must be at least 1")
+    if not np.isfinite(radius) or radius <= 0:
+        raise InputError(f"--radius {radius}: must be a positive number of metres")
+    if not object_db.mesh.mass > 0:
+        raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
+    point_env = np.asarray(point_env, dtype=float)
+    gravity_env = T_world_env[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+    com = np.asarray(object_db.mesh.com, dtype=float)
+    vertices = np.asarray(object_db.mesh.vertices, dtype=float)
+    body_radius = float(np.max(np.linalg.norm(vertices - com, axis=1)))
+
+    env_clusters = env_db.clusters
+    env_patches = checks.cluster_patches(env_clusters, np.arange(env_clusters.count))
+    distances = np.array([checks.patch_distance(p, point_env) for p in env_patches])
+    contacting = np.array([bool(env_clusters.contacting[p.cluster]) for p in env_patches], dtype=bool)
+    if not np.any(contacting):
+        raise NoSolution("the environment database has no Contacting cluster to place on")
+    near = contacting & (distances <= radius)
+    if not np.any(near):
+        nearest = float(np.min(distances[contacting]))
+        raise NoSolution(f"no Contacting cluster of the environment within --radius {radius:g} m of the point "
+                         f"{point_env.tolist()} (the nearest is {nearest:.3f} m away); move the point onto a "
+                         "surface or raise --radius")
+    walls = [p for p, ok in zip(env_patches, near) if ok]
+    supports = [p for p in walls if -(p.normal @ gravity_env) >= np.cos(params.max_support_tilt)]
+    if not supports:
+        raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
+                         f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
+    env_nearby = checks.patch_set([p for p, d in zip(env_patches, distances) if d <= radius + 2 * body_radius])
+    object_supports = checks.object_supports(vertices, object_db.mesh.faces, object_db.clusters, params)
+    object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
+                                      + [p for p in object_supports if p.cluster < 0])
+
+    candidates, pairs, pruned = [], 0, 0
+    phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    for env_patch in supports:
+        positions = _positions(env_patch, point_env, params, phase)
+        seconds = [w for w in walls if w.cluster != env_patch.cluster
+                   and abs(w.normal @ env_patch.normal) < np.cos(params.parallel_angle)]
+        for object_patch in object_supports:
+            pairs += 1
+            if not checks.convexity_test(object_patch, env_patch):
+                pruned += 1
+                continue
+            for k in range(params.rotations):
+                angle = 2.0 * np.pi * k / params.rotations
+                for position in positions:
+                    T = checks.aligned_pose(object_patch, env_patch, angle, position, com, params.placement_gap)
+                    poses = [T] + [checks.slide_to_second_contact(T, vertices, com, env_patch, w,
+                                                                  params.placement_gap, radius) for w in seconds]
+                    for T_env_object in poses:
+                        if T_env_object is not None:
+                            c = transform_points(T_env_object, com[None])[0]
+                            foot = c - env_patch.normal * (env_patch.normal @ c - env_patch.offset)
+                            candidates.append(_Candidate(float(np.linalg.norm(point_env - foot)), len(candidates),
+                                                         T_env_object, object_patch, env_patch))
+    candidates.sort(key=lambda c: (round(c.distance, 9), c.order))
+
+    env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
+    object_fcl = checks.bvh(vertices, object_db.mesh.faces)
+    judged: list[np.ndarray] = []
+    accepted: list[Placement] = []
+    tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
+    evaluated = 0
+    for candidate in candidates:
+        if len(accepted) == top:
+            break
+        evaluated += 1
+        T = candidate.T_env_object
+        if judged and _has_duplicate(T, np.array(judged), params):
+            tally["duplicates"] += 1
+            continue
+        judged.append(T)
+        contacts = checks.contact_points(T, vertices, object_patches, env_nearby, params.contact_tolerance)
+        if not np.any(contacts.env_cluster == candidate.env_patch.cluster):
+            tally["no_contact"] += 1
+            continue
+        if checks.collides(env_fcl, object_fcl, T):
+            tally["penetration"] += 1
+            continue
+        com_env = transform_points(T, com[None])[0]
+        verdict = checks.stability(contacts, com_env, object_db.mesh.mass, gravity_env, params)
+        if not verdict.stable:
+            tally["unstable"] += 1
+            continue
+        accepted.append(Placement(T_world_env @ T, candidate.distance, candidate.object_patch.cluster,
+                                  candidate.env_patch.cluster, transform_points(T_world_env, contacts.points),
+                                  verdict.margin, verdict.robustness))
+    counts = PlaceCounts(env_clusters=int(np.count_nonzero(near)), pairs=pairs, convexity_pruned=pruned,
+                         candidates=len(candidates), accepted=len(accepted),
+                         unevaluated=len(candidates) - evaluated, **tally)
+    if not accepted:
+        raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
+                         f"{pairs} cluster pairs ({pruned} pruned by the Convexity Test), {len(candidates)} "
+                         f"poses: {tally['no_contact']} not touching, {tally['penetration']} penetrating, "
+                         f"{tally['unstable']} unstable")
+    return PlaceResult(tuple(accepted), counts)
+
+
+def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlaceParams, phase: float) -> list:
+    """The point's projection onto the patch's plane and a ring of ``positions - 1`` around it."""
+    n = env_patch.normal
+    foot = point_env - n * (n @ point_env - env_patch.offset)
+    ring = max(params.positions - 1, 0)
+    d, e = env_patch.R_body_patch[:, 0], env_patch.R_body_patch[:, 1]
+    angles = phase + 2.0 * np.pi * np.arange(ring) / max(ring, 1)
+    return [foot] + [foot + params.position_spread * (np.cos(a) * d + np.sin(a) * e) for a in angles]
+
+
+def _has_duplicate(T: np.ndarray, others: np.ndarray, params: PlaceParams) -> bool:
+    """Is ``T`` (4, 4) within the duplicate tolerances of one of ``others`` (N, 4, 4)?"""
+    close = np.linalg.norm(others[:, :3, 3] - T[:3, 3], axis=1) <= params.duplicate_distance
+    if not np.any(close):
+        return False
+    relative = np.einsum("nji,jk->nik", others[close, :3, :3], T[:3, :3])
+    return bool(np.any(rotation_angle(relative) <= params.duplicate_angle))
