@@ -98,6 +98,50 @@ def inspect_db(database, as_json) -> None:
     click.echo(json.dumps(summary.as_dict()) if as_json else summary.text())
 
 
+@cli.command("plan-place")
+@click.option("--object-db", required=True, type=_PATH, metavar="DB.h5", help="Object database (from build-db --object).")
+@click.option("--env-db", required=True, type=_PATH, metavar="ENV.h5",
+              help="Environment database (from build-db --environment).")
+@click.option("--point", required=True, metavar="X,Y,Z",
+              help="Where to put the object, in the environment mesh's frame (m).")
+@click.option("--env-pose", default=None, metavar="POSE",
+              help="Pose of the environment in the world: pose JSON or x,y,z,qx,qy,qz,qw  [default: identity]")
+@click.option("--top", default=5, show_default=True, type=int, help="How many placements to print, nearest first.")
+@click.option("--radius", default=0.1, show_default=True, type=float,
+              help="Use environment clusters within this distance (m) of the point.")
+@click.option("--friction", default=None, type=float, metavar="MU",
+              help="Coulomb friction coefficient at the contacts  [default: 0.5]")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the positions sampled around the point.")
+@click.option("--verbose", is_flag=True, help="Print how many candidates each test pruned to stderr.")
+def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, seed, verbose) -> None:
+    """Stable poses of the object resting on the environment near a point (JSON Lines, nearest first).
+
+    \b
+    dualarm plan-place --object-db databases/bar.h5 --env-db databases/tray.h5 --point 0,0,0.01
+    """
+    from dataclasses import replace
+
+    import numpy as np
+
+    from .db.hdf5 import read_database
+    from .params import PlaceParams
+    from .placement.planner import plan_place
+    from .poses import parse_point, parse_pose, pose_to_json
+
+    params = PlaceParams() if friction is None else replace(PlaceParams(), friction=friction)
+    T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
+    result = plan_place(read_database(object_db, "object"), read_database(env_db, "environment"), T_world_env,
+                        parse_point(point, "--point"), top=top, radius=radius, params=params, seed=seed)
+    for p in result.placements:
+        click.echo(json.dumps({"pose": pose_to_json(p.T_world_object), "distance": round(p.distance, 6),
+                               "object_cluster": p.object_cluster, "env_cluster": p.env_cluster,
+                               "contact_points": np.round(p.contact_points, 6).tolist(),
+                               "stability_margin": round(p.stability_margin, 6),
+                               "robustness": round(p.robustness, 6)}))
+    if verbose:
+        click.echo("Counts: " + ", ".join(f"{k} {v}" for k, v in result.counts._asdict().items()), err=True)
+
+
 def main() -> None:
     """Console entry point: runs the CLI and maps errors to exit codes (1 no plan, 2 bad input)."""
     try:

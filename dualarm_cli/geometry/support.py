@@ -132,10 +132,12 @@ def friction_pyramid(normals: np.ndarray, mu: float, edges: int) -> np.ndarray:
     """
     normals = np.asarray(normals, dtype=float)
     normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    bases = np.stack([plane_basis(n) for n in normals])           # (P, 2, 3)
+    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    u = np.cross(helper, normals)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    v = np.cross(normals, u)
     angles = 2.0 * np.pi * np.arange(edges) / edges
-    tangents = (np.cos(angles)[None, :, None] * bases[:, None, 0, :]
-                + np.sin(angles)[None, :, None] * bases[:, None, 1, :])  # (P, edges, 3)
+    tangents = np.cos(angles)[None, :, None] * u[:, None, :] + np.sin(angles)[None, :, None] * v[:, None, :]
     return normals[:, None, :] + mu * tangents
 
 

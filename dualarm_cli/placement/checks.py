@@ -4,7 +4,7 @@
   area at all? Decided from their Convexity tags and areas, before any collision query.
 - The Contact Test: :func:`contact_points` (which points of the object touch which
   environment surfaces, within a tolerance) and :func:`collides` (FCL: does the
-  placed object overlap the environment). :func:`slide_to_second_contact` moves an
+  placed object overlap the environment). `second_contact_slides` moves an
   object along its support until it rests against a second cluster.
 - The Stability Test: :func:`stability`, the friction-cone equilibrium LP of
   :mod:`dualarm_cli.geometry.support` on the contacts, plus the support-polygon margin.
@@ -167,30 +167,33 @@ def aligned_pose(object_patch: Patch, env_patch: Patch, angle: float, point_env:
     return T
 
 
-def slide_to_second_contact(T_env_object: np.ndarray, vertices: np.ndarray, com_object: np.ndarray,
-                            support: Patch, second: Patch, gap: float, max_slide: float) -> np.ndarray | None:
-    """Slide the object along ``support``'s plane until it rests ``gap`` off ``second``'s plane.
+def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, com_object: np.ndarray,
+                          support: Patch, seconds: list[Patch], gap: float, max_slide: float) -> list[np.ndarray]:
+    """Slide the object along ``support``'s plane until it rests ``gap`` off each of ``seconds``' planes.
 
-    Moves towards ``second`` if the object is clear of it, away if it overlaps it.
-    None when the planes are parallel, the centre of mass is behind ``second`` (it is the
-    far side of a wall) or the slide would exceed ``max_slide`` (m).
+    ``hull_vertices`` (H, 3): the object's convex-hull vertices (object frame). Moves
+    towards a second plane if the object is clear of it, away if it overlaps it. A
+    second plane gives no pose when it is parallel to the support, when the centre of
+    mass is behind it (the far side of a wall) or when the slide would exceed
+    ``max_slide`` (m). Returns the slid ``T_env_object`` poses.
     """
-    n_support, n_second = support.normal, second.normal
-    toward = -(n_second - (n_second @ n_support) * n_support)
-    reach = float(np.linalg.norm(toward))
-    if reach < 1e-6:
-        return None
-    toward /= reach
-    com = transform_points(T_env_object, com_object[None])[0]
-    if n_second @ com - second.offset <= 0:
-        return None
-    clearance = float(np.min(transform_points(T_env_object, vertices) @ n_second)) - second.offset
-    shift = (clearance - gap) / reach
-    if abs(shift) > max_slide:
-        return None
-    T = T_env_object.copy()
-    T[:3, 3] += shift * toward
-    return T
+    if not seconds:
+        return []
+    n_support = support.normal
+    normals = np.array([w.normal for w in seconds])                          # (W, 3)
+    offsets = np.array([w.offset for w in seconds])
+    toward = -(normals - np.outer(normals @ n_support, n_support))
+    reach = np.linalg.norm(toward, axis=1)
+    com = T_env_object[:3, :3] @ com_object + T_env_object[:3, 3]
+    clearance = np.min(transform_points(T_env_object, hull_vertices) @ normals.T, axis=0) - offsets
+    shift = (clearance - gap) / np.maximum(reach, 1e-12)
+    ok = (reach > 1e-6) & (normals @ com - offsets > 0) & (np.abs(shift) <= max_slide)
+    poses = []
+    for w in np.flatnonzero(ok):
+        T = T_env_object.copy()
+        T[:3, 3] += shift[w] * toward[w] / reach[w]
+        poses.append(T)
+    return poses
 
 
 class Contacts(NamedTuple):

@@ -14,6 +14,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+import trimesh
 
 from ..db.hdf5 import Database
 from ..errors import InputError, NoSolution
@@ -96,6 +97,8 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         raise InputError(f"--top {top}: must be at least 1")
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"--radius {radius}: must be a positive number of metres")
+    if not (np.isfinite(params.friction) and params.friction >= 0):
+        raise InputError(f"--friction {params.friction}: must be a finite coefficient >= 0")
     if not object_db.mesh.mass > 0:
         raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
     point_env = np.asarray(point_env, dtype=float)
@@ -103,6 +106,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     com = np.asarray(object_db.mesh.com, dtype=float)
     vertices = np.asarray(object_db.mesh.vertices, dtype=float)
     body_radius = float(np.max(np.linalg.norm(vertices - com, axis=1)))
+    hull_vertices = np.asarray(trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull.vertices)
 
     env_clusters = env_db.clusters
     env_patches = checks.cluster_patches(env_clusters, np.arange(env_clusters.count))
@@ -141,14 +145,13 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
                 angle = 2.0 * np.pi * k / params.rotations
                 for position in positions:
                     T = checks.aligned_pose(object_patch, env_patch, angle, position, com, params.placement_gap)
-                    poses = [T] + [checks.slide_to_second_contact(T, vertices, com, env_patch, w,
-                                                                  params.placement_gap, radius) for w in seconds]
+                    poses = [T] + checks.second_contact_slides(T, hull_vertices, com, env_patch, seconds,
+                                                               params.placement_gap, radius)
                     for T_env_object in poses:
-                        if T_env_object is not None:
-                            c = transform_points(T_env_object, com[None])[0]
-                            foot = c - env_patch.normal * (env_patch.normal @ c - env_patch.offset)
-                            candidates.append(_Candidate(float(np.linalg.norm(point_env - foot)), len(candidates),
-                                                         T_env_object, object_patch, env_patch))
+                        c = T_env_object[:3, :3] @ com + T_env_object[:3, 3]
+                        foot = c - env_patch.normal * (env_patch.normal @ c - env_patch.offset)
+                        candidates.append(_Candidate(float(np.linalg.norm(point_env - foot)), len(candidates),
+                                                     T_env_object, object_patch, env_patch))
     candidates.sort(key=lambda c: (round(c.distance, 9), c.order))
 
     env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
@@ -166,12 +169,12 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
             tally["duplicates"] += 1
             continue
         judged.append(T)
+        if checks.collides(env_fcl, object_fcl, T):
+            tally["penetration"] += 1
+            continue
         contacts = checks.contact_points(T, vertices, object_patches, env_nearby, params.contact_tolerance)
         if not np.any(contacts.env_cluster == candidate.env_patch.cluster):
             tally["no_contact"] += 1
-            continue
-        if checks.collides(env_fcl, object_fcl, T):
-            tally["penetration"] += 1
             continue
         com_env = transform_points(T, com[None])[0]
         verdict = checks.stability(contacts, com_env, object_db.mesh.mass, gravity_env, params)
