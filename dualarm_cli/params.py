@@ -57,8 +57,8 @@ class PlaceParams:
     rotations: int = 8                 # rotations about the support normal, from the aligned one
     positions: int = 5                 # the point's projection plus a ring of positions-1 around it
     position_spread: float = 0.01      # radius of that ring
-    min_robustness: float = 1e-4       # equilibrium LP margin below which a rest counts as marginal
+    min_robustness: float = 0.0        # equilibrium LP margin required (0: any equilibrium, as trimesh counts)
     force_cap: float = 4.0             # total normal force bound of the LP, in weights
-    duplicate_distance: float = 0.002  # poses closer than this and ...
-    duplicate_angle: float = 0.035     # ... this (2 deg) are one placement
+    duplicate_distance: float = 0.001  # poses closer than this and ...
+    duplicate_angle: float = 0.0175    # ... this (1 deg) are one placement
     coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane

@@ -322,4 +322,5 @@ def stability(contacts: Contacts, com_env: np.ndarray, mass: float, gravity_env:
     eq = static_equilibrium(contacts.points, contacts.normals, com_env, mass, params.friction,
                             params.friction_edges, gravity=9.80665 * np.asarray(gravity_env),
                             force_cap=params.force_cap)
-    return Stability(eq.feasible and eq.robustness >= params.min_robustness, eq.robustness, margin)
+    # The tolerance absorbs LP round-off: a centre of mass exactly above an edge is in equilibrium.
+    return Stability(eq.feasible and eq.robustness >= params.min_robustness - 1e-9, eq.robustness, margin)

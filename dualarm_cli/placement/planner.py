@@ -49,7 +49,7 @@ class PlaceCounts(NamedTuple):
     ``env_clusters``: Contacting environment clusters within the radius; ``pairs``:
     (object patch, supporting environment cluster) pairs; ``convexity_pruned``: pairs
     the Convexity Test dropped; ``candidates``: poses generated from the others;
-    ``duplicates``: candidates equal (within tolerance) to one already judged;
+    ``duplicates``: candidates equal (within tolerance) to one already accepted;
     ``no_contact`` and ``penetration``: rejected by the Contact Test (not touching the
     support, or FCL finds an overlap); ``unstable``: rejected by the Stability Test;
     ``accepted``; ``unevaluated``: left once ``top`` placements were found.
@@ -156,7 +156,6 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
 
     env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
     object_fcl = checks.bvh(vertices, object_db.mesh.faces)
-    judged: list[np.ndarray] = []
     accepted: list[Placement] = []
     tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
     evaluated = 0
@@ -165,10 +164,9 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
             break
         evaluated += 1
         T = candidate.T_env_object
-        if judged and _has_duplicate(T, np.array(judged), params):
+        if accepted and _has_duplicate(T, np.array([a.T_world_object for a in accepted]), params, T_world_env):
             tally["duplicates"] += 1
             continue
-        judged.append(T)
         if checks.collides(env_fcl, object_fcl, T):
             tally["penetration"] += 1
             continue
@@ -205,8 +203,10 @@ def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlacePara
     return [foot] + [foot + params.position_spread * (np.cos(a) * d + np.sin(a) * e) for a in angles]
 
 
-def _has_duplicate(T: np.ndarray, others: np.ndarray, params: PlaceParams) -> bool:
-    """Is ``T`` (4, 4) within the duplicate tolerances of one of ``others`` (N, 4, 4)?"""
+def _has_duplicate(T_env_object: np.ndarray, others: np.ndarray, params: PlaceParams,
+                   T_world_env: np.ndarray) -> bool:
+    """Is ``T_env_object`` within the duplicate tolerances of one of ``others`` (N, 4, 4), ``T_world_object``?"""
+    T = T_world_env @ T_env_object
     close = np.linalg.norm(others[:, :3, 3] - T[:3, 3], axis=1) <= params.duplicate_distance
     if not np.any(close):
         return False

@@ -1,0 +1,235 @@
+"""The placement planner on the shipped parts and fixtures: physical invariants of every answer."""
+
+from dataclasses import replace
+from functools import lru_cache
+from pathlib import Path
+
+import fcl
+import numpy as np
+import pytest
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from dualarm_cli.builder import build_environment_database, build_object_database
+from dualarm_cli.errors import NoSolution
+from dualarm_cli.geometry.support import static_equilibrium, support_margin
+from dualarm_cli.io.meshes import load_mesh
+from dualarm_cli.io.robotfile import load_robot_spec
+from dualarm_cli.params import PlaceParams
+from dualarm_cli.placement.checks import bvh
+from dualarm_cli.placement.planner import plan_place
+from dualarm_cli.poses import rotation_angle
+
+ROOT = Path(__file__).resolve().parents[1]
+PARTS = sorted(p.stem for p in (ROOT / "objects").glob("*.stl"))
+TOL = 1e-3
+UP = np.array([0.0, 0.0, 1.0])
+
+
+@lru_cache(maxsize=None)
+def object_db(name):
+    return build_object_database(load_mesh(ROOT / "objects" / f"{name}.stl"), load_robot_spec("baxter"))
+
+
+@lru_cache(maxsize=None)
+def env_db(name, path=None):
+    mesh = load_mesh(path or ROOT / "objects" / "fixtures" / f"{name}.stl", max_extent=10.0)
+    return build_environment_database(mesh)
+
+
+def world_vertices(db, T):
+    return db.mesh.vertices @ T[:3, :3].T + T[:3, 3]
+
+
+def surface_distance(triangles, points):
+    """Distance (m) from each of ``points`` (P, 3) to the nearest of ``triangles`` (F, 3, 3)."""
+    return np.array([np.min(np.linalg.norm(trimesh.triangles.closest_point(triangles, np.tile(p, (len(triangles), 1)))
+                                           - p, axis=1)) for p in points])
+
+
+def env_contact_normals(env, T_world_env, point):
+    """Normals (world) of every environment face that ``point`` lies on (within TOL, inside the triangle)."""
+    triangles = world_vertices(env, T_world_env)[env.mesh.faces]
+    normals = trimesh.triangles.normals(triangles)[0]
+    closest = trimesh.triangles.closest_point(triangles, np.tile(point, (len(triangles), 1)))
+    on = np.linalg.norm(closest - point, axis=1) <= TOL
+    unique = []
+    for n in normals[on]:
+        if not any(n @ u > 0.999 for u in unique):
+            unique.append(n)
+    return unique
+
+
+def assert_valid(placement, obj, env, T_world_env=np.eye(4), mu=0.5):
+    """The invariants every returned placement must satisfy, checked independently of the planner."""
+    T = placement.T_world_object
+    env_fcl, obj_fcl = bvh(world_vertices(env, T_world_env), env.mesh.faces), bvh(obj.mesh.vertices, obj.mesh.faces)
+    obj_fcl.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+    collision = fcl.CollisionResult()
+    fcl.collide(env_fcl, obj_fcl, fcl.CollisionRequest(num_max_contacts=100, enable_contact=True), collision)
+    depth = max([c.penetration_depth for c in collision.contacts], default=0.0)
+    assert depth <= TOL, f"penetrates {depth * 1000:.2f} mm"
+    distance = fcl.DistanceResult()
+    gap = fcl.distance(env_fcl, obj_fcl, fcl.DistanceRequest(), distance)
+    assert gap <= TOL, f"floats {gap * 1000:.2f} mm above the environment"
+    # Every contact point is on both surfaces.
+    points = placement.contact_points
+    assert len(points) >= 3
+    for triangles in (world_vertices(obj, T)[obj.mesh.faces], world_vertices(env, T_world_env)[env.mesh.faces]):
+        assert np.max(surface_distance(triangles, points)) <= TOL
+    # Equilibrium with the environment's own face normals at the contacts.
+    com = T[:3, :3] @ obj.mesh.com + T[:3, 3]
+    pts, nrm = [], []
+    for p in points:
+        for n in env_contact_normals(env, T_world_env, p):
+            pts.append(p)
+            nrm.append(n)
+    assert static_equilibrium(np.array(pts), np.array(nrm), com, obj.mesh.mass, mu).feasible
+    # The reported margin is the support-polygon margin of the contact points seen from above.
+    assert placement.stability_margin == pytest.approx(support_margin(points, com).margin, abs=1e-6)
+    if np.all(np.array(nrm) @ UP > 0.9999):  # flat support: the centre of mass is inside the polygon
+        assert placement.stability_margin >= -1e-9
+
+
+def support_normals(transforms):
+    """Unit normals (object frame) of the face each ``T_plane_object`` (N, 4, 4) rests on."""
+    return [T[:3, :3].T @ -UP for T in transforms]
+
+
+def same_directions(a, b, angle=0.02):
+    return all(any(x @ y > np.cos(angle) for y in b) for x in a) and all(any(x @ y > np.cos(angle) for y in a) for x in b)
+
+
+@pytest.mark.parametrize("part", PARTS)
+def test_rest_orientations_on_a_table_match_trimesh(part):
+    obj, table = object_db(part), env_db("table")
+    params = replace(PlaceParams(), rotations=1, positions=1)
+    result = plan_place(obj, table, np.eye(4), np.zeros(3), top=10_000, radius=0.05, params=params)
+    mesh = trimesh.Trimesh(obj.mesh.vertices, obj.mesh.faces, process=False)
+    transforms, probabilities = trimesh.poses.compute_stable_poses(mesh, center_mass=obj.mesh.com)
+    expected = support_normals(transforms[probabilities > 0])
+    found = support_normals([p.T_world_object for p in result.placements])
+    assert same_directions(found, expected), (len(found), len(expected))
+    for p in result.placements[:3]:
+        assert_valid(p, obj, table)
+
+
+def test_part_in_tray_rests_on_its_floor_inside_the_walls():
+    obj, tray = object_db("bar"), env_db("tray")
+    result = plan_place(obj, tray, np.eye(4), np.array([0.03, 0.02, 0.01]), top=5)
+    for p in result.placements:
+        assert_valid(p, obj, tray)
+        assert np.allclose(p.contact_points[:, 2], 0.01, atol=TOL)          # on the floor
+        v = world_vertices(obj, p.T_world_object)
+        assert np.all(np.abs(v[:, 0]) <= 0.1 + TOL) and np.all(np.abs(v[:, 1]) <= 0.075 + TOL)
+        assert v[:, 2].min() >= 0.01 - TOL
+
+
+def groove_face_ids(env):
+    normals = env.clusters.normal
+    return {int(c) for c in np.flatnonzero(np.abs(np.abs(normals[:, 1]) - np.sqrt(0.5)) < 1e-3)}
+
+
+def touched_clusters(env, placement, T_world_env=np.eye(4)):
+    """Environment clusters whose face some contact point lies on."""
+    triangles = world_vertices(env, T_world_env)[env.mesh.faces]
+    out = set()
+    for p in placement.contact_points:
+        d = np.linalg.norm(trimesh.triangles.closest_point(triangles, np.tile(p, (len(triangles), 1))) - p, axis=1)
+        out |= {int(env.clusters.face_cluster[f]) for f in np.flatnonzero(d <= TOL)}
+    return out
+
+
+def test_hex_prism_lies_in_the_v_groove_touching_both_faces():
+    obj, groove = object_db("hex_prism"), env_db("v_groove")
+    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=3)
+    best = result.placements[0]
+    assert groove_face_ids(groove) <= touched_clusters(groove, best)
+    axis = best.T_world_object[:3, 2]                                        # the prism's axis
+    assert abs(axis[0]) > 0.999                                              # along the groove
+    for p in result.placements:
+        assert_valid(p, obj, groove)
+
+
+def test_square_bar_lies_flush_in_the_v_groove_even_without_friction():
+    obj, groove = object_db("square_bar"), env_db("v_groove")
+    params = replace(PlaceParams(), friction=0.0)
+    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=3, params=params)
+    best = result.placements[0]
+    faces = groove_face_ids(groove)
+    triangles = groove.mesh.vertices[groove.mesh.faces]
+    for face in faces:                                                       # flush: 4 corners on each face
+        on = [p for p in best.contact_points
+              if any(np.linalg.norm(trimesh.triangles.closest_point(triangles[groove.clusters.face_cluster == face],
+                                                                    np.tile(p, (2, 1))) - p, axis=1) <= TOL)]
+        assert len(on) >= 4
+    for p in result.placements:
+        assert_valid(p, obj, groove, mu=0.0)
+
+
+def test_thin_part_stands_upright_in_the_slot_held_by_floor_and_walls():
+    obj, slot = object_db("bar"), env_db("slot_holder")
+    result = plan_place(obj, slot, np.eye(4), np.array([0.0, 0.0, 0.01]), top=10)
+    walls_touched = False
+    for p in result.placements:
+        assert_valid(p, obj, slot)
+        assert abs(p.T_world_object[:3, 0] @ UP) > 0.999                     # the 10 cm axis stands upright
+        v = world_vertices(obj, p.T_world_object)
+        assert v[:, 2].min() == pytest.approx(0.01, abs=TOL)                 # on the pocket's floor
+        assert np.all(np.abs(v[:, 0]) <= 0.022 + TOL) and np.all(np.abs(v[:, 1]) <= 0.012 + TOL)
+        touched = touched_clusters(slot, p)
+        walls_touched |= any(abs(slot.clusters.normal[c] @ UP) < 0.01 for c in touched)
+    assert walls_touched
+
+
+def test_part_rests_against_the_shelf_back_wall_when_the_point_is_near_it():
+    obj, shelf = object_db("bar"), env_db("shelf")
+    result = plan_place(obj, shelf, np.eye(4), np.array([0.077, 0.0, 0.1]), top=3)
+    for p in result.placements:
+        assert_valid(p, obj, shelf)
+        assert np.any(np.abs(p.contact_points[:, 0] - 0.08) <= TOL)          # on the back wall's face
+        assert np.any(np.abs(p.contact_points[:, 2] - 0.1) <= TOL)           # and on the shelf top
+
+
+def matching(a, b):
+    return (np.linalg.norm(a[:3, 3] - b[:3, 3]) < 1e-6) and rotation_angle(a[:3, :3].T @ b[:3, :3]) < 1e-6
+
+
+@pytest.mark.parametrize("how", ["env_pose", "mesh"])
+def test_rotating_environment_and_point_rotates_the_answers(how, tmp_path):
+    obj = object_db("bar")
+    T_rot = np.eye(4)
+    T_rot[:3, :3] = Rotation.from_euler("z", 30, degrees=True).as_matrix()
+    T_rot[:3, 3] = [0.3, -0.2, 0.05]
+    point = np.array([0.0713, 0.0527, 0.01])                                 # near a tray corner
+    params = replace(PlaceParams(), rotations=4, positions=3)
+    tray = env_db("tray")
+    before = plan_place(obj, tray, np.eye(4), point, top=1000, params=params)
+    if how == "env_pose":
+        after = plan_place(obj, tray, T_rot, point, top=1000, params=params)
+    else:
+        mesh = trimesh.load(ROOT / "objects" / "fixtures" / "tray.stl", force="mesh")
+        mesh.apply_transform(T_rot)
+        mesh.export(tmp_path / "tray_rotated.stl")
+        after = plan_place(obj, env_db("tray_rotated", tmp_path / "tray_rotated.stl"), np.eye(4),
+                           T_rot[:3, :3] @ point + T_rot[:3, 3], top=1000, params=params)
+    assert len(before.placements) == len(after.placements) > 4
+    for p in before.placements:
+        rotated = T_rot @ p.T_world_object
+        twin = [q for q in after.placements if np.linalg.norm(q.T_world_object[:3, 3] - rotated[:3, 3]) < 1e-5
+                and rotation_angle(q.T_world_object[:3, :3].T @ rotated[:3, :3]) < 1e-5]
+        assert twin and twin[0].distance == pytest.approx(p.distance, abs=1e-6)
+
+
+def test_far_point_has_no_solution_and_says_why():
+    with pytest.raises(NoSolution, match="--radius"):
+        plan_place(object_db("bar"), env_db("tray"), np.eye(4), np.array([0.0, 0.0, 0.5]), radius=0.1)
+
+
+def test_convexity_test_prunes_pairs_before_collision_queries():
+    """The slot's pocket floor is concave and small: only faces that fit in it pair with it."""
+    slot = plan_place(object_db("bar"), env_db("slot_holder"), np.eye(4), np.array([0.0, 0.0, 0.01]), top=1)
+    assert slot.counts.convexity_pruned == 4                 # the bar's four long faces
+    assert abs(slot.placements[0].T_world_object[:3, 0] @ UP) > 0.999
+    with pytest.raises(NoSolution, match=r"6 cluster pairs \(6 pruned by the Convexity Test\), 0 poses"):
+        plan_place(object_db("wide_block"), env_db("slot_holder"), np.eye(4), np.array([0.0, 0.0, 0.01]), radius=0.02)
