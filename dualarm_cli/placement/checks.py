@@ -147,53 +147,57 @@ def convexity_test(object_patch: Patch, env_patch: Patch) -> bool:
     return True
 
 
-def aligned_pose(object_patch: Patch, env_patch: Patch, angle: float, point_env: np.ndarray,
-                 com_object: np.ndarray, gap: float) -> np.ndarray:
-    """``T_env_object`` with the object patch facing the environment patch ``gap`` above it.
+def aligned_poses(object_patch: Patch, env_patch: Patch, angles: np.ndarray, points_env: np.ndarray,
+                  com_object: np.ndarray, gap: float) -> np.ndarray:
+    """Poses ``T_env_object`` ``(A * P, 4, 4)`` with the object patch facing the environment patch ``gap`` above it.
 
-    The object patch's ``d`` axis is turned by ``angle`` (rad) from the environment
-    patch's ``d`` axis about its normal, and the centre of mass projects onto the
-    environment plane at ``point_env``'s projection.
+    For each of ``angles`` (A,) (rad: the object patch's ``d`` axis turned from the
+    environment patch's ``d`` axis about its normal) and each of ``points_env`` (P, 3)
+    (the centre of mass projects onto the environment plane at the point's projection);
+    angle-major order.
     """
     d_env, e_env, n_env = env_patch.R_body_patch.T
-    d = np.cos(angle) * d_env + np.sin(angle) * e_env
-    target = np.column_stack([d, np.cross(-n_env, d), -n_env])
+    d = np.cos(angles)[:, None] * d_env + np.sin(angles)[:, None] * e_env          # (A, 3)
+    target = np.stack([d, np.cross(-n_env, d), np.tile(-n_env, (len(angles), 1))], axis=2)  # (A, 3, 3)
     R_env_object = target @ object_patch.R_body_patch.T
     in_plane = np.eye(3) - np.outer(n_env, n_env)
-    t = in_plane @ (point_env - R_env_object @ com_object) + n_env * (env_patch.offset + gap
-                                                                       + object_patch.offset)
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R_env_object, t
-    return T
+    lift = n_env * (env_patch.offset + gap + object_patch.offset)
+    offsets = (points_env[None, :, :] - (R_env_object @ com_object)[:, None, :]) @ in_plane + lift  # (A, P, 3)
+    T = np.zeros((len(angles), len(points_env), 4, 4))
+    T[:, :, :3, :3] = R_env_object[:, None]
+    T[:, :, :3, 3] = offsets
+    T[:, :, 3, 3] = 1.0
+    return T.reshape(-1, 4, 4)
 
 
 def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, com_object: np.ndarray,
-                          support: Patch, seconds: list[Patch], gap: float, max_slide: float) -> list[np.ndarray]:
-    """Slide the object along ``support``'s plane until it rests ``gap`` off each of ``seconds``' planes.
+                          support: Patch, seconds: list[Patch], gap: float, max_slide: float) -> np.ndarray:
+    """Slide each pose ``T_env_object`` (N, 4, 4) along ``support``'s plane until the object rests
+    ``gap`` off each of ``seconds``' planes; returns the slid poses ``(M, 4, 4)``.
 
-    ``hull_vertices`` (H, 3): the object's convex-hull vertices (object frame). Moves
-    towards a second plane if the object is clear of it, away if it overlaps it. A
+    ``hull_vertices`` (H, 3): the object's convex-hull vertices (object frame). A pose
+    moves towards a second plane if the object is clear of it, away if it overlaps it. A
     second plane gives no pose when it is parallel to the support, when the centre of
     mass is behind it (the far side of a wall) or when the slide would exceed
-    ``max_slide`` (m). Returns the slid ``T_env_object`` poses.
+    ``max_slide`` (m).
     """
     if not seconds:
-        return []
+        return np.zeros((0, 4, 4))
     n_support = support.normal
     normals = np.array([w.normal for w in seconds])                          # (W, 3)
     offsets = np.array([w.offset for w in seconds])
     toward = -(normals - np.outer(normals @ n_support, n_support))
     reach = np.linalg.norm(toward, axis=1)
-    com = T_env_object[:3, :3] @ com_object + T_env_object[:3, 3]
-    clearance = np.min(transform_points(T_env_object, hull_vertices) @ normals.T, axis=0) - offsets
+    R, t = T_env_object[:, :3, :3], T_env_object[:, :3, 3]
+    com = R @ com_object + t                                                 # (N, 3)
+    hull = np.einsum("nij,hj->nhi", R, hull_vertices) + t[:, None, :]        # (N, H, 3)
+    clearance = np.min(hull @ normals.T, axis=1) - offsets                   # (N, W)
     shift = (clearance - gap) / np.maximum(reach, 1e-12)
-    ok = (reach > 1e-6) & (normals @ com - offsets > 0) & (np.abs(shift) <= max_slide)
-    poses = []
-    for w in np.flatnonzero(ok):
-        T = T_env_object.copy()
-        T[:3, 3] += shift[w] * toward[w] / reach[w]
-        poses.append(T)
-    return poses
+    ok = (reach > 1e-6) & (com @ normals.T - offsets > 0) & (np.abs(shift) <= max_slide)
+    pose, wall = np.nonzero(ok)
+    slid = T_env_object[pose].copy()
+    slid[:, :3, 3] += shift[pose, wall][:, None] * (toward / np.maximum(reach, 1e-12)[:, None])[wall]
+    return slid
 
 
 class Contacts(NamedTuple):

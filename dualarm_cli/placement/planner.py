@@ -74,14 +74,6 @@ class PlaceResult(NamedTuple):
     counts: PlaceCounts
 
 
-class _Candidate(NamedTuple):
-    distance: float
-    order: int
-    T_env_object: np.ndarray
-    object_patch: checks.Patch
-    env_patch: checks.Patch
-
-
 def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, point_env: np.ndarray,
                top: int = 5, radius: float = 0.1, params: PlaceParams = PlaceParams(),
                seed: int = 0) -> PlaceResult:
@@ -130,40 +122,42 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
                                       + [p for p in object_supports if p.cluster < 0])
 
-    candidates, pairs, pruned = [], 0, 0
+    poses, distances, pair_of, pairs, pruned = [], [], [], [], 0
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    angles = 2.0 * np.pi * np.arange(params.rotations) / params.rotations
     for env_patch in supports:
         positions = _positions(env_patch, point_env, params, phase)
         seconds = [w for w in walls if w.cluster != env_patch.cluster
                    and abs(w.normal @ env_patch.normal) < np.cos(params.parallel_angle)]
         for object_patch in object_supports:
-            pairs += 1
+            pairs.append((object_patch, env_patch))
             if not checks.convexity_test(object_patch, env_patch):
                 pruned += 1
                 continue
-            for k in range(params.rotations):
-                angle = 2.0 * np.pi * k / params.rotations
-                for position in positions:
-                    T = checks.aligned_pose(object_patch, env_patch, angle, position, com, params.placement_gap)
-                    poses = [T] + checks.second_contact_slides(T, hull_vertices, com, env_patch, seconds,
-                                                               params.placement_gap, radius)
-                    for T_env_object in poses:
-                        c = T_env_object[:3, :3] @ com + T_env_object[:3, 3]
-                        foot = c - env_patch.normal * (env_patch.normal @ c - env_patch.offset)
-                        candidates.append(_Candidate(float(np.linalg.norm(point_env - foot)), len(candidates),
-                                                     T_env_object, object_patch, env_patch))
-    candidates.sort(key=lambda c: (round(c.distance, 9), c.order))
+            aligned = checks.aligned_poses(object_patch, env_patch, angles, positions, com, params.placement_gap)
+            both = np.concatenate([aligned, checks.second_contact_slides(aligned, hull_vertices, com, env_patch,
+                                                                         seconds, params.placement_gap, radius)])
+            c = both[:, :3, :3] @ com + both[:, :3, 3]
+            foot = c - np.outer(c @ env_patch.normal - env_patch.offset, env_patch.normal)
+            poses.append(both)
+            distances.append(np.linalg.norm(foot - point_env, axis=1))
+            pair_of.append(np.full(len(both), len(pairs) - 1))
+    poses = np.concatenate(poses) if poses else np.zeros((0, 4, 4))
+    distances = np.concatenate(distances) if distances else np.zeros(0)
+    pair_of = np.concatenate(pair_of) if pair_of else np.zeros(0, dtype=int)
+    order = np.lexsort((np.arange(len(distances)), np.round(distances, 9)))
 
     env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
     object_fcl = checks.bvh(vertices, object_db.mesh.faces)
     accepted: list[Placement] = []
     tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
     evaluated = 0
-    for candidate in candidates:
+    for i in order:
         if len(accepted) == top:
             break
         evaluated += 1
-        T = candidate.T_env_object
+        T = poses[i]
+        object_patch, env_patch = pairs[pair_of[i]]
         if accepted and _has_duplicate(T, np.array([a.T_world_object for a in accepted]), params, T_world_env):
             tally["duplicates"] += 1
             continue
@@ -171,7 +165,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
             tally["penetration"] += 1
             continue
         contacts = checks.contact_points(T, vertices, object_patches, env_nearby, params.contact_tolerance)
-        if not np.any(contacts.env_cluster == candidate.env_patch.cluster):
+        if not np.any(contacts.env_cluster == env_patch.cluster):
             tally["no_contact"] += 1
             continue
         com_env = transform_points(T, com[None])[0]
@@ -179,28 +173,27 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         if not verdict.stable:
             tally["unstable"] += 1
             continue
-        accepted.append(Placement(T_world_env @ T, candidate.distance, candidate.object_patch.cluster,
-                                  candidate.env_patch.cluster, transform_points(T_world_env, contacts.points),
+        accepted.append(Placement(T_world_env @ T, float(distances[i]), object_patch.cluster,
+                                  env_patch.cluster, transform_points(T_world_env, contacts.points),
                                   verdict.margin, verdict.robustness))
-    counts = PlaceCounts(env_clusters=int(np.count_nonzero(near)), pairs=pairs, convexity_pruned=pruned,
-                         candidates=len(candidates), accepted=len(accepted),
-                         unevaluated=len(candidates) - evaluated, **tally)
+    counts = PlaceCounts(env_clusters=int(np.count_nonzero(near)), pairs=len(pairs), convexity_pruned=pruned,
+                         candidates=len(poses), accepted=len(accepted), unevaluated=len(poses) - evaluated, **tally)
     if not accepted:
         raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
-                         f"{pairs} cluster pairs ({pruned} pruned by the Convexity Test), {len(candidates)} "
+                         f"{len(pairs)} cluster pairs ({pruned} pruned by the Convexity Test), {len(poses)} "
                          f"poses: {tally['no_contact']} not touching, {tally['penetration']} penetrating, "
                          f"{tally['unstable']} unstable")
     return PlaceResult(tuple(accepted), counts)
 
 
-def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlaceParams, phase: float) -> list:
-    """The point's projection onto the patch's plane and a ring of ``positions - 1`` around it."""
+def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlaceParams, phase: float) -> np.ndarray:
+    """The point's projection onto the patch's plane and a ring of ``positions - 1`` around it, ``(positions, 3)``."""
     n = env_patch.normal
     foot = point_env - n * (n @ point_env - env_patch.offset)
     ring = max(params.positions - 1, 0)
     d, e = env_patch.R_body_patch[:, 0], env_patch.R_body_patch[:, 1]
     angles = phase + 2.0 * np.pi * np.arange(ring) / max(ring, 1)
-    return [foot] + [foot + params.position_spread * (np.cos(a) * d + np.sin(a) * e) for a in angles]
+    return np.array([foot] + [foot + params.position_spread * (np.cos(a) * d + np.sin(a) * e) for a in angles])
 
 
 def _has_duplicate(T_env_object: np.ndarray, others: np.ndarray, params: PlaceParams,
