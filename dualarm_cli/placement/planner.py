@@ -101,14 +101,16 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     hull_vertices = np.asarray(trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull.vertices)
 
     env_clusters = env_db.clusters
-    env_patches = checks.cluster_patches(env_clusters, np.arange(env_clusters.count))
+    if not np.any(env_clusters.contacting):
+        raise NoSolution("the environment database has no Contacting cluster to place on")
+    reach = radius + 2.0 * body_radius
+    env_patches = checks.cluster_patches(env_clusters, _clusters_within(env_clusters, point_env, reach))
     distances = np.array([checks.patch_distance(p, point_env) for p in env_patches])
     contacting = np.array([bool(env_clusters.contacting[p.cluster]) for p in env_patches], dtype=bool)
-    if not np.any(contacting):
-        raise NoSolution("the environment database has no Contacting cluster to place on")
     near = contacting & (distances <= radius)
     if not np.any(near):
-        nearest = float(np.min(distances[contacting]))
+        everywhere = checks.cluster_patches(env_clusters, np.flatnonzero(env_clusters.contacting))
+        nearest = min(checks.patch_distance(p, point_env) for p in everywhere)
         raise NoSolution(f"no Contacting cluster of the environment within --radius {radius:g} m of the point "
                          f"{point_env.tolist()} (the nearest is {nearest:.3f} m away); move the point onto a "
                          "surface or raise --radius")
@@ -117,7 +119,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     if not supports:
         raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
                          f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
-    env_nearby = checks.patch_set([p for p, d in zip(env_patches, distances) if d <= radius + 2 * body_radius])
+    env_nearby = checks.patch_set([p for p, d in zip(env_patches, distances) if d <= reach])
     object_supports = checks.object_supports(vertices, object_db.mesh.faces, object_db.clusters, params)
     object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
                                       + [p for p in object_supports if p.cluster < 0])
@@ -184,6 +186,19 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
                          f"poses: {tally['no_contact']} not touching, {tally['penetration']} penetrating, "
                          f"{tally['unstable']} unstable")
     return PlaceResult(tuple(accepted), counts)
+
+
+def _clusters_within(clusters, point: np.ndarray, reach: float) -> np.ndarray:
+    """Ids of the clusters that may come within ``reach`` (m) of ``point``: a cheap superset, from each
+    cluster's plane distance and the sphere about its centroid that holds its boundary."""
+    plane = np.abs(clusters.normal @ point - clusters.offset) <= reach
+    loop_cluster = clusters.boundary_loop_cluster
+    point_cluster = np.repeat(loop_cluster, np.diff(clusters.boundary_loop_start))
+    spread = np.linalg.norm(clusters.boundary_points - clusters.centroid[point_cluster], axis=1)
+    radius = np.zeros(clusters.count)
+    np.maximum.at(radius, point_cluster, spread)
+    sphere = np.linalg.norm(clusters.centroid - point, axis=1) - radius <= reach
+    return np.flatnonzero(plane & sphere)
 
 
 def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlaceParams, phase: float) -> np.ndarray:
