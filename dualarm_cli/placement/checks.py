@@ -234,16 +234,18 @@ def patch_set(patches: list[Patch]) -> PatchSet:
 
 
 def _touching(points: np.ndarray, patches: PatchSet, tolerance: float):
-    """Yield ``(patch, points_2d)`` for each patch that points within ``tolerance`` of its plane lie inside."""
+    """Yield ``(patch, points_2d, which)`` for each patch that some of ``points`` (P, 3) lie on
+    (within ``tolerance`` of its plane, inside its loops); ``which`` indexes those points."""
     if len(points) == 0 or not patches.patches:
         return
     near = np.abs(points @ patches.normals.T - patches.offsets) <= tolerance   # (P, K)
     for k in np.flatnonzero(near.any(axis=0)):
         patch = patches.patches[k]
-        uv = patch.to_2d(points[near[:, k]])
+        which = np.flatnonzero(near[:, k])
+        uv = patch.to_2d(points[which])
         inside = inside_loops(uv, list(patch.loops))
         if np.any(inside):
-            yield patch, uv[inside]
+            yield patch, uv[inside], which[inside]
 
 
 def contact_points(T_env_object: np.ndarray, vertices: np.ndarray, object_patches: PatchSet,
@@ -264,14 +266,13 @@ def contact_points(T_env_object: np.ndarray, vertices: np.ndarray, object_patche
         normals.append(np.tile(force, (len(body), 1)))
         clusters.append(np.full(len(body), env_cluster))
 
-    for patch, uv in _touching(transform_points(T_env_object, vertices), env_patches, tolerance):
+    for patch, uv, _ in _touching(transform_points(T_env_object, vertices), env_patches, tolerance):
         add(uv, patch, np.eye(4), patch.normal, patch.cluster)
     R, t = T_env_object[:3, :3], T_env_object[:3, 3]
-    corners_object = (env_patches.corners - t) @ R
-    for k, env_patch in enumerate(env_patches.patches):
-        mine = env_patches.corner_patch == k
-        for patch, uv in _touching(corners_object[mine], object_patches, tolerance):
-            add(uv, patch, T_env_object, -(R @ patch.normal), env_patch.cluster)
+    for patch, uv, which in _touching((env_patches.corners - t) @ R, object_patches, tolerance):
+        owners = env_patches.corner_patch[which]
+        for k in np.unique(owners):
+            add(uv[owners == k], patch, T_env_object, -(R @ patch.normal), env_patches.patches[k].cluster)
     if not points:
         return Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int))
     return Contacts(np.vstack(points), np.vstack(normals), np.concatenate(clusters))
