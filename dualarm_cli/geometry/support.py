@@ -54,14 +54,13 @@ class Equilibrium(NamedTuple):
 
 
 def plane_basis(normal: np.ndarray) -> np.ndarray:
-    """An orthonormal ``(2, 3)`` basis ``(u, v)`` of the plane with unit normal ``normal`` (3,), ``u x v = normal``."""
+    """Orthonormal bases ``(..., 2, 3)`` (rows ``u``, ``v``, ``u x v = n``) of the planes with normals ``(..., 3)``."""
     normal = np.asarray(normal, dtype=float)
-    normal = normal / np.linalg.norm(normal)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+    helper = np.where(np.abs(normal[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     u = np.cross(helper, normal)
-    u /= np.linalg.norm(u)
-    v = np.cross(normal, u)
-    return np.stack([u, v])
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    return np.stack([u, np.cross(normal, u)], axis=-2)
 
 
 def convex_hull_2d(points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
@@ -132,12 +131,10 @@ def friction_pyramid(normals: np.ndarray, mu: float, edges: int) -> np.ndarray:
     """
     normals = np.asarray(normals, dtype=float)
     normals = normals / np.linalg.norm(normals, axis=1, keepdims=True)
-    helper = np.where(np.abs(normals[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    u = np.cross(helper, normals)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    v = np.cross(normals, u)
+    basis = plane_basis(normals)                                            # (P, 2, 3)
     angles = 2.0 * np.pi * np.arange(edges) / edges
-    tangents = np.cos(angles)[None, :, None] * u[:, None, :] + np.sin(angles)[None, :, None] * v[:, None, :]
+    tangents = (np.cos(angles)[None, :, None] * basis[:, None, 0, :]
+                + np.sin(angles)[None, :, None] * basis[:, None, 1, :])     # (P, edges, 3)
     return normals[:, None, :] + mu * tangents
 
 

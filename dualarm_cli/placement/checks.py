@@ -22,7 +22,7 @@ import numpy as np
 import trimesh
 
 from ..geometry.clusters import Clusters
-from ..geometry.support import convex_hull_2d, inside_loops, static_equilibrium, support_margin
+from ..geometry.support import convex_hull_2d, inside_loops, plane_basis, static_equilibrium, support_margin
 from ..params import PlaceParams
 from ..poses import transform_points
 
@@ -114,9 +114,8 @@ def object_supports(vertices: np.ndarray, faces: np.ndarray, clusters: Clusters,
         normal = hull.face_normals[g[0]]
         offset = float(normal @ hull.vertices[hull.faces[g[0]][0]])
         corners = hull.vertices[np.unique(hull.faces[g])]
-        basis = np.linalg.svd(np.eye(3) - np.outer(normal, normal))[0][:, :2]
-        ring = convex_hull_2d(corners @ basis)
-        loop = ring @ basis.T + normal * offset
+        basis = plane_basis(normal)
+        loop = convex_hull_2d(corners @ basis.T) @ basis + normal * offset
         coplanar = np.flatnonzero((clusters.normal @ normal > np.cos(params.coplanar_angle))
                                   & (np.abs(clusters.offset - offset) < tol))
         cluster = int(coplanar[np.argmax(clusters.area[coplanar])]) if len(coplanar) else -1
