@@ -110,7 +110,7 @@ def test_rest_orientations_on_a_table_match_trimesh(part):
     expected = support_normals(transforms[probabilities > 0])
     found = support_normals([p.T_world_object for p in result.placements])
     assert same_directions(found, expected), (len(found), len(expected))
-    for p in result.placements[:3]:
+    for p in result.placements:
         assert_valid(p, obj, table)
 
 
