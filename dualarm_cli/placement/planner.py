@@ -105,21 +105,21 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         raise NoSolution("the environment database has no Contacting cluster to place on")
     reach = radius + 2.0 * body_radius
     env_patches = checks.cluster_patches(env_clusters, _clusters_within(env_clusters, point_env, reach))
-    distances = np.array([checks.patch_distance(p, point_env) for p in env_patches])
+    cluster_distance = np.array([checks.patch_distance(p, point_env) for p in env_patches])
     contacting = np.array([bool(env_clusters.contacting[p.cluster]) for p in env_patches], dtype=bool)
-    near = contacting & (distances <= radius)
+    near = contacting & (cluster_distance <= radius)
     if not np.any(near):
         everywhere = checks.cluster_patches(env_clusters, np.flatnonzero(env_clusters.contacting))
         nearest = min(checks.patch_distance(p, point_env) for p in everywhere)
         raise NoSolution(f"no Contacting cluster of the environment within --radius {radius:g} m of the point "
                          f"{point_env.tolist()} (the nearest is {nearest:.3f} m away); move the point onto a "
                          "surface or raise --radius")
-    walls = [p for p, ok in zip(env_patches, near) if ok]
-    supports = [p for p in walls if -(p.normal @ gravity_env) >= np.cos(params.max_support_tilt)]
+    nearby = [p for p, ok in zip(env_patches, near) if ok]    # Contacting, within the radius
+    supports = [p for p in nearby if -(p.normal @ gravity_env) >= np.cos(params.max_support_tilt)]
     if not supports:
         raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
                          f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
-    env_nearby = checks.patch_set([p for p, d in zip(env_patches, distances) if d <= reach])
+    env_nearby = checks.patch_set([p for p, d in zip(env_patches, cluster_distance) if d <= reach])
     object_supports = checks.object_supports(vertices, object_db.mesh.faces, object_db.clusters, params)
     object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
                                       + [p for p in object_supports if p.cluster < 0])
@@ -129,7 +129,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     angles = 2.0 * np.pi * np.arange(params.rotations) / params.rotations
     for env_patch in supports:
         positions = _positions(env_patch, point_env, params, phase)
-        seconds = [w for w in walls if w.cluster != env_patch.cluster
+        seconds = [w for w in nearby if w.cluster != env_patch.cluster
                    and abs(w.normal @ env_patch.normal) < np.cos(params.parallel_angle)]
         for object_patch in object_supports:
             pairs.append((object_patch, env_patch))
