@@ -45,6 +45,41 @@ class ClusterParams:
 
 
 @dataclass(frozen=True)
+class IKParams:
+    """Batched inverse kinematics (see docs/robot.md). Tolerances: metres and radians."""
+
+    tol_position: float = 1e-4      # planning: at most 1e-4 m between target and reached tool origin
+    tol_rotation: float = 1e-3      # planning: at most 1e-3 rad between target and reached tool rotation
+    max_iterations: int = 100       # damped least-squares steps per seed
+    restarts: int = 20              # random seeds tried after the first one fails (bench/ik.py: 100)
+    error_damping: float = 0.1      # Levenberg-Marquardt damping per unit of squared error (Sugihara 2011)
+    damping: float = 1e-6           # constant damping added to it
+    max_step: float = 0.6           # rad, largest joint change of one step
+    stall_ratio: float = 0.5        # restart a seed whose error shrinks less than this over 10 steps
+    chunk: int = 512                # targets per job handed to a ParallelIK worker (results do not depend on it)
+
+
+@dataclass(frozen=True)
+class PlaceParams:
+    """The online placement planner (see docs/placement.md). Metres, radians."""
+
+    friction: float = 0.5              # Coulomb coefficient at every contact
+    friction_edges: int = 8            # generators of each linearised friction cone
+    contact_tolerance: float = 0.001   # a point within this of a surface touches it
+    placement_gap: float = 0.0001      # clearance left between touching planes (FCL sees no overlap)
+    max_support_tilt: float = 1.0472   # 60 deg: steeper environment clusters are walls, not supports
+    parallel_angle: float = 0.35       # ~20 deg: planes closer than this are not a second contact
+    rotations: int = 8                 # rotations about the support normal, from the aligned one
+    positions: int = 5                 # the point's projection plus a ring of positions-1 around it
+    position_spread: float = 0.01      # radius of that ring
+    min_robustness: float = 0.0        # equilibrium LP margin required (0: any equilibrium, as trimesh counts)
+    force_cap: float = 4.0             # total normal force bound of the LP, in weights
+    duplicate_distance: float = 0.001  # poses closer than this and ...
+    duplicate_angle: float = 0.0175    # ... this (1 deg) are one placement
+    coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane
+
+
+@dataclass(frozen=True)
 class RenderParams:
     """Pictures of ``dualarm show`` (see docs/render.md)."""
 
