@@ -87,7 +87,7 @@ class RenderParams:
     margin: float = 0.06               # share of each panel left free around the scene
     ambient: float = 0.35              # shade of a face seen edge-on; a face towards the light has 1.0
     line_depth_tolerance_px: float = 3.0  # outlines and markers this deep (in pixels' worth of depth) behind a surface still show
-    finger_length: float = 0.03        # m: length of the fingers of a drawn gripper outline
+    finger_length: float = 0.02        # m: length of the fingers of a drawn gripper outline
     placement_focus: float = 2.5       # placements: the view spans this many times the placed objects' size
     min_size_px: int = 64              # smallest --width / --height
     max_size_px: int = 8192            # largest --width / --height

@@ -74,20 +74,14 @@ class GraspSet(NamedTuple):
     width: np.ndarray
 
 
-def read_json_file(path: Path, what: str) -> Any:
-    """The JSON value in a file, or an InputError naming ``what``."""
-    path = check_readable_file(path, what)
-    try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{what} {path}: not a JSON file ({exc}); give the output of `dualarm plan-pickplace`") from None
-
-
 def read_plan(path: Path) -> PlanFile:
     """Read and check a plan JSON file."""
     path = check_readable_file(Path(path), "PLAN")
     where = f"plan {path}"
-    data = read_json_file(path, "PLAN")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{where}: not a JSON file ({exc}); give the output of `dualarm plan-pickplace`") from None
     if not isinstance(data, dict):
         raise InputError(f"{where}: expected a JSON object (the output of `dualarm plan-pickplace`)")
     if data.get("status") != "ok":

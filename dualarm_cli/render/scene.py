@@ -101,12 +101,12 @@ def gripper_outlines(T_object_tool: np.ndarray, width: np.ndarray, finger_length
     """Outlines of parallel-jaw grippers (N, 4, 4) open to ``width`` (N,) m, as one NaN-broken polyline (P, 3).
 
     Each outline is a U: two fingers of ``finger_length`` ending at the tool frame's
-    origin plane along the approach axis, the palm joining them, and a wrist stub.
+    origin plane along the approach axis, the palm joining them, and a wrist stub half as long.
     """
     outlines = []
     for T, w in zip(T_object_tool, width):
         y, z = 0.5 * w * closing_axis, finger_length * approach_axis
-        points_tool = np.array([y, y - z, -y - z, -y, [np.nan] * 3, -z, -2.0 * z, [np.nan] * 3])
+        points_tool = np.array([y, y - z, -y - z, -y, [np.nan] * 3, -z, -1.5 * z, [np.nan] * 3])
         outlines.append(points_tool @ T[:3, :3].T + T[:3, 3])
     return np.vstack(outlines) if outlines else np.zeros((0, 3))
 
