@@ -112,8 +112,10 @@ def inspect_db(database, as_json) -> None:
 @click.option("--friction", default=None, type=float, metavar="MU",
               help="Coulomb friction coefficient at the contacts  [default: 0.5]")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the positions sampled around the point.")
+@click.option("--keep-symmetric", is_flag=True,
+              help="List poses that differ only by a symmetry of the part (by default they count as one).")
 @click.option("--verbose", is_flag=True, help="Print how many candidates each test pruned to stderr.")
-def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, seed, verbose) -> None:
+def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, seed, keep_symmetric, verbose) -> None:
     """Stable poses of the object resting on the environment near a point (JSON Lines, nearest first).
 
     \b
@@ -128,7 +130,9 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
     from .placement.planner import plan_place
     from .poses import parse_point, parse_pose, pose_to_json
 
-    params = PlaceParams() if friction is None else replace(PlaceParams(), friction=friction)
+    params = replace(PlaceParams(), merge_symmetric=not keep_symmetric)
+    if friction is not None:
+        params = replace(params, friction=friction)
     T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
     result = plan_place(read_database(object_db, "object"), read_database(env_db, "environment"), T_world_env,
                         parse_point(point, "--point"), top=top, radius=radius, params=params, seed=seed)

@@ -74,6 +74,6 @@ class PlaceParams:
     position_spread: float = 0.01      # radius of that ring
     min_robustness: float = 0.0        # equilibrium LP margin required (0: any equilibrium, as trimesh counts)
     force_cap: float = 4.0             # total normal force bound of the LP, in weights
-    duplicate_distance: float = 0.001  # poses closer than this and ...
-    duplicate_angle: float = 0.0175    # ... this (1 deg) are one placement
+    duplicate_distance: float = 0.001  # placements whose hull vertices all lie this close to the other's are one
+    merge_symmetric: bool = True       # poses that differ by a symmetry of the part (same space filled) are one
     coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane

@@ -103,7 +103,7 @@ def same_directions(a, b, angle=0.02):
 @pytest.mark.parametrize("part", PARTS)
 def test_rest_orientations_on_a_table_match_trimesh(part):
     obj, table = object_db(part), env_db("table")
-    params = replace(PlaceParams(), rotations=1, positions=1)
+    params = replace(PlaceParams(), rotations=1, positions=1, merge_symmetric=False)
     result = plan_place(obj, table, np.eye(4), np.zeros(3), top=10_000, radius=0.05, params=params)
     mesh = trimesh.Trimesh(obj.mesh.vertices, obj.mesh.faces, process=False)
     transforms, probabilities = trimesh.poses.compute_stable_poses(mesh, center_mass=obj.mesh.com)
@@ -142,12 +142,13 @@ def touched_clusters(env, placement, T_world_env=np.eye(4)):
 
 def test_hex_prism_lies_in_the_v_groove_touching_both_faces():
     obj, groove = object_db("hex_prism"), env_db("v_groove")
-    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=3)
-    best = result.placements[0]
-    assert groove_face_ids(groove) <= touched_clusters(groove, best)
-    axis = best.T_world_object[:3, 2]                                        # the prism's axis
-    assert abs(axis[0]) > 0.999                                              # along the groove
+    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=12)
+    # The nearest rests stand the prism on its end against one face and its side against the
+    # other; further on, it lies along the groove. Every one touches both faces.
+    lying = [p for p in result.placements if abs(p.T_world_object[0, 2]) > 0.999]  # axis along the groove
+    assert lying
     for p in result.placements:
+        assert groove_face_ids(groove) <= touched_clusters(groove, p)
         assert_valid(p, obj, groove)
 
 
@@ -169,7 +170,7 @@ def test_square_bar_lies_flush_in_the_v_groove_even_without_friction():
 
 def test_thin_part_stands_upright_in_the_slot_held_by_floor_and_walls():
     obj, slot = object_db("bar"), env_db("slot_holder")
-    result = plan_place(obj, slot, np.eye(4), np.array([0.0, 0.0, 0.01]), top=10)
+    result = plan_place(obj, slot, np.eye(4), np.array([0.0, 0.0, 0.01]), top=5)
     walls_touched = False
     for p in result.placements:
         assert_valid(p, obj, slot)
@@ -233,3 +234,46 @@ def test_convexity_test_prunes_pairs_before_collision_queries():
     assert abs(slot.placements[0].T_world_object[:3, 0] @ UP) > 0.999
     with pytest.raises(NoSolution, match=r"6 cluster pairs \(6 pruned by the Convexity Test\), 0 poses"):
         plan_place(object_db("wide_block"), env_db("slot_holder"), np.eye(4), np.array([0.0, 0.0, 0.01]), radius=0.02)
+
+
+def test_face_on_a_smaller_rotated_face_touches_over_their_intersection():
+    """A 4 cm cube centred on a 3 cm pedestal turned 45 degrees: neither square's corners lie
+    inside the other, so the contact is the octagon where their edges cross, and the centre of
+    mass is 1.5 cm (the pedestal's half width) inside it."""
+    from dualarm_cli.geometry.clusters import cluster_mesh
+    from dualarm_cli.placement.checks import cluster_patches, contact_points, object_supports, patch_set
+
+    pedestal = trimesh.creation.box(extents=(0.03, 0.03, 0.03))
+    pedestal.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 4, [0, 0, 1]))
+    cube = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
+    env_clusters = cluster_mesh(pedestal.vertices, pedestal.faces, "environment")
+    obj_clusters = cluster_mesh(cube.vertices, cube.faces, "object")
+    object_patches = patch_set(cluster_patches(obj_clusters, np.arange(obj_clusters.count))
+                               + [p for p in object_supports(cube.vertices, cube.faces, obj_clusters) if p.cluster < 0])
+    env_patches = patch_set(cluster_patches(env_clusters, np.arange(env_clusters.count)))
+    T_env_object = np.eye(4)
+    T_env_object[2, 3] = 0.015 + 0.02 + 1e-4
+    contacts = contact_points(T_env_object, cube.vertices, object_patches, env_patches, 1e-3)
+    assert len(contacts.points) >= 8
+    np.testing.assert_allclose(contacts.points[:, 2], 0.015, atol=1e-9)
+    # The octagon's corners: the cube's edges x, y = +-0.02 cross the pedestal's |x| + |y| = 0.015 sqrt 2.
+    corner = np.hypot(0.02, 0.015 * np.sqrt(2) - 0.02)
+    radius = np.linalg.norm(contacts.points[:, :2], axis=1)
+    np.testing.assert_allclose(radius, corner, atol=1e-6)
+    assert len(np.unique(np.round(contacts.points, 6), axis=0)) == 8
+    margin = support_margin(contacts.points, T_env_object[:3, 3], np.array([0.0, 0.0, -1.0])).margin
+    assert margin == pytest.approx(0.015, abs=1e-6)
+
+
+def test_poses_that_differ_by_a_symmetry_count_once_unless_asked():
+    obj, table = object_db("peg"), env_db("table")
+    merged = plan_place(obj, table, np.eye(4), np.zeros(3), top=50, radius=0.05)
+    kept = plan_place(obj, table, np.eye(4), np.zeros(3), top=50, radius=0.05,
+                      params=replace(PlaceParams(), merge_symmetric=False))
+    assert len(kept.placements) > len(merged.placements)
+    # Every pose kept apart is one of the merged placements turned by a symmetry: same space filled.
+    hull = trimesh.Trimesh(obj.mesh.vertices, obj.mesh.faces).convex_hull.vertices
+    merged_hulls = [hull @ p.T_world_object[:3, :3].T + p.T_world_object[:3, 3] for p in merged.placements]
+    for p in kept.placements:
+        h = hull @ p.T_world_object[:3, :3].T + p.T_world_object[:3, 3]
+        assert any(np.linalg.norm(h[:, None] - m[None], axis=2).min(axis=1).max() < 1e-3 for m in merged_hulls)

@@ -251,10 +251,12 @@ def contact_points(T_env_object: np.ndarray, vertices: np.ndarray, object_patche
                    env_patches: PatchSet, tolerance: float) -> Contacts:
     """The contacts of the object (``vertices`` (V, 3), object frame) placed at ``T_env_object``.
 
-    Two kinds, each reduced to the corners of its contact polygon: object vertices
-    within ``tolerance`` of an environment patch and inside it, and environment boundary
+    Three kinds, each reduced to the corners of its contact polygon: object vertices
+    within ``tolerance`` of an environment patch and inside it, environment boundary
     corners within ``tolerance`` of an object patch and inside it (an object face
-    resting on a rim or an edge).
+    resting on a rim or an edge), and the points where the boundaries of a face-to-face
+    contact cross (so that two overlapping patches give the corners of their
+    intersection, not only the corners of each that lie inside the other).
     """
     points, normals, clusters = [], [], []
 
@@ -267,6 +269,8 @@ def contact_points(T_env_object: np.ndarray, vertices: np.ndarray, object_patche
 
     for patch, uv, _ in _touching(transform_points(T_env_object, vertices), env_patches, tolerance):
         add(uv, patch, np.eye(4), patch.normal, patch.cluster)
+    for patch, uv in _edge_crossings(T_env_object, object_patches, env_patches, tolerance):
+        add(uv, patch, np.eye(4), patch.normal, patch.cluster)
     R, t = T_env_object[:3, :3], T_env_object[:3, 3]
     for patch, uv, which in _touching((env_patches.corners - t) @ R, object_patches, tolerance):
         owners = env_patches.corner_patch[which]
@@ -275,6 +279,48 @@ def contact_points(T_env_object: np.ndarray, vertices: np.ndarray, object_patche
     if not points:
         return Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int))
     return Contacts(np.vstack(points), np.vstack(normals), np.concatenate(clusters))
+
+
+def _edge_crossings(T_env_object: np.ndarray, object_patches: PatchSet, env_patches: PatchSet,
+                    tolerance: float, facing_angle: float = 0.01):
+    """Yield ``(env_patch, uv (P, 2))``: where the boundary of an object patch lying face to face
+    on an environment patch (opposite normals within ``facing_angle`` rad, planes within
+    ``tolerance``) crosses the environment patch's boundary, in that patch's coordinates."""
+    if not object_patches.patches or not env_patches.patches:
+        return
+    R, t = T_env_object[:3, :3], T_env_object[:3, 3]
+    normals_env = object_patches.normals @ R.T                       # (J, 3) object normals, env frame
+    offsets_env = object_patches.offsets + normals_env @ t            # planes n . x = offset, env frame
+    facing = normals_env @ env_patches.normals.T < -np.cos(facing_angle)
+    coplanar = np.abs(offsets_env[:, None] + env_patches.offsets[None, :]) <= tolerance
+    for j, k in np.argwhere(facing & coplanar):
+        env_patch = env_patches.patches[k]
+        object_patch = object_patches.patches[j]
+        object_loops = [env_patch.to_2d(transform_points(T_env_object, object_patch.origin
+                                                         + loop @ object_patch.R_body_patch[:, :2].T))
+                        for loop in object_patch.loops]
+        uv = segment_crossings(_segments(object_loops), _segments(env_patch.loops))
+        if len(uv):
+            yield env_patch, uv
+
+
+def _segments(loops) -> np.ndarray:
+    """The edges ``(E, 2, 2)`` of closed 2-D loops ``[(B, 2), ...]``."""
+    return np.concatenate([np.stack([loop, np.roll(loop, -1, axis=0)], axis=1) for loop in loops])
+
+
+def segment_crossings(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The points ``(P, 2)`` where segments ``a`` (A, 2, 2) cross segments ``b`` (B, 2, 2) (parallel pairs skipped)."""
+    p, r = a[:, None, 0], (a[:, 1] - a[:, 0])[:, None]               # (A, 1, 2)
+    q, w = b[None, :, 0], (b[:, 1] - b[:, 0])[None]                   # (1, B, 2)
+    denom = r[..., 0] * w[..., 1] - r[..., 1] * w[..., 0]             # (A, B)
+    qp = q - p
+    ok = np.abs(denom) > 1e-12 * np.linalg.norm(r, axis=-1) * np.linalg.norm(w, axis=-1)
+    safe = np.where(ok, denom, 1.0)
+    s = (qp[..., 0] * w[..., 1] - qp[..., 1] * w[..., 0]) / safe
+    u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / safe
+    hit = ok & (s >= 0) & (s <= 1) & (u >= 0) & (u <= 1)
+    return (p + s[..., None] * r)[hit]
 
 
 def patch_distance(patch: Patch, point: np.ndarray) -> float:

@@ -19,7 +19,7 @@ import trimesh
 from ..db.hdf5 import Database
 from ..errors import InputError, NoSolution
 from ..params import PlaceParams
-from ..poses import rotation_angle, transform_points
+from ..poses import transform_points
 from . import checks
 
 
@@ -152,6 +152,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
     object_fcl = checks.bvh(vertices, object_db.mesh.faces)
     accepted: list[Placement] = []
+    accepted_hulls: list[np.ndarray] = []
     tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
     evaluated = 0
     for i in order:
@@ -160,7 +161,8 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         evaluated += 1
         T = poses[i]
         object_patch, env_patch = pairs[pair_of[i]]
-        if accepted and _has_duplicate(T, np.array([a.T_world_object for a in accepted]), params, T_world_env):
+        placed_hull = transform_points(T, hull_vertices)
+        if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
             tally["duplicates"] += 1
             continue
         if checks.collides(env_fcl, object_fcl, T):
@@ -175,6 +177,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         if not verdict.stable:
             tally["unstable"] += 1
             continue
+        accepted_hulls.append(placed_hull)
         accepted.append(Placement(T_world_env @ T, float(distances[i]), object_patch.cluster,
                                   env_patch.cluster, transform_points(T_world_env, contacts.points),
                                   verdict.margin, verdict.robustness))
@@ -211,12 +214,21 @@ def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlacePara
     return np.array([foot] + [foot + params.position_spread * (np.cos(a) * d + np.sin(a) * e) for a in angles])
 
 
-def _has_duplicate(T_env_object: np.ndarray, others: np.ndarray, params: PlaceParams,
-                   T_world_env: np.ndarray) -> bool:
-    """Is ``T_env_object`` within the duplicate tolerances of one of ``others`` (N, 4, 4), ``T_world_object``?"""
-    T = T_world_env @ T_env_object
-    close = np.linalg.norm(others[:, :3, 3] - T[:3, 3], axis=1) <= params.duplicate_distance
-    if not np.any(close):
-        return False
-    relative = np.einsum("nji,jk->nik", others[close, :3, :3], T[:3, :3])
-    return bool(np.any(rotation_angle(relative) <= params.duplicate_angle))
+def _has_duplicate(placed_hull: np.ndarray, accepted_hulls: list[np.ndarray], tolerance: float,
+                   merge_symmetric: bool) -> bool:
+    """Is the object, its hull vertices placed at ``placed_hull`` (H, 3), where an accepted placement
+    (each (H, 3)) put it, to within ``tolerance`` m?
+
+    Without ``merge_symmetric``, vertex by vertex: the same pose. With it, as sets: the part
+    fills the same space, so poses that differ by a symmetry of the part (a bar turned end
+    for end, a peg about its axis) are one placement.
+    """
+    for other in accepted_hulls:
+        if not merge_symmetric:
+            if np.linalg.norm(placed_hull - other, axis=1).max() <= tolerance:
+                return True
+            continue
+        gap = np.linalg.norm(placed_hull[:, None] - other[None], axis=2)
+        if gap.min(axis=1).max() <= tolerance and gap.min(axis=0).max() <= tolerance:
+            return True
+    return False
