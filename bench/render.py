@@ -49,7 +49,7 @@ def breakdown(plan_path: Path, out: Path, geometry: str) -> dict[str, float]:
     marks = {}
     started = time.perf_counter()
     plan = read_plan(plan_path)
-    robot = RobotMeshes(plan.robot.urdf, plan.robot.package_dirs, geometry)
+    RobotMeshes(plan.robot.urdf, plan.robot.package_dirs, geometry)
     marks["load robot meshes"] = time.perf_counter() - started
     started = time.perf_counter()
     picture = show.plan_file_picture(plan_path, geometry)
