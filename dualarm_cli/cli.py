@@ -150,8 +150,8 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
 @click.argument("source", required=False, type=_PATH, metavar="[DB.h5|PLAN.json]")
 @click.option("--out", type=_PATH, metavar="PNG", help="Picture to write (PNG).")
 @click.option("--glb", type=_PATH, metavar="GLB", help="Also (or only) write the scene as a GLB file for any 3D viewer.")
-@click.option("--width", default=1600, show_default=True, type=int, help="Width of the picture in pixels.")
-@click.option("--height", default=900, show_default=True, type=int, help="Height of the picture in pixels.")
+@click.option("--width", default=1600, show_default=True, type=int, metavar="PX", help="Width of the picture in pixels.")
+@click.option("--height", default=900, show_default=True, type=int, metavar="PX", help="Height of the picture in pixels.")
 @click.option("--grasps", "grasp_hands", type=click.Choice(["right", "left", "both"]),
               help="Database form: draw the best grasps of this hand as gripper outlines (object databases).")
 @click.option("--max-grasps", default=12, show_default=True, type=int,
