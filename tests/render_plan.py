@@ -51,7 +51,7 @@ def hand_built_plan(path: Path, robot: str = "baxter", scene: Path = ROOT / "sce
                       "holding": {side: {"T_object_tool": pose_to_json(T_OBJECT_TOOL), "width": WIDTH} for side in holding},
                       "q": q_named})
     plan = {"status": "ok", "strategy": "handover",
-            "robot": {"name": spec.name, "urdf": str(spec.urdf), "srdf": str(spec.srdf),
+            "robot": {"name": spec.name, "description": str(spec.path), "urdf": str(spec.urdf), "srdf": str(spec.srdf),
                       "package_dirs": [str(p) for p in spec.package_dirs],
                       "tool_frames": {side: arm.tool_frame for side, arm in spec.arms.items()}},
             "object": {"mesh": str(OBJECT), "scale": 1.0, "mass": 0.2, "com": [0.0, 0.0, 0.0]},
