@@ -73,6 +73,24 @@ def assert_invariants(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) 
     assert np.allclose(enclosed, projected, rtol=1e-9, atol=1e-12)
 
 
+def assert_no_merge_fits(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) -> None:
+    """No two neighbouring clusters with normals within the angle bound fit one plane together."""
+    adjacency = mesh.face_adjacency
+    a, b = c.face_cluster[adjacency[:, 0]], c.face_cluster[adjacency[:, 1]]
+    pairs = np.unique(np.sort(np.stack([a, b], axis=1)[a != b], axis=1), axis=0)
+    for i, j in pairs:
+        if c.normal[i] @ c.normal[j] < np.cos(params.normal_angle):
+            continue
+        union = np.flatnonzero((c.face_cluster == i) | (c.face_cluster == j))
+        area = mesh.area_faces[union]
+        n = (mesh.face_normals[union] * area[:, None]).sum(axis=0)
+        n /= np.linalg.norm(n)
+        centre = (mesh.triangles_center[union] * area[:, None]).sum(axis=0) / area.sum()
+        distance = np.abs((mesh.triangles[union] - centre) @ n).max()
+        angle_ok = np.all(mesh.face_normals[union] @ n >= np.cos(params.normal_angle))
+        assert distance > params.plane_distance or not angle_ok, (i, j)
+
+
 def hull_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """How deep ``points (N, 3)`` lie inside the convex hull (m, 0 on its surface)."""
     hull = mesh.convex_hull
@@ -113,6 +131,7 @@ def test_cylinder_caps_are_single_clusters_and_side_is_several(sections):
     mesh = trimesh.creation.cylinder(radius=0.02, height=0.05, sections=sections)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
+    assert_no_merge_fits(mesh, c)
     face_z = mesh.face_normals[:, 2]
     for sign in (1.0, -1.0):
         cap = np.isclose(face_z, sign)
@@ -141,6 +160,7 @@ def test_perturbed_cylinder_keeps_its_caps_whole(sections, subdivisions):
     mesh = perturbed_cylinder(sections, subdivisions)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
+    assert_no_merge_fits(mesh, c)
     for sign in (1.0, -1.0):
         cap = mesh.face_normals[:, 2] * sign > 0.99
         assert len(np.unique(c.face_cluster[cap])) == 1
