@@ -33,7 +33,7 @@ class ClusterParams:
     plane_distance: float = 5e-4       # m: ... and its vertices are this close to the cluster's plane
     degenerate_area: float = 1e-14     # m^2: faces smaller than this have no normal; they never seed a cluster
     seed_area_quantum: float = 1e-9    # relative to the largest face: areas closer than this tie (index breaks ties)
-    grow_margin: float = 0.8           # share of both bounds used while growing; merging then uses the full bounds
+    grow_margin: float = 0.7           # share of both bounds used while growing; merging then uses the full bounds
     # Convexity tag
     flat_angle: float = 0.0873         # rad (5 deg): neighbouring clusters closer than this in normal meet flat
     concave_fraction: float = 0.05     # share of the border length that, if concave, makes a cluster concave
