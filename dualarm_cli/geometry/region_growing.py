@@ -109,6 +109,14 @@ class _Grower:
     def __init__(self, geometry: FaceGeometry, neighbours: np.ndarray, label: np.ndarray, bounds: Bounds):
         self.geometry, self.neighbours, self.label, self.bounds = geometry, neighbours, label, bounds
         self._scratch = np.zeros(len(label), dtype=np.int8)
+        self._position = np.zeros(len(label), dtype=np.int64)
+        self._count = np.arange(len(label))
+
+    def _distinct(self, faces: np.ndarray) -> np.ndarray:
+        """``faces`` without repeats (the last copy of each kept; cheaper than a sort)."""
+        position, count = self._position, self._count[:len(faces)]
+        position[faces] = count
+        return faces[position[faces] == count]
 
     def grow(self, seed: int, cluster: int) -> None:
         """Label the faces of the cluster grown from ``seed``."""
@@ -122,7 +130,7 @@ class _Grower:
         while True:
             frontier = self.neighbours[new].ravel()
             frontier = frontier[frontier >= 0]
-            frontier = np.unique(frontier[label[frontier] < 0])
+            frontier = self._distinct(frontier[label[frontier] < 0])
             if len(frontier) == 0:
                 break
             new = frontier[self.bounds.fits(g, frontier, sum_normal, sum_centre, sum_area)]
@@ -161,7 +169,7 @@ class _Grower:
         while len(new):
             nb = self.neighbours[new].ravel()
             nb = nb[nb >= 0]
-            new = np.unique(nb[mark[nb] == 1])
+            new = self._distinct(nb[mark[nb] == 1])
             mark[new] = 2
         reached = mark[members] == 2
         mark[members] = 0
