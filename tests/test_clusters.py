@@ -324,3 +324,10 @@ def test_tighter_distance_bound_splits_the_curved_side_further():
 def test_bad_input_raises_input_error(vertices, faces, kind):
     with pytest.raises(InputError):
         cluster_mesh(vertices, faces, kind)
+
+
+@pytest.mark.parametrize("change", [{"plane_distance": 0.0}, {"normal_angle": -0.1}, {"grow_margin": 1.5}])
+def test_bad_parameters_raise_input_error(change):
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    with pytest.raises(InputError, match=next(iter(change))):
+        cluster_mesh(box.vertices, box.faces, "object", ClusterParams(**change))

@@ -67,9 +67,10 @@ def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
     ``kind`` selects the Contacting rule: ``"object"`` (clusters on the convex hull) or
     ``"environment"`` (z up: supports, walls and hollow sides). Raises
     :class:`InputError` for arrays of the wrong shape, indices out of range, non-finite
-    coordinates or an unknown ``kind``.
+    coordinates, an unknown ``kind`` or non-positive bounds in ``params``.
     """
     vertices, faces = _checked_mesh(vertices, faces, kind)
+    _check_params(params)
     corners = vertices[faces]                                         # (F, 3, 3)
     normal, area = face_normals_areas(corners)
     if np.all(area < params.degenerate_area):
@@ -112,6 +113,16 @@ def _checked_mesh(vertices, faces, kind) -> tuple[np.ndarray, np.ndarray]:
     if not np.all(np.isfinite(vertices)):
         raise InputError("mesh vertices: NaN or infinite coordinates; repair the mesh")
     return vertices, faces
+
+
+def _check_params(params: ClusterParams) -> None:
+    positive = ("normal_angle", "plane_distance", "flat_angle", "support_cone_angle", "wall_angle")
+    bad = [name for name in positive if not getattr(params, name) > 0]
+    if not 0 < params.grow_margin <= 1:
+        bad.append("grow_margin")
+    if bad:
+        raise InputError(f"cluster parameters {', '.join(bad)}: must be positive "
+                         f"(grow_margin in (0, 1]); got {params}")
 
 
 def face_normals_areas(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
