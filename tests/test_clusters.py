@@ -155,6 +155,20 @@ def test_distance_bound_alone_splits_a_cylinder_side(sections):
     assert len(side) >= 2 * np.pi / (2 * np.arccos(1 - 2 * params.plane_distance / 0.02))
 
 
+@pytest.mark.parametrize("sections, subdivisions", [(0, 0), (400, 1), (1600, 0), (800, 2)],
+                         ids=["icosphere", "cylinder 400x4", "cylinder 1600", "cylinder 800x16"])
+def test_curved_convex_surfaces_are_convex_and_their_inside_concave(sections, subdivisions):
+    """(800, 2) leaves small clusters enclosed by one strip: the centroid rule must decide them."""
+    if sections == 0:
+        mesh = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    else:
+        mesh = perturbed_cylinder(sections, subdivisions)
+    outside = cluster_mesh(mesh.vertices, mesh.faces, "object")
+    assert np.all(outside.convexity == 1)
+    inside = cluster_mesh(mesh.vertices, mesh.faces[:, ::-1], "environment")     # the cavity it leaves
+    assert np.all(inside.convexity == -1)
+
+
 @pytest.mark.parametrize("sections, subdivisions", [(100, 2), (1600, 0)])
 def test_perturbed_cylinder_keeps_its_caps_whole(sections, subdivisions):
     mesh = perturbed_cylinder(sections, subdivisions)

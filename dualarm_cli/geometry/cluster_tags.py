@@ -10,45 +10,41 @@ from ..params import ClusterParams
 CONVEX, FLAT, CONCAVE = 1, 0, -1
 
 
-def edge_convexity(vertices: np.ndarray, faces: np.ndarray, normal: np.ndarray,
-                   adjacency: np.ndarray, adjacency_edges: np.ndarray) -> np.ndarray:
-    """``(E,)`` bool: whether the edge between the faces ``adjacency (E, 2)`` is convex.
+def convexity_tags(vertices: np.ndarray, faces: np.ndarray, face_cluster: np.ndarray,
+                   cluster_normal: np.ndarray, cluster_centroid: np.ndarray, adjacency: np.ndarray,
+                   adjacency_edges: np.ndarray, params: ClusterParams) -> np.ndarray:
+    """The Convexity tag ``(C,)`` int8 of each cluster from the creases on its border.
 
-    The edge is concave when each face's unshared vertex lies in front of the other
-    face's plane (summed heights, so it is symmetric); ``normal (F, 3)`` unit face normals.
-    """
-    edge_sum = adjacency_edges.sum(axis=1)
-    on_edge = vertices[adjacency_edges[:, 0]]
-    height = np.zeros(len(adjacency))
-    for this, other in ((0, 1), (1, 0)):
-        unshared = faces[adjacency[:, other]].sum(axis=1) - edge_sum
-        height += np.einsum("ij,ij->i", normal[adjacency[:, this]], vertices[unshared] - on_edge)
-    return height <= 0.0
-
-
-def convexity_tags(face_cluster: np.ndarray, cluster_normal: np.ndarray, adjacency: np.ndarray,
-                   edge_length: np.ndarray, edge_convex: np.ndarray, params: ClusterParams) -> np.ndarray:
-    """The Convexity tag ``(C,)`` int8 of each cluster from the edges on its border.
-
-    Each pair of neighbouring clusters meets *flat* when their normals are within
-    ``params.flat_angle``, else *convex* or *concave* by the length-weighted majority of
-    the mesh edges between them. A cluster is concave (-1) when at least
-    ``concave_fraction`` of its border length meets concavely, else convex (1) when at
-    least ``convex_fraction`` meets convexly, else flat (0). Open mesh edges are not border.
-    ``adjacency (E, 2)`` face pairs, ``edge_length (E,)`` m, ``edge_convex (E,)`` bool.
+    Two neighbouring clusters A, B meet *flat* when their normals are within
+    ``params.flat_angle``. Otherwise the crease between them is *convex* when
+    ``S = sum over shared edges of (n_A x n_B) . e_A`` is positive (``e_A`` the edge as
+    A's winding runs it), *concave* when negative; where the shared border runs mostly
+    across the crease line rather than along it (``|S| < 0.5 |n_A x n_B| L``, an island
+    or a closed loop), by the centroids instead: convex when
+    ``(n_A - n_B) . (c_B - c_A) < 0`` (each lies behind the other's plane).
+    A cluster is concave (-1) when at least ``concave_fraction`` of its border length is
+    concave, else convex (1) when at least ``convex_fraction`` is convex, else flat (0).
+    Open mesh edges are not border. ``adjacency (E, 2)`` face pairs sharing the edges
+    ``adjacency_edges (E, 2)``; ``cluster_centroid (C, 3)`` m.
     """
     n_clusters = len(cluster_normal)
     a, b = face_cluster[adjacency[:, 0]], face_cluster[adjacency[:, 1]]
     border = a != b
-    a, b, length = a[border], b[border], edge_length[border]
-    signed = np.where(edge_convex[border], length, -length)
+    a, b = a[border], b[border]
+    edge = _edge_along_winding(vertices, faces, adjacency[border, 0], adjacency_edges[border])
+    length = np.linalg.norm(edge, axis=1)
     low, high = np.minimum(a, b), np.maximum(a, b)
     pairs, pair_of_edge = np.unique(low * n_clusters + high, return_inverse=True)
-    pair_low, pair_high = pairs // n_clusters, pairs % n_clusters
-    pair_sign = np.bincount(pair_of_edge, weights=signed, minlength=len(pairs))
-    pair_cos = np.einsum("ij,ij->i", cluster_normal[pair_low], cluster_normal[pair_high])
-    bent = pair_cos < np.cos(params.flat_angle)
-    edge_kind = np.where(bent, np.where(pair_sign >= 0, CONVEX, CONCAVE), FLAT)[pair_of_edge]
+    n_low, n_high = cluster_normal[pairs // n_clusters], cluster_normal[pairs % n_clusters]
+    crease = np.einsum("ij,ij->i", np.cross(cluster_normal[a], cluster_normal[b]), edge)
+    pair_crease = np.bincount(pair_of_edge, weights=crease, minlength=len(pairs))
+    pair_length = np.bincount(pair_of_edge, weights=length, minlength=len(pairs))
+    along = np.abs(pair_crease) >= 0.5 * np.linalg.norm(np.cross(n_low, n_high), axis=1) * pair_length
+    behind = np.einsum("ij,ij->i", n_low - n_high, cluster_centroid[pairs % n_clusters]
+                       - cluster_centroid[pairs // n_clusters]) < 0
+    convex_pair = np.where(along, pair_crease > 0, behind)
+    bent = np.einsum("ij,ij->i", n_low, n_high) < np.cos(params.flat_angle)
+    edge_kind = np.where(bent, np.where(convex_pair, CONVEX, CONCAVE), FLAT)[pair_of_edge]
 
     def per_cluster(weight: np.ndarray) -> np.ndarray:
         return (np.bincount(a, weights=weight, minlength=n_clusters)
@@ -61,6 +57,17 @@ def convexity_tags(face_cluster: np.ndarray, cluster_normal: np.ndarray, adjacen
     tag[(convex > 0) & (convex >= params.convex_fraction * total)] = CONVEX
     tag[(concave > 0) & (concave >= params.concave_fraction * total)] = CONCAVE
     return tag
+
+
+def _edge_along_winding(vertices: np.ndarray, faces: np.ndarray, face: np.ndarray,
+                        edge: np.ndarray) -> np.ndarray:
+    """``(E, 3)`` m: each edge ``edge (E, 2)`` (vertex ids) as a vector in the winding of ``face (E,)``."""
+    corners = faces[face]
+    at_u = np.argmax(corners == edge[:, :1], axis=1)
+    forward = corners[np.arange(len(face)), (at_u + 1) % 3] == edge[:, 1]
+    tail = np.where(forward, edge[:, 0], edge[:, 1])
+    head = np.where(forward, edge[:, 1], edge[:, 0])
+    return vertices[head] - vertices[tail]
 
 
 def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,

@@ -14,7 +14,7 @@ import trimesh
 from ..errors import InputError
 from ..params import ClusterParams
 from .cluster_boundary import boundary_loops
-from .cluster_tags import contacting_tags, convexity_tags, edge_convexity
+from .cluster_tags import contacting_tags, convexity_tags
 from .region_growing import FaceGeometry, region_clusters, sum_per_cluster
 
 Kind = Literal["object", "environment"]
@@ -85,8 +85,8 @@ def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
     face_cluster = region_clusters(geometry, adjacency, edge_length, params)
     c_normal, c_offset, c_area, c_centroid = cluster_planes(face_cluster, corners, normal, area)
 
-    convex = edge_convexity(vertices, faces, normal, adjacency, adjacency_edges)
-    convexity = convexity_tags(face_cluster, c_normal, adjacency, edge_length, convex, params)
+    convexity = convexity_tags(vertices, faces, face_cluster, c_normal, c_centroid, adjacency,
+                               adjacency_edges, params)
     contacting = contacting_tags(kind, vertices, corners, face_cluster, c_normal, c_area, convexity, params)
     points, loop_start, loop_cluster = boundary_loops(vertices, faces, face_cluster, c_normal, c_offset)
     return Clusters(face_cluster=face_cluster, normal=c_normal, offset=c_offset, area=c_area,
