@@ -58,7 +58,7 @@ def main() -> None:
     print("clusters: all, and how many are smaller than min_contact_area; facets: trimesh's groups of >= 2 coplanar faces")
     print(f"{'mesh':34s} {'faces':>7s} {'clusters':>8s} {'small':>5s} {'ms':>8s} {'facets':>7s} {'ms':>8s}  ratio")
     for name, kind, vertices, faces in meshes:
-        runs = 3 if len(faces) > 20000 else 10
+        runs = 5 if len(faces) > 20000 else 10
         clusters = cluster_mesh(vertices, faces, kind)
         ours = best_ms(lambda: cluster_mesh(vertices, faces, kind), runs)
         n_facets = len(trimesh.Trimesh(vertices, faces, process=False).facets)
