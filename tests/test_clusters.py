@@ -73,6 +73,24 @@ def assert_invariants(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) 
     assert np.allclose(enclosed, projected, rtol=1e-9, atol=1e-12)
 
 
+def assert_no_merge_fits(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) -> None:
+    """No two neighbouring clusters with normals within the angle bound fit one plane together."""
+    adjacency = mesh.face_adjacency
+    a, b = c.face_cluster[adjacency[:, 0]], c.face_cluster[adjacency[:, 1]]
+    pairs = np.unique(np.sort(np.stack([a, b], axis=1)[a != b], axis=1), axis=0)
+    for i, j in pairs:
+        if c.normal[i] @ c.normal[j] < np.cos(params.normal_angle):
+            continue
+        union = np.flatnonzero((c.face_cluster == i) | (c.face_cluster == j))
+        area = mesh.area_faces[union]
+        n = (mesh.face_normals[union] * area[:, None]).sum(axis=0)
+        n /= np.linalg.norm(n)
+        centre = (mesh.triangles_center[union] * area[:, None]).sum(axis=0) / area.sum()
+        distance = np.abs((mesh.triangles[union] - centre) @ n).max()
+        angle_ok = np.all(mesh.face_normals[union] @ n >= np.cos(params.normal_angle))
+        assert distance > params.plane_distance or not angle_ok, (i, j)
+
+
 def hull_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """How deep ``points (N, 3)`` lie inside the convex hull (m, 0 on its surface)."""
     hull = mesh.convex_hull
@@ -113,6 +131,7 @@ def test_cylinder_caps_are_single_clusters_and_side_is_several(sections):
     mesh = trimesh.creation.cylinder(radius=0.02, height=0.05, sections=sections)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
+    assert_no_merge_fits(mesh, c)
     face_z = mesh.face_normals[:, 2]
     for sign in (1.0, -1.0):
         cap = np.isclose(face_z, sign)
@@ -136,11 +155,26 @@ def test_distance_bound_alone_splits_a_cylinder_side(sections):
     assert len(side) >= 2 * np.pi / (2 * np.arccos(1 - 2 * params.plane_distance / 0.02))
 
 
+@pytest.mark.parametrize("sections, subdivisions", [(0, 0), (400, 1), (1600, 0), (800, 2)],
+                         ids=["icosphere", "cylinder 400x4", "cylinder 1600", "cylinder 800x16"])
+def test_curved_convex_surfaces_are_convex_and_their_inside_concave(sections, subdivisions):
+    """(800, 2) leaves small clusters enclosed by one strip: the centroid rule must decide them."""
+    if sections == 0:
+        mesh = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    else:
+        mesh = perturbed_cylinder(sections, subdivisions)
+    outside = cluster_mesh(mesh.vertices, mesh.faces, "object")
+    assert np.all(outside.convexity == 1)
+    inside = cluster_mesh(mesh.vertices, mesh.faces[:, ::-1], "environment")     # the cavity it leaves
+    assert np.all(inside.convexity == -1)
+
+
 @pytest.mark.parametrize("sections, subdivisions", [(100, 2), (1600, 0)])
 def test_perturbed_cylinder_keeps_its_caps_whole(sections, subdivisions):
     mesh = perturbed_cylinder(sections, subdivisions)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
+    assert_no_merge_fits(mesh, c)
     for sign in (1.0, -1.0):
         cap = mesh.face_normals[:, 2] * sign > 0.99
         assert len(np.unique(c.face_cluster[cap])) == 1
@@ -304,3 +338,10 @@ def test_tighter_distance_bound_splits_the_curved_side_further():
 def test_bad_input_raises_input_error(vertices, faces, kind):
     with pytest.raises(InputError):
         cluster_mesh(vertices, faces, kind)
+
+
+@pytest.mark.parametrize("change", [{"plane_distance": 0.0}, {"normal_angle": -0.1}, {"grow_margin": 1.5}])
+def test_bad_parameters_raise_input_error(change):
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    with pytest.raises(InputError, match=next(iter(change))):
+        cluster_mesh(box.vertices, box.faces, "object", ClusterParams(**change))
