@@ -146,3 +146,19 @@ def test_help_on_every_command(dualarm):
     for command in ([], ["build-db"], ["inspect"]):
         result = dualarm(*command, "--help")
         assert result.returncode == 0 and "Usage" in result.stdout
+
+
+def test_inconsistent_winding_is_repaired(dualarm, tmp_path):
+    mesh = trimesh.creation.box(extents=(0.02, 0.04, 0.10))
+    faces = mesh.faces.copy()
+    faces[[0, 5]] = faces[[0, 5], ::-1]                       # two faces wound inwards
+    path = tmp_path / "flipped.stl"
+    trimesh.Trimesh(mesh.vertices, faces, process=False).export(path)
+    out = tmp_path / "flipped.h5"
+    result = dualarm("build-db", "--object", path, "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert "re-oriented" in result.stderr
+    with h5py.File(out, "r") as f:
+        normals, centroids = f["/clusters/normal"][()], f["/clusters/centroid"][()]
+        assert len(normals) == 6 and np.all(f["/clusters/convexity"][()] == 1)
+        assert np.all(np.einsum("ij,ij->i", normals, centroids) > 0)   # every normal points out

@@ -99,6 +99,9 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
             f"[{params.min_extent:g}, {max_extent:g}] m; the units are probably wrong: "
             f"pass --scale (for example --scale 0.001 for a mesh in millimetres)")
     notes = []
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_winding(mesh)
+        notes.append(f"{what} {path}: its faces were wound inconsistently; they were re-oriented")
     watertight = bool(mesh.is_watertight)
     if watertight and mesh.volume < 0:
         mesh.invert()
