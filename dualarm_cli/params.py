@@ -27,3 +27,32 @@ def as_attrs(params: object, prefix: str) -> dict:
 @dataclass(frozen=True)
 class ClusterParams:
     """Region growing of planar clusters (see docs/clustering.md)."""
+
+
+@dataclass(frozen=True)
+class GraspParams:
+    """Grasp candidates of a parallel-jaw hand (see docs/grasping.md). Lengths in metres."""
+
+    friction: float = 0.5               # Coulomb coefficient of the pad contacts (antipodal cone test)
+    opposite_angle_deg: float = 5.0     # two planar clusters pair when their normals are this close to opposite
+    clearance: float = 0.0005           # the hand is opened by 2 x this when tested for collision
+    min_patch_width: float = 0.004      # narrower planar clusters (cylinder facets) are left to the antipodal sampler
+    contacts_per_pair: int = 60         # target number of grid points over the smaller patch of a pair
+    rotations: int = 16                 # samples of the hand's rotation about the closing axis (full turn)
+    antipodal_samples: int = 600        # surface points of the antipodal sampler (faces no planar pair covers)
+    antipodal_rotations: int = 8        # rotations about the closing axis per antipodal contact pair
+    quality_length: float = 0.02        # quality = 1 / (1 + d / quality_length), d = centre of mass to grasp axis
+    max_grasps: int = 1000              # per hand, best first
+
+
+@dataclass(frozen=True)
+class RegraspParams:
+    """The regrasp set DP: handover poses and rest poses (see docs/regrasp_set.md)."""
+
+    handover_center: tuple[float, float, float] = (0.75, 0.0, 0.25)   # m, world frame: in front, between the arms
+    handover_half_extent: tuple[float, float, float] = (0.08, 0.08, 0.08)  # m: half size of the position grid
+    handover_grid: tuple[int, int, int] = (2, 2, 2)                   # positions along x, y, z
+    orientation_subdivisions: int = 0   # icosphere of object-z directions: 0 -> 12, 1 -> 42
+    orientation_spins: int = 4          # rotations of the object about each direction
+    rest_min_probability: float = 0.0   # keep the rest poses trimesh finds with more than this probability
+    ik_tolerance: float = 1e-4          # m (and rad) for a reachable handover grasp

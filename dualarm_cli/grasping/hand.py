@@ -1,0 +1,309 @@
+"""The hand model of a parallel-jaw gripper, read from the robot's own URDF collision shapes.
+
+The hand is every collision shape that moves rigidly with the tool frame (the last arm
+link, the palm, the wrist camera mount...) plus the shapes of the finger links. Shapes
+are kept as plain data in the tool frame, so the model pickles and needs no robot
+model at run time; :class:`HandCollider` turns them into ``coal`` geometries.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..io.robotfile import RobotSpec
+
+_LINEAR_TOL = 1e-6      # m: finger shapes must move along a straight line, linearly in the width
+_JAW_TOL = 1e-4         # m: the URDF pads must be `width` apart for the TOML's finger mapping
+
+
+@dataclass(frozen=True)
+class HandShape:
+    """One collision primitive of the hand.
+
+    ``kind`` is ``box`` (``size`` = half extents ``(3,)``), ``cylinder`` or ``capsule``
+    (``size`` = ``(radius, half_length, 0)``, axis along the shape's z), ``sphere``
+    (``size`` = ``(radius, 0, 0)``) or ``mesh`` (``vertices`` ``(K, 3)`` and ``faces``
+    ``(J, 3)`` in the shape frame). Its pose in the tool frame at jaw width ``w`` (m)
+    is ``T_tool_shape0`` translated by ``w * motion`` (``motion`` ``(3,)``, zero for
+    shapes that do not move with the fingers).
+    """
+
+    name: str
+    kind: str
+    size: np.ndarray
+    T_tool_shape0: np.ndarray
+    motion: np.ndarray
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+
+    def T_tool_shape(self, width: float) -> np.ndarray:
+        """The shape's pose ``(4, 4)`` in the tool frame at jaw width ``width`` (m)."""
+        T = self.T_tool_shape0.copy()
+        T[:3, 3] += width * self.motion
+        return T
+
+    def support(self, T_frame_shape: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """``max d . x`` over the shape placed at ``T_frame_shape`` ``(N, 4, 4)``; ``direction`` ``(3,)`` or ``(N, 3)``."""
+        d = np.broadcast_to(direction, (len(T_frame_shape), 3))
+        R, c = T_frame_shape[:, :3, :3], T_frame_shape[:, :3, 3]
+        d_shape = np.einsum("nji,nj->ni", R, d)          # the direction in the shape frame
+        centre = np.einsum("ni,ni->n", d, c)
+        if self.kind == "box":
+            return centre + np.abs(d_shape) @ self.size
+        if self.kind == "sphere":
+            return centre + self.size[0]
+        radius, half_length = self.size[0], self.size[1]
+        along = np.abs(d_shape[:, 2])
+        if self.kind == "capsule":
+            return centre + half_length * along + radius
+        if self.kind == "cylinder":
+            return centre + half_length * along + radius * np.sqrt(np.clip(1.0 - along ** 2, 0.0, None))
+        return centre + np.max(d_shape @ self.vertices.T, axis=1)
+
+    def obb(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centre ``(3,)`` and half extents ``(3,)`` of a box around the shape, in the shape frame."""
+        if self.kind == "box":
+            return np.zeros(3), self.size
+        if self.kind == "sphere":
+            return np.zeros(3), np.full(3, self.size[0])
+        if self.kind in ("cylinder", "capsule"):
+            r, h = self.size[0], self.size[1]
+            return np.zeros(3), np.array([r, r, h + (r if self.kind == "capsule" else 0.0)])
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        return (lo + hi) / 2, (hi - lo) / 2
+
+
+@dataclass(frozen=True)
+class HandModel:
+    """A parallel-jaw hand in its tool frame (metres).
+
+    ``closing_axis`` and ``approach_axis`` ``(3,)`` are unit vectors of the tool frame;
+    jaw widths (between the pads) range over ``[min_width, max_width]``. ``pads`` are the
+    indices in ``shapes`` of the two finger-tip shapes that touch the object, and
+    ``pad_center`` ``(3,)`` is the tool-frame point midway between the pads' contact
+    centres: the point a grasp puts at the middle of the object between the contacts.
+    """
+
+    side: str
+    tool_frame: str
+    shapes: tuple[HandShape, ...]
+    pads: tuple[int, int]
+    pad_center: np.ndarray
+    closing_axis: np.ndarray
+    approach_axis: np.ndarray
+    min_width: float
+    max_width: float
+
+    def placements(self, widths: np.ndarray) -> np.ndarray:
+        """``T_tool_shape`` ``(N, S, 4, 4)`` of every shape at jaw widths ``(N,)`` (m)."""
+        widths = np.asarray(widths, dtype=float).reshape(-1)
+        T0 = np.stack([s.T_tool_shape0 for s in self.shapes])
+        motion = np.stack([s.motion for s in self.shapes])
+        T = np.broadcast_to(T0, (len(widths), *T0.shape)).copy()
+        T[:, :, :3, 3] += widths[:, None, None] * motion[None]
+        return T
+
+    def tool_from_contacts(self, center_object: np.ndarray, closing_object: np.ndarray,
+                           approach_object: np.ndarray) -> np.ndarray:
+        """``T_object_tool`` ``(N, 4, 4)`` putting ``pad_center`` at ``center_object`` ``(N, 3)``.
+
+        The tool's closing axis goes along ``closing_object`` and its approach axis along
+        ``approach_object`` (both ``(N, 3)`` unit vectors, perpendicular, object frame).
+        """
+        y, z = self.closing_axis, self.approach_axis
+        R_tool_basis = np.stack([y, z, np.cross(y, z)], axis=1)             # columns in the tool frame
+        R_obj_basis = np.stack([closing_object, approach_object, np.cross(closing_object, approach_object)], axis=2)
+        T = np.tile(np.eye(4), (len(center_object), 1, 1))
+        T[:, :3, :3] = R_obj_basis @ R_tool_basis.T
+        T[:, :3, 3] = center_object - T[:, :3, :3] @ self.pad_center
+        return T
+
+
+def load_hand(spec: RobotSpec, side: str) -> HandModel:
+    """The hand of arm ``side`` from the URDF's collision shapes (pinocchio reads the URDF).
+
+    Raises :class:`InputError` when the fingers do not translate linearly with the jaw
+    width, or when the URDF pads are not ``width`` apart at the widths the robot
+    description maps (its ``finger_offset`` / ``finger_per_width`` disagree with the URDF).
+    """
+    import pinocchio as pin
+
+    arm = spec.arms[side]
+    gripper = arm.gripper
+    model = pin.buildModelFromUrdf(str(spec.urdf))
+    geom = pin.GeometryModel()
+    pin.buildGeomFromUrdf(model, str(spec.urdf), pin.GeometryType.COLLISION, geom, [str(p) for p in spec.package_dirs])
+    where = f"robot description {spec.path}: [arms.{side}]"
+    if not model.existFrame(arm.tool_frame):
+        raise InputError(f"{where}: tool frame {arm.tool_frame!r} is not a frame of {spec.urdf}")
+    missing = [j for j in gripper.finger_joints if not model.existJointName(j)]
+    if missing:
+        raise InputError(f"{where}: finger joints {missing} are not joints of {spec.urdf}")
+    tool_id = model.getFrameId(arm.tool_frame)
+    finger_ids = {model.getJointId(j) for j in gripper.finger_joints}
+    hand_joints = finger_ids | {model.frames[tool_id].parentJoint}
+    members = [i for i, g in enumerate(geom.geometryObjects) if g.parentJoint in hand_joints]
+
+    def shape_poses(width: float) -> np.ndarray:
+        q = pin.neutral(model)
+        for name, value in zip(gripper.finger_joints, gripper.finger_values(width)):
+            q[model.idx_qs[model.getJointId(name)]] = value
+        data, gdata = model.createData(), geom.createData()
+        pin.framesForwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, geom, gdata, q)
+        T_tool_world = data.oMf[tool_id].inverse()
+        return np.stack([(T_tool_world * gdata.oMg[i]).homogeneous for i in members])
+
+    w0, w1 = gripper.min_width, gripper.max_width
+    T_min, T_max, T_mid = shape_poses(w0), shape_poses(w1), shape_poses((w0 + w1) / 2)
+    motion = (T_max[:, :3, 3] - T_min[:, :3, 3]) / (w1 - w0)
+    linear = (np.abs(T_mid[:, :3, 3] - (T_min[:, :3, 3] + T_max[:, :3, 3]) / 2).max() < _LINEAR_TOL
+              and np.abs(T_max[:, :3, :3] - T_min[:, :3, :3]).max() < _LINEAR_TOL)
+    if not linear:
+        raise InputError(f"{where}: the finger shapes do not translate linearly with the jaw width; "
+                         "only parallel-jaw grippers with prismatic fingers are supported")
+    shapes = []
+    for k, i in enumerate(members):
+        T0 = T_min[k].copy()
+        T0[:3, 3] -= w0 * motion[k]
+        shapes.append(_shape(geom.geometryObjects[i], T0, motion[k], where))
+    shapes = tuple(shapes)
+    pads, pad_center = _pads(shapes, gripper.closing_axis, w0, w1, where)
+    return HandModel(side=side, tool_frame=arm.tool_frame, shapes=shapes, pads=pads, pad_center=pad_center,
+                     closing_axis=gripper.closing_axis, approach_axis=gripper.approach_axis,
+                     min_width=w0, max_width=w1)
+
+
+def _shape(obj, T0: np.ndarray, motion: np.ndarray, where: str) -> HandShape:
+    import coal
+
+    g = obj.geometry
+    motion = np.where(np.abs(motion) < _LINEAR_TOL, 0.0, motion)
+    common = dict(name=obj.name, T_tool_shape0=T0, motion=motion)
+    if isinstance(g, coal.Box):
+        return HandShape(kind="box", size=np.asarray(g.halfSide, dtype=float).copy(), **common)
+    if isinstance(g, coal.Cylinder):
+        return HandShape(kind="cylinder", size=np.array([g.radius, g.halfLength, 0.0]), **common)
+    if isinstance(g, coal.Capsule):
+        return HandShape(kind="capsule", size=np.array([g.radius, g.halfLength, 0.0]), **common)
+    if isinstance(g, coal.Sphere):
+        return HandShape(kind="sphere", size=np.array([g.radius, 0.0, 0.0]), **common)
+    if isinstance(g, coal.BVHModelBase):
+        vertices = np.array([g.vertices(i) for i in range(g.num_vertices)], dtype=float) * np.asarray(obj.meshScale)
+        faces = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))], dtype=np.int64)
+        return HandShape(kind="mesh", size=np.zeros(3), vertices=vertices, faces=faces, **common)
+    raise InputError(f"{where}: collision shape {obj.name!r} of type {type(g).__name__} is not supported "
+                     "(boxes, cylinders, capsules, spheres and meshes are)")
+
+
+def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: float,
+          where: str) -> tuple[tuple[int, int], np.ndarray]:
+    """The pads, the innermost finger shape on each side of the closing axis, and the point midway between them."""
+
+    def inner_face(i: int, sign: float, width: float) -> float:
+        """``closing . x`` of the face of shape ``i`` that looks at the hand's centre."""
+        s = shapes[i]
+        return sign * -s.support(s.T_tool_shape(width)[None], -sign * closing)[0]
+
+    pads = []
+    for sign in (1.0, -1.0):
+        # finger shapes on this side that do not reach across the middle (a finger's mount does)
+        side = [i for i, s in enumerate(shapes) if sign * (s.motion @ closing) > 0 and inner_face(i, sign, w0) * sign > 0]
+        if not side:
+            raise InputError(f"{where}: no finger shape opens along {'+' if sign > 0 else '-'}closing_axis")
+        pads.append(min(side, key=lambda i: sign * inner_face(i, sign, w0)))
+    for width in (w0, w1):
+        gap = inner_face(pads[0], 1.0, width) - inner_face(pads[1], -1.0, width)
+        if abs(gap - width) > _JAW_TOL:
+            raise InputError(f"{where}: at jaw width {width * 1000:.2f} mm the URDF finger pads are "
+                             f"{gap * 1000:.2f} mm apart; fix finger_offset / finger_per_width")
+    centres = []
+    for i in pads:
+        T = shapes[i].T_tool_shape(w0)[None]
+        lo = np.array([-shapes[i].support(T, -e)[0] for e in np.eye(3)])
+        hi = np.array([shapes[i].support(T, e)[0] for e in np.eye(3)])
+        centres.append((lo + hi) / 2)
+    centre = (centres[0] + centres[1]) / 2
+    middle = (inner_face(pads[0], 1.0, w0) + inner_face(pads[1], -1.0, w0)) / 2
+    centre += (middle - centre @ closing) * closing
+    return (pads[0], pads[1]), centre
+
+
+class HandCollider:
+    """Collision queries (coal) between a hand and one rigid triangle mesh, both in the mesh's frame.
+
+    The mesh is a BVH of its triangles: a hand shape counts as colliding when it touches
+    or crosses a triangle (a shape wholly inside a closed mesh is not detected; the
+    fingers reach the object from outside, so the pads would cross the surface first).
+    """
+
+    def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
+        import coal
+
+        self.hand = hand
+        self._coal = coal
+        self._mesh = coal.BVHModelOBBRSS()
+        self._mesh.beginModel(len(faces), len(vertices))
+        self._mesh.addVertices(np.ascontiguousarray(vertices, dtype=float))
+        self._mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
+        self._mesh.endModel()
+        self._shapes = [_coal_geometry(s) for s in hand.shapes]
+        self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        self._centre, self._radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
+
+    def placements(self, T_object_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
+        """``T_object_shape`` ``(N, S, 4, 4)`` of the hand's shapes for grasps ``(N, 4, 4)`` at ``widths`` ``(N,)``."""
+        return T_object_tool[:, None] @ self.hand.placements(widths)
+
+    def collides(self, T_object_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: the hand at ``T_object_tool`` ``(N, 4, 4)``, opened to ``widths`` (m), touches the mesh."""
+        T = self.placements(T_object_tool, widths)
+        near = np.linalg.norm(T[:, :, :3, 3] - self._centre, axis=2) < self._radius + self._radii
+        hit = np.zeros(len(T), dtype=bool)
+        request = self._coal.CollisionRequest()
+        identity = self._coal.Transform3s()
+        for n, s in zip(*np.nonzero(near)):
+            if hit[n]:
+                continue
+            result = self._coal.CollisionResult()
+            hit[n] = self._coal.collide(self._shapes[s], _transform(self._coal, T[n, s]), self._mesh, identity,
+                                        request, result) > 0
+        return hit
+
+    def distances(self, T_object_tool: np.ndarray, width: float, shapes: tuple[int, ...]) -> np.ndarray:
+        """``(len(shapes),)`` signed distances (m, negative: penetration) of some shapes to the mesh, one grasp."""
+        T = self.placements(T_object_tool[None], np.array([width]))[0]
+        request = self._coal.DistanceRequest()
+        out = []
+        for s in shapes:
+            result = self._coal.DistanceResult()
+            out.append(self._coal.distance(self._shapes[s], _transform(self._coal, T[s]), self._mesh,
+                                           self._coal.Transform3s(), request, result))
+        return np.array(out)
+
+
+def _transform(coal, T: np.ndarray):
+    return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+
+
+def _coal_geometry(shape: HandShape):
+    import coal
+
+    if shape.kind == "box":
+        return coal.Box(*(2 * shape.size))
+    if shape.kind == "cylinder":
+        return coal.Cylinder(shape.size[0], 2 * shape.size[1])
+    if shape.kind == "capsule":
+        return coal.Capsule(shape.size[0], 2 * shape.size[1])
+    if shape.kind == "sphere":
+        return coal.Sphere(shape.size[0])
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(len(shape.faces), len(shape.vertices))
+    mesh.addVertices(np.ascontiguousarray(shape.vertices))
+    mesh.addTriangles(np.ascontiguousarray(shape.faces))
+    mesh.endModel()
+    return mesh
