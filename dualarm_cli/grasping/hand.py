@@ -245,11 +245,7 @@ class HandCollider:
 
         self.hand = hand
         self._coal = coal
-        self._mesh = coal.BVHModelOBBRSS()
-        self._mesh.beginModel(len(faces), len(vertices))
-        self._mesh.addVertices(np.ascontiguousarray(vertices, dtype=float))
-        self._mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
-        self._mesh.endModel()
+        self._mesh = _coal_mesh(vertices, faces)
         self._shapes = [_coal_geometry(s) for s in hand.shapes]
         self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
@@ -301,9 +297,16 @@ def _coal_geometry(shape: HandShape):
         return coal.Capsule(shape.size[0], 2 * shape.size[1])
     if shape.kind == "sphere":
         return coal.Sphere(shape.size[0])
+    return _coal_mesh(shape.vertices, shape.faces)
+
+
+def _coal_mesh(vertices: np.ndarray, faces: np.ndarray):
+    """A coal BVH of a triangle mesh ``(V, 3)``, ``(F, 3)``."""
+    import coal
+
     mesh = coal.BVHModelOBBRSS()
-    mesh.beginModel(len(shape.faces), len(shape.vertices))
-    mesh.addVertices(np.ascontiguousarray(shape.vertices))
-    mesh.addTriangles(np.ascontiguousarray(shape.faces))
+    mesh.beginModel(len(faces), len(vertices))
+    mesh.addVertices(np.ascontiguousarray(vertices, dtype=float))
+    mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
     mesh.endModel()
     return mesh

@@ -1,0 +1,259 @@
+"""Grasp candidates of a parallel-jaw hand on an object: planar pairs and antipodal samples.
+
+All poses and points are in the object frame, metres. See docs/grasping.md.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import trimesh
+
+from ..geometry.clusters import Clusters
+from ..params import GraspParams
+from .hand import HandCollider, HandModel
+
+PLANAR, ANTIPODAL = 0, 1
+_RAY_EPS = 1e-7   # m: rays start this far inside the surface
+
+
+class GraspSet(NamedTuple):
+    """The grasps of one hand on one object, best first (``N`` grasps).
+
+    - ``T_object_tool`` ``(N, 4, 4)``: the tool frame in the object frame.
+    - ``width`` ``(N,)`` m: jaw width between the pads (the object's width there).
+    - ``quality`` ``(N,)``: in (0, 1], higher is better.
+    - ``source`` ``(N,)`` int8: ``PLANAR`` (a pair of planar clusters) or ``ANTIPODAL``.
+    - ``clusters`` ``(N, 2)`` int64: the planar clusters under the ``+closing`` and
+      ``-closing`` pads (-1 for antipodal grasps).
+    - ``contacts`` ``(N, 2, 3)``: the pad contact centres on the object, ``+closing`` pad first.
+    """
+
+    T_object_tool: np.ndarray
+    width: np.ndarray
+    quality: np.ndarray
+    source: np.ndarray
+    clusters: np.ndarray
+    contacts: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(len(self.width))
+
+    def take(self, index: np.ndarray) -> "GraspSet":
+        """The grasps at ``index`` (an index array or a boolean mask), in that order."""
+        return GraspSet(*(np.asarray(a)[index] for a in self))
+
+
+def empty_grasps() -> GraspSet:
+    """A grasp set with no grasps."""
+    return GraspSet(np.zeros((0, 4, 4)), np.zeros(0), np.zeros(0), np.zeros(0, np.int8),
+                    np.zeros((0, 2), np.int64), np.zeros((0, 2, 3)))
+
+
+class _Contacts(NamedTuple):
+    """Contact pairs before the hand is placed: ``p_plus`` ``(K, 3)`` on the surface whose outward
+    normal is ``closing`` ``(K, 3)``, ``p_minus`` ``(K, 3)`` across the jaw, and the clusters."""
+
+    p_plus: np.ndarray
+    p_minus: np.ndarray
+    closing: np.ndarray
+    clusters: np.ndarray
+    source: int
+
+
+def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, clusters: Clusters,
+                hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0) -> GraspSet:
+    """The collision-free grasps of ``hand`` on the mesh ``(V, 3)``, ``(F, 3)``, best first.
+
+    Planar clusters with opposite normals whose distance fits the jaw give contacts on
+    a grid over the overlap of the two patches; the faces that no such pair covers get
+    antipodal samples (a ray through the solid along the inner normal, both contact
+    normals inside the friction cone). Each contact pair is tried at
+    ``params.rotations`` (antipodal: ``params.antipodal_rotations``) rotations of the
+    hand about the closing axis; the hand, opened by ``2 * params.clearance``, must not
+    touch the mesh. At most ``params.max_grasps`` grasps are kept. ``com`` ``(3,)`` m.
+    """
+    rng = np.random.default_rng(seed)
+    usable = (hand.min_width, hand.max_width - 2 * params.clearance)
+    planar = _planar_contacts(vertices, faces, clusters, usable, params)
+    covered = np.isin(clusters.face_cluster, np.unique(planar.clusters))
+    antipodal = _antipodal_contacts(vertices, faces, np.flatnonzero(~covered), usable, params, rng)
+    collider = HandCollider(hand, vertices, faces)
+    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params),
+            _place_hand(antipodal, params.antipodal_rotations, rng.uniform(0, 2 * np.pi, len(antipodal.p_plus)),
+                        hand, collider, com, params)]
+    grasps = GraspSet(*(np.concatenate(parts) for parts in zip(*sets)))
+    order = np.argsort(-grasps.quality, kind="stable")[:params.max_grasps]
+    return grasps.take(order)
+
+
+def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: HandModel,
+                collider: HandCollider, com: np.ndarray, params: GraspParams) -> GraspSet:
+    """Grasps at every contact pair and rotation whose hand is free of the object."""
+    k = len(contacts.p_plus)
+    if k == 0:
+        return empty_grasps()
+    angles = (phase[:, None] + 2 * np.pi * np.arange(rotations) / rotations).reshape(-1)
+    closing = np.repeat(contacts.closing, rotations, axis=0)
+    u, v = _plane_basis(closing)
+    approach = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v
+    p_plus, p_minus = (np.repeat(p, rotations, axis=0) for p in (contacts.p_plus, contacts.p_minus))
+    centre = (p_plus + p_minus) / 2
+    width = np.einsum("ni,ni->n", p_plus - p_minus, closing)
+    T = hand.tool_from_contacts(centre, closing, approach)
+    free = ~collider.collides(T, width + 2 * params.clearance)
+    offset = centre - com
+    axis_distance = np.linalg.norm(offset - np.einsum("ni,ni->n", offset, closing)[:, None] * closing, axis=1)
+    quality = 1.0 / (1.0 + axis_distance / params.quality_length)
+    grasps = GraspSet(T, width, quality, np.full(len(width), contacts.source, np.int8),
+                      np.repeat(contacts.clusters, rotations, axis=0), np.stack([p_plus, p_minus], axis=1))
+    return grasps.take(free)
+
+
+def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors ``(N, 3)`` spanning the plane perpendicular to each ``normal`` ``(N, 3)``, deterministically."""
+    helper = np.where(np.abs(normal[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
+    u = np.cross(normal, helper)
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    return u, np.cross(normal, u)
+
+
+def _planar_contacts(vertices: np.ndarray, faces: np.ndarray, clusters: Clusters,
+                     widths: tuple[float, float], params: GraspParams) -> _Contacts:
+    """Contact pairs on a grid over the overlap of each pair of opposite planar clusters in jaw range."""
+    n, offset = clusters.normal, clusters.offset
+    triangles = vertices[faces]
+    members = [np.flatnonzero(clusters.face_cluster == c) for c in range(clusters.count)]
+    wide = np.array([_min_width(triangles[m].reshape(-1, 3), n[c]) >= params.min_patch_width
+                     for c, m in enumerate(members)], dtype=bool)
+    cos_tol = np.cos(np.radians(params.opposite_angle_deg))
+    found = []
+    for i in range(clusters.count):
+        for j in range(i + 1, clusters.count):
+            if not (wide[i] and wide[j]) or n[i] @ n[j] > -cos_tol:
+                continue
+            if offset[i] + offset[j] <= 0:          # the solid is not between the two planes (a slot's walls)
+                continue
+            p_plus, p_minus = _overlap_grid(triangles[members[i]], triangles[members[j]], n[i], offset[i], n[j],
+                                            offset[j], min(clusters.area[i], clusters.area[j]),
+                                            params.contacts_per_pair)
+            width = (p_plus - p_minus) @ n[i]
+            keep = (width >= widths[0] - 1e-9) & (width <= widths[1] + 1e-9)
+            if keep.any():
+                found.append((p_plus[keep], p_minus[keep], i, j))
+    if not found:
+        return _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), PLANAR)
+    p_plus = np.concatenate([f[0] for f in found])
+    p_minus = np.concatenate([f[1] for f in found])
+    closing = np.concatenate([np.tile(n[f[2]], (len(f[0]), 1)) for f in found])
+    ids = np.concatenate([np.tile([f[2], f[3]], (len(f[0]), 1)) for f in found]).astype(np.int64)
+    return _Contacts(p_plus, p_minus, closing, ids, PLANAR)
+
+
+def _min_width(points: np.ndarray, normal: np.ndarray, directions: int = 36) -> float:
+    """Smallest extent (m) of ``points`` ``(P, 3)`` over in-plane directions of the plane with ``normal``."""
+    u, v = _plane_basis(normal[None])
+    theta = np.pi * np.arange(directions) / directions
+    d = np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * v       # (D, 3)
+    proj = points @ d.T
+    return float(np.min(proj.max(axis=0) - proj.min(axis=0)))
+
+
+def _overlap_grid(tri_i: np.ndarray, tri_j: np.ndarray, n_i: np.ndarray, offset_i: float, n_j: np.ndarray,
+                  offset_j: float, area: float, target: int) -> tuple[np.ndarray, np.ndarray]:
+    """Grid points on patch ``i`` (triangles ``(T, 3, 3)``) whose projection along ``-n_i`` lands on patch ``j``.
+
+    Returns the points ``(K, 3)`` on patch ``i`` and their projections ``(K, 3)`` on patch ``j``'s plane.
+    The grid step makes about ``target`` points over a patch of ``area`` m^2.
+    """
+    u, v = (b[0] for b in _plane_basis(n_i[None]))
+    basis = np.stack([u, v])                                      # (2, 3)
+    flat_i, flat_j = tri_i @ basis.T, tri_j @ basis.T             # (T, 3, 2)
+    lo = np.maximum(flat_i.reshape(-1, 2).min(0), flat_j.reshape(-1, 2).min(0))
+    hi = np.minimum(flat_i.reshape(-1, 2).max(0), flat_j.reshape(-1, 2).max(0))
+    if np.any(hi <= lo):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    step = np.sqrt(area / target)
+    counts = np.maximum(np.floor((hi - lo) / step).astype(int), 1)
+    margin = (hi - lo - (counts - 1) * step) / 2
+    gu, gv = np.meshgrid(lo[0] + margin[0] + step * np.arange(counts[0]),
+                         lo[1] + margin[1] + step * np.arange(counts[1]), indexing="ij")
+    grid = np.stack([gu.ravel(), gv.ravel()], axis=1)
+    on_i, on_j = _in_triangles(grid, flat_i), _in_triangles(grid, flat_j)
+    grid = grid[(on_i >= 0) & (on_j >= 0)]
+    if len(grid) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    # lift onto plane i and project along -n_i onto plane j
+    p_plus = grid @ basis + offset_i * n_i
+    t = (p_plus @ n_j - offset_j) / (n_i @ n_j)
+    return p_plus, p_plus - t[:, None] * n_i
+
+
+def _in_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Index of a 2D triangle ``(T, 3, 2)`` containing each point ``(P, 2)``, or -1."""
+    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
+    v0, v1 = b - a, c - a
+    det = v0[:, 0] * v1[:, 1] - v0[:, 1] * v1[:, 0]
+    ok = np.abs(det) > 1e-18
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    d = points[:, None, :] - a[None]                               # (P, T, 2)
+    s = (d[..., 0] * v1[:, 1] - d[..., 1] * v1[:, 0]) * inv
+    t = (v0[:, 0] * d[..., 1] - v0[:, 1] * d[..., 0]) * inv
+    inside = ok & (s >= -1e-12) & (t >= -1e-12) & (s + t <= 1 + 1e-12)
+    return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
+
+
+def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray,
+                        widths: tuple[float, float], params: GraspParams,
+                        rng: np.random.Generator) -> _Contacts:
+    """Antipodal contact pairs from ``params.antipodal_samples`` points on the faces ``face_ids``."""
+    none = _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), ANTIPODAL)
+    if len(face_ids) == 0 or params.antipodal_samples == 0:
+        return none
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    normals, area = mesh.face_normals, mesh.area_faces[face_ids]
+    picked = face_ids[rng.choice(len(face_ids), size=params.antipodal_samples, p=area / area.sum())]
+    r = rng.random((len(picked), 2))
+    r = np.where(r.sum(axis=1, keepdims=True) > 1, 1 - r, r)      # uniform in the triangle
+    tri = vertices[faces[picked]]
+    p_plus = tri[:, 0] + r[:, :1] * (tri[:, 1] - tri[:, 0]) + r[:, 1:] * (tri[:, 2] - tri[:, 0])
+    n_plus = normals[picked]
+    first, first_face = _first_exit(vertices[faces], p_plus - _RAY_EPS * n_plus, -n_plus)
+    first += _RAY_EPS                                                # from the contact, not the ray origin
+    cos_cone = np.cos(np.arctan(params.friction))
+    ok = np.isfinite(first) & (first >= widths[0]) & (first <= widths[1])
+    ok[ok] &= np.einsum("ni,ni->n", normals[first_face[ok]], -n_plus[ok]) >= cos_cone
+    if not ok.any():
+        return none
+    p_minus = p_plus[ok] - first[ok, None] * n_plus[ok]
+    return _Contacts(p_plus[ok], p_minus, n_plus[ok], np.full((int(ok.sum()), 2), -1, np.int64), ANTIPODAL)
+
+
+def _first_exit(triangles: np.ndarray, origins: np.ndarray, directions: np.ndarray,
+                chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
+    """Distance ``(R,)`` along each ray to its first triangle ``(F, 3, 3)`` hit (inf if none) and that face (-1).
+
+    Moeller-Trumbore over all ray/triangle pairs, ``chunk`` rays at a time.
+    """
+    a, e1, e2 = triangles[:, 0], triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
+    dist = np.full(len(origins), np.inf)
+    face = np.full(len(origins), -1)
+    for start in range(0, len(origins), chunk):
+        o, d = origins[start:start + chunk, None], directions[start:start + chunk, None]
+        pvec = np.cross(d, e2[None])
+        det = np.einsum("rfi,fi->rf", pvec, e1)
+        ok = np.abs(det) > 1e-15
+        inv = 1.0 / np.where(ok, det, 1.0)
+        tvec = o - a[None]
+        u = np.einsum("rfi,rfi->rf", tvec, pvec) * inv
+        qvec = np.cross(tvec, e1[None])
+        v = np.einsum("rfi,rfi->rf", np.broadcast_to(d, qvec.shape), qvec) * inv
+        t = np.einsum("rfi,fi->rf", qvec, e2) * inv
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        t = np.where(hit, t, np.inf)
+        best = np.argmin(t, axis=1)
+        dist[start:start + chunk] = t[np.arange(len(best)), best]
+        face[start:start + chunk] = np.where(np.isfinite(dist[start:start + chunk]), best, -1)
+    return dist, face
