@@ -5,7 +5,9 @@ The CLI loads the inputs (io), calls one of these, and writes the result (db).
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -13,9 +15,14 @@ from . import __version__
 from .db.hdf5 import Database, MeshRecord
 from .errors import InputError
 from .geometry.clusters import cluster_mesh
+from .grasping.candidates import plan_grasps
+from .grasping.hand import load_hand
 from .io.meshes import MeshData
-from .io.robotfile import RobotSpec
-from .params import ClusterParams, MeshParams, as_attrs
+from .io.robotfile import SIDES, RobotSpec
+from .params import ClusterParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
+from .planning.regrasp_set import build_regrasp_set
+
+Progress = Callable[[str, int, int], None]   # (stage, done, total)
 
 
 @dataclass(frozen=True)
@@ -24,8 +31,15 @@ class BuildParams:
 
     cluster: ClusterParams = ClusterParams()
     mesh: MeshParams = MeshParams()
+    grasp: GraspParams = GraspParams()
+    regrasp: RegraspParams = RegraspParams()
     seed: int = 0
     workers: int = 0  # 0: one per core
+
+    @property
+    def ik(self) -> IKParams:
+        """The IK of the regrasp set: the default tolerances, ``regrasp.ik_restarts`` restarts."""
+        return IKParams(restarts=self.regrasp.ik_restarts)
 
 
 def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
@@ -53,10 +67,13 @@ def build_environment_database(mesh: MeshData, params: BuildParams = BuildParams
 
 
 def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None = None,
-                          params: BuildParams = BuildParams()) -> Database:
-    """An object database for ``robot``: the mesh, mass and centre of mass, planar clusters.
+                          params: BuildParams = BuildParams(), progress: Progress | None = None) -> Database:
+    """An object database for ``robot``: mesh, mass, centre of mass, planar clusters, grasps, DP.
 
     ``mass`` (kg) defaults to the mesh's volume times ``params.mesh.default_density``.
+    The grasp databases DG_r, DG_l (grasping/) and the regrasp set DP
+    (planning/regrasp_set.py) use ``params.workers`` processes for the IK; the result
+    does not depend on their number. ``progress(stage, done, total)`` is told how far it got.
     """
     mass_given = mass is not None
     if mass is None:
@@ -67,5 +84,32 @@ def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None =
     attrs = _source_attrs(mesh, "object", params)
     attrs.update({"robot_name": robot.name, "robot_path": str(robot.path), "robot_sha256": robot.sha256,
                   "mass_given": mass_given})
+    attrs.update(as_attrs(params.grasp, "grasp"))
+    attrs.update(as_attrs(params.regrasp, "regrasp"))
+    attrs.update(as_attrs(params.ik, "ik"))
+    hands = {side: load_hand(robot, side) for side in SIDES}
+    grasps = {}
+    for k, side in enumerate(SIDES):
+        if progress:
+            progress("grasps", k, len(SIDES))
+        grasps[side] = plan_grasps(mesh.vertices, mesh.faces, mesh.com, clusters, hands[side], params.grasp,
+                                   seed=params.seed)
+    regrasp = build_regrasp_set(robot, hands, grasps, mesh.vertices, mesh.faces, mesh.com, params.regrasp,
+                                params.grasp, params.ik, workers=params.workers or os.cpu_count() or 1,
+                                seed=params.seed, progress=progress)
     return Database(kind="object", attrs=attrs, mesh=MeshRecord(mesh.vertices, mesh.faces, mass=float(mass),
-                                                                com=mesh.com), clusters=clusters)
+                                                                com=mesh.com), clusters=clusters,
+                    grasps=grasps, regrasp=regrasp)
+
+
+def grasp_notes(db: Database, robot: RobotSpec) -> list[str]:
+    """Warnings for the user about an object database: a hand without grasps, a DP without handovers."""
+    notes = []
+    for side in SIDES:
+        if db.grasps[side].count == 0:
+            g = robot.arms[side].gripper
+            notes.append(f"no grasp for the {side} hand: no pair of opposite faces or antipodal points of the object "
+                         f"is {g.min_width * 1000:.1f}..{g.max_width * 1000:.1f} mm apart with the hand free of it")
+    if all(db.grasps[side].count for side in SIDES) and not any(db.regrasp.reach[s].count for s in SIDES):
+        notes.append("no grasp is reachable at any handover pose; adjust the regrasp.handover_* parameters")
+    return notes

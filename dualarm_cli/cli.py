@@ -30,6 +30,26 @@ def _note(lines) -> None:
         click.echo(f"Note: {line}", err=True)
 
 
+class _Progress:
+    """``progress(stage, done, total)`` for the builders: one rewritten line on stderr, only on a terminal."""
+
+    def __init__(self) -> None:
+        self.enabled = sys.stderr.isatty()
+        self.shown = False
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * done / max(total, 1))
+        click.echo(f"\r{stage:<26} [{'#' * filled}{'-' * (width - filled)}] {done}/{total}  ", err=True, nl=False)
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
+
+
 @cli.command("build-db")
 @click.option("--object", "object_mesh", type=_PATH, metavar="MESH",
               help="Object mesh (STL, OBJ, PLY, OFF, GLB, DAE): build an object database for --robot.")
@@ -52,7 +72,7 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> N
     dualarm build-db --object objects/bar.stl --out databases/bar.h5
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
     """
-    from .builder import BuildParams, build_environment_database, build_object_database
+    from .builder import BuildParams, build_environment_database, build_object_database, grasp_notes
     from .db.hdf5 import check_writable, write_database
     from .io.meshes import load_mesh
     from .io.robotfile import load_robot_spec
@@ -70,16 +90,30 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> N
     if object_mesh is not None:
         spec = load_robot_spec(robot or "baxter")
         mesh = load_mesh(object_mesh, scale, "--object")
-        db = build_object_database(mesh, spec, mass, params)
+        progress = _Progress()
+        try:
+            db = build_object_database(mesh, spec, mass, params, progress)
+        finally:
+            progress.close()
+        notes = [*mesh.notes, *grasp_notes(db, spec)]
     else:
         mesh = load_mesh(env_mesh, scale, "--environment", max_extent=MeshParams().max_environment_extent)
         db = build_environment_database(mesh, params)
-    _note(mesh.notes)
+        notes = list(mesh.notes)
+    _note(notes)
     path = write_database(out, db)
     summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
-               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()),
-               "seconds": round(time.perf_counter() - started, 3)}
+               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum())}
+    if db.grasps is not None:
+        summary.update(_db_counts(db))
+    summary["seconds"] = round(time.perf_counter() - started, 3)
     click.echo(json.dumps(summary))
+
+
+def _db_counts(db) -> dict:
+    from .db.summary import grasp_counts
+
+    return grasp_counts(db)
 
 
 @cli.command("inspect")

@@ -57,7 +57,7 @@ class GraspParams:
     antipodal_samples: int = 600        # surface points of the antipodal sampler (faces no planar pair covers)
     antipodal_rotations: int = 8        # rotations about the closing axis per antipodal contact pair
     quality_length: float = 0.02        # quality = 1 / (1 + d / quality_length), d = centre of mass to grasp axis
-    max_grasps: int = 1000              # per hand, best first
+    max_grasps: int = 500               # per hand: a spread-out subset of the collision-free candidates
 
 
 @dataclass(frozen=True)
@@ -69,8 +69,7 @@ class RegraspParams:
     handover_grid: tuple[int, int, int] = (2, 2, 2)                   # positions along x, y, z
     orientation_subdivisions: int = 0   # icosphere of object-z directions: 0 -> 12, 1 -> 42
     orientation_spins: int = 4          # rotations of the object about each direction
-    rest_min_probability: float = 0.0   # keep the rest poses trimesh finds with more than this probability
-    ik_tolerance: float = 1e-4          # m (and rad) for a reachable handover grasp
+    ik_restarts: int = 3                # random IK restarts per handover target (IKParams.restarts is for online queries)
 
 
 @dataclass(frozen=True)

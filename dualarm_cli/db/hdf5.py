@@ -17,9 +17,11 @@ import numpy as np
 
 from ..errors import InputError
 from ..geometry.clusters import Clusters
+from ..grasping.candidates import GraspSet
 from ..io.meshes import check_readable_file, file_sha256
-from ..io.robotfile import RobotSpec
+from ..io.robotfile import SIDES, RobotSpec
 from . import schema
+from .regrasp import Reachability, RegraspSet
 
 
 @dataclass(frozen=True)
@@ -43,13 +45,16 @@ class Database:
     ``attrs`` holds the root attributes: ``schema_version``, ``kind``, the source mesh's
     path, scale and SHA-256, the robot's name, path and SHA-256 (object databases), every
     build parameter (``<group>.<name>``) and ``dualarm_version``. ``path`` is where it was
-    read from (None before it is written).
+    read from (None before it is written). Object databases also hold ``grasps`` (the
+    grasp databases DG_r, DG_l by side) and ``regrasp`` (the regrasp set DP).
     """
 
     kind: str
     attrs: dict[str, Any]
     mesh: MeshRecord
     clusters: Clusters
+    grasps: dict[str, GraspSet] | None = None
+    regrasp: RegraspSet | None = None
     path: Path | None = field(default=None, compare=False)
 
 
@@ -107,6 +112,38 @@ def _write(f: h5py.File, db: Database) -> None:
     group = f.create_group(schema.CLUSTERS_GROUP)
     for name, value in zip(Clusters._fields, db.clusters):
         group.create_dataset(name, data=np.asarray(value))
+    if db.grasps is not None:
+        for side in SIDES:
+            group = f.create_group(f"{schema.GRASPS_GROUP}/{side}")
+            for name, value in zip(GraspSet._fields, db.grasps[side]):
+                group.create_dataset(name, data=np.asarray(value))
+    if db.regrasp is not None:
+        _write_regrasp(f, db.regrasp)
+
+
+def _write_regrasp(f: h5py.File, dp: RegraspSet) -> None:
+    f.create_dataset(schema.HANDOVER_POSES, data=np.asarray(dp.T_world_object, dtype=np.float64))
+    for side in SIDES:
+        group = f.create_group(schema.HANDOVER_REACH.format(side=side))
+        group.create_dataset("indptr", data=np.asarray(dp.reach[side].indptr, dtype=np.int64))
+        group.create_dataset("grasp", data=np.asarray(dp.reach[side].grasp, dtype=np.int64))
+        group.create_dataset("q", data=np.asarray(dp.reach[side].q, dtype=np.float64))
+        f.create_dataset(schema.REST_FREE.format(side=side), data=np.asarray(dp.rest_free[side], dtype=np.uint8))
+    f.create_dataset(schema.HANDS_FREE, data=np.asarray(dp.hands_free, dtype=np.uint8))
+    f[schema.HANDS_FREE].attrs["n_left"] = int(dp.n_left)
+    f.create_dataset(schema.REST_POSES, data=np.asarray(dp.T_plane_object, dtype=np.float64))
+    f.create_dataset(schema.REST_MARGIN, data=np.asarray(dp.rest_margin, dtype=np.float64))
+
+
+def _read_regrasp(f: h5py.File) -> RegraspSet:
+    reach = {}
+    for side in SIDES:
+        group = f[schema.HANDOVER_REACH.format(side=side)]
+        reach[side] = Reachability(indptr=group["indptr"][()], grasp=group["grasp"][()], q=group["q"][()])
+    return RegraspSet(T_world_object=f[schema.HANDOVER_POSES][()], reach=reach,
+                      hands_free=f[schema.HANDS_FREE][()], n_left=int(f[schema.HANDS_FREE].attrs["n_left"]),
+                      T_plane_object=f[schema.REST_POSES][()], rest_margin=f[schema.REST_MARGIN][()],
+                      rest_free={side: f[schema.REST_FREE.format(side=side)][()] for side in SIDES})
 
 
 def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = None,
@@ -138,13 +175,19 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
                               mass=float(f["/mesh"].attrs["mass"]), com=np.asarray(f["/mesh"].attrs["com"]))
             group = f[schema.CLUSTERS_GROUP]
             clusters = Clusters(*(group[name][()] for name in Clusters._fields))
+            grasps = regrasp = None
+            if found_kind == "object":
+                grasps = {side: GraspSet(*(f[f"{schema.GRASPS_GROUP}/{side}/{name}"][()] for name in GraspSet._fields))
+                          for side in SIDES}
+                regrasp = _read_regrasp(f)
         except KeyError as exc:
             raise InputError(f"{what} {path}: incomplete database (missing {exc}); rebuild it with `dualarm build-db`") from None
     if mesh_digest(mesh.vertices, mesh.faces) != attrs.get("mesh_data_sha256"):
         raise InputError(f"{what} {path}: its mesh does not match its recorded hash (altered or corrupt); "
                          "rebuild it with `dualarm build-db`")
     _check_current(path, attrs, robot, what)
-    return Database(kind=found_kind, attrs=attrs, mesh=mesh, clusters=clusters, path=path)
+    return Database(kind=found_kind, attrs=attrs, mesh=mesh, clusters=clusters, grasps=grasps, regrasp=regrasp,
+                    path=path)
 
 
 def _check_current(path: Path, attrs: dict, robot: RobotSpec | None, what: str) -> None:

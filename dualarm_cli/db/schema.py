@@ -6,7 +6,7 @@ whenever a dataset's meaning, shape or presence changes; readers refuse other ve
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 KINDS = ("object", "environment")
 
 MESH_VERTICES = "/mesh/vertices"
@@ -14,3 +14,13 @@ MESH_FACES = "/mesh/faces"
 
 # Clusters fields stored under /clusters/<field>, in the order of the Clusters record.
 CLUSTERS_GROUP = "/clusters"
+
+# Object databases only (schema 2). GraspSet fields under /grasps/<side>/<field>.
+GRASPS_GROUP = "/grasps"
+# The regrasp set DP.
+HANDOVER_POSES = "/regrasp/handover/T_world_object"
+HANDOVER_REACH = "/regrasp/handover/{side}"            # indptr, grasp, q (CSR over handover poses)
+HANDS_FREE = "/regrasp/hands_free"                     # bits; attribute n_left
+REST_POSES = "/regrasp/rest/T_plane_object"
+REST_MARGIN = "/regrasp/rest/margin"
+REST_FREE = "/regrasp/rest/{side}_free"                # bits

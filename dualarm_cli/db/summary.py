@@ -37,6 +37,14 @@ class Summary:
             lines.append(f"  robot: {a.get('robot_name')} ({a.get('robot_path')}, sha256 {str(a.get('robot_sha256'))[:12]})")
         lines.append(f"  clusters: {c['clusters']} (convex {c['convex']}, flat {c['flat']}, concave {c['concave']}), "
                      f"{c['contacting']} Contacting")
+        if a["kind"] == "object":
+            for side in ("right", "left"):
+                lines.append(f"  grasps ({side} hand): {c[f'grasps_{side}']} ({c[f'planar_{side}']} planar, "
+                             f"{c[f'antipodal_{side}']} antipodal)")
+            lines.append(f"  regrasp set: {c['handover_poses']} handover poses, reachable grasps right "
+                         f"{c['reachable_right']}, left {c['reachable_left']} (over all poses); "
+                         f"{c['free_hand_pairs']} right/left grasp pairs with the hands apart; "
+                         f"{c['rest_poses']} rest poses")
         params = {k: v for k, v in a.items() if "." in k}
         lines.append("  parameters: " + ", ".join(f"{k}={_short(v)}" for k, v in sorted(params.items())))
         return "\n".join(lines)
@@ -52,5 +60,25 @@ def summarise(db: Database) -> Summary:
     counts = {"vertices": int(len(db.mesh.vertices)), "faces": int(len(db.mesh.faces)), "clusters": cl.count,
               "convex": int(np.sum(cl.convexity == 1)), "flat": int(np.sum(cl.convexity == 0)),
               "concave": int(np.sum(cl.convexity == -1)), "contacting": int(np.sum(cl.contacting))}
+    if db.grasps is not None:
+        counts.update(grasp_counts(db))
     return Summary(path=str(db.path), attrs=db.attrs, counts=counts, mass=float(db.mesh.mass),
                    com=[float(v) for v in db.mesh.com])
+
+
+def grasp_counts(db: Database) -> dict[str, int]:
+    """Counts of an object database's grasps (per hand and sampler) and regrasp set."""
+    from ..grasping.candidates import ANTIPODAL, PLANAR
+
+    counts = {}
+    for side, g in db.grasps.items():
+        counts[f"grasps_{side}"] = g.count
+        counts[f"planar_{side}"] = int(np.sum(g.source == PLANAR))
+        counts[f"antipodal_{side}"] = int(np.sum(g.source == ANTIPODAL))
+    dp = db.regrasp
+    counts["handover_poses"] = int(len(dp.T_world_object))
+    for side, r in dp.reach.items():
+        counts[f"reachable_{side}"] = r.count
+    counts["free_hand_pairs"] = int(dp.pairs_free().sum())
+    counts["rest_poses"] = int(len(dp.T_plane_object))
+    return counts

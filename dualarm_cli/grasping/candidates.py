@@ -73,7 +73,8 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     normals inside the friction cone). Each contact pair is tried at
     ``params.rotations`` (antipodal: ``params.antipodal_rotations``) rotations of the
     hand about the closing axis; the hand, opened by ``2 * params.clearance``, must not
-    touch the mesh. At most ``params.max_grasps`` grasps are kept. ``com`` ``(3,)`` m.
+    touch the mesh. When more survive than ``params.max_grasps``, a subset spread over
+    the object and the approach directions is kept (see :func:`_spread`). ``com`` ``(3,)`` m.
     """
     rng = np.random.default_rng(seed)
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
@@ -85,8 +86,29 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
             _place_hand(antipodal, params.antipodal_rotations, rng.uniform(0, 2 * np.pi, len(antipodal.p_plus)),
                         hand, collider, com, params)]
     grasps = GraspSet(*(np.concatenate(parts) for parts in zip(*sets)))
-    order = np.argsort(-grasps.quality, kind="stable")[:params.max_grasps]
-    return grasps.take(order)
+    grasps = grasps.take(np.argsort(-grasps.quality, kind="stable"))
+    if grasps.count > params.max_grasps:
+        approach = grasps.T_object_tool[:, :3, :3] @ hand.approach_axis
+        spread = _spread(grasps.contacts.mean(axis=1), approach, params.max_grasps, params.quality_length)
+        grasps = grasps.take(np.sort(spread))
+    return grasps
+
+
+def _spread(centre: np.ndarray, approach: np.ndarray, k: int, length: float) -> np.ndarray:
+    """Indices of ``k`` of the grasps spread out: greedy farthest-point sampling from the first.
+
+    The distance between two grasps is the distance of their pad centres ``(N, 3)`` (m)
+    plus ``length`` times the distance of their approach directions ``(N, 3)``.
+    """
+    chosen = [0]
+    nearest = np.full(len(centre), np.inf)
+    for _ in range(k - 1):
+        last = chosen[-1]
+        d = (np.linalg.norm(centre - centre[last], axis=1)
+             + length * np.linalg.norm(approach - approach[last], axis=1))
+        nearest = np.minimum(nearest, d)
+        chosen.append(int(np.argmax(nearest)))
+    return np.asarray(chosen)
 
 
 def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: HandModel,
