@@ -6,7 +6,9 @@ The CLI loads the inputs (io), calls one of these, and writes the result (db).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -40,6 +42,40 @@ class BuildParams:
     def ik(self) -> IKParams:
         """The IK of the regrasp set: the default tolerances, ``regrasp.ik_restarts`` restarts."""
         return IKParams(restarts=self.regrasp.ik_restarts)
+
+
+def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> BuildParams:
+    """BuildParams from a TOML file of tables ``[cluster]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
+    (any subset of each dataclass's fields; the rest keep their defaults), or the defaults.
+    """
+    params = BuildParams(seed=seed, workers=workers)
+    if path is None:
+        return params
+    where = f"--params {path}"
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise InputError(f"{where}: cannot be read ({exc.strerror or exc}); check the path") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{where}: malformed TOML ({exc})") from None
+    groups = {f.name: getattr(params, f.name) for f in fields(BuildParams) if f.name not in ("seed", "workers")}
+    changes = {}
+    for name, table in data.items():
+        if name not in groups or not isinstance(table, dict):
+            raise InputError(f"{where}: unknown table [{name}]; tables are {', '.join(f'[{g}]' for g in groups)}")
+        known = {f.name: f for f in fields(groups[name])}
+        values = {}
+        for key, value in table.items():
+            if key not in known:
+                raise InputError(f"{where}: [{name}] has no parameter {key!r}; known: {', '.join(known)}")
+            default = getattr(groups[name], key)
+            try:
+                values[key] = (tuple(type(d)(v) for d, v in zip(default, value, strict=True))
+                               if isinstance(default, tuple) else type(default)(value))
+            except (TypeError, ValueError):
+                raise InputError(f"{where}: [{name}] {key} = {value!r}: expected a value like {default!r}") from None
+        changes[name] = replace(groups[name], **values)
+    return replace(params, **changes)
 
 
 def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:

@@ -65,14 +65,17 @@ class _Progress:
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of every random choice of the build.")
 @click.option("--workers", default=0, show_default=True, type=int,
               help="Worker processes for the IK of the build (0: one per core).")
-def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> None:
+@click.option("--params", "params_file", type=_PATH, metavar="PARAMS.toml", default=None,
+              help="Build parameters to change: tables [cluster], [mesh], [grasp], [regrasp] "
+                   "(see docs/database.md); the rest keep their defaults.")
+def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, params_file) -> None:
     """Build an object or an environment database (HDF5).
 
     \b
     dualarm build-db --object objects/bar.stl --out databases/bar.h5
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
     """
-    from .builder import BuildParams, build_environment_database, build_object_database, grasp_notes
+    from .builder import build_environment_database, build_object_database, grasp_notes, load_build_params
     from .db.hdf5 import check_writable, write_database
     from .io.meshes import load_mesh
     from .io.robotfile import load_robot_spec
@@ -85,7 +88,7 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> N
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
     check_writable(out)
-    params = BuildParams(seed=seed, workers=workers)
+    params = load_build_params(params_file, seed=seed, workers=workers)
     started = time.perf_counter()
     if object_mesh is not None:
         spec = load_robot_spec(robot or "baxter")

@@ -21,7 +21,7 @@ class MeshParams:
 
 def as_attrs(params: object, prefix: str) -> dict:
     """A dataclass of parameters as flat ``prefix.name -> value`` attributes for HDF5."""
-    return {f"{prefix}.{k}": v for k, v in asdict(params).items()}
+    return {f"{prefix}.{k}": list(v) if isinstance(v, tuple) else v for k, v in asdict(params).items()}
 
 
 @dataclass(frozen=True)

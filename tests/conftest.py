@@ -18,3 +18,31 @@ def run_cli(*args, input=None, cwd=ROOT):
 @pytest.fixture
 def dualarm():
     return run_cli
+
+
+# A small regrasp set (12 handover poses, at most 60 grasps a hand): a full object build in
+# about a second, for tests that need a database but not a large one.
+SMALL_PARAMS_TOML = """
+[grasp]
+max_grasps = 60
+
+[regrasp]
+handover_grid = [1, 1, 1]
+orientation_spins = 1
+"""
+
+
+@pytest.fixture(scope="session")
+def small_params(tmp_path_factory):
+    """Path of a --params file for a small, fast object build (outside each test's tmp_path)."""
+    path = tmp_path_factory.mktemp("params") / "small_params.toml"
+    path.write_text(SMALL_PARAMS_TOML)
+    return path
+
+
+@pytest.fixture(scope="session")
+def small_build_params(small_params):
+    """BuildParams of the same small build."""
+    from dualarm_cli.builder import load_build_params
+
+    return load_build_params(small_params)

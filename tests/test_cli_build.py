@@ -25,9 +25,9 @@ def box_stl(tmp_path):
     return path
 
 
-def test_build_object_and_environment_then_inspect(dualarm, tmp_path, box_stl):
+def test_build_object_and_environment_then_inspect(dualarm, tmp_path, box_stl, small_params):
     out = tmp_path / "box.h5"
-    result = dualarm("build-db", "--object", box_stl, "--out", out, "--mass", 0.25)
+    result = dualarm("build-db", "--object", box_stl, "--out", out, "--mass", 0.25, "--params", small_params)
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["kind"] == "object" and summary["clusters"] == 6 and summary["faces"] == 12
@@ -45,11 +45,11 @@ def test_build_object_and_environment_then_inspect(dualarm, tmp_path, box_stl):
     assert "environment database" in dualarm("inspect", env).stdout
 
 
-def test_scale_is_applied(dualarm, tmp_path):
+def test_scale_is_applied(dualarm, tmp_path, small_params):
     src = tmp_path / "mm.stl"
     trimesh.creation.box(extents=(20.0, 40.0, 100.0)).export(src)
     out = tmp_path / "mm.h5"
-    assert dualarm("build-db", "--object", src, "--out", out, "--scale", 0.001).returncode == 0
+    assert dualarm("build-db", "--object", src, "--out", out, "--scale", 0.001, "--params", small_params).returncode == 0
     with h5py.File(out, "r") as f:
         extents = np.ptp(f["/mesh/vertices"][()], axis=0)
     np.testing.assert_allclose(sorted(extents), [0.02, 0.04, 0.10], atol=1e-12)
@@ -95,13 +95,13 @@ def test_wrong_units(dualarm, tmp_path, size):
     assert_input_error(dualarm("build-db", "--object", path, "--out", tmp_path / "o.h5"), "units.stl", "--scale")
 
 
-def test_non_watertight_mesh_is_accepted_with_a_note(dualarm, tmp_path):
+def test_non_watertight_mesh_is_accepted_with_a_note(dualarm, tmp_path, small_params):
     mesh = trimesh.creation.box(extents=(0.02, 0.04, 0.10))
     mesh.update_faces(np.arange(len(mesh.faces)) != 0)
     path = tmp_path / "open.stl"
     mesh.export(path)
     out = tmp_path / "open.h5"
-    result = dualarm("build-db", "--object", path, "--out", out)
+    result = dualarm("build-db", "--object", path, "--out", out, "--params", small_params)
     assert result.returncode == 0, result.stderr
     assert "not watertight" in result.stderr and "convex hull" in result.stderr
     with h5py.File(out, "r") as f:

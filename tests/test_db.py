@@ -27,8 +27,8 @@ def baxter():
     return load_robot_spec("baxter")
 
 
-def test_round_trip_is_exact(tmp_path, cube_file, baxter):
-    db = build_object_database(load_mesh(cube_file), baxter, mass=0.3)
+def test_round_trip_is_exact(tmp_path, cube_file, baxter, small_build_params):
+    db = build_object_database(load_mesh(cube_file), baxter, mass=0.3, params=small_build_params)
     out = write_database(tmp_path / "cube.h5", db)
     back = read_database(out, "object", robot=baxter)
     assert back.kind == "object"
@@ -43,8 +43,8 @@ def test_round_trip_is_exact(tmp_path, cube_file, baxter):
     assert back.attrs["schema_version"] == schema.SCHEMA_VERSION
 
 
-def test_contract_datasets_open_with_plain_h5py(tmp_path, cube_file, baxter):
-    out = write_database(tmp_path / "cube.h5", build_object_database(load_mesh(cube_file), baxter))
+def test_contract_datasets_open_with_plain_h5py(tmp_path, cube_file, baxter, small_build_params):
+    out = write_database(tmp_path / "cube.h5", build_object_database(load_mesh(cube_file), baxter, params=small_build_params))
     with h5py.File(out, "r") as f:
         F = f["/mesh/faces"].shape[0]
         C = f["/clusters/area"].shape[0]
@@ -58,23 +58,23 @@ def test_contract_datasets_open_with_plain_h5py(tmp_path, cube_file, baxter):
             assert key in f.attrs
 
 
-def test_same_build_twice_gives_the_same_bytes(tmp_path, cube_file, baxter):
-    a = write_database(tmp_path / "a.h5", build_object_database(load_mesh(cube_file), baxter))
-    b = write_database(tmp_path / "b.h5", build_object_database(load_mesh(cube_file), baxter))
+def test_same_build_twice_gives_the_same_bytes(tmp_path, cube_file, baxter, small_build_params):
+    a = write_database(tmp_path / "a.h5", build_object_database(load_mesh(cube_file), baxter, params=small_build_params))
+    b = write_database(tmp_path / "b.h5", build_object_database(load_mesh(cube_file), baxter, params=small_build_params))
     assert a.read_bytes() == b.read_bytes()
 
 
-def test_wrong_kind_is_refused(tmp_path, cube_file, baxter):
+def test_wrong_kind_is_refused(tmp_path, cube_file, baxter, small_build_params):
     env = write_database(tmp_path / "env.h5", build_environment_database(load_mesh(cube_file)))
     with pytest.raises(InputError, match="environment database"):
         read_database(env, "object")
-    obj = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(cube_file), baxter))
+    obj = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(cube_file), baxter, params=small_build_params))
     with pytest.raises(InputError, match="object database"):
         read_database(obj, "environment")
 
 
-def test_other_schema_and_other_robot_are_refused(tmp_path, cube_file, baxter):
-    out = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(cube_file), baxter))
+def test_other_schema_and_other_robot_are_refused(tmp_path, cube_file, baxter, small_build_params):
+    out = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(cube_file), baxter, params=small_build_params))
     with h5py.File(out, "r+") as f:
         f.attrs["robot_sha256"] = "0" * 64
     with pytest.raises(InputError, match="rebuild"):
@@ -85,22 +85,22 @@ def test_other_schema_and_other_robot_are_refused(tmp_path, cube_file, baxter):
         read_database(out, "object")
 
 
-def test_changed_source_mesh_or_altered_data_is_refused(tmp_path, baxter):
+def test_changed_source_mesh_or_altered_data_is_refused(tmp_path, baxter, small_build_params):
     src = tmp_path / "part.stl"
     trimesh.creation.box(extents=(0.03, 0.04, 0.05)).export(src)
-    out = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(src), baxter))
+    out = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(src), baxter, params=small_build_params))
     with h5py.File(out, "r+") as f:
         f["/mesh/vertices"][0, 0] += 1e-3
     with pytest.raises(InputError, match="hash"):
         read_database(out, "object")
-    out = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(src), baxter))
+    out = write_database(tmp_path / "obj.h5", build_object_database(load_mesh(src), baxter, params=small_build_params))
     trimesh.creation.box(extents=(0.03, 0.04, 0.06)).export(src)
     with pytest.raises(InputError, match="changed"):
         read_database(out, "object")
 
 
-def test_interrupted_write_leaves_the_old_file(tmp_path, cube_file, baxter, monkeypatch):
-    db = build_object_database(load_mesh(cube_file), baxter)
+def test_interrupted_write_leaves_the_old_file(tmp_path, cube_file, baxter, monkeypatch, small_build_params):
+    db = build_object_database(load_mesh(cube_file), baxter, params=small_build_params)
     out = write_database(tmp_path / "obj.h5", db)
     before = out.read_bytes()
 
