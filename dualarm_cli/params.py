@@ -69,7 +69,7 @@ class RegraspParams:
     handover_grid: tuple[int, int, int] = (2, 2, 2)                   # positions along x, y, z
     orientation_subdivisions: int = 0   # icosphere of object-z directions: 0 -> 12, 1 -> 42
     orientation_spins: int = 4          # rotations of the object about each direction
-    ik_restarts: int = 3                # random IK restarts per handover target (IKParams.restarts is for online queries)
+    ik_restarts: int = 1                # random IK restarts per handover target (3: +10% reachable, 2.3x the IK time)
 
 
 @dataclass(frozen=True)

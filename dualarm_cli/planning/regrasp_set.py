@@ -126,18 +126,19 @@ def hands_free_table(hands: dict[str, HandModel], grasps: dict[str, GraspSet],
         half = np.array([h for _, h in local])                                             # (S, 3)
         centre = np.einsum("nsij,sj->nsi", T[..., :3, :3], centre_local) + T[..., :3, 3]
         boxes[side] = (centre, T[..., :3, :3], half, np.linalg.norm(half, axis=1))
+    c_r, R_r, h_r, r_r = boxes["right"]
     c_l, R_l, h_l, r_l = boxes["left"]
-    free = np.ones((len(boxes["right"][0]), len(c_l)), bool)
-    for i, (c_r, R_r) in enumerate(zip(boxes["right"][0], boxes["right"][1])):
-        h_r, r_r = boxes["right"][2], boxes["right"][3]
-        # (S_r, N_l, S_l) shape pairs; bounding spheres first
-        gap = np.linalg.norm(c_l[None] - c_r[:, None, None], axis=-1)
-        near = gap <= r_r[:, None, None] + r_l[None, None]
-        a, j, b = np.nonzero(near)
-        if len(a) == 0:
-            continue
-        hit = _boxes_overlap(c_r[a], R_r[a], h_r[a], c_l[j, b], R_l[j, b], h_l[b])
-        free[i, np.unique(j[hit])] = False
+    free = np.ones((len(c_r), len(c_l)), bool)
+    # shape pairs, largest first: a pair of grasps found colliding is not tested again
+    order = sorted(((a, b) for a in range(len(h_r)) for b in range(len(h_l))), key=lambda ab: -(r_r[ab[0]] + r_l[ab[1]]))
+    for a, b in order:
+        i, j = np.nonzero(free)
+        near = np.linalg.norm(c_r[i, a] - c_l[j, b], axis=1) <= r_r[a] + r_l[b]
+        i, j = i[near], j[near]
+        if len(i):
+            hit = _boxes_overlap(c_r[i, a], R_r[i, a], np.broadcast_to(h_r[a], (len(i), 3)),
+                                 c_l[j, b], R_l[j, b], np.broadcast_to(h_l[b], (len(i), 3)))
+            free[i[hit], j[hit]] = False
     return free
 
 
