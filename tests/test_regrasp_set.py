@@ -156,3 +156,20 @@ def test_database_identical_for_1_and_2_workers_and_same_seed(dualarm, tmp_path,
             np.testing.assert_array_equal(other[key], base[key], err_msg=f"{name}: {key}")
     assert outs["w2"].read_bytes() == outs["again"].read_bytes()          # same command, same bytes
     assert not np.array_equal(datasets(outs["other"])["grasps/right/contacts"], base["grasps/right/contacts"])
+
+
+def test_bad_params_file_is_one_line_error(dualarm, tmp_path):
+    src = tmp_path / "cube.stl"
+    trimesh.creation.box(extents=(0.04, 0.04, 0.04)).export(src)
+    for text, words in (("[regrasp]\nhandover_grd = [1, 1, 1]\n", ("handover_grd", "known")),
+                        ("[grasps]\nmax_grasps = 3\n", ("[grasps]", "[grasp]")),
+                        ("[regrasp]\nhandover_grid = [1, 1]\n", ("handover_grid",)),
+                        ("[grasp\n", ("malformed TOML",))):
+        params = tmp_path / "p.toml"
+        params.write_text(text)
+        result = dualarm("build-db", "--object", src, "--out", tmp_path / "o.h5", "--params", params)
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        line = result.stderr.strip()
+        assert line.startswith("Error: --params") and "\n" not in line, line
+        for word in words:
+            assert word in line, (word, line)
