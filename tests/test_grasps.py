@@ -157,3 +157,16 @@ def test_same_seed_same_grasps_other_seed_other_antipodal_samples(hands):
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
     assert not np.array_equal(a.contacts, c.contacts)
+
+
+def test_pad_geometries_must_name_finger_shapes(tmp_path):
+    from dualarm_cli.errors import InputError
+
+    text = (ROOT / "robots" / "baxter.toml").read_text()
+    assert 'pad_geometries = ["r_gripper_l_finger_tip_0", "r_gripper_r_finger_tip_0"]' in text
+    bad = tmp_path / "baxter_bad.toml"
+    bad.write_text(text.replace('"r_gripper_l_finger_tip_0", "r_gripper_r_finger_tip_0"',
+                                '"right_wrist_0", "r_gripper_r_finger_tip_0"'))
+    with pytest.raises(InputError, match="pad_geometries"):
+        load_hand(load_robot_spec(str(bad)), "right")
+    assert load_hand(load_robot_spec(str(bad)), "left").pads == load_hand(load_robot_spec("baxter"), "left").pads

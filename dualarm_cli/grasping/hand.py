@@ -171,7 +171,7 @@ def load_hand(spec: RobotSpec, side: str) -> HandModel:
         T0[:3, 3] -= w0 * motion[k]
         shapes.append(_shape(geom.geometryObjects[i], T0, motion[k], where))
     shapes = tuple(shapes)
-    pads, pad_center = _pads(shapes, gripper.closing_axis, w0, w1, where)
+    pads, pad_center = _pads(shapes, gripper.closing_axis, w0, w1, gripper.pad_geometries, where)
     return HandModel(side=side, tool_frame=arm.tool_frame, shapes=shapes, pads=pads, pad_center=pad_center,
                      closing_axis=gripper.closing_axis, approach_axis=gripper.approach_axis,
                      min_width=w0, max_width=w1)
@@ -199,9 +199,13 @@ def _shape(obj, T0: np.ndarray, motion: np.ndarray, where: str) -> HandShape:
                      "(boxes, cylinders, capsules, spheres and meshes are)")
 
 
-def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: float,
+def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: float, named: tuple[str, ...],
           where: str) -> tuple[tuple[int, int], np.ndarray]:
-    """The pads, the innermost finger shape on each side of the closing axis, and the point midway between them."""
+    """The pads (``+closing`` side first) and the point midway between them.
+
+    The pads are the shapes ``named`` in the robot description (``pad_geometries``) or,
+    without names, the innermost finger shape on each side of the closing axis.
+    """
 
     def inner_face(i: int, sign: float, width: float) -> float:
         """``closing . x`` of the face of shape ``i`` that looks at the hand's centre."""
@@ -212,8 +216,11 @@ def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: flo
     for sign in (1.0, -1.0):
         # finger shapes on this side that do not reach across the middle (a finger's mount does)
         side = [i for i, s in enumerate(shapes) if sign * (s.motion @ closing) > 0 and inner_face(i, sign, w0) * sign > 0]
+        if named:
+            side = [i for i in side if shapes[i].name in named]
         if not side:
-            raise InputError(f"{where}: no finger shape opens along {'+' if sign > 0 else '-'}closing_axis")
+            raise InputError(f"{where}: no {'pad_geometries ' if named else ''}finger shape opens along "
+                             f"{'+' if sign > 0 else '-'}closing_axis")
         pads.append(min(side, key=lambda i: sign * inner_face(i, sign, w0)))
     for width in (w0, w1):
         gap = inner_face(pads[0], 1.0, width) - inner_face(pads[1], -1.0, width)
