@@ -33,6 +33,7 @@ class ClusterParams:
     plane_distance: float = 5e-4       # m: ... and its vertices are this close to the cluster's plane
     degenerate_area: float = 1e-14     # m^2: faces smaller than this have no normal; they never seed a cluster
     seed_area_quantum: float = 1e-9    # relative to the largest face: areas closer than this tie (index breaks ties)
+    grow_margin: float = 0.7           # share of both bounds used while growing; merging then uses the full bounds
     # Convexity tag
     flat_angle: float = 0.0873         # rad (5 deg): neighbouring clusters closer than this in normal meet flat
     concave_fraction: float = 0.05     # share of the border length that, if concave, makes a cluster concave
@@ -84,4 +85,24 @@ class IKParams:
     damping: float = 1e-6           # constant damping added to it
     max_step: float = 0.6           # rad, largest joint change of one step
     stall_ratio: float = 0.5        # restart a seed whose error shrinks less than this over 10 steps
-    chunk: int = 512                # targets per batch handed to one worker (fixes the results' bytes)
+    chunk: int = 512                # targets per job handed to a ParallelIK worker (results do not depend on it)
+
+
+@dataclass(frozen=True)
+class PlaceParams:
+    """The online placement planner (see docs/placement.md). Metres, radians."""
+
+    friction: float = 0.5              # Coulomb coefficient at every contact
+    friction_edges: int = 8            # generators of each linearised friction cone
+    contact_tolerance: float = 0.001   # a point within this of a surface touches it
+    placement_gap: float = 0.0001      # clearance left between touching planes (FCL sees no overlap)
+    max_support_tilt: float = 1.0472   # 60 deg: steeper environment clusters are walls, not supports
+    parallel_angle: float = 0.35       # ~20 deg: planes closer than this are not a second contact
+    rotations: int = 8                 # rotations about the support normal, from the aligned one
+    positions: int = 5                 # the point's projection plus a ring of positions-1 around it
+    position_spread: float = 0.01      # radius of that ring
+    min_robustness: float = 0.0        # equilibrium LP margin required (0: any equilibrium, as trimesh counts)
+    force_cap: float = 4.0             # total normal force bound of the LP, in weights
+    duplicate_distance: float = 0.001  # placements whose hull vertices all lie this close to the other's are one
+    merge_symmetric: bool = True       # poses that differ by a symmetry of the part (same space filled) are one
+    coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane

@@ -1,10 +1,13 @@
 """Planar clustering: geometric truths on boxes, tessellated cylinders, the parts and fixtures."""
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 
 from dualarm_cli.errors import InputError
@@ -23,13 +26,16 @@ def load(path: Path) -> trimesh.Trimesh:
     return trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
 
 
-def perturbed_cylinder(sections: int = 200, subdivisions: int = 1, noise: float = 1e-6, seed: int = 0):
-    """A subdivided cylinder (r 3 cm, h 8 cm) with every vertex moved by ~``noise`` m."""
-    mesh = trimesh.creation.cylinder(radius=0.03, height=0.08, sections=sections)
-    vertices, faces = mesh.vertices, mesh.faces
-    for _ in range(subdivisions):
-        vertices, faces = trimesh.remesh.subdivide(vertices, faces)
-    vertices = vertices + np.random.default_rng(seed).normal(scale=noise, size=vertices.shape)
+def _bench_module():
+    spec = importlib.util.spec_from_file_location("bench_clustering", ROOT / "bench" / "clustering.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def perturbed_cylinder(sections: int = 100, subdivisions: int = 2, seed: int = 0) -> trimesh.Trimesh:
+    """The bench's perturbed cylinder (1 um noise), smaller."""
+    vertices, faces = _bench_module().perturbed_cylinder(sections, subdivisions, seed=seed)
     return trimesh.Trimesh(vertices, faces, process=False)
 
 
@@ -46,6 +52,10 @@ def assert_invariants(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) 
     height = np.einsum("fkj,fj->fk", vertices[faces], n) - c.offset[c.face_cluster][:, None]
     assert np.abs(height).max() <= params.plane_distance + 1e-12
     assert np.all(np.einsum("ij,ij->i", mesh.face_normals, n) >= np.cos(params.normal_angle) - 1e-12)
+    # every cluster is one edge-connected piece
+    inner = mesh.face_adjacency[c.face_cluster[mesh.face_adjacency[:, 0]] == c.face_cluster[mesh.face_adjacency[:, 1]]]
+    graph = coo_matrix((np.ones(len(inner)), (inner[:, 0], inner[:, 1])), shape=(len(faces), len(faces)))
+    assert connected_components(graph, directed=False)[0] == c.count
     # boundary loops lie on their plane and enclose the cluster's projected area (Stokes)
     start, loop_cluster = c.boundary_loop_start, c.boundary_loop_cluster
     assert start[0] == 0 and start[-1] == len(c.boundary_points) and np.all(np.diff(start) >= 3)
@@ -61,6 +71,24 @@ def assert_invariants(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) 
         assert areas and areas[0] > 0, "the first loop of a cluster is its outer, counter-clockwise one"
         enclosed[cluster] = sum(areas)
     assert np.allclose(enclosed, projected, rtol=1e-9, atol=1e-12)
+
+
+def assert_no_merge_fits(mesh: trimesh.Trimesh, c, params: ClusterParams = PARAMS) -> None:
+    """No two neighbouring clusters with normals within the angle bound fit one plane together."""
+    adjacency = mesh.face_adjacency
+    a, b = c.face_cluster[adjacency[:, 0]], c.face_cluster[adjacency[:, 1]]
+    pairs = np.unique(np.sort(np.stack([a, b], axis=1)[a != b], axis=1), axis=0)
+    for i, j in pairs:
+        if c.normal[i] @ c.normal[j] < np.cos(params.normal_angle):
+            continue
+        union = np.flatnonzero((c.face_cluster == i) | (c.face_cluster == j))
+        area = mesh.area_faces[union]
+        n = (mesh.face_normals[union] * area[:, None]).sum(axis=0)
+        n /= np.linalg.norm(n)
+        centre = (mesh.triangles_center[union] * area[:, None]).sum(axis=0) / area.sum()
+        distance = np.abs((mesh.triangles[union] - centre) @ n).max()
+        angle_ok = np.all(mesh.face_normals[union] @ n >= np.cos(params.normal_angle))
+        assert distance > params.plane_distance or not angle_ok, (i, j)
 
 
 def hull_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
@@ -103,6 +131,7 @@ def test_cylinder_caps_are_single_clusters_and_side_is_several(sections):
     mesh = trimesh.creation.cylinder(radius=0.02, height=0.05, sections=sections)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
+    assert_no_merge_fits(mesh, c)
     face_z = mesh.face_normals[:, 2]
     for sign in (1.0, -1.0):
         cap = np.isclose(face_z, sign)
@@ -126,13 +155,49 @@ def test_distance_bound_alone_splits_a_cylinder_side(sections):
     assert len(side) >= 2 * np.pi / (2 * np.arccos(1 - 2 * params.plane_distance / 0.02))
 
 
-def test_perturbed_subdivided_cylinder_keeps_its_caps_whole():
-    mesh = perturbed_cylinder()
+@pytest.mark.parametrize("sections, subdivisions", [(0, 0), (400, 1), (1600, 0), (800, 2)],
+                         ids=["icosphere", "cylinder 400x4", "cylinder 1600", "cylinder 800x16"])
+def test_curved_convex_surfaces_are_convex_and_their_inside_concave(sections, subdivisions):
+    """(800, 2) leaves small clusters enclosed by one strip: the centroid rule must decide them."""
+    if sections == 0:
+        mesh = trimesh.creation.icosphere(subdivisions=4, radius=0.05)
+    else:
+        mesh = perturbed_cylinder(sections, subdivisions)
+    outside = cluster_mesh(mesh.vertices, mesh.faces, "object")
+    assert np.all(outside.convexity == 1)
+    inside = cluster_mesh(mesh.vertices, mesh.faces[:, ::-1], "environment")     # the cavity it leaves
+    assert np.all(inside.convexity == -1)
+
+
+@pytest.mark.parametrize("sections, subdivisions", [(100, 2), (1600, 0)])
+def test_perturbed_cylinder_keeps_its_caps_whole(sections, subdivisions):
+    mesh = perturbed_cylinder(sections, subdivisions)
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     assert_invariants(mesh, c)
+    assert_no_merge_fits(mesh, c)
     for sign in (1.0, -1.0):
         cap = mesh.face_normals[:, 2] * sign > 0.99
         assert len(np.unique(c.face_cluster[cap])) == 1
+
+
+def test_a_zero_area_face_joins_the_plane_it_lies_in():
+    box = trimesh.creation.box((0.1, 0.06, 0.04))
+    vertices, faces = np.asarray(box.vertices), np.asarray(box.faces)
+    tri = faces[0]
+    longest = np.argmax(np.linalg.norm(vertices[tri] - vertices[np.roll(tri, -1)], axis=1))
+    a, b, c = np.roll(tri, -longest - 1)                    # c-a: the diagonal of the box face's quad
+    vertices = np.vstack([vertices, 0.5 * (vertices[c] + vertices[a])])
+    m = len(vertices) - 1
+    faces = np.vstack([faces[1:], [[a, b, m], [m, b, c], [a, m, c]]])   # a-m-c: zero area, watertight
+    assert trimesh.Trimesh(vertices, faces, process=False).is_watertight
+    clusters = cluster_mesh(vertices, faces, "object")
+    assert clusters.count == 6
+    split = clusters.face_cluster[-3:]
+    assert np.all(split == split[0])
+    assert np.array_equal(clusters.face_cluster == split[0], np.isclose(
+        np.abs((vertices[faces].mean(axis=1) - vertices[a]) @ clusters.normal[split[0]]), 0.0))
+    assert np.isclose(clusters.area.sum(), box.area)
+    assert sorted(np.bincount(clusters.face_cluster)) == [2, 2, 2, 2, 2, 4]
 
 
 def test_open_sheet_is_one_flat_supporting_cluster():
@@ -153,6 +218,18 @@ def test_invariants_on_parts_and_fixtures(path):
     mesh = load(path)
     kind = "environment" if path.parent.name == "fixtures" else "object"
     assert_invariants(mesh, cluster_mesh(mesh.vertices, mesh.faces, kind))
+
+
+@pytest.mark.parametrize("path", PARTS + FIXTURES, ids=lambda p: p.name)
+def test_faceted_parts_cluster_into_trimesh_facets(path):
+    """Their facets meet at 11 degrees or more, so each cluster is one coplanar facet."""
+    mesh = load(path)
+    c = cluster_mesh(mesh.vertices, mesh.faces, "object")
+    facet_of_face = np.arange(len(mesh.faces))              # a face in no facet is its own group
+    for k, facet in enumerate(mesh.facets):
+        facet_of_face[facet] = len(mesh.faces) + k
+    pairs = np.unique(np.stack([c.face_cluster, facet_of_face], axis=1), axis=0)
+    assert len(pairs) == c.count == len(np.unique(facet_of_face))
 
 
 @pytest.mark.parametrize("name, expected_inside", [("l_bracket", 2), ("notched_block", 3), ("t_part", 4)])
@@ -261,3 +338,10 @@ def test_tighter_distance_bound_splits_the_curved_side_further():
 def test_bad_input_raises_input_error(vertices, faces, kind):
     with pytest.raises(InputError):
         cluster_mesh(vertices, faces, kind)
+
+
+@pytest.mark.parametrize("change", [{"plane_distance": 0.0}, {"normal_angle": -0.1}, {"grow_margin": 1.5}])
+def test_bad_parameters_raise_input_error(change):
+    box = trimesh.creation.box((0.1, 0.1, 0.1))
+    with pytest.raises(InputError, match=next(iter(change))):
+        cluster_mesh(box.vertices, box.faces, "object", ClusterParams(**change))

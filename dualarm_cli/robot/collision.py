@@ -4,7 +4,9 @@ A :class:`CollisionChecker` is built once per scene: the robot's collision model
 removed), the fixtures as static meshes in the world and, optionally, the object as a free
 body whose world pose each query gives. Queries take ``(N, nq)`` configurations and return
 ``(N,)`` bools, True where something collides; one C++ call checks the whole batch
-(``pinocchio.computeCollisionsInParallel`` over a ``GeometryPool``, ``threads`` threads).
+(``pinocchio.computeCollisionsInParallel`` over a pool of dynamic-AABB-tree broad-phase
+managers, ``threads`` threads), which skips pairs whose bounding boxes are apart; the
+narrow phase runs only on the pairs a query activates.
 """
 
 from __future__ import annotations
@@ -18,7 +20,10 @@ import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from ..io.meshes import load_mesh
 from ..io.robotfile import SIDES
+from ..io.scene import Scene
+from ..params import MeshParams
 from .model import Robot
 
 OBJECT_JOINT = "dualarm_object"
@@ -32,6 +37,16 @@ class Obstacle:
     vertices: np.ndarray
     faces: np.ndarray
     T_world_obstacle: np.ndarray
+
+
+def scene_obstacles(scene: Scene) -> tuple[Obstacle, ...]:
+    """The fixtures of a scene as :class:`Obstacle` records (meshes loaded and validated)."""
+    out = []
+    for fx in scene.fixtures:
+        mesh = load_mesh(fx.mesh, fx.scale, what=f"fixture {fx.name!r} mesh",
+                         max_extent=MeshParams().max_environment_extent)
+        out.append(Obstacle(fx.name, mesh.vertices, mesh.faces, fx.T_world_fixture))
+    return tuple(out)
 
 
 def mesh_geometry(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
@@ -89,7 +104,7 @@ class CollisionChecker:
                  for side in SIDES}
         self.hand_pairs = self._add_pairs(gm, [(a, b) for a in hands["right"] for b in hands["left"]])
         self.geometry_model = gm
-        self.pool = pin.GeometryPool(self.model, gm, self.threads)
+        self.pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(self.model, gm, self.threads)
         self._active: bytes | None = None
 
     @staticmethod

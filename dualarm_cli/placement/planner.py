@@ -1,0 +1,234 @@
+"""The online object placement planner: stable rests of an object on an environment near a point.
+
+:func:`plan_place` follows Harada's Sec. II (see docs/placement.md): Contacting
+environment clusters near the point, paired with the object's support patches; the
+Convexity Test prunes pairs; each surviving pair is aligned plane to plane, turned
+about the normal and placed around the point, optionally slid against a second
+cluster; candidates are taken nearest first through the Contact Test (touching within
+a tolerance, FCL finds no overlap) and the Stability Test (friction-cone equilibrium
+LP) until ``top`` distinct placements are found.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import trimesh
+
+from ..db.hdf5 import Database
+from ..errors import InputError, NoSolution
+from ..params import PlaceParams
+from ..poses import transform_points
+from . import checks
+
+
+class Placement(NamedTuple):
+    """One stable placement (world frame, metres).
+
+    ``T_world_object`` ``(4, 4)``; ``distance`` from the query point to where the
+    centre of mass projects onto the supporting environment plane; ``object_cluster``
+    (-1: a hull facet spanning clusters) and ``env_cluster`` of the aligned pair;
+    ``contact_points`` ``(P, 3)``; ``stability_margin``: support-polygon margin of the
+    centre of mass seen along gravity (positive inside); ``robustness``: the equilibrium
+    LP's margin (see :class:`dualarm_cli.geometry.support.Equilibrium`).
+    """
+
+    T_world_object: np.ndarray
+    distance: float
+    object_cluster: int
+    env_cluster: int
+    contact_points: np.ndarray
+    stability_margin: float
+    robustness: float
+
+
+class PlaceCounts(NamedTuple):
+    """What each stage of the search kept and dropped.
+
+    ``env_clusters``: Contacting environment clusters within the radius; ``pairs``:
+    (object patch, supporting environment cluster) pairs; ``convexity_pruned``: pairs
+    the Convexity Test dropped; ``candidates``: poses generated from the others;
+    ``duplicates``: candidates equal (within tolerance) to one already accepted;
+    ``no_contact`` and ``penetration``: rejected by the Contact Test (not touching the
+    support, or FCL finds an overlap); ``unstable``: rejected by the Stability Test;
+    ``accepted``; ``unevaluated``: left once ``top`` placements were found.
+    """
+
+    env_clusters: int
+    pairs: int
+    convexity_pruned: int
+    candidates: int
+    duplicates: int
+    no_contact: int
+    penetration: int
+    unstable: int
+    accepted: int
+    unevaluated: int
+
+
+class PlaceResult(NamedTuple):
+    """``placements`` best (nearest) first, and the search's ``counts``."""
+
+    placements: tuple
+    counts: PlaceCounts
+
+
+def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, point_env: np.ndarray,
+               top: int = 5, radius: float = 0.1, params: PlaceParams = PlaceParams(),
+               seed: int = 0) -> PlaceResult:
+    """Up to ``top`` stable placements of the object on the environment near ``point_env``.
+
+    ``point_env`` (3,) is in the environment mesh's frame and ``T_world_env`` places the
+    environment in the world (gravity is world -z). ``radius`` (m) bounds the distance
+    from the point to the environment clusters used. ``seed`` turns the ring of
+    positions sampled around the point. Raises :class:`NoSolution` when no Contacting
+    cluster is near the point or nothing rests stably there.
+    """
+    if top < 1:
+        raise InputError(f"--top {top}: must be at least 1")
+    if not np.isfinite(radius) or radius <= 0:
+        raise InputError(f"--radius {radius}: must be a positive number of metres")
+    if not (np.isfinite(params.friction) and params.friction >= 0):
+        raise InputError(f"--friction {params.friction}: must be a finite coefficient >= 0")
+    if not object_db.mesh.mass > 0:
+        raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
+    point_env = np.asarray(point_env, dtype=float)
+    gravity_env = T_world_env[:3, :3].T @ np.array([0.0, 0.0, -1.0])
+    com = np.asarray(object_db.mesh.com, dtype=float)
+    vertices = np.asarray(object_db.mesh.vertices, dtype=float)
+    body_radius = float(np.max(np.linalg.norm(vertices - com, axis=1)))
+    hull_vertices = np.asarray(trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull.vertices)
+
+    env_clusters = env_db.clusters
+    if not np.any(env_clusters.contacting):
+        raise NoSolution("the environment database has no Contacting cluster to place on")
+    reach = radius + 2.0 * body_radius
+    env_patches = checks.cluster_patches(env_clusters, _clusters_within(env_clusters, point_env, reach))
+    cluster_distance = np.array([checks.patch_distance(p, point_env) for p in env_patches])
+    contacting = np.array([bool(env_clusters.contacting[p.cluster]) for p in env_patches], dtype=bool)
+    near = contacting & (cluster_distance <= radius)
+    if not np.any(near):
+        everywhere = checks.cluster_patches(env_clusters, np.flatnonzero(env_clusters.contacting))
+        nearest = min(checks.patch_distance(p, point_env) for p in everywhere)
+        raise NoSolution(f"no Contacting cluster of the environment within --radius {radius:g} m of the point "
+                         f"{point_env.tolist()} (the nearest is {nearest:.3f} m away); move the point onto a "
+                         "surface or raise --radius")
+    nearby = [p for p, ok in zip(env_patches, near) if ok]    # Contacting, within the radius
+    supports = [p for p in nearby if -(p.normal @ gravity_env) >= np.cos(params.max_support_tilt)]
+    if not supports:
+        raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
+                         f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
+    env_nearby = checks.patch_set([p for p, d in zip(env_patches, cluster_distance) if d <= reach])
+    object_supports = checks.object_supports(vertices, object_db.mesh.faces, object_db.clusters, params)
+    object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
+                                      + [p for p in object_supports if p.cluster < 0])
+
+    poses, distances, pair_of, pairs, pruned = [], [], [], [], 0
+    phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
+    angles = 2.0 * np.pi * np.arange(params.rotations) / params.rotations
+    for env_patch in supports:
+        positions = _positions(env_patch, point_env, params, phase)
+        seconds = [w for w in nearby if w.cluster != env_patch.cluster
+                   and abs(w.normal @ env_patch.normal) < np.cos(params.parallel_angle)]
+        for object_patch in object_supports:
+            pairs.append((object_patch, env_patch))
+            if not checks.convexity_test(object_patch, env_patch):
+                pruned += 1
+                continue
+            aligned = checks.aligned_poses(object_patch, env_patch, angles, positions, com, params.placement_gap)
+            both = np.concatenate([aligned, checks.second_contact_slides(aligned, hull_vertices, com, env_patch,
+                                                                         seconds, params.placement_gap, radius)])
+            c = both[:, :3, :3] @ com + both[:, :3, 3]
+            foot = c - np.outer(c @ env_patch.normal - env_patch.offset, env_patch.normal)
+            poses.append(both)
+            distances.append(np.linalg.norm(foot - point_env, axis=1))
+            pair_of.append(np.full(len(both), len(pairs) - 1))
+    poses = np.concatenate(poses) if poses else np.zeros((0, 4, 4))
+    distances = np.concatenate(distances) if distances else np.zeros(0)
+    pair_of = np.concatenate(pair_of) if pair_of else np.zeros(0, dtype=int)
+    order = np.lexsort((np.arange(len(distances)), np.round(distances, 9)))
+
+    env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
+    object_fcl = checks.bvh(vertices, object_db.mesh.faces)
+    accepted: list[Placement] = []
+    accepted_hulls: list[np.ndarray] = []
+    tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
+    evaluated = 0
+    for i in order:
+        if len(accepted) == top:
+            break
+        evaluated += 1
+        T = poses[i]
+        object_patch, env_patch = pairs[pair_of[i]]
+        placed_hull = transform_points(T, hull_vertices)
+        if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
+            tally["duplicates"] += 1
+            continue
+        if checks.collides(env_fcl, object_fcl, T):
+            tally["penetration"] += 1
+            continue
+        contacts = checks.contact_points(T, vertices, object_patches, env_nearby, params.contact_tolerance)
+        if not np.any(contacts.env_cluster == env_patch.cluster):
+            tally["no_contact"] += 1
+            continue
+        com_env = transform_points(T, com[None])[0]
+        verdict = checks.stability(contacts, com_env, object_db.mesh.mass, gravity_env, params)
+        if not verdict.stable:
+            tally["unstable"] += 1
+            continue
+        accepted_hulls.append(placed_hull)
+        accepted.append(Placement(T_world_env @ T, float(distances[i]), object_patch.cluster,
+                                  env_patch.cluster, transform_points(T_world_env, contacts.points),
+                                  verdict.margin, verdict.robustness))
+    counts = PlaceCounts(env_clusters=int(np.count_nonzero(near)), pairs=len(pairs), convexity_pruned=pruned,
+                         candidates=len(poses), accepted=len(accepted), unevaluated=len(poses) - evaluated, **tally)
+    if not accepted:
+        raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
+                         f"{len(pairs)} cluster pairs ({pruned} pruned by the Convexity Test), {len(poses)} "
+                         f"poses: {tally['no_contact']} not touching, {tally['penetration']} penetrating, "
+                         f"{tally['unstable']} unstable")
+    return PlaceResult(tuple(accepted), counts)
+
+
+def _clusters_within(clusters, point: np.ndarray, reach: float) -> np.ndarray:
+    """Ids of the clusters that may come within ``reach`` (m) of ``point``: a cheap superset, from each
+    cluster's plane distance and the sphere about its centroid that holds its boundary."""
+    plane = np.abs(clusters.normal @ point - clusters.offset) <= reach
+    loop_cluster = clusters.boundary_loop_cluster
+    point_cluster = np.repeat(loop_cluster, np.diff(clusters.boundary_loop_start))
+    spread = np.linalg.norm(clusters.boundary_points - clusters.centroid[point_cluster], axis=1)
+    radius = np.zeros(clusters.count)
+    np.maximum.at(radius, point_cluster, spread)
+    sphere = np.linalg.norm(clusters.centroid - point, axis=1) - radius <= reach
+    return np.flatnonzero(plane & sphere)
+
+
+def _positions(env_patch: checks.Patch, point_env: np.ndarray, params: PlaceParams, phase: float) -> np.ndarray:
+    """The point's projection onto the patch's plane and a ring of ``positions - 1`` around it, ``(positions, 3)``."""
+    n = env_patch.normal
+    foot = point_env - n * (n @ point_env - env_patch.offset)
+    ring = max(params.positions - 1, 0)
+    d, e = env_patch.R_body_patch[:, 0], env_patch.R_body_patch[:, 1]
+    angles = phase + 2.0 * np.pi * np.arange(ring) / max(ring, 1)
+    return np.array([foot] + [foot + params.position_spread * (np.cos(a) * d + np.sin(a) * e) for a in angles])
+
+
+def _has_duplicate(placed_hull: np.ndarray, accepted_hulls: list[np.ndarray], tolerance: float,
+                   merge_symmetric: bool) -> bool:
+    """Is the object, its hull vertices placed at ``placed_hull`` (H, 3), where an accepted placement
+    (each (H, 3)) put it, to within ``tolerance`` m?
+
+    Without ``merge_symmetric``, vertex by vertex: the same pose. With it, as sets: the part
+    fills the same space, so poses that differ by a symmetry of the part (a bar turned end
+    for end, a peg about its axis) are one placement.
+    """
+    for other in accepted_hulls:
+        if not merge_symmetric:
+            if np.linalg.norm(placed_hull - other, axis=1).max() <= tolerance:
+                return True
+            continue
+        gap = np.linalg.norm(placed_hull[:, None] - other[None], axis=2)
+        if gap.min(axis=1).max() <= tolerance and gap.min(axis=0).max() <= tolerance:
+            return True
+    return False
