@@ -11,11 +11,11 @@ OBJECTS = ROOT / "objects"
 
 
 @pytest.fixture(scope="module")
-def dbs(tmp_path_factory):
+def dbs(tmp_path_factory, small_params):
     from conftest import run_cli
     folder = tmp_path_factory.mktemp("place")
     bar, tray = folder / "bar.h5", folder / "tray.h5"
-    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar).returncode == 0
+    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", small_params).returncode == 0
     assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
     return bar, tray
 

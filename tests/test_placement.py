@@ -10,12 +10,12 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from dualarm_cli.builder import build_environment_database, build_object_database
+from dualarm_cli.builder import BuildParams, build_environment_database, build_object_database
 from dualarm_cli.errors import NoSolution
 from dualarm_cli.geometry.support import static_equilibrium, support_margin
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import PlaceParams
+from dualarm_cli.params import GraspParams, PlaceParams, RegraspParams
 from dualarm_cli.placement.checks import bvh
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.poses import rotation_angle
@@ -26,9 +26,13 @@ TOL = 1e-3
 UP = np.array([0.0, 0.0, 1.0])
 
 
+# placement needs the mesh and clusters only: a small regrasp set keeps the builds fast
+SMALL = BuildParams(grasp=GraspParams(max_grasps=60), regrasp=RegraspParams(handover_grid=(1, 1, 1), orientation_spins=1))
+
+
 @lru_cache(maxsize=None)
 def object_db(name):
-    return build_object_database(load_mesh(ROOT / "objects" / f"{name}.stl"), load_robot_spec("baxter"))
+    return build_object_database(load_mesh(ROOT / "objects" / f"{name}.stl"), load_robot_spec("baxter"), params=SMALL)
 
 
 @lru_cache(maxsize=None)
