@@ -11,6 +11,7 @@ import numpy as np
 import trimesh
 
 from ..geometry.clusters import Clusters
+from ..geometry.support import plane_basis
 from ..params import GraspParams
 from .hand import HandCollider, HandModel
 
@@ -119,7 +120,7 @@ def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: Ha
         return empty_grasps()
     angles = (phase[:, None] + 2 * np.pi * np.arange(rotations) / rotations).reshape(-1)
     closing = np.repeat(contacts.closing, rotations, axis=0)
-    u, v = _plane_basis(closing)
+    u, v = np.moveaxis(plane_basis(closing), 1, 0)
     approach = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v
     p_plus, p_minus = (np.repeat(p, rotations, axis=0) for p in (contacts.p_plus, contacts.p_minus))
     centre = (p_plus + p_minus) / 2
@@ -132,14 +133,6 @@ def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: Ha
     grasps = GraspSet(T, width, quality, np.full(len(width), contacts.source, np.int8),
                       np.repeat(contacts.clusters, rotations, axis=0), np.stack([p_plus, p_minus], axis=1))
     return grasps.take(free)
-
-
-def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors ``(N, 3)`` spanning the plane perpendicular to each ``normal`` ``(N, 3)``, deterministically."""
-    helper = np.where(np.abs(normal[:, :1]) < 0.9, np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 1.0, 0.0]]))
-    u = np.cross(normal, helper)
-    u /= np.linalg.norm(u, axis=1, keepdims=True)
-    return u, np.cross(normal, u)
 
 
 def _planar_contacts(vertices: np.ndarray, faces: np.ndarray, clusters: Clusters,
@@ -176,7 +169,7 @@ def _planar_contacts(vertices: np.ndarray, faces: np.ndarray, clusters: Clusters
 
 def _min_width(points: np.ndarray, normal: np.ndarray, directions: int = 36) -> float:
     """Smallest extent (m) of ``points`` ``(P, 3)`` over in-plane directions of the plane with ``normal``."""
-    u, v = _plane_basis(normal[None])
+    u, v = plane_basis(normal)
     theta = np.pi * np.arange(directions) / directions
     d = np.cos(theta)[:, None] * u + np.sin(theta)[:, None] * v       # (D, 3)
     proj = points @ d.T
@@ -190,8 +183,7 @@ def _overlap_grid(tri_i: np.ndarray, tri_j: np.ndarray, n_i: np.ndarray, offset_
     Returns the points ``(K, 3)`` on patch ``i`` and their projections ``(K, 3)`` on patch ``j``'s plane.
     The grid step makes about ``target`` points over a patch of ``area`` m^2.
     """
-    u, v = (b[0] for b in _plane_basis(n_i[None]))
-    basis = np.stack([u, v])                                      # (2, 3)
+    basis = plane_basis(n_i)                                      # (2, 3)
     flat_i, flat_j = tri_i @ basis.T, tri_j @ basis.T             # (T, 3, 2)
     lo = np.maximum(flat_i.reshape(-1, 2).min(0), flat_j.reshape(-1, 2).min(0))
     hi = np.minimum(flat_i.reshape(-1, 2).max(0), flat_j.reshape(-1, 2).max(0))

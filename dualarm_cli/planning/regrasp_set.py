@@ -10,10 +10,10 @@ from typing import Callable
 
 import numpy as np
 import trimesh
-from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from ..db.regrasp import Reachability, RegraspSet, pack_bits
+from ..geometry.support import support_margin
 from ..grasping.candidates import GraspSet
 from ..grasping.hand import HandModel
 from ..io.robotfile import SIDES, RobotSpec
@@ -81,8 +81,7 @@ def rest_poses(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray) -> tupl
         R = _align_z(-normal).T                                  # plane frame <- object: normal goes to -z
         points = hull.vertices[np.unique(hull.faces[g])] @ R.T
         c = R @ com
-        plane = ConvexHull(points[:, :2])
-        margin = float(-np.max(plane.equations[:, :2] @ c[:2] + plane.equations[:, 2]))
+        margin = float(support_margin(points, c).margin)
         if margin <= 0:
             continue
         T = np.eye(4)
