@@ -40,7 +40,7 @@ def bench_part(path: Path, spec, hands, params: BuildParams, workers: int) -> di
     t2 = time.perf_counter()
     T_world_object = handover_poses(params.regrasp)
     reach = {side: reachability(spec, side, grasps[side], T_world_object, (mesh.vertices, mesh.faces),
-                                params.regrasp, params.grasp, workers, params.seed, params.ik) for side in SIDES}
+                                params.grasp, workers, params.seed, params.ik) for side in SIDES}
     t3 = time.perf_counter()
     free = hands_free_table(hands, grasps, params.grasp)
     t4 = time.perf_counter()

@@ -277,17 +277,6 @@ class HandCollider:
                                         request, result) > 0
         return hit
 
-    def distances(self, T_object_tool: np.ndarray, width: float, shapes: tuple[int, ...]) -> np.ndarray:
-        """``(len(shapes),)`` signed distances (m, negative: penetration) of some shapes to the mesh, one grasp."""
-        T = self.placements(T_object_tool[None], np.array([width]))[0]
-        request = self._coal.DistanceRequest()
-        out = []
-        for s in shapes:
-            result = self._coal.DistanceResult()
-            out.append(self._coal.distance(self._shapes[s], _transform(self._coal, T[s]), self._mesh,
-                                           self._coal.Transform3s(), request, result))
-        return np.array(out)
-
 
 def _transform(coal, T: np.ndarray):
     return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))

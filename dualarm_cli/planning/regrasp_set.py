@@ -165,8 +165,8 @@ def _boxes_overlap(c1, R1, h1, c2, R2, h2) -> np.ndarray:
 
 
 def reachability(spec: RobotSpec, side: str, grasps: GraspSet, T_world_object: np.ndarray,
-                 object_mesh: tuple[np.ndarray, np.ndarray], regrasp_params: RegraspParams,
-                 grasp_params: GraspParams, workers: int, seed: int, ik_params: IKParams,
+                 object_mesh: tuple[np.ndarray, np.ndarray], grasp_params: GraspParams, workers: int,
+                 seed: int, ik_params: IKParams,
                  progress: Progress | None = None) -> Reachability:
     """The grasps of the ``side`` hand with a collision-free IK solution at each handover pose.
 
@@ -231,8 +231,8 @@ def build_regrasp_set(spec: RobotSpec, hands: dict[str, HandModel], grasps: dict
                       progress: Progress | None = None) -> RegraspSet:
     """DP of an object (mesh ``(V, 3)``, ``(F, 3)``, centre of mass ``(3,)``) for a robot and its grasps."""
     T_world_object = handover_poses(regrasp_params)
-    reach = {side: reachability(spec, side, grasps[side], T_world_object, (vertices, faces), regrasp_params,
-                                grasp_params, workers, seed, ik_params, progress) for side in SIDES}
+    reach = {side: reachability(spec, side, grasps[side], T_world_object, (vertices, faces), grasp_params,
+                                workers, seed, ik_params, progress) for side in SIDES}
     T_plane_object, margin = rest_poses(vertices, faces, com)
     rest_free = {side: pack_bits(rest_clearance(hands[side], grasps[side], T_plane_object, grasp_params))
                  for side in SIDES}
