@@ -26,7 +26,22 @@ def as_attrs(params: object, prefix: str) -> dict:
 
 @dataclass(frozen=True)
 class ClusterParams:
-    """Region growing of planar clusters (see docs/clustering.md)."""
+    """Region growing of planar clusters and their tags (see docs/clustering.md)."""
+
+    # growing
+    normal_angle: float = 0.1745       # rad (10 deg): a face joins when its normal is this close to the cluster's
+    plane_distance: float = 5e-4       # m: ... and its vertices are this close to the cluster's plane
+    degenerate_area: float = 1e-14     # m^2: faces smaller than this have no normal; they never seed a cluster
+    seed_area_quantum: float = 1e-9    # relative to the largest face: areas closer than this tie (index breaks ties)
+    # Convexity tag
+    flat_angle: float = 0.0873         # rad (5 deg): neighbouring clusters closer than this in normal meet flat
+    concave_fraction: float = 0.05     # share of the border length that, if concave, makes a cluster concave
+    convex_fraction: float = 0.5       # share of the border length that must be convex for a convex cluster
+    # Contacting tag
+    min_contact_area: float = 1e-5     # m^2 (10 mm^2): smaller clusters never take part in a resting contact
+    hull_tolerance: float = 1e-3       # m: object clusters whose plane the convex hull passes by at most this much
+    support_cone_angle: float = 0.4636  # rad (atan 0.5, friction coefficient 0.5): an upward face this close to +z supports
+    wall_angle: float = 0.1745         # rad (10 deg): a face this close to horizontal-normal (vertical wall) is a side contact
 
 
 @dataclass(frozen=True)
@@ -42,3 +57,23 @@ class IKParams:
     max_step: float = 0.6           # rad, largest joint change of one step
     stall_ratio: float = 0.5        # restart a seed whose error shrinks less than this over 10 steps
     chunk: int = 512                # targets per batch handed to one worker (fixes the results' bytes)
+
+
+@dataclass(frozen=True)
+class PlaceParams:
+    """The online placement planner (see docs/placement.md). Metres, radians."""
+
+    friction: float = 0.5              # Coulomb coefficient at every contact
+    friction_edges: int = 8            # generators of each linearised friction cone
+    contact_tolerance: float = 0.001   # a point within this of a surface touches it
+    placement_gap: float = 0.0001      # clearance left between touching planes (FCL sees no overlap)
+    max_support_tilt: float = 1.0472   # 60 deg: steeper environment clusters are walls, not supports
+    parallel_angle: float = 0.35       # ~20 deg: planes closer than this are not a second contact
+    rotations: int = 8                 # rotations about the support normal, from the aligned one
+    positions: int = 5                 # the point's projection plus a ring of positions-1 around it
+    position_spread: float = 0.01      # radius of that ring
+    min_robustness: float = 0.0        # equilibrium LP margin required (0: any equilibrium, as trimesh counts)
+    force_cap: float = 4.0             # total normal force bound of the LP, in weights
+    duplicate_distance: float = 0.001  # poses closer than this and ...
+    duplicate_angle: float = 0.0175    # ... this (1 deg) are one placement
+    coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane
