@@ -142,6 +142,26 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
         click.echo("Counts: " + ", ".join(f"{k} {v}" for k, v in result.counts._asdict().items()), err=True)
 
 
+@cli.command("check")
+@click.argument("plan_file", type=_PATH, metavar="PLAN.json")
+@click.option("--pretty", is_flag=True, help="Indent the JSON report.")
+def check_cmd(plan_file, pretty) -> None:
+    """Check a plan against every claim of the contract, from the plan's files alone.
+
+    Prints a JSON report; exit 0 when every claim holds, 1 when one fails (the report
+    names the step and the claim), 2 when the plan is malformed. PLAN.json may be - (stdin).
+
+    \b
+    dualarm plan-pickplace ... > plan.json && dualarm check plan.json
+    """
+    from .planning.check import check_plan, read_plan_file
+
+    report = check_plan(read_plan_file(plan_file))
+    click.echo(json.dumps(report.to_json(), indent=2 if pretty else None))
+    if not report.ok:
+        sys.exit(1)
+
+
 def main() -> None:
     """Console entry point: runs the CLI and maps errors to exit codes (1 no plan, 2 bad input)."""
     try:

@@ -77,3 +77,18 @@ class PlaceParams:
     duplicate_distance: float = 0.001  # poses closer than this and ...
     duplicate_angle: float = 0.0175    # ... this (1 deg) are one placement
     coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane
+
+
+@dataclass(frozen=True)
+class CheckParams:
+    """What `dualarm check` accepts as a valid plan (see docs/check.md). Metres, radians."""
+
+    fk_position: float = 1e-3          # holding arm's tool within this of object_pose @ T_object_tool
+    fk_rotation: float = 0.01          # ... and within this rotation
+    limit_slack: float = 1e-6          # joint values may exceed a URDF limit by this (float round-off)
+    finger_slack: float = 1e-6         # finger joints within this of the values of the jaw width
+    same_grasp: float = 1e-6           # a grasp kept between steps: T_object_tool equal within this (m, rad)
+    contact_tolerance: float = 1e-3    # at the goal, object and fixture points within this touch
+    friction: float = 0.5              # Coulomb coefficient of the goal's contacts (as PlaceParams)
+    friction_edges: int = 8            # generators of each linearised friction cone
+    force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
