@@ -176,6 +176,51 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
         click.echo("Counts: " + ", ".join(f"{k} {v}" for k, v in result.counts._asdict().items()), err=True)
 
 
+@cli.command("plan-pickplace")
+@click.option("--object-db", required=True, type=_PATH, metavar="DB.h5", help="Object database (from build-db --object).")
+@click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
+              help="Scene file: the robot and the fixtures.")
+@click.option("--start", required=True, metavar="POSE",
+              help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
+@click.option("--goal", required=True, metavar="POSE|-",
+              help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
+@click.option("--strategy", default="auto", show_default=True,
+              type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
+              help="Which hands do the job; auto takes the cheapest plan that exists.")
+@click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts.")
+@click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
+def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, workers, seed, pretty) -> None:
+    """Postures that pick the object at --start and place it at --goal (Harada's Algorithm 1).
+
+    \b
+    dualarm plan-place ... | dualarm plan-pickplace --object-db databases/bar.h5 \\
+        --scene scenes/demo.toml --start 0.7,-0.7,-0.165,0,0,0,1 --goal -
+    """
+    from .planning.pickplace import plan_pickplace
+    from .poses import parse_pose, pose_from_json
+
+    if workers < 0:
+        raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    T_start = parse_pose(start, "--start")
+    if goal.strip() == "-":
+        line = sys.stdin.readline()
+        try:
+            first = json.loads(line)
+        except json.JSONDecodeError:
+            raise InputError(f"--goal -: the first line of stdin is not JSON ({line.strip()[:60]!r}); "
+                             "pipe in the output of `dualarm plan-place`") from None
+        if isinstance(first, dict) and first.get("status") == "no_plan":
+            raise NoSolution(f"no goal: plan-place found no placement ({first.get('reason', 'no reason given')})")
+        if not isinstance(first, dict) or "pose" not in first:
+            raise InputError('--goal -: the first line of stdin has no "pose"; pipe in the output of `dualarm plan-place`')
+        T_goal = pose_from_json(first["pose"], "--goal (stdin)")
+    else:
+        T_goal = parse_pose(goal, "--goal")
+    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed)
+    click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
+
+
 @cli.command("check")
 @click.argument("plan_file", type=_PATH, metavar="PLAN.json")
 @click.option("--pretty", is_flag=True, help="Indent the JSON report.")

@@ -120,3 +120,13 @@ class CheckParams:
     friction: float = 0.5              # Coulomb coefficient of the goal's contacts (as PlaceParams)
     friction_edges: int = 8            # generators of each linearised friction cone
     force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
+
+
+@dataclass(frozen=True)
+class PickPlaceParams:
+    """The posture search of `plan-pickplace` (see docs/pickplace.md). Radians."""
+
+    ik_restarts: int = 3               # random IK restarts per pick/place target (IKParams.restarts is 20)
+    handover_batch: int = 32           # handover candidates checked for collision per batch, cheapest first
+    max_handover_checks: int = 1024    # give up after this many colliding handover candidates
+    handover_cost: float = 1.0         # rad of joint motion a handover is worth, to prefer one arm when both work

@@ -1,0 +1,64 @@
+"""`plan-pickplace`: load the scene and the object database, run the posture search, assemble the plan."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..db.hdf5 import read_database
+from ..errors import InputError
+from ..io.robotfile import load_robot_spec
+from ..io.scene import load_scene
+from ..params import PickPlaceParams
+from ..robot.collision import scene_obstacles
+from ..robot.model import Robot, load_robot
+from ..robot.parallel import ParallelIK
+from .plan import Holding, ObjectRef, Plan, RobotRef, Step
+from .postures import STRATEGIES, PostureResult, PostureSearch
+
+
+def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
+                   T_world_goal: np.ndarray, strategy: str = "auto", workers: int = 0, seed: int = 0,
+                   params: PickPlaceParams = PickPlaceParams()) -> Plan:
+    """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m.
+
+    ``workers`` IK processes (0: one per core). :class:`InputError` for a bad input (a
+    database built for another robot than the scene's), :class:`NoSolution` when the
+    databases hold no feasible plan.
+    """
+    if strategy not in STRATEGIES:
+        raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
+    started = time.perf_counter()
+    scene = load_scene(scene_file)
+    spec = load_robot_spec(scene.robot)
+    db = read_database(object_db, "object", robot=spec)
+    robot = load_robot(spec)
+    obstacles = scene_obstacles(scene)
+    workers = int(workers) or None
+    with ParallelIK(spec, workers) as ik:
+        search = PostureSearch(robot, obstacles, db, ik, params, seed=seed)
+        search.timing["setup"] = time.perf_counter() - started
+        planning = time.perf_counter()
+        result = search.plan(T_world_start, T_world_goal, strategy)
+        search.timing["planning"] = time.perf_counter() - planning
+    steps = _steps(robot, db.grasps, result)
+    search.timing["total"] = time.perf_counter() - started
+    part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
+                     mass=float(db.mesh.mass), com=np.asarray(db.mesh.com, dtype=float))
+    return Plan(strategy=result.strategy, robot=RobotRef.from_spec(spec), object=part, fixtures=scene.fixtures,
+                T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing))
+
+
+def _steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
+    names = robot.joint_names()
+    steps = []
+    for posture in result.postures:
+        q_arm = {side: arm.q for side, arm in posture.arms.items()}
+        width = {side: float(grasps[side].width[arm.grasp]) for side, arm in posture.arms.items()}
+        q = robot.configuration(q_arm, width, n=1)[0]
+        holding = {side: Holding(grasps[side].T_object_tool[arm.grasp], width[side])
+                   for side, arm in posture.arms.items()}
+        steps.append(Step(posture.name, posture.T_world_object, holding, dict(zip(names, q.tolist()))))
+    return tuple(steps)
