@@ -1,0 +1,153 @@
+"""`plan-pickplace` on real parts, fixtures and databases: every plan passes `dualarm check`; the
+handover goes both ways; bad queries exit 1 with a reason, bad inputs exit 2."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dualarm_cli.builder import BuildParams, build_environment_database, build_object_database
+from dualarm_cli.db.hdf5 import read_database, write_database
+from dualarm_cli.errors import NoSolution
+from dualarm_cli.io.meshes import load_mesh
+from dualarm_cli.io.robotfile import load_robot_spec
+from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
+from dualarm_cli.placement.planner import plan_place
+from dualarm_cli.planning.check import check_plan
+from dualarm_cli.planning.pickplace import plan_pickplace
+from dualarm_cli.planning.plan import plan_from_json
+from dualarm_cli.poses import pose_to_json
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "scenes" / "demo.toml"
+TABLE_TOP = -0.18
+GAP = 1e-4
+# Smaller databases than the defaults, to keep the suite fast: 200 grasps a hand, 96 handover poses.
+SMALL = BuildParams(grasp=GraspParams(max_grasps=200), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
+
+
+def on_table(x, y, half_height):
+    T = np.eye(4)
+    T[:3, 3] = [x, y, TABLE_TOP + half_height + GAP]
+    return T
+
+
+def fixture_pose(name):
+    return {"tray": [0.65, 0.65], "cup_holder": [0.60, -0.25]}[name]
+
+
+@pytest.fixture(scope="module")
+def dbs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pickplace")
+    spec = load_robot_spec("baxter")
+    paths = {}
+    for part in ("l_bracket", "peg"):
+        paths[part] = write_database(out / f"{part}.h5", build_object_database(load_mesh(ROOT / "objects" / f"{part}.stl"),
+                                                                              spec, None, SMALL))
+    for fixture in ("tray", "cup_holder"):
+        mesh = load_mesh(ROOT / "objects" / "fixtures" / f"{fixture}.stl",
+                         max_extent=MeshParams().max_environment_extent)
+        paths[fixture] = write_database(out / f"{fixture}_env.h5", build_environment_database(mesh))
+    return paths
+
+
+def placed_in(dbs, part, fixture, point_z):
+    """The nearest stable placement of ``part`` in ``fixture`` (as the demo scene places it) by plan_place."""
+    T_world_env = np.eye(4)
+    T_world_env[:3, 3] = [*fixture_pose(fixture), TABLE_TOP]
+    result = plan_place(read_database(dbs[part], "object"), read_database(dbs[fixture], "environment"),
+                        T_world_env, np.array([0.0, 0.0, point_z]), top=1)
+    return result.placements[0]
+
+
+def assert_valid(plan):
+    report = check_plan(plan_from_json(json.loads(json.dumps(plan.to_json()))))
+    assert report.ok, report.failures
+
+
+def holders(plan):
+    return [tuple(sorted(s.holding)) for s in plan.steps]
+
+
+def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
+    """The part lies where only the right arm reaches; the tray is where only the left arm reaches."""
+    place = dualarm("plan-place", "--object-db", dbs["l_bracket"], "--env-db", dbs["tray"],
+                    "--env-pose", "0.65,0.65,-0.18,0,0,0,1", "--point", "0,0,0.01", "--top", "2")
+    assert place.returncode == 0, place.stderr
+    start = json.dumps(pose_to_json(on_table(0.7, -0.7, 0.03)))
+    r = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--start", start,
+                "--goal", "-", "--workers", "2", input=place.stdout)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    plan = plan_from_json(out)
+    assert out["strategy"] == "handover" and [s.name for s in plan.steps] == ["pick", "handover", "place"]
+    assert holders(plan) == [("right",), ("left", "right"), ("left",)]
+    assert out["goal"] == json.loads(place.stdout.splitlines()[0])["pose"]
+    assert all(Path(p).is_absolute() for p in (out["robot"]["urdf"], out["robot"]["srdf"], out["object"]["mesh"]))
+    assert {"setup", "start_ik", "goal_ik", "planning", "total"} <= set(out["timing_s"])
+    assert check_plan(plan).ok
+
+
+def test_left_to_right_out_of_the_tray(dbs):
+    start = placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
+    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, on_table(0.7, -0.7, 0.03), workers=1)
+    assert plan.strategy == "handover" and holders(plan) == [("left",), ("left", "right"), ("right",)]
+    assert_valid(plan)
+
+
+def test_peg_into_the_cup_holder_and_forced_strategies(dbs):
+    goal = placed_in(dbs, "peg", "cup_holder", 0.01).T_world_object
+    start = on_table(0.50, 0.15, 0.04)
+    auto = plan_pickplace(dbs["peg"], SCENE, start, goal, workers=1)
+    assert_valid(auto)
+    found = []
+    for strategy in ("right", "left", "handover"):
+        try:
+            plan = plan_pickplace(dbs["peg"], SCENE, start, goal, strategy=strategy, workers=1)
+        except NoSolution:
+            continue
+        found.append(strategy)
+        assert_valid(plan)
+        assert _cost(auto) <= _cost(plan) + 1e-9        # auto is the cheapest of them
+        if strategy != "handover":
+            assert holders(plan) == [(strategy,), (strategy,)]
+    assert auto.strategy in found and len(found) >= 2
+
+
+def _cost(plan):
+    """Joint motion of the holding arms between consecutive steps (rad), as the search counts it."""
+    names = [n for n in plan.steps[0].q]
+    total = 0.0
+    for a, b in zip(plan.steps, plan.steps[1:]):
+        for side in set(a.holding) & set(b.holding):
+            joints = [n for n in names if n.startswith(f"{side}_")]
+            total += float(np.linalg.norm([a.q[n] - b.q[n] for n in joints]))
+    return total + (1.0 if plan.strategy == "handover" else 0.0)
+
+
+def test_one_arm_cannot_reach_across(dbs):
+    start = on_table(0.7, -0.7, 0.03)
+    goal = placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
+    with pytest.raises(NoSolution, match="right"):
+        plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="right", workers=1)
+
+
+def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
+    base = ["plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", SCENE]
+    reachable = "0.55,-0.3,-0.1499,0,0,0,1"
+    far = dualarm(*base, "--start", "1.15,0.0,-0.1499,0,0,0,1", "--goal", reachable)
+    assert far.returncode == 1 and json.loads(far.stdout)["status"] == "no_plan"
+    assert "0 collision-free" in json.loads(far.stdout)["reason"]
+    wall = dualarm(*base, "--start", reachable, "--goal", "0.755,0.65,-0.1499,0,0,0,1")   # across the tray's +x wall
+    assert wall.returncode == 1 and "tray" in json.loads(wall.stdout)["reason"]
+    later = dualarm(*base, "--start", reachable, "--goal", reachable, "--strategy", "place-regrasp")
+    assert later.returncode == 1 and "not implemented yet" in json.loads(later.stdout)["reason"]
+    nan = dualarm(*base, "--start", "nan,0,0,0,0,0,1", "--goal", reachable)
+    assert nan.returncode == 2 and "--start" in nan.stderr and "Traceback" not in nan.stderr
+    panda = tmp_path / "panda.toml"
+    panda.write_text(SCENE.read_text().replace('robot = "baxter"', 'robot = "dual_panda"')
+                     .replace("../objects/", str(ROOT / "objects") + "/"))
+    other = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", panda, "--start", reachable,
+                    "--goal", reachable)
+    assert other.returncode == 2 and "built for robot" in other.stderr and "Traceback" not in other.stderr
