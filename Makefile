@@ -15,8 +15,27 @@ $(BIN)/dualarm: pyproject.toml
 test: install
 	$(BIN)/python -m pytest
 
-demo: install
-	PATH="$(abspath $(BIN)):$$PATH" bash scripts/demo.sh
+# The demo: an L-bracket lying where only the right arm reaches (table, y = -0.7) goes into the
+# tray, which only the left arm reaches, by a handover. Databases are rebuilt only when their
+# mesh, the robot description or the database schema is newer than they are.
+DEMO_PART := l_bracket
+DEMO_START := 0.7,-0.7,-0.1499,0,0,0,1
+DEMO_TRAY := 0.65,0.65,-0.18,0,0,0,1
+DB_DEPS := robots/baxter.toml dualarm_cli/db/schema.py
+
+databases/%_env.h5: objects/fixtures/%.stl dualarm_cli/db/schema.py | install
+	$(BIN)/dualarm build-db --environment $< --out $@
+
+databases/%.h5: objects/%.stl $(DB_DEPS) | install
+	$(BIN)/dualarm build-db --object $< --robot baxter --out $@
+
+demo: install databases/$(DEMO_PART).h5 databases/tray_env.h5
+	$(BIN)/dualarm plan-place --object-db databases/$(DEMO_PART).h5 --env-db databases/tray_env.h5 \
+		--env-pose $(DEMO_TRAY) --point 0,0,0.01 --top 1 \
+	| $(BIN)/dualarm plan-pickplace --object-db databases/$(DEMO_PART).h5 --scene scenes/demo.toml \
+		--start $(DEMO_START) --goal - --pretty > databases/demo_plan.json
+	@cat databases/demo_plan.json
+	$(BIN)/dualarm check databases/demo_plan.json
 
 bench: install
 	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
