@@ -34,7 +34,7 @@ def on_table(x, y, half_height):
 
 
 def fixture_pose(name):
-    return {"tray": [0.65, 0.65], "cup_holder": [0.60, -0.25]}[name]
+    return {"tray": [0.65, 0.65], "cup_holder": [0.60, -0.25], "slot_holder": [0.60, 0.30]}[name]
 
 
 @pytest.fixture(scope="module")
@@ -42,10 +42,10 @@ def dbs(tmp_path_factory):
     out = tmp_path_factory.mktemp("pickplace")
     spec = load_robot_spec("baxter")
     paths = {}
-    for part in ("l_bracket", "peg"):
+    for part in ("l_bracket", "peg", "bar"):
         paths[part] = write_database(out / f"{part}.h5", build_object_database(load_mesh(ROOT / "objects" / f"{part}.stl"),
                                                                               spec, None, SMALL))
-    for fixture in ("tray", "cup_holder"):
+    for fixture in ("tray", "cup_holder", "slot_holder"):
         mesh = load_mesh(ROOT / "objects" / "fixtures" / f"{fixture}.stl",
                          max_extent=MeshParams().max_environment_extent)
         paths[fixture] = write_database(out / f"{fixture}_env.h5", build_environment_database(mesh))
@@ -124,6 +124,15 @@ def _cost(plan):
             joints = [n for n in names if n.startswith(f"{side}_")]
             total += float(np.linalg.norm([a.q[n] - b.q[n] for n in joints]))
     return total + (1.0 if plan.strategy == "handover" else 0.0)
+
+
+def test_bar_on_its_edge_goes_upright_into_the_slot_holder(dbs):
+    goal = placed_in(dbs, "bar", "slot_holder", 0.01).T_world_object
+    assert abs(goal[2, 0]) > 1 - 1e-6              # upright: the bar's long x axis is vertical
+    start = on_table(0.50, -0.30, 0.02)
+    start[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]   # on its 10 x 2 cm edge: the 4 cm y axis vertical
+    plan = plan_pickplace(dbs["bar"], SCENE, start, goal, workers=1)
+    assert_valid(plan)
 
 
 def test_one_arm_cannot_reach_across(dbs):

@@ -43,7 +43,7 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
         planning = time.perf_counter()
         result = search.plan(T_world_start, T_world_goal, strategy)
         search.timing["planning"] = time.perf_counter() - planning
-    steps = _steps(robot, db.grasps, result)
+    steps = plan_steps(robot, db.grasps, result)
     search.timing["total"] = time.perf_counter() - started
     part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
                      mass=float(db.mesh.mass), com=np.asarray(db.mesh.com, dtype=float))
@@ -51,7 +51,8 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
                 T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing))
 
 
-def _steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
+def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
+    """The plan's steps of the postures found: full configurations (non-holding arms at home), grasps, widths."""
     names = robot.joint_names()
     steps = []
     for posture in result.postures:

@@ -1,0 +1,126 @@
+"""plan-pickplace in the demo cell: success rate, planning time, and the whole command's time.
+
+A fixed set of 24 start/goal pairs for the L-bracket (seed 0): 12 from the table's
+right-only band (y -0.75..-0.62) into the tray (left arm only), 6 back out of the tray
+onto the right-only band, 6 between table spots both arms reach. Goals in the tray are
+plan-place's answers near points spread over the tray floor. Every plan is checked with
+`dualarm check`'s library function.
+
+Planning time is what ``timing_s.planning`` reports (filters, handover search and
+collision checks; databases, robot and IK pool already loaded), measured in one process
+over all pairs. The whole command is ``dualarm plan-pickplace`` run as a subprocess
+(Python start-up, imports, loading, the IK pool, planning, JSON), timed for every pair.
+
+Run: ``.venv/bin/python bench/pickplace.py`` (builds databases/l_bracket.h5 and
+databases/tray_env.h5 first if they are missing, as `make demo` does).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from dualarm_cli.db.hdf5 import read_database  # noqa: E402
+from dualarm_cli.errors import NoSolution  # noqa: E402
+from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
+from dualarm_cli.io.scene import load_scene  # noqa: E402
+from dualarm_cli.placement.planner import plan_place  # noqa: E402
+from dualarm_cli.planning.check import check_plan  # noqa: E402
+from dualarm_cli.planning.pickplace import plan_steps  # noqa: E402
+from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
+from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
+from dualarm_cli.poses import pose_to_json  # noqa: E402
+from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
+from dualarm_cli.robot.model import load_robot  # noqa: E402
+from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
+
+PART = "l_bracket"
+HALF_HEIGHT = 0.03
+TABLE_TOP = -0.18
+GAP = 1e-4
+SCENE = ROOT / "scenes" / "demo.toml"
+OBJECT_DB = ROOT / "databases" / f"{PART}.h5"
+TRAY_DB = ROOT / "databases" / "tray_env.h5"
+T_WORLD_TRAY = np.array([[1, 0, 0, 0.65], [0, 1, 0, 0.65], [0, 0, 1, TABLE_TOP], [0, 0, 0, 1.0]])
+
+
+def on_table(x: float, y: float, yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, TABLE_TOP + HALF_HEIGHT + GAP], [0, 0, 0, 1.0]])
+
+
+def pairs(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    obj, tray = read_database(OBJECT_DB, "object"), read_database(TRAY_DB, "environment")
+
+    def in_tray() -> np.ndarray:
+        point = np.array([rng.uniform(-0.05, 0.05), rng.uniform(-0.03, 0.03), 0.01])
+        return plan_place(obj, tray, T_WORLD_TRAY, point, top=1, seed=int(rng.integers(1 << 30))
+                          ).placements[0].T_world_object
+
+    def right_only() -> np.ndarray:
+        return on_table(rng.uniform(0.60, 0.85), rng.uniform(-0.75, -0.62), rng.uniform(-np.pi, np.pi))
+
+    def shared() -> np.ndarray:
+        return on_table(rng.uniform(0.42, 0.52), rng.uniform(-0.45, -0.12), rng.uniform(-np.pi, np.pi))
+
+    out = [("right-only -> tray", right_only(), in_tray()) for _ in range(12)]
+    out += [("tray -> right-only", in_tray(), right_only()) for _ in range(6)]
+    out += [("shared -> shared", shared(), shared()) for _ in range(6)]
+    return out
+
+
+def main() -> None:
+    for db, args in ((OBJECT_DB, ["--object", f"objects/{PART}.stl"]), (TRAY_DB, ["--environment", "objects/fixtures/tray.stl"])):
+        if not db.exists():
+            subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", *args, "--out", str(db)], cwd=ROOT, check=True)
+    queries = pairs(np.random.default_rng(0))
+    spec = load_robot_spec("baxter")
+    robot, db = load_robot(spec), read_database(OBJECT_DB, "object", spec)
+    scene = load_scene(SCENE)
+    part = ObjectRef(Path(str(db.attrs["mesh_path"])), float(db.attrs["mesh_scale"]), db.mesh.mass, db.mesh.com)
+    planning, strategies, failures, invalid = [], {}, [], 0
+    with ParallelIK(spec) as ik:
+        search = PostureSearch(robot, scene_obstacles(scene), db, ik)
+        search.plan(queries[0][1], queries[0][2])      # warm-up: the pool's workers load the robot
+        for label, T_start, T_goal in queries:
+            search.timing.clear()
+            started = time.perf_counter()
+            try:
+                result = search.plan(T_start, T_goal)
+            except NoSolution as exc:
+                planning.append(time.perf_counter() - started)
+                failures.append(f"{label}: {exc.reason[:160]}")
+                continue
+            planning.append(time.perf_counter() - started)
+            strategies[result.strategy] = strategies.get(result.strategy, 0) + 1
+            plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
+                        plan_steps(robot, db.grasps, result), {})
+            invalid += not check_plan(plan).ok
+    whole = []
+    for label, T_start, T_goal in queries:
+        started = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "dualarm_cli", "plan-pickplace", "--object-db", str(OBJECT_DB),
+                        "--scene", str(SCENE), "--start", json.dumps(pose_to_json(T_start)),
+                        "--goal", json.dumps(pose_to_json(T_goal))], cwd=ROOT, capture_output=True)
+        whole.append(time.perf_counter() - started)
+    n = len(queries)
+    solved = n - len(failures)
+    print(f"plan-pickplace, demo cell, {PART}: {n} start/goal pairs (seed 0), 2 IK workers")
+    print(f"  solved {solved}/{n} ({100 * solved / n:.0f} %), strategies {strategies}, "
+          f"plans failing `dualarm check`: {invalid}")
+    print(f"  planning time   median {np.median(planning) * 1000:.0f} ms, worst {max(planning) * 1000:.0f} ms")
+    print(f"  whole command   median {np.median(whole):.2f} s, worst {max(whole):.2f} s (subprocess, start-up included)")
+    for line in failures:
+        print(f"  no plan: {line}")
+
+
+if __name__ == "__main__":
+    main()
