@@ -160,3 +160,11 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     other = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", panda, "--start", reachable,
                     "--goal", reachable)
     assert other.returncode == 2 and "built for robot" in other.stderr and "Traceback" not in other.stderr
+
+
+def test_the_same_query_gives_the_same_plan_with_any_number_of_workers(dbs):
+    start, goal = on_table(0.7, -0.7, 0.03), placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
+    plans = [plan_pickplace(dbs["l_bracket"], SCENE, start, goal, workers=w).to_json() for w in (1, 2)]
+    for plan in plans:
+        del plan["timing_s"]
+    assert json.dumps(plans[0]) == json.dumps(plans[1])

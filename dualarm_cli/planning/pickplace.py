@@ -34,11 +34,10 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
     scene = load_scene(scene_file)
     spec = load_robot_spec(scene.robot)
     db = read_database(object_db, "object", robot=spec)
-    robot = load_robot(spec)
-    obstacles = scene_obstacles(scene)
-    workers = int(workers) or None
-    with ParallelIK(spec, workers) as ik:
-        search = PostureSearch(robot, obstacles, db, ik, params, seed=seed)
+    # the pool first: its workers load the robot while this process loads the rest
+    with ParallelIK(spec, int(workers) or None) as ik:
+        robot = load_robot(spec)
+        search = PostureSearch(robot, scene_obstacles(scene), db, ik, params, seed=seed)
         search.timing["setup"] = time.perf_counter() - started
         planning = time.perf_counter()
         result = search.plan(T_world_start, T_world_goal, strategy)
