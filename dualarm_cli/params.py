@@ -21,7 +21,7 @@ class MeshParams:
 
 def as_attrs(params: object, prefix: str) -> dict:
     """A dataclass of parameters as flat ``prefix.name -> value`` attributes for HDF5."""
-    return {f"{prefix}.{k}": v for k, v in asdict(params).items()}
+    return {f"{prefix}.{k}": list(v) if isinstance(v, tuple) else v for k, v in asdict(params).items()}
 
 
 @dataclass(frozen=True)
@@ -69,7 +69,7 @@ class RegraspParams:
     handover_grid: tuple[int, int, int] = (2, 2, 2)                   # positions along x, y, z
     orientation_subdivisions: int = 0   # icosphere of object-z directions: 0 -> 12, 1 -> 42
     orientation_spins: int = 4          # rotations of the object about each direction
-    ik_restarts: int = 3                # random IK restarts per handover target (IKParams.restarts is for online queries)
+    ik_restarts: int = 1                # random IK restarts per handover target (3: +10% reachable, 2.3x the IK time)
 
 
 @dataclass(frozen=True)
