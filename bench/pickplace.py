@@ -69,7 +69,7 @@ def pairs(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
         return on_table(rng.uniform(0.60, 0.85), rng.uniform(-0.75, -0.62), rng.uniform(-np.pi, np.pi))
 
     def shared() -> np.ndarray:
-        return on_table(rng.uniform(0.42, 0.52), rng.uniform(-0.45, -0.12), rng.uniform(-np.pi, np.pi))
+        return on_table(rng.uniform(0.47, 0.52), rng.uniform(-0.45, -0.12), rng.uniform(-np.pi, np.pi))
 
     out = [("right-only -> tray", right_only(), in_tray()) for _ in range(12)]
     out += [("tray -> right-only", in_tray(), right_only()) for _ in range(6)]
@@ -97,13 +97,17 @@ def main() -> None:
                 result = search.plan(T_start, T_goal)
             except NoSolution as exc:
                 planning.append(time.perf_counter() - started)
-                failures.append(f"{label}: {exc.reason[:160]}")
+                failures.append(f"{label}: no plan: {exc.reason[:160]}")
                 continue
             planning.append(time.perf_counter() - started)
             strategies[result.strategy] = strategies.get(result.strategy, 0) + 1
             plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
                         plan_steps(robot, db.grasps, result), {})
-            invalid += not check_plan(plan).ok
+            report = check_plan(plan)
+            if not report.ok:
+                invalid += 1
+                failures.append(f"{label}: {result.strategy} plan fails `dualarm check`: "
+                                + "; ".join(f"{f.step_name} {f.claim} ({f.detail[:80]})" for f in report.failures))
     whole = []
     for label, T_start, T_goal in queries:
         started = time.perf_counter()
@@ -112,14 +116,14 @@ def main() -> None:
                         "--goal", json.dumps(pose_to_json(T_goal))], cwd=ROOT, capture_output=True)
         whole.append(time.perf_counter() - started)
     n = len(queries)
-    solved = n - len(failures)
+    solved = n - sum(': no plan: ' in line for line in failures)
     print(f"plan-pickplace, demo cell, {PART}: {n} start/goal pairs (seed 0), 2 IK workers")
     print(f"  solved {solved}/{n} ({100 * solved / n:.0f} %), strategies {strategies}, "
           f"plans failing `dualarm check`: {invalid}")
     print(f"  planning time   median {np.median(planning) * 1000:.0f} ms, worst {max(planning) * 1000:.0f} ms")
     print(f"  whole command   median {np.median(whole):.2f} s, worst {max(whole):.2f} s (subprocess, start-up included)")
     for line in failures:
-        print(f"  no plan: {line}")
+        print(f"  {line}")
 
 
 if __name__ == "__main__":

@@ -150,6 +150,8 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     assert "0 collision-free" in json.loads(far.stdout)["reason"]
     wall = dualarm(*base, "--start", reachable, "--goal", "0.755,0.65,-0.1499,0,0,0,1")   # across the tray's +x wall
     assert wall.returncode == 1 and "tray" in json.loads(wall.stdout)["reason"]
+    air = dualarm(*base, "--start", reachable, "--goal", "0.55,-0.3,-0.10,0,0,0,1")       # 5 cm above the table
+    assert air.returncode == 1 and "stably" in json.loads(air.stdout)["reason"]
     later = dualarm(*base, "--start", reachable, "--goal", reachable, "--strategy", "place-regrasp")
     assert later.returncode == 1 and "not implemented yet" in json.loads(later.stdout)["reason"]
     nan = dualarm(*base, "--start", "nan,0,0,0,0,0,1", "--goal", reachable)

@@ -1,4 +1,4 @@
-"""Closest points on triangles, batched: points ``(P, 3)`` against triangles ``(T, 3, 3)``, metres."""
+"""Closest points on triangles, batched (points ``(P, 3)`` against triangles ``(T, 3, 3)``), and resting contacts. Metres."""
 
 from __future__ import annotations
 
@@ -59,3 +59,34 @@ def _dot(u: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def _ratio(num: np.ndarray, den: np.ndarray) -> np.ndarray:
     return (num / np.where(np.abs(den) > 1e-300, den, 1.0))[..., None]
+
+
+def resting_contacts(vertices: np.ndarray, faces: np.ndarray, supports: list[tuple[np.ndarray, np.ndarray]],
+                     tolerance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Contacts of a body (``vertices`` (V, 3), ``faces`` (F, 3)) resting on ``supports`` [(vertices, faces), ...].
+
+    All in one frame. Body vertices within ``tolerance`` (m) of a support triangle push
+    along that triangle's normal; support vertices within ``tolerance`` of a body triangle
+    (a rim, an edge) push against that triangle's normal (outward normals, counter-clockwise
+    faces). Returns points ``(P, 3)`` and unit normals ``(P, 3)``: where and in which
+    direction the supports can push the body.
+    """
+    body = vertices[faces]
+    body_normals = _normals(body)
+    points, normals = [np.zeros((0, 3))], [np.zeros((0, 3))]
+    for support_vertices, support_faces in supports:
+        support = support_vertices[support_faces]
+        d, tri = closest_points(vertices, support)
+        near = d <= tolerance
+        points.append(vertices[near])
+        normals.append(_normals(support[tri[near]]))
+        d, tri = closest_points(support_vertices, body)
+        near = d <= tolerance
+        points.append(support_vertices[near])
+        normals.append(-body_normals[tri[near]])
+    return np.vstack(points), np.vstack(normals)
+
+
+def _normals(triangles: np.ndarray) -> np.ndarray:
+    n = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)

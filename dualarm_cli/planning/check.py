@@ -31,7 +31,7 @@ import pinocchio as pin
 
 from ..errors import InputError
 from ..geometry.support import static_equilibrium
-from ..geometry.triangles import closest_points
+from ..geometry.triangles import resting_contacts
 from ..io.meshes import check_readable_file, load_mesh
 from ..io.robotfile import SIDES, load_robot_spec
 from ..io.scene import Scene
@@ -203,41 +203,11 @@ def _colliding_pairs(checker: CollisionChecker, data, geometry_data, q_full: np.
     return hits
 
 
-def resting_contacts(vertices_world: np.ndarray, faces: np.ndarray, fixtures, tolerance: float
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Contacts of an object (world-frame ``vertices`` (V, 3), ``faces``) resting on ``fixtures``.
-
-    Object vertices within ``tolerance`` (m) of a fixture triangle push along that
-    triangle's outward normal; fixture vertices within ``tolerance`` of an object
-    triangle (a rim, an edge) push against that triangle's outward normal. Returns
-    points ``(P, 3)`` and unit normals ``(P, 3)``, the direction of the force on the object.
-    """
-    object_triangles = vertices_world[faces]
-    object_normals = _normals(object_triangles)
-    points, normals = [np.zeros((0, 3))], [np.zeros((0, 3))]
-    for fx in fixtures:
-        fixture_vertices = transform_points(fx.T_world_obstacle, fx.vertices)
-        fixture_triangles = fixture_vertices[fx.faces]
-        d, tri = closest_points(vertices_world, fixture_triangles)
-        near = d <= tolerance
-        points.append(vertices_world[near])
-        normals.append(_normals(fixture_triangles[tri[near]]))
-        d, tri = closest_points(fixture_vertices, object_triangles)
-        near = d <= tolerance
-        points.append(fixture_vertices[near])
-        normals.append(-object_normals[tri[near]])
-    return np.vstack(points), np.vstack(normals)
-
-
-def _normals(triangles: np.ndarray) -> np.ndarray:
-    n = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
-
-
 def _stability_claim(tally: _Tally, plan: Plan, vertices: np.ndarray, faces: np.ndarray, fixtures,
                      params: CheckParams) -> None:
     T = plan.T_world_goal
-    points, normals = resting_contacts(transform_points(T, vertices), faces, fixtures, params.contact_tolerance)
+    supports = [(transform_points(fx.T_world_obstacle, fx.vertices), fx.faces) for fx in fixtures]
+    points, normals = resting_contacts(transform_points(T, vertices), faces, supports, params.contact_tolerance)
     com_world = transform_points(T, plan.object.com[None])[0]
     eq = static_equilibrium(points, normals, com_world, plan.object.mass, params.friction, params.friction_edges,
                             gravity=GRAVITY, force_cap=params.force_cap)

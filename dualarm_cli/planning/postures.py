@@ -29,8 +29,11 @@ import numpy as np
 
 from ..db.hdf5 import Database
 from ..errors import NoSolution
+from ..geometry.support import static_equilibrium
+from ..geometry.triangles import resting_contacts
 from ..io.robotfile import SIDES
-from ..params import IKParams, PickPlaceParams
+from ..params import IKParams, PickPlaceParams, PlaceParams
+from ..poses import transform_points
 from ..robot.collision import CollisionChecker, Obstacle
 from ..robot.model import Robot
 from ..robot.parallel import ParallelIK
@@ -84,6 +87,7 @@ class PostureSearch:
         self.obstacles = obstacles
         self.grasps = db.grasps
         self.dp = db.regrasp
+        self.mesh = db.mesh
         self.ik = ik
         self.params = params
         self.seed = seed
@@ -104,6 +108,7 @@ class PostureSearch:
         self._poses = {"start": T_world_start, "goal": T_world_goal}
         for where in ("start", "goal"):
             self._object_clear(where)
+        self._goal_stable()
         candidates = {"auto": ("right", "left", "handover"), "handover": ("handover",)}.get(strategy, (strategy,))
         found, reasons = [], []
         for name in candidates:
@@ -134,6 +139,21 @@ class PostureSearch:
                      if self.checker.collides_masked(self.robot.q_home[None], _only(mask, k), T)[0]]
             raise NoSolution(f"the object at the {where} pose overlaps fixture {', '.join(names)}; "
                              f"give a {where} pose clear of the fixtures (plan-place leaves a 0.1 mm gap)")
+
+    def _goal_stable(self, place: PlaceParams = PlaceParams()) -> None:
+        """NoSolution unless the fixtures hold the object at the goal in static equilibrium (friction cones)."""
+        started = time.perf_counter()
+        T = self._poses["goal"]
+        supports = [(transform_points(o.T_world_obstacle, o.vertices), o.faces) for o in self.obstacles]
+        points, normals = resting_contacts(transform_points(T, self.mesh.vertices), self.mesh.faces, supports,
+                                           place.contact_tolerance)
+        eq = static_equilibrium(points, normals, transform_points(T, self.mesh.com[None])[0], self.mesh.mass,
+                                place.friction, place.friction_edges, force_cap=place.force_cap)
+        self._clock("object_check", started)
+        if not eq.feasible:
+            raise NoSolution(f"the object at the goal pose does not rest stably on the fixtures ({len(points)} "
+                             f"contact points within {place.contact_tolerance * 1000:g} mm); give a stable rest, "
+                             "for example one that plan-place prints")
 
     # -- step 1: filter a hand's grasps at the start or goal pose --------------------------
 
