@@ -70,7 +70,10 @@ class PostureResult:
 
 @dataclass(frozen=True)
 class Survivors:
-    """Grasps of one hand that survive IK and collision at one pose: indices ``grasp`` (K,), ascending, and ``q`` (K, 7)."""
+    """Grasps of one hand that survive IK and collision at one pose: indices ``grasp`` (K,), ascending, and ``q`` (K, 7).
+
+    ``tried`` grasps were solved, ``ik_ok`` of them converged.
+    """
 
     grasp: np.ndarray
     q: np.ndarray
@@ -110,15 +113,14 @@ class PostureSearch:
             self._object_clear(where)
         self._goal_stable()
         candidates = {"auto": ("right", "left", "handover"), "handover": ("handover",)}.get(strategy, (strategy,))
-        found, reasons = [], []
+        attempts = []
         for name in candidates:
             if name == "handover":
-                for a, b in (("right", "left"), ("left", "right")):
-                    result, reason = self._handover(a, b)
-                    (found.append(result) if result else reasons.append(reason))
+                attempts += [self._handover(a, b) for a, b in (("right", "left"), ("left", "right"))]
             else:
-                result, reason = self._one_arm(name)
-                (found.append(result) if result else reasons.append(reason))
+                attempts.append(self._one_arm(name))
+        found = [result for result, _ in attempts if result is not None]
+        reasons = [reason for result, reason in attempts if result is None]
         if not found:
             filters = [self._describe(side, where) for side, where in sorted(self._survivors, key=_filter_order)]
             raise NoSolution(f"no {strategy} plan: " + "; ".join(filters + [r for r in reasons if r]))
@@ -182,7 +184,6 @@ class PostureSearch:
     def _describe(self, side: str, where: str) -> str:
         s = self.survivors(side, where)
         return f"{side} hand at the {where}: {s.ik_ok} of {s.tried} grasps reach by IK, {len(s.grasp)} collision-free"
-
 
     # -- step 2: one arm -------------------------------------------------------------------
 
