@@ -201,8 +201,10 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, workers, se
     """Postures that pick the object at --start and place it at --goal (Harada's Algorithm 1).
 
     \b
-    dualarm plan-place ... | dualarm plan-pickplace --object-db databases/bar.h5 \\
-        --scene scenes/demo.toml --start 0.7,-0.7,-0.165,0,0,0,1 --goal -
+    dualarm plan-place --object-db databases/l_bracket.h5 --env-db databases/tray_env.h5 \\
+        --env-pose 0.65,0.65,-0.18,0,0,0,1 --point 0,0,0.01 --top 1 \\
+    | dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml \\
+        --start 0.7,-0.7,-0.1499,0,0,0,1 --goal -
     """
     from .planning.pickplace import plan_pickplace
     from .poses import parse_pose, pose_from_json
