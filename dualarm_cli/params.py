@@ -106,3 +106,28 @@ class PlaceParams:
     duplicate_distance: float = 0.001  # placements whose hull vertices all lie this close to the other's are one
     merge_symmetric: bool = True       # poses that differ by a symmetry of the part (same space filled) are one
     coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane
+
+
+@dataclass(frozen=True)
+class CheckParams:
+    """What `dualarm check` accepts as a valid plan (see docs/check.md). Metres, radians."""
+
+    fk_position: float = 1e-3          # holding arm's tool within this of object_pose @ T_object_tool
+    fk_rotation: float = 0.01          # ... and within this rotation
+    limit_slack: float = 1e-6          # joint values may exceed a URDF limit by this (float round-off)
+    finger_slack: float = 1e-6         # finger joints within this of the values of the jaw width
+    same_grasp: float = 1e-6           # a grasp kept between steps: T_object_tool equal within this (m, rad)
+    contact_tolerance: float = 1e-3    # at the goal, object and fixture points within this touch
+    friction: float = 0.5              # Coulomb coefficient of the goal's contacts (as PlaceParams)
+    friction_edges: int = 8            # generators of each linearised friction cone
+    force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
+
+
+@dataclass(frozen=True)
+class PickPlaceParams:
+    """The posture search of `plan-pickplace` (see docs/pickplace.md). Radians."""
+
+    ik_restarts: int = 3               # random IK restarts per pick/place target (IKParams.restarts is 20)
+    handover_batch: int = 32           # handover candidates checked for collision per batch, cheapest first
+    max_handover_checks: int = 1024    # give up after this many colliding handover candidates
+    handover_cost: float = 1.0         # rad of joint motion a handover is worth, to prefer one arm when both work
