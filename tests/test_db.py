@@ -113,3 +113,13 @@ def test_interrupted_write_leaves_the_old_file(tmp_path, cube_file, baxter, monk
         write_database(out, dataclasses.replace(db, attrs={**db.attrs, "build.seed": 7}))
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["obj.h5"]
+
+
+def test_written_database_has_the_usual_file_mode(tmp_path, cube_file):
+    import os
+    mask = os.umask(0o022)
+    try:
+        out = write_database(tmp_path / "mode.h5", build_environment_database(load_mesh(cube_file)))
+    finally:
+        os.umask(mask)
+    assert out.stat().st_mode & 0o777 == 0o644

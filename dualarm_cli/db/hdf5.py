@@ -90,6 +90,7 @@ def write_database(path: Path | str, db: Database) -> Path:
     try:
         with h5py.File(tmp_name, "w") as f:
             _write(f, db)
+        os.chmod(tmp_name, 0o666 & ~_umask())      # mkstemp makes it owner-only; a database is a plain file
         os.replace(tmp_name, path)
     except BaseException as exc:
         Path(tmp_name).unlink(missing_ok=True)
@@ -97,6 +98,12 @@ def write_database(path: Path | str, db: Database) -> Path:
             raise InputError(f"--out {path}: writing failed ({exc.strerror or exc}); check free space and permissions") from None
         raise
     return path
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _write(f: h5py.File, db: Database) -> None:
