@@ -10,9 +10,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import coal
 import numpy as np
 
 from ..errors import InputError
+from ..geometry.bvh import coal_mesh
 from ..io.robotfile import RobotSpec
 
 _LINEAR_TOL = 1e-6      # m: finger shapes must move along a straight line, linearly in the width
@@ -178,8 +180,6 @@ def load_hand(spec: RobotSpec, side: str) -> HandModel:
 
 
 def _shape(obj, T0: np.ndarray, motion: np.ndarray, where: str) -> HandShape:
-    import coal
-
     g = obj.geometry
     motion = np.where(np.abs(motion) < _LINEAR_TOL, 0.0, motion)
     common = dict(name=obj.name, T_tool_shape0=T0, motion=motion)
@@ -248,11 +248,9 @@ class HandCollider:
     """
 
     def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
-        import coal
-
-        self.hand = hand
+            self.hand = hand
         self._coal = coal
-        self._mesh = _coal_mesh(vertices, faces)
+        self._mesh = coal_mesh(vertices, faces)
         self._shapes = [_coal_geometry(s) for s in hand.shapes]
         self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
@@ -283,8 +281,6 @@ def _transform(coal, T: np.ndarray):
 
 
 def _coal_geometry(shape: HandShape):
-    import coal
-
     if shape.kind == "box":
         return coal.Box(*(2 * shape.size))
     if shape.kind == "cylinder":
@@ -293,16 +289,4 @@ def _coal_geometry(shape: HandShape):
         return coal.Capsule(shape.size[0], 2 * shape.size[1])
     if shape.kind == "sphere":
         return coal.Sphere(shape.size[0])
-    return _coal_mesh(shape.vertices, shape.faces)
-
-
-def _coal_mesh(vertices: np.ndarray, faces: np.ndarray):
-    """A coal BVH of a triangle mesh ``(V, 3)``, ``(F, 3)``."""
-    import coal
-
-    mesh = coal.BVHModelOBBRSS()
-    mesh.beginModel(len(faces), len(vertices))
-    mesh.addVertices(np.ascontiguousarray(vertices, dtype=float))
-    mesh.addTriangles(np.ascontiguousarray(faces, dtype=np.int64))
-    mesh.endModel()
-    return mesh
+    return coal_mesh(shape.vertices, shape.faces)

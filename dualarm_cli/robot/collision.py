@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Sequence
 
-import coal
 import numpy as np
 import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
+from ..geometry.bvh import coal_mesh
 from ..io.meshes import load_mesh
 from ..io.robotfile import SIDES
 from ..io.scene import Scene
@@ -49,16 +49,6 @@ def scene_obstacles(scene: Scene) -> tuple[Obstacle, ...]:
     return tuple(out)
 
 
-def mesh_geometry(vertices: np.ndarray, faces: np.ndarray) -> coal.BVHModelOBBRSS:
-    """A coal triangle-mesh geometry (vertices in metres, in the mesh's own frame)."""
-    bvh = coal.BVHModelOBBRSS()
-    bvh.beginModel(len(faces), len(vertices))
-    bvh.addVertices(np.asarray(vertices, dtype=float))
-    bvh.addTriangles(np.asarray(faces, dtype=np.int64))
-    bvh.endModel()
-    return bvh
-
-
 class CollisionChecker:
     """Self, fixture, held-object and hand-hand collision queries on batches of configurations.
 
@@ -84,7 +74,7 @@ class CollisionChecker:
             if any(gm.geometryObjects[g].name == fx.name for g in range(gm.ngeoms)):
                 raise InputError(f"fixture name {fx.name!r} is also a robot geometry; rename the fixture")
             geom = pin.GeometryObject(fx.name, 0, 0, pin.SE3(np.asarray(fx.T_world_obstacle, dtype=float)),
-                                      mesh_geometry(fx.vertices, fx.faces))
+                                      coal_mesh(fx.vertices, fx.faces))
             fixture_geoms.append(gm.addGeometryObject(geom))
         self.fixture_pairs = self._add_pairs(gm, [(g, f) for f in fixture_geoms for g in moving])
         self.self_pairs = np.arange(n_self)
@@ -93,7 +83,7 @@ class CollisionChecker:
         self.object_fixture_pairs = np.zeros(0, np.int64)
         if self.has_object:
             j = self.model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), OBJECT_JOINT)
-            obj = gm.addGeometryObject(pin.GeometryObject("object", j, pin.SE3.Identity(), mesh_geometry(*object_mesh)))
+            obj = gm.addGeometryObject(pin.GeometryObject("object", j, pin.SE3.Identity(), coal_mesh(*object_mesh)))
             fingers = {side: set(robot.finger_joint_ids[side]) for side in SIDES}
             for holding in ((), ("right",), ("left",), ("right", "left")):
                 skip = set().union(*(fingers[s] for s in holding)) if holding else set()
