@@ -248,7 +248,7 @@ class HandCollider:
     """
 
     def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
-            self.hand = hand
+        self.hand = hand
         self._coal = coal
         self._mesh = coal_mesh(vertices, faces)
         self._shapes = [_coal_geometry(s) for s in hand.shapes]
