@@ -88,7 +88,6 @@ def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
         "mesh_watertight": mesh.watertight,
         "mesh_com_source": mesh.com_source,
         "build.seed": params.seed,
-        "build.workers": params.workers,
     }
     attrs.update(as_attrs(params.cluster, "cluster"))
     attrs.update(as_attrs(params.mesh, "mesh"))

@@ -155,6 +155,7 @@ def test_database_identical_for_1_and_2_workers_and_same_seed(dualarm, tmp_path,
         for key in base:
             np.testing.assert_array_equal(other[key], base[key], err_msg=f"{name}: {key}")
     assert outs["w2"].read_bytes() == outs["again"].read_bytes()          # same command, same bytes
+    assert outs["w1"].read_bytes() == outs["w2"].read_bytes()             # whatever the number of workers
     assert not np.array_equal(datasets(outs["other"])["grasps/right/contacts"], base["grasps/right/contacts"])
 
 
