@@ -5,7 +5,11 @@ The CLI loads the inputs (io), calls one of these, and writes the result (db).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import os
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -13,9 +17,14 @@ from . import __version__
 from .db.hdf5 import Database, MeshRecord
 from .errors import InputError
 from .geometry.clusters import cluster_mesh
+from .grasping.candidates import plan_grasps
+from .grasping.hand import load_hand
 from .io.meshes import MeshData
-from .io.robotfile import RobotSpec
-from .params import ClusterParams, MeshParams, as_attrs
+from .io.robotfile import SIDES, RobotSpec
+from .params import ClusterParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
+from .planning.regrasp_set import build_regrasp_set
+
+Progress = Callable[[str, int, int], None]   # (stage, done, total)
 
 
 @dataclass(frozen=True)
@@ -24,8 +33,49 @@ class BuildParams:
 
     cluster: ClusterParams = ClusterParams()
     mesh: MeshParams = MeshParams()
+    grasp: GraspParams = GraspParams()
+    regrasp: RegraspParams = RegraspParams()
     seed: int = 0
     workers: int = 0  # 0: one per core
+
+    @property
+    def ik(self) -> IKParams:
+        """The IK of the regrasp set: the default tolerances, ``regrasp.ik_restarts`` restarts."""
+        return IKParams(restarts=self.regrasp.ik_restarts)
+
+
+def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> BuildParams:
+    """BuildParams from a TOML file of tables ``[cluster]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
+    (any subset of each dataclass's fields; the rest keep their defaults), or the defaults.
+    """
+    params = BuildParams(seed=seed, workers=workers)
+    if path is None:
+        return params
+    where = f"--params {path}"
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except OSError as exc:
+        raise InputError(f"{where}: cannot be read ({exc.strerror or exc}); check the path") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{where}: malformed TOML ({exc})") from None
+    groups = {f.name: getattr(params, f.name) for f in fields(BuildParams) if f.name not in ("seed", "workers")}
+    changes = {}
+    for name, table in data.items():
+        if name not in groups or not isinstance(table, dict):
+            raise InputError(f"{where}: unknown table [{name}]; tables are {', '.join(f'[{g}]' for g in groups)}")
+        known = {f.name: f for f in fields(groups[name])}
+        values = {}
+        for key, value in table.items():
+            if key not in known:
+                raise InputError(f"{where}: [{name}] has no parameter {key!r}; known: {', '.join(known)}")
+            default = getattr(groups[name], key)
+            try:
+                values[key] = (tuple(type(d)(v) for d, v in zip(default, value, strict=True))
+                               if isinstance(default, tuple) else type(default)(value))
+            except (TypeError, ValueError):
+                raise InputError(f"{where}: [{name}] {key} = {value!r}: expected a value like {default!r}") from None
+        changes[name] = replace(groups[name], **values)
+    return replace(params, **changes)
 
 
 def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
@@ -38,7 +88,6 @@ def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
         "mesh_watertight": mesh.watertight,
         "mesh_com_source": mesh.com_source,
         "build.seed": params.seed,
-        "build.workers": params.workers,
     }
     attrs.update(as_attrs(params.cluster, "cluster"))
     attrs.update(as_attrs(params.mesh, "mesh"))
@@ -53,10 +102,13 @@ def build_environment_database(mesh: MeshData, params: BuildParams = BuildParams
 
 
 def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None = None,
-                          params: BuildParams = BuildParams()) -> Database:
-    """An object database for ``robot``: the mesh, mass and centre of mass, planar clusters.
+                          params: BuildParams = BuildParams(), progress: Progress | None = None) -> Database:
+    """An object database for ``robot``: mesh, mass, centre of mass, planar clusters, grasps, DP.
 
     ``mass`` (kg) defaults to the mesh's volume times ``params.mesh.default_density``.
+    The grasp databases DG_r, DG_l (grasping/) and the regrasp set DP
+    (planning/regrasp_set.py) use ``params.workers`` processes for the IK; the result
+    does not depend on their number. ``progress(stage, done, total)`` is told how far it got.
     """
     mass_given = mass is not None
     if mass is None:
@@ -67,5 +119,32 @@ def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None =
     attrs = _source_attrs(mesh, "object", params)
     attrs.update({"robot_name": robot.name, "robot_path": str(robot.path), "robot_sha256": robot.sha256,
                   "mass_given": mass_given})
+    attrs.update(as_attrs(params.grasp, "grasp"))
+    attrs.update(as_attrs(params.regrasp, "regrasp"))
+    attrs.update(as_attrs(params.ik, "ik"))
+    hands = {side: load_hand(robot, side) for side in SIDES}
+    grasps = {}
+    for k, side in enumerate(SIDES):
+        if progress:
+            progress("grasps", k, len(SIDES))
+        grasps[side] = plan_grasps(mesh.vertices, mesh.faces, mesh.com, clusters, hands[side], params.grasp,
+                                   seed=params.seed)
+    regrasp = build_regrasp_set(robot, hands, grasps, mesh.vertices, mesh.faces, mesh.com, params.regrasp,
+                                params.grasp, params.ik, workers=params.workers or os.cpu_count() or 1,
+                                seed=params.seed, progress=progress)
     return Database(kind="object", attrs=attrs, mesh=MeshRecord(mesh.vertices, mesh.faces, mass=float(mass),
-                                                                com=mesh.com), clusters=clusters)
+                                                                com=mesh.com), clusters=clusters,
+                    grasps=grasps, regrasp=regrasp)
+
+
+def grasp_notes(db: Database, robot: RobotSpec) -> list[str]:
+    """Warnings for the user about an object database: a hand without grasps, a DP without handovers."""
+    notes = []
+    for side in SIDES:
+        if db.grasps[side].count == 0:
+            g = robot.arms[side].gripper
+            notes.append(f"no grasp for the {side} hand: no pair of opposite faces or antipodal points of the object "
+                         f"is {g.min_width * 1000:.1f}..{g.max_width * 1000:.1f} mm apart with the hand free of it")
+    if all(db.grasps[side].count for side in SIDES) and not any(db.regrasp.reach[s].count for s in SIDES):
+        notes.append("no grasp is reachable at any handover pose; adjust the regrasp.handover_* parameters")
+    return notes

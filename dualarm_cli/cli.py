@@ -30,6 +30,26 @@ def _note(lines) -> None:
         click.echo(f"Note: {line}", err=True)
 
 
+class _Progress:
+    """``progress(stage, done, total)`` for the builders: one rewritten line on stderr, only on a terminal."""
+
+    def __init__(self) -> None:
+        self.enabled = sys.stderr.isatty()
+        self.shown = False
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        filled = int(width * done / max(total, 1))
+        click.echo(f"\r{stage:<26} [{'#' * filled}{'-' * (width - filled)}] {done}/{total}  ", err=True, nl=False)
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            click.echo("\r" + " " * 72 + "\r", err=True, nl=False)
+
+
 @cli.command("build-db")
 @click.option("--object", "object_mesh", type=_PATH, metavar="MESH",
               help="Object mesh (STL, OBJ, PLY, OFF, GLB, DAE): build an object database for --robot.")
@@ -45,14 +65,17 @@ def _note(lines) -> None:
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of every random choice of the build.")
 @click.option("--workers", default=0, show_default=True, type=int,
               help="Worker processes for the IK of the build (0: one per core).")
-def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> None:
+@click.option("--params", "params_file", type=_PATH, metavar="PARAMS.toml", default=None,
+              help="Build parameters to change: tables [cluster], [mesh], [grasp], [regrasp] "
+                   "(see docs/database.md); the rest keep their defaults.")
+def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, params_file) -> None:
     """Build an object or an environment database (HDF5).
 
     \b
     dualarm build-db --object objects/bar.stl --out databases/bar.h5
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
     """
-    from .builder import BuildParams, build_environment_database, build_object_database
+    from .builder import build_environment_database, build_object_database, grasp_notes, load_build_params
     from .db.hdf5 import check_writable, write_database
     from .io.meshes import load_mesh
     from .io.robotfile import load_robot_spec
@@ -65,21 +88,35 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers) -> N
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
     check_writable(out)
-    params = BuildParams(seed=seed, workers=workers)
+    params = load_build_params(params_file, seed=seed, workers=workers)
     started = time.perf_counter()
     if object_mesh is not None:
         spec = load_robot_spec(robot or "baxter")
         mesh = load_mesh(object_mesh, scale, "--object")
-        db = build_object_database(mesh, spec, mass, params)
+        progress = _Progress()
+        try:
+            db = build_object_database(mesh, spec, mass, params, progress)
+        finally:
+            progress.close()
+        notes = [*mesh.notes, *grasp_notes(db, spec)]
     else:
         mesh = load_mesh(env_mesh, scale, "--environment", max_extent=MeshParams().max_environment_extent)
         db = build_environment_database(mesh, params)
-    _note(mesh.notes)
+        notes = list(mesh.notes)
+    _note(notes)
     path = write_database(out, db)
     summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
-               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()),
-               "seconds": round(time.perf_counter() - started, 3)}
+               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum())}
+    if db.grasps is not None:
+        summary.update(_db_counts(db))
+    summary["seconds"] = round(time.perf_counter() - started, 3)
     click.echo(json.dumps(summary))
+
+
+def _db_counts(db) -> dict:
+    from .db.summary import grasp_counts
+
+    return grasp_counts(db)
 
 
 @cli.command("inspect")
@@ -144,6 +181,73 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
                                "robustness": round(p.robustness, 6)}))
     if verbose:
         click.echo("Counts: " + ", ".join(f"{k} {v}" for k, v in result.counts._asdict().items()), err=True)
+
+
+@cli.command("plan-pickplace")
+@click.option("--object-db", required=True, type=_PATH, metavar="DB.h5", help="Object database (from build-db --object).")
+@click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
+              help="Scene file: the robot and the fixtures.")
+@click.option("--start", required=True, metavar="POSE",
+              help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
+@click.option("--goal", required=True, metavar="POSE|-",
+              help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
+@click.option("--strategy", default="auto", show_default=True,
+              type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
+              help="Which hands do the job; auto takes the cheapest plan that exists.")
+@click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts.")
+@click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
+def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, workers, seed, pretty) -> None:
+    """Postures that pick the object at --start and place it at --goal (Harada's Algorithm 1).
+
+    \b
+    dualarm plan-place --object-db databases/l_bracket.h5 --env-db databases/tray_env.h5 \\
+        --env-pose 0.65,0.65,-0.18,0,0,0,1 --point 0,0,0.01 --top 1 \\
+    | dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml \\
+        --start 0.7,-0.7,-0.1499,0,0,0,1 --goal -
+    """
+    from .planning.pickplace import plan_pickplace
+    from .poses import parse_pose, pose_from_json
+
+    if workers < 0:
+        raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    T_start = parse_pose(start, "--start")
+    if goal.strip() == "-":
+        line = sys.stdin.readline()
+        try:
+            first = json.loads(line)
+        except json.JSONDecodeError:
+            raise InputError(f"--goal -: the first line of stdin is not JSON ({line.strip()[:60]!r}); "
+                             "pipe in the output of `dualarm plan-place`") from None
+        if isinstance(first, dict) and first.get("status") == "no_plan":
+            raise NoSolution(f"no goal: plan-place found no placement ({first.get('reason', 'no reason given')})")
+        if not isinstance(first, dict) or "pose" not in first:
+            raise InputError('--goal -: the first line of stdin has no "pose"; pipe in the output of `dualarm plan-place`')
+        T_goal = pose_from_json(first["pose"], "--goal (stdin)")
+    else:
+        T_goal = parse_pose(goal, "--goal")
+    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed)
+    click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
+
+
+@cli.command("check")
+@click.argument("plan_file", type=_PATH, metavar="PLAN.json")
+@click.option("--pretty", is_flag=True, help="Indent the JSON report.")
+def check_cmd(plan_file, pretty) -> None:
+    """Check a plan against every claim of the contract, from the plan's files alone.
+
+    Prints a JSON report; exit 0 when every claim holds, 1 when one fails (the report
+    names the step and the claim), 2 when the plan is malformed. PLAN.json may be - (stdin).
+
+    \b
+    dualarm plan-pickplace ... > plan.json && dualarm check plan.json
+    """
+    from .planning.check import check_plan, read_plan_file
+
+    report = check_plan(read_plan_file(plan_file))
+    click.echo(json.dumps(report.to_json(), indent=2 if pretty else None))
+    if not report.ok:
+        sys.exit(1)
 
 
 @cli.command("show")

@@ -21,7 +21,7 @@ class MeshParams:
 
 def as_attrs(params: object, prefix: str) -> dict:
     """A dataclass of parameters as flat ``prefix.name -> value`` attributes for HDF5."""
-    return {f"{prefix}.{k}": v for k, v in asdict(params).items()}
+    return {f"{prefix}.{k}": list(v) if isinstance(v, tuple) else v for k, v in asdict(params).items()}
 
 
 @dataclass(frozen=True)
@@ -43,6 +43,34 @@ class ClusterParams:
     hull_tolerance: float = 1e-3       # m: object clusters whose plane the convex hull passes by at most this much
     support_cone_angle: float = 0.4636  # rad (atan 0.5, friction coefficient 0.5): an upward face this close to +z supports
     wall_angle: float = 0.1745         # rad (10 deg): a face this close to horizontal-normal (vertical wall) is a side contact
+
+
+@dataclass(frozen=True)
+class GraspParams:
+    """Grasp candidates of a parallel-jaw hand (see docs/grasping.md). Lengths in metres."""
+
+    friction: float = 0.5               # Coulomb coefficient of the pad contacts (antipodal cone test)
+    opposite_angle_deg: float = 5.0     # two planar clusters pair when their normals are this close to opposite
+    clearance: float = 0.0005           # the hand is opened by 2 x this when tested for collision
+    min_patch_width: float = 0.004      # narrower planar clusters (cylinder facets) are left to the antipodal sampler
+    contacts_per_pair: int = 60         # target number of grid points over the smaller patch of a pair
+    rotations: int = 16                 # samples of the hand's rotation about the closing axis (full turn)
+    antipodal_samples: int = 600        # surface points of the antipodal sampler (faces no planar pair covers)
+    antipodal_rotations: int = 8        # rotations about the closing axis per antipodal contact pair
+    quality_length: float = 0.02        # quality = 1 / (1 + d / quality_length), d = centre of mass to grasp axis
+    max_grasps: int = 500               # per hand: a spread-out subset of the collision-free candidates
+
+
+@dataclass(frozen=True)
+class RegraspParams:
+    """The regrasp set DP: handover poses and rest poses (see docs/regrasp_set.md)."""
+
+    handover_center: tuple[float, float, float] = (0.75, 0.0, 0.25)   # m, world frame: in front, between the arms
+    handover_half_extent: tuple[float, float, float] = (0.08, 0.08, 0.08)  # m: half size of the position grid
+    handover_grid: tuple[int, int, int] = (2, 2, 2)                   # positions along x, y, z
+    orientation_subdivisions: int = 0   # icosphere of object-z directions: 0 -> 12, 1 -> 42
+    orientation_spins: int = 4          # rotations of the object about each direction
+    ik_restarts: int = 1                # random IK restarts per handover target (3: +10% reachable, 2.3x the IK time)
 
 
 @dataclass(frozen=True)
@@ -78,6 +106,31 @@ class PlaceParams:
     duplicate_distance: float = 0.001  # placements whose hull vertices all lie this close to the other's are one
     merge_symmetric: bool = True       # poses that differ by a symmetry of the part (same space filled) are one
     coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane
+
+
+@dataclass(frozen=True)
+class CheckParams:
+    """What `dualarm check` accepts as a valid plan (see docs/check.md). Metres, radians."""
+
+    fk_position: float = 1e-3          # holding arm's tool within this of object_pose @ T_object_tool
+    fk_rotation: float = 0.01          # ... and within this rotation
+    limit_slack: float = 1e-6          # joint values may exceed a URDF limit by this (float round-off)
+    finger_slack: float = 1e-6         # finger joints within this of the values of the jaw width
+    same_grasp: float = 1e-6           # a grasp kept between steps: T_object_tool equal within this (m, rad)
+    contact_tolerance: float = 1e-3    # at the goal, object and fixture points within this touch
+    friction: float = 0.5              # Coulomb coefficient of the goal's contacts (as PlaceParams)
+    friction_edges: int = 8            # generators of each linearised friction cone
+    force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
+
+
+@dataclass(frozen=True)
+class PickPlaceParams:
+    """The posture search of `plan-pickplace` (see docs/pickplace.md). Radians."""
+
+    ik_restarts: int = 3               # random IK restarts per pick/place target (IKParams.restarts is 20)
+    handover_batch: int = 32           # handover candidates checked for collision per batch, cheapest first
+    max_handover_checks: int = 1024    # give up after this many colliding handover candidates
+    handover_cost: float = 1.0         # rad of joint motion a handover is worth, to prefer one arm when both work
 
 
 @dataclass(frozen=True)
