@@ -26,7 +26,7 @@ from dualarm_cli.params import RenderParams  # noqa: E402
 from dualarm_cli.render import show  # noqa: E402
 from dualarm_cli.render.draw import render_png  # noqa: E402
 from dualarm_cli.render.glb import write_glb  # noqa: E402
-from dualarm_cli.render.inputs import read_plan  # noqa: E402
+from dualarm_cli.planning.check import read_plan_file  # noqa: E402
 from dualarm_cli.render.robot_meshes import RobotMeshes  # noqa: E402
 from render_plan import hand_built_plan  # noqa: E402
 
@@ -48,7 +48,7 @@ def command_seconds(plan: Path, out: Path, geometry: str) -> list[float]:
 def breakdown(plan_path: Path, out: Path, geometry: str) -> dict[str, float]:
     marks = {}
     started = time.perf_counter()
-    plan = read_plan(plan_path)
+    plan = read_plan_file(plan_path)
     RobotMeshes(plan.robot.urdf, plan.robot.package_dirs, geometry)
     marks["load robot meshes"] = time.perf_counter() - started
     started = time.perf_counter()
@@ -71,7 +71,7 @@ def main() -> None:
         plans = [("hand-built 3-step Baxter plan", hand_built_plan(tmp / "plan.json"))]
         demo = ROOT / "databases" / "demo_plan.json"
         if demo.is_file():
-            plans.append((f"databases/demo_plan.json ({len(read_plan(demo).steps)} steps)", demo))
+            plans.append((f"databases/demo_plan.json ({len(read_plan_file(demo).steps)} steps)", demo))
         for label, plan in plans:
             for geometry in ("collision", "visual"):
                 times = command_seconds(plan, tmp, geometry)

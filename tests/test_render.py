@@ -6,17 +6,17 @@ import json
 import sys
 from pathlib import Path
 
-import h5py
 import matplotlib.image
 import numpy as np
 import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from dualarm_cli.db.hdf5 import Database, MeshRecord, write_database
+from dualarm_cli.builder import build_environment_database, build_object_database
+from dualarm_cli.db.hdf5 import Database, write_database
 from dualarm_cli.errors import InputError
-from dualarm_cli.geometry.clusters import cluster_mesh
 from dualarm_cli.io.meshes import load_mesh
+from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import RenderParams
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.render.camera import fit_camera
@@ -48,14 +48,16 @@ def assert_picture(png: Path, size=SIZE):
     assert np.ptp(image[..., :3].reshape(-1, 3), axis=0).max() > 0.5   # not a uniform picture
 
 
-def write_db(path: Path, mesh_file: Path, kind: str) -> Database:
-    """A database of a mesh's planar clusters (no grasps), written to ``path``."""
-    mesh = load_mesh(mesh_file, max_extent=10.0)
-    db = Database(kind=kind, attrs={"mesh_path": str(mesh.path), "mesh_sha256": mesh.sha256},
-                  mesh=MeshRecord(mesh.vertices, mesh.faces, mass=0.1, com=mesh.com),
-                  clusters=cluster_mesh(mesh.vertices, mesh.faces, kind))
-    write_database(path, db)
-    return db
+@pytest.fixture(scope="module")
+def bar_db(tmp_path_factory, small_build_params) -> tuple[Path, Database]:
+    """An object database of the bar for Baxter (the small build of conftest.py) and its path."""
+    db = build_object_database(load_mesh(ROOT / "objects" / "bar.stl"), load_robot_spec("baxter"),
+                               params=small_build_params)
+    return write_database(tmp_path_factory.mktemp("db") / "bar.h5", db), db
+
+
+def write_environment_db(path: Path, mesh_file: Path) -> Path:
+    return write_database(path, build_environment_database(load_mesh(mesh_file, max_extent=10.0)))
 
 
 def assert_input_error(result, *words):
@@ -129,9 +131,8 @@ def test_turning_the_scene_and_the_view_together_gives_the_same_picture():
 
 # ---- the three forms -----------------------------------------------------------------------
 
-def test_database_picture_shows_every_cluster_of_a_box_and_its_grasps(dualarm, tmp_path):
-    db_path = tmp_path / "bar.h5"
-    db = write_db(db_path, ROOT / "objects" / "bar.stl", "object")
+def test_database_picture_shows_every_cluster_of_a_box_and_its_grasps(dualarm, tmp_path, bar_db):
+    db_path, db = bar_db
     result = dualarm("show", db_path, "--out", tmp_path / "c.png", "--glb", tmp_path / "c.glb",
                      "--width", SIZE[0], "--height", SIZE[1])
     assert result.returncode == 0, result.stderr
@@ -145,17 +146,12 @@ def test_database_picture_shows_every_cluster_of_a_box_and_its_grasps(dualarm, t
     assert len(glb.geometry) == 6 and len(glb.graph.nodes_geometry) == 6
     assert np.allclose(glb.bounds, [db.mesh.vertices.min(axis=0), db.mesh.vertices.max(axis=0)])
 
-    assert_input_error(dualarm("show", db_path, "--out", tmp_path / "g.png", "--grasps", "right"), "/grasps/right")
-    # grasps in the CONTRACT.md layout: the tool above the top face, jaws across the bar's 4 cm
-    T_object_tool = np.tile(np.diag([1.0, -1.0, -1.0, 1.0]), (3, 1, 1))
-    T_object_tool[:, :3, 3] = [[-0.03, 0.0, 0.0], [0.0, 0.0, 0.0], [0.03, 0.0, 0.0]]
-    with h5py.File(db_path, "a") as f:
-        f["/grasps/right/T_object_tool"] = T_object_tool
-        f["/grasps/right/width"] = np.full(3, 0.04)
+    assert db.grasps["right"].count > 0
     result = dualarm("show", db_path, "--out", tmp_path / "g.png", "--grasps", "right", "--width", SIZE[0],
                      "--height", SIZE[1])
     assert result.returncode == 0, result.stderr
     assert colour_pixels(tmp_path / "g.png", GRASP_RGB["right"], 0.05) > 50
+    assert colour_pixels(tmp_path / "g.png", GRASP_RGB["left"], 0.05) == 0
     assert colour_pixels(tmp_path / "c.png", GRASP_RGB["right"], 0.05) == 0
 
 
@@ -176,11 +172,10 @@ def box_rest_placements(path: Path, mesh_file: Path) -> list[np.ndarray]:
     return poses
 
 
-def test_placement_picture_shows_the_object_on_the_environment(dualarm, tmp_path):
-    write_db(tmp_path / "bar.h5", ROOT / "objects" / "bar.stl", "object")
-    write_db(tmp_path / "table.h5", ROOT / "objects" / "fixtures" / "table.stl", "environment")
+def test_placement_picture_shows_the_object_on_the_environment(dualarm, tmp_path, bar_db):
+    write_environment_db(tmp_path / "table.h5", ROOT / "objects" / "fixtures" / "table.stl")
     poses = box_rest_placements(tmp_path / "place.jsonl", ROOT / "objects" / "bar.stl")
-    args = ("show", "--placements", tmp_path / "place.jsonl", "--object-db", tmp_path / "bar.h5",
+    args = ("show", "--placements", tmp_path / "place.jsonl", "--object-db", bar_db[0],
             "--env-db", tmp_path / "table.h5", "--width", SIZE[0], "--height", SIZE[1])
     result = dualarm(*args, "--out", tmp_path / "p.png", "--glb", tmp_path / "p.glb", "--top", 2)
     assert result.returncode == 0, result.stderr
@@ -195,6 +190,8 @@ def test_placement_picture_shows_the_object_on_the_environment(dualarm, tmp_path
     assert np.allclose(glb.graph[first][0], poses[0])
     assert_input_error(dualarm(*args[:3], "--out", tmp_path / "x.png"), "needs both --object-db")
     assert_input_error(dualarm(*args, "--out", tmp_path / "x.png", "--grasps", "left"), "--grasps")
+    assert_input_error(dualarm("show", tmp_path / "table.h5", "--out", tmp_path / "x.png", "--grasps", "left"),
+                       "environment database holds no grasps")
 
 
 @pytest.fixture(scope="module")
@@ -249,9 +246,9 @@ def test_bad_plans_and_bad_combinations_are_input_errors(dualarm, tmp_path, plan
     broken.write_text(json.dumps(plan))
     assert_input_error(dualarm("show", broken, *out), "step 2", "missing: left_e0")
     broken.write_text(json.dumps({"status": "no_plan", "reason": "nothing reachable"}))
-    assert_input_error(dualarm("show", broken, *out), "nothing reachable")
+    assert_input_error(dualarm("show", broken, *out), "no_plan")
     broken.write_text("{not json")
-    assert_input_error(dualarm("show", broken, *out), "not a JSON file")
+    assert_input_error(dualarm("show", broken, *out), "malformed JSON")
     assert not (tmp_path / "x.png").exists()
 
 

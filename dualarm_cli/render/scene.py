@@ -13,7 +13,9 @@ import numpy as np
 
 from ..db.hdf5 import Database
 from ..params import RenderParams
-from .inputs import GraspSet, PlacementRecord, PlanFile
+from ..io.robotfile import SIDES
+from ..planning.plan import Plan
+from .placements import PlacementRecord
 from .records import RGB, LegendEntry, Marker, Panel, Part, Picture, Polyline
 
 OBJECT_RGB: RGB = (0.95, 0.45, 0.05)
@@ -42,13 +44,13 @@ def cluster_colours(contacting: np.ndarray) -> list[RGB]:
     return colours
 
 
-def cluster_picture(db: Database, grasps: Sequence[GraspSet] = (), max_grasps: int = 12,
+def cluster_picture(db: Database, grasp_sides: Sequence[str] = (), max_grasps: int = 12,
                     params: RenderParams = RenderParams()) -> Picture:
     """The mesh of a database, each planar cluster in its colour, seen from two opposite sides.
 
     Markers at the cluster centroids give the Convexity tag (shape) and the cluster id;
-    Contacting clusters are coloured, the others grey. ``grasps`` are drawn as gripper
-    outlines (the best ``max_grasps`` of each hand).
+    Contacting clusters are coloured, the others grey. The grasps of the hands in
+    ``grasp_sides`` (``db.grasps``, best first) are drawn as gripper outlines, ``max_grasps`` each.
     """
     clusters, mesh = db.clusters, db.mesh
     colours = cluster_colours(clusters.contacting)
@@ -67,13 +69,13 @@ def cluster_picture(db: Database, grasps: Sequence[GraspSet] = (), max_grasps: i
               LegendEntry("concave", EDGE_RGB, "v"), LegendEntry("Contacting", colours_sample(True), "patch"),
               LegendEntry("not Contacting", colours_sample(False), "patch")]
     focus = [mesh.vertices]
-    for grasp_set in grasps:
-        outlines = gripper_outlines(grasp_set.T_object_tool[:max_grasps], grasp_set.width[:max_grasps],
-                                    params.finger_length)
-        lines.append(Polyline(outlines, GRASP_RGB[grasp_set.side], "-", 1.2))
+    for side in grasp_sides:
+        grasps = db.grasps[side]
+        outlines = gripper_outlines(grasps.T_object_tool[:max_grasps], grasps.width[:max_grasps], params.finger_length)
+        lines.append(Polyline(outlines, GRASP_RGB[side], "-", 1.2))
         focus.append(outlines[np.isfinite(outlines[:, 0])])
-        legend.append(LegendEntry(f"{grasp_set.side} grasps (best {min(max_grasps, len(grasp_set.width))} "
-                                  f"of {len(grasp_set.width)})", GRASP_RGB[grasp_set.side], "line:-"))
+        legend.append(LegendEntry(f"{side} grasps (best {min(max_grasps, grasps.count)} of {grasps.count})",
+                                  GRASP_RGB[side], "line:-"))
     focus = np.vstack(focus)
     name = db.attrs.get("mesh_path", str(db.path)).rsplit("/", 1)[-1]
     title = (f"{name} ({db.kind}): {clusters.count} planar clusters, "
@@ -141,12 +143,14 @@ def placement_picture(object_db: Database, env_db: Database, T_world_env: np.nda
                    legend)
 
 
-def plan_picture(plan: PlanFile, robot_parts: Sequence[Sequence[Part]], object_mesh: tuple[np.ndarray, np.ndarray],
+def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
+                 object_mesh: tuple[np.ndarray, np.ndarray],
                  fixture_meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> Picture:
     """One panel per step of a plan: the robot posed (``robot_parts[i]`` for step i), the fixtures, the object.
 
     ``object_mesh`` and each of ``fixture_meshes`` are (vertices (V, 3) m, already
-    scaled, faces (F, 3)). Every panel has the same view, in front of the robot.
+    scaled, faces (F, 3)); ``name`` (the plan file's) heads the picture. Every panel has
+    the same view, in front of the robot.
     """
     fixtures = tuple(Part(f.name, f"fixture {f.name}", vertices, faces, f.T_world_fixture, FIXTURE_RGB, "fixture")
                      for f, (vertices, faces) in zip(plan.fixtures, fixture_meshes))
@@ -155,14 +159,16 @@ def plan_picture(plan: PlanFile, robot_parts: Sequence[Sequence[Part]], object_m
         obj = Part("object", "object", object_mesh[0], object_mesh[1], step.T_world_object, OBJECT_RGB, "object")
         step_parts.append(tuple(robot) + fixtures + (obj,))
     focus = np.vstack([p.world_box_corners() for parts in step_parts for p in parts])
-    panels = tuple(Panel(f"{i + 1}. {step.name}" + (f" ({' + '.join(step.holding)} holding)" if step.holding else ""),
-                         parts, _PLAN_VIEW, focus)
-                   for i, (step, parts) in enumerate(zip(plan.steps, step_parts)))
+    panels = []
+    for i, (step, parts) in enumerate(zip(plan.steps, step_parts)):
+        holding = [side for side in SIDES if side in step.holding]
+        panels.append(Panel(f"{i + 1}. {step.name}" + (f" ({' + '.join(holding)} holding)" if holding else ""),
+                            parts, _PLAN_VIEW, focus))
     robot_rgb = robot_parts[0][0].rgb if robot_parts and robot_parts[0] else FIXTURE_RGB
     legend = (LegendEntry(f"robot ({plan.robot.name})", robot_rgb, "patch"),
               LegendEntry("fixtures", FIXTURE_RGB, "patch"), LegendEntry("object", OBJECT_RGB, "patch"))
     strategy = f" ({plan.strategy})" if plan.strategy else ""
-    return Picture(f"{plan.path.name}{strategy}: {len(plan.steps)} steps", panels, legend)
+    return Picture(f"{name}{strategy}: {len(plan.steps)} steps", tuple(panels), legend)
 
 
 def _direction_words(direction: np.ndarray) -> str:

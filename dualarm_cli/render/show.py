@@ -12,7 +12,9 @@ from ..io.meshes import load_mesh
 from ..params import MeshParams, RenderParams
 from .draw import render_png
 from .glb import write_glb
-from .inputs import read_grasps, read_placements, read_plan
+from ..errors import InputError
+from ..planning.check import read_plan_file
+from .placements import read_placements
 from .records import Picture
 from .robot_meshes import RobotMeshes
 from .scene import cluster_picture, placement_picture, plan_picture
@@ -22,8 +24,9 @@ def database_picture(path: Path, grasp_sides: Sequence[str] = (), max_grasps: in
                      params: RenderParams = RenderParams()) -> Picture:
     """The clusters of an object or environment database, with the grasps of ``grasp_sides``."""
     db = read_database(path, kind=None, what="DB")
-    grasps = [read_grasps(db.path, side) for side in grasp_sides]
-    return cluster_picture(db, grasps, max_grasps, params)
+    if grasp_sides and db.grasps is None:
+        raise InputError(f"DB {db.path}: an {db.kind} database holds no grasps; drop --grasps")
+    return cluster_picture(db, grasp_sides, max_grasps, params)
 
 
 def placements_picture(placements: Path, object_db: Path, env_db: Path, T_world_env: np.ndarray, top: int,
@@ -35,14 +38,15 @@ def placements_picture(placements: Path, object_db: Path, env_db: Path, T_world_
 
 def plan_file_picture(path: Path, geometry: str = "collision") -> Picture:
     """Every step of a plan JSON, the robot rebuilt from the plan's own ``robot`` entry."""
-    plan = read_plan(path)
-    robot = RobotMeshes(plan.robot.urdf, plan.robot.package_dirs, geometry, f"plan {plan.path}: robot")
-    robot_parts = [robot.parts(robot.configuration(step.q, f"plan {plan.path}: step {i + 1}"))
+    plan = read_plan_file(path)
+    robot = RobotMeshes(plan.robot.urdf, plan.robot.package_dirs, geometry, f"plan {path}: robot")
+    robot_parts = [robot.parts(robot.configuration(step.q, f"plan {path}: step {i + 1}"))
                    for i, step in enumerate(plan.steps)]
-    obj = load_mesh(plan.object_mesh, plan.object_scale, "plan object mesh")
+    obj = load_mesh(plan.object.mesh, plan.object.scale, "plan object mesh")
     fixtures = [load_mesh(f.mesh, f.scale, f"plan fixture {f.name!r} mesh",
                           max_extent=MeshParams().max_environment_extent) for f in plan.fixtures]
-    return plan_picture(plan, robot_parts, (obj.vertices, obj.faces), [(f.vertices, f.faces) for f in fixtures])
+    return plan_picture(plan, Path(path).name, robot_parts, (obj.vertices, obj.faces),
+                        [(f.vertices, f.faces) for f in fixtures])
 
 
 def write_picture(picture: Picture, png: Path | None, glb: Path | None, width: int, height: int,
