@@ -34,7 +34,9 @@ def render_png(picture: Picture, path: Path, width: int, height: int, params: Re
     """Draw ``picture`` into a ``width`` x ``height`` pixel PNG at ``path`` (written atomically)."""
     font = max(6.0, min(width, height) / 55.0)
     title_px = 2.4 * font * _DPI / 72.0
-    legend_px = 2.2 * font * _DPI / 72.0 if picture.legend else 0.0
+    legend_cols = len(picture.legend) if len(picture.legend) <= 5 else math.ceil(len(picture.legend) / 2)
+    legend_rows = math.ceil(len(picture.legend) / legend_cols) if picture.legend else 0
+    legend_px = (0.6 + 1.6 * legend_rows) * font * _DPI / 72.0 if picture.legend else 0.0
     panel_title_px = 1.8 * font * _DPI / 72.0
     area_h = height - title_px - legend_px
     cols = _columns(picture.panels, width, area_h, panel_title_px)
@@ -51,7 +53,7 @@ def render_png(picture: Picture, path: Path, width: int, height: int, params: Re
             _draw_panel(ax, panel, box_w, box_h, font, params)
             ax.set_title(panel.title, fontsize=font, pad=0.3 * font)
         if picture.legend:
-            fig.legend(handles=[_legend_handle(e) for e in picture.legend], loc="lower center", ncol=len(picture.legend),
+            fig.legend(handles=[_legend_handle(e) for e in picture.legend], loc="lower center", ncol=legend_cols,
                        frameon=False, fontsize=0.9 * font, handlelength=1.5, borderaxespad=0.2)
         return _save(fig, Path(path))
     finally:
