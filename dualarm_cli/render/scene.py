@@ -1,7 +1,6 @@
 """Pictures assembled from databases, placements and plans: pure functions returning records.
 
-Colours: the object is always ``OBJECT_RGB`` (the first placement too), fixtures and
-environments ``FIXTURE_RGB``; clusters get distinct hues when Contacting and greys when not.
+Colours: the object is always ``OBJECT_RGB``, fixtures and environments ``FIXTURE_RGB``; clusters get distinct hues when Contacting and greys when not.
 """
 
 from __future__ import annotations
@@ -12,16 +11,14 @@ from typing import Sequence
 import numpy as np
 
 from ..db.hdf5 import Database
-from ..params import RenderParams
 from ..io.robotfile import SIDES
+from ..params import RenderParams
 from ..planning.plan import Plan
 from .placements import PlacementRecord
 from .records import RGB, LegendEntry, Marker, Panel, Part, Picture, Polyline
 
 OBJECT_RGB: RGB = (0.95, 0.45, 0.05)
 FIXTURE_RGB: RGB = (0.78, 0.70, 0.52)
-PLACEMENT_RGB: tuple[RGB, ...] = (OBJECT_RGB, (0.15, 0.55, 0.85), (0.20, 0.65, 0.30), (0.65, 0.30, 0.75),
-                                  (0.85, 0.20, 0.35), (0.10, 0.65, 0.65))
 CONVEXITY_MARKER = {1: "^", 0: "o", -1: "v"}
 GRASP_RGB: dict[str, RGB] = {"right": (0.75, 0.05, 0.10), "left": (0.05, 0.20, 0.75)}
 CONTACT_RGB: RGB = (0.0, 0.0, 0.0)
@@ -164,7 +161,7 @@ def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
         holding = [side for side in SIDES if side in step.holding]
         panels.append(Panel(f"{i + 1}. {step.name}" + (f" ({' + '.join(holding)} holding)" if holding else ""),
                             parts, _PLAN_VIEW, focus))
-    robot_rgb = robot_parts[0][0].rgb if robot_parts and robot_parts[0] else FIXTURE_RGB
+    robot_rgb = max(robot_parts[0], key=lambda p: len(p.faces)).rgb if robot_parts and robot_parts[0] else FIXTURE_RGB
     legend = (LegendEntry(f"robot ({plan.robot.name})", robot_rgb, "patch"),
               LegendEntry("fixtures", FIXTURE_RGB, "patch"), LegendEntry("object", OBJECT_RGB, "patch"))
     strategy = f" ({plan.strategy})" if plan.strategy else ""
