@@ -32,10 +32,16 @@ databases/%.h5: objects/%.stl $(DB_DEPS) | install
 demo: install databases/$(DEMO_PART).h5 databases/tray_env.h5
 	$(BIN)/dualarm plan-place --object-db databases/$(DEMO_PART).h5 --env-db databases/tray_env.h5 \
 		--env-pose $(DEMO_TRAY) --point 0,0,0.01 --top 1 \
+	| tee databases/demo_place.jsonl \
 	| $(BIN)/dualarm plan-pickplace --object-db databases/$(DEMO_PART).h5 --scene scenes/demo.toml \
 		--start $(DEMO_START) --goal - --pretty > databases/demo_plan.json
 	@cat databases/demo_plan.json
 	$(BIN)/dualarm check databases/demo_plan.json
+	$(BIN)/dualarm show databases/demo_plan.json --out databases/demo_plan.png --glb databases/demo_plan.glb
+	$(BIN)/dualarm show databases/$(DEMO_PART).h5 --grasps both --out databases/$(DEMO_PART)_clusters.png
+	$(BIN)/dualarm show --placements databases/demo_place.jsonl --object-db databases/$(DEMO_PART).h5 \
+		--env-db databases/tray_env.h5 --env-pose $(DEMO_TRAY) --out databases/demo_place.png
+	@echo "Pictures: databases/demo_plan.png, databases/$(DEMO_PART)_clusters.png, databases/demo_place.png; 3D scene: databases/demo_plan.glb"
 
 bench: install
 	@for script in bench/*.py; do echo "== $$script"; $(BIN)/python $$script || exit 1; done
