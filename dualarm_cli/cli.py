@@ -193,12 +193,16 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
               help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
 @click.option("--strategy", default="auto", show_default=True,
               type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
-              help="Which hands do the job; auto takes the cheapest plan that exists.")
+              help="Which hands do the job; auto searches the manipulation graph for the cheapest plan "
+                   "(one arm, handover, put-down-and-regrasp, or both hands) and reports the one used.")
+@click.option("--mass", default=None, type=float, metavar="KG",
+              help="The object's mass for the payload decision (default: the database's); above the robot's "
+                   "payload_kg per arm only two-handed plans count.")
 @click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts.")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts and table placements.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
-def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, workers, seed, pretty) -> None:
-    """Postures that pick the object at --start and place it at --goal (Harada's Algorithm 1).
+def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, workers, seed, pretty) -> None:
+    """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
     dualarm plan-place --object-db databases/l_bracket.h5 --env-db databases/tray_env.h5 \\
@@ -226,7 +230,7 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, workers, se
         T_goal = pose_from_json(first["pose"], "--goal (stdin)")
     else:
         T_goal = parse_pose(goal, "--goal")
-    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed)
+    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass)
     click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
 
 

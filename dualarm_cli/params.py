@@ -131,3 +131,15 @@ class PickPlaceParams:
     handover_batch: int = 32           # handover candidates checked for collision per batch, cheapest first
     max_handover_checks: int = 1024    # give up after this many colliding handover candidates
     handover_cost: float = 1.0         # rad of joint motion a handover is worth, to prefer one arm when both work
+
+
+@dataclass(frozen=True)
+class GraphParams:
+    """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians."""
+
+    regrasp_cost: float = 2.0          # rad of joint motion a put-down-and-regrasp on a table is worth
+    table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
+    table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
+    surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
+    placement_gap: float = 1e-4        # a table placement floats this far above its surface (no touching)
+    max_posture_checks: int = 1024     # collision checks of handover / two-handed postures before giving up

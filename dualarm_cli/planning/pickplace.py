@@ -1,4 +1,4 @@
-"""`plan-pickplace`: load the scene and the object database, run the posture search, assemble the plan."""
+"""`plan-pickplace`: load the scene and the object database, search the manipulation graph, assemble the plan."""
 
 from __future__ import annotations
 
@@ -11,20 +11,23 @@ from ..db.hdf5 import read_database
 from ..errors import InputError
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
-from ..params import PickPlaceParams
+from ..params import GraphParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
 from .plan import Holding, ObjectRef, Plan, RobotRef, Step
-from .postures import STRATEGIES, PostureResult, PostureSearch
+from .graph import STRATEGIES, plan_manipulation
+from .postures import PostureResult, PostureSearch
 
 
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
                    T_world_goal: np.ndarray, strategy: str = "auto", workers: int = 0, seed: int = 0,
-                   params: PickPlaceParams = PickPlaceParams()) -> Plan:
+                   params: PickPlaceParams = PickPlaceParams(), mass: float | None = None,
+                   graph_params: GraphParams = GraphParams()) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m.
 
-    ``workers`` IK processes (0: one per core). :class:`InputError` for a bad input (a
+    ``workers`` IK processes (0: one per core); ``mass`` (kg) overrides the database's for
+    the payload decision and goes into the plan. :class:`InputError` for a bad input (a
     database built for another robot than the scene's), :class:`NoSolution` when the
     databases hold no feasible plan.
     """
@@ -40,12 +43,12 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
         search = PostureSearch(robot, scene_obstacles(scene), db, ik, params, seed=seed)
         search.timing["setup"] = time.perf_counter() - started
         planning = time.perf_counter()
-        result = search.plan(T_world_start, T_world_goal, strategy)
+        result = plan_manipulation(search, T_world_start, T_world_goal, strategy, mass, graph_params, seed)
         search.timing["planning"] = time.perf_counter() - planning
     steps = plan_steps(robot, db.grasps, result)
     search.timing["total"] = time.perf_counter() - started
     part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
-                     mass=float(db.mesh.mass), com=np.asarray(db.mesh.com, dtype=float))
+                     mass=float(db.mesh.mass if mass is None else mass), com=np.asarray(db.mesh.com, dtype=float))
     return Plan(strategy=result.strategy, robot=RobotRef.from_spec(spec), object=part, fixtures=scene.fixtures,
                 T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing))
 
