@@ -152,8 +152,10 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     assert wall.returncode == 1 and "tray" in json.loads(wall.stdout)["reason"]
     air = dualarm(*base, "--start", reachable, "--goal", "0.55,-0.3,-0.10,0,0,0,1")       # 5 cm above the table
     assert air.returncode == 1 and "stably" in json.loads(air.stdout)["reason"]
-    later = dualarm(*base, "--start", reachable, "--goal", reachable, "--strategy", "place-regrasp")
-    assert later.returncode == 1 and "not implemented yet" in json.loads(later.stdout)["reason"]
+    heavy = dualarm(*base, "--start", reachable, "--goal", reachable, "--mass", "5")     # over 2 x 2.2 kg
+    assert heavy.returncode == 1 and "payload" in json.loads(heavy.stdout)["reason"]
+    light = dualarm(*base, "--start", reachable, "--goal", reachable, "--mass", "-1")
+    assert light.returncode == 2 and "--mass" in light.stderr and "Traceback" not in light.stderr
     nan = dualarm(*base, "--start", "nan,0,0,0,0,0,1", "--goal", reachable)
     assert nan.returncode == 2 and "--start" in nan.stderr and "Traceback" not in nan.stderr
     panda = tmp_path / "panda.toml"

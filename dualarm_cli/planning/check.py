@@ -10,8 +10,13 @@ step, with pinocchio and coal:
 - ``fk.<side>``: the holding arm's tool frame is ``object_pose @ T_object_tool`` (1 mm, 0.01 rad);
 - ``self_collision`` (SRDF pairs removed), ``robot_fixture_collision``,
   ``object_fixture_collision``, ``object_robot_collision`` (all links but the holding fingers);
-- ``grasp_continuity``: an arm holding in two consecutive steps keeps its grasp, and the
-  object moves between two steps only in a hand that holds it in both;
+- ``grasp_continuity``: an arm holding in two consecutive steps keeps its grasp (or the
+  object stays put between them: it rests while the arm takes it again), and the object
+  moves between two steps only in a hand that holds it in both;
+- ``payload``: the arms that carry the object between two steps lift its mass together
+  (the robot description's ``payload_kg`` per arm);
+- ``stable`` at a step: when no arm carries the object on to the next step (it is let
+  go: put down for a regrasp), or no arm holds it, it rests stably on the fixtures there;
 
 and per plan: ``robot_description`` (the description still resolves to the plan's URDF,
 SRDF and tool frames), ``start`` and ``goal`` (first and last object poses), ``stable``
@@ -130,9 +135,16 @@ def check_plan(plan: Plan, params: CheckParams = CheckParams()) -> Report:
             hits = _colliding_pairs(checker, data, geometry_data, q_full, mask)
             tally.claim(not hits, claim, "in contact: " + ", ".join(hits[:5]), **at)
         if previous is not None:
-            _continuity_claims(tally, previous, step, params, at)
+            carrying = _continuity_claims(tally, previous, step, params, at)
+            if carrying:
+                _payload_claim(tally, spec, plan.object.mass, carrying, at)
+            else:      # let go between the steps: the object must rest on the fixtures meanwhile
+                _stability_claim(tally, plan, previous.T_world_object, mesh.vertices, mesh.faces, fixtures, params,
+                                 step=k - 1, name=previous.name)
+        if not step.holding:
+            _stability_claim(tally, plan, step.T_world_object, mesh.vertices, mesh.faces, fixtures, params, **at)
         previous = step
-    _stability_claim(tally, plan, mesh.vertices, mesh.faces, fixtures, params)
+    _stability_claim(tally, plan, plan.T_world_goal, mesh.vertices, mesh.faces, fixtures, params)
     return Report(tally.checked, tuple(tally.failures))
 
 
@@ -164,20 +176,36 @@ def _grasp_claims(tally: _Tally, robot: Robot, q: np.ndarray, T_world_object: np
                 f"the {side} tool frame is {dp * 1000:.3f} mm and {dr:.4f} rad from object_pose @ T_object_tool", **at)
 
 
-def _continuity_claims(tally: _Tally, before, after, params: CheckParams, at: dict) -> None:
-    kept = [s for s in SIDES if s in before.holding and s in after.holding]
-    changed = []
-    for side in kept:
-        a, b = before.holding[side], after.holding[side]
-        dp, dr = _pose_error(a.T_object_tool, b.T_object_tool)
-        if dp > params.same_grasp or dr > params.same_grasp or abs(a.width - b.width) > params.same_grasp:
-            changed.append(f"the {side} arm's grasp changes by {dp * 1000:.3f} mm, {dr:.4f} rad, "
-                           f"{abs(a.width - b.width) * 1000:.3f} mm of width")
+def _continuity_claims(tally: _Tally, before, after, params: CheckParams, at: dict) -> list[str]:
+    """``grasp_continuity`` between two steps; returns the arms that carry the object between them.
+
+    An arm holding in both steps keeps its grasp, unless the object stays where it is (then
+    it rests on the fixtures while the arm lets go and takes it again: the ``stable`` claim of
+    the earlier step says whether it can). The object moves only with an arm that keeps its grasp.
+    """
     dp, dr = _pose_error(before.T_world_object, after.T_world_object)
-    if not kept and (dp > params.same_grasp or dr > params.same_grasp):
+    moves = dp > params.same_grasp or dr > params.same_grasp
+    carrying, changed = [], []
+    for side in (s for s in SIDES if s in before.holding and s in after.holding):
+        a, b = before.holding[side], after.holding[side]
+        gp, gr = _pose_error(a.T_object_tool, b.T_object_tool)
+        if gp <= params.same_grasp and gr <= params.same_grasp and abs(a.width - b.width) <= params.same_grasp:
+            carrying.append(side)
+        elif moves:
+            changed.append(f"the {side} arm's grasp changes by {gp * 1000:.3f} mm, {gr:.4f} rad, "
+                           f"{abs(a.width - b.width) * 1000:.3f} mm of width while the object moves")
+    if moves and not carrying and not changed:
         changed.append(f"the object moves {dp * 1000:.3f} mm, {dr:.4f} rad from step {before.name!r} "
                        "with no arm holding it in both steps")
     tally.claim(not changed, "grasp_continuity", "; ".join(changed), **at)
+    return carrying
+
+
+def _payload_claim(tally: _Tally, spec, mass: float, carrying: list[str], at: dict) -> None:
+    """The arms that carry the object into this step lift its mass together (``payload_kg`` per arm)."""
+    capacity = spec.payload_kg * len(carrying)
+    tally.claim(mass <= capacity, "payload", f"the object's {mass:g} kg are carried by {len(carrying)} arm(s) "
+                f"({', '.join(carrying) or 'none'}) of {spec.payload_kg:g} kg payload each", **at)
 
 
 def _only(pairs: np.ndarray, n: int) -> np.ndarray:
@@ -203,17 +231,18 @@ def _colliding_pairs(checker: CollisionChecker, data, geometry_data, q_full: np.
     return hits
 
 
-def _stability_claim(tally: _Tally, plan: Plan, vertices: np.ndarray, faces: np.ndarray, fixtures,
-                     params: CheckParams) -> None:
-    T = plan.T_world_goal
+def _stability_claim(tally: _Tally, plan: Plan, T: np.ndarray, vertices: np.ndarray, faces: np.ndarray, fixtures,
+                     params: CheckParams, step: int | None = None, name: str | None = None) -> None:
+    """The object at ``T`` rests on the fixtures in static equilibrium (the goal; a step where no arm holds it)."""
     supports = [(transform_points(fx.T_world_obstacle, fx.vertices), fx.faces) for fx in fixtures]
     points, normals = resting_contacts(transform_points(T, vertices), faces, supports, params.contact_tolerance)
     com_world = transform_points(T, plan.object.com[None])[0]
     eq = static_equilibrium(points, normals, com_world, plan.object.mass, params.friction, params.friction_edges,
                             gravity=GRAVITY, force_cap=params.force_cap)
-    tally.claim(eq.feasible, "stable", f"at the goal the object touches the fixtures at {len(points)} points "
+    where = "at the goal" if step is None else "resting unheld at this step"
+    tally.claim(eq.feasible, "stable", f"{where} the object touches the fixtures at {len(points)} points "
                 "(within {:.1f} mm), and no contact forces inside the friction cones (mu {}) balance gravity"
-                .format(params.contact_tolerance * 1000, params.friction))
+                .format(params.contact_tolerance * 1000, params.friction), step=step, name=name)
 
 
 def read_plan_file(path: Path | str) -> Plan:
