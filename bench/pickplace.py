@@ -34,6 +34,7 @@ from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
 from dualarm_cli.io.scene import load_scene  # noqa: E402
 from dualarm_cli.placement.planner import plan_place  # noqa: E402
 from dualarm_cli.planning.check import check_plan  # noqa: E402
+from dualarm_cli.planning.graph import plan_manipulation  # noqa: E402
 from dualarm_cli.planning.pickplace import plan_steps  # noqa: E402
 from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
 from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
@@ -89,12 +90,12 @@ def main() -> None:
     planning, strategies, failures, invalid = [], {}, [], 0
     with ParallelIK(spec) as ik:
         search = PostureSearch(robot, scene_obstacles(scene), db, ik)
-        search.plan(queries[0][1], queries[0][2])      # warm-up: the pool's workers load the robot
+        plan_manipulation(search, queries[0][1], queries[0][2])      # warm-up: the pool's workers load the robot
         for label, T_start, T_goal in queries:
             search.timing.clear()
             started = time.perf_counter()
             try:
-                result = search.plan(T_start, T_goal)
+                result = plan_manipulation(search, T_start, T_goal)
             except NoSolution as exc:
                 planning.append(time.perf_counter() - started)
                 failures.append(f"{label}: no plan: {exc.reason[:160]}")

@@ -137,7 +137,7 @@ class PickPlaceParams:
 class GraphParams:
     """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians."""
 
-    regrasp_cost: float = 2.0          # rad of joint motion a put-down-and-regrasp on a table is worth
+    regrasp_cost: float = 3.0          # rad of joint motion a put-down-and-regrasp is worth (a handover: 1)
     table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
