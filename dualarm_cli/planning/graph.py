@@ -87,7 +87,8 @@ def table_placements(search: PostureSearch, T_world_start: np.ndarray, T_world_g
     ones nearest the midpoint of start and goal. Each gets the next rest (largest margin
     first) and a random yaw, the centre of mass above the point, the object
     ``placement_gap`` above the face; it must not overlap a fixture and must rest stably
-    (the friction-cone equilibrium of the goal's test).
+    (the friction-cone equilibrium of the goal's test, against the fixture it stands on: clear
+    of the fixtures by the gap, it touches no other).
     """
     rests = search.dp.T_plane_object
     points, owner = surface_points(search, params, rng)
@@ -108,7 +109,7 @@ def table_placements(search: PostureSearch, T_world_start: np.ndarray, T_world_g
     clear = ~search.object_collides(T) if len(T) else np.zeros(0, bool)
     keep = []
     for k in np.flatnonzero(clear):
-        if search.rests_stably(T[k])[0]:
+        if search.rests_stably(T[k], fixtures=(int(owner[order[k]]),))[0]:
             keep.append(k)
             if len(keep) == params.table_placements:
                 break
@@ -131,6 +132,13 @@ class ManipulationGraph:
         self._tables: TablePlacements | None = None
         self._table_survivors: dict[str, list[Survivors]] = {}
         self._dp: dict[str, dict] = {}
+        self._free: np.ndarray | None = None
+
+    def _pairs_free(self) -> np.ndarray:
+        """DP's hand-pair table as bools (N_r, N_l), unpacked once."""
+        if self._free is None:
+            self._free = self.ps.dp.pairs_free()
+        return self._free
 
     # -- what the nodes need -----------------------------------------------------------------
 
@@ -175,7 +183,7 @@ class ManipulationGraph:
             self._tables = table_placements(self.ps, self.poses["start"], self.poses["goal"], self.params, rng)
             for p, T in enumerate(self._tables.T_world_object):
                 self.ps.add_pose(f"table {p}", T)
-            self.ps._clock("table_placements", started)
+            self.ps.clock("table_placements", started)
         tables = self._tables
         for side in sides:
             if side in self._table_survivors:
@@ -225,7 +233,7 @@ class ManipulationGraph:
                 result = self._result(node, closed)
                 break
             self._expand(node, g, kinds, single, push)
-        self.ps._clock("graph_search", started)
+        self.ps.clock("graph_search", started)
         return result
 
     def _expand(self, node, g, kinds, single, push) -> None:
@@ -253,7 +261,7 @@ class ManipulationGraph:
             pick, place = self._dp_rows(a)["pick"], self._dp_rows(b)["place"]
             m, i = pick["pose"][r], pick["grasp"][r]
             rows = np.arange(place["starts"][m], place["starts"][m + 1])
-            free = self.ps.dp.pairs_free()
+            free = self._pairs_free()
             ok = free[i, place["grasp"][rows]] if a == "right" else free[place["grasp"][rows], i]
             for r2 in rows[ok]:
                 push(g + self.handover_cost, float(place["motion"][r2]), ("dp_out", b, int(r2)), node,
@@ -297,7 +305,7 @@ class ManipulationGraph:
             common, k_s, k_t = np.intersect1d(s.grasp, t.grasp, assume_unique=True, return_indices=True)
             ends[side] = (common, np.linalg.norm(s.q[k_s] - t.q[k_t], axis=1))
         (g_r, c_r), (g_l, c_l) = ends["right"], ends["left"]
-        ok_r, ok_l = np.nonzero(self.ps.dp.pairs_free()[np.ix_(g_r, g_l)])
+        ok_r, ok_l = np.nonzero(self._pairs_free()[np.ix_(g_r, g_l)])
         self.notes["both"] = (f"two hands: {len(ok_r)} right/left grasp pairs survive at the start and the goal "
                               "with the hands apart")
         for a, b in zip(ok_r, ok_l):
@@ -365,12 +373,16 @@ class ManipulationGraph:
 
     def reason(self, strategy: str, kinds_tried: list[tuple[str, ...]]) -> str:
         """The failing stages: each grasp filter's counts, then what each strategy's edges ran out of."""
+        for where in ("start", "goal"):
+            for side in SIDES:
+                self._at(side, where)
         stages = self.ps.describe_filters()
         tried = set().union(*kinds_tried)
-        if not any(len(self._at(s, "goal").grasp) for s in SIDES if (s, "goal") in self.ps._survivors):
-            stages.insert(0, "stage goal grasps: no grasp of either hand is reachable and collision-free at the goal")
-        elif not any(len(self._at(s, "start").grasp) for s in SIDES if (s, "start") in self.ps._survivors):
-            stages.insert(0, "stage start grasps: no grasp of either hand is reachable and collision-free at the start")
+        for where in ("goal", "start"):
+            if not any(len(self._at(s, where).grasp) for s in SIDES):
+                stages.insert(0, f"stage {where} grasps: no grasp of either hand is reachable and collision-free "
+                                 f"at the {where}")
+                break
         for side in SIDES:
             if side in tried:
                 common = np.intersect1d(self._at(side, "start").grasp, self._at(side, "goal").grasp)

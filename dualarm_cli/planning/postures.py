@@ -94,7 +94,8 @@ class PostureSearch:
         self._survivors: dict[tuple[str, str], Survivors] = {}
         self._poses: dict[str, np.ndarray] = {}
 
-    def _clock(self, stage: str, started: float) -> None:
+    def clock(self, stage: str, started: float) -> None:
+        """Add the seconds since ``started`` to ``timing[stage]``."""
         self.timing[stage] = self.timing.get(stage, 0.0) + time.perf_counter() - started
 
     def set_query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray) -> None:
@@ -123,7 +124,7 @@ class PostureSearch:
         mask = np.zeros(len(self.checker.geometry_model.collisionPairs), bool)
         mask[self.checker.object_fixture_pairs] = True
         hit = self.checker.collides_masked(self.robot.q_home[None], mask, T)[0]
-        self._clock("object_check", started)
+        self.clock("object_check", started)
         if hit:
             names = [o.name for o, k in zip(self.obstacles, self.checker.object_fixture_pairs)
                      if self.checker.collides_masked(self.robot.q_home[None], _only(mask, k), T)[0]]
@@ -137,9 +138,12 @@ class PostureSearch:
         T = np.asarray(T_world_object).reshape(-1, 4, 4)
         return self.checker.collides_masked(np.tile(self.robot.q_home, (len(T), 1)), mask, T)
 
-    def rests_stably(self, T_world_object: np.ndarray, place: PlaceParams = PlaceParams()) -> tuple[bool, int]:
-        """Whether the fixtures hold the object at ``T_world_object`` in static equilibrium; and the contact count."""
-        supports = [(transform_points(o.T_world_obstacle, o.vertices), o.faces) for o in self.obstacles]
+    def rests_stably(self, T_world_object: np.ndarray, place: PlaceParams = PlaceParams(),
+                     fixtures: tuple[int, ...] | None = None) -> tuple[bool, int]:
+        """Whether the fixtures (all, or those of index ``fixtures``) hold the object at ``T_world_object`` in static
+        equilibrium; and the contact count."""
+        chosen = self.obstacles if fixtures is None else [self.obstacles[k] for k in fixtures]
+        supports = [(transform_points(o.T_world_obstacle, o.vertices), o.faces) for o in chosen]
         points, normals = resting_contacts(transform_points(T_world_object, self.mesh.vertices), self.mesh.faces,
                                            supports, place.contact_tolerance)
         eq = static_equilibrium(points, normals, transform_points(T_world_object, self.mesh.com[None])[0],
@@ -150,7 +154,7 @@ class PostureSearch:
         """NoSolution unless the fixtures hold the object at the goal in static equilibrium (friction cones)."""
         started = time.perf_counter()
         stable, contacts = self.rests_stably(self._poses["goal"], place)
-        self._clock("object_check", started)
+        self.clock("object_check", started)
         if not stable:
             raise NoSolution(f"the object at the goal pose does not rest stably on the fixtures ({contacts} "
                              f"contact points within {place.contact_tolerance * 1000:g} mm); give a stable rest, "
@@ -181,7 +185,7 @@ class PostureSearch:
             arm = self.robot.arms[side]
             result = self.ik.solve(side, tool, IKParams(restarts=self.params.ik_restarts), seed=self.seed,
                                    q_first=self.robot.q_home[arm.q_index])
-            self._clock(f"{stage}_ik", started)
+            self.clock(f"{stage}_ik", started)
             started = time.perf_counter()
             grasp_of = np.concatenate(index) if index else np.zeros(0, np.int64)
             pose_of = np.repeat(np.arange(len(todo)), [len(g) for g in index])
@@ -189,7 +193,7 @@ class PostureSearch:
             q = self.robot.configuration({side: result.q[ok]}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
             T_world = np.array(T_object).reshape(-1, 4, 4)[pose_of[ok]]
             free = ~self.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
-            self._clock(f"{stage}_collision", started)
+            self.clock(f"{stage}_collision", started)
             for n, k in enumerate(todo):
                 mine = ok[pose_of[ok] == n]
                 keep = mine[free[pose_of[ok] == n]]
@@ -209,7 +213,7 @@ class PostureSearch:
         q = self.robot.configuration({s: a.q for s, a in arms.items()},
                                      {s: self.grasps[s].width[a.grasp] for s, a in arms.items()}, n=1)
         hit = bool(self.checker.collides(q, T_world_object, holding=tuple(arms), object_fixtures=object_fixtures)[0])
-        self._clock("posture_collision", started)
+        self.clock("posture_collision", started)
         return hit
 
     def _describe(self, side: str, where: str) -> str:
