@@ -12,7 +12,6 @@ Run: ``.venv/bin/python bench/graph.py`` (about 1 minute).
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +20,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pickplace as triple  # noqa: E402  (the same queries and scene)
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
-from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
 from dualarm_cli.io.scene import load_scene  # noqa: E402
-from dualarm_cli.planning.check import check_plan  # noqa: E402
 from dualarm_cli.planning.graph import STRATEGIES, plan_manipulation  # noqa: E402
-from dualarm_cli.planning.pickplace import plan_steps  # noqa: E402
-from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
+from dualarm_cli.planning.plan import ObjectRef  # noqa: E402
 from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
 from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
 from dualarm_cli.robot.model import load_robot  # noqa: E402
@@ -48,18 +44,14 @@ def main() -> None:
         for strategy in STRATEGIES:
             times, chosen, invalid, failures = [], {}, 0, []
             for label, T_start, T_goal in queries:
-                started = time.perf_counter()
-                try:
-                    result = plan_manipulation(search, T_start, T_goal, strategy)
-                except NoSolution as exc:
-                    times.append(time.perf_counter() - started)
-                    failures.append(f"{label}: {exc.reason[:140]}")
+                seconds, result, reason, report = triple.solve_and_check(search, spec, part, scene, T_start, T_goal,
+                                                                         strategy)
+                times.append(seconds)
+                if result is None:
+                    failures.append(f"{label}: {reason[:140]}")
                     continue
-                times.append(time.perf_counter() - started)
                 chosen[result.strategy] = chosen.get(result.strategy, 0) + 1
-                plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
-                            plan_steps(robot, db.grasps, result), {})
-                invalid += not check_plan(plan).ok
+                invalid += not report.ok
             found = sum(chosen.values())
             print(f"  {strategy:14s} solved {found:2d}/{len(queries)} ({100 * found / len(queries):3.0f} %), "
                   f"strategies {chosen}, failing check {invalid}, time median {np.median(times):.3f} s, "

@@ -78,6 +78,19 @@ def pairs(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
+def solve_and_check(search, spec, part, scene, T_start, T_goal, strategy="auto"):
+    """One query in a warm process: (seconds, result or None, no-plan reason, check report or None)."""
+    started = time.perf_counter()
+    try:
+        result = plan_manipulation(search, T_start, T_goal, strategy)
+    except NoSolution as exc:
+        return time.perf_counter() - started, None, exc.reason, None
+    seconds = time.perf_counter() - started
+    plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
+                plan_steps(search.robot, search.grasps, result), {})
+    return seconds, result, "", check_plan(plan)
+
+
 def main() -> None:
     for db, args in ((OBJECT_DB, ["--object", f"objects/{PART}.stl"]), (TRAY_DB, ["--environment", "objects/fixtures/tray.stl"])):
         if not db.exists():
@@ -93,18 +106,12 @@ def main() -> None:
         plan_manipulation(search, queries[0][1], queries[0][2])      # warm-up: the pool's workers load the robot
         for label, T_start, T_goal in queries:
             search.timing.clear()
-            started = time.perf_counter()
-            try:
-                result = plan_manipulation(search, T_start, T_goal)
-            except NoSolution as exc:
-                planning.append(time.perf_counter() - started)
-                failures.append(f"{label}: no plan: {exc.reason[:160]}")
+            seconds, result, reason, report = solve_and_check(search, spec, part, scene, T_start, T_goal)
+            planning.append(seconds)
+            if result is None:
+                failures.append(f"{label}: no plan: {reason[:160]}")
                 continue
-            planning.append(time.perf_counter() - started)
             strategies[result.strategy] = strategies.get(result.strategy, 0) + 1
-            plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
-                        plan_steps(robot, db.grasps, result), {})
-            report = check_plan(plan)
             if not report.ok:
                 invalid += 1
                 failures.append(f"{label}: {result.strategy} plan fails `dualarm check`: "
