@@ -145,3 +145,15 @@ class RenderParams:
     placement_focus: float = 2.5       # placements: the view spans this many times the placed objects' size
     min_size_px: int = 64              # smallest --width / --height
     max_size_px: int = 8192            # largest --width / --height
+
+
+@dataclass(frozen=True)
+class GraphParams:
+    """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians."""
+
+    regrasp_cost: float = 3.0          # rad of joint motion a put-down-and-regrasp is worth (a handover: 1)
+    table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
+    table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
+    surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
+    placement_gap: float = 1e-4        # a table placement floats this far above its surface (no touching)
+    max_posture_checks: int = 1024     # collision checks of handover / two-handed postures before giving up
