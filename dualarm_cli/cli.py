@@ -76,7 +76,8 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, para
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
     """
     from .builder import build_environment_database, build_object_database, grasp_notes, load_build_params
-    from .db.hdf5 import check_writable, write_database
+    from .db.hdf5 import write_database
+    from .io.files import check_writable
     from .io.meshes import load_mesh
     from .io.robotfile import load_robot_spec
     from .params import MeshParams
@@ -308,7 +309,7 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
             raise InputError(f"{name} {value}: must be at least 1")
     import numpy as np
 
-    from .db.hdf5 import check_writable
+    from .io.files import check_writable
     from .poses import parse_pose
     from .render import show as render
 

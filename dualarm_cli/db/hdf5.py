@@ -6,8 +6,6 @@ A database opens with plain ``h5py``; the layout is in ``docs/database.md``.
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -18,6 +16,7 @@ import numpy as np
 from ..errors import InputError
 from ..geometry.clusters import Clusters
 from ..grasping.candidates import GraspSet
+from ..io.files import atomic_output
 from ..io.meshes import check_readable_file, file_sha256
 from ..io.robotfile import SIDES, RobotSpec
 from . import schema
@@ -66,44 +65,15 @@ def mesh_digest(vertices: np.ndarray, faces: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def check_writable(path: Path | str, what: str = "--out") -> Path:
-    """``path`` resolved, or an InputError if its folder is missing or not writable."""
-    path = Path(path)
-    if path.is_dir():
-        raise InputError(f"{what} {path}: is a directory; give a file name such as {path / 'part.h5'}")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InputError(f"{what} {path}: folder {folder} does not exist; create it or choose another path")
-    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise InputError(f"{what} {path}: cannot write there (permission denied); choose a writable path")
-    return path.resolve()
-
-
 def write_database(path: Path | str, db: Database) -> Path:
     """Write ``db`` to ``path`` atomically: a temporary file in the same folder, then a rename.
 
     An interrupted write (Ctrl-C, kill, full disk) leaves the old file or none.
     """
-    path = check_writable(path)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp_name, "w") as f:
+    with atomic_output(path, "--out") as tmp:
+        with h5py.File(tmp, "w") as f:
             _write(f, db)
-        os.chmod(tmp_name, 0o666 & ~_umask())      # mkstemp makes it owner-only; a database is a plain file
-        os.replace(tmp_name, path)
-    except BaseException as exc:
-        Path(tmp_name).unlink(missing_ok=True)
-        if isinstance(exc, OSError):
-            raise InputError(f"--out {path}: writing failed ({exc.strerror or exc}); check free space and permissions") from None
-        raise
-    return path
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    return Path(path).resolve()
 
 
 def _write(f: h5py.File, db: Database) -> None:

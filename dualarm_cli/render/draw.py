@@ -8,8 +8,6 @@ needs no display and no GPU.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -20,7 +18,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..errors import InputError  # noqa: E402
+from ..io.files import atomic_output  # noqa: E402
 from ..params import RenderParams  # noqa: E402
 from .camera import Camera, fit_camera  # noqa: E402
 from .raster import Raster, downsample, rasterize, visible  # noqa: E402
@@ -148,16 +146,7 @@ def _legend_handle(entry):
 
 
 def _save(fig, path: Path) -> Path:
-    """Save the figure as a PNG next to ``path`` under a temporary name, then rename it into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".png", dir=path.parent)
-    os.close(fd)
-    try:
+    """Save the figure as a PNG at ``path``, atomically."""
+    with atomic_output(path, "--out") as tmp:
         fig.savefig(tmp, dpi=_DPI, format="png")
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise InputError(f"--out {path}: writing failed ({exc.strerror or exc}); check free space and permissions") from None
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
     return path

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from ..errors import InputError
+from ..io.files import atomic_output
 from .camera import look_from
 from .records import Picture
 
@@ -51,14 +49,8 @@ def glb_scene(picture: Picture) -> trimesh.Scene:
 def write_glb(picture: Picture, path: Path) -> Path:
     """Write :func:`glb_scene` of ``picture`` to ``path`` atomically."""
     data = glb_scene(picture).export(file_type="glb")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".glb", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
-        raise InputError(f"--glb {path}: writing failed ({exc.strerror or exc}); check free space and permissions") from None
+    with atomic_output(path, "--glb") as tmp:
+        tmp.write_bytes(data)
     return path
 
 
