@@ -80,7 +80,6 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, para
     from .io.files import check_writable
     from .io.meshes import load_mesh
     from .io.robotfile import load_robot_spec
-    from .params import MeshParams
 
     if (object_mesh is None) == (env_mesh is None):
         raise InputError("build-db: give exactly one of --object MESH or --environment MESH")
@@ -93,7 +92,7 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, para
     started = time.perf_counter()
     if object_mesh is not None:
         spec = load_robot_spec(robot or "baxter")
-        mesh = load_mesh(object_mesh, scale, "--object")
+        mesh = load_mesh(object_mesh, scale, "--object", params=params.mesh)
         progress = _Progress()
         try:
             db = build_object_database(mesh, spec, mass, params, progress)
@@ -101,7 +100,8 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, para
             progress.close()
         notes = [*mesh.notes, *grasp_notes(db, spec)]
     else:
-        mesh = load_mesh(env_mesh, scale, "--environment", max_extent=MeshParams().max_environment_extent)
+        mesh = load_mesh(env_mesh, scale, "--environment", max_extent=params.mesh.max_environment_extent,
+                         params=params.mesh)
         db = build_environment_database(mesh, params)
         notes = list(mesh.notes)
     _note(notes)

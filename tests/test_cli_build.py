@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import ROOT
+
 
 def assert_input_error(result, *words):
     assert result.returncode == 2, result.stderr
@@ -131,6 +133,9 @@ def test_database_of_the_wrong_kind(dualarm, tmp_path, box_stl):
         f["x"] = 1
     assert_input_error(dualarm("inspect", not_db), "not a dualarm database")
     assert_input_error(dualarm("inspect", box_stl), "not an HDF5 file")
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(env.read_bytes()[:4000])
+    assert_input_error(dualarm("inspect", truncated), "truncated.h5", "rebuild")
 
 
 def test_usage_errors_are_one_line(dualarm, tmp_path, box_stl):
@@ -162,3 +167,15 @@ def test_inconsistent_winding_is_repaired(dualarm, tmp_path):
         normals, centroids = f["/clusters/normal"][()], f["/clusters/centroid"][()]
         assert len(normals) == 6 and np.all(f["/clusters/convexity"][()] == 1)
         assert np.all(np.einsum("ij,ij->i", normals, centroids) > 0)   # every normal points out
+
+
+@pytest.mark.parametrize("old, new", [("min_width = 0.0065", 'min_width = "3cm"'),
+                                      ("closing_axis = [0.0, 1.0, 0.0]    # tool frame", "closing_axis = [0, 0, 0]"),
+                                      ("right_s0 = 0.08", 'right_s0 = "x"')])
+def test_malformed_robot_description_is_one_line(dualarm, tmp_path, box_stl, old, new):
+    text = (ROOT / "robots" / "baxter.toml").read_text()
+    assert old in text
+    robot = tmp_path / "robot.toml"
+    robot.write_text(text.replace(old, new))
+    assert_input_error(dualarm("build-db", "--object", box_stl, "--robot", robot, "--out", tmp_path / "o.h5"),
+                       "robot.toml")

@@ -135,12 +135,16 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
     path = check_readable_file(Path(path), what)
     if not h5py.is_hdf5(path):
         raise InputError(f"{what} {path}: not an HDF5 file; build a database with `dualarm build-db`")
-    with h5py.File(path, "r") as f:
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise InputError(f"{what} {path}: unreadable HDF5 file ({exc}); rebuild it with `dualarm build-db`") from None
+    with f:
         attrs = {k: _plain(v) for k, v in f.attrs.items()}
         found_kind = attrs.get("kind")
         if "schema_version" not in attrs or found_kind not in schema.KINDS:
             raise InputError(f"{what} {path}: not a dualarm database; build one with `dualarm build-db`")
-        if int(attrs["schema_version"]) != schema.SCHEMA_VERSION:
+        if attrs["schema_version"] != schema.SCHEMA_VERSION:
             raise InputError(f"{what} {path}: built with database schema {attrs['schema_version']}, this dualarm "
                              f"reads schema {schema.SCHEMA_VERSION}; rebuild it with `dualarm build-db`")
         if kind is not None and found_kind != kind:
@@ -157,8 +161,8 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
                 grasps = {side: GraspSet(*(f[f"{schema.GRASPS_GROUP}/{side}/{name}"][()] for name in GraspSet._fields))
                           for side in SIDES}
                 regrasp = _read_regrasp(f)
-        except KeyError as exc:
-            raise InputError(f"{what} {path}: incomplete database (missing {exc}); rebuild it with `dualarm build-db`") from None
+        except (KeyError, ValueError, TypeError, OSError) as exc:
+            raise InputError(f"{what} {path}: incomplete or corrupt database ({exc}); rebuild it with `dualarm build-db`") from None
     if mesh_digest(mesh.vertices, mesh.faces) != attrs.get("mesh_data_sha256"):
         raise InputError(f"{what} {path}: its mesh does not match its recorded hash (altered or corrupt); "
                          "rebuild it with `dualarm build-db`")

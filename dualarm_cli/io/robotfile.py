@@ -90,6 +90,8 @@ def load_robot_spec(name_or_path: str) -> RobotSpec:
         data = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(f"robot description {path}: malformed TOML ({exc})") from None
+    except OSError as exc:
+        raise InputError(f"robot description {path}: cannot be read ({exc.strerror or exc})") from None
     where = f"robot description {path}"
     urdf = _resolve(data, "urdf", path, where)
     srdf = _resolve(data, "srdf", path, where)
@@ -97,16 +99,20 @@ def load_robot_spec(name_or_path: str) -> RobotSpec:
     arms_data = data.get("arms", {})
     arms = {}
     for side in SIDES:
-        if side not in arms_data:
+        if not isinstance(arms_data, dict) or not isinstance(arms_data.get(side), dict):
             raise InputError(f"{where}: no [arms.{side}] table; a dual-arm robot needs both arms")
         arms[side] = _arm(side, arms_data[side], where)
-    home = {str(k): float(v) for k, v in data.get("home", {}).items()}
+    try:
+        home = {str(k): float(v) for k, v in data.get("home", {}).items()}
+        payload_kg = float(data.get("payload_kg", np.inf))
+    except (AttributeError, TypeError, ValueError):
+        raise InputError(f"{where}: [home] must map joint names to numbers (rad) and payload_kg be a number (kg)") from None
     digest = hashlib.sha256()
     for file in (path, urdf, srdf):
         digest.update(file.read_bytes())
     return RobotSpec(name=str(data.get("name", path.stem)), path=path, sha256=digest.hexdigest(),
                      urdf=urdf, srdf=srdf, package_dirs=package_dirs, arms=arms, home=home,
-                     payload_kg=float(data.get("payload_kg", np.inf)))
+                     payload_kg=payload_kg)
 
 
 def _arm(side: str, data: dict, where: str) -> ArmSpec:
@@ -123,6 +129,9 @@ def _arm(side: str, data: dict, where: str) -> ArmSpec:
         arm = ArmSpec(side=side, joints=tuple(data["joints"]), tool_frame=str(data["tool_frame"]), gripper=gripper)
     except KeyError as exc:
         raise InputError(f"{where}: [arms.{side}] lacks {exc.args[0]!r}") from None
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{where}: [arms.{side}] has a value of the wrong type ({exc}); joints and finger_joints "
+                         "are lists of names, widths and offsets numbers (m), axes three numbers") from None
     n = len(gripper.finger_joints)
     if gripper.finger_offset.shape != (n,) or gripper.finger_per_width.shape != (n,):
         raise InputError(f"{where}: [arms.{side}.gripper] needs one finger_offset and finger_per_width per finger joint")
@@ -133,7 +142,10 @@ def _arm(side: str, data: dict, where: str) -> ArmSpec:
 
 def _unit(v: Any) -> np.ndarray:
     v = np.asarray(v, dtype=float)
-    return v / np.linalg.norm(v)
+    norm = float(np.linalg.norm(v)) if v.shape == (3,) else 0.0
+    if not np.isfinite(norm) or norm == 0.0:
+        raise ValueError(f"axis {v.tolist()} is not a non-zero 3-vector")
+    return v / norm
 
 
 def _resolve(data: dict, key: str, toml_path: Path, where: str) -> Path:
