@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -361,3 +362,9 @@ def main() -> None:
         sys.exit(exc.exit_code)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
+    except Exception as exc:  # a bug, not the user's input: say so, never pretend it is "no plan" (exit 1)
+        if os.environ.get("DUALARM_DEBUG"):
+            raise
+        click.echo(f"Error: internal error ({type(exc).__name__}: {exc}); please report it, with the command "
+                   "(DUALARM_DEBUG=1 shows the traceback)", err=True)
+        sys.exit(3)

@@ -135,9 +135,13 @@ def load_hand(spec: RobotSpec, side: str) -> HandModel:
 
     arm = spec.arms[side]
     gripper = arm.gripper
-    model = pin.buildModelFromUrdf(str(spec.urdf))
-    geom = pin.GeometryModel()
-    pin.buildGeomFromUrdf(model, str(spec.urdf), pin.GeometryType.COLLISION, geom, [str(p) for p in spec.package_dirs])
+    try:
+        model = pin.buildModelFromUrdf(str(spec.urdf))
+        geom = pin.GeometryModel()
+        pin.buildGeomFromUrdf(model, str(spec.urdf), pin.GeometryType.COLLISION, geom,
+                              [str(p) for p in spec.package_dirs])
+    except (RuntimeError, ValueError) as exc:
+        raise InputError(f"robot description {spec.path}: cannot load URDF {spec.urdf} ({exc})") from None
     where = f"robot description {spec.path}: [arms.{side}]"
     if not model.existFrame(arm.tool_frame):
         raise InputError(f"{where}: tool frame {arm.tool_frame!r} is not a frame of {spec.urdf}")

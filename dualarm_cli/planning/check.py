@@ -251,7 +251,11 @@ def read_plan_file(path: Path | str) -> Plan:
         text, what = sys.stdin.read(), "plan on stdin"
     else:
         path = check_readable_file(Path(path), "plan file")
-        text, what = path.read_text(), f"plan file {path}"
+        what = f"plan file {path}"
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise InputError(f"{what}: not UTF-8 text; give the output of `dualarm plan-pickplace`") from None
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:

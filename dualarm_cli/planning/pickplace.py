@@ -33,6 +33,8 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
     """
     if strategy not in STRATEGIES:
         raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
+    if mass is not None and not (np.isfinite(mass) and mass > 0):
+        raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     started = time.perf_counter()
     scene = load_scene(scene_file)
     spec = load_robot_spec(scene.robot)

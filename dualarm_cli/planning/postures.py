@@ -34,7 +34,6 @@ from ..robot.collision import CollisionChecker, Obstacle
 from ..robot.model import Robot
 from ..robot.parallel import ParallelIK
 
-STRATEGIES = ("auto", "right", "left", "handover", "place-regrasp", "both")
 
 
 @dataclass(frozen=True)

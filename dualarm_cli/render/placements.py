@@ -31,7 +31,11 @@ def read_placements(path: Path, top: int) -> tuple[PlacementRecord, ...]:
     path = check_readable_file(Path(path), "--placements")
     where = f"--placements {path}"
     records = []
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise InputError(f"{where}: not UTF-8 text; give the output of `dualarm plan-place`") from None
+    for number, line in enumerate(lines, start=1):
         if not line.strip():
             continue
         try:
@@ -42,10 +46,14 @@ def read_placements(path: Path, top: int) -> tuple[PlacementRecord, ...]:
             raise InputError(f"{where}: holds no placement (no_plan: {entry.get('reason', '')}); nothing to show")
         if not isinstance(entry, dict) or "pose" not in entry:
             raise InputError(f"{where}: line {number} has no \"pose\"; give the output of `dualarm plan-place`")
-        contacts = np.asarray(entry.get("contact_points", []), dtype=float).reshape(-1, 3)
+        try:
+            contacts = np.asarray(entry.get("contact_points", []), dtype=float).reshape(-1, 3)
+            distance, margin = float(entry.get("distance", np.nan)), float(entry.get("stability_margin", np.nan))
+        except (TypeError, ValueError):
+            raise InputError(f"{where}: line {number}: contact_points must be [[x, y, z], ...] and distance, "
+                             "stability_margin numbers; give the output of `dualarm plan-place`") from None
         records.append(PlacementRecord(pose_from_json(entry["pose"], f"{where}: line {number} pose"),
-                                       float(entry.get("distance", np.nan)),
-                                       float(entry.get("stability_margin", np.nan)), contacts))
+                                       distance, margin, contacts))
         if len(records) == top:
             break
     if not records:

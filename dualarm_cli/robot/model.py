@@ -73,7 +73,10 @@ class Robot:
                                for side in SIDES}
         self.collision_model: pin.GeometryModel = self._geometry(pin.COLLISION)
         self.collision_model.addAllCollisionPairs()
-        pin.removeCollisionPairs(self.model, self.collision_model, str(spec.srdf))
+        try:
+            pin.removeCollisionPairs(self.model, self.collision_model, str(spec.srdf))
+        except (RuntimeError, ValueError) as exc:
+            raise InputError(f"robot description {spec.path}: cannot read SRDF {spec.srdf} ({exc})") from None
 
     @cached_property
     def visual_model(self) -> pin.GeometryModel:
