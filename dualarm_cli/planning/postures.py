@@ -35,7 +35,6 @@ from ..robot.model import Robot
 from ..robot.parallel import ParallelIK
 
 
-
 @dataclass(frozen=True)
 class ArmPosture:
     """One holding arm: its ``grasp`` index into that hand's grasp set and its joint values ``q`` (7,) rad."""
