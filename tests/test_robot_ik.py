@@ -94,3 +94,19 @@ def test_one_and_two_workers_return_the_same_bytes(robot):
     assert one.ok.mean() >= 0.98
     whole = solve_ik(robot.arms["right"].chain, T, params, seed=11)  # no chunking at all
     assert whole.q.tobytes() == one.q.tobytes()
+
+
+def test_a_seed_a_half_turn_off_the_target_is_not_taken_for_a_solution(robot):
+    """At a rotation error of exactly pi the error's antisymmetric part vanishes: the solver must
+    still see a half turn, not zero, and never report the seed itself as a solution."""
+    for side in SIDES:
+        arm = robot.arms[side]
+        q0, T0 = random_targets(arm, 20, 3)
+        half_turn = np.diag([-1.0, -1.0, 1.0])                 # pi about the tool's z axis
+        T = T0.copy()
+        T[:, :3, :3] = T0[:, :3, :3] @ half_turn
+        res = solve_ik(arm.chain, T, PLANNING, seed=0, q_first=q0)
+        for k in np.flatnonzero(res.ok):
+            T_reached = arm.fk(res.q[k])
+            assert np.linalg.norm(pin.log3(T[k, :3, :3] @ T_reached[:3, :3].T)) <= PLANNING.tol_rotation * (1 + 1e-9)
+            assert not np.allclose(res.q[k], q0[k])

@@ -105,8 +105,27 @@ def solve_batch(R0, p0, axis, B, C, R_tool, p_tool, lower, upper, sample_lo, sam
                 vx, vy, vz = 0.5 * (L[2, 1] - L[1, 2]), 0.5 * (L[0, 2] - L[2, 0]), 0.5 * (L[1, 0] - L[0, 1])
                 sin = np.sqrt(vx * vx + vy * vy + vz * vz)
                 cos = 0.5 * (L[0, 0] + L[1, 1] + L[2, 2] - 1.0)
-                scale = np.arctan2(sin, cos) / sin if sin > 1e-12 else 1.0
-                e[3], e[4], e[5] = vx * scale, vy * scale, vz * scale
+                if sin > 1e-12 or cos > 0.0:
+                    scale = np.arctan2(sin, cos) / sin if sin > 1e-12 else 1.0
+                    e[3], e[4], e[5] = vx * scale, vy * scale, vz * scale
+                else:
+                    # a half turn: L = 2 a a^T - I, so a is the column of (L + I) / 2 with the largest diagonal
+                    c = 0
+                    if L[1, 1] > L[c, c]:
+                        c = 1
+                    if L[2, 2] > L[c, c]:
+                        c = 2
+                    ax = 0.25 * (L[0, c] + L[c, 0])
+                    ay = 0.25 * (L[1, c] + L[c, 1])
+                    az = 0.25 * (L[2, c] + L[c, 2])
+                    if c == 0:
+                        ax = 0.5 * (L[0, 0] + 1.0)
+                    elif c == 1:
+                        ay = 0.5 * (L[1, 1] + 1.0)
+                    else:
+                        az = 0.5 * (L[2, 2] + 1.0)
+                    norm = np.sqrt(ax * ax + ay * ay + az * az)
+                    e[3], e[4], e[5] = np.pi * ax / norm, np.pi * ay / norm, np.pi * az / norm
                 pe = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
                 re = np.sqrt(e[3] * e[3] + e[4] * e[4] + e[5] * e[5])
                 if pe <= tol_p and re <= tol_r:
