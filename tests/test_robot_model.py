@@ -17,8 +17,7 @@ def robot(request):
     return load_robot(load_robot_spec(request.param))
 
 
-def test_loads_without_visual_meshes_and_with_srdf_pairs_removed(robot):
-    assert "visual_model" not in robot.__dict__  # built lazily
+def test_loads_with_srdf_pairs_removed(robot):
     n = robot.collision_model.ngeoms
     assert 0 < len(robot.collision_model.collisionPairs) < n * (n - 1) // 2
     for side in SIDES:

@@ -35,8 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..geometry.support import static_equilibrium
-from ..geometry.triangles import resting_contacts
+from ..geometry.support import rests_on
 from ..io.meshes import check_readable_file, load_mesh
 from ..io.robotfile import SIDES, load_robot_spec
 from ..io.scene import Scene
@@ -45,8 +44,6 @@ from ..poses import rotation_angle, transform_points
 from ..robot.collision import CollisionChecker, scene_obstacles
 from ..robot.model import Robot, load_robot
 from .plan import Plan, plan_from_json
-
-GRAVITY = np.array([0.0, 0.0, -9.80665])
 
 
 @dataclass(frozen=True)
@@ -235,12 +232,11 @@ def _stability_claim(tally: _Tally, plan: Plan, T: np.ndarray, vertices: np.ndar
                      params: CheckParams, step: int | None = None, name: str | None = None) -> None:
     """The object at ``T`` rests on the fixtures in static equilibrium (the goal; a step where no arm holds it)."""
     supports = [(transform_points(fx.T_world_obstacle, fx.vertices), fx.faces) for fx in fixtures]
-    points, normals = resting_contacts(transform_points(T, vertices), faces, supports, params.contact_tolerance)
-    com_world = transform_points(T, plan.object.com[None])[0]
-    eq = static_equilibrium(points, normals, com_world, plan.object.mass, params.friction, params.friction_edges,
-                            gravity=GRAVITY, force_cap=params.force_cap)
+    eq, contacts = rests_on(transform_points(T, vertices), faces, transform_points(T, plan.object.com[None])[0],
+                            plan.object.mass, supports, params.contact_tolerance, params.friction,
+                            params.friction_edges, params.force_cap)
     where = "at the goal" if step is None else "resting unheld at this step"
-    tally.claim(eq.feasible, "stable", f"{where} the object touches the fixtures at {len(points)} points "
+    tally.claim(eq.feasible, "stable", f"{where} the object touches the fixtures at {contacts} points "
                 "(within {:.1f} mm), and no contact forces inside the friction cones (mu {}) balance gravity"
                 .format(params.contact_tolerance * 1000, params.friction), step=step, name=name)
 

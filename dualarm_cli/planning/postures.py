@@ -25,8 +25,7 @@ import numpy as np
 
 from ..db.hdf5 import Database
 from ..errors import NoSolution
-from ..geometry.support import static_equilibrium
-from ..geometry.triangles import resting_contacts
+from ..geometry.support import rests_on
 from ..io.robotfile import SIDES
 from ..params import IKParams, PickPlaceParams, PlaceParams
 from ..poses import transform_points
@@ -81,6 +80,7 @@ class PostureSearch:
                  params: PickPlaceParams = PickPlaceParams(), seed: int = 0, threads: int = 1):
         self.robot = robot
         self.obstacles = obstacles
+        self._supports = [(transform_points(o.T_world_obstacle, o.vertices), o.faces) for o in obstacles]
         self.grasps = db.grasps
         self.dp = db.regrasp
         self.mesh = db.mesh
@@ -140,13 +140,11 @@ class PostureSearch:
                      fixtures: tuple[int, ...] | None = None) -> tuple[bool, int]:
         """Whether the fixtures (all, or those of index ``fixtures``) hold the object at ``T_world_object`` in static
         equilibrium; and the contact count."""
-        chosen = self.obstacles if fixtures is None else [self.obstacles[k] for k in fixtures]
-        supports = [(transform_points(o.T_world_obstacle, o.vertices), o.faces) for o in chosen]
-        points, normals = resting_contacts(transform_points(T_world_object, self.mesh.vertices), self.mesh.faces,
-                                           supports, place.contact_tolerance)
-        eq = static_equilibrium(points, normals, transform_points(T_world_object, self.mesh.com[None])[0],
-                                self.mesh.mass, place.friction, place.friction_edges, force_cap=place.force_cap)
-        return bool(eq.feasible), len(points)
+        supports = self._supports if fixtures is None else [self._supports[k] for k in fixtures]
+        eq, contacts = rests_on(transform_points(T_world_object, self.mesh.vertices), self.mesh.faces,
+                                transform_points(T_world_object, self.mesh.com[None])[0], self.mesh.mass, supports,
+                                place.contact_tolerance, place.friction, place.friction_edges, place.force_cap)
+        return bool(eq.feasible), contacts
 
     def _goal_stable(self, place: PlaceParams = PlaceParams()) -> None:
         """NoSolution unless the fixtures hold the object at the goal in static equilibrium (friction cones)."""

@@ -4,12 +4,11 @@
 Each object owns one pinocchio model and its data (as pink's ``Configuration`` does):
 :class:`Robot` the full robot, :class:`ArmModel` one arm with every other joint locked at
 home. The collision model (coal geometry, SRDF-disabled pairs removed) is built with the
-robot; the visual model (slow: DAE meshes) only when first asked for.
+robot; the visual meshes (slow: DAE files) are not loaded here (``dualarm show`` loads them).
 """
 
 from __future__ import annotations
 
-from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -77,11 +76,6 @@ class Robot:
             pin.removeCollisionPairs(self.model, self.collision_model, str(spec.srdf))
         except (RuntimeError, ValueError) as exc:
             raise InputError(f"robot description {spec.path}: cannot read SRDF {spec.srdf} ({exc})") from None
-
-    @cached_property
-    def visual_model(self) -> pin.GeometryModel:
-        """The visual geometry (DAE meshes, ~1.5 s for Baxter), built on first use."""
-        return self._geometry(pin.VISUAL)
 
     def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
         try:
