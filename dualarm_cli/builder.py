@@ -70,12 +70,28 @@ def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> Bui
                 raise InputError(f"{where}: [{name}] has no parameter {key!r}; known: {', '.join(known)}")
             default = getattr(groups[name], key)
             try:
-                values[key] = (tuple(type(d)(v) for d, v in zip(default, value, strict=True))
-                               if isinstance(default, tuple) else type(default)(value))
+                values[key] = (tuple(_same_kind(d, v) for d, v in zip(default, value, strict=True))
+                               if isinstance(default, tuple) else _same_kind(default, value))
             except (TypeError, ValueError):
                 raise InputError(f"{where}: [{name}] {key} = {value!r}: expected a value like {default!r}") from None
         changes[name] = replace(groups[name], **values)
     return replace(params, **changes)
+
+
+def _same_kind(default, value):
+    """``value`` as the type of ``default``; TypeError unless it is of that kind (an int for an int, a
+    number for a float, true/false for a flag), so 7.9 never silently becomes 7 nor "no" True."""
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int):
+        ok = isinstance(value, int) and not isinstance(value, bool)
+    elif isinstance(default, float):
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        raise TypeError(f"{value!r} is not like {default!r}")
+    return type(default)(value)
 
 
 def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:

@@ -165,7 +165,9 @@ def test_bad_params_file_is_one_line_error(dualarm, tmp_path):
     for text, words in (("[regrasp]\nhandover_grd = [1, 1, 1]\n", ("handover_grd", "known")),
                         ("[grasps]\nmax_grasps = 3\n", ("[grasps]", "[grasp]")),
                         ("[regrasp]\nhandover_grid = [1, 1]\n", ("handover_grid",)),
-                        ("[grasp\n", ("malformed TOML",))):
+                        ("[grasp\n", ("malformed TOML",)),
+                        ("[grasp]\nrotations = 7.9\n", ("rotations", "7.9")),
+                        ("[grasp]\nmax_grasps = true\n", ("max_grasps",))):
         params = tmp_path / "p.toml"
         params.write_text(text)
         result = dualarm("build-db", "--object", src, "--out", tmp_path / "o.h5", "--params", params)
