@@ -253,7 +253,6 @@ class HandCollider:
 
     def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
         self.hand = hand
-        self._coal = coal
         self._mesh = coal_mesh(vertices, faces)
         self._shapes = [_coal_geometry(s) for s in hand.shapes]
         self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
@@ -269,18 +268,19 @@ class HandCollider:
         T = self.placements(T_object_tool, widths)
         near = np.linalg.norm(T[:, :, :3, 3] - self._centre, axis=2) < self._radius + self._radii
         hit = np.zeros(len(T), dtype=bool)
-        request = self._coal.CollisionRequest()
-        identity = self._coal.Transform3s()
+        request = coal.CollisionRequest()
+        identity = coal.Transform3s()
         for n, s in zip(*np.nonzero(near)):
             if hit[n]:
                 continue
-            result = self._coal.CollisionResult()
-            hit[n] = self._coal.collide(self._shapes[s], _transform(self._coal, T[n, s]), self._mesh, identity,
+            result = coal.CollisionResult()
+            hit[n] = coal.collide(self._shapes[s], _transform(T[n, s]), self._mesh, identity,
                                         request, result) > 0
         return hit
 
 
-def _transform(coal, T: np.ndarray):
+def _transform(T: np.ndarray) -> coal.Transform3s:
+    """A coal transform of a (4, 4) pose."""
     return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
