@@ -253,7 +253,7 @@ def test_face_on_a_smaller_rotated_face_touches_over_their_intersection():
     env_clusters = cluster_mesh(pedestal.vertices, pedestal.faces, "environment")
     obj_clusters = cluster_mesh(cube.vertices, cube.faces, "object")
     object_patches = patch_set(cluster_patches(obj_clusters, np.arange(obj_clusters.count))
-                               + [p for p in object_supports(cube.vertices, cube.faces, obj_clusters) if p.cluster < 0])
+                               + [p for p in object_supports(cube.convex_hull, obj_clusters) if p.cluster < 0])
     env_patches = patch_set(cluster_patches(env_clusters, np.arange(env_clusters.count)))
     T_env_object = np.eye(4)
     T_env_object[2, 3] = 0.015 + 0.02 + 1e-4

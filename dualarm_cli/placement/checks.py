@@ -93,16 +93,14 @@ def cluster_patches(clusters: Clusters, ids: np.ndarray) -> list[Patch]:
     return patches
 
 
-def object_supports(vertices: np.ndarray, faces: np.ndarray, clusters: Clusters,
-                    params: PlaceParams = PlaceParams()) -> list[Patch]:
-    """The planes an object can rest on: the facets of its convex hull and its other Contacting clusters.
+def object_supports(hull: trimesh.Trimesh, clusters: Clusters, params: PlaceParams = PlaceParams()) -> list[Patch]:
+    """The planes an object can rest on: the facets of its convex ``hull`` and its other Contacting clusters.
 
     A hull facet is what touches a flat support however many clusters (or none) lie on
     it, so it stands for them, convex, with the id of the largest cluster in its plane
     (-1 if none). Contacting clusters off the hull (a notch's floor, an inner face)
     keep their own tags.
     """
-    hull = trimesh.Trimesh(vertices, faces, process=False).convex_hull
     groups = [list(f) for f in hull.facets]
     in_facet = np.zeros(len(hull.faces), dtype=bool)
     for g in groups:

@@ -98,7 +98,8 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     com = np.asarray(object_db.mesh.com, dtype=float)
     vertices = np.asarray(object_db.mesh.vertices, dtype=float)
     body_radius = float(np.max(np.linalg.norm(vertices - com, axis=1)))
-    hull_vertices = np.asarray(trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull.vertices)
+    hull = trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull
+    hull_vertices = np.asarray(hull.vertices)
 
     env_clusters = env_db.clusters
     if not np.any(env_clusters.contacting):
@@ -120,7 +121,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
                          f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
     env_nearby = checks.patch_set([p for p, d in zip(env_patches, cluster_distance) if d <= reach])
-    object_supports = checks.object_supports(vertices, object_db.mesh.faces, object_db.clusters, params)
+    object_supports = checks.object_supports(hull, object_db.clusters, params)
     object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
                                       + [p for p in object_supports if p.cluster < 0])
 
