@@ -350,23 +350,24 @@ class ManipulationGraph:
             if kind in ("start", "goal"):
                 side, g = n[1], n[2]
                 postures.append(KeyPosture("pick" if kind == "start" else "place", self.poses[kind],
-                                           {side: ArmPosture(g, self._q(self._at(side, kind), g))}))
+                                           {side: ArmPosture(g, self._q(self._at(side, kind), g))}, resting=True))
             elif kind in ("both_start", "both_goal"):
                 where = "start" if kind == "both_start" else "goal"
                 arms, _, _ = self._check_posture(("both", where, n[1], n[2]))
                 postures.append(KeyPosture("pick" if where == "start" else "place",
-                                           start if where == "start" else goal, arms))
+                                           start if where == "start" else goal, arms, resting=True))
             elif kind == "dp_out":
                 strategy = "handover"
                 arms, T, _ = self._check_posture(("handover", path[path.index(n) - 1][1], path[path.index(n) - 1][2],
                                                   n[1], n[2]))
-                postures.append(KeyPosture("handover", T, arms))
+                postures.append(KeyPosture("handover", T, arms, resting=False))
             elif kind in ("table_in", "table_out"):
                 strategy = "place-regrasp"
                 _, p, side, g = n
                 postures.append(KeyPosture("regrasp_place" if kind == "table_in" else "regrasp_pick",
                                            self._tables.T_world_object[p],
-                                           {side: ArmPosture(g, self._q(self._table_survivors[side][p], g))}))
+                                           {side: ArmPosture(g, self._q(self._table_survivors[side][p], g))},
+                                           resting=True))
         return PostureResult(strategy, float(cost), tuple(postures))
 
     # -- why there is no plan --------------------------------------------------------------

@@ -44,11 +44,23 @@ class ArmPosture:
 
 @dataclass(frozen=True)
 class KeyPosture:
-    """A key posture: the object at ``T_world_object`` held by the arms of ``arms`` (side -> ArmPosture)."""
+    """A key posture: the object at ``T_world_object`` held by the arms of ``arms`` (side -> ArmPosture).
+
+    ``resting``: the object lies on the fixtures at this posture (the start, the goal, a
+    put-down), so that the motion into or out of it lowers or lifts it; False in the air (a
+    handover at a pose of DP). Non-holding arms are at the robot's home configuration.
+
+    The edge interface (docs/motion.md): two consecutive key postures of a plan are the ends
+    of one edge of the manipulation graph; the motion layer's ``MotionPlanner.edge(before,
+    after)`` plans what happens between them (arms in ``before`` only release and retreat,
+    arms in both carry, arms in ``after`` only approach and grasp), so every kind of edge
+    plans its motion through the same call.
+    """
 
     name: str
     T_world_object: np.ndarray
     arms: Mapping[str, ArmPosture]
+    resting: bool
 
 
 @dataclass(frozen=True)
