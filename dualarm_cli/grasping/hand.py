@@ -218,8 +218,10 @@ def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: flo
 
     pads = []
     for sign in (1.0, -1.0):
-        # finger shapes on this side that do not reach across the middle (a finger's mount does)
-        side = [i for i, s in enumerate(shapes) if sign * (s.motion @ closing) > 0 and inner_face(i, sign, w0) * sign > 0]
+        # finger shapes on this side that do not reach across the middle (a finger's mount does); a pad
+        # of a hand that closes fully (min_width 0) has its face on the middle, within round-off
+        side = [i for i, s in enumerate(shapes)
+                if sign * (s.motion @ closing) > 0 and inner_face(i, sign, w0) * sign > -_LINEAR_TOL]
         if named:
             side = [i for i in side if shapes[i].name in named]
         if not side:
