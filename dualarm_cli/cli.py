@@ -93,7 +93,7 @@ def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, para
     started = time.perf_counter()
     if object_mesh is not None:
         spec = load_robot_spec(robot or "baxter")
-        mesh = load_mesh(object_mesh, scale, "--object", params=params.mesh)
+        mesh = load_mesh(object_mesh, scale, "--object", params=params.mesh, solid=True)
         progress = _Progress()
         try:
             db = build_object_database(mesh, spec, mass, params, progress)

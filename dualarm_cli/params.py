@@ -55,6 +55,8 @@ class GraspParams:
     min_patch_width: float = 0.004      # narrower planar clusters (cylinder facets) are left to the antipodal sampler
     contacts_per_pair: int = 60         # target number of grid points over the smaller patch of a pair
     rotations: int = 16                 # samples of the hand's rotation about the closing axis (full turn)
+    pad_depths: int = 3                 # contact positions along the pads, from the pad centre towards the fingertips
+    tip_margin: float = 0.003           # the shallowest contacts lie this far short of the pads' ends
     antipodal_samples: int = 600        # surface points of the antipodal sampler (faces no planar pair covers)
     antipodal_rotations: int = 8        # rotations about the closing axis per antipodal contact pair
     quality_length: float = 0.02        # quality = 1 / (1 + d / quality_length), d = centre of mass to grasp axis

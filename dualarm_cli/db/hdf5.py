@@ -76,7 +76,25 @@ def write_database(path: Path | str, db: Database) -> Path:
     return Path(path).resolve()
 
 
+def _check_finite(db: Database) -> None:
+    """AssertionError (a bug: exit 3) if any number the database would hold is NaN."""
+    arrays = {"/mesh/vertices": db.mesh.vertices, "/mesh mass": db.mesh.mass, "/mesh com": db.mesh.com,
+              **{f"/clusters/{k}": v for k, v in zip(Clusters._fields, db.clusters)},
+              **{f"attribute {k}": v for k, v in db.attrs.items() if not isinstance(v, str)}}
+    if db.grasps is not None:
+        arrays.update({f"/grasps/{side}/{k}": v for side in SIDES for k, v in zip(GraspSet._fields, db.grasps[side])})
+    if db.regrasp is not None:
+        arrays.update({"/regrasp/handover/T_world_object": db.regrasp.T_world_object,
+                       "/regrasp/rest/T_plane_object": db.regrasp.T_plane_object,
+                       "/regrasp/rest/margin": db.regrasp.rest_margin,
+                       **{f"/regrasp/handover/{side}/q": db.regrasp.reach[side].q for side in SIDES}})
+    for name, value in arrays.items():
+        value = np.asarray(value)
+        assert not (value.dtype.kind == "f" and np.isnan(value).any()), f"NaN in the database's {name}"
+
+
 def _write(f: h5py.File, db: Database) -> None:
+    _check_finite(db)
     for key, value in db.attrs.items():
         f.attrs[key] = value
     f.attrs["schema_version"] = schema.SCHEMA_VERSION

@@ -6,7 +6,7 @@ whenever a dataset's meaning, shape or presence changes; readers refuse other ve
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 KINDS = ("object", "environment")
 
 MESH_VERTICES = "/mesh/vertices"
@@ -15,7 +15,7 @@ MESH_FACES = "/mesh/faces"
 # Clusters fields stored under /clusters/<field>, in the order of the Clusters record.
 CLUSTERS_GROUP = "/clusters"
 
-# Object databases only (schema 2). GraspSet fields under /grasps/<side>/<field>.
+# Object databases only (schema 3: grasps carry their depth). GraspSet fields under /grasps/<side>/<field>.
 GRASPS_GROUP = "/grasps"
 # The regrasp set DP.
 HANDOVER_POSES = "/regrasp/handover/T_world_object"

@@ -29,6 +29,8 @@ class GraspSet(NamedTuple):
     - ``clusters`` ``(N, 2)`` int64: the planar clusters under the ``+closing`` and
       ``-closing`` pads (-1 for antipodal grasps).
     - ``contacts`` ``(N, 2, 3)``: the pad contact centres on the object, ``+closing`` pad first.
+    - ``depth`` ``(N,)`` m: how far behind the fingertips the contacts lie along the approach
+      axis (the pad centre is the deepest; see :meth:`HandModel.contact_offsets`).
     """
 
     T_object_tool: np.ndarray
@@ -37,10 +39,19 @@ class GraspSet(NamedTuple):
     source: np.ndarray
     clusters: np.ndarray
     contacts: np.ndarray
+    depth: np.ndarray
 
     @property
     def count(self) -> int:
         return int(len(self.width))
+
+    def families(self) -> np.ndarray:
+        """``(N,)`` int64: grasps with the same contacts and the same hand rotation share a number;
+        they differ only in ``depth`` (the hand slid along its approach axis)."""
+        if self.count == 0:
+            return np.zeros(0, np.int64)
+        key = np.concatenate([self.contacts.reshape(-1, 6), self.T_object_tool[:, :3, :3].reshape(-1, 9)], axis=1)
+        return np.unique(key, axis=0, return_inverse=True)[1].reshape(-1).astype(np.int64)
 
     def take(self, index: np.ndarray) -> "GraspSet":
         """The grasps at ``index`` (an index array or a boolean mask), in that order."""
@@ -50,7 +61,7 @@ class GraspSet(NamedTuple):
 def empty_grasps() -> GraspSet:
     """A grasp set with no grasps."""
     return GraspSet(np.zeros((0, 4, 4)), np.zeros(0), np.zeros(0), np.zeros(0, np.int8),
-                    np.zeros((0, 2), np.int64), np.zeros((0, 2, 3)))
+                    np.zeros((0, 2), np.int64), np.zeros((0, 2, 3)), np.zeros(0))
 
 
 class _Contacts(NamedTuple):
@@ -73,15 +84,17 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     antipodal samples (a ray through the solid along the inner normal, both contact
     normals inside the friction cone). Each contact pair is tried at
     ``params.rotations`` (antipodal: ``params.antipodal_rotations``) rotations of the
-    hand about the closing axis; the hand, opened by ``2 * params.clearance``, must not
-    touch the mesh. When more survive than ``params.max_grasps``, a subset spread over
-    the object and the approach directions is kept (see :func:`_spread`). ``com`` ``(3,)`` m.
+    hand about the closing axis and at ``params.pad_depths`` contact positions along the
+    pads (:meth:`HandModel.contact_offsets`); the hand, opened by ``2 * params.clearance``,
+    must not touch the mesh. When more survive than ``params.max_grasps``, a subset spread
+    over the object, the approach directions and the depths is kept (see :func:`_spread`).
+    ``com`` ``(3,)`` m.
     """
     rng = np.random.default_rng(seed)
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
     planar = _planar_contacts(vertices, faces, clusters, usable, params)
     covered = np.isin(clusters.face_cluster, np.unique(planar.clusters))
-    antipodal = _antipodal_contacts(vertices, faces, np.flatnonzero(~covered), usable, params, rng)
+    antipodal = _antipodal_contacts(vertices, faces, ~covered, usable, params, rng)
     collider = HandCollider(hand, vertices, faces)
     sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params),
             _place_hand(antipodal, params.antipodal_rotations, rng.uniform(0, 2 * np.pi, len(antipodal.p_plus)),
@@ -90,23 +103,25 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     grasps = grasps.take(np.argsort(-grasps.quality, kind="stable"))
     if grasps.count > params.max_grasps:
         approach = grasps.T_object_tool[:, :3, :3] @ hand.approach_axis
-        spread = _spread(grasps.contacts.mean(axis=1), approach, params.max_grasps, params.quality_length)
+        spread = _spread(grasps.contacts.mean(axis=1), approach, grasps.depth, params.max_grasps,
+                         params.quality_length)
         grasps = grasps.take(np.sort(spread))
     return grasps
 
 
-def _spread(centre: np.ndarray, approach: np.ndarray, k: int, length: float) -> np.ndarray:
+def _spread(centre: np.ndarray, approach: np.ndarray, depth: np.ndarray, k: int, length: float) -> np.ndarray:
     """Indices of ``k`` of the grasps spread out: greedy farthest-point sampling from the first.
 
     The distance between two grasps is the distance of their pad centres ``(N, 3)`` (m)
-    plus ``length`` times the distance of their approach directions ``(N, 3)``.
+    plus ``length`` times the distance of their approach directions ``(N, 3)`` plus the
+    difference of their depths ``(N,)`` (m).
     """
     chosen = [0]
     nearest = np.full(len(centre), np.inf)
     for _ in range(k - 1):
         last = chosen[-1]
         d = (np.linalg.norm(centre - centre[last], axis=1)
-             + length * np.linalg.norm(approach - approach[last], axis=1))
+             + length * np.linalg.norm(approach - approach[last], axis=1) + np.abs(depth - depth[last]))
         nearest = np.minimum(nearest, d)
         chosen.append(int(np.argmax(nearest)))
     return np.asarray(chosen)
@@ -114,24 +129,30 @@ def _spread(centre: np.ndarray, approach: np.ndarray, k: int, length: float) -> 
 
 def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: HandModel,
                 collider: HandCollider, com: np.ndarray, params: GraspParams) -> GraspSet:
-    """Grasps at every contact pair and rotation whose hand is free of the object."""
+    """Grasps at every contact pair, rotation and depth whose hand is free of the object.
+
+    The depths of one contact pair and rotation come together, deepest first.
+    """
     k = len(contacts.p_plus)
     if k == 0:
         return empty_grasps()
-    angles = (phase[:, None] + 2 * np.pi * np.arange(rotations) / rotations).reshape(-1)
-    closing = np.repeat(contacts.closing, rotations, axis=0)
+    offsets, depths = hand.contact_offsets(params.pad_depths, params.tip_margin)
+    n = rotations * len(offsets)
+    angles = np.repeat((phase[:, None] + 2 * np.pi * np.arange(rotations) / rotations).reshape(-1), len(offsets))
+    closing = np.repeat(contacts.closing, n, axis=0)
     u, v = np.moveaxis(plane_basis(closing), 1, 0)
     approach = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v
-    p_plus, p_minus = (np.repeat(p, rotations, axis=0) for p in (contacts.p_plus, contacts.p_minus))
+    p_plus, p_minus = (np.repeat(p, n, axis=0) for p in (contacts.p_plus, contacts.p_minus))
     centre = (p_plus + p_minus) / 2
     width = np.einsum("ni,ni->n", p_plus - p_minus, closing)
-    T = hand.tool_from_contacts(centre, closing, approach)
+    T = hand.tool_from_contacts(centre, closing, approach, np.tile(offsets, k * rotations))
     free = ~collider.collides(T, width + 2 * params.clearance)
     offset = centre - com
     axis_distance = np.linalg.norm(offset - np.einsum("ni,ni->n", offset, closing)[:, None] * closing, axis=1)
     quality = 1.0 / (1.0 + axis_distance / params.quality_length)
     grasps = GraspSet(T, width, quality, np.full(len(width), contacts.source, np.int8),
-                      np.repeat(contacts.clusters, rotations, axis=0), np.stack([p_plus, p_minus], axis=1))
+                      np.repeat(contacts.clusters, n, axis=0), np.stack([p_plus, p_minus], axis=1),
+                      np.tile(depths, k * rotations))
     return grasps.take(free)
 
 
@@ -219,55 +240,74 @@ def _in_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
 
 
-def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray,
+def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, faces_free: np.ndarray,
                         widths: tuple[float, float], params: GraspParams,
                         rng: np.random.Generator) -> _Contacts:
-    """Antipodal contact pairs from ``params.antipodal_samples`` points on the faces ``face_ids``."""
+    """Antipodal contact pairs from ``params.antipodal_samples`` points on the faces where ``faces_free`` ``(F,)``.
+
+    The points are uniform by area (``trimesh.sample``); a ray from each along the inner
+    normal (``trimesh``'s ray-triangle test) finds where it leaves the solid.
+    """
     none = _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), ANTIPODAL)
-    if len(face_ids) == 0 or params.antipodal_samples == 0:
-        return none
     mesh = trimesh.Trimesh(vertices, faces, process=False)
-    normals, area = mesh.face_normals, mesh.area_faces[face_ids]
-    picked = face_ids[rng.choice(len(face_ids), size=params.antipodal_samples, p=area / area.sum())]
-    r = rng.random((len(picked), 2))
-    r = np.where(r.sum(axis=1, keepdims=True) > 1, 1 - r, r)      # uniform in the triangle
-    tri = vertices[faces[picked]]
-    p_plus = tri[:, 0] + r[:, :1] * (tri[:, 1] - tri[:, 0]) + r[:, 1:] * (tri[:, 2] - tri[:, 0])
-    n_plus = normals[picked]
-    first, first_face = _first_exit(vertices[faces], p_plus - _RAY_EPS * n_plus, -n_plus)
+    weight = np.where(faces_free, mesh.area_faces, 0.0)
+    if params.antipodal_samples == 0 or not weight.sum() > 0:
+        return none
+    p_plus, picked = trimesh.sample.sample_surface(mesh, params.antipodal_samples, face_weight=weight, seed=rng)
+    n_plus = mesh.face_normals[picked]
+    first, first_face = _first_exit(mesh, p_plus - _RAY_EPS * n_plus, -n_plus, widths[1] + _RAY_EPS)
     first += _RAY_EPS                                                # from the contact, not the ray origin
     cos_cone = np.cos(np.arctan(params.friction))
     ok = np.isfinite(first) & (first >= widths[0]) & (first <= widths[1])
-    ok[ok] &= np.einsum("ni,ni->n", normals[first_face[ok]], -n_plus[ok]) >= cos_cone
+    ok[ok] &= np.einsum("ni,ni->n", mesh.face_normals[first_face[ok]], -n_plus[ok]) >= cos_cone
     if not ok.any():
         return none
     p_minus = p_plus[ok] - first[ok, None] * n_plus[ok]
     return _Contacts(p_plus[ok], p_minus, n_plus[ok], np.full((int(ok.sum()), 2), -1, np.int64), ANTIPODAL)
 
 
-def _first_exit(triangles: np.ndarray, origins: np.ndarray, directions: np.ndarray,
-                chunk: int = 256) -> tuple[np.ndarray, np.ndarray]:
-    """Distance ``(R,)`` along each ray to its first triangle ``(F, 3, 3)`` hit (inf if none) and that face (-1).
+def _first_exit(mesh: trimesh.Trimesh, origins: np.ndarray, directions: np.ndarray,
+                max_distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Distance ``(R,)`` along each ray (unit ``directions``) to the first triangle of ``mesh`` it meets within
+    ``max_distance`` (inf if none), and that face (-1).
 
-    Moeller-Trumbore over all ray/triangle pairs, ``chunk`` rays at a time.
+    The broad phase queries trimesh's r-tree of triangle boxes (``mesh.triangles_tree``) with the
+    boxes of short pieces of each ray, so only the triangles near the ray are tested (trimesh's own
+    ray query boxes the whole ray across the mesh: 13 million candidates for 600 rays through a
+    327,680-face sphere); the narrow phase is trimesh's ray-triangle test (the plane crossing of
+    ``trimesh.intersections.planes_lines``, kept when its barycentric coordinates lie in the triangle).
     """
-    a, e1, e2 = triangles[:, 0], triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]
     dist = np.full(len(origins), np.inf)
     face = np.full(len(origins), -1)
-    for start in range(0, len(origins), chunk):
-        o, d = origins[start:start + chunk, None], directions[start:start + chunk, None]
-        pvec = np.cross(d, e2[None])
-        det = np.einsum("rfi,fi->rf", pvec, e1)
-        ok = np.abs(det) > 1e-15
-        inv = 1.0 / np.where(ok, det, 1.0)
-        tvec = o - a[None]
-        u = np.einsum("rfi,rfi->rf", tvec, pvec) * inv
-        qvec = np.cross(tvec, e1[None])
-        v = np.einsum("rfi,rfi->rf", np.broadcast_to(d, qvec.shape), qvec) * inv
-        t = np.einsum("rfi,fi->rf", qvec, e2) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
-        t = np.where(hit, t, np.inf)
-        best = np.argmin(t, axis=1)
-        dist[start:start + chunk] = t[np.arange(len(best)), best]
-        face[start:start + chunk] = np.where(np.isfinite(dist[start:start + chunk]), best, -1)
+    if not len(origins):
+        return dist, face
+    tree = mesh.triangles_tree
+    edge = float(np.median(mesh.edges_unique_length)) if len(mesh.edges_unique) else max_distance
+    pieces = int(np.clip(np.ceil(max_distance / max(4 * edge, 1e-4)), 1, 64))
+    ends = origins[:, None] + directions[:, None] * (max_distance * np.arange(pieces + 1) / pieces)[None, :, None]
+    ray_of, tri_of = [], []
+    for r in range(len(origins)):
+        lo, hi = np.minimum(ends[r, :-1], ends[r, 1:]), np.maximum(ends[r, :-1], ends[r, 1:])
+        found = set()
+        for box in np.concatenate([lo, hi], axis=1):
+            found.update(tree.intersection(box))
+        ray_of += [r] * len(found)
+        tri_of += sorted(found)
+    if not tri_of:
+        return dist, face
+    ray_of, tri_of = np.asarray(ray_of), np.asarray(tri_of)
+    location, valid = trimesh.intersections.planes_lines(
+        plane_origins=mesh.triangles[tri_of, 0], plane_normals=mesh.face_normals[tri_of],
+        line_origins=origins[ray_of], line_directions=directions[ray_of])
+    ray_of, tri_of = ray_of[valid], tri_of[valid]
+    barycentric = trimesh.triangles.points_to_barycentric(mesh.triangles[tri_of], location)
+    t = np.einsum("ni,ni->n", location - origins[ray_of], directions[ray_of])
+    hit = np.all((barycentric > -1e-12) & (barycentric < 1 + 1e-12), axis=1) & (t > 0) & (t <= max_distance)
+    ray_of, tri_of, t = ray_of[hit], tri_of[hit], t[hit]
+    if not len(t):
+        return dist, face
+    order = np.lexsort((tri_of, t, ray_of))                # per ray: nearest first, lower face on a tie
+    ray_of, tri_of, t = ray_of[order], tri_of[order], t[order]
+    first = np.flatnonzero(np.r_[True, ray_of[1:] != ray_of[:-1]])
+    dist[ray_of[first]], face[ray_of[first]] = t[first], tri_of[first]
     return dist, face

@@ -87,6 +87,8 @@ class HandModel:
     indices in ``shapes`` of the two finger-tip shapes that touch the object, and
     ``pad_center`` ``(3,)`` is the tool-frame point midway between the pads' contact
     centres: the point a grasp puts at the middle of the object between the contacts.
+    Along the approach axis the pads (both of them) span ``pad_span`` ``(lo, hi)`` m and the
+    fingers end at ``fingertip`` m (tool-frame coordinates ``approach_axis . x``).
     """
 
     side: str
@@ -98,6 +100,18 @@ class HandModel:
     approach_axis: np.ndarray
     min_width: float
     max_width: float
+    pad_span: tuple[float, float]
+    fingertip: float
+
+    def contact_offsets(self, count: int, tip_margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """``count`` contact positions along the pads: offsets ``(count,)`` m from ``pad_center`` along
+        the approach axis, from the pad centre (0) to ``tip_margin`` short of the pads' ends, and the
+        depth ``(count,)`` m of each: how far behind the fingertip the contacts lie (deepest first).
+        """
+        centre = float(self.pad_center @ self.approach_axis)
+        reach = max(0.0, self.pad_span[1] - tip_margin - centre)
+        offsets = np.linspace(0.0, reach, count) if count > 1 else np.zeros(1)
+        return offsets, self.fingertip - (centre + offsets)
 
     def placements(self, widths: np.ndarray) -> np.ndarray:
         """``T_tool_shape`` ``(N, S, 4, 4)`` of every shape at jaw widths ``(N,)`` (m)."""
@@ -109,18 +123,20 @@ class HandModel:
         return T
 
     def tool_from_contacts(self, center_object: np.ndarray, closing_object: np.ndarray,
-                           approach_object: np.ndarray) -> np.ndarray:
-        """``T_object_tool`` ``(N, 4, 4)`` putting ``pad_center`` at ``center_object`` ``(N, 3)``.
+                           approach_object: np.ndarray, offset: np.ndarray | float = 0.0) -> np.ndarray:
+        """``T_object_tool`` ``(N, 4, 4)`` putting ``pad_center + offset * approach_axis`` at ``center_object`` ``(N, 3)``.
 
         The tool's closing axis goes along ``closing_object`` and its approach axis along
-        ``approach_object`` (both ``(N, 3)`` unit vectors, perpendicular, object frame).
+        ``approach_object`` (both ``(N, 3)`` unit vectors, perpendicular, object frame);
+        ``offset`` ``(N,)`` m moves the contacts along the pads towards the fingertips.
         """
         y, z = self.closing_axis, self.approach_axis
         R_tool_basis = np.stack([y, z, np.cross(y, z)], axis=1)             # columns in the tool frame
         R_obj_basis = np.stack([closing_object, approach_object, np.cross(closing_object, approach_object)], axis=2)
         T = np.tile(np.eye(4), (len(center_object), 1, 1))
         T[:, :3, :3] = R_obj_basis @ R_tool_basis.T
-        T[:, :3, 3] = center_object - T[:, :3, :3] @ self.pad_center
+        T[:, :3, 3] = (center_object - T[:, :3, :3] @ self.pad_center
+                       - np.asarray(offset, dtype=float).reshape(-1, 1) * approach_object)
         return T
 
 
@@ -178,9 +194,16 @@ def load_hand(spec: RobotSpec, side: str) -> HandModel:
         shapes.append(_shape(geom.geometryObjects[i], T0, motion[k], where))
     shapes = tuple(shapes)
     pads, pad_center = _pads(shapes, gripper.closing_axis, w0, w1, gripper.pad_geometries, where)
+    approach = gripper.approach_axis
+
+    def extent(i: int, sign: float) -> float:
+        return sign * shapes[i].support(shapes[i].T_tool_shape(w0)[None], sign * approach)[0]
+
+    pad_span = (float(max(extent(i, -1.0) for i in pads)), float(min(extent(i, 1.0) for i in pads)))
+    fingertip = float(max(extent(i, 1.0) for i, s in enumerate(shapes) if np.any(s.motion)))
     return HandModel(side=side, tool_frame=arm.tool_frame, shapes=shapes, pads=pads, pad_center=pad_center,
-                     closing_axis=gripper.closing_axis, approach_axis=gripper.approach_axis,
-                     min_width=w0, max_width=w1)
+                     closing_axis=gripper.closing_axis, approach_axis=approach,
+                     min_width=w0, max_width=w1, pad_span=pad_span, fingertip=fingertip)
 
 
 def _shape(obj, T0: np.ndarray, motion: np.ndarray, where: str) -> HandShape:
