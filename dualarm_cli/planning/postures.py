@@ -102,6 +102,9 @@ class PostureSearch:
         self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads)
         self.timing: dict[str, float] = {}
         self._survivors: dict[tuple[str, str], Survivors] = {}
+        self._raw: dict[tuple[str, str], Survivors] = {}
+        self._collided: dict[tuple[str, str], tuple[np.ndarray, np.ndarray]] = {}
+        self._families = {side: g.families() for side, g in self.grasps.items()}
         self._poses: dict[str, np.ndarray] = {}
 
     def clock(self, stage: str, started: float) -> None:
@@ -111,6 +114,8 @@ class PostureSearch:
     def set_query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray) -> None:
         """Start a new query: forget the survivors, check the object alone at the start and the goal."""
         self._survivors.clear()
+        self._raw.clear()
+        self._collided.clear()
         self._poses = {"start": T_world_start, "goal": T_world_goal}
         for where in ("start", "goal"):
             self._object_clear(where)
@@ -180,7 +185,17 @@ class PostureSearch:
         A grasp the pose's object cannot leave (the object lying on a fixture) is only ever
         held with the object lying, so the lying object is checked against every link but
         the holding fingers and not against the fixtures it touches.
+
+        The deeper grasp is preferred: a grasp is left out where a deeper one of its family
+        (the same contacts and hand rotation, contacts nearer the pad centre) survives too and
+        also survives at the start and the goal wherever this one does (so that no plan is
+        lost). The start and the goal are therefore always filtered together.
         """
+        wheres = tuple(wheres)
+        extra = tuple(w for w in ("start", "goal") if w not in wheres and (side, w) not in self._raw)
+        if subsets is None and extra and any(w in ("start", "goal") for w in wheres):
+            self.survivors_many(side, wheres + extra)
+            return [self._survivors[(side, where)] for where in wheres]
         todo = [k for k, where in enumerate(wheres) if (side, where) not in self._survivors]
         if todo:
             grasps = self.grasps[side]
@@ -203,12 +218,31 @@ class PostureSearch:
             free = ~self.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
             self.clock(f"{stage}_collision", started)
             for n, k in enumerate(todo):
-                mine = ok[pose_of[ok] == n]
-                keep = mine[free[pose_of[ok] == n]]
+                mine = pose_of[ok] == n
+                keep = ok[mine][free[mine]]
                 order = np.argsort(grasp_of[keep], kind="stable")
-                self._survivors[(side, wheres[k])] = Survivors(
-                    grasp=grasp_of[keep][order], q=result.q[keep][order], tried=len(index[n]), ik_ok=len(mine))
+                self._raw[(side, wheres[k])] = Survivors(
+                    grasp=grasp_of[keep][order], q=result.q[keep][order], tried=len(index[n]), ik_ok=int(mine.sum()))
+                self._collided[(side, wheres[k])] = (q[mine & ~free], T_world[mine & ~free])
+            for k in todo:
+                self._survivors[(side, wheres[k])] = self._prefer_deeper(side, wheres[k])
         return [self._survivors[(side, where)] for where in wheres]
+
+    def _prefer_deeper(self, side: str, where: str) -> Survivors:
+        """The raw survivors at ``where`` less those a deeper grasp of the same family replaces (see
+        :meth:`survivors_many`)."""
+        raw = self._raw[(side, where)]
+        family, depth = self._families[side], self.grasps[side].depth
+        ends = [set(self._raw[(side, w)].grasp.tolist()) for w in ("start", "goal") if (side, w) in self._raw]
+        here = set(raw.grasp.tolist())
+        members: dict[int, list[int]] = {}
+        for g in raw.grasp:
+            members.setdefault(int(family[g]), []).append(int(g))
+        keep = np.ones(len(raw.grasp), bool)
+        for n, g in enumerate(raw.grasp):
+            keep[n] = not any(depth[h] > depth[g] and h in here and all(h in e for e in ends if g in e)
+                              for h in members[int(family[g])])
+        return Survivors(grasp=raw.grasp[keep], q=raw.q[keep], tried=raw.tried, ik_ok=raw.ik_ok)
 
     def posture_collides(self, arms: Mapping[str, ArmPosture], T_world_object: np.ndarray,
                          object_fixtures: bool) -> bool:
@@ -225,8 +259,20 @@ class PostureSearch:
         return hit
 
     def _describe(self, side: str, where: str) -> str:
+        """The counts of the grasp filter of ``side`` at ``where`` and, when some grasps collided, what stopped
+        them (``fingers hit fixture table: 141``, the first pair group each collides in, most frequent first)."""
         s = self.survivors(side, where)
-        return f"{side} hand at the {where}: {s.ik_ok} of {s.tried} grasps reach by IK, {len(s.grasp)} collision-free"
+        raw = self._raw[(side, where)]
+        text = f"{side} hand at the {where}: {s.ik_ok} of {s.tried} grasps reach by IK, {len(raw.grasp)} collision-free"
+        if len(raw.grasp) > len(s.grasp):
+            text += f" ({len(raw.grasp) - len(s.grasp)} of them left for a deeper grasp of the same contacts)"
+        q, T = self._collided[(side, where)]
+        if len(q):
+            mask = self.checker.pair_mask(holding=(side,), object_fixtures=False)
+            labels, counts = np.unique(self.checker.stopped_by(q, mask, T), return_counts=True)
+            order = np.lexsort((labels, -counts))
+            text += "; stopped by " + ", ".join(f"{labels[k] or 'a contact'}: {counts[k]}" for k in order)
+        return text
 
 def _only(mask: np.ndarray, k: int) -> np.ndarray:
     one = np.zeros_like(mask)

@@ -94,8 +94,49 @@ class CollisionChecker:
                  for side in SIDES}
         self.hand_pairs = self._add_pairs(gm, [(a, b) for a in hands["right"] for b in hands["left"]])
         self.geometry_model = gm
+        self.pair_labels = self._labels(gm, set(fixture_geoms))
         self.pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(self.model, gm, self.threads)
         self._active: bytes | None = None
+
+    def _labels(self, gm: pin.GeometryModel, fixture_geoms: set[int]) -> list[str]:
+        """What each collision pair is, for a person: ``fingers hit fixture table``, ``arm hit the object``,
+        ``self collision`` (robot geometry: ``fingers``, ``hand`` (the last arm link), ``arm``)."""
+        fingers = set().union(*(set(self.robot.finger_joint_ids[s]) for s in SIDES))
+        hands = set().union(*(set(self.robot.hand_joint_ids[s]) for s in SIDES))
+
+        def part(g: int) -> str:
+            joint = gm.geometryObjects[g].parentJoint
+            return "fingers" if joint in fingers else "hand" if joint in hands else "arm"
+
+        def rank(g: int) -> int:   # robot geometry first, then the object, then a fixture
+            return 2 if g in fixture_geoms else 1 if gm.geometryObjects[g].name == "object" else 0
+
+        labels = []
+        for pair in gm.collisionPairs:
+            a, b = sorted((pair.first, pair.second), key=rank)
+            if rank(b) == 2:
+                labels.append(f"{'the object' if rank(a) == 1 else part(a)} hit fixture {gm.geometryObjects[b].name}")
+            elif rank(b) == 1:
+                labels.append(f"{part(a)} hit the object")
+            else:
+                labels.append("self collision")
+        return labels
+
+    def stopped_by(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None) -> list[str]:
+        """For each configuration ``q[k]`` (N, nq), the label (:attr:`pair_labels`) of the first pair group of
+        ``mask`` it collides in, or "" where it collides in none; one batched query per group."""
+        out = [""] * len(q)
+        todo = np.arange(len(q))
+        T = None if T_world_object is None else np.broadcast_to(T_world_object, (len(q), 4, 4))
+        labels = np.array(self.pair_labels)
+        for label in dict.fromkeys(labels[mask]):
+            if not len(todo):
+                break
+            hit = self.collides_masked(q[todo], mask & (labels == label), None if T is None else T[todo])
+            for k in todo[hit]:
+                out[k] = label
+            todo = todo[~hit]
+        return out
 
     @staticmethod
     def _add_pairs(gm: pin.GeometryModel, pairs: list[tuple[int, int]]) -> np.ndarray:
