@@ -52,13 +52,8 @@ def orientations(subdivisions: int, spins: int) -> np.ndarray:
 
 
 def _align_z(d: np.ndarray) -> np.ndarray:
-    """A rotation taking +z to the unit vector ``d`` (the shortest one; a half turn about x for -z)."""
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, d)
-    s, c = np.linalg.norm(axis), float(z @ d)
-    if s < 1e-12:
-        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
-    return Rotation.from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
+    """A rotation ``(3, 3)`` taking +z to the unit vector ``d`` (``trimesh.geometry.align_vectors``)."""
+    return trimesh.geometry.align_vectors([0.0, 0.0, 1.0], d)[:3, :3]
 
 
 def rest_poses(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
