@@ -33,7 +33,7 @@ from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
 from dualarm_cli.io.scene import load_scene  # noqa: E402
 from dualarm_cli.placement.planner import plan_place  # noqa: E402
-from dualarm_cli.planning.check import check_plan  # noqa: E402
+from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.planning.graph import plan_manipulation  # noqa: E402
 from dualarm_cli.planning.pickplace import plan_steps  # noqa: E402
 from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
@@ -88,7 +88,7 @@ def solve_and_check(search, spec, part, scene, T_start, T_goal, strategy="auto")
     seconds = time.perf_counter() - started
     plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
                 plan_steps(search.robot, search.grasps, result), {})
-    return seconds, result, "", check_plan(plan)
+    return seconds, result, "", check_plan(plan.to_json())
 
 
 def main() -> None:

@@ -238,19 +238,36 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, worke
 
 @cli.command("check")
 @click.argument("plan_file", type=_PATH, metavar="PLAN.json")
+@click.option("--scene", "scene_file", type=_PATH, metavar="SCENE.toml",
+              help="Judge the plan against this scene's fixtures (and robot) instead of the ones the plan names; "
+                   "a plan whose scene differs fails the claim 'scene'.")
+@click.option("--initial-q", "initial_q", metavar="JSON",
+              help="Joint values by name the motion must start from, when the plan does not record them "
+                   "(default: the robot description's home).")
 @click.option("--pretty", is_flag=True, help="Indent the JSON report.")
-def check_cmd(plan_file, pretty) -> None:
-    """Check a plan against every claim of the contract, from the plan's files alone.
+def check_cmd(plan_file, scene_file, initial_q, pretty) -> None:
+    """Check a plan (or a plan-motion answer) against every claim of the contract, independently of the planner.
 
     Prints a JSON report; exit 0 when every claim holds, 1 when one fails (the report
-    names the step and the claim), 2 when the plan is malformed. PLAN.json may be - (stdin).
+    names the claim and the step or segment), 2 when the plan is malformed. PLAN.json may be - (stdin).
 
     \b
-    dualarm plan-pickplace ... > plan.json && dualarm check plan.json
+    dualarm plan-pickplace ... > plan.json && dualarm check plan.json --scene scenes/demo.toml
     """
-    from .planning.check import check_plan, read_plan_file
+    from .check import check_plan
+    from .io.jsonfile import read_json_file
 
-    report = check_plan(read_plan_file(plan_file))
+    initial = None
+    if initial_q is not None:
+        try:
+            initial = json.loads(initial_q)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"--initial-q: malformed JSON ({exc.msg}); give joint values by name, "
+                             'e.g. \'{"right_s0": 0.1}\'') from None
+        if not isinstance(initial, dict):
+            raise InputError("--initial-q: give a JSON object of joint values by name")
+    document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
+    report = check_plan(document, scene_file, initial)
     click.echo(json.dumps(report.to_json(), indent=2 if pretty else None))
     if not report.ok:
         sys.exit(1)

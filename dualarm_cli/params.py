@@ -110,17 +110,27 @@ class PlaceParams:
 
 @dataclass(frozen=True)
 class CheckParams:
-    """What `dualarm check` accepts as a valid plan (see docs/check.md). Metres, radians."""
+    """What `dualarm check` accepts as a valid plan (see docs/check.md). Metres, radians, seconds.
+
+    The contact parameters (friction, sink allowance, band) come from the plan's ``contact_params``.
+    """
 
     fk_position: float = 1e-3          # holding arm's tool within this of object_pose @ T_object_tool
     fk_rotation: float = 0.01          # ... and within this rotation
     limit_slack: float = 1e-6          # joint values may exceed a URDF limit by this (float round-off)
     finger_slack: float = 1e-6         # finger joints within this of the values of the jaw width
     same_grasp: float = 1e-6           # a grasp kept between steps: T_object_tool equal within this (m, rad)
-    contact_tolerance: float = 1e-3    # at the goal, object and fixture points within this touch
-    friction: float = 0.5              # Coulomb coefficient of the goal's contacts (as PlaceParams)
-    friction_edges: int = 8            # generators of each linearised friction cone
-    force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
+    same_pose: float = 1e-6            # object poses this close are one (a step at a rest; a fixture where the scene has it)
+    com_tolerance: float = 1e-3        # the plan's centre of mass within this of the mesh's
+    density_range: tuple[float, float] = (1.0, 23000.0)   # kg/m^3 the plan's mass may imply (air .. osmium)
+    friction_edges: int = 16           # generators of each inscribed friction pyramid
+    equilibrium_tolerance: float = 1e-6  # largest residual wrench (weights) of a resting object
+    sweep_step: float = 0.01           # rad (or m for fingers): largest joint change between two swept configurations
+    rest_reach: float = 0.01           # a held object may touch its support only this close to a rest (lifting, setting down)
+    two_hands: float = 1e-3            # two holding hands agree on the object's pose within this (and rows join within it)
+    retreat_clearance: float = 0.005   # at the end, every robot link this far from the placed object
+    rate_slack: float = 0.01           # velocities and accelerations may exceed their limits by this share
+    row_match: float = 1e-6            # two rows (a step's q and a segment boundary) equal within this
 
 
 @dataclass(frozen=True)

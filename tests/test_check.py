@@ -11,7 +11,7 @@ import trimesh
 
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.planning.check import check_plan
+from dualarm_cli.check import check_plan
 from dualarm_cli.planning.plan import Holding, ObjectRef, Plan, RobotRef, Step, plan_from_json
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
@@ -73,11 +73,11 @@ def failed(report):
 
 def test_a_valid_plan_passes_and_survives_its_json(setup):
     plan = make_plan(setup, valid_steps(setup))
-    report = check_plan(plan)
+    report = check_plan(plan.to_json())
     assert report.ok, report.failures
     assert report.checked >= 20
     again = plan_from_json(json.loads(json.dumps(plan.to_json())))
-    assert check_plan(again).ok
+    assert check_plan(again.to_json()).ok
 
 
 def test_a_corrupted_q_breaks_forward_kinematics(setup):
@@ -85,7 +85,7 @@ def test_a_corrupted_q_breaks_forward_kinematics(setup):
     q = dict(steps[1].q)
     q["right_w1"] += 0.05          # about 6 mm at the tool, 0.05 rad
     steps[1] = replace(steps[1], q=q)
-    assert (1, "fk.right") in failed(check_plan(make_plan(setup, steps)))
+    assert (1, "fk.right") in failed(check_plan(make_plan(setup, steps).to_json()))
 
 
 def test_a_joint_beyond_its_limit_and_a_missing_joint(setup):
@@ -97,7 +97,7 @@ def test_a_joint_beyond_its_limit_and_a_missing_joint(setup):
     q = dict(steps[1].q)
     del q["left_e1"]
     steps[1] = replace(steps[1], q=q)
-    got = failed(check_plan(make_plan(setup, steps)))
+    got = failed(check_plan(make_plan(setup, steps).to_json()))
     assert (0, "joint_limits") in got and (1, "complete_q") in got
 
 
@@ -110,7 +110,7 @@ def test_a_hand_in_the_table_collides(setup):
     assert r.ok[0]
     steps = valid_steps(setup)
     steps[0] = step(robot, "pick", resting(0.65, -0.45), top_grasp(), extra_arm={"left": r.q})
-    got = failed(check_plan(make_plan(setup, steps)))
+    got = failed(check_plan(make_plan(setup, steps).to_json()))
     assert (0, "robot_fixture_collision") in got
     assert all(s == 0 for s, _ in got)
 
@@ -119,7 +119,7 @@ def test_an_object_inside_a_fixture_wall_collides(setup):
     robot = setup[1]
     steps = valid_steps(setup)
     steps[1] = step(robot, "place", resting(0.62, 0.0, lift=0.02), top_grasp())   # into the V-groove block
-    got = failed(check_plan(make_plan(setup, steps)))
+    got = failed(check_plan(make_plan(setup, steps).to_json()))
     assert (1, "object_fixture_collision") in got
 
 
@@ -127,20 +127,20 @@ def test_a_changed_grasp_breaks_continuity_only(setup):
     robot = setup[1]
     steps = valid_steps(setup)
     steps[1] = step(robot, "place", resting(0.55, -0.15), top_grasp(np.pi / 2))    # a valid grasp, but another one
-    assert failed(check_plan(make_plan(setup, steps))) == {(1, "grasp_continuity")}
+    assert failed(check_plan(make_plan(setup, steps).to_json())) == {(1, "grasp_continuity")}
 
 
 def test_a_goal_in_the_air_is_not_stable(setup):
     robot = setup[1]
     steps = valid_steps(setup)
     steps[1] = step(robot, "place", resting(0.55, -0.15, lift=0.05), top_grasp())
-    assert failed(check_plan(make_plan(setup, steps))) == {(None, "stable")}
+    assert failed(check_plan(make_plan(setup, steps).to_json())) == {(None, "stable")}
 
 
 def test_start_and_goal_must_be_the_first_and_last_poses(setup):
     steps = valid_steps(setup)
     plan = make_plan(setup, steps, start=resting(0.65, -0.40), goal=resting(0.55, -0.15, lift=0.003))
-    assert {"start", "goal"} <= {f.claim for f in check_plan(plan).failures}
+    assert {"start", "goal"} <= {f.claim for f in check_plan(plan.to_json()).failures}
 
 
 def test_cli_exit_codes(setup, tmp_path, dualarm):

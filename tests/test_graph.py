@@ -14,7 +14,7 @@ from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraspParams, RegraspParams
-from dualarm_cli.planning.check import check_plan
+from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.planning.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
@@ -45,7 +45,7 @@ def dbs(tmp_path_factory):
 
 
 def checked(plan):
-    report = check_plan(plan_from_json(json.loads(json.dumps(plan.to_json()))))
+    report = check_plan(json.loads(json.dumps(plan.to_json())))
     assert report.ok, report.failures
     return report
 
@@ -82,7 +82,7 @@ def test_small_part_is_put_down_and_regrasped(dbs):
     data = plan.to_json()
     for k in (1, 2):
         data["steps"][k]["object_pose"]["xyz"][2] += 0.05
-    lifted = check_plan(plan_from_json(data))
+    lifted = check_plan(data)
     assert {(f.step, f.claim) for f in lifted.failures if f.claim == "stable"} == {(1, "stable")}
     assert report.checked > lifted.checked - 5
 
@@ -100,7 +100,7 @@ def test_heavy_part_goes_with_both_hands(dbs, dualarm):
     assert holders(plan) == [("left", "right"), ("left", "right")]
     checked(plan)
     data["object"]["mass"] = 5.0       # more than Baxter's two arms (2 x 2.2 kg) lift
-    assert {f.claim for f in check_plan(plan_from_json(data)).failures} == {"payload"}
+    assert {f.claim for f in check_plan(data).failures} == {"payload"}
 
 
 def test_a_goal_no_arm_reaches_names_the_failing_stage(dbs, dualarm):

@@ -14,7 +14,7 @@ from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
-from dualarm_cli.planning.check import check_plan
+from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.planning.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
@@ -62,7 +62,7 @@ def placed_in(dbs, part, fixture, point_z):
 
 
 def assert_valid(plan):
-    report = check_plan(plan_from_json(json.loads(json.dumps(plan.to_json()))))
+    report = check_plan(json.loads(json.dumps(plan.to_json())))
     assert report.ok, report.failures
 
 
@@ -86,7 +86,7 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
     assert out["goal"] == json.loads(place.stdout.splitlines()[0])["pose"]
     assert all(Path(p).is_absolute() for p in (out["robot"]["urdf"], out["robot"]["srdf"], out["object"]["mesh"]))
     assert {"setup", "start_ik", "goal_ik", "planning", "total"} <= set(out["timing_s"])
-    assert check_plan(plan).ok
+    assert check_plan(out).ok
 
 
 def test_left_to_right_out_of_the_tray(dbs):

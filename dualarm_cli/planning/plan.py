@@ -18,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from ..errors import InputError
+from ..io.jsonfile import read_json_file
 from ..io.robotfile import SIDES, RobotSpec
 from ..io.scene import Fixture
 from ..poses import pose_from_json, pose_to_json
@@ -168,6 +169,12 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                 T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
                 T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
                 steps=tuple(steps), timing_s=timing)
+
+
+def read_plan_file(path: Path | str) -> Plan:
+    """The plan in a JSON file (or ``-`` for stdin); :class:`InputError` if it is not a well-formed plan."""
+    what = "plan" if str(path) == "-" else f"plan file {Path(path).resolve()}"
+    return plan_from_json(read_json_file(path, "plan file", "give the output of `dualarm plan-pickplace`"), what)
 
 
 def _get(table: dict, key: str, where: str) -> Any:

@@ -1,6 +1,6 @@
 """Reading the placements ``dualarm show`` draws: the JSON Lines of ``dualarm plan-place`` (CONTRACT.md).
 
-Databases are read by ``db.hdf5`` and plans by ``planning.check.read_plan_file``.
+Databases are read by ``db.hdf5`` and plans by ``planning.plan.read_plan_file``.
 """
 
 from __future__ import annotations

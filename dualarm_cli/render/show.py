@@ -13,7 +13,7 @@ from ..params import MeshParams, RenderParams
 from .draw import render_png
 from .glb import write_glb
 from ..errors import InputError
-from ..planning.check import read_plan_file
+from ..planning.plan import read_plan_file
 from .placements import read_placements
 from .records import Picture
 from .robot_meshes import RobotMeshes

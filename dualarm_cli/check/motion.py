@@ -1,0 +1,279 @@
+"""The claims about a document's ``motion`` (CONTRACT.md, "The plan's motion"; docs/check.md).
+
+The rows are swept densely: between two rows the robot moves on the straight line in joint
+space, sampled so that no joint moves more than ``sweep_step`` (0.01 rad) from one swept
+configuration to the next, and each configuration is checked for collisions in the context of
+its segment (who holds the object, where it rests).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..io.robotfile import SIDES
+from ..poses import invert
+from .cell import Cell, Tally
+from .document import SegmentDoc
+from .steps import fingers_claim, joint_limits_claim
+
+KINDS = {"transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"}
+
+
+def check_motion(cell: Cell, tally: Tally) -> None:
+    motion, robot, params = cell.doc.motion, cell.robot, cell.params
+    segments = motion.segments
+    if not _form_claim(cell, tally):
+        return
+    column = [motion.joint_names.index(n) for n in robot.names]
+    rows = [np.asarray(s.q, dtype=float)[:, column] for s in segments]
+    _time_and_continuity(tally, segments, rows, params)
+    if cell.doc.is_plan:
+        _initial_claim(cell, tally, rows[0][0])
+        _steps_claim(cell, tally, rows)
+    for i, (seg, q) in enumerate(zip(segments, rows)):
+        bad = [k for k in range(len(q)) if not joint_limits_claim(Tally(), robot, q[k], params, "", {})]
+        tally.claim(not bad, "motion.joint_limits", f"{len(bad)} rows outside the URDF limits, first at t = "
+                    f"{seg.t[bad[0]]:.3f} s" if bad else "", segment=i)
+    _rate_claims(cell, tally, segments, rows)
+    if cell.doc.is_plan:
+        _holding_claims(cell, tally, segments, rows)
+    _sweep(cell, tally, segments, rows)
+    if cell.doc.is_plan:
+        _retreat_claim(cell, tally, segments, rows)
+
+
+def _form_claim(cell: Cell, tally: Tally) -> bool:
+    motion, names = cell.doc.motion, cell.robot.names
+    problems = []
+    if sorted(motion.joint_names) != sorted(names):
+        problems.append(f"joint_names lack {sorted(set(names) - set(motion.joint_names))} and name "
+                        f"{sorted(set(motion.joint_names) - set(names))} or repeat some; they must be every non-fixed "
+                        "joint of the URDF once")
+    if not motion.segments:
+        problems.append("there are no segments")
+    for i, s in enumerate(motion.segments):
+        if s.kind not in KINDS:
+            problems.append(f"segment {i} has kind {s.kind!r}, not one of {sorted(KINDS)}")
+        if len(s.t) != len(s.q) or not len(s.t):
+            problems.append(f"segment {i} has {len(s.t)} times and {len(s.q)} rows")
+        if any(len(row) != len(motion.joint_names) for row in s.q):
+            problems.append(f"segment {i} has rows that are not {len(motion.joint_names)} values long")
+        if cell.doc.is_plan and not s.holding and s.T_world_object is None:
+            problems.append(f"segment {i} holds nothing and gives no object_pose (where the object rests)")
+    return tally.claim(not problems, "motion.form", "; ".join(problems[:5]))
+
+
+def _time_and_continuity(tally: Tally, segments, rows, params) -> None:
+    for i, s in enumerate(segments):
+        steps = np.diff(s.t)
+        tally.claim(np.all(steps > 0), "motion.time", f"t does not rise strictly (from {s.t[np.argmin(steps)]:.6g} s "
+                    f"by {np.min(steps, initial=0):.3g} s)" if len(steps) else "", segment=i)
+        if i:
+            back = segments[i - 1].t[-1] - s.t[0]
+            tally.claim(back <= 0, "motion.time", f"starts at t = {s.t[0]:.6g} s, before the previous segment ends "
+                        f"({segments[i - 1].t[-1]:.6g} s)", segment=i)
+            jump = float(np.max(np.abs(rows[i][0] - rows[i - 1][-1])))
+            tally.claim(jump <= params.row_match, "motion.continuity",
+                        f"its first row is {jump:.4g} (rad or m) from the row that ended segment {i - 1}", segment=i)
+
+
+def _initial_claim(cell: Cell, tally: Tally, first: np.ndarray) -> None:
+    robot, initial = cell.robot, cell.doc.initial_q
+    expected = robot.home.copy()
+    source = "the robot description's home"
+    if initial is not None:
+        source = "the initial configuration"
+        for name, value in initial.items():
+            expected[robot.index(name)] = value
+    else:
+        tally.notes.append("the document records no initial_q; the motion's first row was compared with the "
+                           "robot's home (give --initial-q if the plan was made with another)")
+    off = np.abs(first - expected)
+    worst = int(np.argmax(off))
+    tally.claim(off[worst] <= cell.params.row_match, "motion.initial",
+                f"the first row is not {source}: {robot.names[worst]} is {first[worst]:.6g}, not {expected[worst]:.6g}")
+
+
+def _steps_claim(cell: Cell, tally: Tally, rows) -> None:
+    """``motion.steps``: every step's q is a row where one segment ends and the next begins, in order."""
+    robot, steps = cell.robot, cell.doc.steps
+    boundaries = [r[-1] for r in rows[:-1]]
+    position = 0
+    for k, step in enumerate(steps):
+        if any(n not in step.q for n in robot.names):
+            continue
+        q = np.array([step.q[n] for n in robot.names])
+        found = next((b for b in range(position, len(boundaries))
+                      if np.max(np.abs(boundaries[b] - q)) <= cell.params.row_match), None)
+        tally.claim(found is not None, "motion.steps", f"step {step.name!r}'s q is no boundary between two segments "
+                    f"at or after segment {position}", step=k, step_name=step.name)
+        if found is not None:
+            position = found + 1
+
+
+def _rate_claims(cell: Cell, tally: Tally, segments, rows) -> None:
+    """Velocities between rows (URDF limits) and accelerations from second divided differences (description)."""
+    robot, slack = cell.robot, 1.0 + cell.params.rate_slack
+    t = np.concatenate([s.t for s in segments])
+    q = np.vstack(rows)
+    owner = np.concatenate([[i] * len(s.t) for i, s in enumerate(segments)])
+    keep = np.concatenate([[True], np.diff(t) > 0])          # a boundary row repeated at the same time is one row
+    t, q, owner = t[keep], q[keep], owner[keep]
+    if len(t) < 2:
+        return
+    dt = np.diff(t)[:, None]
+    v = np.diff(q, axis=0) / dt
+    ratio = np.abs(v) / robot.velocity
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    tally.claim(ratio[k, j] <= slack, "motion.velocity",
+                f"{robot.names[j]} moves at {abs(v[k, j]):.4g} between t = {t[k]:.4f} and {t[k + 1]:.4f} s, over its "
+                f"limit {robot.velocity[j]:.4g} (URDF)", segment=int(owner[k + 1]))
+    if robot.acceleration is None:
+        tally.notes.append(f"the robot description {cell.spec.path} has no [acceleration_limits]: accelerations "
+                           "were not checked")
+        return
+    if len(t) < 3:
+        return
+    a = 2 * np.diff(v, axis=0) / (t[2:] - t[:-2])[:, None]
+    ratio = np.abs(a) / robot.acceleration
+    k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+    tally.claim(ratio[k, j] <= slack, "motion.acceleration",
+                f"{robot.names[j]} accelerates at {abs(a[k, j]):.4g} around t = {t[k + 1]:.4f} s, over its limit "
+                f"{robot.acceleration[j]:.4g} ([acceleration_limits])", segment=int(owner[k + 1]))
+
+
+def _object_pose(cell: Cell, seg: SegmentDoc, side: str | None = None) -> np.ndarray:
+    """The object's pose after ``robot.frames(q)``: carried by ``side`` (default the first holder) or at rest."""
+    if not seg.holding:
+        return seg.T_world_object
+    side = side or next(s for s in SIDES if s in seg.holding)
+    return cell.robot.tool_pose(side) @ invert(seg.holding[side].T_object_tool)
+
+
+def _holding_claims(cell: Cell, tally: Tally, segments, rows) -> None:
+    """Fingers at the jaw width, grasps kept from segment to segment, the object where it was at each boundary."""
+    robot, params = cell.robot, cell.params
+    for i, (seg, q) in enumerate(zip(segments, rows)):
+        for side, grasp in seg.holding.items():
+            bad = [k for k in range(len(q)) if not fingers_claim(Tally(), robot, q[k], side, grasp, params, "", {})]
+            tally.claim(not bad, "motion.fingers", f"the {side} fingers are not at the jaw width {grasp.width:.6g} m "
+                        f"in {len(bad)} rows, first at t = {seg.t[bad[0]]:.3f} s" if bad else "", segment=i)
+        if seg.holding and seg.T_world_object is not None:
+            robot.frames(q[0])
+            off = cell.displacement(_object_pose(cell, seg), seg.T_world_object)
+            tally.claim(off <= params.two_hands, "motion.rigid", f"at its first row the holding tool puts the object "
+                        f"{off * 1000:.3f} mm from the segment's object_pose", segment=i)
+        if not i:
+            continue
+        prev = segments[i - 1]
+        for side in (s for s in SIDES if s in prev.holding and s in seg.holding):
+            a, b = prev.holding[side], seg.holding[side]
+            changed = (np.max(np.abs(a.T_object_tool - b.T_object_tool)) > params.same_grasp
+                       or abs(a.width - b.width) > params.same_grasp)
+            tally.claim(not changed, "motion.rigid", f"the {side} arm holds the object in segments {i - 1} and {i} "
+                        "with different grasps: the object would move in the hand", segment=i)
+        robot.frames(rows[i - 1][-1])
+        before = _object_pose(cell, prev)
+        robot.frames(q[0])
+        after = _object_pose(cell, seg)
+        off = cell.displacement(before, after)
+        tally.claim(off <= params.two_hands, "motion.object_continuity",
+                    f"the object is {off * 1000:.3f} mm from where segment {i - 1} left it", segment=i)
+
+
+def _exempt_fingers(cell: Cell, segments, i: int) -> set[int]:
+    """Robot shapes that may touch the object in segment ``i``: the fingers of the hands that take, hold or release it."""
+    seg = segments[i]
+    sides = set(seg.holding)
+    if seg.kind == "grasp":
+        sides |= next((set(s.holding) for s in segments[i + 1:] if s.holding), set())
+    if seg.kind == "release":
+        sides |= next((set(s.holding) for s in reversed(segments[:i]) if s.holding), set())
+    return set().union(*(cell.robot.fingers[s] for s in sides)) if sides else set()
+
+
+def _sweep(cell: Cell, tally: Tally, segments, rows) -> None:
+    """Collisions along the straight lines between rows, every ``sweep_step`` of joint travel."""
+    world, robot, params, doc = cell.world, cell.robot, cell.params, cell.doc
+    first: dict[str, tuple] = {}
+    counts: dict[str, int] = {}
+    claims = ["motion.self_collision", "motion.robot_fixture_collision"]
+    if doc.is_plan:
+        claims += ["motion.object_robot_collision", "motion.object_fixture_collision", "motion.two_hands"]
+    rests = getattr(cell, "rest_poses", [])
+
+    def fail(claim, i, t, detail):
+        counts[claim] = counts.get(claim, 0) + 1
+        first.setdefault(claim, (i, t, detail))
+
+    samples = 0
+    for i, (seg, q) in enumerate(zip(segments, rows)):
+        exempt = _exempt_fingers(cell, segments, i) if doc.is_plan else set()
+        resting_here = [seg.T_world_object] if not seg.holding and seg.T_world_object is not None else []
+        for k in range(len(q)):
+            if k == 0:
+                configs = [(q[0], seg.t[0])]
+            else:
+                n = max(1, math.ceil(float(np.max(np.abs(q[k] - q[k - 1]))) / params.sweep_step))
+                s = np.arange(1, n + 1) / n
+                configs = [(q[k - 1] + (q[k] - q[k - 1]) * f, seg.t[k - 1] + (seg.t[k] - seg.t[k - 1]) * f) for f in s]
+            for qs, ts in configs:
+                samples += 1
+                world.set_configuration(qs)
+                pairs = world.self_collisions()
+                if pairs:
+                    fail("motion.self_collision", i, ts, ", ".join(
+                        f"{robot.shapes[a].name}/{robot.shapes[b].name}" for a, b in pairs[:3]))
+                hits = world.robot_fixture_collisions()
+                if hits:
+                    fail("motion.robot_fixture_collision", i, ts, ", ".join(
+                        f"{robot.shapes[a].name}/{world.fixtures[f].name}" for a, f in hits[:3]))
+                if not doc.is_plan:
+                    continue
+                T = _object_pose(cell, seg)
+                if len(seg.holding) == 2:
+                    off = cell.displacement(_object_pose(cell, seg, "right"), _object_pose(cell, seg, "left"))
+                    if off > params.two_hands:
+                        fail("motion.two_hands", i, ts, f"the hands disagree on the object by {off * 1000:.3f} mm")
+                world.place_object(T)
+                links = sorted(world.object_robot_collisions() - exempt)
+                if links:
+                    fail("motion.object_robot_collision", i, ts, "the object touches " + ", ".join(world.shape_names(links[:3])))
+                touching = world.object_fixture_collisions()
+                if touching:
+                    near = resting_here or [R for R in rests if cell.displacement(T, R) <= params.rest_reach]
+                    names = ", ".join(world.fixtures[f].name for f in sorted(touching))
+                    if not near:
+                        fail("motion.object_fixture_collision", i, ts, f"the object touches {names} away from any rest")
+                    else:
+                        rest = cell.rest(T)
+                        if rest.gap < -cell.contact["sink_allowance"]:
+                            fail("motion.object_fixture_collision", i, ts, f"the object sinks {-rest.gap * 1000:.3f} mm "
+                                 f"into {names}, deeper than the allowance")
+    for claim in claims:
+        if claim in first:
+            i, t, detail = first[claim]
+            tally.claim(False, claim, f"{counts[claim]} of {samples} swept configurations; first at t = {t:.4f} s: "
+                        f"{detail}", segment=i)
+        else:
+            tally.claim(True, claim, "")
+    tally.notes.append(f"the motion was swept at {samples} configurations (every {params.sweep_step:g} rad of joint travel)")
+
+
+def _retreat_claim(cell: Cell, tally: Tally, segments, rows) -> None:
+    """``motion.retreated``: the motion ends with no hand on the object, the object at the goal, every link clear of it."""
+    last, params = segments[-1], cell.params
+    if last.holding or last.T_world_object is None:
+        tally.claim(False, "motion.retreated", f"the last segment ({last.kind}) still holds the object",
+                    segment=len(segments) - 1)
+        return
+    off = cell.displacement(last.T_world_object, cell.doc.T_world_goal)
+    cell.world.set_configuration(rows[-1][-1])
+    cell.world.place_object(last.T_world_object)
+    clearance = cell.world.object_robot_distance()
+    tally.claim(off <= params.two_hands and clearance >= params.retreat_clearance, "motion.retreated",
+                f"at the end the object is {off * 1000:.3f} mm from the goal and the nearest robot link "
+                f"{clearance * 1000:.2f} mm from it (at least {params.retreat_clearance * 1000:g} mm)",
+                segment=len(segments) - 1)
