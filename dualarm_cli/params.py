@@ -128,7 +128,7 @@ class CheckParams:
     sweep_step: float = 0.01           # rad (or m for fingers): largest joint change between two swept configurations
     rest_reach: float = 0.01           # a held object may touch its support only this close to a rest (lifting, setting down)
     two_hands: float = 1e-3            # two holding hands agree on the object's pose within this (and rows join within it)
-    retreat_clearance: float = 0.005   # at the end, every robot link this far from the placed object
+    retreat_clearance: float = 0.01    # at the end (a retreat or transit), every robot link this far from the placed object
     rate_slack: float = 0.01           # velocities and accelerations may exceed their limits by this share
     row_match: float = 1e-6            # two rows (a step's q and a segment boundary) equal within this
 

@@ -42,6 +42,7 @@ class Report:
     failures: tuple[Failure, ...]
     notes: tuple[str, ...] = ()
     used: dict = field(default_factory=dict)
+    judged: tuple[str, ...] = ()        # the names of the claims judged, in the order first judged
 
     @property
     def ok(self) -> bool:
@@ -51,7 +52,7 @@ class Report:
         return {"status": "valid" if self.ok else "invalid", "checked": self.checked,
                 "failures": [{k: v for k, v in vars(f).items() if v is not None or k in ("step", "step_name")}
                              for f in self.failures],
-                "notes": list(self.notes), **self.used}
+                "notes": list(self.notes), "claims": list(self.judged), **self.used}
 
 
 class Tally:
@@ -61,9 +62,11 @@ class Tally:
         self.checked = 0
         self.failures: list[Failure] = []
         self.notes: list[str] = []
+        self.judged: dict[str, None] = {}
 
     def claim(self, ok: bool, claim: str, detail: str, **at) -> bool:
         self.checked += 1
+        self.judged.setdefault(claim)
         if not ok:
             self.failures.append(Failure(claim, detail, **at))
         return bool(ok)

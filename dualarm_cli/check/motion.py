@@ -273,7 +273,8 @@ def _retreat_claim(cell: Cell, tally: Tally, segments, rows) -> None:
     cell.world.set_configuration(rows[-1][-1])
     cell.world.place_object(last.T_world_object)
     clearance = cell.world.object_robot_distance()
-    tally.claim(off <= params.two_hands and clearance >= params.retreat_clearance, "motion.retreated",
-                f"at the end the object is {off * 1000:.3f} mm from the goal and the nearest robot link "
+    tally.claim(last.kind in ("retreat", "transit") and off <= params.two_hands and clearance >= params.retreat_clearance,
+                "motion.retreated", f"the motion ends with a {last.kind} segment; the object is {off * 1000:.3f} mm "
+                "from the goal and the nearest robot link "
                 f"{clearance * 1000:.2f} mm from it (at least {params.retreat_clearance * 1000:g} mm)",
                 segment=len(segments) - 1)

@@ -85,7 +85,6 @@ class CheckRobot:
                            and frozenset((self.shapes[i].link, self.shapes[j].link)) not in disabled}
         self.fingers = {s: {i for i, sh in enumerate(self.shapes) if sh.joint_id in finger_joints[s]} for s in SIDES}
         self.objects = [fcl.CollisionObject(g) for g in self.geometries]
-        self.shape_of = {id(g): i for i, g in enumerate(self.geometries)}
         self.manager = fcl.DynamicAABBTreeCollisionManager()
         self.manager.registerObjects(self.objects)
         self.manager.setup()
@@ -157,9 +156,17 @@ class CheckRobot:
         return self.data.oMf[self.tool_frame[side]].homogeneous.copy()
 
     def place_shapes(self) -> None:
-        """Move the fcl objects to the poses of the last :meth:`frames` call and refit the broad phase."""
-        for shape, obj in zip(self.shapes, self.objects):
-            obj.setTransform(fcl_transform(self.data.oMf[shape.frame_id].homogeneous @ shape.T_link_shape))
+        """Move the fcl objects to the poses of the last :meth:`frames` call and refit the broad phase.
+
+        ``at_translation`` then maps each object's translation (bytes) to the shapes placed there,
+        so that a broad-phase callback knows a pair before it runs the narrow phase.
+        """
+        self.at_translation: dict[bytes, tuple[int, ...]] = {}
+        for i, (shape, obj) in enumerate(zip(self.shapes, self.objects)):
+            T = self.data.oMf[shape.frame_id].homogeneous @ shape.T_link_shape
+            obj.setTransform(fcl_transform(T))
+            key = obj.getTranslation().tobytes()
+            self.at_translation[key] = self.at_translation.get(key, ()) + (i,)
         self.manager.update()
 
 

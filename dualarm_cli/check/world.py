@@ -2,8 +2,9 @@
 
 Queries go through python-fcl's dynamic AABB tree broad phase
 (``fcl.DynamicAABBTreeCollisionManager``): the robot's shapes in one manager, refitted per
-configuration, the fixtures in a static one, the object as a single object. Each pair the
-broad phase proposes is decided by ``fcl.collide``; touching counts as a collision.
+configuration and queried for its own pairs, against each fixture and against the object; the
+object against the few fixtures directly. Each pair the broad phase proposes is decided by
+``fcl.collide``; touching counts as a collision.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import trimesh
 
 from .robot import CheckRobot, fcl_mesh, fcl_transform
 
-_REQUEST = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+_REQUEST = fcl.CollisionRequest()
 
 
 @dataclass(frozen=True)
@@ -27,12 +28,11 @@ class Body:
     mesh: trimesh.Trimesh
 
 
-def _collect(o1, o2, hits: list) -> bool:
+def collide(a, b) -> bool:
+    """Whether two fcl objects touch or overlap (``CollisionResult.is_collision``; the return value counts contacts)."""
     result = fcl.CollisionResult()
-    if fcl.collide(o1, o2, _REQUEST, result):
-        contact = result.contacts[0]
-        hits.append((id(contact.o1), id(contact.o2)))
-    return False
+    fcl.collide(a, b, _REQUEST, result)
+    return bool(result.is_collision)
 
 
 class World:
@@ -42,11 +42,7 @@ class World:
         self.robot = robot
         self.fixtures = fixtures
         self.fixture_geometries = [fcl_mesh(f.mesh.vertices, f.mesh.faces) for f in fixtures]
-        self.fixture_of = {id(g): k for k, g in enumerate(self.fixture_geometries)}
         self.fixture_objects = [fcl.CollisionObject(g) for g in self.fixture_geometries]
-        self.fixture_manager = fcl.DynamicAABBTreeCollisionManager()
-        self.fixture_manager.registerObjects(self.fixture_objects)
-        self.fixture_manager.setup()
         self.object = obj
         if obj is not None:
             self.object_geometry = fcl_mesh(obj.mesh.vertices, obj.mesh.faces)
@@ -57,37 +53,55 @@ class World:
         self.robot.frames(q)
         self.robot.place_shapes()
 
+    def _shapes_at(self, obj) -> tuple[int, ...]:
+        return self.robot.at_translation.get(obj.getTranslation().tobytes(), ())
+
     def self_collisions(self) -> list[tuple[int, int]]:
-        """Pairs of robot shapes (indices, i < j) in contact that the pair list checks."""
-        hits: list = []
-        self.robot.manager.collide(hits, _collect)
-        pairs = {tuple(sorted((self.robot.shape_of[a], self.robot.shape_of[b]))) for a, b in hits}
-        return sorted(p for p in pairs if p in self.robot.self_pairs)
+        """Pairs of robot shapes (indices, i < j) in contact that the pair list checks.
+
+        The broad phase proposes pairs of fcl objects; each is known by its translation
+        (:meth:`CheckRobot.place_shapes`), so a pair off the list is skipped before the narrow phase.
+        """
+        robot, pairs = self.robot, set()
+
+        def callback(o1, o2, _):
+            for i in self._shapes_at(o1):
+                for j in self._shapes_at(o2):
+                    pair = (min(i, j), max(i, j))
+                    if pair in robot.self_pairs and pair not in pairs and collide(robot.objects[i], robot.objects[j]):
+                        pairs.add(pair)
+            return False
+
+        robot.manager.collide(None, callback)
+        return sorted(pairs)
+
+    def _robot_hits(self, other) -> set[int]:
+        """Robot shapes touching the fcl object ``other``, through the robot's broad phase."""
+        hits: set[int] = set()
+
+        def callback(o1, o2, _):
+            for i in self._shapes_at(o1) + self._shapes_at(o2):
+                if i not in hits and collide(self.robot.objects[i], other):
+                    hits.add(i)
+            return False
+
+        self.robot.manager.collide(other, None, callback)
+        return hits
 
     def robot_fixture_collisions(self) -> list[tuple[int, int]]:
         """(robot shape, fixture) index pairs in contact."""
-        hits: list = []
-        self.robot.manager.collide(self.fixture_manager, hits, _collect)
-        out = set()
-        for a, b in hits:
-            shape, fixture = (a, b) if a in self.robot.shape_of else (b, a)
-            out.add((self.robot.shape_of[shape], self.fixture_of[fixture]))
-        return sorted(out)
+        return sorted((i, k) for k, fx in enumerate(self.fixture_objects) for i in self._robot_hits(fx))
 
     def place_object(self, T_world_object: np.ndarray) -> None:
         self.object_fcl.setTransform(fcl_transform(T_world_object))
 
     def object_robot_collisions(self) -> set[int]:
         """Robot shapes in contact with the object (after :meth:`place_object`)."""
-        hits: list = []
-        self.robot.manager.collide(self.object_fcl, hits, _collect)
-        return {self.robot.shape_of[a if a in self.robot.shape_of else b] for a, b in hits}
+        return self._robot_hits(self.object_fcl)
 
     def object_fixture_collisions(self) -> set[int]:
         """Fixtures in contact with the object (after :meth:`place_object`)."""
-        hits: list = []
-        self.fixture_manager.collide(self.object_fcl, hits, _collect)
-        return {self.fixture_of[a if a in self.fixture_of else b] for a, b in hits}
+        return {k for k, fx in enumerate(self.fixture_objects) if collide(self.object_fcl, fx)}
 
     def object_fixture_distance(self, k: int) -> float:
         """The distance (m) from the placed object to fixture ``k``; 0 when they touch or overlap."""
