@@ -36,7 +36,7 @@ demo: install databases/$(DEMO_PART).h5 databases/tray_env.h5
 	| $(BIN)/dualarm plan-pickplace --object-db databases/$(DEMO_PART).h5 --scene scenes/demo.toml \
 		--start $(DEMO_START) --goal - --pretty > databases/demo_plan.json
 	@cat databases/demo_plan.json
-	$(BIN)/dualarm check databases/demo_plan.json
+	$(BIN)/dualarm check databases/demo_plan.json --scene scenes/demo.toml
 	$(BIN)/dualarm show databases/demo_plan.json --out databases/demo_plan.png --glb databases/demo_plan.glb
 	$(BIN)/dualarm show databases/$(DEMO_PART).h5 --grasps both --out databases/$(DEMO_PART)_clusters.png
 	$(BIN)/dualarm show --placements databases/demo_place.jsonl --object-db databases/$(DEMO_PART).h5 \

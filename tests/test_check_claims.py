@@ -21,7 +21,7 @@ from dualarm_cli.check.document import read_document
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.planning.plan import Holding, ObjectRef, Plan, RobotRef, Step
-from dualarm_cli.poses import pose_to_json
+from dualarm_cli.poses import pose_from_json
 from dualarm_cli.robot.collision import CollisionChecker, scene_obstacles
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
@@ -124,7 +124,6 @@ def _idle_arm_where(real, step_index, want, seed=0, tries=4000):
     idle = next(s for s in ("right", "left") if s not in holding)
     mesh = trimesh.load(plan["object"]["mesh"], force="mesh")
     checker = CollisionChecker(robot, scene_obstacles(load_scene(SCENE)), (mesh.vertices, mesh.faces))
-    from dualarm_cli.poses import pose_from_json
     T = pose_from_json(step["object_pose"])
     q0 = np.array([step["q"][n] for n in robot.joint_names()])
     arm = robot.arms[idle]
@@ -152,7 +151,6 @@ def test_a_link_in_the_object(real):
     k = next(i for i, s in enumerate(plan["steps"]) if s["name"] == "regrasp_place")
     step = plan["steps"][k]
     idle = next(s for s in ("right", "left") if s not in step["holding"])
-    from dualarm_cli.poses import pose_from_json
     T_world_tool = pose_from_json(step["object_pose"]) @ np.diag([1.0, -1.0, -1.0, 1.0])
     T_world_tool[2, 3] += 0.01
     r = solve_ik(robot.arms[idle].chain, T_world_tool[None])

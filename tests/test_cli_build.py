@@ -1,14 +1,17 @@
 """`dualarm build-db` and `dualarm inspect` end to end, including every bad input of the foundation issue."""
 
+import ctypes
 import json
 import os
+import subprocess
+import sys
 
 import h5py
 import numpy as np
 import pytest
 import trimesh
 
-from conftest import ROOT
+from conftest import ROOT, run_cli
 
 
 def assert_input_error(result, *words):
@@ -78,10 +81,32 @@ def test_empty_and_unreadable_meshes(dualarm, tmp_path):
     assert_input_error(dualarm("build-db", "--object", unknown, "--out", tmp_path / "o.h5"), "part.xyz123")
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root reads every file")
-def test_unreadable_permissions(dualarm, tmp_path, box_stl):
+def _without_permission_override():
+    """For a subprocess run as root: drop the capabilities that let root ignore file permissions
+    (CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH) from the bounding set, so that after exec root is held to a
+    file's mode bits like any user (CI machines often run as root)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    for cap in (1, 2):                                 # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH
+        if libc.prctl(24, cap, 0, 0, 0) != 0:          # PR_CAPBSET_DROP
+            raise OSError(ctypes.get_errno(), "prctl(PR_CAPBSET_DROP)")
+
+
+def run_held_to_permissions(*args):
+    """``dualarm ARGS`` as a user to whom permissions apply: as is, or as root without the override."""
+    if os.geteuid() != 0:
+        return run_cli(*args)
+    try:
+        return subprocess.run([sys.executable, "-m", "dualarm_cli", *map(str, args)], capture_output=True, text=True,
+                              cwd=ROOT, timeout=300, preexec_fn=_without_permission_override)
+    except subprocess.SubprocessError as exc:
+        pytest.skip(f"cannot drop root's permission override here ({exc})")
+
+
+def test_unreadable_permissions(tmp_path, box_stl):
     box_stl.chmod(0)
-    assert_input_error(dualarm("build-db", "--object", box_stl, "--out", tmp_path / "o.h5"), "cannot be read")
+    # click's own check of --object answers first ("is not readable"); either way one line naming the file
+    assert_input_error(run_held_to_permissions("build-db", "--object", box_stl, "--out", tmp_path / "o.h5"),
+                       "box.stl", "readable")
 
 
 def test_nan_vertices(dualarm, tmp_path):
@@ -115,10 +140,9 @@ def test_unwritable_output(dualarm, tmp_path, box_stl):
     assert_input_error(dualarm("build-db", "--object", box_stl, "--out", tmp_path / "no" / "such" / "o.h5"),
                        "does not exist")
     assert_input_error(dualarm("build-db", "--object", box_stl, "--out", tmp_path), "is a directory")
-    if os.geteuid() != 0:
-        locked = tmp_path / "locked"
-        locked.mkdir(mode=0o500)
-        assert_input_error(dualarm("build-db", "--object", box_stl, "--out", locked / "o.h5"), "cannot write")
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    assert_input_error(run_held_to_permissions("build-db", "--object", box_stl, "--out", locked / "o.h5"), "cannot write")
 
 
 def test_database_of_the_wrong_kind(dualarm, tmp_path, box_stl):

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..io.robotfile import SIDES
 from .cell import Cell, Tally, pose_error
+from .contact import equilibrium
 from .document import Grasp, StepDoc
 
 
@@ -147,8 +148,6 @@ def object_fixture_claim(cell: Cell, tally: Tally, T_world_object: np.ndarray, r
 def stability_claim(cell: Cell, tally: Tally, T_world_object: np.ndarray, where: str, **at) -> None:
     """``stable``: the object touches the fixtures (gap within the band, sunk no deeper than the allowance) and its
     touching set holds it in static equilibrium under gravity with the plan's friction."""
-    from .contact import equilibrium
-
     rest, contact, params = cell.rest(T_world_object), cell.contact, cell.params
     com = T_world_object[:3, :3] @ cell.com + T_world_object[:3, 3]
     if rest.gap > contact["band"]:
