@@ -122,7 +122,7 @@ class CheckParams:
     same_grasp: float = 1e-6           # a grasp kept between steps: T_object_tool equal within this (m, rad)
     same_pose: float = 1e-6            # object poses this close are one (a step at a rest; a fixture where the scene has it)
     com_tolerance: float = 1e-3        # the plan's centre of mass within this of the mesh's
-    density_range: tuple[float, float] = (1.0, 23000.0)   # kg/m^3 the plan's mass may imply (air .. osmium)
+    density_range: tuple[float, float] = (1.0, 23000.0)   # kg/m^3: a plan lighter fails "mass", a heavier one gets a note
     friction_edges: int = 16           # generators of each inscribed friction pyramid
     equilibrium_tolerance: float = 1e-6  # largest residual wrench (weights) of a resting object
     sweep_step: float = 0.01           # rad (or m for fingers): largest joint change between two swept configurations

@@ -166,6 +166,8 @@ def test_payload_mass_and_centre_of_mass(real, tmp_path):
     got = failed(edited(real, lambda p: p["robot"].update(description=str(weak))))
     assert got and {c for _, c in got} == {"payload"}
     assert failed(edited(real, lambda p: p["object"].update(mass=1e-7))) == {(None, "mass")}
+    heavy = check_plan(edited(real, lambda p: p["object"].update(mass=3.0)))     # 3 kg in 72 cm^3: only a note
+    assert {f.claim for f in heavy.failures} == {"payload"} and any("denser than any solid" in n for n in heavy.notes)
     assert failed(edited(real, lambda p: p["object"]["com"].__setitem__(0, p["object"]["com"][0] + 0.005))) == \
         {(None, "com")}
 

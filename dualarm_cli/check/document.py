@@ -165,6 +165,9 @@ def read_document(obj: Any, what: str = "plan") -> Document:
         for key in DEFAULT_CONTACT:
             if key in _kind(given, dict, f"{what}: contact_params"):
                 contact[key] = _number(given[key], f"{what}: contact_params.{key}")
+        if contact["friction"] < 0 or contact["sink_allowance"] < 0 or contact["band"] <= 0:
+            raise InputError(f"{what}: contact_params {contact}: friction and sink_allowance must not be negative, "
+                             "band must be positive")
     initial = obj.get("initial_q", (obj.get("motion") or {}).get("initial_q"))
     initial = _joint_values(initial, f"{what}: initial_q") if initial is not None else None
     if "steps" not in obj:

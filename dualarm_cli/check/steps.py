@@ -67,9 +67,13 @@ def _mass_claims(cell: Cell, tally: Tally) -> None:
                 f"mesh's {np.round(cell.com, 6).tolist()} (object frame)")
     density = doc.object_mass / cell.volume
     low, high = params.density_range
-    tally.claim(low <= density <= high, "mass",
-                f"the plan's {doc.object_mass:g} kg in the mesh's {cell.volume * 1e6:.3g} cm^3 is {density:.4g} kg/m^3, "
-                f"outside {low:g}..{high:g} kg/m^3 (lighter than air or denser than osmium)")
+    said = (f"the plan's {doc.object_mass:g} kg in the mesh's {cell.volume * 1e6:.3g} cm^3 is {density:.4g} kg/m^3 "
+            f"(at the default 2,700 kg/m^3 it would weigh {2700 * cell.volume:.3g} kg)")
+    # too light is the dangerous error (the payload claim would pass an object too heavy to lift); too heavy only
+    # makes the plan more careful than it needs to be (a user may give the mass of more than the meshed part)
+    tally.claim(density >= low, "mass", f"{said}: lighter than air ({low:g} kg/m^3)")
+    if density > high:
+        tally.notes.append(f"{said}: denser than any solid ({high:g} kg/m^3, osmium); the payload claim used it")
 
 
 def joint_limits_claim(tally: Tally, robot, q: np.ndarray, params, claim: str, at: dict) -> bool:
