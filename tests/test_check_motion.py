@@ -10,6 +10,7 @@ import pytest
 from check_motion_plan import MotionPlan, description_with_accelerations
 from dualarm_cli.check import check_plan
 from dualarm_cli.poses import pose_to_json
+from dualarm_cli.robot.ik import solve_ik
 
 
 @pytest.fixture(scope="module")
@@ -58,6 +59,35 @@ def test_a_plan_without_motion_or_acceleration_limits_says_so(made, tmp_path):
 def test_an_arm_through_the_head_is_a_self_collision(tmp_path):
     bad = MotionPlan(tmp_path, place_xy=(0.55, -0.15))      # the straight transfer swings the elbow into the head
     assert "motion.self_collision" in claims(bad.json)
+
+
+def test_a_hand_through_the_table(made):
+    """Before the pick, the left hand dips 2 cm into the table (left of the slot holder) and comes back."""
+    T_world_tool = np.eye(4)
+    T_world_tool[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T_world_tool[:3, 3] = [0.55, 0.35, -0.18 - 0.02]
+    r = solve_ik(made.robot.arms["left"].chain, T_world_tool[None])
+    assert r.ok[0]
+    home = made.segments[0][3]
+    dipped = home.copy()
+    dipped[made.robot.arms["left"].q_index] = r.q[0]
+    T_rest = made.segments[0][2]
+    edited = [("transit", {}, T_rest, home, dipped), ("transit", {}, T_rest, dipped, home)] + made.segments
+    plan = copy.deepcopy(made.json)
+    plan["motion"] = made.motion(edited)
+    report = check_plan(plan)
+    failure = next(f for f in report.failures if f.claim == "motion.robot_fixture_collision")
+    assert "table" in failure.detail and failure.segment in (0, 1)
+
+
+def test_a_joint_beyond_its_limit_along_the_motion(made):
+    plan = copy.deepcopy(made.json)
+    j = column(made, "right_w1")
+    high = float(made.robot.model.upperPositionLimit[made.robot.model.idx_qs[made.robot.model.getJointId("right_w1")]])
+    rows = segments(plan)[0]["q"]
+    for row in rows[len(rows) // 3: 2 * len(rows) // 3]:
+        row[j] = max(row[j], high + 0.02)
+    assert "motion.joint_limits" in claims(plan)
 
 
 def test_a_carried_object_dragged_through_a_fixture(tmp_path):
