@@ -110,6 +110,7 @@ class Cell:
             self.size = float(np.linalg.norm(self.object.mesh.extents))
         self.world = World(self.robot, bodies, self.object)
         self._rests: dict[bytes, Rest] = {}
+        self.rest_poses: list[np.ndarray] = []   # where the object rests: start, goal, put-downs (set by the step claims)
 
     def rest(self, T_world_object: np.ndarray) -> Rest:
         """The object's contact with the fixtures at ``T_world_object`` (cached per pose)."""

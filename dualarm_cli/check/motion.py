@@ -202,7 +202,7 @@ def _sweep(cell: Cell, tally: Tally, segments, rows) -> None:
     claims = ["motion.self_collision", "motion.robot_fixture_collision"]
     if doc.is_plan:
         claims += ["motion.object_robot_collision", "motion.object_fixture_collision", "motion.two_hands"]
-    rests = getattr(cell, "rest_poses", [])
+    rests = cell.rest_poses
 
     def fail(claim, i, t, detail):
         counts[claim] = counts.get(claim, 0) + 1
