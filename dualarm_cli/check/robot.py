@@ -69,7 +69,7 @@ class CheckRobot:
         self.names = [self.model.names[j] for j in range(1, self.model.njoints)]
         self.lower = self.model.lowerPositionLimit.copy()
         self.upper = self.model.upperPositionLimit.copy()
-        self.velocity = self.model.velocityLimit.copy()
+        self.velocity = np.where(self.model.velocityLimit > 0, self.model.velocityLimit, np.inf)  # 0: none given
         self.acceleration = self._acceleration_limits()
         self.home = pin.neutral(self.model)
         for name, value in spec.home.items():
