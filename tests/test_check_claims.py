@@ -40,8 +40,9 @@ def real(tmp_path_factory, small_params):
     assert dualarm("build-db", "--environment", ROOT / "objects" / "fixtures" / "tray.stl", "--out", tray).returncode == 0
     place = dualarm("plan-place", "--object-db", db, "--env-db", tray, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1")
+    # forced: the claims below need a put-down (regrasp_place) step
     r = dualarm("plan-pickplace", "--object-db", db, "--scene", SCENE, "--start", "0.7,-0.7,-0.1499,0,0,0,1",
-                "--goal", "-", input=place.stdout)
+                "--goal", "-", "--strategy", "place-regrasp", input=place.stdout)
     assert r.returncode == 0, r.stderr
     plan = json.loads(r.stdout)
     spec = load_robot_spec("baxter")
