@@ -2,6 +2,7 @@
 hands as the geometry and the payload require; every plan passes `dualarm check`."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +27,8 @@ GAP = 1e-4
 # 500 grasps a hand as the defaults, 96 handover poses (the default has 384) to keep the build short
 PARAMS = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
 CUBE = 0.025     # a 2.5 cm cube: each hand takes it, but two hands at once find no handover posture
+# ... with the contacts at the pad centres (pad_depths 1): along the pads both hands can hold it together
+CUBE_PARAMS = replace(PARAMS, grasp=replace(PARAMS.grasp, pad_depths=1))
 
 
 def on_table(x, y, half_height):
@@ -40,8 +43,9 @@ def dbs(tmp_path_factory):
     spec = load_robot_spec("baxter")
     cube = out / "cube.stl"
     trimesh.creation.box([CUBE] * 3).export(cube)
-    return {name: write_database(out / f"{name}.h5", build_object_database(load_mesh(mesh), spec, None, PARAMS))
-            for name, mesh in (("l_bracket", ROOT / "objects" / "l_bracket.stl"), ("cube", cube))}
+    return {name: write_database(out / f"{name}.h5", build_object_database(load_mesh(mesh), spec, None, params))
+            for name, mesh, params in (("l_bracket", ROOT / "objects" / "l_bracket.stl", PARAMS),
+                                       ("cube", cube, CUBE_PARAMS))}
 
 
 def checked(plan):

@@ -1,7 +1,8 @@
 """Grasps along the whole pad, what stopped the grasps, hostile meshes, and every shipped robot end to end.
 
 All through the CLI, as a user calls it. Start poses rest 0.2 mm above the table: until the
-resting-contact allowance lands, a start pose that touches its support exactly is refused.
+resting-contact allowance lands, a start pose that touches its support exactly is refused; goals
+0.1 mm above it (as plan-place leaves them: `dualarm check` wants a goal within its 0.2 mm band).
 """
 
 import json
@@ -15,7 +16,7 @@ import trimesh
 from conftest import ROOT
 
 TABLE_TOP = -0.18            # scenes/demo.toml
-GAP = 0.0002
+GAP, GOAL_GAP = 0.0002, 0.0001
 # Enough grasps for the table-side picks (a spread of 200 per hand), a tiny regrasp set.
 PARAMS = """
 [grasp]
@@ -94,11 +95,11 @@ def test_lying_cylinder_and_small_cube_are_picked_by_each_hand_above_the_table(d
     assert built.returncode == 0, built.stderr
     with h5py.File(db, "r") as f:
         depth = {side: f[f"/grasps/{side}/depth"][()] for side in ("right", "left")}
-    z = TABLE_TOP + half_height + GAP
+    z, z_goal = TABLE_TOP + half_height + GAP, TABLE_TOP + half_height + GOAL_GAP
     for side in ("right", "left"):
         assert len(np.unique(np.round(depth[side], 6))) >= 3, "contacts at several depths along the pad"
         r = dualarm("plan-pickplace", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
-                    "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z},0,0,0,1", "--strategy", side)
+                    "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z_goal},0,0,0,1", "--strategy", side)
         assert r.returncode == 0, r.stdout
         plan = json.loads(r.stdout)
         grasp = plan["steps"][0]["holding"][side]

@@ -203,12 +203,12 @@ class PostureSearch:
             index = [every if subsets is None else np.asarray(subsets[k], dtype=np.int64) for k in todo]
             T_object = [self._poses[wheres[k]] for k in todo]
             tool = np.concatenate([T @ grasps.T_object_tool[g] for T, g in zip(T_object, index)]).reshape(-1, 4, 4)
-            stage = wheres[todo[0]] if wheres[todo[0]] in ("start", "goal") else "table"
+            stages = [wheres[k] if wheres[k] in ("start", "goal") else "table" for k in todo]
             started = time.perf_counter()
             arm = self.robot.arms[side]
             result = self.ik.solve(side, tool, IKParams(restarts=self.params.ik_restarts), seed=self.seed,
                                    q_first=self.robot.q_home[arm.q_index])
-            self.clock(f"{stage}_ik", started)
+            self._clock_shares(stages, "ik", started, [len(g) for g in index])
             started = time.perf_counter()
             grasp_of = np.concatenate(index) if index else np.zeros(0, np.int64)
             pose_of = np.repeat(np.arange(len(todo)), [len(g) for g in index])
@@ -216,7 +216,7 @@ class PostureSearch:
             q = self.robot.configuration({side: result.q[ok]}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
             T_world = np.array(T_object).reshape(-1, 4, 4)[pose_of[ok]]
             free = ~self.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
-            self.clock(f"{stage}_collision", started)
+            self._clock_shares(stages, "collision", started, [len(g) for g in index])
             for n, k in enumerate(todo):
                 mine = pose_of[ok] == n
                 keep = ok[mine][free[mine]]
@@ -227,6 +227,13 @@ class PostureSearch:
             for k in todo:
                 self._survivors[(side, wheres[k])] = self._prefer_deeper(side, wheres[k])
         return [self._survivors[(side, where)] for where in wheres]
+
+    def _clock_shares(self, stages: list[str], what: str, started: float, sizes: list[int]) -> None:
+        """Share the seconds since ``started`` among ``timing[f"{stage}_{what}"]`` by the grasps tried at each."""
+        elapsed, total = time.perf_counter() - started, max(sum(sizes), 1)
+        for stage, size in zip(stages, sizes):
+            key = f"{stage}_{what}"
+            self.timing[key] = self.timing.get(key, 0.0) + elapsed * size / total
 
     def _prefer_deeper(self, side: str, where: str) -> Survivors:
         """The raw survivors at ``where`` less those a deeper grasp of the same family replaces (see
