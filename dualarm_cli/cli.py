@@ -275,14 +275,22 @@ def check_cmd(plan_file, pretty) -> None:
 @click.option("--top", default=4, show_default=True, type=int, help="Placements form: how many placements to draw, best first.")
 @click.option("--robot-geometry", type=click.Choice(["collision", "visual"]), default=None,
               help="Plan form: draw the robot's collision shapes (fast) or its visual meshes  [default: collision]")
+@click.option("--filmstrip", type=int, default=None, metavar="N",
+              help="Plan form: draw N frames of the plan's motion, evenly spaced in time (first and last row "
+                   "included), as panels of one --out PNG, each titled with its time and segment kind. "
+                   "Needs a plan with a `motion`. (A --glb of a plan with a motion is always animated.)")
 def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, object_db, env_db, env_pose, top,
-         robot_geometry) -> None:
+         robot_geometry, filmstrip) -> None:
     """Draw a database's clusters, placements or a plan's postures as a PNG (and a GLB).
+
+    A plan with a `motion` (or a `dualarm plan-motion` output) gets an animated GLB: every
+    robot link and the object move along the motion in any glTF viewer.
 
     \b
     dualarm show databases/bar.h5 --out clusters.png [--grasps right]
     dualarm show --placements placements.jsonl --object-db databases/bar.h5 --env-db databases/tray.h5 --out place.png
     dualarm show plan.json --out plan.png --glb plan.glb
+    dualarm show plan.json --filmstrip 8 --out film.png
     """
     from .params import RenderParams
 
@@ -294,7 +302,7 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
     form = "placements" if placements is not None else "database" if _is_hdf5(source) else "plan"
     only = {"--grasps": ("database", grasp_hands), "--object-db": ("placements", object_db),
             "--env-db": ("placements", env_db), "--env-pose": ("placements", env_pose),
-            "--robot-geometry": ("plan", robot_geometry)}
+            "--robot-geometry": ("plan", robot_geometry), "--filmstrip": ("plan", filmstrip)}
     for flag, (applies_to, value) in only.items():
         if value is not None and form != applies_to:
             raise InputError(f"show: {flag} applies to the {applies_to} form only (this is the {form} form); drop it")
@@ -308,6 +316,11 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
     for name, value in (("--top", top), ("--max-grasps", max_grasps)):
         if value < 1:
             raise InputError(f"{name} {value}: must be at least 1")
+    if filmstrip is not None:
+        if out is None:
+            raise InputError("show: --filmstrip draws into a PNG; give --out FILM.png")
+        if not 1 <= filmstrip <= params.max_filmstrip_frames:
+            raise InputError(f"--filmstrip {filmstrip}: must be between 1 and {params.max_filmstrip_frames} frames")
     import numpy as np
 
     from .io.files import check_writable
@@ -316,6 +329,7 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
 
     png = check_writable(out, "--out") if out is not None else None
     glb_path = check_writable(glb, "--glb") if glb is not None else None
+    glb_picture = None   # the GLB's picture where it is not the PNG's (a plan's animated motion)
     if form == "database":
         sides = {"both": ("right", "left"), None: ()}.get(grasp_hands, (grasp_hands,))
         picture = render.database_picture(source, sides, max_grasps, params)
@@ -323,8 +337,11 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
         T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
         picture = render.placements_picture(placements, object_db, env_db, T_world_env, top, params)
     else:
-        picture = render.plan_file_picture(source, robot_geometry or "collision")
-    written = render.write_picture(picture, png, glb_path, width, height, params)
+        plan = render.PlanFile(source, robot_geometry or "collision")
+        picture = plan.filmstrip(filmstrip) if filmstrip is not None else plan.still() if png is not None else None
+        glb_picture = plan.animated() if glb_path is not None else None
+        picture = picture or glb_picture
+    written = render.write_picture(picture, png, glb_path, width, height, params, glb_picture)
     click.echo(json.dumps({"status": "ok", **written, "seconds": round(time.perf_counter() - started, 3)}))
 
 

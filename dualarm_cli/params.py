@@ -145,6 +145,7 @@ class RenderParams:
     placement_focus: float = 2.5       # placements: the view spans this many times the placed objects' size
     min_size_px: int = 64              # smallest --width / --height
     max_size_px: int = 8192            # largest --width / --height
+    max_filmstrip_frames: int = 64     # largest --filmstrip N
 
 
 @dataclass(frozen=True)

@@ -119,9 +119,37 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
     top = _table(obj, what)
     if top.get("status") != "ok":
         raise InputError(f"{what}: status is {top.get('status')!r}, not 'ok'; a no_plan answer holds no plan to check")
+    robot_ref = robot_from_json(top, what)
+    part = _table(_get(top, "object", what), f"{what}: object")
+    com = _numbers(_get(part, "com", f"{what}: object"), 3, f"{what}: object.com")
+    object_ref = ObjectRef(mesh=_abs_path(_get(part, "mesh", f"{what}: object"), f"{what}: object.mesh"),
+                           scale=_positive(_get(part, "scale", f"{what}: object"), f"{what}: object.scale"),
+                           mass=_positive(_get(part, "mass", f"{what}: object"), f"{what}: object.mass"), com=com)
+    fixtures = fixtures_from_json(top, what)
+    steps = []
+    for i, st in enumerate(_list(_get(top, "steps", what), f"{what}: steps")):
+        where = f"{what}: steps[{i}]"
+        st = _table(st, where)
+        holding = holding_from_json(_get(st, "holding", where), where + ".holding")
+        q = {str(k): _finite(v, f"{where}.q.{k}") for k, v in _table(_get(st, "q", where), where + ".q").items()}
+        steps.append(Step(name=_string(_get(st, "name", where), where + ".name"),
+                          T_world_object=pose_from_json(_get(st, "object_pose", where), where + ".object_pose"),
+                          holding=holding, q=q))
+    if not steps:
+        raise InputError(f"{what}: steps is empty; a plan has at least a pick and a place")
+    timing = {str(k): _finite(v, f"{what}: timing_s.{k}") for k, v in _table(top.get("timing_s", {}), f"{what}: timing_s").items()}
+    return Plan(strategy=_string(_get(top, "strategy", what), f"{what}: strategy"), robot=robot_ref,
+                object=object_ref, fixtures=fixtures,
+                T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
+                T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
+                steps=tuple(steps), timing_s=timing)
+
+
+def robot_from_json(top: dict, what: str) -> RobotRef:
+    """The ``robot`` entry of a plan (or of a ``plan-motion`` output)."""
     robot = _table(_get(top, "robot", what), f"{what}: robot")
     frames = _table(_get(robot, "tool_frames", f"{what}: robot"), f"{what}: robot.tool_frames")
-    robot_ref = RobotRef(
+    return RobotRef(
         name=_string(_get(robot, "name", f"{what}: robot"), f"{what}: robot.name"),
         description=_abs_path(_get(robot, "description", f"{what}: robot"), f"{what}: robot.description"),
         urdf=_abs_path(_get(robot, "urdf", f"{what}: robot"), f"{what}: robot.urdf"),
@@ -130,11 +158,10 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                            for p in _list(_get(robot, "package_dirs", f"{what}: robot"), f"{what}: robot.package_dirs")),
         tool_frames={s: _string(_get(frames, s, f"{what}: robot.tool_frames"), f"{what}: robot.tool_frames.{s}")
                      for s in SIDES})
-    part = _table(_get(top, "object", what), f"{what}: object")
-    com = _numbers(_get(part, "com", f"{what}: object"), 3, f"{what}: object.com")
-    object_ref = ObjectRef(mesh=_abs_path(_get(part, "mesh", f"{what}: object"), f"{what}: object.mesh"),
-                           scale=_positive(_get(part, "scale", f"{what}: object"), f"{what}: object.scale"),
-                           mass=_positive(_get(part, "mass", f"{what}: object"), f"{what}: object.mass"), com=com)
+
+
+def fixtures_from_json(top: dict, what: str) -> tuple[Fixture, ...]:
+    """The ``scene.fixtures`` of a plan (or of a ``plan-motion`` output)."""
     scene = _table(_get(top, "scene", what), f"{what}: scene")
     fixtures = []
     for i, fx in enumerate(_list(_get(scene, "fixtures", f"{what}: scene"), f"{what}: scene.fixtures")):
@@ -144,30 +171,19 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                                 mesh=_abs_path(_get(fx, "mesh", where), where + ".mesh"),
                                 scale=_positive(_get(fx, "scale", where), where + ".scale"),
                                 T_world_fixture=pose_from_json(_get(fx, "pose", where), where + ".pose"), db=None))
-    steps = []
-    for i, st in enumerate(_list(_get(top, "steps", what), f"{what}: steps")):
-        where = f"{what}: steps[{i}]"
-        st = _table(st, where)
-        holding = {}
-        for side, h in _table(_get(st, "holding", where), where + ".holding").items():
-            if side not in SIDES:
-                raise InputError(f"{where}.holding: unknown arm {side!r}; the arms are {', '.join(SIDES)}")
-            h = _table(h, f"{where}.holding.{side}")
-            holding[side] = Holding(pose_from_json(_get(h, "T_object_tool", f"{where}.holding.{side}"),
-                                                   f"{where}.holding.{side}.T_object_tool"),
-                                    _finite(_get(h, "width", f"{where}.holding.{side}"), f"{where}.holding.{side}.width"))
-        q = {str(k): _finite(v, f"{where}.q.{k}") for k, v in _table(_get(st, "q", where), where + ".q").items()}
-        steps.append(Step(name=_string(_get(st, "name", where), where + ".name"),
-                          T_world_object=pose_from_json(_get(st, "object_pose", where), where + ".object_pose"),
-                          holding=holding, q=q))
-    if not steps:
-        raise InputError(f"{what}: steps is empty; a plan has at least a pick and a place")
-    timing = {str(k): _finite(v, f"{what}: timing_s.{k}") for k, v in _table(top.get("timing_s", {}), f"{what}: timing_s").items()}
-    return Plan(strategy=_string(_get(top, "strategy", what), f"{what}: strategy"), robot=robot_ref,
-                object=object_ref, fixtures=tuple(fixtures),
-                T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
-                T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
-                steps=tuple(steps), timing_s=timing)
+    return tuple(fixtures)
+
+
+def holding_from_json(value: Any, where: str) -> dict[str, Holding]:
+    """A ``holding`` table (arm -> ``T_object_tool`` and ``width``) of a step or a motion segment."""
+    holding = {}
+    for side, h in _table(value, where).items():
+        if side not in SIDES:
+            raise InputError(f"{where}: unknown arm {side!r}; the arms are {', '.join(SIDES)}")
+        h = _table(h, f"{where}.{side}")
+        holding[side] = Holding(pose_from_json(_get(h, "T_object_tool", f"{where}.{side}"), f"{where}.{side}.T_object_tool"),
+                                _finite(_get(h, "width", f"{where}.{side}"), f"{where}.{side}.width"))
+    return holding
 
 
 def _get(table: dict, key: str, where: str) -> Any:

@@ -81,9 +81,19 @@ class Panel(NamedTuple):
     markers: tuple[Marker, ...] = ()
 
 
+class Animation(NamedTuple):
+    """Parts moving in time: keyframe ``times`` (K,) s rising strictly and, for each moving part's
+    name, its world poses ``tracks[name]`` (K, 4, 4) at those times (in between: linear)."""
+
+    times: np.ndarray
+    tracks: dict[str, np.ndarray]
+
+
 class Picture(NamedTuple):
-    """Panels side by side under one ``title``, with one legend for all of them."""
+    """Panels side by side under one ``title``, with one legend for all of them; a GLB of a
+    picture with an ``animation`` (of its one panel's parts) plays it."""
 
     title: str
     panels: tuple[Panel, ...]
     legend: tuple[LegendEntry, ...]
+    animation: Animation | None = None

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -46,29 +46,47 @@ class RobotMeshes:
 
     def configuration(self, q_by_name: Mapping[str, float], what: str) -> np.ndarray:
         """The configuration vector (nq,) of joint values by name (rad or m); every moving joint must be named."""
+        return self.configurations(tuple(q_by_name), np.array([list(q_by_name.values())], dtype=float), what)[0]
+
+    def configurations(self, joint_names: Sequence[str], rows: np.ndarray, what: str) -> np.ndarray:
+        """Configuration vectors (K, nq) of ``rows`` (K, J) of values of ``joint_names`` (J,);
+        every moving joint must be named once."""
         moving = [j for j in range(1, self.model.njoints) if self.model.nqs[j] > 0]
-        unknown = sorted(set(q_by_name) - {self.model.names[j] for j in moving})
-        missing = [self.model.names[j] for j in moving if self.model.names[j] not in q_by_name]
+        unknown = sorted(set(joint_names) - {self.model.names[j] for j in moving})
+        missing = [self.model.names[j] for j in moving if self.model.names[j] not in joint_names]
         if unknown or missing:
             raise InputError(f"{what}: q must give every moving joint of the URDF by name; "
                              + (f"unknown: {', '.join(unknown)}; " if unknown else "")
                              + (f"missing: {', '.join(missing)}" if missing else ""))
-        q = pin.neutral(self.model)
+        column = {name: k for k, name in enumerate(joint_names)}
+        rows = np.asarray(rows, dtype=float)
+        q = np.tile(pin.neutral(self.model), (len(rows), 1))
         for j in moving:
-            value, start = float(q_by_name[self.model.names[j]]), self.model.idx_qs[j]
+            value, start = rows[:, column[self.model.names[j]]], self.model.idx_qs[j]
             if self.model.nqs[j] == 1:
-                q[start] = value
+                q[:, start] = value
             else:  # a continuous joint is (cos, sin)
-                q[start:start + 2] = np.cos(value), np.sin(value)
+                q[:, start], q[:, start + 1] = np.cos(value), np.sin(value)
         return q
+
+    def placements(self, q: np.ndarray) -> np.ndarray:
+        """The world poses (M, 4, 4) of the meshes (in the order of ``meshes``) at configuration ``q`` (nq,)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data)
+        return np.array([self.geometry_data.oMg[index].homogeneous for index, *_ in self.meshes]).reshape(-1, 4, 4)
+
+    def frame_pose(self, q: np.ndarray, frame: str, what: str) -> np.ndarray:
+        """The world pose (4, 4) of the URDF frame (link) ``frame`` at configuration ``q`` (nq,)."""
+        if not self.model.existFrame(frame):
+            raise InputError(f"{what}: the URDF has no frame {frame!r}")
+        frame_id = self.model.getFrameId(frame)
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous.copy()
 
     def parts(self, q: np.ndarray, prefix: str = "robot") -> tuple[Part, ...]:
         """The robot's meshes placed at configuration ``q`` (nq,), by pinocchio forward kinematics."""
-        pin.forwardKinematics(self.model, self.data, q)
-        pin.updateGeometryPlacements(self.model, self.data, self.geometry_model, self.geometry_data)
-        return tuple(Part(f"{prefix}/{name}", f"{prefix}/{name}", vertices, faces,
-                          self.geometry_data.oMg[index].homogeneous.copy(), rgb, "robot")
-                     for index, name, vertices, faces, rgb in self.meshes)
+        return tuple(Part(f"{prefix}/{name}", f"{prefix}/{name}", vertices, faces, T_world_part, rgb, "robot")
+                     for (_, name, vertices, faces, rgb), T_world_part in zip(self.meshes, self.placements(q)))
 
 
 def _triangles(geometry) -> tuple[np.ndarray, np.ndarray] | None:

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..db.hdf5 import Database
 from ..io.robotfile import SIDES
+from ..io.scene import Fixture
 from ..params import RenderParams
 from ..planning.plan import Plan
 from .placements import PlacementRecord
@@ -25,7 +26,7 @@ CONTACT_RGB: RGB = (0.0, 0.0, 0.0)
 EDGE_RGB: RGB = (0.15, 0.15, 0.15)
 _CLUSTER_VIEWS = (np.array([1.0, -0.8, 0.9]), np.array([-1.0, 0.8, -0.9]))
 _PLACEMENT_VIEW = np.array([0.9, -0.7, 1.0])
-_PLAN_VIEW = np.array([1.0, -0.35, 0.55])   # in front of the robot (it faces +x), a little to its right, above
+PLAN_VIEW = np.array([1.0, -0.35, 0.55])   # in front of the robot (it faces +x), a little to its right, above
 _GOLDEN = 0.6180339887
 
 
@@ -149,8 +150,7 @@ def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
     scaled, faces (F, 3)); ``name`` (the plan file's) heads the picture. Every panel has
     the same view, in front of the robot.
     """
-    fixtures = tuple(Part(f.name, f"fixture {f.name}", vertices, faces, f.T_world_fixture, FIXTURE_RGB, "fixture")
-                     for f, (vertices, faces) in zip(plan.fixtures, fixture_meshes))
+    fixtures = fixture_parts(plan.fixtures, fixture_meshes)
     step_parts = []
     for step, robot in zip(plan.steps, robot_parts):
         obj = Part("object", "object", object_mesh[0], object_mesh[1], step.T_world_object, OBJECT_RGB, "object")
@@ -160,12 +160,23 @@ def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
     for i, (step, parts) in enumerate(zip(plan.steps, step_parts)):
         holding = [side for side in SIDES if side in step.holding]
         panels.append(Panel(f"{i + 1}. {step.name}" + (f" ({' + '.join(holding)} holding)" if holding else ""),
-                            parts, _PLAN_VIEW, focus))
-    robot_rgb = max(robot_parts[0], key=lambda p: len(p.faces)).rgb if robot_parts and robot_parts[0] else FIXTURE_RGB
-    legend = (LegendEntry(f"robot ({plan.robot.name})", robot_rgb, "patch"),
-              LegendEntry("fixtures", FIXTURE_RGB, "patch"), LegendEntry("object", OBJECT_RGB, "patch"))
+                            parts, PLAN_VIEW, focus))
     strategy = f" ({plan.strategy})" if plan.strategy else ""
-    return Picture(f"{name}{strategy}: {len(plan.steps)} steps", tuple(panels), legend)
+    return Picture(f"{name}{strategy}: {len(plan.steps)} steps", tuple(panels),
+                   robot_legend(plan.robot.name, robot_parts[0] if robot_parts else ()))
+
+
+def fixture_parts(fixtures: Sequence[Fixture], meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[Part, ...]:
+    """The fixtures of a plan at their poses; ``meshes`` are their (vertices, faces), scaled."""
+    return tuple(Part(f.name, f"fixture {f.name}", vertices, faces, f.T_world_fixture, FIXTURE_RGB, "fixture")
+                 for f, (vertices, faces) in zip(fixtures, meshes))
+
+
+def robot_legend(robot_name: str, robot_parts: Sequence[Part], with_object: bool = True) -> tuple[LegendEntry, ...]:
+    """The legend of a plan's pictures: the robot (in the colour of its largest mesh), fixtures, object."""
+    robot_rgb = max(robot_parts, key=lambda p: len(p.faces)).rgb if robot_parts else FIXTURE_RGB
+    return ((LegendEntry(f"robot ({robot_name})", robot_rgb, "patch"), LegendEntry("fixtures", FIXTURE_RGB, "patch"))
+            + ((LegendEntry("object", OBJECT_RGB, "patch"),) if with_object else ()))
 
 
 def _direction_words(direction: np.ndarray) -> str:
