@@ -224,6 +224,22 @@ def test_a_plan_motion_output_animates_and_films_the_robot_alone(dualarm, tmp_pa
     tree, _ = parse_glb(tmp_path / "pm.glb")
     assert not any(n.get("name", "").endswith("/object") for n in tree["nodes"])
     assert len(tree["animations"][0]["channels"]) == 2 * sum("/robot/" in n.get("name", "") for n in tree["nodes"])
+    still = PlanFile(tmp_path / "pm.json").still()      # without --filmstrip: the start and each segment's end
+    assert [p.title for p in still.panels] == [f"{t:.2f} s: transit" for t in (0.0, 0.25, 0.5, 0.75, 1.0)]
+
+
+def test_a_pause_between_segments_keeps_both_rows_as_keyframes(tmp_path, plans):
+    still, _ = plans
+    paused = with_interpolated_motion(still, tmp_path / "paused.json", rows=ROWS, pause=0.5)
+    posed = PlanFile(paused).motion
+    times, owners, _ = posed.keyframes()
+    assert len(times) == 4 * ROWS and np.all(np.diff(times) > 0)
+    assert np.isclose(times[-1], 4 * (ROWS - 1) * 0.05 + 3 * 0.5)
+    assert list(np.bincount(owners)) == [ROWS] * 4
+    paused_parts, segment = posed.parts_at(float(times[ROWS - 1]) + 0.25)     # in the pause: the last row held
+    assert segment.kind == "transit"
+    for a, b in zip(paused_parts, posed.parts_at(float(times[ROWS - 1]))[0]):
+        assert np.allclose(a.T_world_part, b.T_world_part)
 
 
 def test_filmstrip_needs_a_motion_and_a_png(dualarm, tmp_path, plans):

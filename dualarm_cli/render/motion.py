@@ -88,6 +88,8 @@ class PosedMotion:
         """One panel at the motion's first row with an :class:`Animation` of every robot mesh and the
         object, keyframes at the motion's rows."""
         times, owners, rows = self.keyframes()
+        rising = np.concatenate([[True], np.diff(times.astype(np.float32)) > 0])   # glTF times are float32
+        times, owners, rows = times[rising], owners[rising], rows[rising]
         q = self.robot.configurations(self.motion.joint_names, rows, self.what)
         placements = np.array([self.robot.placements(qk) for qk in q])            # (K, M, 4, 4)
         tracks = {f"robot/{name}": placements[:, m] for m, (_, name, *_) in enumerate(self.robot.meshes)}
