@@ -10,7 +10,7 @@ tests/motion_plan.py: straight joint-space lines between the steps, MOTION_ROWS 
 segment every 0.05 s (a 20 s motion, 397 keyframes: about what TOPP-RA's rows of a
 whole plan come to).
 
-    .venv/bin/python bench/render.py
+    .venv/bin/python bench/render.py [--motion-only]
 """
 
 from __future__ import annotations
@@ -106,7 +106,7 @@ def main() -> None:
         demo = ROOT / "databases" / "demo_plan.json"
         if demo.is_file():
             plans.append((f"databases/demo_plan.json ({len(read_plan_file(demo).steps)} steps)", demo))
-        for label, plan in plans:
+        for label, plan in plans if "--motion-only" not in sys.argv else ():
             for geometry in ("collision", "visual"):
                 times = command_seconds(plan, tmp, geometry)
                 print(f"{label}, {geometry} geometry: `dualarm show` {statistics.median(times):.2f} s "
@@ -137,7 +137,7 @@ def main() -> None:
         render_png(film, tmp / "film.png", WIDTH, HEIGHT, RenderParams())
         marks[f"filmstrip PNG ({FILMSTRIP} panels rasterized)"] = time.perf_counter() - started
         print("breakdown, motion, collision: " + "; ".join(f"{k} {v:.2f} s" for k, v in marks.items()))
-        for geometry in ("collision", "visual"):
+        for geometry in ("collision", "visual") if "--motion-only" not in sys.argv else ():
             print(f"breakdown, {geometry}: " + "; ".join(
                 f"{k} {v:.2f} s" if isinstance(v, float) else f"{k} {v}"
                 for k, v in breakdown(plans[0][1], tmp, geometry).items()))
