@@ -9,10 +9,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_cli(*args, input=None, cwd=ROOT, preexec_fn=None):
-    """Run ``dualarm ARGS`` and return the CompletedProcess (text mode); ``preexec_fn`` runs in the child before it starts."""
+def run_cli(*args, input=None, cwd=ROOT):
+    """Run ``dualarm ARGS`` and return the CompletedProcess (text mode)."""
     return subprocess.run([sys.executable, "-m", "dualarm_cli", *map(str, args)], capture_output=True,
-                          text=True, input=input, cwd=cwd, timeout=300, preexec_fn=preexec_fn)
+                          text=True, input=input, cwd=cwd, timeout=300)
 
 
 @pytest.fixture
