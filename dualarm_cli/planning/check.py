@@ -243,11 +243,6 @@ def _stability_claim(tally: _Tally, plan: Plan, T: np.ndarray, vertices: np.ndar
 
 def read_plan_file(path: Path | str) -> Plan:
     """The plan in a JSON file (or ``-`` for stdin); :class:`InputError` if it is not a well-formed plan."""
-    return plan_from_json(*read_plan_json(path))
-
-
-def read_plan_json(path: Path | str) -> tuple[object, str]:
-    """The JSON value in a plan file (or ``-`` for stdin) and how to name it in errors."""
     if str(path) == "-":
         text, what = sys.stdin.read(), "plan on stdin"
     else:
@@ -258,7 +253,8 @@ def read_plan_json(path: Path | str) -> tuple[object, str]:
         except UnicodeDecodeError:
             raise InputError(f"{what}: not UTF-8 text; give the output of `dualarm plan-pickplace`") from None
     try:
-        return json.loads(text), what
+        obj = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"{what}: malformed JSON ({exc.msg} at line {exc.lineno}); give the output of "
                          "`dualarm plan-pickplace`") from None
+    return plan_from_json(obj, what)

@@ -13,7 +13,7 @@ from ..params import MeshParams, RenderParams
 from .draw import render_png
 from .glb import write_glb
 from ..errors import InputError
-from ..planning.check import read_plan_json
+from ..io.jsonfile import read_json_file
 from ..planning.motion_json import motion_from_json
 from ..planning.plan import fixtures_from_json, plan_from_json, robot_from_json
 from .motion import PosedMotion
@@ -45,7 +45,8 @@ class PlanFile:
     "collision" or "visual") and its meshes, ready to be drawn in any of its forms."""
 
     def __init__(self, path: Path, geometry: str = "collision"):
-        obj, what = read_plan_json(path)
+        obj = read_json_file(path, "plan file", "give the output of `dualarm plan-pickplace` or `dualarm plan-motion`")
+        what = "plan" if str(path) == "-" else f"plan file {Path(path).resolve()}"
         self.name = Path(path).name
         motion_only = isinstance(obj, dict) and obj.get("status") == "ok" and "steps" not in obj and "motion" in obj
         self.plan = None if motion_only else plan_from_json(obj, what)
