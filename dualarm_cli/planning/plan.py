@@ -139,7 +139,7 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
         raise InputError(f"{what}: steps is empty; a plan has at least a pick and a place")
     timing = {str(k): _finite(v, f"{what}: timing_s.{k}") for k, v in _table(top.get("timing_s", {}), f"{what}: timing_s").items()}
     return Plan(strategy=_string(_get(top, "strategy", what), f"{what}: strategy"), robot=robot_ref,
-                object=object_ref, fixtures=fixtures,
+                object=object_ref, fixtures=tuple(fixtures),
                 T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
                 T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
                 steps=tuple(steps), timing_s=timing)
