@@ -189,10 +189,15 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
 @click.option("--object-db", required=True, type=_PATH, metavar="DB.h5", help="Object database (from build-db --object).")
 @click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
               help="Scene file: the robot and the fixtures.")
-@click.option("--start", required=True, metavar="POSE",
+@click.option("--start", default=None, metavar="POSE",
               help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
-@click.option("--goal", required=True, metavar="POSE|-",
-              help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
+@click.option("--goal", "goal_args", multiple=True, metavar="POSE|-",
+              help="Where to place it: a pose, or - to read every JSON line of stdin (each line's \"pose\", as "
+                   "plan-place prints them). Repeat for more candidates: they are tried in order, the first "
+                   "feasible one is planned to and the plan gives its index as \"goal_index\".")
+@click.option("--queries", "queries_file", default=None, type=_PATH, metavar="FILE|-",
+              help="Answer many queries with one set-up: JSON Lines {\"id\", \"start\", \"goal\" (pose or list), "
+                   "\"strategy\", \"mass\"}, one answer a line in input order (instead of --start/--goal).")
 @click.option("--strategy", default="auto", show_default=True,
               type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
               help="Which hands do the job; auto searches the manipulation graph for the cheapest plan "
@@ -202,38 +207,64 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
                    "payload_kg per arm only two-handed plans count.")
 @click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts and table placements.")
-@click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
-def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, workers, seed, pretty) -> None:
+@click.option("--pretty", is_flag=True, help="Indent the JSON plan (not with --queries: one answer a line).")
+def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, strategy, mass, workers, seed,
+                       pretty) -> None:
     """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
     dualarm plan-place --object-db databases/l_bracket.h5 --env-db databases/tray_env.h5 \\
-        --env-pose 0.65,0.65,-0.18,0,0,0,1 --point 0,0,0.01 --top 1 \\
+        --env-pose 0.65,0.65,-0.18,0,0,0,1 --point 0,0,0.01 --top 3 \\
     | dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml \\
         --start 0.7,-0.7,-0.1499,0,0,0,1 --goal -
+    dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml --queries queries.jsonl
     """
-    from .planning.pickplace import plan_pickplace
-    from .poses import parse_pose, pose_from_json
+    from .planning.goals import goal_from_json, goals_from_lines
+    from .planning.pickplace import check_query, plan_pickplace
+    from .poses import parse_pose
 
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    if queries_file is not None:
+        if start is not None or goal_args or pretty:
+            raise InputError("plan-pickplace: --queries takes start and goal from its lines; drop --start, --goal "
+                             "and --pretty")
+        sys.exit(_answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed))
+    if start is None or not goal_args:
+        raise InputError("plan-pickplace: give --start POSE and --goal POSE|- (or --queries FILE|-)")
+    if sum(g.strip() == "-" for g in goal_args) > 1:
+        raise InputError("--goal - may be given once (stdin is read once); repeat --goal with poses for more")
+    check_query(strategy, mass)
     T_start = parse_pose(start, "--start")
-    if goal.strip() == "-":
-        line = sys.stdin.readline()
-        try:
-            first = json.loads(line)
-        except json.JSONDecodeError:
-            raise InputError(f"--goal -: the first line of stdin is not JSON ({line.strip()[:60]!r}); "
-                             "pipe in the output of `dualarm plan-place`") from None
-        if isinstance(first, dict) and first.get("status") == "no_plan":
-            raise NoSolution(f"no goal: plan-place found no placement ({first.get('reason', 'no reason given')})")
-        if not isinstance(first, dict) or "pose" not in first:
-            raise InputError('--goal -: the first line of stdin has no "pose"; pipe in the output of `dualarm plan-place`')
-        T_goal = pose_from_json(first["pose"], "--goal (stdin)")
-    else:
-        T_goal = parse_pose(goal, "--goal")
-    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass)
+    goals = []
+    for text in goal_args:
+        goals += goals_from_lines(sys.stdin) if text.strip() == "-" else [goal_from_json(text, "--goal")]
+    plan = plan_pickplace(object_db, scene_file, T_start, goals, strategy, workers, seed, mass=mass)
     click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
+
+
+def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed) -> int:
+    """Run a --queries batch, one answer a line as it is found; the exit code: 2 a bad line, 1 a query without a plan."""
+    from .planning.batch import answer_queries
+    from .planning.pickplace import PickPlaceSession, check_query
+
+    check_query(strategy, mass)
+    if str(queries_file) == "-":
+        lines = sys.stdin
+    else:
+        try:
+            lines = open(queries_file, encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"--queries {queries_file}: cannot be read ({exc.strerror or exc})") from None
+    statuses = set()
+    with lines, PickPlaceSession(object_db, scene_file, workers) as session:
+        try:
+            for answer in answer_queries(session, lines, strategy, mass, seed):
+                statuses.add(answer["status"])
+                click.echo(json.dumps(answer))
+        except UnicodeDecodeError:
+            raise InputError(f"--queries {queries_file}: not UTF-8 text; give JSON Lines") from None
+    return 2 if "error" in statuses else 1 if "no_plan" in statuses else 0
 
 
 @cli.command("check")

@@ -75,7 +75,8 @@ class ObjectRef:
 class Plan:
     """A pick-and-place plan; ``steps`` in order, the first at ``T_world_start``, the last at ``T_world_goal``.
 
-    ``timing_s`` maps stage names to seconds (``total`` among them).
+    ``timing_s`` maps stage names to seconds (``total`` among them). ``goal_index``: which of
+    the query's goal candidates (in the order given) the plan places the object at.
     """
 
     strategy: str
@@ -86,6 +87,7 @@ class Plan:
     T_world_goal: np.ndarray
     steps: tuple[Step, ...]
     timing_s: Mapping[str, float]
+    goal_index: int = 0
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -102,6 +104,7 @@ class Plan:
                                     "pose": pose_to_json(f.T_world_fixture)} for f in self.fixtures]},
             "start": pose_to_json(self.T_world_start),
             "goal": pose_to_json(self.T_world_goal),
+            "goal_index": int(self.goal_index),
             "steps": [_step_json(step) for step in self.steps],
             "timing_s": {k: round(float(v), 6) for k, v in self.timing_s.items()},
         }
@@ -163,11 +166,14 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
     if not steps:
         raise InputError(f"{what}: steps is empty; a plan has at least a pick and a place")
     timing = {str(k): _finite(v, f"{what}: timing_s.{k}") for k, v in _table(top.get("timing_s", {}), f"{what}: timing_s").items()}
+    goal_index = top.get("goal_index", 0)
+    if isinstance(goal_index, bool) or not isinstance(goal_index, int) or goal_index < 0:
+        raise InputError(f"{what}: goal_index must be a whole number >= 0, got {goal_index!r}")
     return Plan(strategy=_string(_get(top, "strategy", what), f"{what}: strategy"), robot=robot_ref,
                 object=object_ref, fixtures=tuple(fixtures),
                 T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
                 T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
-                steps=tuple(steps), timing_s=timing)
+                steps=tuple(steps), timing_s=timing, goal_index=goal_index)
 
 
 def _get(table: dict, key: str, where: str) -> Any:
