@@ -117,6 +117,17 @@ def build_environment_database(mesh: MeshData, params: BuildParams = BuildParams
                     mesh=MeshRecord(mesh.vertices, mesh.faces, mass=0.0, com=mesh.com), clusters=clusters)
 
 
+def object_attrs(mesh: MeshData, robot: RobotSpec, mass_given: bool, params: BuildParams) -> dict:
+    """The root attributes an object database of ``mesh`` for ``robot`` records: its sources and every parameter."""
+    attrs = _source_attrs(mesh, "object", params)
+    attrs.update({"robot_name": robot.name, "robot_path": str(robot.path), "robot_sha256": robot.sha256,
+                  "mass_given": mass_given})
+    attrs.update(as_attrs(params.grasp, "grasp"))
+    attrs.update(as_attrs(params.regrasp, "regrasp"))
+    attrs.update(as_attrs(params.ik, "ik"))
+    return attrs
+
+
 def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None = None,
                           params: BuildParams = BuildParams(), progress: Progress | None = None) -> Database:
     """An object database for ``robot``: mesh, mass, centre of mass, planar clusters, grasps, DP.
@@ -132,12 +143,7 @@ def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None =
     elif not np.isfinite(mass) or mass <= 0:
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster)
-    attrs = _source_attrs(mesh, "object", params)
-    attrs.update({"robot_name": robot.name, "robot_path": str(robot.path), "robot_sha256": robot.sha256,
-                  "mass_given": mass_given})
-    attrs.update(as_attrs(params.grasp, "grasp"))
-    attrs.update(as_attrs(params.regrasp, "regrasp"))
-    attrs.update(as_attrs(params.ik, "ik"))
+    attrs = object_attrs(mesh, robot, mass_given, params)
     hands = {side: load_hand(robot, side) for side in SIDES}
     grasps = {}
     for k, side in enumerate(SIDES):

@@ -140,7 +140,7 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
     except OSError as exc:
         raise InputError(f"{what} {path}: unreadable HDF5 file ({exc}); rebuild it with `dualarm build-db`") from None
     with f:
-        attrs = {k: _plain(v) for k, v in f.attrs.items()}
+        attrs = plain_attrs(f.attrs)
         found_kind = attrs.get("kind")
         if "schema_version" not in attrs or found_kind not in schema.KINDS:
             raise InputError(f"{what} {path}: not a dualarm database; build one with `dualarm build-db`")
@@ -182,6 +182,11 @@ def _check_current(path: Path, attrs: dict, robot: RobotSpec | None, what: str) 
                          f"rebuild it with `dualarm build-db --robot {robot.name}`")
 
 
+def plain_attrs(attrs) -> dict[str, Any]:
+    """HDF5 attributes (or a dict of attribute values) as plain Python values, to compare with what a build records."""
+    return {k: _plain(v) for k, v in attrs.items()}
+
+
 def _plain(value: Any) -> Any:
     """HDF5 attribute values as plain Python values (str, int, float, list)."""
     if isinstance(value, bytes):
@@ -190,4 +195,6 @@ def _plain(value: Any) -> Any:
         return value.tolist()
     if isinstance(value, np.generic):
         return value.item()
+    if isinstance(value, tuple):
+        return list(value)
     return value

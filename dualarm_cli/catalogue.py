@@ -1,0 +1,187 @@
+"""Object databases for a catalogue of parts, one per mesh, built on Dask distributed (CONTRACT.md, "Catalogue builds").
+
+:func:`build_object_file` is what ``build-db --object`` does (load, build, write
+atomically), so a catalogue's database is byte-identical to the single build's. The unit of
+work is one mesh's database, independent of every other: :func:`build_catalogue` submits one
+task a mesh to a Dask cluster (a ``LocalCluster`` on 127.0.0.1 with one single-threaded
+worker process per core, no dashboard; or an existing scheduler by address), skips the
+databases whose mesh, robot description and parameters are unchanged (:func:`is_current`,
+by their recorded hashes and parameters), and reports a failing mesh without stopping the
+others. Workers of a real cluster must see the same paths (a shared filesystem).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable, Iterator
+
+from .errors import DualarmError, InputError
+
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".off", ".glb", ".gltf", ".dae")
+
+
+def catalogue_meshes(source: Path | str) -> list[Path]:
+    """The meshes of a catalogue: the mesh files of a folder (by name), or a list file of paths, one a line
+    (relative to the list; blank lines and ``#`` comments skipped). Absolute paths, in order."""
+    source = Path(source)
+    if source.is_dir():
+        meshes = sorted(p for p in source.iterdir() if p.is_file() and p.suffix.lower() in MESH_SUFFIXES)
+        if not meshes:
+            raise InputError(f"--catalogue {source}: no mesh files ({', '.join(MESH_SUFFIXES)}) in this folder")
+    elif source.is_file():
+        try:
+            lines = source.read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise InputError(f"--catalogue {source}: cannot be read as a list of mesh paths ({exc})") from None
+        meshes = [source.parent / line.strip() for line in lines if line.strip() and not line.strip().startswith("#")]
+        if not meshes:
+            raise InputError(f"--catalogue {source}: lists no mesh; give one mesh path a line")
+    else:
+        raise InputError(f"--catalogue {source}: no such folder or list file; check the path")
+    meshes = [m.resolve() for m in meshes]
+    stems: dict[str, Path] = {}
+    for mesh in meshes:
+        if mesh.stem in stems:
+            raise InputError(f"--catalogue {source}: {stems[mesh.stem]} and {mesh} would both be written to "
+                             f"{mesh.stem}.h5; rename one")
+        stems[mesh.stem] = mesh
+    return meshes
+
+
+def database_path(out_dir: Path, mesh: Path) -> Path:
+    """Where the catalogue writes the database of ``mesh``: ``out_dir/<mesh stem>.h5``."""
+    return Path(out_dir) / f"{Path(mesh).stem}.h5"
+
+
+def build_object_file(mesh_path: Path | str, out: Path | str, robot: str, scale: float = 1.0,
+                      mass: float | None = None, params=None, progress=None) -> tuple[dict, list[str]]:
+    """Build the object database of one mesh for ``robot`` (name or path) and write it to ``out`` atomically.
+
+    Returns the summary the command prints (counts, seconds) and the notes for the user.
+    ``params`` are :class:`~dualarm_cli.builder.BuildParams` (default: the defaults).
+    """
+    from .builder import BuildParams, build_object_database, grasp_notes
+    from .db.hdf5 import write_database
+    from .db.summary import grasp_counts
+    from .io.meshes import load_mesh
+    from .io.robotfile import load_robot_spec
+
+    started = time.perf_counter()
+    params = BuildParams() if params is None else params
+    spec = load_robot_spec(robot)
+    mesh = load_mesh(Path(mesh_path), scale, "--object", params=params.mesh)
+    db = build_object_database(mesh, spec, mass, params, progress)
+    path = write_database(out, db)
+    summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
+               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()), **grasp_counts(db),
+               "seconds": round(time.perf_counter() - started, 3)}
+    return summary, [*mesh.notes, *grasp_notes(db, spec)]
+
+
+def is_current(db_path: Path, mesh_path: Path, robot: str, scale: float, mass: float | None, params) -> bool:
+    """Whether ``db_path`` holds the database :func:`build_object_file` would write: the same schema, mesh file
+    (SHA-256, path, scale), robot description (SHA-256), mass and every build parameter. False if it is missing,
+    unreadable, or the mesh does not load (the build then reports why)."""
+    import h5py
+
+    from .builder import object_attrs
+    from .db import schema
+    from .db.hdf5 import plain_attrs
+    from .io.meshes import load_mesh
+    from .io.robotfile import load_robot_spec
+
+    if not Path(db_path).is_file():
+        return False
+    try:
+        mesh = load_mesh(Path(mesh_path), scale, "--object", params=params.mesh)
+        expected = plain_attrs(object_attrs(mesh, load_robot_spec(robot), mass is not None, params))
+        with h5py.File(db_path, "r") as f:
+            stored = plain_attrs(f.attrs)
+            stored_mass = float(f["/mesh"].attrs["mass"])
+    except (DualarmError, OSError, KeyError, ValueError):
+        return False
+    return (stored.get("schema_version") == schema.SCHEMA_VERSION and "mesh_data_sha256" in stored
+            and all(stored.get(k) == v for k, v in expected.items())
+            and (mass is None or stored_mass == float(mass)))
+
+
+def _build_task(mesh: str, out: str, robot: str, scale: float, mass: float | None, params) -> dict:
+    """One Dask task: the answer of one mesh, its IK in the worker's own process (no pool inside a worker).
+
+    A bad input is an answer (``status`` ``error``), not a failed task; a bug fails the task.
+    """
+    try:
+        summary, notes = build_object_file(mesh, out, robot, scale, mass, replace(params, workers=1))
+    except DualarmError as exc:
+        return {"mesh": mesh, "status": "error", "error": str(exc)}
+    return {"mesh": mesh, **summary, "notes": notes}
+
+
+def connect(scheduler: str | None, workers: int):
+    """A Dask ``Client``: of the scheduler at ``scheduler`` (InputError naming it if unreachable), or of a new
+    ``LocalCluster`` on 127.0.0.1 with ``workers`` single-threaded processes (0: one per core), no dashboard."""
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="5s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot be reached ({exc}); start one with `dask scheduler` "
+                             "(and workers with `dask worker ADDRESS`) or drop --scheduler for a local cluster") from None
+    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                           host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+    return Client(cluster, set_as_default=False)
+
+
+def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float = 1.0, mass: float | None = None,
+                    params=None, scheduler: str | None = None, workers: int = 0,
+                    progress: Callable[[str, int, int], None] | None = None) -> Iterator[dict]:
+    """One answer a mesh, in the catalogue's order: ``{"mesh", "status": "ok" | "kept" | "error", ...}``.
+
+    ``ok`` carries the build's summary and ``notes``, ``kept`` the database left as it was
+    (unchanged inputs), ``error`` the mesh's error; the other meshes are built regardless.
+    ``progress(stage, done, total)`` is told of every finished mesh.
+    """
+    from .builder import BuildParams
+
+    params = BuildParams() if params is None else params
+    todo, answers = [], {}
+    for mesh in meshes:
+        out = database_path(out_dir, mesh)
+        if is_current(out, mesh, robot, scale, mass, params):
+            answers[mesh] = {"mesh": str(mesh), "status": "kept", "out": str(out.resolve())}
+        else:
+            todo.append((mesh, out))
+    if todo:
+        client = connect(scheduler, workers)
+        try:
+            with client.as_current():
+                answers.update(_run(client, todo, robot, scale, mass, params, progress))
+        finally:
+            cluster = client.cluster
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    for mesh in meshes:
+        yield answers[mesh]
+
+
+def _run(client, todo: list[tuple[Path, Path]], robot, scale, mass, params, progress) -> dict:
+    """Submit one task a mesh and collect the answers as they finish."""
+    from dask.distributed import as_completed
+
+    futures = {client.submit(_build_task, str(mesh), str(out), robot, scale, mass, params, pure=False): mesh
+               for mesh, out in todo}
+    answers = {}
+    for done, future in enumerate(as_completed(futures), 1):
+        mesh = futures[future]
+        error = future.exception()
+        answers[mesh] = future.result() if error is None else \
+            {"mesh": str(mesh), "status": "error", "error": f"internal error ({type(error).__name__}: {error})"}
+        if progress:
+            progress("catalogue", done, len(todo))
+    return answers
