@@ -13,7 +13,17 @@ import numpy as np
 
 from ..errors import InputError
 
-ROBOTS_DIR = Path(__file__).resolve().parents[2] / "robots"
+
+
+def _robots_dir() -> Path:
+    """``robots/``: shipped inside the package by an install (package data, see setup.py), beside the package in a
+    source checkout or an editable install."""
+    package = Path(__file__).resolve().parents[1]
+    installed = package / "robots"
+    return installed if installed.is_dir() else package.parent / "robots"
+
+
+ROBOTS_DIR = _robots_dir()
 SIDES = ("right", "left")
 
 
