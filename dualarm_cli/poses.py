@@ -12,7 +12,6 @@ import json
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .errors import InputError
 
@@ -21,6 +20,8 @@ _QUAT_NORM_TOL = 1e-3
 
 def from_xyz_quat(xyz: Any, quat_xyzw: Any) -> np.ndarray:
     """The ``(4, 4)`` homogeneous matrix of a translation and a unit quaternion (x, y, z, w)."""
+    from scipy.spatial.transform import Rotation  # imported when a pose is read (start-up of the other commands)
+
     T = np.eye(4)
     T[:3, :3] = Rotation.from_quat(np.asarray(quat_xyzw, dtype=float)).as_matrix()
     T[:3, 3] = np.asarray(xyz, dtype=float)
@@ -29,6 +30,8 @@ def from_xyz_quat(xyz: Any, quat_xyzw: Any) -> np.ndarray:
 
 def to_xyz_quat(T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Translation ``(3,)`` and unit quaternion ``(4,)`` (x, y, z, w, w >= 0) of a ``(4, 4)`` pose."""
+    from scipy.spatial.transform import Rotation
+
     quat = Rotation.from_matrix(T[:3, :3]).as_quat()
     if quat[3] < 0:
         quat = -quat

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from ..params import ClusterParams
 
@@ -101,6 +100,8 @@ def _hull_gap(vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarra
     The hull's reach along ``n`` is the vertices' largest ``n . v``; qhull thins the
     vertices first only when clusters times vertices exceeds ``hull_above``.
     """
+    from scipy.spatial import ConvexHull, QhullError  # imported here: a command that does not build pays nothing for it (start-up)
+
     points = vertices
     n_clusters = len(cluster_normal)
     if n_clusters * len(vertices) > hull_above:

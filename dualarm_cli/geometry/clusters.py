@@ -9,7 +9,6 @@ from __future__ import annotations
 from typing import Literal, NamedTuple
 
 import numpy as np
-import trimesh
 
 from ..errors import InputError
 from ..params import ClusterParams
@@ -76,6 +75,8 @@ def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
     if np.all(area < params.degenerate_area):
         raise InputError(f"mesh: all {len(faces)} faces have an area below "
                          f"{params.degenerate_area:g} m^2; repair the mesh or check its units")
+    import trimesh  # imported here: a command that does not build pays nothing for it (start-up)
+
     adjacency, adjacency_edges = trimesh.graph.face_adjacency(faces=faces, return_edges=True)
     adjacency = np.asarray(adjacency, dtype=np.int64).reshape(-1, 2)
     adjacency_edges = np.asarray(adjacency_edges, dtype=np.int64).reshape(-1, 2)

@@ -17,7 +17,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .triangles import resting_contacts
 
@@ -154,6 +153,8 @@ def static_equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray,
     on the total normal force (``force_cap`` times the weight; it bounds the internal
     squeezing forces that walls facing each other allow).
     """
+    from scipy.optimize import linprog  # imported here: reading a database pays nothing for it (start-up)
+
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     count = len(points)
     if count == 0:

@@ -5,15 +5,16 @@ All poses and points are in the object frame, metres. See docs/grasping.md.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import trimesh
 
 from ..geometry.clusters import Clusters
 from ..geometry.support import plane_basis
 from ..params import GraspParams
-from .hand import HandCollider, HandModel
+
+if TYPE_CHECKING:
+    from .hand import HandCollider, HandModel
 
 PLANAR, ANTIPODAL = 0, 1
 _RAY_EPS = 1e-7   # m: rays start this far inside the surface
@@ -77,6 +78,8 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     touch the mesh. When more survive than ``params.max_grasps``, a subset spread over
     the object and the approach directions is kept (see :func:`_spread`). ``com`` ``(3,)`` m.
     """
+    from .hand import HandCollider  # imported here: a command that does not build pays nothing for it (start-up)
+
     rng = np.random.default_rng(seed)
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
     planar = _planar_contacts(vertices, faces, clusters, usable, params)
@@ -226,6 +229,8 @@ def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, face_ids: np.nd
     none = _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), ANTIPODAL)
     if len(face_ids) == 0 or params.antipodal_samples == 0:
         return none
+    import trimesh
+
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     normals, area = mesh.face_normals, mesh.area_faces[face_ids]
     picked = face_ids[rng.choice(len(face_ids), size=params.antipodal_samples, p=area / area.sum())]

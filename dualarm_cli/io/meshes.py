@@ -6,11 +6,15 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import trimesh
 
 from ..errors import InputError
 from ..params import MeshParams
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,8 @@ class MeshData:
 
     def trimesh(self) -> trimesh.Trimesh:
         """A trimesh view of this mesh (no processing)."""
+        import trimesh
+
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
@@ -72,6 +78,8 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
     ``[params.min_extent, max_extent]`` (units probably wrong: the message suggests
     ``--scale``). ``max_extent`` defaults to ``params.max_object_extent``.
     """
+    import trimesh  # imported here: reading a database or a plan pays nothing for it (start-up)
+
     path = check_readable_file(Path(path), what)
     if not np.isfinite(scale) or scale <= 0:
         raise InputError(f"--scale {scale}: must be a positive finite number")
