@@ -45,10 +45,9 @@ class PickPlaceSession:
         self.scene = load_scene(scene_file)
         self.spec = load_robot_spec(self.scene.robot)
         self.db = read_database(object_db, "object", robot=self.spec)
-        # the pool first: its workers load the robot while this process loads the rest
-        self.ik = ParallelIK(self.spec, int(workers) or None)
+        self.robot = load_robot(self.spec)  # once: the IK pool's workers inherit its arm chains
+        self.ik = ParallelIK(self.spec, int(workers) or None, self.robot)
         try:
-            self.robot = load_robot(self.spec)
             self.search = PostureSearch(self.robot, scene_obstacles(self.scene), self.db, self.ik, params)
         except BaseException:
             self.ik.close()

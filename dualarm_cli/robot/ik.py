@@ -60,7 +60,9 @@ def solve_ik(chain: Chain, T_world_tool: np.ndarray, params: IKParams = IKParams
     lo, hi = _finite_limits(chain)
     if q_first is None:
         q_first = np.tile(0.5 * (lo + hi), (N, 1))
-    q_first = np.ascontiguousarray(np.broadcast_to(np.asarray(q_first, dtype=float), (N, chain.n)))
+    # a writable C-contiguous copy always: a read-only view (broadcast_to) would be another numba
+    # specialisation, compiled or loaded from the cache once more (0.3-0.5 s of start-up)
+    q_first = np.array(np.broadcast_to(np.asarray(q_first, dtype=float), (N, chain.n)), order="C")
     far = out_of_reach(chain, T_world_tool)
     q, ok, pos_err, rot_err, used = solve_batch(
         chain.R0, chain.p0, chain.axis, chain.B, chain.C, chain.R_tool, chain.p_tool, chain.lower, chain.upper,

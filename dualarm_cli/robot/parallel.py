@@ -1,4 +1,4 @@
-"""Parallel IK: a process pool whose workers each load the robot once and solve chunks of targets.
+"""Parallel IK: a process pool whose workers hold the arms' kinematic chains and solve chunks of targets.
 
 Targets are cut into chunks of ``IKParams.chunk``. A target's random seeds depend only on
 the seed and its index in the whole batch (see :func:`~dualarm_cli.robot.ik.solve_ik`), so the
@@ -27,9 +27,9 @@ def _chains(spec: RobotSpec) -> dict[str, Chain]:
     return {side: arm.chain for side, arm in load_robot(spec).arms.items()}
 
 
-def _init_worker(spec: RobotSpec) -> None:
+def _init_worker(chains: dict[str, Chain]) -> None:
     _worker_chains.clear()
-    _worker_chains.update(_chains(spec))
+    _worker_chains.update(chains)
 
 
 def _solve_chunk(job: tuple, chains: dict[str, Chain] | None = None) -> IKResult:
@@ -42,19 +42,22 @@ class ParallelIK:
     """Batched IK of a robot's arms over ``workers`` processes (default: the number of cores).
 
     The pool starts once and is reused by every :meth:`solve`; :meth:`close` (or leaving a
-    ``with`` block, or the interpreter's exit) shuts it down.
+    ``with`` block, or the interpreter's exit) shuts it down. ``robot``: the already loaded
+    :class:`~dualarm_cli.robot.model.Robot` of ``spec``, whose chains it uses (else it loads
+    the robot); forked workers inherit the chains, so no process loads the robot twice.
     """
 
-    def __init__(self, spec: RobotSpec, workers: int | None = None):
+    def __init__(self, spec: RobotSpec, workers: int | None = None, robot=None):
         self.spec = spec
         self.workers = max(1, int(workers or os.cpu_count() or 1))
-        self._chains = _chains(spec)  # this process solves when workers == 1
+        # this process solves when workers == 1
+        self._chains = _chains(spec) if robot is None else {side: arm.chain for side, arm in robot.arms.items()}
         # compile the kernel (or load it from numba's cache) before forking, once for all workers
         solve_ik(self._chains["right"], np.eye(4)[None], IKParams(restarts=0, max_iterations=1))
         self._pool = None
         if self.workers > 1:
             ctx = multiprocessing.get_context("fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn")
-            self._pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(spec,))
+            self._pool = ctx.Pool(self.workers, initializer=_init_worker, initargs=(self._chains,))
             self._finalizer = weakref.finalize(self, _shutdown, self._pool)
 
     def solve(self, side: str, T_world_tool: np.ndarray, params: IKParams = IKParams(), seed: int = 0,
