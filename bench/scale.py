@@ -1,0 +1,200 @@
+"""Many queries and many parts: batch throughput, start-up, catalogue builds on Dask.
+
+1. Throughput: N queries of the demo cell (the L-bracket; starts on the table, goals from
+   plan-place in the tray and on the table, as bench/pickplace.py draws them) in one
+   ``plan-pickplace --queries`` batch against N separate ``plan-pickplace`` commands. Every
+   batch answer is compared with its separate command's (all but ``timing_s``): they must be equal.
+2. Start-up: ``dualarm inspect``, ``plan-place`` and ``plan-pickplace`` as whole commands (a
+   subprocess: wall and CPU time, children included) against the planning alone (in-process,
+   everything loaded), and the import time of each library a command may load.
+3. Catalogue: the eight shipped parts built one ``build-db --object`` after another against one
+   ``build-db --catalogue`` on a LocalCluster of 2 workers; the databases must be byte-identical.
+
+Run: ``nice .venv/bin/python bench/scale.py [--queries N] [--params PARAMS.toml] [--skip-catalogue]``
+(builds databases/l_bracket.h5 and databases/tray_env.h5 first if missing). The machine's load
+average is printed: on 2 shared cores wall times vary with it, CPU times much less.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from pickplace import OBJECT_DB, SCENE, TRAY_DB, pairs  # noqa: E402
+
+from dualarm_cli.poses import pose_to_json  # noqa: E402
+
+DUALARM = [sys.executable, "-m", "dualarm_cli"]
+PARTS = ("bar", "hex_prism", "l_bracket", "notched_block", "peg", "square_bar", "t_part", "wide_block")
+
+
+def run(args, **kw) -> tuple[subprocess.CompletedProcess, float, float]:
+    """A dualarm subprocess: (result, wall s, CPU s of the children it started, themselves included)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    started = time.perf_counter()
+    r = subprocess.run([*DUALARM, *map(str, args)], cwd=ROOT, capture_output=True, text=True, **kw)
+    wall = time.perf_counter() - started
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r, wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def load() -> str:
+    return "load average " + ", ".join(f"{v:.1f}" for v in os.getloadavg())
+
+
+def throughput(n: int) -> None:
+    rng = np.random.default_rng(0)
+    queries = []
+    while len(queries) < n:
+        queries += pairs(rng)
+    queries = queries[:n]
+    lines = [json.dumps({"id": k, "start": pose_to_json(T_start), "goal": pose_to_json(T_goal)})
+             for k, (_, T_start, T_goal) in enumerate(queries)]
+    with tempfile.TemporaryDirectory() as tmp:
+        file = Path(tmp) / "queries.jsonl"
+        file.write_text("\n".join(lines) + "\n")
+        r, wall, cpu = run(["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE, "--queries", file])
+    answers = [json.loads(line) for line in r.stdout.splitlines()]
+    assert [a["id"] for a in answers] == list(range(n)), r.stderr
+    solved = sum(a["status"] == "ok" for a in answers)
+    print(f"throughput, demo cell, {n} queries (postures only), {load()}")
+    print(f"  one --queries batch: {wall:.1f} s wall, {cpu:.1f} s CPU -> {n / wall:.1f} queries/s "
+          f"({solved}/{n} with a plan, exit {r.returncode})")
+    separate, separate_cpu, differ = 0.0, 0.0, 0
+    for k, (_, T_start, T_goal) in enumerate(queries):
+        one, wall_one, cpu_one = run(["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE,
+                                      "--start", json.dumps(pose_to_json(T_start)),
+                                      "--goal", json.dumps(pose_to_json(T_goal))])
+        separate += wall_one
+        separate_cpu += cpu_one
+        expected = json.loads(one.stdout)
+        got = dict(answers[k])
+        got.pop("id")
+        for plan in (expected, got):
+            plan.pop("timing_s", None)
+        differ += json.dumps(expected) != json.dumps(got)
+    print(f"  {n} separate commands: {separate:.1f} s wall, {separate_cpu:.1f} s CPU -> {n / separate:.2f} queries/s; "
+          f"batch {separate / wall:.1f}x faster; answers differing from the batch's: {differ}")
+
+
+def median_of(args, repeat: int) -> tuple[float, float, subprocess.CompletedProcess]:
+    runs = [run(args) for _ in range(repeat)]
+    return (float(np.median([w for _, w, _ in runs])), float(np.median([c for _, _, c in runs])), runs[-1][0])
+
+
+def startup(repeat: int = 5) -> None:
+    from dualarm_cli.db.hdf5 import read_database
+    from dualarm_cli.db.summary import summarise
+    from dualarm_cli.placement.planner import plan_place
+    from dualarm_cli.planning.pickplace import PickPlaceSession
+    from dualarm_cli.poses import parse_pose
+
+    tray_pose = "0.65,0.65,-0.18,0,0,0,1"
+    start, goal = "0.7,-0.7,-0.1499,0,0,0,1", "0.66,0.65,-0.1399,0,0,0,1"
+    print(f"start-up, median of {repeat} runs, {load()}")
+    wall, cpu, _ = median_of(["inspect", OBJECT_DB], repeat)
+    started = time.perf_counter()
+    summarise(read_database(OBJECT_DB, kind=None)).text()
+    alone = time.perf_counter() - started
+    print(f"  inspect ({OBJECT_DB.stat().st_size / 1e6:.1f} MB database): whole {wall:.2f} s wall, {cpu:.2f} s CPU; "
+          f"reading and summarising alone {alone * 1000:.0f} ms")
+    wall, cpu, _ = median_of(["plan-place", "--object-db", OBJECT_DB, "--env-db", TRAY_DB, "--env-pose", tray_pose,
+                              "--point", "0,0,0.01", "--top", "1"], repeat)
+    obj, env = read_database(OBJECT_DB, "object"), read_database(TRAY_DB, "environment")
+    T_tray = parse_pose(tray_pose)
+    plan_place(obj, env, T_tray, np.array([0.0, 0.0, 0.01]), top=1)         # warm (the first LP imports scipy)
+    started = time.perf_counter()
+    plan_place(obj, env, T_tray, np.array([0.0, 0.0, 0.01]), top=1)
+    alone = time.perf_counter() - started
+    print(f"  plan-place: whole {wall:.2f} s wall, {cpu:.2f} s CPU; planning alone {alone * 1000:.0f} ms")
+    args = ["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE, "--start", start, "--goal", goal]
+    for workers in (1, 2):
+        wall, cpu, last = median_of([*args, "--workers", workers], repeat)
+        timing = json.loads(last.stdout)["timing_s"]
+        print(f"  plan-pickplace --workers {workers}: whole {wall:.2f} s wall, {cpu:.2f} s CPU; in it set-up "
+              f"{timing['setup']:.2f} s, planning {timing['planning']:.3f} s")
+    with PickPlaceSession(OBJECT_DB, SCENE) as session:
+        session.plan(parse_pose(start), parse_pose(goal))
+        started = time.perf_counter()
+        session.plan(parse_pose(start), parse_pose(goal))
+        alone = time.perf_counter() - started
+    print(f"  plan-pickplace planning alone (warm session, 2 workers) {alone * 1000:.0f} ms")
+    print("  imports, each in a fresh interpreter after numpy (s):")
+    probe = ("import time, numpy; t = time.perf_counter(); import {m}; print(round(time.perf_counter() - t, 3))")
+    for module in ("click", "h5py", "pinocchio", "coal", "fcl", "scipy.optimize", "scipy.spatial", "trimesh",
+                   "numba", "dask.distributed"):
+        r = subprocess.run([sys.executable, "-c", probe.format(m=module)], capture_output=True, text=True)
+        print(f"    {module:18s} {r.stdout.strip() or r.stderr.strip()[-80:]}")
+    kernel = ("import time, numpy as np; t = time.perf_counter()\n"
+              "from dualarm_cli.robot.ik import solve_ik\nfrom dualarm_cli.robot.parallel import _chains\n"
+              "from dualarm_cli.io.robotfile import load_robot_spec\nfrom dualarm_cli.params import IKParams\n"
+              "c = _chains(load_robot_spec('baxter')); t1 = time.perf_counter()\n"
+              "solve_ik(c['right'], np.eye(4)[None], IKParams(restarts=0, max_iterations=1))\n"
+              "print(round(time.perf_counter() - t1, 3))")
+    r = subprocess.run([sys.executable, "-c", kernel], capture_output=True, text=True, cwd=ROOT)
+    print(f"    {'IK kernel (numba cache load)':18s} {r.stdout.strip() or r.stderr.strip()[-80:]}")
+
+
+def catalogue(params: Path | None) -> None:
+    extra = [] if params is None else ["--params", params]
+    print(f"catalogue: the {len(PARTS)} shipped parts, Baxter, "
+          f"{'default parameters' if params is None else params}, {load()}")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for workers in (1, 0):
+            total, cpu = 0.0, 0.0
+            for part in PARTS:
+                r, wall, c = run(["build-db", "--object", f"objects/{part}.stl", "--out", tmp / f"{part}.h5",
+                                  "--workers", workers, *extra])
+                assert r.returncode == 0, r.stderr
+                total, cpu = total + wall, cpu + c
+            label = "1 IK process each" if workers == 1 else "its default IK pool (one per core) each"
+            print(f"  one after another, {label}: {total:.1f} s wall, {cpu:.1f} s CPU")
+            if workers == 1:
+                sequential = total
+        listing = tmp / "parts.txt"
+        listing.write_text("".join(f"{ROOT / 'objects' / part}.stl\n" for part in PARTS))
+        r, wall, cpu = run(["build-db", "--catalogue", listing, "--out", tmp / "cat", "--workers", 2, *extra])
+        assert r.returncode == 0, r.stderr
+        same = sum((tmp / "cat" / f"{p}.h5").read_bytes() == (tmp / f"{p}.h5").read_bytes() for p in PARTS)
+        print(f"  --catalogue on a LocalCluster of 2 workers: {wall:.1f} s wall, {cpu:.1f} s CPU "
+              f"({sequential / wall:.2f}x the one-IK-process sequence); byte-identical {same}/{len(PARTS)}")
+        r, wall, _ = run(["build-db", "--catalogue", listing, "--out", tmp / "cat", "--workers", 2, *extra])
+        kept = sum(json.loads(line)["status"] == "kept" for line in r.stdout.splitlines())
+        print(f"  again, nothing changed: {wall:.1f} s, {kept}/{len(PARTS)} kept")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--queries", type=int, default=100, help="queries of the throughput test")
+    parser.add_argument("--params", type=Path, default=None, help="build parameters of the catalogue test")
+    parser.add_argument("--skip-catalogue", action="store_true", help="leave out the catalogue builds (minutes)")
+    parser.add_argument("--only", choices=("throughput", "startup", "catalogue"), default=None)
+    args = parser.parse_args()
+    for db, build in ((OBJECT_DB, ["--object", "objects/l_bracket.stl"]),
+                      (TRAY_DB, ["--environment", "objects/fixtures/tray.stl"])):
+        if not db.exists():
+            subprocess.run([*DUALARM, "build-db", *build, "--out", str(db)], cwd=ROOT, check=True)
+    if args.only in (None, "startup"):
+        startup()
+    if args.only in (None, "throughput"):
+        throughput(args.queries)
+    if args.only == "catalogue" or (args.only is None and not args.skip_catalogue):
+        catalogue(args.params)
+
+
+if __name__ == "__main__":
+    main()
