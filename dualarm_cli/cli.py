@@ -246,7 +246,9 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="The object's mass for the payload decision (default: the database's); above the robot's "
                    "payload_kg per arm only two-handed plans count.")
-@click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
+@click.option("--workers", default=0, show_default=True, type=int,
+              help="IK worker processes (0: one per core); with --queries, processes that answer queries side by "
+                   "side, each solving its own IK. Answers do not depend on it.")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts and table placements.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan (not with --queries: one answer a line).")
 def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, strategy, mass, workers, seed,
@@ -298,9 +300,11 @@ def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers
         except OSError as exc:
             raise InputError(f"--queries {queries_file}: cannot be read ({exc.strerror or exc})") from None
     statuses = set()
-    with lines, PickPlaceSession(object_db, scene_file, workers) as session:
+    processes = workers or os.cpu_count() or 1
+    # queries side by side in forked processes, each with its own IK: no IK pool in the session
+    with lines, PickPlaceSession(object_db, scene_file, 1 if processes > 1 else workers) as session:
         try:
-            for answer in answer_queries(session, lines, strategy, mass, seed):
+            for answer in answer_queries(session, lines, strategy, mass, seed, processes):
                 statuses.add(answer["status"])
                 click.echo(json.dumps(answer))
         except UnicodeDecodeError:

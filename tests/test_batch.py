@@ -119,8 +119,10 @@ def test_batch_exit_codes_and_stdin(cell, dualarm):
     goal = json.loads(cell["placements"][0])["pose"]
     ok = json.dumps({"id": 1, "start": RIGHT_ONLY, "goal": goal})
     none = json.dumps({"id": 2, "start": RIGHT_ONLY, "goal": IN_THE_AIR})
-    r = pickplace(dualarm, cell, "--queries", "-", input=ok + "\n\n" + ok + "\n")
+    r = pickplace(dualarm, cell, "--queries", "-", "--workers", "1", input=ok + "\n\n" + ok + "\n")
     assert r.returncode == 0 and [json.loads(a)["status"] for a in r.stdout.splitlines()] == ["ok", "ok"]
+    one, two = ({k: v for k, v in json.loads(a).items() if k != "timing_s"} for a in r.stdout.splitlines())
+    assert one == two                                   # the same query twice in one session: the same plan
     r = pickplace(dualarm, cell, "--queries", "-", input=ok + "\n" + none + "\n")
     assert r.returncode == 1 and [json.loads(a)["status"] for a in r.stdout.splitlines()] == ["ok", "no_plan"]
     r = pickplace(dualarm, cell, "--queries", "-", "--start", RIGHT_ONLY, input=ok)

@@ -10,6 +10,7 @@ for a bad line, each with the line's ``id``. A bad line never stops the batch.
 from __future__ import annotations
 
 import json
+import multiprocessing
 from dataclasses import dataclass
 from typing import Any, Iterable, Iterator
 
@@ -73,25 +74,49 @@ def parse_query(line: str, where: str) -> Query:
                  mass=None if mass is None else float(mass))
 
 
-def answer_queries(session, lines: Iterable[str], strategy: str = "auto", mass: float | None = None,
-                   seed: int = 0, what: str = "--queries") -> Iterator[dict]:
-    """The answer of every non-blank line, in order: the plan's JSON, ``no_plan`` or ``error``, with ``"id"``.
+def answer_line(session, number: int, line: str, strategy: str = "auto", mass: float | None = None,
+                seed: int = 0, what: str = "--queries") -> dict:
+    """The answer of line ``number`` (from 1): the plan's JSON, ``no_plan`` or ``error``, with the line's ``"id"``.
 
-    ``strategy`` and ``mass`` are the command's flags, used where a line gives none; every
+    ``strategy`` and ``mass`` are the command's flags, used where the line gives none; the
     query is planned with ``seed``, so its answer is the one-query command's.
     """
-    for number, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        where = f"{what}: line {number}"
-        qid = query_id(line)
-        try:
-            query = parse_query(line, where)
-            plan = session.plan(query.T_world_start, query.goals, query.strategy or strategy,
-                                mass if query.mass is None else query.mass, seed)
-        except NoSolution as exc:
-            yield {"id": qid, "status": "no_plan", "reason": exc.reason}
-        except InputError as exc:
-            yield {"id": qid, "status": "error", "error": f"{where}: {exc}" if where not in str(exc) else str(exc)}
-        else:
-            yield {"id": qid, **plan.to_json()}
+    where = f"{what}: line {number}"
+    qid = query_id(line)
+    try:
+        query = parse_query(line, where)
+        plan = session.plan(query.T_world_start, query.goals, query.strategy or strategy,
+                            mass if query.mass is None else query.mass, seed)
+    except NoSolution as exc:
+        return {"id": qid, "status": "no_plan", "reason": exc.reason}
+    except InputError as exc:
+        return {"id": qid, "status": "error", "error": str(exc) if where in str(exc) else f"{where}: {exc}"}
+    return {"id": qid, **plan.to_json()}
+
+
+def answer_queries(session, lines: Iterable[str], strategy: str = "auto", mass: float | None = None,
+                   seed: int = 0, processes: int = 1, what: str = "--queries") -> Iterator[dict]:
+    """The answers of every non-blank line, in input order (see :func:`answer_line`), each as soon as it and the
+    lines before it are answered.
+
+    ``processes`` > 1 answers queries side by side in that many processes forked from this
+    one, each with the loaded session (so nothing is loaded again) solving its own IK; the
+    answers are the same (they depend on the query and the seed alone).
+    """
+    numbered = ((number, line) for number, line in enumerate(lines, 1) if line.strip())
+    if processes <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        for number, line in numbered:
+            yield answer_line(session, number, line, strategy, mass, seed, what)
+        return
+    global _forked
+    _forked = (session, strategy, mass, seed, what)
+    with multiprocessing.get_context("fork").Pool(processes) as pool:
+        yield from pool.imap(_answer_forked, numbered, chunksize=1)
+
+
+_forked: tuple | None = None   # (session, strategy, mass, seed, what) of the batch, inherited by the forked workers
+
+
+def _answer_forked(item: tuple[int, str]) -> dict:
+    session, strategy, mass, seed, what = _forked
+    return answer_line(session, item[0], item[1], strategy, mass, seed, what)
