@@ -55,7 +55,7 @@ def load() -> str:
     return "load average " + ", ".join(f"{v:.1f}" for v in os.getloadavg())
 
 
-def throughput(n: int) -> None:
+def throughput(n: int, n_separate: int) -> None:
     rng = np.random.default_rng(0)
     queries = []
     while len(queries) < n:
@@ -70,11 +70,11 @@ def throughput(n: int) -> None:
     answers = [json.loads(line) for line in r.stdout.splitlines()]
     assert [a["id"] for a in answers] == list(range(n)), r.stderr
     solved = sum(a["status"] == "ok" for a in answers)
-    print(f"throughput, demo cell, {n} queries (postures only), {load()}")
+    print(f"throughput, demo cell, {n} queries (postures only), {load()}", flush=True)
     print(f"  one --queries batch: {wall:.1f} s wall, {cpu:.1f} s CPU -> {n / wall:.1f} queries/s "
-          f"({solved}/{n} with a plan, exit {r.returncode})")
+          f"({solved}/{n} with a plan, exit {r.returncode})", flush=True)
     separate, separate_cpu, differ = 0.0, 0.0, 0
-    for k, (_, T_start, T_goal) in enumerate(queries):
+    for k, (_, T_start, T_goal) in enumerate(queries[:n_separate]):
         one, wall_one, cpu_one = run(["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE,
                                       "--start", json.dumps(pose_to_json(T_start)),
                                       "--goal", json.dumps(pose_to_json(T_goal))])
@@ -86,8 +86,10 @@ def throughput(n: int) -> None:
         for plan in (expected, got):
             plan.pop("timing_s", None)
         differ += json.dumps(expected) != json.dumps(got)
-    print(f"  {n} separate commands: {separate:.1f} s wall, {separate_cpu:.1f} s CPU -> {n / separate:.2f} queries/s; "
-          f"batch {separate / wall:.1f}x faster; answers differing from the batch's: {differ}")
+    m = n_separate
+    print(f"  the first {m} as separate commands: {separate:.1f} s wall, {separate_cpu:.1f} s CPU -> "
+          f"{m / separate:.2f} queries/s; the batch {(separate / m) / (wall / n):.1f}x faster per query; "
+          f"answers differing from the batch's: {differ}")
 
 
 def median_of(args, repeat: int) -> tuple[float, float, subprocess.CompletedProcess]:
@@ -180,6 +182,8 @@ def catalogue(params: Path | None) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--queries", type=int, default=100, help="queries of the throughput test")
+    parser.add_argument("--separate", type=int, default=None,
+                        help="how many of the queries also run as separate commands (default: all)")
     parser.add_argument("--params", type=Path, default=None, help="build parameters of the catalogue test")
     parser.add_argument("--skip-catalogue", action="store_true", help="leave out the catalogue builds (minutes)")
     parser.add_argument("--only", choices=("throughput", "startup", "catalogue"), default=None)
@@ -191,7 +195,7 @@ def main() -> None:
     if args.only in (None, "startup"):
         startup()
     if args.only in (None, "throughput"):
-        throughput(args.queries)
+        throughput(args.queries, args.queries if args.separate is None else min(args.separate, args.queries))
     if args.only == "catalogue" or (args.only is None and not args.skip_catalogue):
         catalogue(args.params)
 
