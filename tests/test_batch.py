@@ -57,15 +57,7 @@ def test_goal_sets_the_first_feasible_candidate_wins(cell, dualarm):
     plan = json.loads(r.stdout)
     assert plan["goal_index"] == 2 and plan["goal"] == tray[0]["pose"]
     assert plan["steps"][-1]["object_pose"] == tray[0]["pose"]
-    # one goal: index 0
-    one = pickplace(dualarm, cell, "--start", RIGHT_ONLY, "--goal", "-", input=cell["placements"][0] + "\n")
-    assert one.returncode == 0 and json.loads(one.stdout)["goal_index"] == 0
-    # none feasible: the reason gives each candidate's failing stage
-    none = pickplace(dualarm, cell, "--start", RIGHT_ONLY, "--goal", json.dumps(IN_THE_AIR),
-                     "--goal", json.dumps(FAR_AWAY))
-    assert none.returncode == 1, none.stderr
-    reason = json.loads(none.stdout)["reason"]
-    assert "goal 0: " in reason and "goal 1: " in reason and "stably" in reason
+    # (one goal gets goal_index 0, and no feasible candidate a reason for each: in the batch tests below)
 
 
 def test_goal_lines_are_validated(cell):
@@ -90,6 +82,7 @@ def test_batch_answers_every_line_in_order_as_the_single_command_does(cell, dual
                 "goal": [IN_THE_AIR, goal], "strategy": "handover"},
                "not a query {",
                {"id": "heavy", "start": SHARED, "goal": goal, "mass": 100.0},
+               {"id": "nowhere", "start": RIGHT_ONLY, "goal": [IN_THE_AIR, FAR_AWAY]},
                {"id": "typo", "start": SHARED, "goal": goal, "strategey": "left"}]
     text = "\n".join(q if isinstance(q, str) else json.dumps(q) for q in queries) + "\n"
     file = tmp_path / "queries.jsonl"
@@ -97,11 +90,15 @@ def test_batch_answers_every_line_in_order_as_the_single_command_does(cell, dual
     r = pickplace(dualarm, cell, "--queries", file, "--seed", "3")
     assert r.returncode == 2, r.stderr
     answers = [json.loads(line) for line in r.stdout.splitlines()]
-    assert [a["id"] for a in answers] == ["q1", 7, None, "heavy", "typo"]
-    assert [a["status"] for a in answers] == ["ok", "ok", "error", "no_plan", "error"], answers[1].get("reason")
+    assert [a["id"] for a in answers] == ["q1", 7, None, "heavy", "nowhere", "typo"]
+    assert [a["status"] for a in answers] == ["ok", "ok", "error", "no_plan", "no_plan", "error"], answers[1].get("reason")
+    assert answers[0]["goal_index"] == 0
     assert answers[1]["goal_index"] == 1 and answers[1]["strategy"] == "handover"
-    assert "line 3" in answers[2]["error"] and "strategey" in answers[4]["error"]
+    assert "line 3" in answers[2]["error"] and "strategey" in answers[5]["error"]
     assert "payload" in answers[3]["reason"]
+    # no feasible candidate: the reason gives each candidate's failing stage
+    reason = answers[4]["reason"]
+    assert "goal 0: " in reason and "goal 1: " in reason and "stably" in reason
     # the same queries one command each: the same plans, byte for byte but for the timings
     single = [pickplace(dualarm, cell, "--start", RIGHT_ONLY, "--goal", json.dumps(goal), "--seed", "3"),
               pickplace(dualarm, cell, "--start", json.dumps(queries[1]["start"]), "--goal", json.dumps(IN_THE_AIR),

@@ -1,10 +1,12 @@
 """A real (non-editable) install: `pip install` of a copy of the source into a fresh venv in a tmp folder, then
-`dualarm build-db --robot baxter` and `dualarm inspect` run from a folder that is not the source tree, so the robot
-descriptions must come from the installed package (package data), not from the checkout's `robots/`.
+`dualarm` run from a folder that is not the source tree, so the robot descriptions must come from the installed
+package (package data), not from the checkout's `robots/`: `--robot baxter` resolves there, `inspect` reads a
+database, an unknown robot lists the shipped ones.
 
-To stay fast (about 10 s) the fresh venv borrows the dependencies of the running interpreter's site-packages
-(`--no-deps`, a .pth file; the editable install's finder is not copied). `bench/install.py` does the whole
-`pip install .` with its dependencies from the package index (slow: minutes)."""
+To stay fast the fresh venv borrows the dependencies of the running interpreter's site-packages (`--no-deps`, a
+.pth file; the editable install's finder is not copied), and no object is built (a first IK run compiles the numba
+kernel anew for the installed copy: tens of seconds). `bench/install.py` does the whole `pip install .` with its
+dependencies from the package index and builds an object database for baxter (slow: minutes)."""
 
 import shutil
 import subprocess
@@ -28,7 +30,7 @@ def copy_sources(dest: Path) -> Path:
     return dest
 
 
-def test_a_non_editable_install_finds_its_robots(tmp_path, small_params):
+def test_a_non_editable_install_finds_its_robots(tmp_path, small_params, dualarm):
     src = copy_sources(tmp_path / "src")
     env = tmp_path / "venv"
     venv.create(env, with_pip=False)                    # this interpreter's pip installs into it (--python)
@@ -45,15 +47,23 @@ def test_a_non_editable_install_finds_its_robots(tmp_path, small_params):
     work = tmp_path / "work"
     work.mkdir()
     shutil.copy(ROOT / "objects" / "bar.stl", work / "bar.stl")
-    dualarm = env / "bin" / "dualarm"
+    built = dualarm("build-db", "--object", work / "bar.stl", "--out", work / "bar.h5", "--params", small_params)
+    assert built.returncode == 0, built.stderr           # by the source tree: the installed copy reads it
+    installed = env / "bin" / "dualarm"
     where = subprocess.run([python, "-c", "import dualarm_cli.io.robotfile as r; print(r.ROBOTS_DIR)"],
                            capture_output=True, text=True, cwd=work)
     assert Path(where.stdout.strip()) == site / "dualarm_cli" / "robots", where.stderr
-    build = subprocess.run([dualarm, "build-db", "--object", "bar.stl", "--robot", "baxter", "--out", "bar.h5",
-                            "--params", small_params], capture_output=True, text=True, cwd=work, timeout=300)
-    assert build.returncode == 0, build.stderr
-    shown = subprocess.run([dualarm, "inspect", "bar.h5"], capture_output=True, text=True, cwd=work)
+    spec = subprocess.run([python, "-c", "from dualarm_cli.io.robotfile import load_robot_spec as l\n"
+                           "for r in ('baxter', 'dual_panda'): s = l(r); print(s.path, s.urdf.is_file())"],
+                          capture_output=True, text=True, cwd=work)
+    assert spec.returncode == 0, spec.stderr
+    for line, robot in zip(spec.stdout.splitlines(), ("baxter", "dual_panda")):
+        assert line == f"{site / 'dualarm_cli' / 'robots' / robot}.toml True"
+    shown = subprocess.run([installed, "inspect", "bar.h5"], capture_output=True, text=True, cwd=work)
     assert shown.returncode == 0 and "baxter" in shown.stdout, shown.stderr
-    unknown = subprocess.run([dualarm, "build-db", "--object", "bar.stl", "--robot", "nope", "--out", "x.h5"],
+    env_db = subprocess.run([installed, "build-db", "--environment", "bar.stl", "--out", "bar_env.h5"],
+                            capture_output=True, text=True, cwd=work)
+    assert env_db.returncode == 0, env_db.stderr
+    unknown = subprocess.run([installed, "build-db", "--object", "bar.stl", "--robot", "nope", "--out", "x.h5"],
                              capture_output=True, text=True, cwd=work)
     assert unknown.returncode == 2 and "baxter" in unknown.stderr and "dual_panda" in unknown.stderr
