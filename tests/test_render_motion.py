@@ -262,3 +262,29 @@ def test_a_malformed_motion_is_named(dualarm, tmp_path, plans):
     plan["motion"]["segments"][0]["q"][2] = plan["motion"]["segments"][0]["q"][2][:-1]
     (tmp_path / "bad.json").write_text(json.dumps(plan))
     assert_input_error(dualarm("show", tmp_path / "bad.json", "--glb", tmp_path / "x.glb"), "motion.segments[0].q[2]")
+
+
+def test_the_object_is_taken_from_its_rest_and_set_down_without_a_jump(tmp_path):
+    """On the checker's valid pick-and-place motion (IK-built): the GLB's object track rests, rides in the
+    hand and rests again, its pose continuous across the grasp/lift and place/release boundaries."""
+    from check_motion_plan import MotionPlan
+
+    made = MotionPlan(tmp_path)
+    (tmp_path / "plan.json").write_text(json.dumps(made.json))
+    posed = PlanFile(tmp_path / "plan.json").motion
+    animation = posed.animated("motion").animation
+    _, owners, _ = posed.keyframes()
+    kinds = [posed.motion.segments[i].kind for i in owners]
+    T = animation.tracks["object"]
+    segments = posed.motion.segments
+    for i, (before, after) in enumerate(zip(segments[:-1], segments[1:])):
+        q = posed.robot.configurations(posed.motion.joint_names, after.q[:1], "row")[0]   # the boundary row
+        T_before, T_after = posed.object_pose(before, q), posed.object_pose(after, q)
+        assert np.linalg.norm(T_before[:3, 3] - T_after[:3, 3]) < 1e-3, (before.kind, after.kind)
+    step = np.linalg.norm(np.diff(T[:, :3, 3], axis=0), axis=1)
+    assert step.max() < 0.02                             # no jump anywhere: at most 2 cm a 0.05 s row
+    rest = made.json["start"]
+    assert np.allclose(T[0, :3, 3], rest["xyz"]) and np.allclose(T[kinds.index("lift") - 1, :3, 3], rest["xyz"])
+    top = kinds.index("transfer")
+    assert T[top, 2, 3] - rest["xyz"][2] == pytest.approx(0.10, abs=1e-3)    # lifted by the plan's 10 cm
+    assert np.allclose(T[-1, :3, 3], made.json["goal"]["xyz"])
