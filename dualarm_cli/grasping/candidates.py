@@ -5,15 +5,16 @@ All poses and points are in the object frame, metres. See docs/grasping.md.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import trimesh
 
 from ..geometry.clusters import Clusters
 from ..geometry.support import plane_basis
 from ..params import GraspParams
-from .hand import HandCollider, HandModel
+
+if TYPE_CHECKING:
+    from .hand import HandCollider, HandModel
 
 PLANAR, ANTIPODAL = 0, 1
 _RAY_EPS = 1e-7   # m: rays start this far inside the surface
@@ -90,6 +91,8 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     over the object, the approach directions and the depths is kept (see :func:`_spread`).
     ``com`` ``(3,)`` m.
     """
+    from .hand import HandCollider  # imported here: a command that does not build pays nothing for it (start-up)
+
     rng = np.random.default_rng(seed)
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
     planar = _planar_contacts(vertices, faces, clusters, usable, params)
@@ -249,6 +252,8 @@ def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, faces_free: np.
     normal (``trimesh``'s ray-triangle test) finds where it leaves the solid.
     """
     none = _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), ANTIPODAL)
+    import trimesh
+
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     weight = np.where(faces_free, mesh.area_faces, 0.0)
     if params.antipodal_samples == 0 or not weight.sum() > 0:
@@ -277,6 +282,8 @@ def _first_exit(mesh: trimesh.Trimesh, origins: np.ndarray, directions: np.ndarr
     327,680-face sphere); the narrow phase is trimesh's ray-triangle test (the plane crossing of
     ``trimesh.intersections.planes_lines``, kept when its barycentric coordinates lie in the triangle).
     """
+    import trimesh
+
     dist = np.full(len(origins), np.inf)
     face = np.full(len(origins), -1)
     if not len(origins):

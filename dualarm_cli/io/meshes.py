@@ -6,11 +6,15 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import trimesh
 
 from ..errors import InputError
 from ..params import MeshParams
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,8 @@ class MeshData:
 
     def trimesh(self) -> trimesh.Trimesh:
         """A trimesh view of this mesh (no processing)."""
+        import trimesh
+
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
@@ -78,6 +84,8 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
     A flat mesh that need not be solid (a fixture) gets volume 0 and the area centroid as
     its centre; nothing here is ever NaN.
     """
+    import trimesh  # imported here: reading a database or a plan pays nothing for it (start-up)
+
     path = check_readable_file(Path(path), what)
     if not np.isfinite(scale) or scale <= 0:
         raise InputError(f"--scale {scale}: must be a positive finite number")
@@ -158,6 +166,8 @@ def check_one_solid(mesh: trimesh.Trimesh, what: str, max_parts: int = 16) -> No
     bodies that cannot be picked as one. A mesh that is not closed is judged by its hull
     and passes. A cavity's shell is turned to face into the cavity.
     """
+    import trimesh
+
     labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
     count = int(labels.max()) + 1 if len(labels) else 0
     if count <= 1 or not mesh.is_watertight:
