@@ -157,3 +157,23 @@ class GraphParams:
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
     placement_gap: float = 1e-4        # a table placement floats this far above its surface (no touching)
     max_posture_checks: int = 1024     # collision checks of handover / two-handed postures before giving up
+
+
+@dataclass(frozen=True)
+class MotionParams:
+    """The motion layer (see docs/motion.md): paths on OMPL, straight segments, TOP-RA timing. Metres, radians, seconds."""
+
+    approach_distance: float = 0.06    # the hand approaches (and retreats) this far along its approach axis
+    lift_distance: float = 0.05        # a resting object is lifted (and set down) this far along the support's normal
+    finger_margin: float = 0.015       # fingers open this much wider than the grasp's jaw width to approach
+    cartesian_step: float = 0.005      # straight segments: IK every 5 mm of tool travel
+    max_joint_jump: float = 0.1        # rad: consecutive IK solutions of a straight segment may differ this much at most
+    rest_clearance: float = 0.01       # object vs its support not checked within 1 cm of the rest on a lift / set-down
+    planner_step: float = 0.05         # rad (largest joint change): OMPL's motion checks inside the planner
+    sweep_step: float = 0.005          # rad: the dense sweep every path and every timed trajectory must pass
+    edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan
+    time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit
+    simplify_time: float = 0.05        # s: OMPL's path simplification budget per path
+    control_period: float = 0.05       # s: rows of q every this much within a segment (plus its last row)
+    limit_scale: float = 0.95          # TOPP-RA plans under this share of the velocity and acceleration limits
+    closed_chain_drift: float = 0.001  # m: two hands agree on the object within this along a two-handed carry

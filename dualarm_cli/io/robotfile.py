@@ -56,7 +56,9 @@ class RobotSpec:
     """A robot description file, resolved: absolute paths and a content hash.
 
     ``sha256`` covers the TOML file, the URDF and the SRDF, so a database built for one
-    description is refused by another.
+    description is refused by another. ``acceleration_limits`` maps joint names to their
+    largest acceleration (rad/s^2, m/s^2 for prismatic fingers) from the file's
+    ``[acceleration_limits]`` table (the URDF has none); a joint not named there has none.
     """
 
     name: str
@@ -68,6 +70,7 @@ class RobotSpec:
     arms: dict[str, ArmSpec]
     home: dict[str, float]
     payload_kg: float
+    acceleration_limits: dict[str, float]
 
 
 def robot_file_path(name_or_path: str) -> Path:
@@ -107,12 +110,25 @@ def load_robot_spec(name_or_path: str) -> RobotSpec:
         payload_kg = float(data.get("payload_kg", np.inf))
     except (AttributeError, TypeError, ValueError):
         raise InputError(f"{where}: [home] must map joint names to numbers (rad) and payload_kg be a number (kg)") from None
+    acceleration_limits = _acceleration_limits(data.get("acceleration_limits", {}), where)
     digest = hashlib.sha256()
     for file in (path, urdf, srdf):
         digest.update(file.read_bytes())
     return RobotSpec(name=str(data.get("name", path.stem)), path=path, sha256=digest.hexdigest(),
                      urdf=urdf, srdf=srdf, package_dirs=package_dirs, arms=arms, home=home,
-                     payload_kg=payload_kg)
+                     payload_kg=payload_kg, acceleration_limits=acceleration_limits)
+
+
+def _acceleration_limits(table: Any, where: str) -> dict[str, float]:
+    """The ``[acceleration_limits]`` table: joint name -> positive finite number."""
+    if not isinstance(table, dict):
+        raise InputError(f"{where}: [acceleration_limits] must map joint names to numbers (rad/s^2)")
+    out = {}
+    for name, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
+            raise InputError(f"{where}: [acceleration_limits] {name} = {value!r}; give a positive number (rad/s^2)")
+        out[str(name)] = float(value)
+    return out
 
 
 def _arm(side: str, data: dict, where: str) -> ArmSpec:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -11,7 +12,9 @@ from ..db.hdf5 import read_database
 from ..errors import InputError
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
-from ..params import GraphParams, PickPlaceParams
+from ..motion.planner import MotionPlanner
+from ..motion.records import Motion, join
+from ..params import GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
@@ -23,13 +26,17 @@ from .postures import PostureResult, PostureSearch
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
                    T_world_goal: np.ndarray, strategy: str = "auto", workers: int = 0, seed: int = 0,
                    params: PickPlaceParams = PickPlaceParams(), mass: float | None = None,
-                   graph_params: GraphParams = GraphParams()) -> Plan:
+                   graph_params: GraphParams = GraphParams(), initial_q: Mapping[str, float] | None = None,
+                   postures_only: bool = False, motion_params: MotionParams = MotionParams()) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m.
 
     ``workers`` IK processes (0: one per core); ``mass`` (kg) overrides the database's for
-    the payload decision and goes into the plan. :class:`InputError` for a bad input (a
-    database built for another robot than the scene's), :class:`NoSolution` when the
-    databases hold no feasible plan.
+    the payload decision and goes into the plan. Unless ``postures_only``, the plan carries
+    the motion that executes it from ``initial_q`` (joint values by name, rad; the others
+    at home). :class:`InputError` for a bad input (a database built for another robot than
+    the scene's, an unknown joint), :class:`NoSolution` when the databases hold no feasible
+    plan, :class:`~dualarm_cli.motion.records.MotionFailure` (a NoSolution) when a motion
+    stage fails.
     """
     if strategy not in STRATEGIES:
         raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
@@ -42,17 +49,56 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
     # the pool first: its workers load the robot while this process loads the rest
     with ParallelIK(spec, int(workers) or None) as ik:
         robot = load_robot(spec)
+        q_initial = configuration_by_name(robot, initial_q or {}, "--initial-q")
         search = PostureSearch(robot, scene_obstacles(scene), db, ik, params, seed=seed)
         search.timing["setup"] = time.perf_counter() - started
         planning = time.perf_counter()
         result = plan_manipulation(search, T_world_start, T_world_goal, strategy, mass, graph_params, seed)
         search.timing["planning"] = time.perf_counter() - planning
+    motion = None
+    if not postures_only:
+        planning = time.perf_counter()
+        motion = plan_motion_of(MotionPlanner(robot, search.checker, db.grasps, motion_params, seed), q_initial,
+                                result.postures)
+        search.timing["motion"] = time.perf_counter() - planning
     steps = plan_steps(robot, db.grasps, result)
     search.timing["total"] = time.perf_counter() - started
     part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
                      mass=float(db.mesh.mass if mass is None else mass), com=np.asarray(db.mesh.com, dtype=float))
     return Plan(strategy=result.strategy, robot=RobotRef.from_spec(spec), object=part, fixtures=scene.fixtures,
-                T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing))
+                T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing),
+                motion=motion)
+
+
+def plan_motion_of(planner: MotionPlanner, q_initial: np.ndarray, postures) -> Motion:
+    """The motion through a posture path: from ``q_initial`` (nq,) into the first posture, every edge, the retreat.
+
+    Until the graph plans motions on its edges itself, this plans the path it returns; a
+    failing stage raises :class:`~dualarm_cli.motion.records.MotionFailure` naming it.
+    """
+    motions = [planner.start(q_initial, postures[0])]
+    motions += [planner.edge(a, b) for a, b in zip(postures, postures[1:])]
+    motions.append(planner.finish(postures[-1]))
+    return Motion(tuple(planner.robot.joint_names()), join(motions))
+
+
+def configuration_by_name(robot: Robot, values: Mapping[str, float], what: str) -> np.ndarray:
+    """The full configuration (nq,) of joint values by name (the others at home); :class:`InputError` names a bad one."""
+    if not isinstance(values, Mapping):
+        raise InputError(f"{what}: expected a JSON object of joint values by name, e.g. {{\"right_s0\": 0.1}}")
+    names = robot.joint_names()
+    q = robot.q_home.copy()
+    for name, value in values.items():
+        if name not in names:
+            raise InputError(f"{what}: {name!r} is not a joint of {robot.spec.name}; its joints are {', '.join(names)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            raise InputError(f"{what}: {name} = {value!r} is not a finite number (rad, or m for fingers)")
+        k = names.index(name)
+        lo, hi = robot.model.lowerPositionLimit[k], robot.model.upperPositionLimit[k]
+        if not lo <= value <= hi:
+            raise InputError(f"{what}: {name} = {value:g} is outside its limits [{lo:g}, {hi:g}]")
+        q[k] = float(value)
+    return q
 
 
 def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:

@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.robotfile import SIDES, RobotSpec
 from ..io.scene import Fixture
+from ..motion.records import Motion, Segment
 from ..poses import pose_from_json, pose_to_json
 
 
@@ -75,7 +76,8 @@ class ObjectRef:
 class Plan:
     """A pick-and-place plan; ``steps`` in order, the first at ``T_world_start``, the last at ``T_world_goal``.
 
-    ``timing_s`` maps stage names to seconds (``total`` among them).
+    ``timing_s`` maps stage names to seconds (``total`` among them); ``motion`` executes the
+    steps (None with ``--postures-only``).
     """
 
     strategy: str
@@ -86,32 +88,76 @@ class Plan:
     T_world_goal: np.ndarray
     steps: tuple[Step, ...]
     timing_s: Mapping[str, float]
+    motion: Motion | None = None
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
-        return {
+        out = {
             "status": "ok",
             "strategy": self.strategy,
-            "robot": {"name": self.robot.name, "description": str(self.robot.description),
-                      "urdf": str(self.robot.urdf), "srdf": str(self.robot.srdf),
-                      "package_dirs": [str(p) for p in self.robot.package_dirs],
-                      "tool_frames": {s: self.robot.tool_frames[s] for s in SIDES}},
+            "robot": _robot_json(self.robot),
             "object": {"mesh": str(self.object.mesh), "scale": float(self.object.scale),
                        "mass": float(self.object.mass), "com": [float(v) for v in self.object.com]},
-            "scene": {"fixtures": [{"name": f.name, "mesh": str(f.mesh), "scale": float(f.scale),
-                                    "pose": pose_to_json(f.T_world_fixture)} for f in self.fixtures]},
+            "scene": _scene_json(self.fixtures),
             "start": pose_to_json(self.T_world_start),
             "goal": pose_to_json(self.T_world_goal),
             "steps": [_step_json(step) for step in self.steps],
-            "timing_s": {k: round(float(v), 6) for k, v in self.timing_s.items()},
         }
+        if self.motion is not None:
+            out["motion"] = motion_json(self.motion)
+        out["timing_s"] = {k: round(float(v), 6) for k, v in self.timing_s.items()}
+        return out
+
+
+@dataclass(frozen=True)
+class MotionAnswer:
+    """The answer of ``dualarm plan-motion``: the robot, the scene's fixtures and the motion."""
+
+    robot: RobotRef
+    fixtures: tuple[Fixture, ...]
+    motion: Motion
+
+    def to_json(self) -> dict:
+        return {"status": "ok", "robot": _robot_json(self.robot), "scene": _scene_json(self.fixtures),
+                "motion": motion_json(self.motion)}
+
+
+def _robot_json(robot: RobotRef) -> dict:
+    return {"name": robot.name, "description": str(robot.description), "urdf": str(robot.urdf),
+            "srdf": str(robot.srdf), "package_dirs": [str(p) for p in robot.package_dirs],
+            "tool_frames": {s: robot.tool_frames[s] for s in SIDES}}
+
+
+def _scene_json(fixtures: tuple[Fixture, ...]) -> dict:
+    return {"fixtures": [{"name": f.name, "mesh": str(f.mesh), "scale": float(f.scale),
+                          "pose": pose_to_json(f.T_world_fixture)} for f in fixtures]}
+
+
+def _holding_json(holding: Mapping) -> dict:
+    return {s: {"T_object_tool": pose_to_json(h.T_object_tool), "width": float(h.width)}
+            for s, h in sorted(holding.items(), key=lambda item: SIDES.index(item[0]))}
 
 
 def _step_json(step: Step) -> dict:
     return {"name": step.name, "object_pose": pose_to_json(step.T_world_object),
-            "holding": {s: {"T_object_tool": pose_to_json(h.T_object_tool), "width": float(h.width)}
-                        for s, h in sorted(step.holding.items(), key=lambda item: SIDES.index(item[0]))},
+            "holding": _holding_json(step.holding),
             "q": {name: float(v) for name, v in step.q.items()}}
+
+
+def motion_json(motion: Motion) -> dict:
+    """CONTRACT.md's ``motion`` object: ``joint_names``, ``segments`` (plus each segment's moving ``arms``), ``duration``."""
+    return {"joint_names": list(motion.joint_names), "duration": float(motion.duration),
+            "segments": [_segment_json(seg) for seg in motion.segments]}
+
+
+def _segment_json(seg: Segment) -> dict:
+    out = {"kind": seg.kind, "arms": list(seg.arms)}
+    if not seg.holding and seg.T_world_object is not None:
+        out["object_pose"] = pose_to_json(seg.T_world_object)
+    out["holding"] = _holding_json(seg.holding)
+    out["t"] = [float(v) for v in seg.t]
+    out["q"] = [[float(v) for v in row] for row in seg.q]
+    return out
 
 
 def plan_from_json(obj: Any, what: str = "plan") -> Plan:

@@ -1,0 +1,101 @@
+"""Joint-space paths on OMPL (the ``ompl`` 2.x wheel): RRT-Connect and OMPL's path simplifier.
+
+The state space is the box of the moving joints' limits; the validity checker is a
+:class:`~.validity.SegmentCheck` (the robot layer's collision checker). OMPL's planner
+checks a motion between two states with :class:`_BatchMotionValidator`, which samples the
+straight line every ``planner_step`` rad and checks all samples in one batched call. The
+simplified path is then swept every ``sweep_step`` rad (finer than the 0.01 rad of
+``dualarm check``); a path that fails the sweep is planned again with a planner step half
+as long. The straight line from start to goal is swept first: when it is free, it is the path.
+
+OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), and the
+simplifier runs a fixed number of steps rather than for a time, so the same seed gives the
+same path.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from .records import MotionFailure
+from .validity import SegmentCheck, densify, sweep_free
+
+ou.setLogLevel(ou.LogLevel.LOG_NONE)   # OMPL's own messages go to stdout; failures are raised instead
+
+
+class _BatchMotionValidator(ob.MotionValidator):
+    """OMPL motion checks: the line between two states sampled every ``step`` rad, checked in one batch."""
+
+    def __init__(self, si: ob.SpaceInformation, check: SegmentCheck, n: int, step: float):
+        super().__init__(si)
+        self.check, self.n, self.step = check, n, step
+
+    def checkMotion(self, s1, s2) -> bool:
+        a = np.array([s1[i] for i in range(self.n)])
+        b = np.array([s2[i] for i in range(self.n)])
+        return sweep_free(self.check, np.stack([a, b]), self.step)
+
+
+def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+              time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str) -> np.ndarray:
+    """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad.
+
+    :class:`MotionFailure` naming ``stage`` when the start or the goal collides or OMPL finds
+    no path within ``time_limit`` seconds.
+    """
+    q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
+    for what, q in (("start", q_start), ("goal", q_goal)):
+        if check.first_collision(q[None]) is not None:
+            raise MotionFailure(stage, f"the {what} configuration of the path is in collision")
+    line = np.stack([q_start, q_goal])
+    if sweep_free(check, line, sweep_step):
+        return line
+    step = planner_step
+    for _ in range(3):
+        path = _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage)
+        if sweep_free(check, path, sweep_step):
+            return path
+        step /= 2
+    raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")
+
+
+def _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage) -> np.ndarray:
+    n = len(q_start)
+    ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)     # OMPL ignores 0
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    lo = np.minimum(lower, np.minimum(q_start, q_goal))
+    hi = np.maximum(upper, np.maximum(q_start, q_goal))
+    for i in range(n):
+        bounds.setLow(i, float(lo[i]))
+        bounds.setHigh(i, float(hi[i]) if hi[i] > lo[i] else float(lo[i]) + 1e-9)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(lambda s: check.first_collision(np.array([s[i] for i in range(n)])[None]) is None)
+    validator = _BatchMotionValidator(si, check, n, step)
+    si.setMotionValidator(validator)
+    si.setup()
+    setup = og.SimpleSetup(si)
+    start, goal = space.allocState(), space.allocState()
+    for i in range(n):
+        start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+    setup.setStartAndGoalStates(start, goal)
+    setup.setPlanner(og.RRTConnect(si))
+    solved = setup.solve(float(time_limit))
+    if not setup.haveExactSolutionPath():
+        raise MotionFailure(stage, f"OMPL's RRT-Connect found no collision-free path within {time_limit:g} s "
+                                   f"({solved}); {check.checks} configurations checked")
+    path = setup.getSolutionPath()
+    og.PathSimplifier(si).simplifyMax(path)
+    return np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
+
+
+def path_length(waypoints: np.ndarray) -> float:
+    """Largest-joint travel summed over the pieces of a polyline (rad)."""
+    return float(np.abs(np.diff(waypoints, axis=0)).max(axis=1).sum()) if len(waypoints) > 1 else 0.0
+
+
+__all__ = ["plan_path", "path_length", "densify"]

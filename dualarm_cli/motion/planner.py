@@ -1,0 +1,342 @@
+"""The motion planner of the manipulation graph's edges (docs/motion.md).
+
+:class:`MotionPlanner` turns two consecutive key postures into timed segments. On an edge
+``before -> after`` the arms that let go release first (fingers open, retreat along the
+approach axis, transit home), then the arms that keep their grasp carry the object (lift
+off a resting support, transfer, set down on a resting support), then the arms that take
+it approach and close (transit to the pre-grasp, approach along the approach axis, close).
+Every arm not moving holds still; when a single-arm transit or transfer finds no path, it
+is planned again with the other (idle, at home) arm allowed to move out of the way and back.
+
+Paths come from :mod:`.paths` (OMPL), straight segments from :mod:`.cartesian`, timing
+from :mod:`.timing` (TOPP-RA); validity from :class:`~.validity.SegmentCheck`. Joint values
+in radians (metres for fingers), poses (4, 4) in metres, times in seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from ..io.robotfile import SIDES
+from ..params import MotionParams
+from ..robot.collision import CollisionChecker
+from ..robot.model import Robot
+from .cartesian import LineFailure, interpolate_poses, solve_along, tool_line
+from .paths import plan_path
+from .records import EdgeMotion, Grip, MotionFailure, Segment
+from .timing import time_polyline
+from .validity import SegmentCheck, densify, sweep_free
+
+_UP = np.array([0.0, 0.0, 1.0])   # the normal of the horizontal supports objects rest on
+
+
+@dataclass
+class _Cursor:
+    """The motion being built: the current full configuration, the holders, the resting pose, the segments."""
+
+    q: np.ndarray
+    holders: dict[str, Grip]
+    T_world_object: np.ndarray | None     # where the object is while no moving arm carries it
+    segments: list[Segment] = field(default_factory=list)
+
+
+class MotionPlanner:
+    """Motions of one robot in one scene (with the object of ``grasps``, the grasp sets of its database).
+
+    ``checker``: the robot layer's :class:`CollisionChecker` of the scene (with the object's
+    mesh when there is an object); ``grasps``: side -> grasp set (``T_object_tool`` (N, 4, 4),
+    ``width`` (N,)), or None for motions without an object; ``seed`` seeds OMPL.
+    """
+
+    def __init__(self, robot: Robot, checker: CollisionChecker, grasps: Mapping | None = None,
+                 params: MotionParams = MotionParams(), seed: int = 0):
+        self.robot = robot
+        self.checker = checker
+        self.grasps = grasps
+        self.params = params
+        self.seed = int(seed)
+        self.queries = 0
+        model = robot.model
+        self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        self.v_max = model.velocityLimit.copy()
+        names = robot.joint_names()
+        self.a_max = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
+        self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
+        self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
+
+    # -- the edge interface ------------------------------------------------------------------
+
+    def edge(self, before, after) -> EdgeMotion:
+        """The motion from key posture ``before`` to ``after`` (``planning.postures.KeyPosture``)."""
+        cur = _Cursor(self.configuration(before), self._grips(before), before.T_world_object)
+        release = [s for s in SIDES if s in before.arms and (s not in after.arms
+                                                               or before.arms[s].grasp != after.arms[s].grasp)]
+        carry = [s for s in SIDES if s in before.arms and s in after.arms and s not in release]
+        take = [s for s in SIDES if s in after.arms and s not in carry]
+        where = f"{before.name} -> {after.name}"
+        for s in release:
+            self._release(cur, s, home=s not in take, where=where)
+        if carry:
+            self._carry(cur, carry, before, after, where)
+        cur.T_world_object = after.T_world_object
+        for s in take:
+            self._take(cur, s, after, where)
+        return self._close(cur, self.configuration(after), where)
+
+    def start(self, q_initial: np.ndarray, first) -> EdgeMotion:
+        """From the full configuration ``q_initial`` (nq,) into the first key posture (the pick)."""
+        cur = _Cursor(np.asarray(q_initial, float).copy(), {}, first.T_world_object)
+        home = self.robot.q_home
+        takers = [s for s in SIDES if s in first.arms]
+        others = np.setdiff1d(np.flatnonzero(np.abs(cur.q - home) > 1e-12),
+                              np.concatenate([self.hand_index[s] for s in takers] or [np.zeros(0, int)]))
+        if len(others):
+            self._transit(cur, others, home[others], "transit", tuple(s for s in SIDES if s not in takers),
+                          f"initial configuration -> home of the arms that do not pick")
+        for s in takers:
+            self._take(cur, s, first, f"initial configuration -> {first.name}")
+        return self._close(cur, self.configuration(first), f"initial configuration -> {first.name}")
+
+    def finish(self, last) -> EdgeMotion:
+        """From the last key posture (the place): every holding arm releases and retreats."""
+        cur = _Cursor(self.configuration(last), self._grips(last), last.T_world_object)
+        for s in SIDES:
+            if s in last.arms:
+                self._release(cur, s, home=False, where=f"{last.name} -> retreat")
+        return EdgeMotion(tuple(cur.segments))
+
+    def transit(self, q_start: np.ndarray, q_goal: np.ndarray, active: np.ndarray, time_limit: float,
+                arms: tuple[str, ...]) -> EdgeMotion:
+        """A transit (no object) of the joints ``active`` from full configuration ``q_start`` to ``q_goal``."""
+        cur = _Cursor(np.asarray(q_start, float).copy(), {}, None)
+        self._transit(cur, active, np.asarray(q_goal, float)[active], "transit", arms, "start -> goal",
+                      time_limit=time_limit, out_of_the_way=False)
+        return EdgeMotion(tuple(cur.segments))
+
+    # -- configurations ----------------------------------------------------------------------
+
+    def configuration(self, posture) -> np.ndarray:
+        """The full configuration (nq,) of a key posture: holding arms and fingers at their grasps, the rest at home."""
+        q_arm = {s: a.q for s, a in posture.arms.items()}
+        width = {s: float(self.grasps[s].width[a.grasp]) for s, a in posture.arms.items()}
+        return self.robot.configuration(q_arm, width, n=1)[0]
+
+    def _grips(self, posture) -> dict[str, Grip]:
+        return {s: Grip(a.grasp, self.grasps[s].T_object_tool[a.grasp], float(self.grasps[s].width[a.grasp]))
+                for s, a in posture.arms.items()}
+
+    def _fingers(self, side: str, width: float) -> np.ndarray:
+        return self.robot.finger_values(side, width)[0]
+
+    def _open_width(self, side: str, width: float) -> float:
+        return min(width + self.params.finger_margin, self.robot.spec.arms[side].gripper.max_width)
+
+    def _approach_world(self, side: str, q: np.ndarray) -> np.ndarray:
+        """The approach axis of the ``side`` tool in the world (3,) at full configuration ``q``."""
+        T = self.robot.tool_pose(side, q[None])[0]
+        return T[:3, :3] @ self.robot.spec.arms[side].gripper.approach_axis
+
+    # -- the pieces of an edge ---------------------------------------------------------------
+
+    def _check(self, cur: _Cursor, active, carriers=(), fingers_free=(), rests=()) -> SegmentCheck:
+        return SegmentCheck(self.checker, cur.q.copy(), np.asarray(active),
+                            {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
+                            cur.T_world_object if not carriers else None,
+                            tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance)
+
+    def _emit(self, cur: _Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None) -> None:
+        """Time the polyline of full configurations ``rows_full`` and append it as a segment."""
+        t, q = time_polyline(rows_full, self.v_max, self.a_max, grid_step or self.params.planner_step / 2,
+                             self.params.limit_scale)
+        holding = dict(cur.holders)
+        cur.segments.append(Segment(kind, tuple(arms), holding, None if holding else cur.T_world_object, t, q))
+        cur.q = q[-1].copy()
+
+    def _fingers_move(self, cur: _Cursor, side: str, width: float, kind: str, where: str) -> None:
+        """Open or close the ``side`` fingers to ``width`` with the arm still (the object stays put)."""
+        idx = self.robot.finger_index[side]
+        target = cur.q.copy()
+        target[idx] = self._fingers(side, width)
+        if np.allclose(target, cur.q, atol=1e-12, rtol=0):
+            return
+        check = self._check(cur, idx, fingers_free=(side,))
+        rows = np.stack([cur.q, target])
+        if not sweep_free(check, rows[:, idx], self.params.sweep_step / 10):
+            raise MotionFailure(f"{kind} of the {side} hand, {where}", "the fingers collide while they move")
+        self._emit(cur, kind, (side,), rows, grid_step=0.002)
+
+    def _line(self, cur: _Cursor, side: str, displacement: np.ndarray, kind: str, where: str, carriers=(),
+              fingers_free=(), rests=(), reverse_from: np.ndarray | None = None) -> np.ndarray:
+        """Arm rows of a straight tool line; emitted from ``cur`` unless ``reverse_from`` (then returned, not emitted)."""
+        q_from = cur.q if reverse_from is None else reverse_from
+        idx = self.arm_index[side]
+        try:
+            arm_rows = tool_line(self.robot, side, q_from[idx], displacement, self.params.cartesian_step,
+                                 self.params.max_joint_jump)
+        except LineFailure as exc:
+            raise MotionFailure(f"{kind} of the {side} arm, {where}", exc.why) from None
+        if reverse_from is not None:
+            return arm_rows
+        rows = np.tile(cur.q, (len(arm_rows), 1))
+        rows[:, idx] = arm_rows
+        self._sweep_or_fail(cur, idx, rows, kind, side, where, carriers, fingers_free, rests)
+        self._emit(cur, kind, (side,), rows, grid_step=self.params.sweep_step * 4)
+        return arm_rows
+
+    def _sweep_or_fail(self, cur, idx, rows, kind, side, where, carriers=(), fingers_free=(), rests=()) -> None:
+        check = self._check(cur, idx, carriers, fingers_free, rests)
+        hit = check.first_collision(densify(rows[:, idx], self.params.sweep_step))
+        if hit is not None:
+            raise MotionFailure(f"{kind} of the {side} arm, {where}", "the straight segment collides")
+
+    def _release(self, cur: _Cursor, side: str, home: bool, where: str) -> None:
+        grip = cur.holders.pop(side)
+        self._fingers_move(cur, side, self._open_width(side, grip.width), "release", where)
+        back = -self.params.approach_distance * self._approach_world(side, cur.q)
+        self._line(cur, side, back, "retreat", where, fingers_free=(side,))
+        if home:
+            idx = self.hand_index[side]
+            self._transit(cur, idx, self.robot.q_home[idx], "transit", (side,), where)
+
+    def _take(self, cur: _Cursor, side: str, after, where: str) -> None:
+        grip = self._grips(after)[side]
+        arm, fingers = self.arm_index[side], self.robot.finger_index[side]
+        width_open = self._open_width(side, grip.width)
+        q_open = cur.q.copy()
+        q_open[arm] = after.arms[side].q
+        q_open[fingers] = self._fingers(side, width_open)
+        back = -self.params.approach_distance * self._approach_world(side, q_open)
+        line = self._line(cur, side, back, "approach", where, reverse_from=q_open)[::-1]
+        idx = self.hand_index[side]
+        target = q_open.copy()
+        target[arm] = line[0]
+        self._transit(cur, idx, target[idx], "transit", (side,), where)
+        rows = np.tile(cur.q, (len(line), 1))
+        rows[:, arm] = line
+        self._sweep_or_fail(cur, arm, rows, "approach", side, where, fingers_free=(side,))
+        self._emit(cur, "approach", (side,), rows, grid_step=self.params.sweep_step * 4)
+        self._fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
+        cur.holders[side] = grip
+
+    def _transit(self, cur: _Cursor, active: np.ndarray, goal: np.ndarray, kind: str, arms, where: str,
+                 carriers=(), rests=(), time_limit: float | None = None, out_of_the_way: bool = True) -> None:
+        """An OMPL path of the joints ``active`` to the values ``goal``; the idle arm may step aside if needed."""
+        active = np.asarray(active)
+        if np.allclose(cur.q[active], goal, atol=1e-12, rtol=0):
+            return
+        stage = f"{kind} of the {' and '.join(arms) or 'other'} joints, {where}"
+        limit = self.params.edge_time_limit if time_limit is None else time_limit
+        check = self._check(cur, active, carriers, rests=rests)
+        self.queries += 1
+        seed = self.seed * 100003 + self.queries
+        try:
+            path = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
+                             self.params.planner_step, self.params.sweep_step, stage)
+        except MotionFailure:
+            idle = [s for s in SIDES if s not in arms and s not in cur.holders
+                    and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
+            if not (out_of_the_way and idle):
+                raise
+            extra = self.arm_index[idle[0]]
+            both = np.concatenate([active, extra])
+            check = self._check(cur, both, carriers, rests=rests)
+            path = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
+                             self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
+                             stage + f" (the {idle[0]} arm stepping aside)")
+            active = both
+            arms = tuple(arms) + (idle[0],)
+        rows = np.tile(cur.q, (len(path), 1))
+        rows[:, active] = path
+        self._emit(cur, kind, arms, rows)
+
+    def _carry(self, cur: _Cursor, carry: list[str], before, after, where: str) -> None:
+        """Lift (if resting), transfer, set down (if resting) with the arms of ``carry`` keeping their grasps."""
+        lift = self.params.lift_distance * _UP
+        q_after = self.configuration(after)
+        if len(carry) == 2:
+            self._carry_closed_chain(cur, before, after, q_after, where)
+            return
+        side = carry[0]
+        arm = self.arm_index[side]
+        if before.resting:
+            self._line(cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,))
+        top = q_after.copy()
+        if after.resting:
+            top_arm = self._line(cur, side, lift, "place", where, reverse_from=q_after)
+            top[arm] = top_arm[-1]
+        self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,))
+        if after.resting:
+            rows = np.tile(cur.q, (len(top_arm), 1))
+            rows[:, arm] = top_arm[::-1]
+            self._sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,),
+                                rests=(after.T_world_object,))
+            self._emit(cur, "place", (side,), rows, grid_step=self.params.sweep_step * 4)
+
+    def _carry_closed_chain(self, cur: _Cursor, before, after, q_after: np.ndarray, where: str) -> None:
+        """Both arms carry: the object's path (lift, straight transfer, set-down), both arms solved along it.
+
+        The object's poses along the path are solved for each arm (seeded by the previous
+        solution), so both tools keep their grasps at every row; between rows the hands
+        drift apart by at most ``closed_chain_drift`` (checked densely, else the stage fails).
+        """
+        lift = self.params.lift_distance * _UP
+        step = self.params.cartesian_step
+        T_a, T_b = before.T_world_object, after.T_world_object
+        T_a_up, T_b_up = T_a.copy(), T_b.copy()
+        T_a_up[:3, 3] += lift if before.resting else 0.0
+        T_b_up[:3, 3] += lift if after.resting else 0.0
+        legs = [("transfer", interpolate_poses(T_a_up, T_b_up, step), ())]
+        if before.resting:
+            legs.insert(0, ("lift", interpolate_poses(T_a, T_a_up, step), (T_a,)))
+        if after.resting:
+            legs.append(("place", interpolate_poses(T_b_up, T_b, step), (T_b,)))
+        both = np.concatenate([self.arm_index[s] for s in SIDES])
+        for kind, T_object, rests in legs:
+            stage = f"two-handed {kind}, {where}"
+            q_rows = np.tile(cur.q, (len(T_object), 1))
+            for s in SIDES:
+                idx = self.arm_index[s]
+                try:
+                    q_rows[:, idx] = solve_along(self.robot, s, T_object @ cur.holders[s].T_object_tool, cur.q[idx],
+                                                 self.params.max_joint_jump)
+                except LineFailure as exc:
+                    raise MotionFailure(stage, exc.why) from None
+            if kind == "place":
+                gap = np.abs(q_rows[-1] - q_after).max()
+                if gap > self.params.max_joint_jump:
+                    raise MotionFailure(stage, f"the arms arrive {gap:.2f} rad from the place posture (another "
+                                               "IK branch)")
+                q_rows[-1] = q_after
+            drift = self._drift(q_rows, cur.holders)
+            if drift > self.params.closed_chain_drift:
+                raise MotionFailure(stage, f"the hands disagree on the object by {drift * 1000:.2f} mm")
+            self._sweep_or_fail(cur, both, q_rows, kind, "right and left", where, carriers=SIDES, rests=rests)
+            self._emit(cur, kind, SIDES, q_rows, grid_step=self.params.sweep_step * 4)
+
+    def _drift(self, q_rows: np.ndarray, holders: Mapping[str, Grip]) -> float:
+        """Largest disagreement (m) of the two hands on the object along the rows, sampled densely.
+
+        The translation of the object's origin, plus its rotation's angle times 0.1 m (a point
+        10 cm from the origin).
+        """
+        dense = densify(q_rows, self.params.sweep_step)
+        T = [self.robot.tool_pose(s, dense) @ np.linalg.inv(holders[s].T_object_tool) for s in SIDES]
+        dp = np.linalg.norm(T[0][:, :3, 3] - T[1][:, :3, 3], axis=1)
+        R = np.einsum("nji,njk->nik", T[0][:, :3, :3], T[1][:, :3, :3])
+        angle = np.arccos(np.clip((np.trace(R, axis1=1, axis2=2) - 1) / 2, -1, 1))
+        return float(np.max(dp + 0.1 * angle))
+
+    def _close(self, cur: _Cursor, q_target: np.ndarray, where: str) -> EdgeMotion:
+        if cur.segments and not np.allclose(cur.q, q_target, atol=1e-9, rtol=0):
+            raise RuntimeError(f"motion {where} ends {np.abs(cur.q - q_target).max():.3g} away from its key posture")
+        if cur.segments:
+            last = cur.segments[-1]
+            q = last.q.copy()
+            q[-1] = q_target
+            cur.segments[-1] = Segment(last.kind, last.arms, last.holding, last.T_world_object, last.t, q)
+        return EdgeMotion(tuple(cur.segments))
+
+

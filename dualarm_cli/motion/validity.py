@@ -1,0 +1,103 @@
+"""Which configurations of one segment are valid: the robot layer's collision checker, batched.
+
+A :class:`SegmentCheck` fixes what a segment allows: the joints that move (``active``, the
+others at ``q_base``), the arms carrying the object (its pose then follows the first
+carrier's tool: ``T_world_object = T_world_tool @ inv(T_object_tool)``) or the object's
+fixed pose, and which hands' fingers may touch the object (those that hold, take or
+release it). Every query checks the robot against itself (SRDF pairs excepted) and the
+fixtures, the object against every other link, and a moving object against the fixtures,
+except within ``rest_clearance`` of the rest it is lifted from or set down on (the
+resting contact; the 2 mm sink allowance of the contact model is not used here).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+from ..io.robotfile import SIDES
+from ..robot.collision import CollisionChecker
+
+
+@dataclass
+class SegmentCheck:
+    """Batched validity of configurations ``(N, len(active))`` of one segment (see the module doc)."""
+
+    checker: CollisionChecker
+    q_base: np.ndarray
+    active: np.ndarray
+    carriers: Mapping[str, np.ndarray] = field(default_factory=dict)   # side -> T_tool_object (4, 4)
+    T_world_object: np.ndarray | None = None
+    fingers_free: tuple[str, ...] = ()
+    rests: tuple[np.ndarray, ...] = ()        # object poses of the rests it leaves or reaches
+    rest_clearance: float = 0.01
+    checks: int = 0
+
+    def __post_init__(self):
+        has_object = self.checker.has_object
+        sides = tuple(s for s in SIDES if s in set(self.fingers_free) | set(self.carriers))
+        holding = sides if has_object else None
+        moves = bool(self.carriers)
+        self._mask = self.checker.pair_mask(holding=holding, object_fixtures=moves)
+        self._mask_at_rest = self.checker.pair_mask(holding=holding, object_fixtures=False)
+        self._carrier = next((s for s in SIDES if s in self.carriers), None)
+
+    def full(self, q_active: np.ndarray) -> np.ndarray:
+        """Full configurations ``(N, nq)`` of active joint values ``(N, n_active)``."""
+        q_active = np.atleast_2d(q_active)
+        q = np.tile(self.q_base, (len(q_active), 1))
+        q[:, self.active] = q_active
+        return q
+
+    def object_poses(self, q_full: np.ndarray) -> np.ndarray | None:
+        """``T_world_object`` (N, 4, 4) at full configurations (None without an object)."""
+        if not self.checker.has_object:
+            return None
+        if self._carrier is None:
+            return np.broadcast_to(self.T_world_object, (len(q_full), 4, 4))
+        T_tool_object = self.carriers[self._carrier]
+        return self.checker.robot.tool_pose(self._carrier, q_full) @ T_tool_object
+
+    def collides(self, q_active: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: configuration ``k`` collides (see the module doc for what is checked)."""
+        q = self.full(q_active)
+        self.checks += len(q)
+        T = self.object_poses(q)
+        if T is None or not self.rests:
+            return self.checker.collides_masked(q, self._mask, T)
+        near = np.zeros(len(q), bool)
+        for T_rest in self.rests:
+            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self.rest_clearance
+        out = np.zeros(len(q), bool)
+        for sel, mask in ((near, self._mask_at_rest), (~near, self._mask)):
+            if sel.any():
+                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel])
+        return out
+
+    def first_collision(self, q_active: np.ndarray) -> int | None:
+        """Index of the first colliding configuration, or None."""
+        hit = np.flatnonzero(self.collides(q_active))
+        return int(hit[0]) if len(hit) else None
+
+
+def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1) -> np.ndarray:
+    """The polyline ``waypoints`` (K, n) resampled so that no joint moves more than ``step`` between rows.
+
+    Every waypoint is kept; each piece gets at least ``min_pieces`` pieces.
+    """
+    waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
+    out = [waypoints[:1]]
+    for a, b in zip(waypoints[:-1], waypoints[1:]):
+        n = max(min_pieces, int(np.ceil(np.abs(b - a).max() / step)) if np.any(b != a) else 0)
+        if n == 0:
+            continue
+        u = np.arange(1, n + 1)[:, None] / n
+        out.append(a + u * (b - a))
+    return np.concatenate(out)
+
+
+def sweep_free(check: SegmentCheck, waypoints: np.ndarray, step: float) -> bool:
+    """Whether the polyline ``waypoints`` (K, n_active) is collision-free, checked every ``step`` rad."""
+    return check.first_collision(densify(waypoints, step)) is None
