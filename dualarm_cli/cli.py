@@ -200,10 +200,17 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="The object's mass for the payload decision (default: the database's); above the robot's "
                    "payload_kg per arm only two-handed plans count.")
+@click.option("--initial-q", default=None, metavar="JSON",
+              help='Where the robot starts: JSON object of joint values by name (rad), e.g. {"right_s0": 0.3}; '
+                   "joints not named are at the robot description's home  [default: home]")
+@click.option("--postures-only", is_flag=True,
+              help="Plan the key postures only, without the motion between them (faster; no \"motion\" field).")
 @click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts and table placements.")
+@click.option("--seed", default=0, show_default=True, type=int,
+              help="Seed of the IK restarts, table placements and OMPL's motion planner.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
-def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, workers, seed, pretty) -> None:
+def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, initial_q, postures_only, workers, seed,
+                       pretty) -> None:
     """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
@@ -232,8 +239,49 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, worke
         T_goal = pose_from_json(first["pose"], "--goal (stdin)")
     else:
         T_goal = parse_pose(goal, "--goal")
-    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass)
+    q_initial = _joint_values(initial_q, "--initial-q") if initial_q is not None else None
+    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass,
+                          initial_q=q_initial, postures_only=postures_only)
     click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
+
+
+def _joint_values(text: str, flag: str) -> dict:
+    """A JSON object of joint values by name, from the command line."""
+    try:
+        values = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{flag}: not JSON ({exc.msg}); give an object of joint values by name, "
+                         'e.g. \'{"right_s0": 0.1}\'') from None
+    if not isinstance(values, dict):
+        raise InputError(f"{flag}: expected a JSON object of joint values by name, got {type(values).__name__}")
+    return values
+
+
+@cli.command("plan-motion")
+@click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
+              help="Scene file: the robot and the fixtures.")
+@click.option("--start-q", required=True, metavar="JSON",
+              help="The start configuration: JSON object of joint values by name (rad); joints not named are at home.")
+@click.option("--goal-q", required=True, metavar="JSON",
+              help="The goal configuration: JSON object of joint values by name; joints not named keep the start's.")
+@click.option("--arms", type=click.Choice(["right", "left", "both"]), default=None,
+              help="The arms that may move  [default: those whose joints differ between start and goal]")
+@click.option("--time-limit", default=5.0, show_default=True, type=float, metavar="S",
+              help="Seconds OMPL may search for a path before the command gives up (exit 1).")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of OMPL's planner (same seed, same motion).")
+@click.option("--pretty", is_flag=True, help="Indent the JSON answer.")
+def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, pretty) -> None:
+    """A collision-free, timed motion between two whole configurations (OMPL, then TOPP-RA).
+
+    \b
+    dualarm plan-motion --scene scenes/demo.toml --start-q '{}' \\
+        --goal-q '{"right_s0": -0.6, "right_s1": -0.3, "right_e1": 1.2}'
+    """
+    from .planning.motion_query import plan_motion
+
+    answer = plan_motion(scene_file, _joint_values(start_q, "--start-q"), _joint_values(goal_q, "--goal-q"),
+                         arms, time_limit, seed)
+    click.echo(json.dumps(answer.to_json(), indent=2 if pretty else None))
 
 
 @cli.command("check")

@@ -41,9 +41,11 @@ class Segment:
     t: np.ndarray
     q: np.ndarray
 
-    def shifted(self, dt: float) -> Segment:
-        """The same segment ``dt`` seconds later."""
-        return Segment(self.kind, self.arms, self.holding, self.T_world_object, self.t + dt, self.q)
+    def starting_at(self, t0: float) -> Segment:
+        """The same segment on a clock where it starts at ``t0`` (exactly) s."""
+        t = t0 + (self.t - self.t[0])
+        t[0] = t0
+        return Segment(self.kind, self.arms, self.holding, self.T_world_object, t, self.q)
 
 
 @dataclass(frozen=True)
@@ -62,7 +64,7 @@ def join(motions) -> tuple[Segment, ...]:
     out, clock = [], 0.0
     for motion in motions:
         for seg in motion.segments:
-            shifted = seg.shifted(clock - seg.t[0])
+            shifted = seg.starting_at(clock)
             out.append(shifted)
             clock = float(shifted.t[-1])
     return tuple(out)

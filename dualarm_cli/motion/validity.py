@@ -94,7 +94,9 @@ def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1) -> np.ndarr
         if n == 0:
             continue
         u = np.arange(1, n + 1)[:, None] / n
-        out.append(a + u * (b - a))
+        piece = a + u * (b - a)
+        piece[-1] = b           # exactly: a + 1.0 * (b - a) may differ from b in the last bit
+        out.append(piece)
     return np.concatenate(out)
 
 

@@ -1,0 +1,185 @@
+"""Motions (issue 12): every plan's motion, densely swept and read back from FK, is collision-free, keeps the
+object in the hand and within the joints' limits; plan-motion goes around a wall, fails (exit 1, naming the
+motion stage) when the only way is blocked, and gives the same bytes for the same seed."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from dualarm_cli.builder import BuildParams, build_environment_database, build_object_database
+from dualarm_cli.db.hdf5 import read_database, write_database
+from dualarm_cli.io.meshes import load_mesh
+from dualarm_cli.io.robotfile import load_robot_spec
+from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
+from dualarm_cli.placement.planner import plan_place
+from dualarm_cli.planning.pickplace import plan_pickplace
+from dualarm_cli.poses import pose_to_json
+from dualarm_cli.robot.collision import CollisionChecker, Obstacle
+from dualarm_cli.robot.model import load_robot
+
+from motion_sweep import dense, sweep
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENE = ROOT / "scenes" / "demo.toml"
+SMALL = BuildParams(grasp=GraspParams(max_grasps=200), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
+
+
+def on_table(x, y, half_height=0.03):
+    T = np.eye(4)
+    T[:3, 3] = [x, y, -0.18 + half_height + 1e-4]
+    return T
+
+
+@pytest.fixture(scope="module")
+def dbs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("motion")
+    part = write_database(out / "l_bracket.h5", build_object_database(load_mesh(ROOT / "objects" / "l_bracket.stl"),
+                                                                     load_robot_spec("baxter"), None, SMALL))
+    tray = write_database(out / "tray_env.h5", build_environment_database(
+        load_mesh(ROOT / "objects" / "fixtures" / "tray.stl", max_extent=MeshParams().max_environment_extent)))
+    return part, tray
+
+
+@pytest.fixture(scope="module")
+def in_tray(dbs):
+    T_world_tray = np.eye(4)
+    T_world_tray[:3, 3] = [0.65, 0.65, -0.18]
+    return plan_place(read_database(dbs[0], "object"), read_database(dbs[1], "environment"), T_world_tray,
+                      np.array([0.0, 0.0, 0.01]), top=1).placements[0].T_world_object
+
+
+def assert_motion_executes_plan(answer):
+    """The contract's claims on a plan's motion, read back independently (see motion_sweep.py)."""
+    motion = answer["motion"]
+    steps = answer["steps"]
+    names = motion["joint_names"]
+    home = load_robot(load_robot_spec("baxter")).q_home
+    first = np.array(motion["segments"][0]["q"][0])
+    assert np.array_equal(first, home)                           # default --initial-q: home
+    boundaries = [np.array(seg["q"][-1]) for seg in motion["segments"]]
+    k = 0
+    for step in steps:                                           # every step's q ends a segment, in order
+        q = np.array([step["q"][n] for n in names])
+        while k < len(boundaries) and not np.allclose(boundaries[k], q, atol=1e-9, rtol=0):
+            k += 1
+        assert k < len(boundaries), f"step {step['name']} is no segment boundary (in order)"
+    rests = [answer["steps"][0]["object_pose"], answer["steps"][-1]["object_pose"]]
+    from dualarm_cli.poses import pose_from_json
+    counts = sweep(answer, rests=[pose_from_json(r) for r in rests])
+    last = motion["segments"][-1]
+    assert last["kind"] == "retreat" and not last["holding"]      # ends with the hand retreated from the part
+    return counts
+
+
+def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(dbs, in_tray):
+    plan = plan_pickplace(dbs[0], SCENE, on_table(0.7, -0.7), in_tray, workers=1).to_json()
+    assert plan["strategy"] == "handover"
+    kinds = [s["kind"] for s in plan["motion"]["segments"]]
+    for kind in ("transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"):
+        assert kind in kinds
+    counts = assert_motion_executes_plan(json.loads(json.dumps(plan)))
+    assert counts["samples"] > 1000
+
+
+def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
+    start, goal = on_table(0.55, -0.3), on_table(0.5, -0.12)
+    initial = {"right_s0": -0.3, "left_s0": 0.3, "head_pan": 0.2}
+    r = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
+                "--goal", json.dumps(pose_to_json(goal)), "--initial-q", json.dumps(initial), "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    plan = json.loads(r.stdout)
+    names = plan["motion"]["joint_names"]
+    first = plan["motion"]["segments"][0]["q"][0]
+    for name, value in initial.items():
+        assert first[names.index(name)] == value
+    sweep(plan, rests=[start, goal])
+    only = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
+                   "--goal", json.dumps(pose_to_json(goal)), "--postures-only", "--workers", "1")
+    assert only.returncode == 0 and "motion" not in json.loads(only.stdout)
+    bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
+                  "--goal", json.dumps(pose_to_json(goal)), "--initial-q", '{"right_elbow": 1}')
+    assert bad.returncode == 2 and "right_elbow" in bad.stderr and "Traceback" not in bad.stderr
+
+
+# -- plan-motion around obstacles ---------------------------------------------------------------
+
+def _q(robot, **values):
+    q = robot.q_home.copy()
+    for name, v in values.items():
+        q[robot.joint_names().index(name)] = v
+    return q
+
+
+def _scene(tmp_path, boxes):
+    """A scene of the demo table and boxes (name -> (extents, T_world_box)), written as STL files."""
+    lines = ['robot = "baxter"', "", "[[fixture]]", 'name = "table"', f'mesh = "{ROOT / "objects/fixtures/table.stl"}"',
+             "pose = { xyz = [0.80, 0.0, -0.18], quat_xyzw = [0.0, 0.0, 0.0, 1.0] }"]
+    for name, (extents, T) in boxes.items():
+        box = trimesh.creation.box(extents=extents, transform=T)
+        box.export(tmp_path / f"{name}.stl")
+        lines += ["", "[[fixture]]", f'name = "{name}"', f'mesh = "{tmp_path / name}.stl"',
+                  "pose = { xyz = [0.0, 0.0, 0.0], quat_xyzw = [0.0, 0.0, 0.0, 1.0] }"]
+    path = tmp_path / "scene.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _checker(robot, boxes):
+    obstacles = []
+    for name, (extents, T) in boxes.items():
+        box = trimesh.creation.box(extents=extents, transform=T)
+        obstacles.append(Obstacle(name, box.vertices, box.faces.astype(np.int64), np.eye(4)))
+    return CollisionChecker(robot, obstacles)
+
+
+def test_plan_motion_goes_around_a_wall_and_same_seed_same_bytes(tmp_path, dualarm):
+    robot = load_robot(load_robot_spec("baxter"))
+    start, goal = _q(robot, right_s0=-0.7), _q(robot, right_s0=0.5)
+    T = np.eye(4)
+    T[:3, 3] = [0.625, -0.30, 0.06]
+    boxes = {"wall": ([0.65, 0.02, 0.48], T)}            # a plate across the hand's straight sweep, table to z 0.30
+    wall = _checker(robot, boxes)
+    line = dense(np.stack([start, goal]))
+    assert not wall.collides(np.stack([start, goal])).any() and wall.collides(line).any()   # the wall is in the way
+    scene = _scene(tmp_path, boxes)
+    args = ["plan-motion", "--scene", scene, "--start-q", json.dumps({"right_s0": -0.7}),
+            "--goal-q", json.dumps({"right_s0": 0.5}), "--seed", "3"]
+    first, again = dualarm(*args), dualarm(*args)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout == again.stdout                     # same seed, same bytes
+    answer = json.loads(first.stdout)
+    assert answer["status"] == "ok" and {s["kind"] for s in answer["motion"]["segments"]} == {"transit"}
+    q = np.concatenate([np.array(s["q"]) for s in answer["motion"]["segments"]])
+    assert np.array_equal(q[0], start) and np.allclose(q[-1], goal, atol=1e-9)
+    assert not wall.collides(dense(q)).any()               # around the wall, not through it
+    sweep(answer)
+
+
+def test_plan_motion_exits_1_naming_the_stage_when_the_only_way_is_blocked(tmp_path, dualarm):
+    """A tall plate in a half-plane from 12 cm off the right shoulder's vertical axis: turning the shoulder
+    from one side of it to the other must sweep the shoulder's own links through it."""
+    import pinocchio as pin
+
+    robot = load_robot(load_robot_spec("baxter"))
+    start, middle, goal = _q(robot, right_s0=-1.2), _q(robot, right_s0=-0.3), _q(robot, right_s0=0.6)
+    pin.forwardKinematics(robot.model, robot.data, middle)
+    axis = robot.data.oMi[robot.model.getJointId("right_s0")].translation
+    elbow = robot.data.oMi[robot.model.getJointId("right_e1")].translation
+    u = (elbow - axis)[:2] / np.linalg.norm((elbow - axis)[:2])
+    T = np.eye(4)
+    T[:2, 0], T[:2, 1] = u, [-u[1], u[0]]
+    T[:3, 3] = [axis[0] + u[0] * 0.87, axis[1] + u[1] * 0.87, 0.5]
+    boxes = {"plate": ([1.5, 0.01, 3.0], T)}
+    plate = _checker(robot, boxes)
+    assert not plate.collides(np.stack([start, goal])).any()
+    scene = _scene(tmp_path, boxes)
+    r = dualarm("plan-motion", "--scene", scene, "--start-q", json.dumps({"right_s0": -1.2}),
+                "--goal-q", json.dumps({"right_s0": 0.6}), "--time-limit", "1")
+    assert r.returncode == 1, r.stdout + r.stderr
+    out = json.loads(r.stdout)
+    assert out["status"] == "no_plan" and "stage motion" in out["reason"] and "transit" in out["reason"]
+    bad = dualarm("plan-motion", "--scene", scene, "--start-q", "{}", "--goal-q", '{"right_s0": 9}')
+    assert bad.returncode == 2 and "right_s0" in bad.stderr and "Traceback" not in bad.stderr
