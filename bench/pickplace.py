@@ -9,7 +9,8 @@ plan-place's answers near points spread over the tray floor. Every plan is check
 Planning time is what ``timing_s.planning`` reports (filters, handover search and
 collision checks; databases, robot and IK pool already loaded), measured in one process
 over all pairs. The whole command is ``dualarm plan-pickplace`` run as a subprocess
-(Python start-up, imports, loading, the IK pool, planning, JSON), timed for every pair.
+(Python start-up, imports, loading, the IK pool, planning, JSON) with ``--postures-only``
+(the motion between the postures is bench/motion.py's), timed for every pair.
 
 Run: ``.venv/bin/python bench/pickplace.py`` (builds databases/l_bracket.h5 and
 databases/tray_env.h5 first if they are missing, as `make demo` does).
@@ -91,10 +92,15 @@ def solve_and_check(search, spec, part, scene, T_start, T_goal, strategy="auto")
     return seconds, result, "", check_plan(plan)
 
 
-def main() -> None:
+def ensure_databases() -> None:
+    """Build databases/l_bracket.h5 and databases/tray_env.h5 if they are missing (as `make demo` does)."""
     for db, args in ((OBJECT_DB, ["--object", f"objects/{PART}.stl"]), (TRAY_DB, ["--environment", "objects/fixtures/tray.stl"])):
         if not db.exists():
             subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", *args, "--out", str(db)], cwd=ROOT, check=True)
+
+
+def main() -> None:
+    ensure_databases()
     queries = pairs(np.random.default_rng(0))
     spec = load_robot_spec("baxter")
     robot, db = load_robot(spec), read_database(OBJECT_DB, "object", spec)
@@ -121,7 +127,7 @@ def main() -> None:
         started = time.perf_counter()
         subprocess.run([sys.executable, "-m", "dualarm_cli", "plan-pickplace", "--object-db", str(OBJECT_DB),
                         "--scene", str(SCENE), "--start", json.dumps(pose_to_json(T_start)),
-                        "--goal", json.dumps(pose_to_json(T_goal))], cwd=ROOT, capture_output=True)
+                        "--goal", json.dumps(pose_to_json(T_goal)), "--postures-only"], cwd=ROOT, capture_output=True)
         whole.append(time.perf_counter() - started)
     n = len(queries)
     solved = n - sum(': no plan: ' in line for line in failures)

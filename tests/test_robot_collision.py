@@ -122,3 +122,15 @@ def test_hands_at_the_same_point_collide(robot):
     assert checker.hands_collide(q)[0]
     q_apart = robot.configuration({"right": q_arm["right"]})  # the left arm back home
     assert not checker.hands_collide(q_apart)[0]
+
+
+def test_quaternions_match_scipy_for_every_rotation():
+    """The free-flyer quaternions the checker uses equal scipy's (up to sign), half turns included."""
+    from scipy.spatial.transform import Rotation
+
+    from dualarm_cli.robot.collision import quaternions_xyzw
+
+    rotations = Rotation.concatenate([Rotation.random(2000, random_state=3),
+                                      Rotation.from_rotvec(np.pi * np.eye(3)), Rotation.identity()])
+    q, ref = quaternions_xyzw(rotations.as_matrix()), rotations.as_quat()
+    assert np.allclose(np.abs(np.sum(q * ref, axis=1)), 1.0, atol=1e-12)

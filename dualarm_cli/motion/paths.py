@@ -5,8 +5,8 @@ The state space is the box of the moving joints' limits; the validity checker is
 checks a motion between two states with :class:`_BatchMotionValidator`, which samples the
 straight line every ``planner_step`` rad and checks all samples in one batched call. The
 simplified path is then swept every ``sweep_step`` rad (finer than the 0.01 rad of
-``dualarm check``); a path that fails the sweep is planned again with a planner step half
-as long. The straight line from start to goal is swept first: when it is free, it is the path.
+``dualarm check``); a path that fails the sweep is planned again with a planner step a
+quarter as long, then as fine as the sweep itself. The straight line from start to goal is swept first: when it is free, it is the path.
 
 OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), and the
 simplifier runs a fixed number of steps rather than for a time, so the same seed gives the
@@ -21,7 +21,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from .records import MotionFailure
-from .validity import SegmentCheck, densify, sweep_free
+from .validity import SegmentCheck, sweep_free
 
 ou.setLogLevel(ou.LogLevel.LOG_NONE)   # OMPL's own messages go to stdout; failures are raised instead
 
@@ -40,8 +40,10 @@ class _BatchMotionValidator(ob.MotionValidator):
 
 
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-              time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str) -> np.ndarray:
-    """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad.
+              time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str
+              ) -> tuple[np.ndarray, bool]:
+    """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
+    and whether OMPL planned it (False: the straight line was free).
 
     :class:`MotionFailure` naming ``stage`` when the start or the goal collides or OMPL finds
     no path within ``time_limit`` seconds.
@@ -49,16 +51,15 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for what, q in (("start", q_start), ("goal", q_goal)):
         if check.first_collision(q[None]) is not None:
-            raise MotionFailure(stage, f"the {what} configuration of the path is in collision")
+            raise MotionFailure(stage, f"the {what} configuration of the path is in collision "
+                                       f"({', '.join(check.colliding_pairs(q)[:4])})")
     line = np.stack([q_start, q_goal])
     if sweep_free(check, line, sweep_step):
-        return line
-    step = planner_step
-    for _ in range(3):
+        return line, False
+    for step in (planner_step, planner_step / 4, sweep_step):
         path = _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage)
         if sweep_free(check, path, sweep_step):
-            return path
-        step /= 2
+            return path, True
     raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")
 
 
@@ -93,9 +94,3 @@ def _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, s
     return np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
 
 
-def path_length(waypoints: np.ndarray) -> float:
-    """Largest-joint travel summed over the pieces of a polyline (rad)."""
-    return float(np.abs(np.diff(waypoints, axis=0)).max(axis=1).sum()) if len(waypoints) > 1 else 0.0
-
-
-__all__ = ["plan_path", "path_length", "densify"]

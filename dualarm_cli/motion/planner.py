@@ -33,6 +33,20 @@ from .validity import SegmentCheck, densify, sweep_free
 _UP = np.array([0.0, 0.0, 1.0])   # the normal of the horizontal supports objects rest on
 
 
+def _approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.ndarray]:
+    """Unit directions in the tool frame the hand may come in along: the approach axis, then the 25 other
+    combinations of -1, 0, 1 along (approach, third axis, closing), those most along the approach axis first."""
+    third = np.cross(approach, closing)
+    out = []
+    for a in (1, 0, -1):
+        for b in (0, 1, -1):
+            for c in (0, 1, -1):
+                if a or b or c:
+                    d = a * approach + b * third + c * closing
+                    out.append(d / np.linalg.norm(d))
+    return out
+
+
 @dataclass
 class _Cursor:
     """The motion being built: the current full configuration, the holders, the resting pose, the segments."""
@@ -58,7 +72,8 @@ class MotionPlanner:
         self.grasps = grasps
         self.params = params
         self.seed = int(seed)
-        self.queries = 0
+        self.queries = 0          # joint-space queries (transits, transfers)
+        self.ompl_queries = 0     # ... of which the straight joint line was not free
         model = robot.model
         self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         self.v_max = model.velocityLimit.copy()
@@ -141,8 +156,8 @@ class MotionPlanner:
 
     # -- the pieces of an edge ---------------------------------------------------------------
 
-    def _check(self, cur: _Cursor, active, carriers=(), fingers_free=(), rests=()) -> SegmentCheck:
-        return SegmentCheck(self.checker, cur.q.copy(), np.asarray(active),
+    def _check(self, cur: _Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
+        return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
                             tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance)
@@ -195,31 +210,87 @@ class MotionPlanner:
     def _release(self, cur: _Cursor, side: str, home: bool, where: str) -> None:
         grip = cur.holders.pop(side)
         self._fingers_move(cur, side, self._open_width(side, grip.width), "release", where)
-        back = -self.params.approach_distance * self._approach_world(side, cur.q)
-        self._line(cur, side, back, "retreat", where, fingers_free=(side,))
+        self._retreat(cur, side, where)
         if home:
             idx = self.hand_index[side]
             self._transit(cur, idx, self.robot.q_home[idx], "transit", (side,), where)
 
+    def _retreat(self, cur: _Cursor, side: str, where: str) -> None:
+        """Back off the released object: along the approach axis, else the other approach directions, shorter."""
+        gripper = self.robot.spec.arms[side].gripper
+        R_world_tool = self.robot.tool_pose(side, cur.q[None])[0][:3, :3]
+        d0 = self.params.approach_distance
+        why = ""
+        for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+            for direction in _approach_directions(gripper.approach_axis, gripper.closing_axis):
+                try:
+                    self._line(cur, side, -distance * (R_world_tool @ direction), "retreat", where,
+                               fingers_free=(side,))
+                    return
+                except MotionFailure as exc:
+                    why = exc.detail
+        raise MotionFailure(f"retreat of the {side} arm, {where}", why)
+
     def _take(self, cur: _Cursor, side: str, after, where: str) -> None:
+        """Transit to the pre-grasp, approach along the approach axis, close the fingers on the object."""
         grip = self._grips(after)[side]
-        arm, fingers = self.arm_index[side], self.robot.finger_index[side]
-        width_open = self._open_width(side, grip.width)
-        q_open = cur.q.copy()
-        q_open[arm] = after.arms[side].q
-        q_open[fingers] = self._fingers(side, width_open)
-        back = -self.params.approach_distance * self._approach_world(side, q_open)
-        line = self._line(cur, side, back, "approach", where, reverse_from=q_open)[::-1]
+        arm = self.arm_index[side]
+        line, q_open = self._approach_line(cur, side, after, grip, where)
         idx = self.hand_index[side]
         target = q_open.copy()
         target[arm] = line[0]
         self._transit(cur, idx, target[idx], "transit", (side,), where)
         rows = np.tile(cur.q, (len(line), 1))
         rows[:, arm] = line
-        self._sweep_or_fail(cur, arm, rows, "approach", side, where, fingers_free=(side,))
         self._emit(cur, "approach", (side,), rows, grid_step=self.params.sweep_step * 4)
         self._fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
         cur.holders[side] = grip
+
+    def _approach_line(self, cur: _Cursor, side: str, after, grip: Grip, where: str):
+        """The approach's arm rows (pre-grasp first) and the grasp configuration with open fingers.
+
+        The hand approaches along its approach axis by ``approach_distance`` with the fingers
+        ``finger_margin`` wider than the jaw width. Where that pre-grasp or line collides (a
+        hand close by at a handover, a tray wall, a leg of the part in the way), a narrower
+        opening, then 25 other directions (the tool frame's axes, their diagonals, off the
+        part's side first: see :func:`_approach_directions`), then half the distance, a
+        quarter, a sixth, in that order.
+        """
+        arm, fingers = self.arm_index[side], self.robot.finger_index[side]
+        gripper = self.robot.spec.arms[side].gripper
+        d0, m0 = self.params.approach_distance, self.params.finger_margin
+        q_grasp = cur.q.copy()
+        q_grasp[arm] = after.arms[side].q
+        R_world_tool = self.robot.tool_pose(side, q_grasp[None])[0][:3, :3]
+        directions = [R_world_tool @ d for d in _approach_directions(gripper.approach_axis, gripper.closing_axis)]
+        why = ""
+        for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+            for k, direction in enumerate(directions):
+                for margin in ((m0, m0 / 3) if k == 0 else (m0 / 3,)):
+                    q_open = q_grasp.copy()
+                    q_open[fingers] = self._fingers(side, min(grip.width + margin, gripper.max_width))
+                    transit = self._check(cur, arm, q_base=q_open)          # the pre-grasp: no finger on the part
+                    try:                                                   # the pre-grasp alone first: cheap
+                        pre = tool_line(self.robot, side, q_open[arm], -distance * direction, distance,
+                                        np.inf)[-1]
+                    except LineFailure as exc:
+                        why = exc.why
+                        continue
+                    if transit.first_collision(pre[None]) is not None:
+                        why = f"every pre-grasp collides (last: {', '.join(transit.colliding_pairs(pre)[:3])})"
+                        continue
+                    try:
+                        line = tool_line(self.robot, side, q_open[arm], -distance * direction,
+                                         self.params.cartesian_step, self.params.max_joint_jump)[::-1]
+                    except LineFailure as exc:
+                        why = exc.why
+                        continue
+                    approach = self._check(cur, arm, fingers_free=(side,), q_base=q_open)
+                    if approach.first_collision(densify(line, self.params.sweep_step)) is not None:
+                        why = "every approach line collides"
+                        continue
+                    return line, q_open
+        raise MotionFailure(f"approach of the {side} arm, {where}", why)
 
     def _transit(self, cur: _Cursor, active: np.ndarray, goal: np.ndarray, kind: str, arms, where: str,
                  carriers=(), rests=(), time_limit: float | None = None, out_of_the_way: bool = True) -> None:
@@ -233,8 +304,8 @@ class MotionPlanner:
         self.queries += 1
         seed = self.seed * 100003 + self.queries
         try:
-            path = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
-                             self.params.planner_step, self.params.sweep_step, stage)
+            path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
+                                   self.params.planner_step, self.params.sweep_step, stage)
         except MotionFailure:
             idle = [s for s in SIDES if s not in arms and s not in cur.holders
                     and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
@@ -243,11 +314,12 @@ class MotionPlanner:
             extra = self.arm_index[idle[0]]
             both = np.concatenate([active, extra])
             check = self._check(cur, both, carriers, rests=rests)
-            path = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
+            path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                              self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
-                             stage + f" (the {idle[0]} arm stepping aside)")
+                                   stage + f" (the {idle[0]} arm stepping aside)")
             active = both
             arms = tuple(arms) + (idle[0],)
+        self.ompl_queries += used
         rows = np.tile(cur.q, (len(path), 1))
         rows[:, active] = path
         self._emit(cur, kind, arms, rows)

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
+import pinocchio as pin
 
 from ..io.robotfile import SIDES
 from ..robot.collision import CollisionChecker
@@ -52,11 +53,11 @@ class SegmentCheck:
         return q
 
     def object_poses(self, q_full: np.ndarray) -> np.ndarray | None:
-        """``T_world_object`` (N, 4, 4) at full configurations (None without an object)."""
+        """``T_world_object`` (N, 4, 4) at full configurations, (4, 4) when it rests (None without an object)."""
         if not self.checker.has_object:
             return None
         if self._carrier is None:
-            return np.broadcast_to(self.T_world_object, (len(q_full), 4, 4))
+            return self.T_world_object
         T_tool_object = self.carriers[self._carrier]
         return self.checker.robot.tool_pose(self._carrier, q_full) @ T_tool_object
 
@@ -65,7 +66,7 @@ class SegmentCheck:
         q = self.full(q_active)
         self.checks += len(q)
         T = self.object_poses(q)
-        if T is None or not self.rests:
+        if T is None or not self.rests or T.ndim == 2:
             return self.checker.collides_masked(q, self._mask, T)
         near = np.zeros(len(q), bool)
         for T_rest in self.rests:
@@ -75,6 +76,19 @@ class SegmentCheck:
             if sel.any():
                 out[sel] = self.checker.collides_masked(q[sel], mask, T[sel])
         return out
+
+    def colliding_pairs(self, q_active: np.ndarray) -> list[str]:
+        """Names ``"a/b"`` of the geometry pairs in collision at one configuration ``(n_active,)``."""
+        q = self.full(q_active)
+        T = self.object_poses(q)
+        gm = self.checker.geometry_model
+        gd = pin.GeometryData(gm)
+        for k, on in enumerate(self._mask):
+            gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
+        q_full = self.checker.full_configuration(q, None if T is None else T.reshape(-1, 4, 4)[:1])[0]
+        pin.computeCollisions(self.checker.model, self.checker.model.createData(), gm, gd, q_full, False)
+        pairs = [gm.collisionPairs[int(k)] for k in np.flatnonzero(self._mask) if gd.collisionResults[int(k)].isCollision()]
+        return [f"{gm.geometryObjects[p.first].name}/{gm.geometryObjects[p.second].name}" for p in pairs]
 
     def first_collision(self, q_active: np.ndarray) -> int | None:
         """Index of the first colliding configuration, or None."""
@@ -100,6 +114,13 @@ def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1) -> np.ndarr
     return np.concatenate(out)
 
 
-def sweep_free(check: SegmentCheck, waypoints: np.ndarray, step: float) -> bool:
-    """Whether the polyline ``waypoints`` (K, n_active) is collision-free, checked every ``step`` rad."""
-    return check.first_collision(densify(waypoints, step)) is None
+def sweep_free(check: SegmentCheck, waypoints: np.ndarray, step: float, coarse: int = 8) -> bool:
+    """Whether the polyline ``waypoints`` (K, n_active) is collision-free, checked every ``step`` rad.
+
+    Every ``coarse``-th sample is checked first, so that a colliding line costs few checks.
+    """
+    samples = densify(waypoints, step)
+    first = np.zeros(len(samples), bool)
+    first[::coarse] = True
+    first[-1] = True
+    return check.first_collision(samples[first]) is None and check.first_collision(samples[~first]) is None

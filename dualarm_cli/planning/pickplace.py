@@ -9,11 +9,11 @@ from typing import Mapping
 import numpy as np
 
 from ..db.hdf5 import read_database
-from ..errors import InputError
+from ..errors import InputError, NoSolution
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
 from ..motion.planner import MotionPlanner
-from ..motion.records import Motion, join
+from ..motion.records import Motion, MotionFailure, join
 from ..params import GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
@@ -55,12 +55,13 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
         planning = time.perf_counter()
         result = plan_manipulation(search, T_world_start, T_world_goal, strategy, mass, graph_params, seed)
         search.timing["planning"] = time.perf_counter() - planning
-    motion = None
-    if not postures_only:
-        planning = time.perf_counter()
-        motion = plan_motion_of(MotionPlanner(robot, search.checker, db.grasps, motion_params, seed), q_initial,
-                                result.postures)
-        search.timing["motion"] = time.perf_counter() - planning
+        motion = None
+        if not postures_only:
+            started_motion = time.perf_counter()
+            planner = MotionPlanner(robot, search.checker, db.grasps, motion_params, seed)
+            result, motion = motion_with_fallback(planner, search, q_initial, result, T_world_start, T_world_goal, strategy,
+                                          mass, graph_params, seed)
+            search.timing["motion"] = time.perf_counter() - started_motion
     steps = plan_steps(robot, db.grasps, result)
     search.timing["total"] = time.perf_counter() - started
     part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
@@ -68,6 +69,27 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
     return Plan(strategy=result.strategy, robot=RobotRef.from_spec(spec), object=part, fixtures=scene.fixtures,
                 T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing),
                 motion=motion)
+
+
+def motion_with_fallback(planner, search, q_initial, result, T_world_start, T_world_goal, strategy, mass, graph_params, seed):
+    """The motion of the graph's posture path; under ``auto``, when a stage fails, the other strategies' paths.
+
+    A stopgap until the graph plans motions on the edges its search takes (docs/motion.md):
+    the search cannot yet drop the one edge whose motion fails, so another strategy's
+    cheapest path is tried instead, and the first failure is raised if none has a motion.
+    """
+    try:
+        return result, plan_motion_of(planner, q_initial, result.postures)
+    except MotionFailure as first:
+        if strategy != "auto":
+            raise
+        for other in (s for s in STRATEGIES if s not in ("auto", result.strategy)):
+            try:
+                alternative = plan_manipulation(search, T_world_start, T_world_goal, other, mass, graph_params, seed)
+                return alternative, plan_motion_of(planner, q_initial, alternative.postures)
+            except NoSolution:
+                continue
+        raise first
 
 
 def plan_motion_of(planner: MotionPlanner, q_initial: np.ndarray, postures) -> Motion:

@@ -16,7 +16,6 @@ from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.spatial.transform import Rotation
 
 from ..errors import InputError
 from ..geometry.bvh import coal_mesh
@@ -161,9 +160,11 @@ class CollisionChecker:
         pose = np.zeros((len(q), 7))
         pose[:, 6] = 1.0
         if T_world_object is not None:
-            T = np.broadcast_to(np.asarray(T_world_object, dtype=float), (len(q), 4, 4))
+            T = np.asarray(T_world_object, dtype=float)
+            if T.ndim == 2:      # one pose for every configuration: convert it once
+                T = T[None]
             pose[:, :3] = T[:, :3, 3]
-            pose[:, 3:] = Rotation.from_matrix(T[:, :3, :3]).as_quat()
+            pose[:, 3:] = quaternions_xyzw(T[:, :3, :3])
         return np.hstack([q, pose])
 
     def _set_active(self, mask: np.ndarray) -> None:
@@ -178,3 +179,34 @@ class CollisionChecker:
                 else:
                     gd.deactivateCollisionPair(k)
         self._active = key
+
+
+def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions ``(N, 4)`` (x, y, z, w) of rotation matrices ``(N, 3, 3)``, vectorised.
+
+    From the largest of the four squared components (Shepperd's method), as scipy's
+    ``Rotation.from_matrix`` does for proper rotations, without its 0.2 ms call overhead
+    (the motion layer converts a held object's poses at every validity query).
+    """
+    R = np.asarray(R, dtype=float).reshape(-1, 3, 3)
+    tr = np.trace(R, axis1=1, axis2=2)
+    diag = np.diagonal(R, axis1=1, axis2=2)
+    big = np.column_stack([diag, tr])            # 4 |x|^2 - ..., compared: the largest gives a stable division
+    k = np.argmax(big, axis=1)
+    q = np.empty((len(R), 4))
+    for i in range(3):                           # x, y or z largest
+        sel = k == i
+        j, l = (i + 1) % 3, (i + 2) % 3
+        r = R[sel]
+        q[sel, i] = 1 + 2 * r[:, i, i] - tr[sel]
+        q[sel, j] = r[:, j, i] + r[:, i, j]
+        q[sel, l] = r[:, l, i] + r[:, i, l]
+        q[sel, 3] = r[:, l, j] - r[:, j, l]
+    sel = k == 3                                 # w largest
+    r = R[sel]
+    q[sel, 0] = r[:, 2, 1] - r[:, 1, 2]
+    q[sel, 1] = r[:, 0, 2] - r[:, 2, 0]
+    q[sel, 2] = r[:, 1, 0] - r[:, 0, 1]
+    q[sel, 3] = 1 + tr[sel]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return q
