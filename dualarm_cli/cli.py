@@ -14,6 +14,8 @@ from . import __version__
 from .errors import DualarmError, InputError, NoSolution
 
 _PATH = click.Path(path_type=Path, dir_okay=True)
+_scene_option = click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
+                             help="Scene file: the robot and the fixtures.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -187,8 +189,7 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
 
 @cli.command("plan-pickplace")
 @click.option("--object-db", required=True, type=_PATH, metavar="DB.h5", help="Object database (from build-db --object).")
-@click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
-              help="Scene file: the robot and the fixtures.")
+@_scene_option
 @click.option("--start", required=True, metavar="POSE",
               help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
 @click.option("--goal", required=True, metavar="POSE|-",
@@ -258,8 +259,7 @@ def _joint_values(text: str, flag: str) -> dict:
 
 
 @cli.command("plan-motion")
-@click.option("--scene", "scene_file", required=True, type=_PATH, metavar="SCENE.toml",
-              help="Scene file: the robot and the fixtures.")
+@_scene_option
 @click.option("--start-q", required=True, metavar="JSON",
               help="The start configuration: JSON object of joint values by name (rad); joints not named are at home.")
 @click.option("--goal-q", required=True, metavar="JSON",

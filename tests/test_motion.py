@@ -24,7 +24,8 @@ from motion_sweep import dense, sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "demo.toml"
-SMALL = BuildParams(grasp=GraspParams(max_grasps=200), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
+# 500 grasps a hand (as tests/test_graph.py): fewer leave no two-handed pair for the 3 kg carry
+SMALL = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
 
 
 def on_table(x, y, half_height=0.03):
@@ -84,6 +85,16 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
     assert counts["samples"] > 1000
 
 
+def test_two_handed_carry_keeps_both_hands_on_the_part(dbs):
+    """3 kg is more than one arm's payload: both hands carry, the two FK object poses agree within 1 mm."""
+    start, goal = on_table(0.5, -0.2), on_table(0.5, 0.2)
+    plan = json.loads(json.dumps(plan_pickplace(dbs[0], SCENE, start, goal, workers=1, mass=3.0).to_json()))
+    assert plan["strategy"] == "both"
+    carried = [s for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
+    assert {s["kind"] for s in carried} >= {"lift", "transfer", "place"}
+    assert_motion_executes_plan(plan)
+
+
 def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     start, goal = on_table(0.55, -0.3), on_table(0.5, -0.12)
     initial = {"right_s0": -0.3, "left_s0": 0.3, "head_pan": 0.2}
@@ -96,9 +107,8 @@ def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     for name, value in initial.items():
         assert first[names.index(name)] == value
     sweep(plan, rests=[start, goal])
-    only = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
-                   "--goal", json.dumps(pose_to_json(goal)), "--postures-only", "--workers", "1")
-    assert only.returncode == 0 and "motion" not in json.loads(only.stdout)
+    only = plan_pickplace(dbs[0], SCENE, start, goal, workers=1, postures_only=True)
+    assert only.motion is None and "motion" not in only.to_json()
     bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
                   "--goal", json.dumps(pose_to_json(goal)), "--initial-q", '{"right_elbow": 1}')
     assert bad.returncode == 2 and "right_elbow" in bad.stderr and "Traceback" not in bad.stderr
