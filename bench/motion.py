@@ -21,6 +21,7 @@ Run: ``.venv/bin/python bench/motion.py`` (about 1 minute; builds the databases 
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -108,7 +109,8 @@ def main() -> None:
     robot, db = load_robot(spec), read_database(triple.OBJECT_DB, "object", spec)
     scene = load_scene(triple.SCENE)
     part = ObjectRef(Path(str(db.attrs["mesh_path"])), float(db.attrs["mesh_scale"]), db.mesh.mass, db.mesh.com)
-    times, durations, failures, invalid, posture_plans, rrt, strategies = [], [], [], 0, 0, [], {}
+    times, durations, failures, invalid, posture_plans, rrt, strategies, fallbacks = [], [], [], 0, 0, [], {}, 0
+    print(f"load average at the start: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores)")
     print(f"motions, demo cell, {triple.PART}: the make-demo query and the {len(queries) - 1} pairs of "
           "bench/pickplace.py, --strategy auto, 2 IK workers")
     with ParallelIK(spec) as ik:
@@ -126,6 +128,7 @@ def main() -> None:
             posture_plans += 1
             queries_before, ompl_before = planner.queries, planner.ompl_queries
             started = time.perf_counter()
+            original = result
             try:
                 result, motion = motion_with_fallback(planner, search, robot.q_home, result, T_start, T_goal, "auto",
                                                       None, GraphParams(), 0)
@@ -136,6 +139,7 @@ def main() -> None:
             times.append(time.perf_counter() - started)
             durations.append(motion.duration)
             strategies[result.strategy] = strategies.get(result.strategy, 0) + 1
+            fallbacks += result is not original
             rrt.append((planner.queries - queries_before, planner.ompl_queries - ompl_before))
             plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
                         plan_steps(robot, db.grasps, result), {}, motion)
@@ -146,7 +150,8 @@ def main() -> None:
         n = len(times)
         found = len(durations)
         print(f"  posture plans {posture_plans}/{len(queries)}; plans with motions {found}/{posture_plans}; "
-              f"failing `dualarm check` {invalid}; strategies {strategies}")
+              f"failing `dualarm check` {invalid}; strategies {strategies}; {fallbacks} of them another "
+              "strategy's path after the graph's first choice had a failing motion stage")
         print(f"  motion planning time per plan: median {np.median(times):.3f} s, worst {max(times):.3f} s "
               f"(of {n} plans)")
         print(f"  trajectory duration: median {np.median(durations):.1f} s, range {min(durations):.1f}..{max(durations):.1f} s")
@@ -156,6 +161,7 @@ def main() -> None:
         for line in failures:
             print(f"  {line}")
         validity_cost(search, robot, planner, first.postures)
+    print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores)")
 
 
 if __name__ == "__main__":
