@@ -161,7 +161,7 @@ class GraphParams:
 
 @dataclass(frozen=True)
 class MotionParams:
-    """The motion layer (see docs/motion.md): paths on OMPL, straight segments, TOP-RA timing. Metres, radians, seconds."""
+    """The motion layer (see docs/motion.md): paths on OMPL, straight segments, TOPP-RA timing. Metres, radians, seconds."""
 
     approach_distance: float = 0.06    # the hand approaches (and retreats) this far along its approach axis
     lift_distance: float = 0.05        # a resting object is lifted (and set down) this far along the support's normal

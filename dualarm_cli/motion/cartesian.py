@@ -1,8 +1,10 @@
 """Straight segments in Cartesian space: the tool (or the object in two hands) along a line, by the batched IK.
 
-:func:`tool_line` moves one arm's tool by a world displacement at constant orientation;
-:func:`object_path` moves the object along a sequence of poses with every holding arm
-keeping its grasp (a closed chain when two arms hold). Each pose along the way is solved
+:func:`interpolate_poses` gives the poses of a straight line (positions on the line,
+rotations by slerp); :func:`tool_line` moves one arm's tool by a world displacement at
+constant orientation; :func:`solve_along` solves one arm along given tool poses (the
+planner calls it for each hand along the object's path of a two-handed carry, a closed
+chain). Each pose along the way is solved
 with :func:`~dualarm_cli.robot.ik.solve_ik` seeded by the previous solution (no random
 restarts), so that the joint path is continuous; consecutive solutions that differ by
 more than ``max_joint_jump`` rad on any joint mean the line leaves the arm's IK branch.
