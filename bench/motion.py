@@ -39,7 +39,7 @@ from dualarm_cli.io.scene import load_scene  # noqa: E402
 from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
 from dualarm_cli.params import GraphParams  # noqa: E402
 from dualarm_cli.motion.validity import SegmentCheck, densify  # noqa: E402
-from dualarm_cli.planning.check import check_plan  # noqa: E402
+from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.planning.graph import plan_manipulation  # noqa: E402
 from dualarm_cli.planning.pickplace import motion_with_fallback, plan_steps  # noqa: E402
 from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
@@ -143,7 +143,7 @@ def main() -> None:
             rrt.append((planner.queries - queries_before, planner.ompl_queries - ompl_before))
             plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
                         plan_steps(robot, db.grasps, result), {}, motion)
-            report = check_plan(plan)
+            report = check_plan(plan.to_json(), scene=triple.SCENE)
             if not report.ok:
                 invalid += 1
                 failures.append(f"{label}: fails `dualarm check`: " + "; ".join(f.claim for f in report.failures))
