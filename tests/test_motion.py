@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from dualarm_cli.check import check_plan
 from dualarm_cli.builder import BuildParams, build_environment_database, build_object_database
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
@@ -70,6 +71,8 @@ def assert_motion_executes_plan(answer):
     rests = [answer["steps"][0]["object_pose"], answer["steps"][-1]["object_pose"]]
     from dualarm_cli.poses import pose_from_json
     counts = sweep(answer, rests=[pose_from_json(r) for r in rests])
+    report = check_plan(answer, scene=SCENE)                     # and the independent validator agrees
+    assert report.ok, report.failures
     last = motion["segments"][-1]
     assert last["kind"] == "retreat" and not last["holding"]      # ends with the hand retreated from the part
     return counts
@@ -79,8 +82,10 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
     plan = plan_pickplace(dbs[0], SCENE, on_table(0.7, -0.7), in_tray, workers=1).to_json()
     assert plan["strategy"] == "handover"
     kinds = [s["kind"] for s in plan["motion"]["segments"]]
-    for kind in ("transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"):
+    for kind in ("transit", "approach", "grasp", "lift", "transfer", "release", "retreat", "place"):
         assert kind in kinds
+    closing = [s for s in plan["motion"]["segments"] if s["kind"] == "grasp"]
+    assert [sorted(s["holding"]) for s in closing] == [[], ["right"]]     # the left hand closes while the right holds
     counts = assert_motion_executes_plan(json.loads(json.dumps(plan)))
     assert counts["samples"] > 1000
 
@@ -107,6 +112,7 @@ def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     for name, value in initial.items():
         assert first[names.index(name)] == value
     sweep(plan, rests=[start, goal])
+    assert check_plan(plan, scene=SCENE, initial_q=initial).ok
     only = plan_pickplace(dbs[0], SCENE, start, goal, workers=1, postures_only=True)
     assert only.motion is None and "motion" not in only.to_json()
     bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
@@ -166,6 +172,7 @@ def test_plan_motion_goes_around_a_wall_and_same_seed_same_bytes(tmp_path, duala
     assert np.array_equal(q[0], start) and np.allclose(q[-1], goal, atol=1e-9)
     assert not wall.collides(dense(q)).any()               # around the wall, not through it
     sweep(answer)
+    assert check_plan(answer).ok
 
 
 def test_plan_motion_exits_1_naming_the_stage_when_the_only_way_is_blocked(tmp_path, dualarm):

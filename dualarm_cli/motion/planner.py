@@ -243,7 +243,7 @@ class MotionPlanner:
         rows = np.tile(cur.q, (len(line), 1))
         rows[:, arm] = line
         self._emit(cur, "approach", (side,), rows, grid_step=self.params.sweep_step * 4)
-        self._fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
+        self._fingers_move(cur, side, grip.width, "grasp", where)
         cur.holders[side] = grip
 
     def _approach_line(self, cur: _Cursor, side: str, after, grip: Grip, where: str):
