@@ -74,7 +74,8 @@ def assert_motion_executes_plan(answer):
     report = check_plan(answer, scene=SCENE)                     # and the independent validator agrees
     assert report.ok, report.failures
     last = motion["segments"][-1]
-    assert last["kind"] == "retreat" and not last["holding"]      # ends with the hand retreated from the part
+    assert last["kind"] == "transit" and not last["holding"]      # ends with the hands gone home from the part
+    assert np.array_equal(np.array(last["q"][-1]), home)
     return counts
 
 

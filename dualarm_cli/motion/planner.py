@@ -116,11 +116,11 @@ class MotionPlanner:
         return self._close(cur, self.configuration(first), f"initial configuration -> {first.name}")
 
     def finish(self, last) -> EdgeMotion:
-        """From the last key posture (the place): every holding arm releases and retreats."""
+        """From the last key posture (the place): every holding arm releases, retreats and goes home."""
         cur = _Cursor(self.configuration(last), self._grips(last), last.T_world_object)
         for s in SIDES:
             if s in last.arms:
-                self._release(cur, s, home=False, where=f"{last.name} -> retreat")
+                self._release(cur, s, home=True, where=f"{last.name} -> home")
         return EdgeMotion(tuple(cur.segments))
 
     def transit(self, q_start: np.ndarray, q_goal: np.ndarray, active: np.ndarray, time_limit: float,
@@ -224,8 +224,7 @@ class MotionPlanner:
         for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
             for direction in _approach_directions(gripper.approach_axis, gripper.closing_axis):
                 try:
-                    self._line(cur, side, -distance * (R_world_tool @ direction), "retreat", where,
-                               fingers_free=(side,))
+                    self._line(cur, side, -distance * (R_world_tool @ direction), "retreat", where)
                     return
                 except MotionFailure as exc:
                     why = exc.detail
@@ -285,7 +284,7 @@ class MotionPlanner:
                     except LineFailure as exc:
                         why = exc.why
                         continue
-                    approach = self._check(cur, arm, fingers_free=(side,), q_base=q_open)
+                    approach = self._check(cur, arm, q_base=q_open)     # open fingers clear of the part
                     if approach.first_collision(densify(line, self.params.sweep_step)) is not None:
                         why = "every approach line collides"
                         continue
