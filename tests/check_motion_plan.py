@@ -55,7 +55,7 @@ def description_with_accelerations(folder: Path) -> Path:
     """Baxter's description with an [acceleration_limits] table (every joint ACCELERATION rad/s^2)."""
     spec = load_robot_spec("baxter")
     robot = load_robot(spec)
-    text = (ROOT / "robots" / "baxter.toml").read_text()
+    text = (ROOT / "robots" / "baxter.toml").read_text().split("\n[acceleration_limits]")[0]   # the shipped table replaced
     text += "\n[acceleration_limits]\n" + "".join(f"{n} = {ACCELERATION}\n" for n in robot.joint_names())
     path = folder / "baxter_acc.toml"
     path.write_text(text)

@@ -63,7 +63,9 @@ def test_the_real_plan_passes(real):
 
 
 def edited(real, edit):
+    """The real plan with one edit of its steps; its motion (made for the unedited steps) is left out."""
     plan = copy.deepcopy(real[0])
+    plan.pop("motion", None)
     edit(plan)
     return plan
 

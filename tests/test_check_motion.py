@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from check_motion_plan import MotionPlan, description_with_accelerations
+from check_motion_plan import ROOT, MotionPlan, description_with_accelerations
 from dualarm_cli.check import check_plan
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.ik import solve_ik
@@ -50,7 +50,9 @@ def test_a_plan_without_motion_or_acceleration_limits_says_so(made, tmp_path):
     del plan["motion"]
     report = check_plan(plan)
     assert report.ok and any("no motion" in n for n in report.notes)
-    plain = MotionPlan(tmp_path)                   # baxter.toml as shipped
+    bare = tmp_path / "baxter_bare.toml"           # baxter.toml without its [acceleration_limits] table
+    bare.write_text((ROOT / "robots" / "baxter.toml").read_text().split("\n[acceleration_limits]")[0])
+    plain = MotionPlan(tmp_path, description=bare)
     report = check_plan(plain.json)
     assert not any(f.claim == "motion.acceleration" for f in report.failures)
     assert any("acceleration" in n for n in report.notes) == (not report.used["acceleration_limits"])
