@@ -193,17 +193,20 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
               help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
 @click.option("--goal", required=True, metavar="POSE|-",
               help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
-@click.option("--strategy", default="auto", show_default=True,
-              type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
-              help="Which hands do the job; auto searches the manipulation graph for the cheapest plan "
-                   "(one arm, handover, put-down-and-regrasp, or both hands) and reports the one used.")
+@click.option("--strategy", default="auto", show_default=True, metavar="auto|SEQUENCE",
+              help="auto: the manipulation graph's cheapest plan; right, left, both: one arm or both hands, no grasp "
+                   "change; or grasp changes in order joined by + (handover, place-regrasp, both-place-regrasp, join, "
+                   "leave), e.g. handover+place-regrasp, to force them.")
+@click.option("--max-grasp-changes", default=3, show_default=True, type=int, metavar="N",
+              help="At most this many grasp changes in an auto plan.")
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="The object's mass for the payload decision (default: the database's); above the robot's "
                    "payload_kg per arm only two-handed plans count.")
 @click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the IK restarts and table placements.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
-def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, workers, seed, pretty) -> None:
+def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, max_grasp_changes, mass, workers, seed,
+                       pretty) -> None:
     """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
@@ -232,7 +235,8 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, worke
         T_goal = pose_from_json(first["pose"], "--goal (stdin)")
     else:
         T_goal = parse_pose(goal, "--goal")
-    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass)
+    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass,
+                          max_grasp_changes=max_grasp_changes)
     click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
 
 

@@ -130,7 +130,6 @@ class PickPlaceParams:
     ik_restarts: int = 3               # random IK restarts per pick/place target (IKParams.restarts is 20)
     handover_batch: int = 32           # handover candidates checked for collision per batch, cheapest first
     max_handover_checks: int = 1024    # give up after this many colliding handover candidates
-    handover_cost: float = 1.0         # rad of joint motion a handover is worth, to prefer one arm when both work
 
 
 @dataclass(frozen=True)
@@ -149,11 +148,17 @@ class RenderParams:
 
 @dataclass(frozen=True)
 class GraphParams:
-    """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians."""
+    """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians, seconds, kilograms."""
 
-    regrasp_cost: float = 3.0          # rad of joint motion a put-down-and-regrasp is worth (a handover: 1)
+    max_grasp_changes: int = 3         # grasp changes (handovers, put-downs, a hand joining or leaving) per plan
+    approach_distance: float = 0.06    # m: the hand approaches and retreats this far along its approach axis
+    lift_height: float = 0.05          # m: the object is lifted off and lowered onto a fixture by this much
+    finger_time: float = 0.5           # s to close or open a jaw (the URDF's finger velocity limits are not physical)
+    jacobian_damping: float = 1e-6     # damping of J J^T in the tool-line time estimates (singular postures)
+    hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)
+    hold_force_cap: float = 4.0        # total pad normal force of a two-handed hold, in weights
     table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
     placement_gap: float = 1e-4        # a table placement floats this far above its surface (no touching)
-    max_posture_checks: int = 1024     # collision checks of handover / two-handed postures before giving up
+    max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up

@@ -110,3 +110,39 @@ def test_a_goal_no_arm_reaches_names_the_failing_stage(dbs, dualarm):
     out = json.loads(r.stdout)
     assert out["status"] == "no_plan" and "stage goal grasps" in out["reason"]
     assert "right hand at the goal: 0 of 500 grasps reach by IK" in out["reason"]
+
+
+def steps_of(plan):
+    return [s.name for s in plan.steps]
+
+
+def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="handover+place-regrasp", workers=2)
+    assert plan.strategy == "handover+place-regrasp"
+    assert steps_of(plan) == ["pick", "handover", "regrasp_place", "regrasp_pick", "place"]
+    assert holders(plan)[:3] == [("right",), ("left", "right"), ("left",)]
+    assert np.allclose(plan.steps[2].T_world_object, plan.steps[3].T_world_object)
+    checked(plan)
+
+
+def test_heavy_part_is_put_down_and_taken_again_with_both_hands(dbs):
+    start, goal = on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03)
+    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
+    assert plan.strategy == "both-place-regrasp"
+    assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
+    assert holders(plan) == [("left", "right")] * 4
+    checked(plan)
+
+
+def test_forced_sequence_that_is_not_feasible_exits_1(dbs, dualarm):
+    # a hand cannot leave a one-hand hold: a plan that starts with "leave" has no pick
+    r = dualarm("plan-pickplace", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover",
+                "--start", json.dumps(pose_to_json(on_table(0.7, -0.7, CUBE / 2))),
+                "--goal", json.dumps(pose_to_json(on_table(0.5, 0.65, CUBE / 2))))
+    assert r.returncode == 1, r.stderr
+    out = json.loads(r.stdout)
+    assert out["status"] == "no_plan" and out["reason"].startswith("no handover plan")
+    r = dualarm("plan-pickplace", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover+swap",
+                "--start", "0.7,-0.7,-0.1674,0,0,0,1", "--goal", "0.5,0.65,-0.1674,0,0,0,1")
+    assert r.returncode == 2 and "'swap' is not a grasp change" in r.stderr

@@ -81,8 +81,10 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     plan = plan_from_json(out)
-    assert out["strategy"] == "handover" and [s.name for s in plan.steps] == ["pick", "handover", "place"]
-    assert holders(plan) == [("right",), ("left", "right"), ("left",)]
+    # one grasp change from the right hand to the left: a handover, or a put-down when its estimated duration
+    # is shorter (the two differ by a few hundredths of a second here)
+    assert out["strategy"] in ("handover", "place-regrasp")
+    assert holders(plan)[0] == ("right",) and holders(plan)[-1] == ("left",)
     assert out["goal"] == json.loads(place.stdout.splitlines()[0])["pose"]
     assert all(Path(p).is_absolute() for p in (out["robot"]["urdf"], out["robot"]["srdf"], out["object"]["mesh"]))
     assert {"setup", "start_ik", "goal_ik", "planning", "total"} <= set(out["timing_s"])
@@ -116,14 +118,8 @@ def test_peg_into_the_cup_holder_and_forced_strategies(dbs):
 
 
 def _cost(plan):
-    """Joint motion of the holding arms between consecutive steps (rad), as the search counts it."""
-    names = [n for n in plan.steps[0].q]
-    total = 0.0
-    for a, b in zip(plan.steps, plan.steps[1:]):
-        for side in set(a.holding) & set(b.holding):
-            joints = [n for n in names if n.startswith(f"{side}_")]
-            total += float(np.linalg.norm([a.q[n] - b.q[n] for n in joints]))
-    return total + (1.0 if plan.strategy == "handover" else 0.0)
+    """The manipulation graph's weight of the plan (s)."""
+    return plan.cost_s
 
 
 def test_bar_on_its_edge_goes_upright_into_the_slot_holder(dbs):

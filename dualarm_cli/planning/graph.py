@@ -1,27 +1,18 @@
-"""The manipulation graph (Harada, Sec. III): one arm, handover, put-down-and-regrasp or both arms, by search.
+"""The manipulation graph (Harada, Sec. I and III): any sequence of grasp changes, by search.
 
-A node is (object state, holding state). Object states: the start, the goal, a handover
-pose ``m`` of ``DP`` in the air, a table placement ``p`` (a stable rest of ``DP`` put on
-a horizontal fixture face). Holding states: one hand with one grasp, or both hands with a
-pair of grasps. Edges:
-
-- *transfer*: the holding hand(s) carry the object from one object state to another with
-  the grasp unchanged; weight = joint-space distance of the carrying arm(s) (rad);
-- *handover* at a ``DP`` pose, either direction: weight ``handover_cost``;
-- *regrasp on the table*: the object rests at a placement, either hand takes it again
-  (the same hand with another grasp, or the other hand); weight ``regrasp_cost``;
-- *two-handed transfer* from the start to the goal with a pair of grasps whose hands
-  keep apart (``DP``'s hand-pair table).
-
-The search is A* from the start to the goal over these edges with an exact or lower-bound
-remaining cost, so nodes come off the queue in the order of the cheapest whole plan
-through them. Feasibility is lazy: a node exists only where IK and collision say its
-posture does (start and goal: :meth:`PostureSearch.survivors`; ``DP`` poses: the offline
-reachability tables; table placements: IK run when the search first reaches a table
-edge, which it does only when no plan cheaper than ``regrasp_cost`` has been found). A
-posture with both arms away from home (handover, two-handed) is collision-checked when the
-search takes the edge into it; a failed edge is dropped and the search goes on.
-Joint values in radians, poses (4, 4) in metres, masses in kg.
+The object goes from the start to the goal through a graph whose nodes are (object state,
+holding state, phase) (:mod:`.states`) and whose edges are the motions between them
+(:mod:`.edges`: pick, transfer, a hand joining or leaving in the air at a pose of ``DP``, a
+handover, a put-down and regrasp with one hand or both, a hand joining or leaving the resting
+object). Weights are durations in seconds (:mod:`.costs`): estimates from joint distances and
+velocity limits, replaced by the motion layer's planned durations when a motion planner is
+given. The search is A* with lazy edges: IK at a state runs when the search first needs it
+(the start and goal at once, the put-down placements when the queue reaches one), and the
+collision check of a two-handed posture, the static equilibrium of a heavy object between
+two grasps (:mod:`.holds`) and the motion of an edge run when the search takes that edge; a
+failed edge is dropped and the search goes on. The first goal reached is the cheapest plan.
+Plans make at most ``max_grasp_changes`` grasp changes, or exactly the forced sequence.
+Joint values in radians, poses (4, 4) in metres, masses in kg, durations in s.
 """
 
 from __future__ import annotations
@@ -29,7 +20,7 @@ from __future__ import annotations
 import heapq
 import itertools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -38,10 +29,13 @@ from ..errors import InputError, NoSolution
 from ..io.robotfile import SIDES
 from ..params import GraphParams
 from ..poses import transform_points
+from .costs import DurationModel
+from .edges import CHANGES, EDGE_KINDS, HANDOVER, JOIN, Edge, Fanout, Pick, Visit
+from .holds import pad_contacts, two_hand_hold
 from .postures import ArmPosture, KeyPosture, PostureResult, PostureSearch, Survivors
+from .states import AirPose, Goal, Holding, Node, ObjectState, OneHand, Phase, TableRest, TwoHands
 
-STRATEGIES = ("auto", "right", "left", "handover", "place-regrasp", "both")
-ONE_HAND = ("right", "left", "handover", "place-regrasp")
+HOLDINGS = ("right", "left", "both")
 
 
 @dataclass(frozen=True)
@@ -117,332 +111,647 @@ def table_placements(search: PostureSearch, T_world_start: np.ndarray, T_world_g
     return TablePlacements(T[keep], rest[keep], tuple(search.obstacles[owner[order[k]]].name for k in keep))
 
 
-class ManipulationGraph:
-    """The manipulation graph of one query on a :class:`PostureSearch`; :meth:`search` finds the cheapest plan."""
+@dataclass(frozen=True)
+class Strategy:
+    """``auto`` (``sequence`` None: any grasp changes up to ``max_changes``) or a forced ``sequence`` of changes.
 
-    def __init__(self, postures: PostureSearch, T_world_start: np.ndarray, T_world_goal: np.ndarray,
-                 params: GraphParams = GraphParams(), seed: int = 0):
+    A forced plan without a change names its holding in ``holding`` (``right``, ``left``, ``both``).
+    """
+
+    sequence: tuple[str, ...] | None
+    holding: str | None
+    max_changes: int
+    excluded: tuple[str, ...] = ()
+
+    @classmethod
+    def parse(cls, text: str, max_changes: int) -> Strategy:
+        """``auto``, ``right``, ``left``, ``both``, or grasp changes joined by ``+`` (CONTRACT.md)."""
+        if isinstance(max_changes, bool) or not isinstance(max_changes, int) or max_changes < 0:
+            raise InputError(f"--max-grasp-changes {max_changes}: must be a whole number >= 0")
+        text = str(text).strip()
+        if text == "auto":
+            return cls(None, None, max_changes)
+        if text in HOLDINGS:
+            return cls((), text, 0)
+        tokens = tuple(t.strip() for t in text.split("+"))
+        bad = [t for t in tokens if t not in CHANGES]
+        if bad:
+            raise InputError(f"--strategy {text}: {', '.join(repr(t) for t in bad)} is not a grasp change; give auto, "
+                             f"one of {', '.join(HOLDINGS)}, or changes joined by + from {', '.join(CHANGES)} "
+                             "(e.g. handover+place-regrasp)")
+        return cls(tokens, None, len(tokens))
+
+    @property
+    def text(self) -> str:
+        return "auto" if self.sequence is None else (self.holding or "+".join(self.sequence))
+
+    def allows(self, progress: int, token: str) -> bool:
+        """Whether a path after ``progress`` changes may make change ``token`` next."""
+        if self.sequence is None:
+            return progress < self.max_changes and token not in self.excluded
+        return progress < len(self.sequence) and self.sequence[progress] == token
+
+    def may_change(self, progress: int, tokens) -> bool:
+        return any(self.allows(progress, t) for t in tokens)
+
+    def pending(self, progress: int, token: str) -> bool:
+        """After a hand joined in the air (change ``progress - 1``): whether that change may be ``token``."""
+        if self.sequence is None:
+            return token not in self.excluded
+        return self.sequence[progress - 1] == token
+
+    def done(self, progress: int) -> bool:
+        """Whether a path may end after ``progress`` changes."""
+        return self.sequence is None or progress == len(self.sequence)
+
+
+class ManipulationGraph:
+    """The manipulation graph of one query on a :class:`PostureSearch`; :meth:`search` finds the cheapest plan.
+
+    ``motion``: anything with ``edge(before, after) -> EdgeMotion`` (``.duration`` s) raising
+    :class:`NoSolution` when it fails (docs/motion.md); None: estimated durations only.
+    """
+
+    def __init__(self, postures: PostureSearch, start: ObjectState, goal: Goal, strategy: Strategy,
+                 mass: float, params: GraphParams = GraphParams(), seed: int = 0, motion=None):
         self.ps = postures
+        self.start, self.goal = start, goal
+        self.budget = strategy
         self.params = params
         self.seed = seed
-        self.poses = {"start": T_world_start, "goal": T_world_goal}
-        self.handover_cost = postures.params.handover_cost
+        self.motion = motion
+        self.mass = mass
+        self.payload = float(postures.robot.spec.payload_kg)
+        self.heavy = mass > self.payload
+        self.one_hand_ok = not self.heavy
+        self.costs = DurationModel(postures.robot, params)
         self.notes: dict[str, str] = {}
-        self.checks = 0
-        self._tables: TablePlacements | None = None
-        self._table_survivors: dict[str, list[Survivors]] = {}
-        self._dp: dict[str, dict] = {}
+        self.failed_checks = 0
+        self.evaluated = 0
+        self.motions: dict[tuple[Node, Node], object] = {}
+        self._reach: dict[tuple[str, ObjectState], Survivors] = {}
+        self._lines: dict[tuple[str, ObjectState], tuple[np.ndarray, np.ndarray]] = {}
+        self._air: dict[int, AirPose] = {}
+        self._tables: tuple[TableRest, ...] | None = None
+        self._posture_ok: dict[tuple[ObjectState, Holding], bool] = {}
         self._free: np.ndarray | None = None
+        self._dp_rows: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._air_bound: dict[str, np.ndarray] = {}
+        self._handover_bound: dict[str, np.ndarray] = {}
+        self._h_finish: float | None = None
+        self._floor: float | None = None
+        self._stopped: list[tuple[float, Visit]] = []
 
-    def _pairs_free(self) -> np.ndarray:
+    # -- what the nodes need -----------------------------------------------------------------
+
+    def reach(self, side: str, state: ObjectState) -> Survivors:
+        """The grasps of ``side`` with a collision-free IK solution with the object at ``state`` (cached)."""
+        key = (side, state)
+        if key not in self._reach:
+            self._reach[key] = state.survivors(side, self.ps)
+        return self._reach[key]
+
+    def q(self, side: str, grasp: int, state: ObjectState) -> np.ndarray | None:
+        s = self.reach(side, state)
+        k = int(np.searchsorted(s.grasp, grasp))
+        return s.q[k] if k < len(s.grasp) and s.grasp[k] == grasp else None
+
+    def row(self, side: str, grasp: int, state: ObjectState) -> int | None:
+        s = self.reach(side, state)
+        k = int(np.searchsorted(s.grasp, grasp))
+        return k if k < len(s.grasp) and s.grasp[k] == grasp else None
+
+    def lines(self, side: str, state: ObjectState) -> tuple[np.ndarray, np.ndarray]:
+        """Approach and lift times (s) of each surviving grasp of ``side`` at ``state`` (aligned with :meth:`reach`)."""
+        key = (side, state)
+        if key not in self._lines:
+            if isinstance(state, AirPose):       # rows of DP's table, shared by every query
+                indptr = self.ps.dp.reach[side].indptr
+                self._lines[key] = self.dp_lines(side, np.arange(indptr[state.index], indptr[state.index + 1]))
+            else:
+                self._lines[key] = self.costs.lines(side, self.reach(side, state).q)
+        return self._lines[key]
+
+    def take(self, side: str, state: ObjectState) -> np.ndarray:
+        """Times (s) for ``side`` to take the object at ``state`` with each surviving grasp."""
+        return self.costs.take(side, self.reach(side, state).q, self.lines(side, state)[0])
+
+    def release(self, side: str, state: ObjectState, grasp: int) -> float:
+        """Time (s) for ``side`` holding with ``grasp`` at ``state`` to let go and go home."""
+        k = self.row(side, grasp, state)
+        return float(self.costs.release(side, self.reach(side, state).q[k], self.lines(side, state)[0][k]))
+
+    def release_all(self, H: Holding, state: ObjectState) -> float:
+        return sum(self.release(side, state, g) for side, g in H.arms().items())
+
+    def carry(self, H: Holding, a: ObjectState, b: ObjectState) -> float | None:
+        """Time (s) to carry the object held as ``H`` from ``a`` to ``b`` (lift, move, lower); None if ``b`` is out of reach."""
+        move = lift = lower = 0.0
+        for side, g in H.arms().items():
+            ka, kb = self.row(side, g, a), self.row(side, g, b)
+            if ka is None or kb is None:
+                return None
+            q_a, q_b = self.reach(side, a).q[ka], self.reach(side, b).q[kb]
+            move = max(move, float(self.costs.travel(side, q_a, q_b)))
+            if a.resting:
+                lift = max(lift, float(self.lines(side, a)[1][ka]))
+            if b.resting:
+                lower = max(lower, float(self.lines(side, b)[1][kb]))
+        return move + lift + lower
+
+    def pairs_free(self) -> np.ndarray:
         """DP's hand-pair table as bools (N_r, N_l), unpacked once."""
         if self._free is None:
             self._free = self.ps.dp.pairs_free()
         return self._free
 
-    # -- what the nodes need -----------------------------------------------------------------
+    def free_with(self, H: OneHand, grasps: np.ndarray) -> np.ndarray:
+        """``(K,)`` bool: the other hand's ``grasps`` keep clear of the hand of ``H``."""
+        free = self.pairs_free()
+        return free[H.grasp, grasps] if H.side == "right" else free[grasps, H.grasp]
 
-    def _at(self, side: str, where: str) -> Survivors:
-        return self.ps.survivors(side, where)
+    def pairs(self, state: ObjectState, changed_from: TwoHands | None = None):
+        """Right/left grasp pairs surviving at ``state`` with the hands apart, and the time to take them.
 
-    @staticmethod
-    def _q(s: Survivors, grasp: int) -> np.ndarray | None:
-        k = int(np.searchsorted(s.grasp, grasp))
-        return s.q[k] if k < len(s.grasp) and s.grasp[k] == grasp else None
+        ``changed_from``: the pair that put the object down there; an arm keeping its grasp
+        costs nothing, one that changes releases and takes again. ``(i, j, cost)`` or None.
+        """
+        r, l = self.reach("right", state), self.reach("left", state)
+        ok_i, ok_j = np.nonzero(self.pairs_free()[np.ix_(r.grasp, l.grasp)])
+        if not len(ok_i):
+            return None
+        take_r, take_l = self.take("right", state)[ok_i], self.take("left", state)[ok_j]
+        i, j = r.grasp[ok_i], l.grasp[ok_j]
+        if changed_from is not None:
+            off_r = self.release("right", state, changed_from.right)
+            off_l = self.release("left", state, changed_from.left)
+            take_r = np.where(i == changed_from.right, 0.0, take_r + off_r)
+            take_l = np.where(j == changed_from.left, 0.0, take_l + off_l)
+            keep = (i != changed_from.right) | (j != changed_from.left)
+            i, j, take_r, take_l = i[keep], j[keep], take_r[keep], take_l[keep]
+        return i, j, take_r + take_l
 
-    def _dp_rows(self, side: str) -> dict:
-        """DP's reachability of ``side`` limited to grasps that survive at the start (as picker) or goal (as placer)."""
-        if side in self._dp:
-            return self._dp[side]
-        reach, dp = self.ps.dp.reach[side], self.ps.dp
-        pose_of = np.repeat(np.arange(len(reach.indptr) - 1), np.diff(reach.indptr))
-        rows = {}
-        for role, where in (("pick", "start"), ("place", "goal")):
-            s = self._at(side, where)
-            e = np.flatnonzero(np.isin(reach.grasp, s.grasp))
-            motion = np.linalg.norm(reach.q[e] - s.q[np.searchsorted(s.grasp, reach.grasp[e])], axis=1)
-            rows[role] = dict(entry=e, pose=pose_of[e], grasp=reach.grasp[e], motion=motion)
-        pick = rows["pick"]
-        by_grasp = np.argsort(pick["grasp"], kind="stable")
-        pick["by_grasp"] = by_grasp
-        pick["grasp_sorted"] = pick["grasp"][by_grasp]
-        place = rows["place"]
-        n_poses = len(dp.T_world_object)
-        place["starts"] = np.searchsorted(place["pose"], np.arange(n_poses + 1))
-        best = np.full(n_poses, np.inf)
-        np.minimum.at(best, place["pose"], place["motion"])
-        place["best"] = best
-        self._dp[side] = rows
-        return rows
+    def air(self, m: int) -> AirPose:
+        if m not in self._air:
+            self._air[m] = AirPose(self.ps.dp.T_world_object[m], index=m)
+        return self._air[m]
 
-    def _tables_for(self, sides) -> TablePlacements:
-        """The table placements and, per hand, the grasps that survive there (computed once, on first need)."""
+    def _rows(self, side: str):
+        """DP's reachability of ``side`` by grasp: sorted grasps, their rows, each row's pose index."""
+        if side not in self._dp_rows:
+            reach = self.ps.dp.reach[side]
+            pose_of = np.repeat(np.arange(len(reach.indptr) - 1), np.diff(reach.indptr))
+            order = np.argsort(reach.grasp, kind="stable")
+            self._dp_rows[side] = (reach.grasp[order], order, pose_of)
+        return self._dp_rows[side]
+
+    def _air_rows(self, side: str, grasp: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Rows of DP's table of ``side`` for ``grasp``: (pose indices, joint values, row indices)."""
+        sorted_grasp, order, pose_of = self._rows(side)
+        lo, hi = np.searchsorted(sorted_grasp, [grasp, grasp + 1])
+        rows = order[lo:hi]
+        return pose_of[rows], self.ps.dp.reach[side].q[rows], rows
+
+    def dp_lines(self, side: str, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Approach and lift times (s) of rows ``rows`` of DP's table of ``side`` (each row computed once per database)."""
+        key = ("dp_lines", side)
+        if key not in self.ps.cache:
+            n = len(self.ps.dp.reach[side].grasp)
+            self.ps.cache[key] = (np.full(n, np.nan), np.full(n, np.nan))
+        approach, lift = self.ps.cache[key]
+        todo = rows[np.isnan(approach[rows])]
+        if len(todo):
+            approach[todo], lift[todo] = self.costs.lines(side, self.ps.dp.reach[side].q[todo])
+        return approach[rows], lift[rows]
+
+    def dp_release(self, side: str, rows: np.ndarray) -> np.ndarray:
+        """``(K,)`` s: letting go at rows ``rows`` of DP's table of ``side``."""
+        return self.costs.release(side, self.ps.dp.reach[side].q[rows], self.dp_lines(side, rows)[0])
+
+    def handover_bound(self, side: str) -> np.ndarray:
+        """``(M,)`` s: per pose of DP, the least time for ``side`` to take the object there and carry it straight to
+        the goal and let go (the hand-pair table left out: a lower bound of every handover to ``side`` there)."""
+        if side not in self._handover_bound:
+            reach, goal = self.ps.dp.reach[side], self.reach(side, self.goal)
+            bound = np.full(len(reach.indptr) - 1, np.inf)
+            if len(goal.grasp) and len(reach.grasp):
+                k = np.minimum(np.searchsorted(goal.grasp, reach.grasp), len(goal.grasp) - 1)
+                hit = np.flatnonzero(goal.grasp[k] == reach.grasp)
+                approach_g, lift_g = self.lines(side, self.goal)
+                kk = k[hit]
+                q_m, q_g = reach.q[hit], goal.q[kk]
+                t = (self.costs.take(side, q_m, self.dp_lines(side, hit)[0]) + self.costs.travel(side, q_m, q_g)
+                     + lift_g[kk] + self.costs.release(side, q_g, approach_g[kk]))
+                pose_of = np.repeat(np.arange(len(bound)), np.diff(reach.indptr))
+                np.minimum.at(bound, pose_of[hit], t)
+            self._handover_bound[side] = bound
+        return self._handover_bound[side]
+
+    def air_bound(self, side: str) -> np.ndarray:
+        """``(M,)`` s: a lower bound of the time ``side`` needs to take the object at each pose of DP."""
+        if side not in self._air_bound:
+            reach = self.ps.dp.reach[side]
+            t = self.costs.from_home(side, reach.q) if len(reach.q) else np.zeros(0)
+            bound = np.full(len(reach.indptr) - 1, np.inf)
+            np.minimum.at(bound, np.repeat(np.arange(len(bound)), np.diff(reach.indptr)), t)
+            self._air_bound[side] = bound + self.params.finger_time
+        return self._air_bound[side]
+
+    def h_rest(self) -> float:
+        """A lower bound of what every unfinished plan still needs: a hand letting go at the goal."""
+        if self._h_finish is None:
+            times = [self.costs.release(s, self.reach(s, self.goal).q, self.lines(s, self.goal)[0])
+                     for s in SIDES if len(self.reach(s, self.goal).grasp)]
+            self._h_finish = float(min((t.min() for t in times if len(t)), default=0.0))
+        return self._h_finish
+
+    # -- lower bounds of what a plan still needs (A*'s heuristic, admissible) -----------------
+
+    def direct(self, side: str, state: ObjectState, rows: np.ndarray) -> np.ndarray:
+        """``(K,)`` s: carrying with ``side``'s surviving grasps ``rows`` (indices into :meth:`reach`) from ``state``
+        straight to the goal and letting go there; inf where the grasp does not survive at the goal."""
+        s, goal = self.reach(side, state), self.reach(side, self.goal)
+        out = np.full(len(rows), np.inf)
+        if not len(rows) or not len(goal.grasp):
+            return out
+        grasp = s.grasp[rows]
+        k = np.minimum(np.searchsorted(goal.grasp, grasp), len(goal.grasp) - 1)
+        hit = goal.grasp[k] == grasp
+        q_a, q_b = s.q[rows[hit]], goal.q[k[hit]]
+        approach, lift = self.lines(side, self.goal)
+        t = self.costs.travel(side, q_a, q_b) + lift[k[hit]] + self.costs.release(side, q_b, approach[k[hit]])
+        if state.resting:
+            t = t + self.lines(side, state)[1][rows[hit]]
+        out[hit] = t
+        return out
+
+    def h_one(self, side: str, state: ObjectState, rows: np.ndarray, progress: int) -> np.ndarray:
+        """Lower bounds (s) for one-hand holds ready to carry: the direct finish, or another grasp change
+        (each of which closes one hand and opens one: ``2 finger_time``) and a release at the goal."""
+        out = self.direct(side, state, rows) if self.budget.done(progress) else np.full(len(rows), np.inf)
+        if self.budget.may_change(progress, CHANGES):
+            out = np.minimum(out, self.change_floor() + self.h_rest())
+        return out
+
+    def change_floor(self) -> float:
+        """The least a further grasp change of a one-hand hold takes (s): a hand lets go (``finger_time``) and one
+        takes the object, no quicker than the quickest take at the start, the goal or a pose of DP.
+
+        An estimate where put-downs are concerned (their IK has not run yet): docs/graph.md, "Search"."""
+        if self._floor is None:
+            takes = [float(self.take(s, st).min()) for s in SIDES for st in (self.start, self.goal)
+                     if len(self.reach(s, st).grasp)]
+            takes += [float(self.air_bound(s).min()) for s in SIDES if np.isfinite(self.air_bound(s)).any()]
+            self._floor = self.params.finger_time + min(takes, default=0.0)
+        return self._floor
+
+    def h_two(self) -> float:
+        """Lower bound (s) for two-hand holds: both hands let go, one of them at the goal."""
+        return self.params.finger_time + self.h_rest()
+
+    def air_fanouts(self, kind, visit: Visit, g: float):
+        """Transfers from ``visit`` to the poses of DP where its holding reaches (a grasp change follows there)."""
+        H, src = visit.node.holding, visit.node.state
+        arms = H.arms()
+        poses = None
+        for side, grasp in arms.items():
+            m = self._air_rows(side, grasp)[0]
+            poses = m if poses is None else np.intersect1d(poses, m)
+        if poses is None or not len(poses):
+            return
+        move = np.zeros(len(poses))
+        lift = 0.0
+        release = np.zeros(len(poses))
+        for side, grasp in arms.items():
+            k = self.row(side, grasp, src)
+            if k is None:
+                return
+            m, q, rows = self._air_rows(side, grasp)
+            at = np.searchsorted(m, poses)
+            move = np.maximum(move, self.costs.travel(side, self.reach(side, src).q[k], q[at]))
+            release = self.dp_release(side, rows[at])
+            if src.resting:
+                lift = max(lift, float(self.lines(side, src)[1][k]))
+        if isinstance(H, OneHand):
+            # the other hand takes it there; then this one lets go (a handover) or both carry on (a join)
+            b, budget, p = H.other, self.budget, visit.progress
+            h = np.full(len(poses), np.inf)
+            if budget.allows(p, HANDOVER):
+                over = self.handover_bound(b)[poses]
+                if budget.may_change(p + 1, CHANGES):
+                    over = np.minimum(over, self.air_bound(b)[poses] + self.change_floor() + self.h_rest())
+                h = release + over
+            if budget.allows(p, JOIN):
+                h = np.minimum(h, self.air_bound(b)[poses] + self.h_two())
+        else:
+            h = np.full(len(poses), self.h_two())
+        yield Fanout(g, move + lift, h, lambda k, c: Edge(
+            kind, visit, Visit(Node(self.air(int(poses[k])), H, Phase.ARRIVED), visit.progress), c))
+
+    def deferred_tables(self, kind, visit: Visit, g: float) -> Fanout:
+        """One heap entry standing for the put-downs from ``visit``: the placements are computed when it comes up."""
+        H = visit.node.holding
+        bound = (self.change_floor() if isinstance(H, OneHand) else self.params.finger_time) + self.h_rest()
+
+        def expand(k, c):
+            self._pending.extend(self.table_fanouts(kind, visit, g))
+            return None
+        return Fanout(g, np.array([bound]), np.zeros(1), expand)
+
+    def table_fanouts(self, kind, visit: Visit, g: float):
+        H, src = visit.node.holding, visit.node.state
+        tables = [p for p in self.tables(two_hands=isinstance(H, TwoHands)) if p is not src]
+        costs = [self.carry(H, src, p) for p in tables]
+        keep = [k for k, c in enumerate(costs) if c is not None]
+        if keep:
+            yield Fanout(g, np.array([costs[k] for k in keep]), np.full(len(keep), self.h_two()), lambda k, c: Edge(
+                kind, visit, Visit(Node(tables[keep[k]], H, Phase.ARRIVED), visit.progress), c))
+
+    def tables(self, two_hands: bool = False) -> tuple[TableRest, ...]:
+        """The put-down placements (computed once, on first need), with every grasp DP's rest tables allow there IK'd.
+
+        ``two_hands``: only those both arms reach where some right/left pair of DP's hand-pair
+        table keeps both hands above the table.
+        """
         if self._tables is None:
             started = time.perf_counter()
             rng = np.random.default_rng(self.seed)
-            self._tables = table_placements(self.ps, self.poses["start"], self.poses["goal"], self.params, rng)
-            for p, T in enumerate(self._tables.T_world_object):
-                self.ps.add_pose(f"table {p}", T)
+            found = table_placements(self.ps, self.start.T_world_object, self.goal.T_world_object, self.params, rng)
+            self._tables = tuple(TableRest(T, index=k, rest=int(r), fixture=f)
+                                 for k, (T, r, f) in enumerate(zip(found.T_world_object, found.rest, found.fixture)))
             self.ps.clock("table_placements", started)
-        tables = self._tables
-        for side in sides:
-            if side in self._table_survivors:
-                continue
-            free = self.ps.dp.rest_free[side]
-            n = len(self.ps.grasps[side].width)
-            wanted = np.union1d(self._at(side, "start").grasp, self._at(side, "goal").grasp)
-            subsets = []
-            for rest in tables.rest:
-                bits = np.unpackbits(free[rest], count=n, bitorder="little").astype(bool)
-                subsets.append(wanted[bits[wanted]])
-            names = [f"table {p}" for p in range(len(tables.rest))]
-            self._table_survivors[side] = self.ps.survivors_many(side, names, subsets) if names else []
-        return tables
+            for side in SIDES:
+                free = self.ps.dp.rest_free[side]
+                n = len(self.ps.grasps[side].width)
+                subsets = [np.flatnonzero(np.unpackbits(free[p.rest], count=n, bitorder="little")) for p in self._tables]
+                for p, s in zip(self._tables, self.ps.survivors_many(side, self._tables, subsets) if subsets else []):
+                    self._reach[(side, p)] = s
+        if not two_hands:
+            return self._tables
+        return tuple(p for p in self._tables if self.pairs(p) is not None)
+
+    # -- lazy checks --------------------------------------------------------------------------
+
+    def posture_ok(self, node: Node) -> bool:
+        """The two-handed posture of ``node``: collision-free (both arms, fixtures, the object), and for an object
+        heavier than one arm's payload, held in static equilibrium with each hand within its payload."""
+        H, state = node.holding, node.state
+        if not isinstance(H, TwoHands):
+            return True
+        key = (state, H)
+        if key in self._posture_ok:
+            return self._posture_ok[key]
+        if self.failed_checks >= self.params.max_posture_checks:
+            self.notes["checks"] = f"gave up after {self.failed_checks} colliding or unbalanced two-handed postures"
+            return False
+        arms = self.arm_postures(H, state)
+        ok = not self.ps.posture_collides(arms, state.T_world_object, object_fixtures=not state.resting)
+        if ok and self.heavy:
+            ok = self.holds(H, state)
+            if not ok:
+                self.notes["hold"] = ("two-handed holds: some pairs cannot hold the object in equilibrium with each "
+                                      f"hand within its {self.payload:g} kg payload")
+        self.failed_checks += not ok
+        self._posture_ok[key] = ok
+        return ok
+
+    def holds(self, H: TwoHands, state: ObjectState) -> bool:
+        """The object at ``state`` in equilibrium between the two grasps of ``H``, each arm within its payload."""
+        T = state.T_world_object
+        points, normals = [], []
+        for side, g in H.arms().items():
+            grasps = self.ps.grasps[side]
+            p, n = pad_contacts(T, grasps.T_object_tool[g], grasps.contacts[g],
+                                self.ps.robot.spec.arms[side].gripper.closing_axis)
+            points.append(p)
+            normals.append(n)
+        com = transform_points(T, self.ps.mesh.com[None])[0]
+        return two_hand_hold(np.array(points), np.array(normals), com, self.mass, (self.payload, self.payload),
+                             self.params.hold_friction, force_cap=self.params.hold_force_cap).feasible
+
+    def arm_postures(self, H: Holding, state: ObjectState) -> dict[str, ArmPosture]:
+        return {side: ArmPosture(g, self.q(side, g, state)) for side, g in H.arms().items()}
+
+    def key_posture(self, node: Node) -> KeyPosture:
+        return KeyPosture(node.step_name, node.state.T_world_object, self.arm_postures(node.holding, node.state),
+                          resting=node.state.resting)
 
     # -- the search --------------------------------------------------------------------------
 
-    def search(self, kinds: tuple[str, ...]) -> PostureResult | None:
-        """The cheapest path using the edge kinds of ``kinds`` (sides for one arm, ``handover``,
-        ``place-regrasp``, ``both``); None if there is none."""
+    def search(self, picks: tuple[str, ...]) -> PostureResult | None:
+        """The cheapest plan whose pick holds the object as one of ``picks`` (``right``, ``left``, ``both``)."""
         started = time.perf_counter()
-        single = [k for k in kinds if k in SIDES]
-        pickers = SIDES if ("handover" in kinds or "place-regrasp" in kinds) else tuple(single)
         heap: list = []
         counter = itertools.count()
-        closed: dict = {}
+        closed: dict[Visit, tuple[Edge, float]] = {}
+        self._pending: list[Fanout] = []
 
-        def push(g, h, node, parent, check=None):
-            heapq.heappush(heap, (g + h, next(counter), g, node, parent, check))
+        def push(fanout: Fanout) -> None:
+            if len(fanout):
+                heapq.heappush(heap, (fanout.next_f(), next(counter), fanout, None))
 
-        for side in pickers:
-            for i in self._at(side, "start").grasp:
-                push(0.0, 0.0, ("start", side, int(i)), None)
-        if "both" in kinds:
-            self._push_pairs(push)
+        for fanout in Pick(picks).fanouts(self, None, 0.0):
+            push(fanout)
         result = None
         while heap:
-            f, _, g, node, parent, check = heapq.heappop(heap)
-            if node in closed or (check is not None and not self._check(check)):
+            f, _, fanout, evaluated = heapq.heappop(heap)
+            if fanout is not None:
+                g = fanout.g + float(fanout.costs[fanout.order[fanout.at]])
+                edge = fanout.take()
+                if not fanout.exhausted:
+                    push(fanout)
+                for more in self._pending:
+                    push(more)
+                self._pending.clear()
+                if edge is None:
+                    continue
+            else:
+                edge, g = evaluated
+            target = edge.target
+            if target in closed:
                 continue
-            if node[0] == "expand":
-                self._expand_table(node, g, parent, kinds, push)
-                closed[node] = (parent, g)
-                continue
-            closed[node] = (parent, g)
-            if node[0] in ("goal", "both_goal"):
-                result = self._result(node, closed)
+            if fanout is not None:       # first time up: the lazy checks, then the planned motion
+                self.evaluated += 1
+                if edge.source is not None and not self.posture_ok(edge.source.node):
+                    continue
+                if not edge.kind.check(self, edge):
+                    continue
+                planned = self._plan_motion(edge, closed)
+                if planned is False:
+                    continue
+                if planned is not None and planned > g + 1e-9:
+                    heapq.heappush(heap, (planned, next(counter), None, (edge, planned)))
+                    continue
+                g = g if planned is None else planned
+            closed[target] = (edge, g)
+            if isinstance(target.node.state, Goal):
+                result = self._result(target, closed)
                 break
-            self._expand(node, g, kinds, single, push)
+            grew = False
+            for kind in EDGE_KINDS:
+                for out in kind.fanouts(self, target, g):
+                    grew |= len(out) > 0
+                    push(out)
+            if not grew:
+                self._stopped.append((g, target, closed))
         self.ps.clock("graph_search", started)
         return result
 
-    def _expand(self, node, g, kinds, single, push) -> None:
-        kind = node[0]
-        if kind == "start":
-            _, a, i = node
-            q_a = self._q(self._at(a, "start"), i)
-            if a in single:
-                q_goal = self._q(self._at(a, "goal"), i)
-                if q_goal is not None:
-                    push(g + float(np.linalg.norm(q_goal - q_a)), 0.0, ("goal", a, i), node)
-            if "handover" in kinds:
-                b = _other(a)
-                pick, place = self._dp_rows(a)["pick"], self._dp_rows(b)["place"]
-                lo, hi = np.searchsorted(pick["grasp_sorted"], [i, i + 1])
-                for r in pick["by_grasp"][lo:hi]:
-                    h = self.handover_cost + place["best"][pick["pose"][r]]
-                    if np.isfinite(h):
-                        push(g + float(pick["motion"][r]), float(h), ("dp_in", a, int(r)), node)
-            if "place-regrasp" in kinds:
-                push(g, self.params.regrasp_cost, ("expand", a, i), node)
-        elif kind == "dp_in":
-            _, a, r = node
-            b = _other(a)
-            pick, place = self._dp_rows(a)["pick"], self._dp_rows(b)["place"]
-            m, i = pick["pose"][r], pick["grasp"][r]
-            rows = np.arange(place["starts"][m], place["starts"][m + 1])
-            free = self._pairs_free()
-            ok = free[i, place["grasp"][rows]] if a == "right" else free[place["grasp"][rows], i]
-            for r2 in rows[ok]:
-                push(g + self.handover_cost, float(place["motion"][r2]), ("dp_out", b, int(r2)), node,
-                     ("handover", a, r, b, int(r2)))
-        elif kind == "dp_out":
-            _, b, r2 = node
-            place = self._dp_rows(b)["place"]
-            push(g + float(place["motion"][r2]), 0.0, ("goal", b, int(place["grasp"][r2])), node)
-        elif kind == "table_in":
-            _, p, a, i = node
-            for b in SIDES:
-                there, goal = self._table_survivors[b][p], self._at(b, "goal")
-                common, k_t, k_g = np.intersect1d(there.grasp, goal.grasp, assume_unique=True, return_indices=True)
-                motion = np.linalg.norm(there.q[k_t] - goal.q[k_g], axis=1)
-                for j, cost in zip(common, motion):
-                    if (b, int(j)) != (a, i):
-                        push(g + self.params.regrasp_cost, float(cost), ("table_out", p, b, int(j)), node)
-        elif kind == "table_out":
-            _, p, b, j = node
-            q_t, q_goal = self._q(self._table_survivors[b][p], j), self._q(self._at(b, "goal"), j)
-            push(g + float(np.linalg.norm(q_goal - q_t)), 0.0, ("goal", b, j), node)
-        elif kind == "both_start":
-            _, i, j, cost = node
-            push(g + cost, 0.0, ("both_goal", i, j), node, ("both", "goal", i, j))
+    def _previous_key(self, visit: Visit, closed) -> Visit:
+        while not visit.node.is_key:
+            visit = closed[visit][0].source
+        return visit
 
-    def _expand_table(self, node, g, parent, kinds, push) -> None:
-        """The put-down edges of ``start`` node ``parent`` to every table placement its grasp survives at."""
-        _, a, i = node
-        tables = self._tables_for(SIDES)
-        q_a = self._q(self._at(a, "start"), i)
-        for p in range(len(tables.rest)):
-            q_t = self._q(self._table_survivors[a][p], i)
-            if q_t is not None:
-                push(g + float(np.linalg.norm(q_t - q_a)), self.params.regrasp_cost, ("table_in", p, a, i), parent)
-
-    def _push_pairs(self, push) -> None:
-        """Two-handed picks: right/left grasp pairs that survive at the start and the goal with the hands apart."""
-        ends = {}
-        for side in SIDES:
-            s, t = self._at(side, "start"), self._at(side, "goal")
-            common, k_s, k_t = np.intersect1d(s.grasp, t.grasp, assume_unique=True, return_indices=True)
-            ends[side] = (common, np.linalg.norm(s.q[k_s] - t.q[k_t], axis=1))
-        (g_r, c_r), (g_l, c_l) = ends["right"], ends["left"]
-        ok_r, ok_l = np.nonzero(self._pairs_free()[np.ix_(g_r, g_l)])
-        self.notes["both"] = (f"two hands: {len(ok_r)} right/left grasp pairs survive at the start and the goal "
-                              "with the hands apart")
-        for a, b in zip(ok_r, ok_l):
-            cost = float(c_r[a] + c_l[b])
-            push(0.0, cost, ("both_start", int(g_r[a]), int(g_l[b]), cost), None, ("both", "start", int(g_r[a]), int(g_l[b])))
-
-    def _check(self, check) -> bool:
-        """The lazy collision check of an edge into a posture with both arms away from home."""
-        if self.checks >= self.params.max_posture_checks:
-            self.notes["checks"] = f"gave up after {self.checks} colliding handover or two-handed postures"
+    def _plan_motion(self, edge: Edge, closed):
+        """The planned cost (s) of the path to ``edge.target`` when a motion planner is given and the target is a key
+        posture: the motion of the edge from the previous key posture; False if it fails; None without planning."""
+        if self.motion is None or edge.source is None or not edge.target.node.is_key:
+            return None
+        before = self._previous_key(edge.source, closed)
+        key = (before.node, edge.target.node)
+        if key not in self.motions:
+            try:
+                self.motions[key] = self.motion.edge(self.key_posture(before.node), self.key_posture(edge.target.node))
+            except NoSolution as exc:
+                self.motions[key] = None
+                self.notes["motion"] = f"motion: {exc.reason}"
+        planned = self.motions[key]
+        if planned is None:
             return False
-        self.checks += 1
-        arms, T, on_fixture = self._check_posture(check)
-        return not self.ps.posture_collides(arms, T, object_fixtures=not on_fixture)
+        return closed[before][1] + float(planned.duration) + edge.finish
 
-    def _check_posture(self, check):
-        if check[0] == "handover":
-            _, a, r, b, r2 = check
-            m = self._dp_rows(a)["pick"]["pose"][r]
-            return ({a: self._dp_arm(a, "pick", r), b: self._dp_arm(b, "place", r2)},
-                    self.ps.dp.T_world_object[m], False)
-        _, where, i, j = check
-        return ({"right": ArmPosture(i, self._q(self._at("right", where), i)),
-                 "left": ArmPosture(j, self._q(self._at("left", where), j))}, self.poses[where], True)
-
-    def _dp_arm(self, side: str, role: str, row: int) -> ArmPosture:
-        rows = self._dp_rows(side)[role]
-        return ArmPosture(int(rows["grasp"][row]), self.ps.dp.reach[side].q[rows["entry"][row]])
-
-    # -- the path as postures ------------------------------------------------------------------
-
-    def _result(self, node, closed) -> PostureResult:
-        path = [node]
-        while closed[path[-1]][0] is not None:
-            path.append(closed[path[-1]][0])
+    def _result(self, goal: Visit, closed) -> PostureResult:
+        path = [goal]
+        while closed[path[-1]][0].source is not None:
+            path.append(closed[path[-1]][0].source)
         path.reverse()
-        cost = closed[node][1]
-        start, goal = self.poses["start"], self.poses["goal"]
-        postures, strategy = [], path[0][1] if path[0][0] == "start" else "both"
-        for n in path:
-            kind = n[0]
-            if kind in ("start", "goal"):
-                side, g = n[1], n[2]
-                postures.append(KeyPosture("pick" if kind == "start" else "place", self.poses[kind],
-                                           {side: ArmPosture(g, self._q(self._at(side, kind), g))}, resting=True))
-            elif kind in ("both_start", "both_goal"):
-                where = "start" if kind == "both_start" else "goal"
-                arms, _, _ = self._check_posture(("both", where, n[1], n[2]))
-                postures.append(KeyPosture("pick" if where == "start" else "place",
-                                           start if where == "start" else goal, arms, resting=True))
-            elif kind == "dp_out":
-                strategy = "handover"
-                arms, T, _ = self._check_posture(("handover", path[path.index(n) - 1][1], path[path.index(n) - 1][2],
-                                                  n[1], n[2]))
-                postures.append(KeyPosture("handover", T, arms, resting=False))
-            elif kind in ("table_in", "table_out"):
-                strategy = "place-regrasp"
-                _, p, side, g = n
-                postures.append(KeyPosture("regrasp_place" if kind == "table_in" else "regrasp_pick",
-                                           self._tables.T_world_object[p],
-                                           {side: ArmPosture(g, self._q(self._table_survivors[side][p], g))},
-                                           resting=True))
-        return PostureResult(strategy, float(cost), tuple(postures))
+        tokens: list[str] = []
+        for visit in path[1:]:
+            edge = closed[visit][0]
+            if edge.token == HANDOVER:
+                tokens[-1] = HANDOVER             # the hand that held it lets go after the other joined
+            elif edge.token is not None:
+                tokens.append(edge.token)
+        keys = [v for v in path if v.node.is_key]
+        postures = tuple(self.key_posture(v.node) for v in keys)
+        motions = ()
+        if self.motion is not None:
+            motions = tuple(self.motions[(a.node, b.node)] for a, b in zip(keys, keys[1:]))
+        strategy = "+".join(tokens) if tokens else path[0].node.holding.name
+        return PostureResult(strategy, float(closed[goal][1]), postures, motions)
+
+    def edge_count(self) -> int:
+        """The number of edges of the whole graph of this query (every node, the put-downs computed, no change budget;
+        two-handed picks and two-handed put-downs not counted): what a search that is not lazy would evaluate."""
+        tables = self.tables()
+        free = self.pairs_free()
+        rests = (self.start, *tables)
+        count = 0
+        dp = self.ps.dp
+        for a in SIDES:
+            b = SIDES[1 - SIDES.index(a)]
+            air_grasps = np.bincount(dp.reach[a].grasp, minlength=len(self.ps.grasps[a].width))
+            goal = set(self.reach(a, self.goal).grasp.tolist())
+            count += len(self.reach(a, self.start).grasp)                                    # picks
+            for o in rests:                                                                  # transfers from rests
+                for i in self.reach(a, o).grasp.tolist():
+                    count += (i in goal) + int(air_grasps[i]) + sum(
+                        1 for p in tables if p is not o and self.row(a, i, p) is not None)
+            for m in range(len(dp.T_world_object)):                                          # at DP poses
+                g_a, g_b = dp.reach[a].at(m)[0], dp.reach[b].at(m)[0]
+                pairs = free[np.ix_(g_a, g_b)] if a == "right" else free[np.ix_(g_b, g_a)].T
+                count += int(pairs.sum()) * 2                                                # joins, and leaves
+                count += int(np.isin(g_a, list(goal)).sum()) + len(g_a) * len(tables)        # transfers on
+            for p in tables:                                                                 # changes at put-downs
+                n = len(self.reach("right", p).grasp) + len(self.reach("left", p).grasp)
+                count += len(self.reach(a, p).grasp) * (n - 1)
+        return count
 
     # -- why there is no plan --------------------------------------------------------------
 
-    def reason(self, strategy: str, kinds_tried: list[tuple[str, ...]]) -> str:
-        """The failing stages: each grasp filter's counts, then what each strategy's edges ran out of."""
-        for where in ("start", "goal"):
+    def reason(self) -> str:
+        """The failing stages: each grasp filter's counts, then where the cheapest partial plans stopped."""
+        for state in (self.start, self.goal):
             for side in SIDES:
-                self._at(side, where)
-        stages = self.ps.describe_filters()
-        tried = set().union(*kinds_tried)
-        for where in ("goal", "start"):
-            if not any(len(self._at(s, where).grasp) for s in SIDES):
-                stages.insert(0, f"stage {where} grasps: no grasp of either hand is reachable and collision-free "
-                                 f"at the {where}")
+                self.reach(side, state)
+        stages = self.ps.describe_filters((self.start, self.goal))
+        for state in (self.goal, self.start):
+            if not any(len(self.reach(s, state).grasp) for s in SIDES):
+                stages.insert(0, f"stage {state} grasps: no grasp of either hand is reachable and collision-free "
+                                 f"at the {state}")
                 break
         for side in SIDES:
-            if side in tried:
-                common = np.intersect1d(self._at(side, "start").grasp, self._at(side, "goal").grasp)
-                stages.append(f"one {side} arm: {len(common)} grasps survive at both poses")
-        if "handover" in tried:
-            pairs = sum(int(np.isfinite(self._dp_rows(b)["place"]["best"][self._dp_rows(a)["pick"]["pose"]]).sum())
-                        for a, b in (("right", "left"), ("left", "right")))
-            stages.append(f"handover: {pairs} DP entries of a picking hand meet a placing hand's grasp at the same "
-                          f"pose of DP ({len(self.ps.dp.T_world_object)} poses)")
-        if "place-regrasp" in tried and self._tables is not None:
-            n = len(self._tables.rest)
-            counts = {s: sum(len(t.grasp) for t in self._table_survivors.get(s, [])) for s in SIDES}
-            stages.append(f"place-regrasp: {n} table placements, right/left grasps surviving there {counts['right']}/"
-                          f"{counts['left']}")
-        stages += [v for k, v in self.notes.items()]
-        return f"no {strategy} plan: " + "; ".join(stages)
+            common = np.intersect1d(self.reach(side, self.start).grasp, self.reach(side, self.goal).grasp)
+            stages.append(f"one {side} arm: {len(common)} grasps survive at both poses")
+        if self._tables is not None:
+            counts = {s: sum(len(self.reach(s, p).grasp) for p in self._tables) for s in SIDES}
+            stages.append(f"put-downs: {len(self._tables)} table placements, right/left grasps surviving there "
+                          f"{counts['right']}/{counts['left']}")
+        stops = sorted(self._stopped, key=lambda item: item[0])[:3]
+        if stops:
+            stages.append("cheapest partial plans stopped at: " + "; ".join(
+                f"{_describe_path(v, closed)} ({g:.2f} s, no edge out within the strategy)" for g, v, closed in stops))
+        stages += list(self.notes.values())
+        return f"no {self.budget.text} plan: " + "; ".join(stages)
+
+
+def _describe_path(visit: Visit, closed) -> str:
+    """``right at start -> right at table placement 2 ...``: the partial plan that ends at ``visit``."""
+    steps = []
+    while True:
+        node = visit.node
+        steps.append(f"{node.holding.name} at {node.state}")
+        edge = closed[visit][0]
+        if edge.source is None:
+            break
+        visit = edge.source
+    return " -> ".join(reversed(steps))
 
 
 def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_world_goal: np.ndarray,
                       strategy: str = "auto", mass: float | None = None, params: GraphParams = GraphParams(),
-                      seed: int = 0) -> PostureResult:
+                      seed: int = 0, motion=None, max_grasp_changes: int | None = None) -> PostureResult:
     """The cheapest plan of ``strategy`` from ``T_world_start`` to ``T_world_goal`` (4, 4); :class:`NoSolution` if none.
 
-    ``mass`` (kg; default the database's) decides, against the robot description's
-    ``payload_kg`` per arm, whether one arm may carry the object: heavier objects go with
-    both hands. ``auto`` searches the one-hand strategies first (one arm, handover,
-    put-down-and-regrasp, whichever path is cheapest) and both hands when none exists.
+    ``strategy``: ``auto`` (any grasp changes, at most ``max_grasp_changes``, default
+    ``params.max_grasp_changes``), ``right``/``left``/``both`` (no change) or a sequence of
+    grasp changes joined by ``+`` (forced). ``mass`` (kg; default the database's) decides,
+    against the robot description's ``payload_kg`` per arm, whether one arm may carry the
+    object: heavier objects go with both hands, each within its payload. ``auto`` tries
+    one-hand picks first and two-handed picks when they find no plan (or the object is too
+    heavy for one arm). ``motion``: a motion planner (``edge(before, after)``), see
+    :class:`ManipulationGraph`.
     """
-    if strategy not in STRATEGIES:
-        raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
+    plan = Strategy.parse(strategy, params.max_grasp_changes if max_grasp_changes is None else max_grasp_changes)
     mass = float(postures.mesh.mass if mass is None else mass)
     if not np.isfinite(mass) or mass <= 0:
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     payload = float(postures.robot.spec.payload_kg)
-    postures.set_query(T_world_start, T_world_goal)
+    start, goal = postures.set_query(T_world_start, T_world_goal)
     if mass > 2 * payload:
         raise NoSolution(f"stage payload: the object's {mass:g} kg exceed the {2 * payload:g} kg both arms carry "
                          f"together (payload_kg {payload:g} per arm in the robot description)")
     heavy = mass > payload
-    if heavy and strategy not in ("auto", "both"):
+    if heavy and plan.holding in SIDES:
         raise NoSolution(f"stage payload: the object's {mass:g} kg exceed the {payload:g} kg payload of one arm "
-                         f"(payload_kg in the robot description), so --strategy {strategy} cannot carry it; "
+                         f"(payload_kg in the robot description), so --strategy {plan.text} cannot carry it; "
                          "use --strategy both or auto")
-    if heavy or strategy == "both":
+    if plan.sequence is None and not heavy:
+        # one arm carries this object: a second hand joining to carry along only adds its motions, so auto
+        # lets a joining hand take over (a handover) but not carry along; forced sequences may say join
+        plan = replace(plan, excluded=(JOIN,))
+    if plan.holding is not None:
+        attempts = [(plan.holding,)]
+    elif heavy:
         attempts = [("both",)]
-    elif strategy == "auto":
-        attempts = [ONE_HAND, ("both",)]
     else:
-        attempts = [(strategy,)]
-    graph = ManipulationGraph(postures, T_world_start, T_world_goal, params, seed)
-    for kinds in attempts:
-        result = graph.search(kinds)
+        attempts = [SIDES, ("both",)]
+    graph = ManipulationGraph(postures, start, goal, plan, mass, params, seed, motion)
+    for picks in attempts:
+        result = graph.search(picks)
         if result is not None:
             return result
-    reason = graph.reason(strategy, attempts)
+    reason = graph.reason()
     if heavy:
-        reason += f" (the object's {mass:g} kg exceed one arm's {payload:g} kg payload: only two-handed plans count)"
+        reason += f" (the object's {mass:g} kg exceed one arm's {payload:g} kg payload: only two-handed holds count)"
     raise NoSolution(reason)
-
-
-def _other(side: str) -> str:
-    return SIDES[1 - SIDES.index(side)]

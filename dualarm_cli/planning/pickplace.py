@@ -16,23 +16,27 @@ from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
 from .plan import Holding, ObjectRef, Plan, RobotRef, Step
-from .graph import STRATEGIES, plan_manipulation
+from .graph import Strategy, plan_manipulation
 from .postures import PostureResult, PostureSearch
 
 
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
                    T_world_goal: np.ndarray, strategy: str = "auto", workers: int = 0, seed: int = 0,
                    params: PickPlaceParams = PickPlaceParams(), mass: float | None = None,
-                   graph_params: GraphParams = GraphParams()) -> Plan:
+                   graph_params: GraphParams = GraphParams(), max_grasp_changes: int | None = None,
+                   motion=None) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m.
 
     ``workers`` IK processes (0: one per core); ``mass`` (kg) overrides the database's for
-    the payload decision and goes into the plan. :class:`InputError` for a bad input (a
+    the payload decision and goes into the plan. ``strategy``: ``auto`` or a sequence of grasp
+    changes (docs/graph.md), at most ``max_grasp_changes`` (default ``graph_params``'s);
+    ``motion``: a motion planner for the graph's edges. :class:`InputError` for a bad input (a
     database built for another robot than the scene's), :class:`NoSolution` when the
     databases hold no feasible plan.
     """
-    if strategy not in STRATEGIES:
-        raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
+    if max_grasp_changes is None:
+        max_grasp_changes = graph_params.max_grasp_changes
+    Strategy.parse(strategy, max_grasp_changes)          # a malformed --strategy fails before any set-up
     if mass is not None and not (np.isfinite(mass) and mass > 0):
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     started = time.perf_counter()
@@ -45,14 +49,16 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
         search = PostureSearch(robot, scene_obstacles(scene), db, ik, params, seed=seed)
         search.timing["setup"] = time.perf_counter() - started
         planning = time.perf_counter()
-        result = plan_manipulation(search, T_world_start, T_world_goal, strategy, mass, graph_params, seed)
+        result = plan_manipulation(search, T_world_start, T_world_goal, strategy, mass, graph_params, seed,
+                                   motion=motion, max_grasp_changes=max_grasp_changes)
         search.timing["planning"] = time.perf_counter() - planning
     steps = plan_steps(robot, db.grasps, result)
     search.timing["total"] = time.perf_counter() - started
     part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
                      mass=float(db.mesh.mass if mass is None else mass), com=np.asarray(db.mesh.com, dtype=float))
     return Plan(strategy=result.strategy, robot=RobotRef.from_spec(spec), object=part, fixtures=scene.fixtures,
-                T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing))
+                T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing),
+                cost_s=result.cost)
 
 
 def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:

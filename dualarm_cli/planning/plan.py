@@ -75,7 +75,8 @@ class ObjectRef:
 class Plan:
     """A pick-and-place plan; ``steps`` in order, the first at ``T_world_start``, the last at ``T_world_goal``.
 
-    ``timing_s`` maps stage names to seconds (``total`` among them).
+    ``timing_s`` maps stage names to seconds (``total`` among them); ``cost_s`` is the
+    manipulation graph's weight of the plan (its estimated or planned duration, s).
     """
 
     strategy: str
@@ -86,6 +87,7 @@ class Plan:
     T_world_goal: np.ndarray
     steps: tuple[Step, ...]
     timing_s: Mapping[str, float]
+    cost_s: float | None = None
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -104,6 +106,7 @@ class Plan:
             "goal": pose_to_json(self.T_world_goal),
             "steps": [_step_json(step) for step in self.steps],
             "timing_s": {k: round(float(v), 6) for k, v in self.timing_s.items()},
+            **({} if self.cost_s is None else {"cost_s": round(float(self.cost_s), 6)}),
         }
 
 

@@ -5,7 +5,7 @@ scene's fixtures and the object, a :class:`~dualarm_cli.robot.parallel.ParallelI
 grasp sets ``DG_r``, ``DG_l`` and the regrasp set ``DP`` of the object database. For a
 start and a goal pose of the object (:meth:`PostureSearch.set_query`) it checks the object
 alone (clear of the fixtures; the goal a stable rest) and filters each hand's grasps at
-any named pose of the query (start, goal, table placements) by IK (in parallel) and
+any object state of the query (:mod:`.states`: start, goal, table placements) by IK (in parallel) and
 collision (the robot against itself and the fixtures, the lying object against every link
 but the holding fingers), once per (hand, pose). :mod:`.graph` searches the manipulation
 graph over these postures and the offline tables of ``DP`` (Harada's Algorithm 1 is its
@@ -32,6 +32,7 @@ from ..poses import transform_points
 from ..robot.collision import CollisionChecker, Obstacle
 from ..robot.model import Robot
 from ..robot.parallel import ParallelIK
+from .states import Goal, ObjectState, Start
 
 
 @dataclass(frozen=True)
@@ -65,11 +66,16 @@ class KeyPosture:
 
 @dataclass(frozen=True)
 class PostureResult:
-    """The postures of the cheapest plan found, its ``strategy``, its ``cost`` (rad of joint motion)."""
+    """The postures of the cheapest plan found, its ``strategy``, its ``cost`` (s: estimated or planned durations).
+
+    ``edge_motions``: with a motion planner, the ``EdgeMotion`` of each consecutive pair of
+    ``postures`` (``len(postures) - 1``), as the search planned them; empty without one.
+    """
 
     strategy: str
     cost: float
     postures: tuple[KeyPosture, ...]
+    edge_motions: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -101,36 +107,36 @@ class PostureSearch:
         self.seed = seed
         self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads)
         self.timing: dict[str, float] = {}
-        self._survivors: dict[tuple[str, str], Survivors] = {}
-        self._poses: dict[str, np.ndarray] = {}
+        self.cache: dict = {}       # what depends on the database and robot only (per-row estimates of DP), kept across queries
+        self._survivors: dict[tuple[str, ObjectState], Survivors] = {}
 
     def clock(self, stage: str, started: float) -> None:
         """Add the seconds since ``started`` to ``timing[stage]``."""
         self.timing[stage] = self.timing.get(stage, 0.0) + time.perf_counter() - started
 
-    def set_query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray) -> None:
-        """Start a new query: forget the survivors, check the object alone at the start and the goal."""
+    def set_query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray) -> tuple[Start, Goal]:
+        """Start a new query: forget the survivors, check the object alone at the start and the goal.
+
+        Returns the query's start and goal object states (the keys of :meth:`survivors`).
+        """
         self._survivors.clear()
-        self._poses = {"start": T_world_start, "goal": T_world_goal}
-        for where in ("start", "goal"):
+        self._goal = Goal(T_world_goal)
+        ends = (Start(T_world_start), self._goal)
+        for where in ends:
             self._object_clear(where)
         self._goal_stable()
+        return ends
 
-    def add_pose(self, where: str, T_world_object: np.ndarray) -> None:
-        """Name another object pose of this query (a table placement) for :meth:`survivors`."""
-        self._poses[where] = T_world_object
-
-    def describe_filters(self) -> list[str]:
-        """The counts of every grasp filter run at the start and the goal, in order."""
-        keys = [k for k in self._survivors if k[1] in ("start", "goal")]
-        return [self._describe(side, where) for side, where in sorted(keys, key=_filter_order)]
+    def describe_filters(self, states) -> list[str]:
+        """The counts of every grasp filter run at ``states`` (the start and the goal), in order."""
+        return [self._describe(side, where) for where in states for side in SIDES if (side, where) in self._survivors]
 
     # -- the object alone ------------------------------------------------------------------
 
     def _object_clear(self, where: str) -> None:
         """NoSolution if the object at the start or the goal overlaps a fixture."""
         started = time.perf_counter()
-        T = self._poses[where]
+        T = where.T_world_object
         mask = np.zeros(len(self.checker.geometry_model.collisionPairs), bool)
         mask[self.checker.object_fixture_pairs] = True
         hit = self.checker.collides_masked(self.robot.q_home[None], mask, T)[0]
@@ -161,7 +167,7 @@ class PostureSearch:
     def _goal_stable(self, place: PlaceParams = PlaceParams()) -> None:
         """NoSolution unless the fixtures hold the object at the goal in static equilibrium (friction cones)."""
         started = time.perf_counter()
-        stable, contacts = self.rests_stably(self._poses["goal"], place)
+        stable, contacts = self.rests_stably(self._goal.T_world_object, place)
         self.clock("object_check", started)
         if not stable:
             raise NoSolution(f"the object at the goal pose does not rest stably on the fixtures ({contacts} "
@@ -170,8 +176,8 @@ class PostureSearch:
 
     # -- step 1: filter a hand's grasps at the start or goal pose --------------------------
 
-    def survivors(self, side: str, where: str) -> Survivors:
-        """The grasps of ``side`` with a collision-free IK solution at the ``where`` pose (cached)."""
+    def survivors(self, side: str, where: ObjectState) -> Survivors:
+        """The grasps of ``side`` with a collision-free IK solution with the object at ``where`` (cached)."""
         return self.survivors_many(side, (where,))[0]
 
     def survivors_many(self, side: str, wheres, subsets=None) -> list[Survivors]:
@@ -186,9 +192,9 @@ class PostureSearch:
             grasps = self.grasps[side]
             every = np.arange(len(grasps.width))
             index = [every if subsets is None else np.asarray(subsets[k], dtype=np.int64) for k in todo]
-            T_object = [self._poses[wheres[k]] for k in todo]
+            T_object = [wheres[k].T_world_object for k in todo]
             tool = np.concatenate([T @ grasps.T_object_tool[g] for T, g in zip(T_object, index)]).reshape(-1, 4, 4)
-            stage = wheres[todo[0]] if wheres[todo[0]] in ("start", "goal") else "table"
+            stage = wheres[todo[0]].stage
             started = time.perf_counter()
             arm = self.robot.arms[side]
             result = self.ik.solve(side, tool, IKParams(restarts=self.params.ik_restarts), seed=self.seed,
@@ -224,7 +230,7 @@ class PostureSearch:
         self.clock("posture_collision", started)
         return hit
 
-    def _describe(self, side: str, where: str) -> str:
+    def _describe(self, side: str, where: ObjectState) -> str:
         s = self.survivors(side, where)
         return f"{side} hand at the {where}: {s.ik_ok} of {s.tried} grasps reach by IK, {len(s.grasp)} collision-free"
 
@@ -232,7 +238,3 @@ def _only(mask: np.ndarray, k: int) -> np.ndarray:
     one = np.zeros_like(mask)
     one[k] = True
     return one
-
-
-def _filter_order(key: tuple[str, str]) -> tuple[int, int]:
-    return (("start", "goal").index(key[1]), SIDES.index(key[0]))
