@@ -3,21 +3,28 @@ hands as the geometry and the payload require; every plan passes `dualarm check`
 
 import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import trimesh
 
 from dualarm_cli.builder import BuildParams, build_object_database
-from dualarm_cli.db.hdf5 import write_database
+from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraspParams, RegraspParams
+from dualarm_cli.io.scene import load_scene
 from dualarm_cli.planning.check import check_plan
-from dualarm_cli.planning.pickplace import plan_pickplace
-from dualarm_cli.planning.plan import plan_from_json
+from dualarm_cli.planning.graph import plan_manipulation
+from dualarm_cli.planning.pickplace import plan_pickplace, plan_steps
+from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef, plan_from_json
+from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.poses import pose_to_json
+from dualarm_cli.robot.collision import scene_obstacles
+from dualarm_cli.robot.model import load_robot
+from dualarm_cli.robot.parallel import ParallelIK
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "demo.toml"
@@ -126,9 +133,23 @@ def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
     checked(plan)
 
 
-def test_heavy_part_is_put_down_and_taken_again_with_both_hands(dbs):
+def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
     start, goal = on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03)
     plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
+    assert plan.strategy == "both-place-regrasp"
+    assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
+    assert holders(plan) == [("left", "right")] * 4
+    for side in ("right", "left"):     # both hands let go and take it again with other grasps
+        assert not np.allclose(plan.steps[1].holding[side].T_object_tool, plan.steps[2].holding[side].T_object_tool)
+    checked(plan)
+
+
+def test_heavy_part_whose_two_handed_grasps_do_not_reach_the_goal_is_put_down_and_taken_again(dbs):
+    # 3 kg (over one arm's 2.2 kg): turned a quarter turn from the right of the table to its left
+    start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
+    with pytest.raises(NoSolution, match="no both plan"):
+        plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="both", workers=2, mass=3.0)
+    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4
@@ -146,3 +167,76 @@ def test_forced_sequence_that_is_not_feasible_exits_1(dbs, dualarm):
     r = dualarm("plan-pickplace", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover+swap",
                 "--start", "0.7,-0.7,-0.1674,0,0,0,1", "--goal", "0.5,0.65,-0.1674,0,0,0,1")
     assert r.returncode == 2 and "'swap' is not a grasp change" in r.stderr
+
+
+class FakeMotion:
+    """A stand-in for the motion layer's MotionPlanner: every edge takes 1 s, except the ones ``fails`` names."""
+
+    def __init__(self, fails):
+        self.fails = fails
+        self.calls = []
+
+    def edge(self, before, after):
+        self.calls.append((before, after))
+        if self.fails(before, after):
+            raise NoSolution("motion: no path (test double)")
+        return SimpleNamespace(segments=(), duration=1.0, before=before, after=after)
+
+
+def same_posture(a, b):
+    return (a.name == b.name and np.allclose(a.T_world_object, b.T_world_object)
+            and {s: p.grasp for s, p in a.arms.items()} == {s: p.grasp for s, p in b.arms.items()})
+
+
+def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
+    spec = load_robot_spec("baxter")
+    robot, db = load_robot(spec), read_database(dbs["l_bracket"], "object", spec)
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    with ParallelIK(spec, 2) as ik:
+        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+        first = plan_manipulation(search, start, goal, motion=FakeMotion(lambda a, b: False))
+        assert first.strategy == "handover" and len(first.edge_motions) == len(first.postures) - 1
+        for motion, (a, b) in zip(first.edge_motions, zip(first.postures, first.postures[1:])):
+            assert motion.before is a and motion.after is b      # the planned motions of consecutive postures
+        handover = first.postures[1]
+        double = FakeMotion(lambda a, b: same_posture(b, handover))
+        second = plan_manipulation(search, start, goal, motion=double)
+    assert any(same_posture(b, handover) for _, b in double.calls)          # the search took that edge, and
+    assert not any(same_posture(p, handover) for p in second.postures)      # dropped it
+    assert second.cost >= first.cost - 1e-9
+    plan = Plan(second.strategy, RobotRef.from_spec(spec), ObjectRef(ROOT / "objects" / "l_bracket.stl", 1.0,
+                db.mesh.mass, db.mesh.com), load_scene(SCENE).fixtures, start, goal,
+                plan_steps(robot, db.grasps, second), {})
+    checked(plan)
+
+
+@pytest.fixture(scope="module")
+def small_bracket(tmp_path_factory, small_build_params):
+    """The L-bracket with 60 grasps a hand and 12 handover poses (conftest's small build): handovers are rare."""
+    out = tmp_path_factory.mktemp("graph_small") / "l_bracket.h5"
+    spec = load_robot_spec("baxter")
+    return write_database(out, build_object_database(load_mesh(ROOT / "objects" / "l_bracket.stl"), spec, None,
+                                                     small_build_params))
+
+
+def in_rest(db_path, rest, x, y, yaw=0.0):
+    """The database's stable rest ``rest`` on the table top, turned by ``yaw`` about z, at (x, y)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    T = np.array([[c, -s, 0, x], [s, c, 0, y], [0, 0, 1, TABLE_TOP + GAP], [0, 0, 0, 1.0]])
+    return T @ read_database(db_path, "object").regrasp.T_plane_object[rest]
+
+
+def test_a_part_is_turned_over_on_the_table_then_handed_over(small_bracket):
+    # lying on rest 1 where only the right arm reaches, to rest 3 where only the left arm does: no grasp of
+    # either hand works at both, and no handover joins a start grasp to a goal grasp
+    start, goal = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
+    for forced in ("right", "left", "handover"):
+        with pytest.raises(NoSolution):
+            plan_pickplace(small_bracket, SCENE, start, goal, strategy=forced, workers=2)
+    plan = plan_pickplace(small_bracket, SCENE, start, goal, workers=2)
+    assert plan.strategy == "place-regrasp+handover"
+    assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "handover", "place"]
+    assert holders(plan)[0] == ("right",) and holders(plan)[3] == ("left", "right") and holders(plan)[4] == ("left",)
+    # put down in another rest: the object's up direction differs from the start's
+    assert not np.allclose(plan.steps[1].T_world_object[:3, 2], start[:3, 2], atol=1e-3)
+    checked(plan)

@@ -94,7 +94,9 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
 def test_left_to_right_out_of_the_tray(dbs):
     start = placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
     plan = plan_pickplace(dbs["l_bracket"], SCENE, start, on_table(0.7, -0.7, 0.03), workers=1)
-    assert plan.strategy == "handover" and holders(plan) == [("left",), ("left", "right"), ("right",)]
+    # one change from the left hand to the right: a handover or a put-down, whichever is estimated quicker
+    assert plan.strategy in ("handover", "place-regrasp")
+    assert holders(plan)[0] == ("left",) and holders(plan)[-1] == ("right",)
     assert_valid(plan)
 
 

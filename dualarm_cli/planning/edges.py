@@ -129,7 +129,7 @@ class Pick(EdgeKind):
                 pairs = graph.pairs(start)
                 if pairs is not None:
                     i, j, cost = pairs
-                    yield Fanout(0.0, cost, np.full(len(cost), graph.h_two()), lambda k, c, i=i, j=j: Edge(
+                    yield Fanout(0.0, cost, graph.h_pair(start, i, j, 0), lambda k, c, i=i, j=j: Edge(
                         self, None, Visit(Node(start, TwoHands(int(i[k]), int(j[k])), Phase.READY), 0), c))
 
     def check(self, graph, edge):
@@ -154,12 +154,14 @@ class Transfer(EdgeKind):
                 finish = graph.release_all(H, graph.goal)
                 yield Fanout(g, np.array([cost + finish]), np.zeros(1), lambda k, c: Edge(
                     self, visit, Visit(Node(graph.goal, H, Phase.ARRIVED), visit.progress), c, finish=finish))
-        if not isinstance(source, AirPose):
-            tokens = (HANDOVER, JOIN) if isinstance(H, OneHand) else (LEAVE,)
-            if budget.may_change(visit.progress, tokens):
+        one = isinstance(H, OneHand)
+        # two hands go to a DP pose only to let one go there, which an object too heavy for one arm cannot
+        if not isinstance(source, AirPose) and (one or graph.one_hand_ok):
+            if budget.may_change(visit.progress, (HANDOVER, JOIN) if one else (LEAVE,)):
                 yield from graph.air_fanouts(self, visit, g)
-        if budget.may_change(visit.progress, (PLACE_REGRASP, JOIN) if isinstance(H, OneHand)
-                             else (BOTH_PLACE_REGRASP, LEAVE)):
+        at_rest = (PLACE_REGRASP, JOIN) if one else (BOTH_PLACE_REGRASP, LEAVE) if graph.one_hand_ok \
+            else (BOTH_PLACE_REGRASP,)
+        if budget.may_change(visit.progress, at_rest):
             yield graph.deferred_tables(self, visit, g)
 
     def check(self, graph, edge):
@@ -265,7 +267,7 @@ class RestRegrasp(RestChange):
             pairs = graph.pairs(p, changed_from=H)
             if pairs is not None:
                 i, j, cost = pairs
-                yield Fanout(g, cost, np.full(len(cost), graph.h_two()), lambda k, c: Edge(
+                yield Fanout(g, cost, graph.h_pair(p, i, j, visit.progress + 1), lambda k, c: Edge(
                     self, visit, Visit(Node(p, TwoHands(int(i[k]), int(j[k])), Phase.READY), visit.progress + 1),
                     c, token=BOTH_PLACE_REGRASP))
 

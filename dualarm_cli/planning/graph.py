@@ -200,6 +200,8 @@ class ManipulationGraph:
         self._handover_bound: dict[str, np.ndarray] = {}
         self._h_finish: float | None = None
         self._floor: float | None = None
+        self._key_postures: dict[Node, KeyPosture] = {}
+        self._pairs: dict[ObjectState, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._stopped: list[tuple[float, Visit]] = []
 
     # -- what the nodes need -----------------------------------------------------------------
@@ -273,23 +275,20 @@ class ManipulationGraph:
     def pairs(self, state: ObjectState, changed_from: TwoHands | None = None):
         """Right/left grasp pairs surviving at ``state`` with the hands apart, and the time to take them.
 
-        ``changed_from``: the pair that put the object down there; an arm keeping its grasp
-        costs nothing, one that changes releases and takes again. ``(i, j, cost)`` or None.
+        ``changed_from``: the pair that put the object down there; both hands let go and take it
+        again with other grasps (Harada's third kind of regrasp). ``(i, j, cost)`` or None.
         """
-        r, l = self.reach("right", state), self.reach("left", state)
-        ok_i, ok_j = np.nonzero(self.pairs_free()[np.ix_(r.grasp, l.grasp)])
-        if not len(ok_i):
-            return None
-        take_r, take_l = self.take("right", state)[ok_i], self.take("left", state)[ok_j]
-        i, j = r.grasp[ok_i], l.grasp[ok_j]
+        if state not in self._pairs:
+            r, l = self.reach("right", state), self.reach("left", state)
+            ok_i, ok_j = np.nonzero(self.pairs_free()[np.ix_(r.grasp, l.grasp)])
+            self._pairs[state] = (r.grasp[ok_i], l.grasp[ok_j],
+                                  self.take("right", state)[ok_i] + self.take("left", state)[ok_j])
+        i, j, cost = self._pairs[state]
         if changed_from is not None:
-            off_r = self.release("right", state, changed_from.right)
-            off_l = self.release("left", state, changed_from.left)
-            take_r = np.where(i == changed_from.right, 0.0, take_r + off_r)
-            take_l = np.where(j == changed_from.left, 0.0, take_l + off_l)
-            keep = (i != changed_from.right) | (j != changed_from.left)
-            i, j, take_r, take_l = i[keep], j[keep], take_r[keep], take_l[keep]
-        return i, j, take_r + take_l
+            keep = (i != changed_from.right) & (j != changed_from.left)
+            off = self.release("right", state, changed_from.right) + self.release("left", state, changed_from.left)
+            i, j, cost = i[keep], j[keep], cost[keep] + off
+        return (i, j, cost) if len(i) else None
 
     def air(self, m: int) -> AirPose:
         if m not in self._air:
@@ -406,8 +405,50 @@ class ManipulationGraph:
         return self._floor
 
     def h_two(self) -> float:
-        """Lower bound (s) for two-hand holds: both hands let go, one of them at the goal."""
-        return self.params.finger_time + self.h_rest()
+        """Lower bound (s) for two-hand holds: both hands let go, one of them at the goal (for an object one arm
+        cannot carry, both there, or a put-down first: both open and close again)."""
+        return self.both_finish() if self.heavy else self.params.finger_time + self.h_rest()
+
+    def h_two_change(self) -> float:
+        """Lower bound (s) for two-hand holds before a grasp change: for an object one arm cannot carry, the change
+        is a put-down with both (two hands open and close again) and both let go at the goal."""
+        return 4 * self.params.finger_time + self.both_finish() if self.heavy else self.h_two()
+
+    def both_finish(self) -> float:
+        """The least time (s) for both hands to let go at the goal."""
+        total = 0.0
+        for s in SIDES:
+            g = self.reach(s, self.goal)
+            if not len(g.grasp):
+                return np.inf
+            total += float(self.costs.release(s, g.q, self.lines(s, self.goal)[0]).min())
+        return total
+
+    def h_pair(self, state: ObjectState, i: np.ndarray, j: np.ndarray, progress: int) -> np.ndarray:
+        """Lower bounds (s) for the two-hand holds ``(i[k], j[k])`` ready to carry at ``state``: the direct finish
+        (both carry to the goal and let go), or :meth:`h_two`'s bound when more changes are allowed."""
+        out = np.full(len(i), np.inf)
+        if self.budget.done(progress):
+            t = np.zeros(len(i))
+            ok = np.ones(len(i), bool)
+            for side, grasps in (("right", i), ("left", j)):
+                s, goal = self.reach(side, state), self.reach(side, self.goal)
+                if not len(goal.grasp):
+                    return np.full(len(i), self.h_two_change()) if self.budget.may_change(progress, CHANGES) else out
+                ks = np.searchsorted(s.grasp, grasps)
+                kg = np.minimum(np.searchsorted(goal.grasp, grasps), len(goal.grasp) - 1)
+                ok &= goal.grasp[kg] == grasps
+                approach, lift = self.lines(side, self.goal)
+                move = self.costs.travel(side, s.q[ks], goal.q[kg]) + lift[kg]
+                if state.resting:
+                    move = move + self.lines(side, state)[1][ks]
+                t = np.maximum(t, move)
+                t_release = self.costs.release(side, goal.q[kg], approach[kg])
+                out_release = t_release if side == "right" else out_release + t_release
+            out = np.where(ok, t + out_release, np.inf)
+        if self.budget.may_change(progress, CHANGES):
+            out = np.minimum(out, self.h_two_change())
+        return out
 
     def air_fanouts(self, kind, visit: Visit, g: float):
         """Transfers from ``visit`` to the poses of DP where its holding reaches (a grasp change follows there)."""
@@ -451,7 +492,7 @@ class ManipulationGraph:
     def deferred_tables(self, kind, visit: Visit, g: float) -> Fanout:
         """One heap entry standing for the put-downs from ``visit``: the placements are computed when it comes up."""
         H = visit.node.holding
-        bound = (self.change_floor() if isinstance(H, OneHand) else self.params.finger_time) + self.h_rest()
+        bound = self.change_floor() + self.h_rest() if isinstance(H, OneHand) else self.h_two_change()
 
         def expand(k, c):
             self._pending.extend(self.table_fanouts(kind, visit, g))
@@ -464,7 +505,8 @@ class ManipulationGraph:
         costs = [self.carry(H, src, p) for p in tables]
         keep = [k for k, c in enumerate(costs) if c is not None]
         if keep:
-            yield Fanout(g, np.array([costs[k] for k in keep]), np.full(len(keep), self.h_two()), lambda k, c: Edge(
+            h = self.change_floor() + self.h_rest() if isinstance(H, OneHand) else self.h_two_change()
+            yield Fanout(g, np.array([costs[k] for k in keep]), np.full(len(keep), h), lambda k, c: Edge(
                 kind, visit, Visit(Node(tables[keep[k]], H, Phase.ARRIVED), visit.progress), c))
 
     def tables(self, two_hands: bool = False) -> tuple[TableRest, ...]:
@@ -527,14 +569,19 @@ class ManipulationGraph:
             normals.append(n)
         com = transform_points(T, self.ps.mesh.com[None])[0]
         return two_hand_hold(np.array(points), np.array(normals), com, self.mass, (self.payload, self.payload),
-                             self.params.hold_friction, force_cap=self.params.hold_force_cap).feasible
+                             self.params.hold_friction, self.params.hold_friction_edges,
+                             self.params.hold_force_cap).feasible
 
     def arm_postures(self, H: Holding, state: ObjectState) -> dict[str, ArmPosture]:
         return {side: ArmPosture(g, self.q(side, g, state)) for side, g in H.arms().items()}
 
     def key_posture(self, node: Node) -> KeyPosture:
-        return KeyPosture(node.step_name, node.state.T_world_object, self.arm_postures(node.holding, node.state),
-                          resting=node.state.resting)
+        """The plan step of a key node (one record per node: the motion planner and the result share it)."""
+        if node not in self._key_postures:
+            self._key_postures[node] = KeyPosture(node.step_name, node.state.T_world_object,
+                                                  self.arm_postures(node.holding, node.state),
+                                                  resting=node.state.resting)
+        return self._key_postures[node]
 
     # -- the search --------------------------------------------------------------------------
 
