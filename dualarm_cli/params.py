@@ -156,7 +156,7 @@ class GraphParams:
     finger_time: float = 0.5           # s to close or open a jaw (the URDF's finger velocity limits are not physical)
     jacobian_damping: float = 1e-6     # damping of J J^T in the tool-line time estimates (singular postures)
     hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)
-    hold_friction_edges: int = 4       # generators of each pad's linearised friction cone (inscribed: conservative)
+    hold_friction_edges: int = 8       # generators of each pad's linearised friction cone (inscribed: conservative)
     hold_force_cap: float = 4.0        # total pad normal force of a two-handed hold, in weights
     table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first

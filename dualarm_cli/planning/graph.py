@@ -429,7 +429,7 @@ class ManipulationGraph:
         (both carry to the goal and let go), or :meth:`h_two`'s bound when more changes are allowed."""
         out = np.full(len(i), np.inf)
         if self.budget.done(progress):
-            t = np.zeros(len(i))
+            t, release = np.zeros(len(i)), np.zeros(len(i))
             ok = np.ones(len(i), bool)
             for side, grasps in (("right", i), ("left", j)):
                 s, goal = self.reach(side, state), self.reach(side, self.goal)
@@ -443,9 +443,8 @@ class ManipulationGraph:
                 if state.resting:
                     move = move + self.lines(side, state)[1][ks]
                 t = np.maximum(t, move)
-                t_release = self.costs.release(side, goal.q[kg], approach[kg])
-                out_release = t_release if side == "right" else out_release + t_release
-            out = np.where(ok, t + out_release, np.inf)
+                release = release + self.costs.release(side, goal.q[kg], approach[kg])
+            out = np.where(ok, t + release, np.inf)
         if self.budget.may_change(progress, CHANGES):
             out = np.minimum(out, self.h_two_change())
         return out

@@ -31,13 +31,17 @@ from ..io.robotfile import SIDES
 class ObjectState:
     """Where the object is: ``T_world_object`` (4, 4). ``resting``: it lies on the fixtures there.
 
-    ``stage`` names the timing entry of the IK run there (``timing_s``).
+    ``stage`` names the timing entry of the IK run there (``timing_s``) and, for the start and
+    the goal, the state in messages (``str()``).
     """
 
     T_world_object: np.ndarray = field(repr=False)
     resting: ClassVar[bool] = True
     stage: ClassVar[str] = ""
     step: ClassVar[str] = ""
+
+    def __str__(self) -> str:
+        return self.stage
 
     def step_name(self, phase: Phase) -> str:
         """The name of a plan step at this state (CONTRACT.md)."""
@@ -59,9 +63,6 @@ class Start(ObjectState):
     stage: ClassVar[str] = "start"
     step: ClassVar[str] = "pick"
 
-    def __str__(self) -> str:
-        return "start"
-
 
 @dataclass(frozen=True, eq=False)
 class Goal(ObjectState):
@@ -69,9 +70,6 @@ class Goal(ObjectState):
 
     stage: ClassVar[str] = "goal"
     step: ClassVar[str] = "place"
-
-    def __str__(self) -> str:
-        return "goal"
 
 
 @dataclass(frozen=True, eq=False)
