@@ -15,7 +15,6 @@ Run: ``.venv/bin/python bench/graph.py`` (a few minutes).
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +23,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pickplace as triple  # noqa: E402  (the same queries and scene)
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
-from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
 from dualarm_cli.io.scene import load_scene  # noqa: E402
 from dualarm_cli.planning import graph as manipulation  # noqa: E402
-from dualarm_cli.planning.check import check_plan  # noqa: E402
-from dualarm_cli.planning.pickplace import plan_steps  # noqa: E402
-from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
+from dualarm_cli.planning.plan import ObjectRef  # noqa: E402
 from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
 from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
 from dualarm_cli.robot.model import load_robot  # noqa: E402
@@ -69,17 +65,13 @@ def main() -> None:
             by_changes: dict[int, list[float]] = {}
             invalid, failed, ratios = 0, [], []
             for label, T_start, T_goal in queries:
-                started = time.perf_counter()
-                try:
-                    result = manipulation.plan_manipulation(search, T_start, T_goal, strategy)
-                except NoSolution as exc:
-                    failed.append(f"{label}: {exc.reason[:120]}")
+                seconds, result, reason, report = triple.solve_and_check(search, spec, part, scene, T_start, T_goal,
+                                                                         strategy)
+                if result is None:
+                    failed.append(f"{label}: {reason[:120]}")
                     continue
-                seconds = time.perf_counter() - started
                 by_changes.setdefault(changes(result.strategy), []).append(seconds)
-                plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
-                            plan_steps(robot, search.grasps, result), {})
-                invalid += not check_plan(plan).ok
+                invalid += not report.ok
                 graph = Counting.last
                 ratios.append((graph.evaluated, graph.edge_count()))
             found = sum(len(v) for v in by_changes.values())
