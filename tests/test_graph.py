@@ -134,7 +134,7 @@ def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
 
 
 def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
-    start, goal = on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03)
+    start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
     plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
