@@ -25,7 +25,7 @@ from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
 from .goals import Goal
-from .graph import STRATEGIES, plan_manipulation
+from .graph import Strategy, plan_manipulation
 from .plan import Holding, ObjectRef, Plan, RobotRef, Step
 from .postures import PostureResult, PostureSearch
 
@@ -55,7 +55,7 @@ class PickPlaceSession:
         self.setup_s = time.perf_counter() - started
 
     def plan(self, T_world_start: np.ndarray, goals: np.ndarray | Goal | Sequence[Goal | np.ndarray],
-             strategy: str = "auto", mass: float | None = None, seed: int = 0) -> Plan:
+             strategy: str = "auto", mass: float | None = None, seed: int = 0, motion=None) -> Plan:
         """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
 
         ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`Goal` records (their
@@ -65,7 +65,7 @@ class PickPlaceSession:
         :class:`NoSolution` when no candidate has a plan (the reason gives each candidate's
         failing stage); ``timing_s.total`` is this query's time (``setup`` is the session's).
         """
-        check_query(strategy, mass)
+        check_query(strategy, mass, self.graph_params.max_grasp_changes)
         goals = as_goals(goals)
         started = time.perf_counter()
         search = self.search
@@ -75,7 +75,7 @@ class PickPlaceSession:
             planning = time.perf_counter()
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
-                                           self.graph_params, seed)
+                                           self.graph_params, seed, motion=motion)
             except NoSolution as exc:
                 failures.append(exc.reason)
                 continue
@@ -89,7 +89,7 @@ class PickPlaceSession:
             return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
                         fixtures=self.scene.fixtures, T_world_start=T_world_start,
                         T_world_goal=goal.T_world_object, steps=steps, timing_s=dict(search.timing),
-                        goal_index=index)
+                        goal_index=index, cost_s=result.cost)
         if len(failures) == 1:
             raise NoSolution(failures[0])
         raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "
@@ -106,10 +106,10 @@ class PickPlaceSession:
         self.close()
 
 
-def check_query(strategy: str, mass: float | None) -> None:
-    """InputError for an unknown strategy or a mass that is not a positive number (kg)."""
-    if strategy not in STRATEGIES:
-        raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
+def check_query(strategy: str, mass: float | None, max_grasp_changes: int = GraphParams().max_grasp_changes) -> None:
+    """InputError for an unknown strategy (``auto`` or a sequence, docs/graph.md), a bad change bound, or a mass
+    that is not a positive number (kg)."""
+    Strategy.parse(strategy, max_grasp_changes)
     if mass is not None and not (np.isfinite(mass) and mass > 0):
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
 
@@ -129,16 +129,16 @@ def as_goals(goals) -> tuple[Goal, ...]:
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
                    T_world_goal: np.ndarray | Goal | Sequence[Goal | np.ndarray], strategy: str = "auto",
                    workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
-                   mass: float | None = None, graph_params: GraphParams = GraphParams()) -> Plan:
+                   mass: float | None = None, graph_params: GraphParams = GraphParams(), motion=None) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m, or the first feasible
     of several goal candidates: one query on a :class:`PickPlaceSession` of its own.
 
     ``timing_s.total`` includes the set-up. :class:`InputError` for a bad input,
     :class:`NoSolution` when the databases hold no feasible plan.
     """
-    check_query(strategy, mass)  # before the set-up: a mistyped flag costs no IK pool
+    check_query(strategy, mass, graph_params.max_grasp_changes)  # before the set-up: a mistyped flag costs no IK pool
     with PickPlaceSession(object_db, scene_file, workers, params, graph_params) as session:
-        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed)
+        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed, motion)
     return replace(plan, timing_s={**plan.timing_s, "total": plan.timing_s["total"] + session.setup_s})
 
 

@@ -77,7 +77,8 @@ class Plan:
     """A pick-and-place plan; ``steps`` in order, the first at ``T_world_start``, the last at ``T_world_goal``.
 
     ``timing_s`` maps stage names to seconds (``total`` among them). ``goal_index``: which of
-    the query's goal candidates (in the order given) the plan places the object at.
+    the query's goal candidates (in the order given) the plan places the object at;
+    ``cost_s`` is the manipulation graph's weight of the plan (its estimated or planned duration, s).
     """
 
     strategy: str
@@ -89,6 +90,7 @@ class Plan:
     steps: tuple[Step, ...]
     timing_s: Mapping[str, float]
     goal_index: int = 0
+    cost_s: float | None = None
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -108,6 +110,7 @@ class Plan:
             "goal_index": int(self.goal_index),
             "steps": [_step_json(step) for step in self.steps],
             "timing_s": {k: round(float(v), 6) for k, v in self.timing_s.items()},
+            **({} if self.cost_s is None else {"cost_s": round(float(self.cost_s), 6)}),
         }
 
 
