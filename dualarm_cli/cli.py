@@ -58,69 +58,110 @@ class _Progress:
               help="Object mesh (STL, OBJ, PLY, OFF, GLB, DAE): build an object database for --robot.")
 @click.option("--environment", "env_mesh", type=_PATH, metavar="MESH",
               help="Environment (fixture) mesh: build an environment database of its planar clusters.")
+@click.option("--catalogue", type=_PATH, metavar="DIR_OR_LIST",
+              help="Build one object database per mesh of a folder (or of a list file, one path a line) into "
+                   "--out DIR as DIR/<mesh stem>.h5, on Dask; unchanged databases are kept.")
 @click.option("--robot", default=None, metavar="ROBOT",
               help="Robot name in robots/ or path to a robot TOML (object databases only)  [default: baxter]")
-@click.option("--out", required=True, type=_PATH, metavar="DB.h5", help="Database file to write (atomically).")
+@click.option("--out", required=True, type=_PATH, metavar="DB.h5|DIR",
+              help="Database file to write (atomically); with --catalogue, the folder of the databases.")
 @click.option("--scale", default=1.0, show_default=True, type=float,
               help="Multiply vertex coordinates by this (e.g. 0.001 for a mesh in millimetres).")
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="Object mass in kg  [default: volume x 2700 kg/m^3, aluminium]")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of every random choice of the build.")
 @click.option("--workers", default=0, show_default=True, type=int,
-              help="Worker processes for the IK of the build (0: one per core).")
+              help="Worker processes for the IK of the build (0: one per core); with --catalogue, the local "
+                   "cluster's worker processes, one mesh at a time each.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="With --catalogue: build on the Dask cluster of this scheduler (tcp://host:port) instead of a "
+                   "local cluster; its workers must see the same paths.")
 @click.option("--params", "params_file", type=_PATH, metavar="PARAMS.toml", default=None,
               help="Build parameters to change: tables [cluster], [mesh], [grasp], [regrasp] "
                    "(see docs/database.md); the rest keep their defaults.")
-def build_db(object_mesh, env_mesh, robot, out, scale, mass, seed, workers, params_file) -> None:
-    """Build an object or an environment database (HDF5).
+def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, workers, scheduler, params_file) -> None:
+    """Build an object or an environment database (HDF5), or the object databases of a catalogue.
 
     \b
     dualarm build-db --object objects/bar.stl --out databases/bar.h5
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
+    dualarm build-db --catalogue objects --robot baxter --out databases/catalogue
     """
-    from .builder import build_environment_database, build_object_database, grasp_notes, load_build_params
+    from .builder import build_environment_database, load_build_params
+    from .catalogue import build_object_file
     from .db.hdf5 import write_database
     from .io.files import check_writable
     from .io.meshes import load_mesh
-    from .io.robotfile import load_robot_spec
 
-    if (object_mesh is None) == (env_mesh is None):
-        raise InputError("build-db: give exactly one of --object MESH or --environment MESH")
+    if sum(x is not None for x in (object_mesh, env_mesh, catalogue)) != 1:
+        raise InputError("build-db: give exactly one of --object MESH, --environment MESH or --catalogue DIR_OR_LIST")
     if env_mesh is not None and (robot is not None or mass is not None):
         raise InputError("build-db: --robot and --mass apply to object databases only; drop them with --environment")
+    if scheduler is not None and catalogue is None:
+        raise InputError("build-db: --scheduler applies to --catalogue builds only; drop it")
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    if catalogue is not None:
+        if scheduler is not None and workers:
+            raise InputError("build-db: --workers sizes the local cluster; the cluster of --scheduler has its own "
+                             "workers, so drop one of them")
+        sys.exit(_build_catalogue(catalogue, robot or "baxter", out, scale, mass, seed, workers, scheduler,
+                                  params_file))
     check_writable(out)
     params = load_build_params(params_file, seed=seed, workers=workers)
     started = time.perf_counter()
     if object_mesh is not None:
-        spec = load_robot_spec(robot or "baxter")
-        mesh = load_mesh(object_mesh, scale, "--object", params=params.mesh)
         progress = _Progress()
         try:
-            db = build_object_database(mesh, spec, mass, params, progress)
+            summary, notes = build_object_file(object_mesh, out, robot or "baxter", scale, mass, params, progress)
         finally:
             progress.close()
-        notes = [*mesh.notes, *grasp_notes(db, spec)]
-    else:
-        mesh = load_mesh(env_mesh, scale, "--environment", max_extent=params.mesh.max_environment_extent,
-                         params=params.mesh)
-        db = build_environment_database(mesh, params)
-        notes = list(mesh.notes)
-    _note(notes)
+        _note(notes)
+        click.echo(json.dumps(summary))
+        return
+    mesh = load_mesh(env_mesh, scale, "--environment", max_extent=params.mesh.max_environment_extent,
+                     params=params.mesh)
+    db = build_environment_database(mesh, params)
+    _note(mesh.notes)
     path = write_database(out, db)
     summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
-               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum())}
-    if db.grasps is not None:
-        summary.update(_db_counts(db))
-    summary["seconds"] = round(time.perf_counter() - started, 3)
+               "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()),
+               "seconds": round(time.perf_counter() - started, 3)}
     click.echo(json.dumps(summary))
 
 
-def _db_counts(db) -> dict:
-    from .db.summary import grasp_counts
+def _build_catalogue(catalogue, robot, out, scale, mass, seed, workers, scheduler, params_file) -> int:
+    """A catalogue build, one JSON line a mesh; exit 2 if a mesh failed."""
+    from .builder import load_build_params
+    from .catalogue import build_catalogue, catalogue_meshes
+    from .io.robotfile import load_robot_spec
 
-    return grasp_counts(db)
+    meshes = catalogue_meshes(catalogue)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file; with --catalogue give a folder for the databases")
+    if not out.parent.is_dir():
+        raise InputError(f"--out {out}: folder {out.parent} does not exist; create it or choose another path")
+    if mass is not None and not (mass > 0 and mass < float("inf")):
+        raise InputError(f"--mass {mass}: must be a positive number of kilograms")
+    out.mkdir(exist_ok=True)
+    params = load_build_params(params_file, seed=seed)
+    spec = load_robot_spec(robot)  # checked here, named by its resolved path for the workers
+    progress = _Progress()
+    failed = []
+    try:
+        for answer in build_catalogue(meshes, out.resolve(), str(spec.path), scale, mass, params, scheduler,
+                                      workers, progress):
+            progress.close()
+            if answer["status"] == "error":
+                failed.append(Path(answer["mesh"]).name)
+            _note(f"{Path(answer['mesh']).name}: {n}" for n in answer.pop("notes", []))
+            click.echo(json.dumps(answer))
+    finally:
+        progress.close()
+    if failed:
+        click.echo(f"Error: {len(failed)} of {len(meshes)} meshes failed ({', '.join(failed)}); their lines on "
+                   "stdout give each error", err=True)
+    return 2 if failed else 0
 
 
 @cli.command("inspect")
@@ -190,14 +231,21 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
 @cli.command("plan-pickplace")
 @click.option("--object-db", required=True, type=_PATH, metavar="DB.h5", help="Object database (from build-db --object).")
 @_scene_option
-@click.option("--start", required=True, metavar="POSE",
+@click.option("--start", default=None, metavar="POSE",
               help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
-@click.option("--goal", required=True, metavar="POSE|-",
-              help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
-@click.option("--strategy", default="auto", show_default=True,
-              type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
-              help="Which hands do the job; auto searches the manipulation graph for the cheapest plan "
-                   "(one arm, handover, put-down-and-regrasp, or both hands) and reports the one used.")
+@click.option("--goal", "goal_args", multiple=True, metavar="POSE|-",
+              help="Where to place it: a pose, or - to read every JSON line of stdin (each line's \"pose\", as "
+                   "plan-place prints them). Repeat for more candidates: they are tried in order, the first "
+                   "feasible one is planned to and the plan gives its index as \"goal_index\".")
+@click.option("--queries", "queries_file", default=None, type=_PATH, metavar="FILE|-",
+              help="Answer many queries with one set-up: JSON Lines {\"id\", \"start\", \"goal\" (pose or list), "
+                   "\"strategy\", \"mass\"}, one answer a line in input order (instead of --start/--goal).")
+@click.option("--strategy", default="auto", show_default=True, metavar="auto|SEQUENCE",
+              help="auto: the manipulation graph's cheapest plan; right, left, both: one arm or both hands, no grasp "
+                   "change; or grasp changes in order joined by + (handover, place-regrasp, both-place-regrasp, join, "
+                   "leave), e.g. handover+place-regrasp, to force them.")
+@click.option("--max-grasp-changes", default=3, show_default=True, type=int, metavar="N",
+              help="At most this many grasp changes in an auto plan.")
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="The object's mass for the payload decision (default: the database's); above the robot's "
                    "payload_kg per arm only two-handed plans count.")
@@ -206,43 +254,52 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
                    "joints not named are at the robot description's home  [default: home]")
 @click.option("--postures-only", is_flag=True,
               help="Plan the key postures only, without the motion between them (faster; no \"motion\" field).")
-@click.option("--workers", default=0, show_default=True, type=int, help="IK worker processes (0: one per core).")
+@click.option("--workers", default=0, show_default=True, type=int,
+              help="IK worker processes (0: one per core); with --queries, processes that answer queries side by "
+                   "side, each solving its own IK. Answers do not depend on it.")
 @click.option("--seed", default=0, show_default=True, type=int,
               help="Seed of the IK restarts, table placements and OMPL's motion planner.")
-@click.option("--pretty", is_flag=True, help="Indent the JSON plan.")
-def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, initial_q, postures_only, workers, seed,
-                       pretty) -> None:
+@click.option("--pretty", is_flag=True, help="Indent the JSON plan (not with --queries: one answer a line).")
+def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, strategy, max_grasp_changes, mass,
+                       initial_q, postures_only, workers, seed, pretty) -> None:
     """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
     dualarm plan-place --object-db databases/l_bracket.h5 --env-db databases/tray_env.h5 \\
-        --env-pose 0.65,0.65,-0.18,0,0,0,1 --point 0,0,0.01 --top 1 \\
+        --env-pose 0.65,0.65,-0.18,0,0,0,1 --point 0,0,0.01 --top 3 \\
     | dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml \\
         --start 0.7,-0.7,-0.1499,0,0,0,1 --goal -
+    dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml --queries queries.jsonl
     """
-    from .planning.pickplace import plan_pickplace
-    from .poses import parse_pose, pose_from_json
+    from .params import GraphParams
+    from .planning.goals import goal_from_json, goals_from_lines
+    from .planning.pickplace import check_query, plan_pickplace
+    from .poses import parse_pose
+
+    graph_params = GraphParams(max_grasp_changes=max_grasp_changes)
+    options = {"initial_q": None if initial_q is None else _joint_values(initial_q, "--initial-q"),
+               "postures_only": postures_only}
 
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    if queries_file is not None:
+        if start is not None or goal_args or pretty:
+            raise InputError("plan-pickplace: --queries takes start and goal from its lines; drop --start, --goal "
+                             "and --pretty")
+        sys.exit(_answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, graph_params,
+                                 options))
+    if start is None or not goal_args:
+        raise InputError("plan-pickplace: give --start POSE and --goal POSE|- (or --queries FILE|-)")
+    if sum(g.strip() == "-" for g in goal_args) > 1:
+        raise InputError("--goal - may be given once (stdin is read once); repeat --goal with poses for more")
+    check_query(strategy, mass, max_grasp_changes)
     T_start = parse_pose(start, "--start")
-    if goal.strip() == "-":
-        line = sys.stdin.readline()
-        try:
-            first = json.loads(line)
-        except json.JSONDecodeError:
-            raise InputError(f"--goal -: the first line of stdin is not JSON ({line.strip()[:60]!r}); "
-                             "pipe in the output of `dualarm plan-place`") from None
-        if isinstance(first, dict) and first.get("status") == "no_plan":
-            raise NoSolution(f"no goal: plan-place found no placement ({first.get('reason', 'no reason given')})")
-        if not isinstance(first, dict) or "pose" not in first:
-            raise InputError('--goal -: the first line of stdin has no "pose"; pipe in the output of `dualarm plan-place`')
-        T_goal = pose_from_json(first["pose"], "--goal (stdin)")
-    else:
-        T_goal = parse_pose(goal, "--goal")
-    q_initial = _joint_values(initial_q, "--initial-q") if initial_q is not None else None
-    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass,
-                          initial_q=q_initial, postures_only=postures_only)
+    goals = []
+    for text in goal_args:
+        goals += goals_from_lines(sys.stdin) if text.strip() == "-" else [goal_from_json(text, "--goal")]
+    plan = plan_pickplace(object_db, scene_file, T_start, goals, strategy, workers, seed, mass=mass,
+                          graph_params=graph_params, initial_q=options["initial_q"],
+                          postures_only=options["postures_only"])
     click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
 
 
@@ -282,6 +339,33 @@ def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, pretty)
     answer = plan_motion(scene_file, _joint_values(start_q, "--start-q"), _joint_values(goal_q, "--goal-q"),
                          arms, time_limit, seed)
     click.echo(json.dumps(answer.to_json(), indent=2 if pretty else None))
+
+
+def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, graph_params, options) -> int:
+    """Run a --queries batch, one answer a line as it is found; the exit code: 2 a bad line, 1 a query without a plan."""
+    from .planning.batch import answer_queries
+    from .planning.pickplace import PickPlaceSession, check_query
+
+    check_query(strategy, mass, graph_params.max_grasp_changes)
+    if str(queries_file) == "-":
+        lines = sys.stdin
+    else:
+        try:
+            lines = open(queries_file, encoding="utf-8")
+        except OSError as exc:
+            raise InputError(f"--queries {queries_file}: cannot be read ({exc.strerror or exc})") from None
+    statuses = set()
+    processes = workers or os.cpu_count() or 1
+    # queries side by side in forked processes, each with its own IK: no IK pool in the session
+    with lines, PickPlaceSession(object_db, scene_file, 1 if processes > 1 else workers,
+                                 graph_params=graph_params) as session:
+        try:
+            for answer in answer_queries(session, lines, strategy, mass, seed, processes, options=options):
+                statuses.add(answer["status"])
+                click.echo(json.dumps(answer))
+        except UnicodeDecodeError:
+            raise InputError(f"--queries {queries_file}: not UTF-8 text; give JSON Lines") from None
+    return 2 if "error" in statuses else 1 if "no_plan" in statuses else 0
 
 
 @cli.command("check")
@@ -340,14 +424,22 @@ def check_cmd(plan_file, scene_file, initial_q, pretty) -> None:
 @click.option("--top", default=4, show_default=True, type=int, help="Placements form: how many placements to draw, best first.")
 @click.option("--robot-geometry", type=click.Choice(["collision", "visual"]), default=None,
               help="Plan form: draw the robot's collision shapes (fast) or its visual meshes  [default: collision]")
+@click.option("--filmstrip", type=int, default=None, metavar="N",
+              help="Plan form: draw N frames of the plan's motion, evenly spaced in time (first and last row "
+                   "included), as panels of one --out PNG, each titled with its time and segment kind. "
+                   "Needs a plan with a `motion`. (A --glb of a plan with a motion is always animated.)")
 def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, object_db, env_db, env_pose, top,
-         robot_geometry) -> None:
+         robot_geometry, filmstrip) -> None:
     """Draw a database's clusters, placements or a plan's postures as a PNG (and a GLB).
+
+    A plan with a `motion` (or a `dualarm plan-motion` output) gets an animated GLB: every
+    robot link and the object move along the motion in any glTF viewer.
 
     \b
     dualarm show databases/bar.h5 --out clusters.png [--grasps right]
     dualarm show --placements placements.jsonl --object-db databases/bar.h5 --env-db databases/tray.h5 --out place.png
     dualarm show plan.json --out plan.png --glb plan.glb
+    dualarm show plan.json --filmstrip 8 --out film.png
     """
     from .params import RenderParams
 
@@ -359,7 +451,7 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
     form = "placements" if placements is not None else "database" if _is_hdf5(source) else "plan"
     only = {"--grasps": ("database", grasp_hands), "--object-db": ("placements", object_db),
             "--env-db": ("placements", env_db), "--env-pose": ("placements", env_pose),
-            "--robot-geometry": ("plan", robot_geometry)}
+            "--robot-geometry": ("plan", robot_geometry), "--filmstrip": ("plan", filmstrip)}
     for flag, (applies_to, value) in only.items():
         if value is not None and form != applies_to:
             raise InputError(f"show: {flag} applies to the {applies_to} form only (this is the {form} form); drop it")
@@ -373,6 +465,11 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
     for name, value in (("--top", top), ("--max-grasps", max_grasps)):
         if value < 1:
             raise InputError(f"{name} {value}: must be at least 1")
+    if filmstrip is not None:
+        if out is None:
+            raise InputError("show: --filmstrip draws into a PNG; give --out FILM.png")
+        if not 1 <= filmstrip <= params.max_filmstrip_frames:
+            raise InputError(f"--filmstrip {filmstrip}: must be between 1 and {params.max_filmstrip_frames} frames")
     import numpy as np
 
     from .io.files import check_writable
@@ -381,6 +478,7 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
 
     png = check_writable(out, "--out") if out is not None else None
     glb_path = check_writable(glb, "--glb") if glb is not None else None
+    glb_picture = None   # the GLB's picture where it is not the PNG's (a plan's animated motion)
     if form == "database":
         sides = {"both": ("right", "left"), None: ()}.get(grasp_hands, (grasp_hands,))
         picture = render.database_picture(source, sides, max_grasps, params)
@@ -388,8 +486,11 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
         T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
         picture = render.placements_picture(placements, object_db, env_db, T_world_env, top, params)
     else:
-        picture = render.plan_file_picture(source, robot_geometry or "collision")
-    written = render.write_picture(picture, png, glb_path, width, height, params)
+        plan = render.PlanFile(source, robot_geometry or "collision")
+        picture = plan.filmstrip(filmstrip) if filmstrip is not None else plan.still() if png is not None else None
+        glb_picture = plan.animated() if glb_path is not None else None
+        picture = picture or glb_picture
+    written = render.write_picture(picture, png, glb_path, width, height, params, glb_picture)
     click.echo(json.dumps({"status": "ok", **written, "seconds": round(time.perf_counter() - started, 3)}))
 
 

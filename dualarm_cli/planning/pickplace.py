@@ -1,10 +1,18 @@
-"""`plan-pickplace`: load the scene and the object database, search the manipulation graph, assemble the plan."""
+"""`plan-pickplace`: load the scene and the object database once, then answer queries on the manipulation graph.
+
+:class:`PickPlaceSession` holds what every query of one object database in one scene shares
+(the scene, the robot and its collision model, the database, the IK pool, the posture
+search) and answers one query at a time with :meth:`PickPlaceSession.plan`; a batch
+(``--queries``) runs many on one session. :func:`plan_pickplace` is one query on a session of
+its own.
+"""
 
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -13,95 +21,163 @@ from ..errors import InputError, NoSolution
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
 from ..motion.planner import MotionPlanner
-from ..motion.records import Motion, MotionFailure, join
+from ..motion.records import Motion, join
 from ..params import GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
+from .goals import Goal
+from .graph import Strategy, plan_manipulation
 from .plan import Holding, ObjectRef, Plan, RobotRef, Step
-from .graph import STRATEGIES, plan_manipulation
 from .postures import PostureResult, PostureSearch
 
 
-def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
-                   T_world_goal: np.ndarray, strategy: str = "auto", workers: int = 0, seed: int = 0,
-                   params: PickPlaceParams = PickPlaceParams(), mass: float | None = None,
-                   graph_params: GraphParams = GraphParams(), initial_q: Mapping[str, float] | None = None,
-                   postures_only: bool = False, motion_params: MotionParams = MotionParams()) -> Plan:
-    """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m.
+class PickPlaceSession:
+    """The scene, robot, object database, IK pool and posture search, loaded once for many queries.
 
-    ``workers`` IK processes (0: one per core); ``mass`` (kg) overrides the database's for
-    the payload decision and goes into the plan. Unless ``postures_only``, the plan carries
-    the motion that executes it from ``initial_q`` (joint values by name, rad; the others
-    at home). :class:`InputError` for a bad input (a database built for another robot than
-    the scene's, an unknown joint), :class:`NoSolution` when the databases hold no feasible
-    plan, :class:`~dualarm_cli.motion.records.MotionFailure` (a NoSolution) when a motion
-    stage fails.
+    ``workers`` IK processes (0: one per core). Use it in a ``with`` block (or call
+    :meth:`close`) so the IK pool stops. :class:`InputError` for a bad input (a database
+    built for another robot than the scene's).
     """
-    if strategy not in STRATEGIES:
-        raise InputError(f"--strategy {strategy}: must be one of {', '.join(STRATEGIES)}")
+
+    def __init__(self, object_db: Path | str, scene_file: Path | str, workers: int = 0,
+                 params: PickPlaceParams = PickPlaceParams(), graph_params: GraphParams = GraphParams(),
+                 motion_params: MotionParams = MotionParams()):
+        started = time.perf_counter()
+        self.graph_params = graph_params
+        self.motion_params = motion_params
+        self.scene = load_scene(scene_file)
+        self.spec = load_robot_spec(self.scene.robot)
+        self.db = read_database(object_db, "object", robot=self.spec)
+        self.robot = load_robot(self.spec)  # once: the IK pool's workers inherit its arm chains
+        self.ik = ParallelIK(self.spec, int(workers) or None, self.robot)
+        try:
+            self.search = PostureSearch(self.robot, scene_obstacles(self.scene), self.db, self.ik, params)
+        except BaseException:
+            self.ik.close()
+            raise
+        self.setup_s = time.perf_counter() - started
+
+    def plan(self, T_world_start: np.ndarray, goals: np.ndarray | Goal | Sequence[Goal | np.ndarray],
+             strategy: str = "auto", mass: float | None = None, seed: int = 0,
+             initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None) -> Plan:
+        """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
+
+        ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`Goal` records (their
+        ``contact`` travels with them); the plan's ``goal_index`` says which one was planned
+        to. ``mass`` (kg) overrides the database's for the payload decision. Unless
+        ``postures_only``, the graph plans the motion of every edge its search takes
+        (docs/motion.md; ``motion`` replaces the session's :class:`MotionPlanner`, for tests)
+        and the plan carries the whole motion from ``initial_q`` (joint values by name, rad;
+        the others at home) to the hands retreated from the placed object. The answer
+        depends only on the query and ``seed``, not on the queries answered before it.
+        :class:`NoSolution` when no candidate has a plan (the reason gives each candidate's
+        failing stage); ``timing_s.total`` is this query's time (``setup`` is the session's).
+        """
+        check_query(strategy, mass, self.graph_params.max_grasp_changes)
+        goals = as_goals(goals)
+        q_initial = configuration_by_name(self.robot, initial_q or {}, "--initial-q")
+        started = time.perf_counter()
+        search = self.search
+        search.seed, search.timing = seed, {"setup": self.setup_s}
+        if motion is None and not postures_only:
+            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed)
+        failures = []
+        for index, goal in enumerate(goals):
+            planning = time.perf_counter()
+            try:
+                result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
+                                           self.graph_params, seed, motion=None if postures_only else motion)
+                executed = None if postures_only else whole_motion(motion, q_initial, result)
+            except NoSolution as exc:
+                failures.append(exc.reason)
+                continue
+            finally:
+                search.clock("planning", planning)
+            steps = plan_steps(self.robot, self.db.grasps, result)
+            search.clock("total", started)
+            part = ObjectRef(mesh=Path(str(self.db.attrs["mesh_path"])), scale=float(self.db.attrs["mesh_scale"]),
+                             mass=float(self.db.mesh.mass if mass is None else mass),
+                             com=np.asarray(self.db.mesh.com, dtype=float))
+            return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
+                        fixtures=self.scene.fixtures, T_world_start=T_world_start,
+                        T_world_goal=goal.T_world_object, steps=steps, timing_s=dict(search.timing),
+                        goal_index=index, cost_s=result.cost, motion=executed)
+        if len(failures) == 1:
+            raise NoSolution(failures[0])
+        raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "
+                         + "; ".join(f"goal {k}: {reason}" for k, reason in enumerate(failures)))
+
+    def close(self) -> None:
+        """Stop the IK pool (idempotent)."""
+        self.ik.close()
+
+    def __enter__(self) -> PickPlaceSession:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def check_query(strategy: str, mass: float | None, max_grasp_changes: int = GraphParams().max_grasp_changes) -> None:
+    """InputError for an unknown strategy (``auto`` or a sequence, docs/graph.md), a bad change bound, or a mass
+    that is not a positive number (kg)."""
+    Strategy.parse(strategy, max_grasp_changes)
     if mass is not None and not (np.isfinite(mass) and mass > 0):
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
-    started = time.perf_counter()
-    scene = load_scene(scene_file)
-    spec = load_robot_spec(scene.robot)
-    db = read_database(object_db, "object", robot=spec)
-    # the pool first: its workers load the robot while this process loads the rest
-    with ParallelIK(spec, int(workers) or None) as ik:
-        robot = load_robot(spec)
-        q_initial = configuration_by_name(robot, initial_q or {}, "--initial-q")
-        search = PostureSearch(robot, scene_obstacles(scene), db, ik, params, seed=seed)
-        search.timing["setup"] = time.perf_counter() - started
-        planning = time.perf_counter()
-        result = plan_manipulation(search, T_world_start, T_world_goal, strategy, mass, graph_params, seed)
-        search.timing["planning"] = time.perf_counter() - planning
-        motion = None
-        if not postures_only:
-            started_motion = time.perf_counter()
-            planner = MotionPlanner(robot, search.checker, db.grasps, motion_params, seed)
-            result, motion = motion_with_fallback(planner, search, q_initial, result, T_world_start, T_world_goal, strategy,
-                                          mass, graph_params, seed)
-            search.timing["motion"] = time.perf_counter() - started_motion
-    steps = plan_steps(robot, db.grasps, result)
-    search.timing["total"] = time.perf_counter() - started
-    part = ObjectRef(mesh=Path(str(db.attrs["mesh_path"])), scale=float(db.attrs["mesh_scale"]),
-                     mass=float(db.mesh.mass if mass is None else mass), com=np.asarray(db.mesh.com, dtype=float))
-    return Plan(strategy=result.strategy, robot=RobotRef.from_spec(spec), object=part, fixtures=scene.fixtures,
-                T_world_start=T_world_start, T_world_goal=T_world_goal, steps=steps, timing_s=dict(search.timing),
-                motion=motion)
 
 
-def motion_with_fallback(planner, search, q_initial, result, T_world_start, T_world_goal, strategy, mass, graph_params, seed):
-    """The motion of the graph's posture path; under ``auto``, when a stage fails, the other strategies' paths.
+def as_goals(goals) -> tuple[Goal, ...]:
+    """Goal candidates from one pose (4, 4), poses (K, 4, 4), or a sequence of poses and :class:`Goal` records."""
+    if isinstance(goals, Goal):
+        return (goals,)
+    if isinstance(goals, np.ndarray):
+        return tuple(Goal(T) for T in goals.reshape(-1, 4, 4))
+    out = tuple(g if isinstance(g, Goal) else Goal(np.asarray(g, dtype=float)) for g in goals)
+    if not out:
+        raise InputError("--goal: no goal candidate; give a pose, or - to read plan-place's lines")
+    return out
 
-    A stopgap until the graph plans motions on the edges its search takes (docs/motion.md):
-    the search cannot yet drop the one edge whose motion fails, so another strategy's
-    cheapest path is tried instead, and the first failure is raised if none has a motion.
+
+def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
+                   T_world_goal: np.ndarray | Goal | Sequence[Goal | np.ndarray], strategy: str = "auto",
+                   workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
+                   mass: float | None = None, graph_params: GraphParams = GraphParams(),
+                   initial_q: Mapping[str, float] | None = None, postures_only: bool = False,
+                   motion_params: MotionParams = MotionParams()) -> Plan:
+    """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m, or the first feasible
+    of several goal candidates: one query on a :class:`PickPlaceSession` of its own.
+
+    ``timing_s.total`` includes the set-up. :class:`InputError` for a bad input,
+    :class:`NoSolution` when the databases hold no feasible plan (a
+    :class:`~dualarm_cli.motion.records.MotionFailure` names a failing motion stage).
     """
-    try:
-        return result, plan_motion_of(planner, q_initial, result.postures)
-    except MotionFailure as first:
-        if strategy != "auto":
-            raise
-        for other in (s for s in STRATEGIES if s not in ("auto", result.strategy)):
-            try:
-                alternative = plan_manipulation(search, T_world_start, T_world_goal, other, mass, graph_params, seed)
-                return alternative, plan_motion_of(planner, q_initial, alternative.postures)
-            except NoSolution:
-                continue
-        raise first
+    check_query(strategy, mass, graph_params.max_grasp_changes)  # before the set-up: a mistyped flag costs no IK pool
+    with PickPlaceSession(object_db, scene_file, workers, params, graph_params, motion_params) as session:
+        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed, initial_q, postures_only)
+    return replace(plan, timing_s={**plan.timing_s, "total": plan.timing_s["total"] + session.setup_s})
 
 
-def plan_motion_of(planner: MotionPlanner, q_initial: np.ndarray, postures) -> Motion:
-    """The motion through a posture path: from ``q_initial`` (nq,) into the first posture, every edge, the retreat.
-
-    Until the graph plans motions on its edges itself, this plans the path it returns; a
-    failing stage raises :class:`~dualarm_cli.motion.records.MotionFailure` naming it.
-    """
-    motions = [planner.start(q_initial, postures[0])]
-    motions += [planner.edge(a, b) for a, b in zip(postures, postures[1:])]
-    motions.append(planner.finish(postures[-1]))
+def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, result: PostureResult) -> Motion:
+    """The motion of a plan: from ``q_initial`` (nq,) into the first posture, the motions the graph planned on its
+    edges (``result.edge_motions``), the retreat from the last posture; MotionFailure names a failing stage."""
+    postures = result.postures
+    motions = [planner.start(q_initial, postures[0]), *result.edge_motions, planner.finish(postures[-1])]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
+
+
+def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
+    """The plan's steps of the postures found: full configurations (non-holding arms at home), grasps, widths."""
+    names = robot.joint_names()
+    steps = []
+    for posture in result.postures:
+        q_arm = {side: arm.q for side, arm in posture.arms.items()}
+        width = {side: float(grasps[side].width[arm.grasp]) for side, arm in posture.arms.items()}
+        q = robot.configuration(q_arm, width, n=1)[0]
+        holding = {side: Holding(grasps[side].T_object_tool[arm.grasp], width[side])
+                   for side, arm in posture.arms.items()}
+        steps.append(Step(posture.name, posture.T_world_object, holding, dict(zip(names, q.tolist()))))
+    return tuple(steps)
 
 
 def configuration_by_name(robot: Robot, values: Mapping[str, float], what: str) -> np.ndarray:
@@ -121,17 +197,3 @@ def configuration_by_name(robot: Robot, values: Mapping[str, float], what: str) 
             raise InputError(f"{what}: {name} = {value:g} is outside its limits [{lo:g}, {hi:g}]")
         q[k] = float(value)
     return q
-
-
-def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
-    """The plan's steps of the postures found: full configurations (non-holding arms at home), grasps, widths."""
-    names = robot.joint_names()
-    steps = []
-    for posture in result.postures:
-        q_arm = {side: arm.q for side, arm in posture.arms.items()}
-        width = {side: float(grasps[side].width[arm.grasp]) for side, arm in posture.arms.items()}
-        q = robot.configuration(q_arm, width, n=1)[0]
-        holding = {side: Holding(grasps[side].T_object_tool[arm.grasp], width[side])
-                   for side, arm in posture.arms.items()}
-        steps.append(Step(posture.name, posture.T_world_object, holding, dict(zip(names, q.tolist()))))
-    return tuple(steps)
