@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -20,7 +20,9 @@ from ..db.hdf5 import read_database
 from ..errors import InputError, NoSolution
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
-from ..params import GraphParams, PickPlaceParams
+from ..motion.planner import MotionPlanner
+from ..motion.records import Motion, join
+from ..params import GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
@@ -39,9 +41,11 @@ class PickPlaceSession:
     """
 
     def __init__(self, object_db: Path | str, scene_file: Path | str, workers: int = 0,
-                 params: PickPlaceParams = PickPlaceParams(), graph_params: GraphParams = GraphParams()):
+                 params: PickPlaceParams = PickPlaceParams(), graph_params: GraphParams = GraphParams(),
+                 motion_params: MotionParams = MotionParams()):
         started = time.perf_counter()
         self.graph_params = graph_params
+        self.motion_params = motion_params
         self.scene = load_scene(scene_file)
         self.spec = load_robot_spec(self.scene.robot)
         self.db = read_database(object_db, "object", robot=self.spec)
@@ -55,27 +59,36 @@ class PickPlaceSession:
         self.setup_s = time.perf_counter() - started
 
     def plan(self, T_world_start: np.ndarray, goals: np.ndarray | Goal | Sequence[Goal | np.ndarray],
-             strategy: str = "auto", mass: float | None = None, seed: int = 0, motion=None) -> Plan:
+             strategy: str = "auto", mass: float | None = None, seed: int = 0,
+             initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None) -> Plan:
         """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
 
         ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`Goal` records (their
         ``contact`` travels with them); the plan's ``goal_index`` says which one was planned
-        to. ``mass`` (kg) overrides the database's for the payload decision. The answer
+        to. ``mass`` (kg) overrides the database's for the payload decision. Unless
+        ``postures_only``, the graph plans the motion of every edge its search takes
+        (docs/motion.md; ``motion`` replaces the session's :class:`MotionPlanner`, for tests)
+        and the plan carries the whole motion from ``initial_q`` (joint values by name, rad;
+        the others at home) to the hands retreated from the placed object. The answer
         depends only on the query and ``seed``, not on the queries answered before it.
         :class:`NoSolution` when no candidate has a plan (the reason gives each candidate's
         failing stage); ``timing_s.total`` is this query's time (``setup`` is the session's).
         """
         check_query(strategy, mass, self.graph_params.max_grasp_changes)
         goals = as_goals(goals)
+        q_initial = configuration_by_name(self.robot, initial_q or {}, "--initial-q")
         started = time.perf_counter()
         search = self.search
         search.seed, search.timing = seed, {"setup": self.setup_s}
+        if motion is None and not postures_only:
+            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed)
         failures = []
         for index, goal in enumerate(goals):
             planning = time.perf_counter()
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
-                                           self.graph_params, seed, motion=motion)
+                                           self.graph_params, seed, motion=None if postures_only else motion)
+                executed = None if postures_only else whole_motion(motion, q_initial, result)
             except NoSolution as exc:
                 failures.append(exc.reason)
                 continue
@@ -89,7 +102,7 @@ class PickPlaceSession:
             return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
                         fixtures=self.scene.fixtures, T_world_start=T_world_start,
                         T_world_goal=goal.T_world_object, steps=steps, timing_s=dict(search.timing),
-                        goal_index=index, cost_s=result.cost)
+                        goal_index=index, cost_s=result.cost, motion=executed)
         if len(failures) == 1:
             raise NoSolution(failures[0])
         raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "
@@ -129,17 +142,28 @@ def as_goals(goals) -> tuple[Goal, ...]:
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
                    T_world_goal: np.ndarray | Goal | Sequence[Goal | np.ndarray], strategy: str = "auto",
                    workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
-                   mass: float | None = None, graph_params: GraphParams = GraphParams(), motion=None) -> Plan:
+                   mass: float | None = None, graph_params: GraphParams = GraphParams(),
+                   initial_q: Mapping[str, float] | None = None, postures_only: bool = False,
+                   motion_params: MotionParams = MotionParams()) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m, or the first feasible
     of several goal candidates: one query on a :class:`PickPlaceSession` of its own.
 
     ``timing_s.total`` includes the set-up. :class:`InputError` for a bad input,
-    :class:`NoSolution` when the databases hold no feasible plan.
+    :class:`NoSolution` when the databases hold no feasible plan (a
+    :class:`~dualarm_cli.motion.records.MotionFailure` names a failing motion stage).
     """
     check_query(strategy, mass, graph_params.max_grasp_changes)  # before the set-up: a mistyped flag costs no IK pool
-    with PickPlaceSession(object_db, scene_file, workers, params, graph_params) as session:
-        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed, motion)
+    with PickPlaceSession(object_db, scene_file, workers, params, graph_params, motion_params) as session:
+        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed, initial_q, postures_only)
     return replace(plan, timing_s={**plan.timing_s, "total": plan.timing_s["total"] + session.setup_s})
+
+
+def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, result: PostureResult) -> Motion:
+    """The motion of a plan: from ``q_initial`` (nq,) into the first posture, the motions the graph planned on its
+    edges (``result.edge_motions``), the retreat from the last posture; MotionFailure names a failing stage."""
+    postures = result.postures
+    motions = [planner.start(q_initial, postures[0]), *result.edge_motions, planner.finish(postures[-1])]
+    return Motion(tuple(planner.robot.joint_names()), join(motions))
 
 
 def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
@@ -154,3 +178,22 @@ def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
                    for side, arm in posture.arms.items()}
         steps.append(Step(posture.name, posture.T_world_object, holding, dict(zip(names, q.tolist()))))
     return tuple(steps)
+
+
+def configuration_by_name(robot: Robot, values: Mapping[str, float], what: str) -> np.ndarray:
+    """The full configuration (nq,) of joint values by name (the others at home); :class:`InputError` names a bad one."""
+    if not isinstance(values, Mapping):
+        raise InputError(f"{what}: expected a JSON object of joint values by name, e.g. {{\"right_s0\": 0.1}}")
+    names = robot.joint_names()
+    q = robot.q_home.copy()
+    for name, value in values.items():
+        if name not in names:
+            raise InputError(f"{what}: {name!r} is not a joint of {robot.spec.name}; its joints are {', '.join(names)}")
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            raise InputError(f"{what}: {name} = {value!r} is not a finite number (rad, or m for fingers)")
+        k = names.index(name)
+        lo, hi = robot.model.lowerPositionLimit[k], robot.model.upperPositionLimit[k]
+        if not lo <= value <= hi:
+            raise InputError(f"{what}: {name} = {value:g} is outside its limits [{lo:g}, {hi:g}]")
+        q[k] = float(value)
+    return q
