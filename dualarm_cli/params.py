@@ -142,7 +142,6 @@ class PickPlaceParams:
     ik_restarts: int = 3               # random IK restarts per pick/place target (IKParams.restarts is 20)
     handover_batch: int = 32           # handover candidates checked for collision per batch, cheapest first
     max_handover_checks: int = 1024    # give up after this many colliding handover candidates
-    handover_cost: float = 1.0         # rad of joint motion a handover is worth, to prefer one arm when both work
 
 
 @dataclass(frozen=True)
@@ -162,11 +161,38 @@ class RenderParams:
 
 @dataclass(frozen=True)
 class GraphParams:
-    """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians."""
+    """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians, seconds, kilograms."""
 
-    regrasp_cost: float = 3.0          # rad of joint motion a put-down-and-regrasp is worth (a handover: 1)
+    max_grasp_changes: int = 3         # grasp changes (handovers, put-downs, a hand joining or leaving) per plan
+    approach_distance: float = 0.06    # m: the hand approaches and retreats this far along its approach axis
+    lift_height: float = 0.05          # m: the object is lifted off and lowered onto a fixture by this much
+    finger_time: float = 0.5           # s to close or open a jaw (the URDF's finger velocity limits are not physical)
+    jacobian_damping: float = 1e-6     # damping of J J^T in the tool-line time estimates (singular postures)
+    hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)
+    hold_friction_edges: int = 8       # generators of each pad's linearised friction cone (inscribed: conservative)
+    hold_force_cap: float = 4.0        # total pad normal force of a two-handed hold, in weights
     table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
     placement_gap: float = 1e-4        # a table placement floats this far above its surface (no touching)
-    max_posture_checks: int = 1024     # collision checks of handover / two-handed postures before giving up
+    max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up
+
+
+@dataclass(frozen=True)
+class MotionParams:
+    """The motion layer (see docs/motion.md): paths on OMPL, straight segments, TOPP-RA timing. Metres, radians, seconds."""
+
+    approach_distance: float = 0.06    # the hand approaches (and retreats) this far along its approach axis
+    lift_distance: float = 0.05        # a resting object is lifted (and set down) this far along the support's normal
+    finger_margin: float = 0.015       # fingers open this much wider than the grasp's jaw width to approach
+    cartesian_step: float = 0.005      # straight segments: IK every 5 mm of tool travel
+    max_joint_jump: float = 0.1        # rad: consecutive IK solutions of a straight segment may differ this much at most
+    rest_clearance: float = 0.01       # object vs its support not checked within 1 cm of the rest on a lift / set-down
+    planner_step: float = 0.05         # rad (largest joint change): OMPL's motion checks inside the planner
+    sweep_step: float = 0.005          # rad: the dense sweep every path and every timed trajectory must pass
+    edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan
+    time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit
+    simplify_time: float = 0.05        # s: OMPL's path simplification budget per path
+    control_period: float = 0.05       # s: rows of q every this much within a segment (plus its last row)
+    limit_scale: float = 0.95          # TOPP-RA plans under this share of the velocity and acceleration limits
+    closed_chain_drift: float = 0.001  # m: two hands agree on the object within this along a two-handed carry

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 from dataclasses import dataclass
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable, Iterator, Mapping
 
 import numpy as np
 
@@ -75,18 +75,19 @@ def parse_query(line: str, where: str) -> Query:
 
 
 def answer_line(session, number: int, line: str, strategy: str = "auto", mass: float | None = None,
-                seed: int = 0, what: str = "--queries") -> dict:
+                seed: int = 0, what: str = "--queries", options: Mapping[str, Any] = {}) -> dict:
     """The answer of line ``number`` (from 1): the plan's JSON, ``no_plan`` or ``error``, with the line's ``"id"``.
 
     ``strategy`` and ``mass`` are the command's flags, used where the line gives none; the
-    query is planned with ``seed``, so its answer is the one-query command's.
+    query is planned with ``seed``, so its answer is the one-query command's; ``options``
+    are the command's other flags of :meth:`PickPlaceSession.plan` (``initial_q``, ``postures_only``).
     """
     where = f"{what}: line {number}"
     qid = query_id(line)
     try:
         query = parse_query(line, where)
         plan = session.plan(query.T_world_start, query.goals, query.strategy or strategy,
-                            mass if query.mass is None else query.mass, seed)
+                            mass if query.mass is None else query.mass, seed, **options)
     except NoSolution as exc:
         return {"id": qid, "status": "no_plan", "reason": exc.reason}
     except InputError as exc:
@@ -95,7 +96,8 @@ def answer_line(session, number: int, line: str, strategy: str = "auto", mass: f
 
 
 def answer_queries(session, lines: Iterable[str], strategy: str = "auto", mass: float | None = None,
-                   seed: int = 0, processes: int = 1, what: str = "--queries") -> Iterator[dict]:
+                   seed: int = 0, processes: int = 1, what: str = "--queries",
+                   options: Mapping[str, Any] = {}) -> Iterator[dict]:
     """The answers of every non-blank line, in input order (see :func:`answer_line`), each as soon as it and the
     lines before it are answered.
 
@@ -106,17 +108,17 @@ def answer_queries(session, lines: Iterable[str], strategy: str = "auto", mass: 
     numbered = ((number, line) for number, line in enumerate(lines, 1) if line.strip())
     if processes <= 1 or "fork" not in multiprocessing.get_all_start_methods():
         for number, line in numbered:
-            yield answer_line(session, number, line, strategy, mass, seed, what)
+            yield answer_line(session, number, line, strategy, mass, seed, what, options)
         return
     global _forked
-    _forked = (session, strategy, mass, seed, what)
+    _forked = (session, strategy, mass, seed, what, options)
     with multiprocessing.get_context("fork").Pool(processes) as pool:
         yield from pool.imap(_answer_forked, numbered, chunksize=1)
 
 
-_forked: tuple | None = None   # (session, strategy, mass, seed, what) of the batch, inherited by the forked workers
+_forked: tuple | None = None   # (session, strategy, mass, seed, what, options) of the batch, inherited by the workers
 
 
 def _answer_forked(item: tuple[int, str]) -> dict:
-    session, strategy, mass, seed, what = _forked
-    return answer_line(session, item[0], item[1], strategy, mass, seed, what)
+    session, strategy, mass, seed, what, options = _forked
+    return answer_line(session, item[0], item[1], strategy, mass, seed, what, options)
