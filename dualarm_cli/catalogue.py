@@ -73,7 +73,7 @@ def build_object_file(mesh_path: Path | str, out: Path | str, robot: str, scale:
     started = time.perf_counter()
     params = BuildParams() if params is None else params
     spec = load_robot_spec(robot)
-    mesh = load_mesh(Path(mesh_path), scale, "--object", params=params.mesh)
+    mesh = load_mesh(Path(mesh_path), scale, "--object", params=params.mesh, solid=True)
     db = build_object_database(mesh, spec, mass, params, progress)
     path = write_database(out, db)
     summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
@@ -97,7 +97,7 @@ def is_current(db_path: Path, mesh_path: Path, robot: str, scale: float, mass: f
     if not Path(db_path).is_file():
         return False
     try:
-        mesh = load_mesh(Path(mesh_path), scale, "--object", params=params.mesh)
+        mesh = load_mesh(Path(mesh_path), scale, "--object", params=params.mesh, solid=True)
         expected = plain_attrs(object_attrs(mesh, load_robot_spec(robot), mass is not None, params))
         with h5py.File(db_path, "r") as f:
             stored = plain_attrs(f.attrs)
