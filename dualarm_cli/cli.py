@@ -150,11 +150,16 @@ def inspect_db(database, as_json) -> None:
               help="Use environment clusters within this distance (m) of the point.")
 @click.option("--friction", default=None, type=float, metavar="MU",
               help="Coulomb friction coefficient at the contacts  [default: 0.5]")
+@click.option("--sink-allowance", default=None, type=float, metavar="M",
+              help="How deep (m) a resting object may sink into its support  [default: 0.002]")
+@click.option("--band", default=None, type=float, metavar="M",
+              help="The touching set: points within this (m) of the object's smallest gap  [default: 0.0001]")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the positions sampled around the point.")
 @click.option("--keep-symmetric", is_flag=True,
               help="List poses that differ only by a symmetry of the part (by default they count as one).")
 @click.option("--verbose", is_flag=True, help="Print how many candidates each test pruned to stderr.")
-def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, seed, keep_symmetric, verbose) -> None:
+def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, sink_allowance, band, seed,
+                   keep_symmetric, verbose) -> None:
     """Stable poses of the object resting on the environment near a point (JSON Lines, nearest first).
 
     \b
@@ -169,9 +174,9 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
     from .placement.planner import plan_place
     from .poses import parse_point, parse_pose, pose_to_json
 
-    params = replace(PlaceParams(), merge_symmetric=not keep_symmetric)
-    if friction is not None:
-        params = replace(params, friction=friction)
+    given = {"friction": friction, "sink_allowance": sink_allowance, "band": band}
+    contact = replace(PlaceParams().contact, **{k: v for k, v in given.items() if v is not None})
+    params = replace(PlaceParams(), merge_symmetric=not keep_symmetric, contact=contact)
     T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
     result = plan_place(read_database(object_db, "object"), read_database(env_db, "environment"), T_world_env,
                         parse_point(point, "--point"), top=top, radius=radius, params=params, seed=seed)
@@ -180,7 +185,7 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, se
                                "object_cluster": p.object_cluster, "env_cluster": p.env_cluster,
                                "contact_points": np.round(p.contact_points, 6).tolist(),
                                "stability_margin": round(p.stability_margin, 6),
-                               "robustness": round(p.robustness, 6)}))
+                               "robustness": round(p.robustness, 6), "contact_params": contact.as_json()}))
     if verbose:
         click.echo("Counts: " + ", ".join(f"{k} {v}" for k, v in result.counts._asdict().items()), err=True)
 

@@ -6,7 +6,10 @@ Every parameter a build uses is recorded in the database it produced (see
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
+
+from .errors import InputError
 
 
 @dataclass(frozen=True)
@@ -89,23 +92,60 @@ class IKParams:
 
 
 @dataclass(frozen=True)
+class ContactParams:
+    """The contact model of a resting object (see docs/placement.md, "The contact model"). Metres.
+
+    A placement is judged with these everywhere (plan-place, the goal and the table placements
+    of plan-pickplace); plan-place writes ``friction``, ``sink_allowance`` and ``band`` into each
+    line (``"contact_params"``) and a plan carries the ones its goal was judged with.
+    """
+
+    friction: float = 0.5              # Coulomb coefficient at every contact
+    sink_allowance: float = 0.002      # a resting object may sink this far into the fixtures it rests on
+    band: float = 0.0001               # the touching set: points within this of the object's smallest gap
+    friction_edges: int = 8            # generators of each linearised friction cone
+    force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
+
+    def as_json(self) -> dict:
+        """The record that travels with a placement: ``{"friction", "sink_allowance", "band"}``."""
+        return {"friction": self.friction, "sink_allowance": self.sink_allowance, "band": self.band}
+
+
+def check_contact_params(params: ContactParams, what: str) -> ContactParams:
+    """``params`` if every value is usable, else :class:`InputError` naming ``what`` (the input they came from)."""
+    for name, low, high in (("friction", 0.0, math.inf), ("sink_allowance", 0.0, 0.05), ("band", 1e-9, 0.01)):
+        value = getattr(params, name)
+        if not (isinstance(value, (int, float)) and not isinstance(value, bool) and low <= value <= high):
+            raise InputError(f"{what}: {name} {value!r} must be a number from {low:g} to {high:g}"
+                             f"{' m' if name != 'friction' else ''}")
+    return params
+
+
+def contact_params_from_json(obj: object, what: str) -> ContactParams:
+    """The :class:`ContactParams` of a ``"contact_params"`` record ``{"friction", "sink_allowance", "band"}``
+    (missing keys keep their defaults); :class:`InputError` naming ``what`` for anything else."""
+    known = set(ContactParams().as_json())
+    if not isinstance(obj, dict) or not set(obj) <= known:
+        raise InputError(f'{what}: expected {{"friction": MU, "sink_allowance": M, "band": M}}, got {obj!r}')
+    values = {k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v for k, v in obj.items()}
+    return check_contact_params(ContactParams(**values), what)
+
+
+@dataclass(frozen=True)
 class PlaceParams:
     """The online placement planner (see docs/placement.md). Metres, radians."""
 
-    friction: float = 0.5              # Coulomb coefficient at every contact
-    friction_edges: int = 8            # generators of each linearised friction cone
-    contact_tolerance: float = 0.001   # a point within this of a surface touches it
-    placement_gap: float = 0.0001      # clearance left between touching planes (FCL sees no overlap)
+    contact: ContactParams = ContactParams()  # friction, sink allowance, touching band (one model everywhere)
     max_support_tilt: float = 1.0472   # 60 deg: steeper environment clusters are walls, not supports
     parallel_angle: float = 0.35       # ~20 deg: planes closer than this are not a second contact
     rotations: int = 8                 # rotations about the support normal, from the aligned one
     positions: int = 5                 # the point's projection plus a ring of positions-1 around it
     position_spread: float = 0.01      # radius of that ring
     min_robustness: float = 0.0        # equilibrium LP margin required (0: any equilibrium, as trimesh counts)
-    force_cap: float = 4.0             # total normal force bound of the LP, in weights
     duplicate_distance: float = 0.001  # placements whose hull vertices all lie this close to the other's are one
     merge_symmetric: bool = True       # poses that differ by a symmetry of the part (same space filled) are one
     coplanar_angle: float = 0.01       # hull facet and cluster planes closer than this are one plane
+    plane_tolerance: float = 0.001     # m: a cluster this close to a hull facet's plane lies on it
 
 
 @dataclass(frozen=True)
@@ -155,5 +195,4 @@ class GraphParams:
     table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
-    placement_gap: float = 1e-4        # a table placement floats this far above its surface (no touching)
     max_posture_checks: int = 1024     # collision checks of handover / two-handed postures before giving up

@@ -15,8 +15,7 @@ from dualarm_cli.errors import NoSolution
 from dualarm_cli.geometry.support import static_equilibrium, support_margin
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import GraspParams, PlaceParams, RegraspParams
-from dualarm_cli.placement.checks import bvh
+from dualarm_cli.params import ContactParams, GraspParams, PlaceParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.poses import rotation_angle
 
@@ -39,6 +38,15 @@ def object_db(name):
 def env_db(name, path=None):
     mesh = load_mesh(path or ROOT / "objects" / "fixtures" / f"{name}.stl", max_extent=10.0)
     return build_environment_database(mesh)
+
+
+def bvh(vertices, faces):
+    """A python-fcl BVH (the independent collision library of the tests and the checker)."""
+    model = fcl.BVHModel()
+    model.beginModel(len(vertices), len(faces))
+    model.addSubModel(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int32))
+    model.endModel()
+    return fcl.CollisionObject(model, fcl.Transform())
 
 
 def world_vertices(db, T):
@@ -158,7 +166,7 @@ def test_hex_prism_lies_in_the_v_groove_touching_both_faces():
 
 def test_square_bar_lies_flush_in_the_v_groove_even_without_friction():
     obj, groove = object_db("square_bar"), env_db("v_groove")
-    params = replace(PlaceParams(), friction=0.0)
+    params = replace(PlaceParams(), contact=ContactParams(friction=0.0))
     result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=3, params=params)
     best = result.placements[0]
     faces = groove_face_ids(groove)
@@ -244,20 +252,15 @@ def test_face_on_a_smaller_rotated_face_touches_over_their_intersection():
     """A 4 cm cube centred on a 3 cm pedestal turned 45 degrees: neither square's corners lie
     inside the other, so the contact is the octagon where their edges cross, and the centre of
     mass is 1.5 cm (the pedestal's half width) inside it."""
-    from dualarm_cli.geometry.clusters import cluster_mesh
-    from dualarm_cli.placement.checks import cluster_patches, contact_points, object_supports, patch_set
+    from dualarm_cli.geometry.contact import Fixtures, Surface
 
     pedestal = trimesh.creation.box(extents=(0.03, 0.03, 0.03))
     pedestal.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 4, [0, 0, 1]))
     cube = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
-    env_clusters = cluster_mesh(pedestal.vertices, pedestal.faces, "environment")
-    obj_clusters = cluster_mesh(cube.vertices, cube.faces, "object")
-    object_patches = patch_set(cluster_patches(obj_clusters, np.arange(obj_clusters.count))
-                               + [p for p in object_supports(cube.convex_hull, obj_clusters) if p.cluster < 0])
-    env_patches = patch_set(cluster_patches(env_clusters, np.arange(env_clusters.count)))
     T_env_object = np.eye(4)
-    T_env_object[2, 3] = 0.015 + 0.02 + 1e-4
-    contacts = contact_points(T_env_object, cube.vertices, object_patches, env_patches, 1e-3)
+    T_env_object[2, 3] = 0.015 + 0.02
+    contacts = Fixtures([Surface("pedestal", pedestal.vertices, pedestal.faces)], cube.vertices,
+                        cube.faces).contact(T_env_object)
     assert len(contacts.points) >= 8
     np.testing.assert_allclose(contacts.points[:, 2], 0.015, atol=1e-9)
     # The octagon's corners: the cube's edges x, y = +-0.02 cross the pedestal's |x| + |y| = 0.015 sqrt 2.

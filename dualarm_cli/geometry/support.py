@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
 
 from .triangles import resting_contacts
 
@@ -65,31 +66,28 @@ def plane_basis(normal: np.ndarray) -> np.ndarray:
     return np.stack([u, np.cross(normal, u)], axis=-2)
 
 
-def convex_hull_2d(points: np.ndarray, tol: float = 1e-9) -> np.ndarray:
-    """Convex hull ``(H, 2)`` of ``(P, 2)`` points, counter-clockwise, collinear points dropped.
+def hull_indices_2d(points: np.ndarray) -> np.ndarray:
+    """Indices of the convex hull's corners of ``(P, 2)`` points, counter-clockwise (scipy's ``ConvexHull``).
 
-    Degenerate input gives fewer than 3 vertices (a segment's two ends or one point).
+    Degenerate input (collinear points, one point) gives the two ends of the segment or one index.
     """
-    pts = np.unique(np.round(np.asarray(points, dtype=float), 12), axis=0)
-    if len(pts) <= 2:
-        return pts
-    order = np.lexsort((pts[:, 1], pts[:, 0]))
-    pts = pts[order]
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(points) >= 3:
+        try:
+            return ConvexHull(points).vertices           # counter-clockwise for 2-D input
+        except QhullError:
+            pass
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64)
+    centred = points - points.mean(axis=0)
+    along = centred @ np.linalg.svd(centred, full_matrices=False)[2][0] if np.any(centred) else np.zeros(len(points))
+    return np.unique([int(np.argmin(along)), int(np.argmax(along))])
 
-    def half(seq: np.ndarray) -> list:
-        chain: list = []
-        for p in seq:
-            while len(chain) >= 2:
-                a, b = chain[-2], chain[-1]
-                if (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) > tol:
-                    break
-                chain.pop()
-            chain.append(p)
-        return chain
 
-    lower, upper = half(pts), half(pts[::-1])
-    hull = np.array(lower[:-1] + upper[:-1])
-    return hull
+def convex_hull_2d(points: np.ndarray) -> np.ndarray:
+    """Convex hull ``(H, 2)`` of ``(P, 2)`` points, counter-clockwise; a segment's ends or one point if degenerate."""
+    points = np.unique(np.asarray(points, dtype=float).reshape(-1, 2), axis=0)
+    return points[hull_indices_2d(points)]
 
 
 def polygon_margin(polygon: np.ndarray, point: np.ndarray) -> float:

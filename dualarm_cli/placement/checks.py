@@ -2,12 +2,12 @@
 
 - :func:`convexity_test`: can an object patch and an environment patch touch over an
   area at all? Decided from their Convexity tags and areas, before any collision query.
-- The Contact Test: :func:`contact_points` (which points of the object touch which
-  environment surfaces, within a tolerance) and :func:`collides` (FCL: does the
-  placed object overlap the environment). `second_contact_slides` moves an
-  object along its support until it rests against a second cluster.
-- The Stability Test: :func:`stability`, the friction-cone equilibrium LP of
-  :mod:`dualarm_cli.geometry.support` on the contacts, plus the support-polygon margin.
+- Poses: :func:`aligned_poses` puts an object patch on an environment patch (touching
+  exactly), :func:`second_contact_slides` moves an object along its support until it
+  rests against a second cluster.
+- The Contact and Stability Tests are the one contact model of the planners,
+  :meth:`dualarm_cli.geometry.contact.Fixtures.judge` (signed gaps from coal, the
+  touching set, the friction-cone equilibrium LP).
 
 Everything here works in the environment's frame (metres); ``T_env_object`` places
 the object in it and ``gravity_env`` is gravity's direction there.
@@ -17,14 +17,12 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import fcl
 import numpy as np
 import trimesh
 
 from ..geometry.clusters import Clusters
-from ..geometry.support import convex_hull_2d, inside_loops, plane_basis, static_equilibrium, support_margin
+from ..geometry.support import convex_hull_2d, inside_loops, plane_basis
 from ..params import PlaceParams
-from ..poses import transform_points
 
 
 class Patch(NamedTuple):
@@ -107,7 +105,7 @@ def object_supports(hull: trimesh.Trimesh, clusters: Clusters, params: PlacePara
         in_facet[g] = True
     groups += [[int(f)] for f in np.flatnonzero(~in_facet)]
     patches, hull_planes = [], []
-    tol = params.contact_tolerance
+    tol = params.plane_tolerance
     for g in groups:
         normal = hull.face_normals[g[0]]
         offset = float(normal @ hull.vertices[hull.faces[g[0]][0]])
@@ -145,8 +143,8 @@ def convexity_test(object_patch: Patch, env_patch: Patch) -> bool:
 
 
 def aligned_poses(object_patch: Patch, env_patch: Patch, angles: np.ndarray, points_env: np.ndarray,
-                  com_object: np.ndarray, gap: float) -> np.ndarray:
-    """Poses ``T_env_object`` ``(A * P, 4, 4)`` with the object patch facing the environment patch ``gap`` above it.
+                  com_object: np.ndarray) -> np.ndarray:
+    """Poses ``T_env_object`` ``(A * P, 4, 4)`` with the object patch lying on the environment patch (touching).
 
     For each of ``angles`` (A,) (rad: the object patch's ``d`` axis turned from the
     environment patch's ``d`` axis about its normal) and each of ``points_env`` (P, 3)
@@ -158,7 +156,7 @@ def aligned_poses(object_patch: Patch, env_patch: Patch, angles: np.ndarray, poi
     target = np.stack([d, np.cross(-n_env, d), np.tile(-n_env, (len(angles), 1))], axis=2)  # (A, 3, 3)
     R_env_object = target @ object_patch.R_body_patch.T
     in_plane = np.eye(3) - np.outer(n_env, n_env)
-    lift = n_env * (env_patch.offset + gap + object_patch.offset)
+    lift = n_env * (env_patch.offset + object_patch.offset)
     offsets = (points_env[None, :, :] - (R_env_object @ com_object)[:, None, :]) @ in_plane + lift  # (A, P, 3)
     T = np.zeros((len(angles), len(points_env), 4, 4))
     T[:, :, :3, :3] = R_env_object[:, None]
@@ -168,9 +166,9 @@ def aligned_poses(object_patch: Patch, env_patch: Patch, angles: np.ndarray, poi
 
 
 def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, com_object: np.ndarray,
-                          support: Patch, seconds: list[Patch], gap: float, max_slide: float) -> np.ndarray:
+                          support: Patch, seconds: list[Patch], max_slide: float) -> np.ndarray:
     """Slide each pose ``T_env_object`` (N, 4, 4) along ``support``'s plane until the object rests
-    ``gap`` off each of ``seconds``' planes; returns the slid poses ``(M, 4, 4)``.
+    against each of ``seconds``' planes (touching it); returns the slid poses ``(M, 4, 4)``.
 
     ``hull_vertices`` (H, 3): the object's convex-hull vertices (object frame). A pose
     moves towards a second plane if the object is clear of it, away if it overlaps it. A
@@ -189,136 +187,12 @@ def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, c
     com = R @ com_object + t                                                 # (N, 3)
     hull = np.einsum("nij,hj->nhi", R, hull_vertices) + t[:, None, :]        # (N, H, 3)
     clearance = np.min(hull @ normals.T, axis=1) - offsets                   # (N, W)
-    shift = (clearance - gap) / np.maximum(reach, 1e-12)
+    shift = clearance / np.maximum(reach, 1e-12)
     ok = (reach > 1e-6) & (com @ normals.T - offsets > 0) & (np.abs(shift) <= max_slide)
     pose, wall = np.nonzero(ok)
     slid = T_env_object[pose].copy()
     slid[:, :3, 3] += shift[pose, wall][:, None] * (toward / np.maximum(reach, 1e-12)[:, None])[wall]
     return slid
-
-
-class Contacts(NamedTuple):
-    """Where a placed object touches the environment (environment frame, metres).
-
-    ``points`` ``(P, 3)``; ``normals`` ``(P, 3)`` unit, the direction of the contact force
-    on the object; ``env_cluster`` ``(P,)`` the environment cluster touched (for an
-    environment corner on an object face: the cluster that corner bounds).
-    """
-
-    points: np.ndarray
-    normals: np.ndarray
-    env_cluster: np.ndarray
-
-
-class PatchSet(NamedTuple):
-    """Patches stacked for vectorised plane tests: ``normals`` ``(K, 3)``, ``offsets`` ``(K,)``,
-    all boundary ``corners`` ``(B, 3)`` and the index ``corner_patch`` ``(B,)`` of their patch."""
-
-    patches: list
-    normals: np.ndarray
-    offsets: np.ndarray
-    corners: np.ndarray
-    corner_patch: np.ndarray
-
-
-def patch_set(patches: list[Patch]) -> PatchSet:
-    """Stack ``patches`` into a :class:`PatchSet`."""
-    if not patches:
-        return PatchSet([], np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=int))
-    corners = [p.boundary() for p in patches]
-    return PatchSet(list(patches), np.array([p.normal for p in patches]), np.array([p.offset for p in patches]),
-                    np.vstack(corners), np.repeat(np.arange(len(patches)), [len(c) for c in corners]))
-
-
-def _touching(points: np.ndarray, patches: PatchSet, tolerance: float):
-    """Yield ``(patch, points_2d, which)`` for each patch that some of ``points`` (P, 3) lie on
-    (within ``tolerance`` of its plane, inside its loops); ``which`` indexes those points."""
-    if len(points) == 0 or not patches.patches:
-        return
-    near = np.abs(points @ patches.normals.T - patches.offsets) <= tolerance   # (P, K)
-    for k in np.flatnonzero(near.any(axis=0)):
-        patch = patches.patches[k]
-        which = np.flatnonzero(near[:, k])
-        uv = patch.to_2d(points[which])
-        inside = inside_loops(uv, list(patch.loops))
-        if np.any(inside):
-            yield patch, uv[inside], which[inside]
-
-
-def contact_points(T_env_object: np.ndarray, vertices: np.ndarray, object_patches: PatchSet,
-                   env_patches: PatchSet, tolerance: float) -> Contacts:
-    """The contacts of the object (``vertices`` (V, 3), object frame) placed at ``T_env_object``.
-
-    Three kinds, each reduced to the corners of its contact polygon: object vertices
-    within ``tolerance`` of an environment patch and inside it, environment boundary
-    corners within ``tolerance`` of an object patch and inside it (an object face
-    resting on a rim or an edge), and the points where the boundaries of a face-to-face
-    contact cross (so that two overlapping patches give the corners of their
-    intersection, not only the corners of each that lie inside the other).
-    """
-    points, normals, clusters = [], [], []
-
-    def add(uv: np.ndarray, patch: Patch, to_env: np.ndarray, force: np.ndarray, env_cluster: np.ndarray):
-        corners = convex_hull_2d(uv)
-        body = patch.origin + corners @ patch.R_body_patch[:, :2].T
-        points.append(transform_points(to_env, body))
-        normals.append(np.tile(force, (len(body), 1)))
-        clusters.append(np.full(len(body), env_cluster))
-
-    for patch, uv, _ in _touching(transform_points(T_env_object, vertices), env_patches, tolerance):
-        add(uv, patch, np.eye(4), patch.normal, patch.cluster)
-    for patch, uv in _edge_crossings(T_env_object, object_patches, env_patches, tolerance):
-        add(uv, patch, np.eye(4), patch.normal, patch.cluster)
-    R, t = T_env_object[:3, :3], T_env_object[:3, 3]
-    for patch, uv, which in _touching((env_patches.corners - t) @ R, object_patches, tolerance):
-        owners = env_patches.corner_patch[which]
-        for k in np.unique(owners):
-            add(uv[owners == k], patch, T_env_object, -(R @ patch.normal), env_patches.patches[k].cluster)
-    if not points:
-        return Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=int))
-    return Contacts(np.vstack(points), np.vstack(normals), np.concatenate(clusters))
-
-
-def _edge_crossings(T_env_object: np.ndarray, object_patches: PatchSet, env_patches: PatchSet,
-                    tolerance: float, facing_angle: float = 0.01):
-    """Yield ``(env_patch, uv (P, 2))``: where the boundary of an object patch lying face to face
-    on an environment patch (opposite normals within ``facing_angle`` rad, planes within
-    ``tolerance``) crosses the environment patch's boundary, in that patch's coordinates."""
-    if not object_patches.patches or not env_patches.patches:
-        return
-    R, t = T_env_object[:3, :3], T_env_object[:3, 3]
-    normals_env = object_patches.normals @ R.T                       # (J, 3) object normals, env frame
-    offsets_env = object_patches.offsets + normals_env @ t            # planes n . x = offset, env frame
-    facing = normals_env @ env_patches.normals.T < -np.cos(facing_angle)
-    coplanar = np.abs(offsets_env[:, None] + env_patches.offsets[None, :]) <= tolerance
-    for j, k in np.argwhere(facing & coplanar):
-        env_patch = env_patches.patches[k]
-        object_patch = object_patches.patches[j]
-        object_loops = [env_patch.to_2d(transform_points(T_env_object, object_patch.origin
-                                                         + loop @ object_patch.R_body_patch[:, :2].T))
-                        for loop in object_patch.loops]
-        uv = segment_crossings(_segments(object_loops), _segments(env_patch.loops))
-        if len(uv):
-            yield env_patch, uv
-
-
-def _segments(loops) -> np.ndarray:
-    """The edges ``(E, 2, 2)`` of closed 2-D loops ``[(B, 2), ...]``."""
-    return np.concatenate([np.stack([loop, np.roll(loop, -1, axis=0)], axis=1) for loop in loops])
-
-
-def segment_crossings(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The points ``(P, 2)`` where segments ``a`` (A, 2, 2) cross segments ``b`` (B, 2, 2) (parallel pairs skipped)."""
-    p, r = a[:, None, 0], (a[:, 1] - a[:, 0])[:, None]               # (A, 1, 2)
-    q, w = b[None, :, 0], (b[:, 1] - b[:, 0])[None]                   # (1, B, 2)
-    denom = r[..., 0] * w[..., 1] - r[..., 1] * w[..., 0]             # (A, B)
-    qp = q - p
-    ok = np.abs(denom) > 1e-12 * np.linalg.norm(r, axis=-1) * np.linalg.norm(w, axis=-1)
-    safe = np.where(ok, denom, 1.0)
-    s = (qp[..., 0] * w[..., 1] - qp[..., 1] * w[..., 0]) / safe
-    u = (qp[..., 0] * r[..., 1] - qp[..., 1] * r[..., 0]) / safe
-    hit = ok & (s >= 0) & (s <= 1) & (u >= 0) & (u <= 1)
-    return (p + s[..., None] * r)[hit]
 
 
 def patch_distance(patch: Patch, point: np.ndarray) -> float:
@@ -334,41 +208,3 @@ def patch_distance(patch: Patch, point: np.ndarray) -> float:
         s = np.clip(np.einsum("ij,ij->i", uv - a, edge) / np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-300), 0, 1)
         gaps.append(np.min(np.linalg.norm(a + s[:, None] * edge - uv, axis=1)))
     return float(np.hypot(height, min(gaps)))
-
-
-def bvh(vertices: np.ndarray, faces: np.ndarray) -> fcl.CollisionObject:
-    """An FCL collision object: the mesh's bounding-volume hierarchy, at the identity."""
-    model = fcl.BVHModel()
-    model.beginModel(len(vertices), len(faces))
-    model.addSubModel(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int32))
-    model.endModel()
-    return fcl.CollisionObject(model, fcl.Transform())
-
-
-def collides(env: fcl.CollisionObject, body: fcl.CollisionObject, T_env_object: np.ndarray) -> bool:
-    """FCL: does ``body`` placed at ``T_env_object`` overlap ``env`` (at the identity)?"""
-    body.setTransform(fcl.Transform(T_env_object[:3, :3], T_env_object[:3, 3]))
-    result = fcl.CollisionResult()
-    fcl.collide(env, body, fcl.CollisionRequest(), result)
-    return bool(result.is_collision)
-
-
-class Stability(NamedTuple):
-    """Stability Test result: ``feasible`` equilibrium with ``robustness`` (see
-    :class:`~dualarm_cli.geometry.support.Equilibrium`) and ``margin`` (m), the support
-    polygon margin of the centre of mass seen along gravity."""
-
-    stable: bool
-    robustness: float
-    margin: float
-
-
-def stability(contacts: Contacts, com_env: np.ndarray, mass: float, gravity_env: np.ndarray,
-              params: PlaceParams = PlaceParams()) -> Stability:
-    """Static equilibrium under gravity (unit direction ``gravity_env``) with friction ``params.friction``."""
-    margin = support_margin(contacts.points, com_env, gravity_env).margin
-    eq = static_equilibrium(contacts.points, contacts.normals, com_env, mass, params.friction,
-                            params.friction_edges, gravity=9.80665 * np.asarray(gravity_env),
-                            force_cap=params.force_cap)
-    # The tolerance absorbs LP round-off: a centre of mass exactly above an edge is in equilibrium.
-    return Stability(eq.feasible and eq.robustness >= params.min_robustness - 1e-9, eq.robustness, margin)

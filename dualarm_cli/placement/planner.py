@@ -4,9 +4,10 @@
 environment clusters near the point, paired with the object's support patches; the
 Convexity Test prunes pairs; each surviving pair is aligned plane to plane, turned
 about the normal and placed around the point, optionally slid against a second
-cluster; candidates are taken nearest first through the Contact Test (touching within
-a tolerance, FCL finds no overlap) and the Stability Test (friction-cone equilibrium
-LP) until ``top`` distinct placements are found.
+cluster; candidates are taken nearest first through the Contact Test and the Stability
+Test of the one contact model (:meth:`dualarm_cli.geometry.contact.Fixtures.judge`:
+signed gaps from coal, sinking at most the allowance, the touching set within a narrow
+band, the friction-cone equilibrium LP on it) until ``top`` distinct placements are found.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import trimesh
 
 from ..db.hdf5 import Database
 from ..errors import InputError, NoSolution
-from ..params import PlaceParams
+from ..geometry.contact import Fixtures, Surface
+from ..params import PlaceParams, check_contact_params
 from ..poses import transform_points
 from . import checks
 
@@ -51,7 +53,8 @@ class PlaceCounts(NamedTuple):
     the Convexity Test dropped; ``candidates``: poses generated from the others;
     ``duplicates``: candidates equal (within tolerance) to one already accepted;
     ``no_contact`` and ``penetration``: rejected by the Contact Test (not touching the
-    support, or FCL finds an overlap); ``unstable``: rejected by the Stability Test;
+    support cluster, or sinking into the environment deeper than the sink allowance);
+    ``unstable``: rejected by the Stability Test;
     ``accepted``; ``unevaluated``: left once ``top`` placements were found.
     """
 
@@ -89,8 +92,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         raise InputError(f"--top {top}: must be at least 1")
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"--radius {radius}: must be a positive number of metres")
-    if not (np.isfinite(params.friction) and params.friction >= 0):
-        raise InputError(f"--friction {params.friction}: must be a finite coefficient >= 0")
+    check_contact_params(params.contact, "plan-place (--friction, --sink-allowance, --band)")
     if not object_db.mesh.mass > 0:
         raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
     point_env = np.asarray(point_env, dtype=float)
@@ -120,10 +122,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     if not supports:
         raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
                          f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
-    env_nearby = checks.patch_set([p for p, d in zip(env_patches, cluster_distance) if d <= reach])
     object_supports = checks.object_supports(hull, object_db.clusters, params)
-    object_patches = checks.patch_set(checks.cluster_patches(object_db.clusters, np.arange(object_db.clusters.count))
-                                      + [p for p in object_supports if p.cluster < 0])
 
     poses, distances, pair_of, pairs, pruned = [], [], [], [], 0
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
@@ -137,9 +136,9 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
             if not checks.convexity_test(object_patch, env_patch):
                 pruned += 1
                 continue
-            aligned = checks.aligned_poses(object_patch, env_patch, angles, positions, com, params.placement_gap)
+            aligned = checks.aligned_poses(object_patch, env_patch, angles, positions, com)
             both = np.concatenate([aligned, checks.second_contact_slides(aligned, hull_vertices, com, env_patch,
-                                                                         seconds, params.placement_gap, radius)])
+                                                                         seconds, radius)])
             c = both[:, :3, :3] @ com + both[:, :3, 3]
             foot = c - np.outer(c @ env_patch.normal - env_patch.offset, env_patch.normal)
             poses.append(both)
@@ -150,8 +149,9 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     pair_of = np.concatenate(pair_of) if pair_of else np.zeros(0, dtype=int)
     order = np.lexsort((np.arange(len(distances)), np.round(distances, 9)))
 
-    env_fcl = checks.bvh(env_db.mesh.vertices, env_db.mesh.faces)
-    object_fcl = checks.bvh(vertices, object_db.mesh.faces)
+    fixtures = Fixtures([Surface("environment", env_db.mesh.vertices, env_db.mesh.faces)], vertices,
+                        object_db.mesh.faces)
+    face_cluster = np.asarray(env_db.clusters.face_cluster)
     accepted: list[Placement] = []
     accepted_hulls: list[np.ndarray] = []
     tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
@@ -166,28 +166,28 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
             tally["duplicates"] += 1
             continue
-        if checks.collides(env_fcl, object_fcl, T):
+        rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env)
+        contact = rest.contact
+        if contact.gap < -params.contact.sink_allowance:
             tally["penetration"] += 1
             continue
-        contacts = checks.contact_points(T, vertices, object_patches, env_nearby, params.contact_tolerance)
-        if not np.any(contacts.env_cluster == env_patch.cluster):
+        if contact.gap > params.contact.band or not np.any(face_cluster[contact.face] == env_patch.cluster):
             tally["no_contact"] += 1
             continue
-        com_env = transform_points(T, com[None])[0]
-        verdict = checks.stability(contacts, com_env, object_db.mesh.mass, gravity_env, params)
-        if not verdict.stable:
+        if not rest.ok or rest.equilibrium.robustness < params.min_robustness - 1e-9:
             tally["unstable"] += 1
             continue
         accepted_hulls.append(placed_hull)
         accepted.append(Placement(T_world_env @ T, float(distances[i]), object_patch.cluster,
-                                  env_patch.cluster, transform_points(T_world_env, contacts.points),
-                                  verdict.margin, verdict.robustness))
+                                  env_patch.cluster, transform_points(T_world_env, contact.points),
+                                  rest.margin, rest.equilibrium.robustness))
     counts = PlaceCounts(env_clusters=int(np.count_nonzero(near)), pairs=len(pairs), convexity_pruned=pruned,
                          candidates=len(poses), accepted=len(accepted), unevaluated=len(poses) - evaluated, **tally)
     if not accepted:
         raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
                          f"{len(pairs)} cluster pairs ({pruned} pruned by the Convexity Test), {len(poses)} "
-                         f"poses: {tally['no_contact']} not touching, {tally['penetration']} penetrating, "
+                         f"poses: {tally['no_contact']} not touching, {tally['penetration']} sinking in deeper than "
+                         f"{params.contact.sink_allowance * 1000:g} mm, "
                          f"{tally['unstable']} unstable")
     return PlaceResult(tuple(accepted), counts)
 

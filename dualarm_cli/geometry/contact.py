@@ -1,0 +1,318 @@
+"""The one contact model: where a resting object touches the fixtures, and how deep it sinks into them.
+
+Every placement the planners judge goes through here: ``plan-place`` (its Contact and
+Stability Tests) and ``plan-pickplace`` (the start, the goal, the table placements).
+See docs/placement.md, "The contact model". All lengths in metres, one frame for all.
+
+The question is answered with signed gaps, not booleans:
+
+1. Broad phase: the fixtures whose bounding boxes come within a margin of the object's.
+2. Narrow phase: coal's BVH traversal (``coal.collide`` with a security margin) gives the
+   pairs of an object triangle and a fixture triangle that come within the margin.
+3. For each pair whose triangles face each other, the *piece* of one triangle that lies
+   over the other (inside the prism the other sweeps along its normal) is cut out by
+   polygon clipping, both ways (an object face over a fixture face; a fixture rim under an
+   object face). The signed distance of a piece's corners to the other triangle's plane is
+   the gap there: positive above the fixture's surface, negative inside it.
+4. The object's *gap* is the smallest of these; ``-gap`` is how deep it sinks. The margin
+   grows (touching band, sink allowance, the object's size) until it holds the deepest
+   piece, so the depth is exact however deep the object sinks.
+5. The *touching set* is the part of the pieces within ``band`` of the smallest gap: the
+   object as if lifted out by its sink. Its corners, each with the direction the fixture
+   can push the object along (the fixture face's normal, or minus the object face's), are
+   the contacts of the friction-cone equilibrium (:func:`dualarm_cli.geometry.support.static_equilibrium`).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import coal
+import numpy as np
+
+from ..params import ContactParams
+from .bvh import coal_mesh
+from .support import STANDARD_GRAVITY, Equilibrium, hull_indices_2d, plane_basis, static_equilibrium, support_margin
+
+_FACING = 1e-9        # triangles face each other when their normals' dot product is below -_FACING
+_PRISM_SLACK = 1e-9   # m: the prism over a triangle is widened by this (points on its edges belong to it)
+_MAX_PAIRS = 1 << 20  # triangle pairs one coal query may report
+_HULL_CORNERS = 16      # at most this many contacts per direction bucket: the hull's extreme corners
+_DIRECTION_BUCKET = 0.2  # contact directions in one bucket of this size (~11 deg) share one hull (reduce_contacts)
+
+
+class Surface(NamedTuple):
+    """A fixture's surface: ``name``, ``vertices`` (V, 3) m in the query frame, ``faces`` (F, 3) counter-clockwise."""
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+
+
+class Contact(NamedTuple):
+    """The object against the fixtures at one pose (the query frame, metres).
+
+    ``gap``: the smallest signed gap to any fixture (negative: the object sinks in by
+    ``-gap``; ``inf``: no fixture within reach). ``fixture_gap`` ``(K,)``: the same per
+    fixture. The touching set (the points within ``band`` of ``gap``): ``points`` ``(P, 3)``,
+    ``normals`` ``(P, 3)`` unit (the direction a fixture can push the object there),
+    ``fixture`` ``(P,)`` and ``face`` ``(P,)`` (the fixture and its triangle touched).
+    """
+
+    gap: float
+    fixture_gap: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    fixture: np.ndarray
+    face: np.ndarray
+
+
+class Rest(NamedTuple):
+    """A verdict on a resting object: ``ok``, the ``reason`` when not, the :class:`Contact`, the
+    equilibrium LP's result (None when not reached) and the support-polygon ``margin`` (m)."""
+
+    ok: bool
+    reason: str
+    contact: Contact
+    equilibrium: Equilibrium | None
+    margin: float
+
+
+def clip_polygons(poly: np.ndarray, count: np.ndarray, normal: np.ndarray,
+                  offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The part of each convex polygon where ``normal . x <= offset`` (Sutherland-Hodgman, batched).
+
+    ``poly`` ``(N, K, 3)`` holds ``count`` ``(N,)`` corners each (the rest is padding);
+    ``normal`` ``(N, 3)``, ``offset`` ``(N,)``. Returns ``(N, K + 1, 3)`` and the new counts.
+    """
+    n, k = poly.shape[:2]
+    rows = np.arange(n)
+    d = np.einsum("nkj,nj->nk", poly, normal) - offset[:, None]
+    out = np.zeros((n, k + 1, 3))
+    size = np.zeros(n, dtype=np.int64)
+    safe = np.maximum(count, 1)
+
+    def append(mask: np.ndarray, points: np.ndarray) -> None:
+        out[rows[mask], size[mask]] = points[mask]
+        size[mask] += 1
+
+    for i in range(k):
+        active = i < count
+        j = (i + 1) % safe
+        cur, nxt = poly[:, i], poly[rows, j]
+        dc, dn = d[:, i], d[rows, j]
+        append(active & (dc <= 0), cur)
+        cross = active & (((dc < 0) & (dn > 0)) | ((dc > 0) & (dn < 0)))
+        t = np.where(cross, dc / np.where(cross, dc - dn, 1.0), 0.0)
+        append(cross, cur + t[:, None] * (nxt - cur))
+    return out, size
+
+
+def pieces_over(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The piece of each triangle ``tri`` (N, 3, 3) over the triangle ``base`` (N, 3, 3) of unit normal ``base_normal`` (N, 3).
+
+    "Over" is inside the prism that ``base`` sweeps along its normal. Returns the pieces
+    ``(N, 6, 3)``, their corner counts ``(N,)`` (0: none) and the signed distance ``(N, 6)``
+    of each corner to ``base``'s plane (positive on the side its normal points to).
+    """
+    poly = np.concatenate([tri, np.zeros((len(tri), 3, 3))], axis=1)[:, :3]
+    count = np.full(len(tri), 3, dtype=np.int64)
+    for i in range(3):
+        edge = base[:, (i + 1) % 3] - base[:, i]
+        inward = np.cross(base_normal, edge)
+        inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
+        poly, count = clip_polygons(poly, count, -inward, -np.einsum("nj,nj->n", inward, base[:, i]) + _PRISM_SLACK)
+    s = np.einsum("nkj,nj->nk", poly, base_normal) - np.einsum("nj,nj->n", base_normal, base[:, 0])[:, None]
+    return poly, count, s
+
+
+def triangle_normals(triangles: np.ndarray) -> np.ndarray:
+    """Unit normals ``(N, 3)`` of counter-clockwise triangles ``(N, 3, 3)`` (zero for a degenerate one)."""
+    n = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
+def reduce_contacts(points: np.ndarray, normals: np.ndarray, *extra: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The contacts that matter for equilibrium: per contact direction, the corners of the points' convex hull
+    seen along it. ``points``, ``normals`` ``(P, 3)``; ``extra`` arrays ``(P,)`` are kept alongside."""
+    if len(points) == 0:
+        return (points, normals, *extra)
+    keys = np.round(normals / _DIRECTION_BUCKET)
+    _, group = np.unique(keys, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    keep = []
+    for g in np.unique(group):
+        idx = np.flatnonzero(group == g)
+        idx = idx[np.unique(np.round(points[idx], 9), axis=0, return_index=True)[1]]
+        if len(idx) > 3:
+            idx = idx[hull_indices_2d(points[idx] @ plane_basis(normals[idx[0]]).T)]
+            if len(idx) > _HULL_CORNERS:   # the hull's extreme corners in evenly spaced directions (inscribed)
+                uv = points[idx] @ plane_basis(normals[idx[0]]).T
+                angle = 2.0 * np.pi * np.arange(_HULL_CORNERS) / _HULL_CORNERS
+                idx = idx[np.unique(np.argmax(uv @ np.stack([np.cos(angle), np.sin(angle)]), axis=0))]
+        keep.append(idx)
+    keep = np.sort(np.concatenate(keep))
+    return (points[keep], normals[keep], *(e[keep] for e in extra))
+
+
+class Fixtures:
+    """The fixtures' coal BVHs and the object's, for contact queries at many object poses.
+
+    ``surfaces``: the fixtures, in the query frame (the world for plan-pickplace, the
+    environment's frame for plan-place); ``object_vertices`` (V, 3), ``object_faces`` (F, 3)
+    in the object's frame.
+    """
+
+    def __init__(self, surfaces: Sequence[Surface], object_vertices: np.ndarray, object_faces: np.ndarray):
+        self.names = tuple(s.name for s in surfaces)
+        self._bvh = [coal_mesh(s.vertices, s.faces) for s in surfaces]
+        self._tri = [np.asarray(s.vertices, dtype=float)[np.asarray(s.faces)] for s in surfaces]
+        self._normal = [triangle_normals(t) for t in self._tri]
+        self._box = np.array([[np.min(s.vertices, axis=0), np.max(s.vertices, axis=0)] for s in surfaces]).reshape(-1, 2, 3)
+        self._vertices = np.asarray(object_vertices, dtype=float)
+        self._object_tri = self._vertices[np.asarray(object_faces)]
+        self._object_normal = triangle_normals(self._object_tri)
+        self._object_bvh = coal_mesh(object_vertices, object_faces)
+        self._size = float(np.linalg.norm(np.ptp(self._vertices, axis=0)))
+
+    def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams()) -> Contact:
+        """Where the object at ``T_frame_object`` (4, 4) touches the fixtures, and its gap (see :class:`Contact`)."""
+        R, t = T_frame_object[:3, :3], T_frame_object[:3, 3]
+        placed = self._vertices @ R.T + t
+        box = np.array([placed.min(axis=0), placed.max(axis=0)])
+        tf = coal.Transform3s(np.ascontiguousarray(R), np.ascontiguousarray(t))
+        margins = sorted({2.0 * params.band + 1e-7, params.sink_allowance + 2.0 * params.band + 1e-7,
+                          max(self._size, 1e-3)})
+        near = np.flatnonzero(np.all(self._box[:, 0] <= box[1] + margins[0], axis=1)
+                              & np.all(self._box[:, 1] >= box[0] - margins[0], axis=1))
+        fixture_gap = np.full(len(self.names), np.inf)
+        pieces = []
+        for k in near:
+            for margin in margins:
+                piece, overlaps = self._pieces(k, tf, R, t, margin)
+                # exact once the margin holds the deepest piece; clear (or touching edge to edge) when nothing
+                # faces the object within the margin and coal finds no overlap
+                if (piece is not None and piece.gap > -margin) or (piece is None and not overlaps):
+                    break
+            if piece is not None:
+                pieces.append(piece)
+                fixture_gap[k] = piece.gap
+            elif overlaps:
+                fixture_gap[k] = -margin
+        if not pieces:
+            gap = self._distances(tf)
+            fixture_gap = np.where(np.isfinite(fixture_gap), fixture_gap, gap)
+            empty = np.zeros((0, 3))
+            return Contact(float(fixture_gap.min(initial=np.inf)), fixture_gap, empty, empty,
+                           np.zeros(0, np.int64), np.zeros(0, np.int64))
+        gap = float(fixture_gap.min())
+        points, normals, fixture, face = [], [], [], []
+        for piece in pieces:
+            cut, size = clip_polygons(piece.poly, piece.count, piece.plane, piece.offset + gap + params.band)
+            rows = np.nonzero(np.arange(cut.shape[1])[None, :] < size[:, None])[0]
+            points.append(cut[np.arange(cut.shape[1])[None, :] < size[:, None]])
+            normals.append(piece.push[rows])
+            fixture.append(np.full(len(rows), piece.fixture))
+            face.append(piece.face[rows])
+        points, normals, fixture, face = reduce_contacts(np.vstack(points), np.vstack(normals),
+                                                         np.concatenate(fixture), np.concatenate(face))
+        return Contact(gap, fixture_gap, points, normals, fixture, face)
+
+    def judge(self, T_frame_object: np.ndarray, com_object: np.ndarray, mass: float,
+              params: ContactParams = ContactParams(), must_rest: bool = True,
+              gravity: np.ndarray = (0.0, 0.0, -1.0)) -> Rest:
+        """Is the object at ``T_frame_object`` an allowed rest? The one test of every placement.
+
+        Always: it sinks into no fixture deeper than ``params.sink_allowance``. With
+        ``must_rest`` (a goal, a placement; a start may hover): it touches (gap at most
+        ``params.band``) and the touching set holds it in static equilibrium under gravity
+        (unit direction ``gravity``; ``com_object`` (3,) object frame, ``mass`` kg) with
+        friction ``params.friction``.
+        """
+        contact = self.contact(T_frame_object, params)
+        if contact.gap < -params.sink_allowance:
+            k = int(np.argmin(contact.fixture_gap))
+            return Rest(False, f"sinks {-contact.fixture_gap[k] * 1000:.2f} mm into fixture {self.names[k]} (more than "
+                        f"the {params.sink_allowance * 1000:g} mm sink allowance)", contact, None, -np.inf)
+        if not must_rest:
+            return Rest(True, "", contact, None, np.nan)
+        if contact.gap > params.band:
+            where = "no fixture" if not np.isfinite(contact.gap) else \
+                f"fixture {self.names[int(np.argmin(contact.fixture_gap))]}"
+            return Rest(False, f"does not touch the fixtures (it hovers {contact.gap * 1000:.2f} mm above {where}, "
+                        f"more than the {params.band * 1000:g} mm touching band)", contact, None, -np.inf)
+        com = T_frame_object[:3, :3] @ np.asarray(com_object, dtype=float) + T_frame_object[:3, 3]
+        gravity = np.asarray(gravity, dtype=float)
+        eq = static_equilibrium(contact.points, contact.normals, com, mass, params.friction, params.friction_edges,
+                                gravity=STANDARD_GRAVITY * gravity, force_cap=params.force_cap)
+        margin = support_margin(contact.points, com, gravity).margin
+        if not eq.feasible:
+            return Rest(False, f"does not rest stably: it touches the fixtures at {len(contact.points)} points (within "
+                        f"{params.band * 1000:g} mm of its lowest) and no contact forces inside the friction cones "
+                        f"(mu {params.friction:g}) balance gravity", contact, eq, margin)
+        return Rest(True, "", contact, eq, margin)
+
+    def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray,
+                margin: float) -> tuple[_Pieces | None, bool]:
+        """The pieces of the object over fixture ``k``'s faces and of its faces under the object's, within
+        ``margin``; and whether coal finds the object touching or overlapping the fixture."""
+        request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, _MAX_PAIRS)
+        request.security_margin = margin
+        result = coal.CollisionResult()
+        coal.collide(self._object_bvh, tf, self._bvh[k], coal.Transform3s(), request, result)
+        contacts = result.getContacts()
+        if not contacts:
+            return None, False
+        found = np.array([(c.b1, c.b2, c.penetration_depth) for c in contacts])
+        overlaps = bool(np.any(found[:, 2] <= 0.0))   # coal: the triangle distance, or <= 0 where they meet
+        pairs = np.unique(found[:, :2].astype(np.int64), axis=0)
+        a, b = pairs[:, 0], pairs[:, 1]
+        object_tri = self._object_tri[a] @ R.T + t
+        object_normal = self._object_normal[a] @ R.T
+        fixture_tri, fixture_normal = self._tri[k][b], self._normal[k][b]
+        facing = np.einsum("nj,nj->n", object_normal, fixture_normal) < -_FACING
+        if not np.any(facing):
+            return None, overlaps
+        object_tri, object_normal = object_tri[facing], object_normal[facing]
+        fixture_tri, fixture_normal, b = fixture_tri[facing], fixture_normal[facing], b[facing]
+        # the object's faces over the fixture's (pushed along the fixture's normal), and the fixture's
+        # faces under the object's (a rim, an edge: pushed against the object face's normal)
+        up_poly, up_count, up_s = pieces_over(object_tri, fixture_tri, fixture_normal)
+        down_poly, down_count, down_s = pieces_over(fixture_tri, object_tri, object_normal)
+        poly = np.concatenate([up_poly, down_poly])
+        count = np.concatenate([up_count, down_count])
+        s = np.concatenate([up_s, down_s])
+        plane = np.concatenate([fixture_normal, object_normal])
+        offset = np.concatenate([np.einsum("nj,nj->n", fixture_normal, fixture_tri[:, 0]),
+                                 np.einsum("nj,nj->n", object_normal, object_tri[:, 0])])
+        valid = np.arange(poly.shape[1])[None, :] < count[:, None]
+        if not valid.any():
+            return None, overlaps
+        keep = count > 0
+        gap = float(np.min(s[valid]))
+        return _Pieces(poly[keep], count[keep], plane[keep], offset[keep],
+                       np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep],
+                       gap), overlaps
+
+    def _distances(self, tf: coal.Transform3s) -> np.ndarray:
+        """``(K,)`` coal's distance from the object to each fixture (0 where they overlap)."""
+        out = np.full(len(self.names), np.inf)
+        for k, bvh in enumerate(self._bvh):
+            result = coal.DistanceResult()
+            out[k] = max(coal.distance(self._object_bvh, tf, bvh, coal.Transform3s(), coal.DistanceRequest(), result), 0.0)
+        return out
+
+
+class _Pieces(NamedTuple):
+    """Clipped pieces of one fixture's triangle pairs: ``poly`` (N, 6, 3) with ``count`` (N,) corners, on
+    the side ``plane . x >= offset + s`` measured by ``plane`` (N, 3) / ``offset`` (N,); ``push`` (N, 3) the
+    force direction on the object; ``fixture`` index, fixture triangle ``face`` (N,), smallest ``gap``."""
+
+    poly: np.ndarray
+    count: np.ndarray
+    plane: np.ndarray
+    offset: np.ndarray
+    push: np.ndarray
+    fixture: int
+    face: np.ndarray
+    gap: float
