@@ -197,7 +197,8 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, si
 @click.option("--start", required=True, metavar="POSE",
               help="Where the object lies (T_world_object): pose JSON or x,y,z,qx,qy,qz,qw.")
 @click.option("--goal", required=True, metavar="POSE|-",
-              help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place prints).")
+              help="Where to place it: a pose, or - to read the first JSON line of stdin (its \"pose\", as plan-place "
+                   "prints; its \"contact_params\" judge the goal).")
 @click.option("--strategy", default="auto", show_default=True,
               type=click.Choice(["auto", "right", "left", "handover", "place-regrasp", "both"]),
               help="Which hands do the job; auto searches the manipulation graph for the cheapest plan "
@@ -217,6 +218,7 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, worke
     | dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml \\
         --start 0.7,-0.7,-0.1499,0,0,0,1 --goal -
     """
+    from .params import ContactParams, contact_params_from_json
     from .planning.pickplace import plan_pickplace
     from .poses import parse_pose, pose_from_json
 
@@ -235,9 +237,13 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal, strategy, mass, worke
         if not isinstance(first, dict) or "pose" not in first:
             raise InputError('--goal -: the first line of stdin has no "pose"; pipe in the output of `dualarm plan-place`')
         T_goal = pose_from_json(first["pose"], "--goal (stdin)")
+        # the goal is judged with the parameters plan-place judged it with
+        contact = contact_params_from_json(first.get("contact_params", {}), "--goal (stdin) contact_params")
     else:
         T_goal = parse_pose(goal, "--goal")
-    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass)
+        contact = ContactParams()
+    plan = plan_pickplace(object_db, scene_file, T_start, T_goal, strategy, workers, seed, mass=mass,
+                          contact=contact)
     click.echo(json.dumps(plan.to_json(), indent=2 if pretty else None))
 
 

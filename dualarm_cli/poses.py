@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 from .errors import InputError
 
 _QUAT_NORM_TOL = 1e-3
+MAX_COORDINATE = 100.0   # m: a pose or point farther from the origin along an axis is not in any robot cell
 
 
 def from_xyz_quat(xyz: Any, quat_xyzw: Any) -> np.ndarray:
@@ -65,7 +66,14 @@ def parse_pose(text: str, what: str = "pose") -> np.ndarray:
 
 def parse_point(text: str, what: str = "point") -> np.ndarray:
     """A ``(3,)`` point from command-line text ``x,y,z``."""
-    return _numbers(text.split(","), 3, what)
+    return _within_reach(_numbers(text.split(","), 3, what), what)
+
+
+def _within_reach(xyz: np.ndarray, what: str) -> np.ndarray:
+    if np.any(np.abs(xyz) > MAX_COORDINATE):
+        raise InputError(f"{what}: position {[float(v) for v in xyz]} lies beyond {MAX_COORDINATE:g} m of the origin; "
+                         "give metres in the robot's frame (--scale converts a mesh, not a pose)")
+    return xyz
 
 
 def _numbers(items: Any, n: int, what: str) -> np.ndarray:
@@ -81,6 +89,7 @@ def _numbers(items: Any, n: int, what: str) -> np.ndarray:
 
 
 def _checked_pose(xyz: np.ndarray, quat: np.ndarray, what: str) -> np.ndarray:
+    _within_reach(xyz, what)
     norm = float(np.linalg.norm(quat))
     if abs(norm - 1.0) > _QUAT_NORM_TOL:
         raise InputError(f"{what}: quaternion {[float(v) for v in quat]} has norm {norm:.4f}; give a unit quaternion (x, y, z, w)")

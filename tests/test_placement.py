@@ -59,6 +59,21 @@ def surface_distance(triangles, points):
                                            - p, axis=1)) for p in points])
 
 
+def inside_depth(points, triangles):
+    """How deep (m) the deepest of ``points`` (P, 3) lies inside the closed mesh ``triangles`` (F, 3, 3): its
+    distance to the surface if its winding number (Van Oosterom and Strackee's solid angles) says inside, else 0."""
+    if len(points) == 0:
+        return 0.0
+    a, b, c = (triangles[None, :, k] - points[:, None] for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+    det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc + np.einsum("pfi,pfi->pf", b, c) * la \
+        + np.einsum("pfi,pfi->pf", c, a) * lb
+    winding = np.arctan2(det, den).sum(axis=1) / (2 * np.pi)
+    inside = points[winding > 0.5]
+    return float(np.max(surface_distance(triangles, inside), initial=0.0))
+
+
 def env_contact_normals(env, T_world_env, point):
     """Normals (world) of every environment face that ``point`` lies on (within TOL, inside the triangle)."""
     triangles = world_vertices(env, T_world_env)[env.mesh.faces]
@@ -77,9 +92,14 @@ def assert_valid(placement, obj, env, T_world_env=np.eye(4), mu=0.5):
     T = placement.T_world_object
     env_fcl, obj_fcl = bvh(world_vertices(env, T_world_env), env.mesh.faces), bvh(obj.mesh.vertices, obj.mesh.faces)
     obj_fcl.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
-    collision = fcl.CollisionResult()
-    fcl.collide(env_fcl, obj_fcl, fcl.CollisionRequest(num_max_contacts=100, enable_contact=True), collision)
-    depth = max([c.penetration_depth for c in collision.contacts], default=0.0)
+    # No vertex of either body lies deeper than TOL inside the other (winding numbers; FCL's
+    # mesh-mesh penetration depth means nothing for touching faces).
+    env_triangles = world_vertices(env, T_world_env)[env.mesh.faces]
+    obj_triangles = world_vertices(obj, T)[obj.mesh.faces]
+    lo, hi = obj_triangles.reshape(-1, 3).min(axis=0) - TOL, obj_triangles.reshape(-1, 3).max(axis=0) + TOL
+    env_points = world_vertices(env, T_world_env)
+    near = env_points[np.all((env_points >= lo) & (env_points <= hi), axis=1)]
+    depth = max(inside_depth(world_vertices(obj, T), env_triangles), inside_depth(near, obj_triangles))
     assert depth <= TOL, f"penetrates {depth * 1000:.2f} mm"
     distance = fcl.DistanceResult()
     gap = fcl.distance(env_fcl, obj_fcl, fcl.DistanceRequest(), distance)
@@ -154,9 +174,9 @@ def touched_clusters(env, placement, T_world_env=np.eye(4)):
 
 def test_hex_prism_lies_in_the_v_groove_touching_both_faces():
     obj, groove = object_db("hex_prism"), env_db("v_groove")
-    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=12)
-    # The nearest rests stand the prism on its end against one face and its side against the
-    # other; further on, it lies along the groove. Every one touches both faces.
+    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=20)
+    # The nearest rests stand the prism on its end against one face and its side (or an edge of
+    # it) against the other; further on, it lies along the groove. Every one touches both faces.
     lying = [p for p in result.placements if abs(p.T_world_object[0, 2]) > 0.999]  # axis along the groove
     assert lying
     for p in result.placements:

@@ -29,12 +29,14 @@ from typing import NamedTuple, Sequence
 
 import coal
 import numpy as np
+import trimesh
 
 from ..params import ContactParams
 from .bvh import coal_mesh
 from .support import STANDARD_GRAVITY, Equilibrium, hull_indices_2d, plane_basis, static_equilibrium, support_margin
 
-_FACING = 1e-9        # triangles face each other when their normals' dot product is below -_FACING
+_ROUND_OFF = 1e-9  # m: gaps this close to a bound are on it
+_FACING = 0.05         # triangles face each other when their normals' dot product is below -_FACING (3 deg off edge-on)
 _PRISM_SLACK = 1e-9   # m: the prism over a triangle is widened by this (points on its edges belong to it)
 _MAX_PAIRS = 1 << 20  # triangle pairs one coal query may report
 _HULL_CORNERS = 16      # at most this many contacts per direction bucket: the hull's extreme corners
@@ -119,16 +121,28 @@ def pieces_over(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray) -> t
     count = np.full(len(tri), 3, dtype=np.int64)
     for i in range(3):
         edge = base[:, (i + 1) % 3] - base[:, i]
-        inward = np.cross(base_normal, edge)
+        inward = _cross(base_normal, edge)
         inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
         poly, count = clip_polygons(poly, count, -inward, -np.einsum("nj,nj->n", inward, base[:, i]) + _PRISM_SLACK)
     s = np.einsum("nkj,nj->nk", poly, base_normal) - np.einsum("nj,nj->n", base_normal, base[:, 0])[:, None]
     return poly, count, s
 
 
+def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of ``(N, 3)`` arrays (np.cross without its axis handling, which costs here)."""
+    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
+                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
+
+
+def touches(contact: Contact, params: ContactParams) -> bool:
+    """Does the object touch the fixtures: its smallest gap at most ``params.band`` (to float round-off:
+    a pose written as "0.1 mm above the table" touches with a band of 0.1 mm)?"""
+    return contact.gap <= params.band + _ROUND_OFF
+
+
 def triangle_normals(triangles: np.ndarray) -> np.ndarray:
     """Unit normals ``(N, 3)`` of counter-clockwise triangles ``(N, 3, 3)`` (zero for a degenerate one)."""
-    n = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
+    n = _cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
@@ -168,11 +182,15 @@ class Fixtures:
         self._bvh = [coal_mesh(s.vertices, s.faces) for s in surfaces]
         self._tri = [np.asarray(s.vertices, dtype=float)[np.asarray(s.faces)] for s in surfaces]
         self._normal = [triangle_normals(t) for t in self._tri]
+        self._faces = [np.asarray(s.faces) for s in surfaces]
+        self._vertex_faces = [trimesh.Trimesh(s.vertices, s.faces, process=False).vertex_faces for s in surfaces]
         self._box = np.array([[np.min(s.vertices, axis=0), np.max(s.vertices, axis=0)] for s in surfaces]).reshape(-1, 2, 3)
         self._vertices = np.asarray(object_vertices, dtype=float)
         self._object_tri = self._vertices[np.asarray(object_faces)]
         self._object_normal = triangle_normals(self._object_tri)
         self._object_bvh = coal_mesh(object_vertices, object_faces)
+        self._object_faces = np.asarray(object_faces)
+        self._object_vertex_faces = trimesh.Trimesh(object_vertices, object_faces, process=False).vertex_faces
         self._size = float(np.linalg.norm(np.ptp(self._vertices, axis=0)))
 
     def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams()) -> Contact:
@@ -189,16 +207,19 @@ class Fixtures:
         pieces = []
         for k in near:
             for margin in margins:
-                piece, overlaps = self._pieces(k, tf, R, t, margin)
-                # exact once the margin holds the deepest piece; clear (or touching edge to edge) when nothing
-                # faces the object within the margin and coal finds no overlap
-                if (piece is not None and piece.gap > -margin) or (piece is None and not overlaps):
+                piece, overlaps, crossing = self._pieces(k, tf, R, t, margin)
+                # Exact once the margin holds the deepest facing piece and it explains how deep crossing faces
+                # reach; clear (or touching edge to edge) when nothing faces the object within the margin and
+                # coal finds no overlap. Otherwise a larger margin finds the faces the object sinks behind.
+                if piece is not None and piece.gap > -margin and crossing <= max(-piece.gap, 0.0) + params.band:
+                    break
+                if piece is None and not overlaps:
                     break
             if piece is not None:
                 pieces.append(piece)
                 fixture_gap[k] = piece.gap
             elif overlaps:
-                fixture_gap[k] = -margin
+                fixture_gap[k] = -max(crossing, margin)
         if not pieces:
             gap = self._distances(tf)
             fixture_gap = np.where(np.isfinite(fixture_gap), fixture_gap, gap)
@@ -236,7 +257,7 @@ class Fixtures:
                         f"the {params.sink_allowance * 1000:g} mm sink allowance)", contact, None, -np.inf)
         if not must_rest:
             return Rest(True, "", contact, None, np.nan)
-        if contact.gap > params.band:
+        if not touches(contact, params):
             where = "no fixture" if not np.isfinite(contact.gap) else \
                 f"fixture {self.names[int(np.argmin(contact.fixture_gap))]}"
             return Rest(False, f"does not touch the fixtures (it hovers {contact.gap * 1000:.2f} mm above {where}, "
@@ -253,26 +274,36 @@ class Fixtures:
         return Rest(True, "", contact, eq, margin)
 
     def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray,
-                margin: float) -> tuple[_Pieces | None, bool]:
+                margin: float) -> tuple[_Pieces | None, bool, float]:
         """The pieces of the object over fixture ``k``'s faces and of its faces under the object's, within
-        ``margin``; and whether coal finds the object touching or overlapping the fixture."""
+        ``margin``; whether coal finds the object touching or overlapping the fixture; and how deep (m) the
+        faces that cross each other without facing (a side face through the table top) reach behind one
+        another, which no facing piece within the margin may leave unexplained."""
         request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, _MAX_PAIRS)
         request.security_margin = margin
         result = coal.CollisionResult()
         coal.collide(self._object_bvh, tf, self._bvh[k], coal.Transform3s(), request, result)
         contacts = result.getContacts()
         if not contacts:
-            return None, False
+            return None, False, 0.0
         found = np.array([(c.b1, c.b2, c.penetration_depth) for c in contacts])
-        overlaps = bool(np.any(found[:, 2] <= 0.0))   # coal: the triangle distance, or <= 0 where they meet
-        pairs = np.unique(found[:, :2].astype(np.int64), axis=0)
-        a, b = pairs[:, 0], pairs[:, 1]
+        meets = found[:, 2] <= 0.0                     # coal: the triangles' distance, or <= 0 where they meet
+        a, b = found[:, 0].astype(np.int64), found[:, 1].astype(np.int64)
         object_tri = self._object_tri[a] @ R.T + t
         object_normal = self._object_normal[a] @ R.T
         fixture_tri, fixture_normal = self._tri[k][b], self._normal[k][b]
         facing = np.einsum("nj,nj->n", object_normal, fixture_normal) < -_FACING
+        crossing = meets & ~facing
+        depth = 0.0
+        if np.any(crossing):   # corners of a crossing face behind the other face, over it: how deep inside?
+            behind_object = _corners_behind(object_tri[crossing], fixture_tri[crossing], fixture_normal[crossing], margin)
+            behind_fixture = _corners_behind(fixture_tri[crossing], object_tri[crossing], object_normal[crossing], margin)
+            depth = max(self._inside_depth(behind_object, self._bvh[k], coal.Transform3s(), self._tri[k],
+                                           self._normal[k], self._vertex_faces[k], self._faces[k]),
+                        self._inside_depth(behind_fixture, self._object_bvh, tf, self._object_tri @ R.T + t,
+                                           self._object_normal @ R.T, self._object_vertex_faces, self._object_faces))
         if not np.any(facing):
-            return None, overlaps
+            return None, bool(meets.any()), depth
         object_tri, object_normal = object_tri[facing], object_normal[facing]
         fixture_tri, fixture_normal, b = fixture_tri[facing], fixture_normal[facing], b[facing]
         # the object's faces over the fixture's (pushed along the fixture's normal), and the fixture's
@@ -287,12 +318,36 @@ class Fixtures:
                                  np.einsum("nj,nj->n", object_normal, object_tri[:, 0])])
         valid = np.arange(poly.shape[1])[None, :] < count[:, None]
         if not valid.any():
-            return None, overlaps
+            return None, bool(meets.any()), depth
         keep = count > 0
         gap = float(np.min(s[valid]))
         return _Pieces(poly[keep], count[keep], plane[keep], offset[keep],
                        np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep],
-                       gap), overlaps
+                       gap), bool(meets.any()), depth
+
+    @staticmethod
+    def _inside_depth(points: np.ndarray, bvh, tf: coal.Transform3s, triangles: np.ndarray, normals: np.ndarray,
+                      vertex_faces: np.ndarray, faces: np.ndarray) -> float:
+        """How deep (m) the deepest of ``points`` (P, 3) lies inside the mesh ``bvh`` placed at ``tf``
+        (``triangles`` (F, 3, 3) and unit ``normals`` (F, 3) in the query frame, ``faces`` (F, 3) and
+        trimesh's ``vertex_faces``): coal's distance to the nearest surface point, inside where the point
+        lies behind the face through that point it is most clearly behind or in front of (the faces around
+        an edge or a corner disagree only where one of them is edge-on)."""
+        depth = 0.0
+        dot = coal.Sphere(0.0)
+        for p in points:
+            result = coal.DistanceResult()
+            d = coal.distance(bvh, tf, dot, coal.Transform3s(np.eye(3), p), coal.DistanceRequest(), result)
+            if result.b1 < 0 or d <= depth:
+                continue
+            around = np.unique(vertex_faces[faces[result.b1]])
+            around = around[around >= 0]
+            q = trimesh.triangles.closest_point(triangles[around], np.tile(p, (len(around), 1)))
+            on = np.linalg.norm(q - p, axis=1) <= d + 1e-9
+            side = np.einsum("nj,nj->n", p - q[on], normals[around[on]])
+            if len(side) and side[np.argmax(np.abs(side))] < 0.0:
+                depth = float(d)
+        return depth
 
     def _distances(self, tf: coal.Transform3s) -> np.ndarray:
         """``(K,)`` coal's distance from the object to each fixture (0 where they overlap)."""
@@ -301,6 +356,19 @@ class Fixtures:
             result = coal.DistanceResult()
             out[k] = max(coal.distance(self._object_bvh, tf, bvh, coal.Transform3s(), coal.DistanceRequest(), result), 0.0)
         return out
+
+
+def _corners_behind(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray, margin: float) -> np.ndarray:
+    """The distinct corners ``(P, 3)`` of triangles ``tri`` (N, 3, 3) that lie more than ``margin`` behind the
+    plane of ``base`` (N, 3, 3) (unit normals ``base_normal`` (N, 3)) and inside the prism over it."""
+    corners = tri.reshape(-1, 3)
+    pair = np.repeat(np.arange(len(tri)), 3)
+    b, n = base[pair], base_normal[pair]
+    behind = np.einsum("nj,nj->n", corners - b[:, 0], n) < -margin
+    for i in range(3):
+        inward = _cross(n, b[:, (i + 1) % 3] - b[:, i])
+        behind &= np.einsum("nj,nj->n", corners - b[:, i], inward) >= -_PRISM_SLACK * np.linalg.norm(inward, axis=1)
+    return np.unique(corners[behind], axis=0)
 
 
 class _Pieces(NamedTuple):

@@ -19,7 +19,7 @@ import trimesh
 
 from ..db.hdf5 import Database
 from ..errors import InputError, NoSolution
-from ..geometry.contact import Fixtures, Surface
+from ..geometry.contact import Fixtures, Surface, touches
 from ..params import PlaceParams, check_contact_params
 from ..poses import transform_points
 from . import checks
@@ -171,7 +171,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         if contact.gap < -params.contact.sink_allowance:
             tally["penetration"] += 1
             continue
-        if contact.gap > params.contact.band or not np.any(face_cluster[contact.face] == env_patch.cluster):
+        if not touches(contact, params.contact) or not np.any(face_cluster[contact.face] == env_patch.cluster):
             tally["no_contact"] += 1
             continue
         if not rest.ok or rest.equilibrium.robustness < params.min_robustness - 1e-9:

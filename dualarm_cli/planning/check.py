@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..geometry.support import rests_on
+from ..geometry.contact import Fixtures, Surface
 from ..io.meshes import check_readable_file, load_mesh
 from ..io.robotfile import SIDES, load_robot_spec
 from ..io.scene import Scene
@@ -230,15 +230,12 @@ def _colliding_pairs(checker: CollisionChecker, data, geometry_data, q_full: np.
 
 def _stability_claim(tally: _Tally, plan: Plan, T: np.ndarray, vertices: np.ndarray, faces: np.ndarray, fixtures,
                      params: CheckParams, step: int | None = None, name: str | None = None) -> None:
-    """The object at ``T`` rests on the fixtures in static equilibrium (the goal; a step where no arm holds it)."""
-    supports = [(transform_points(fx.T_world_obstacle, fx.vertices), fx.faces) for fx in fixtures]
-    eq, contacts = rests_on(transform_points(T, vertices), faces, transform_points(T, plan.object.com[None])[0],
-                            plan.object.mass, supports, params.contact_tolerance, params.friction,
-                            params.friction_edges, params.force_cap)
+    """The object at ``T`` rests on the fixtures in static equilibrium (the goal; a step where no arm holds it),
+    judged with the contact parameters the plan carries."""
+    surfaces = [Surface(fx.name, transform_points(fx.T_world_obstacle, fx.vertices), fx.faces) for fx in fixtures]
+    rest = Fixtures(surfaces, vertices, faces).judge(T, plan.object.com, plan.object.mass, plan.contact)
     where = "at the goal" if step is None else "resting unheld at this step"
-    tally.claim(eq.feasible, "stable", f"{where} the object touches the fixtures at {contacts} points "
-                "(within {:.1f} mm), and no contact forces inside the friction cones (mu {}) balance gravity"
-                .format(params.contact_tolerance * 1000, params.friction), step=step, name=name)
+    tally.claim(rest.ok, "stable", f"{where} the object {rest.reason}", step=step, name=name)
 
 
 def read_plan_file(path: Path | str) -> Plan:

@@ -85,10 +85,9 @@ def table_placements(search: PostureSearch, T_world_start: np.ndarray, T_world_g
     Positions are sampled on upward fixture faces and kept when an arm's shoulder is within
     its reach (plus the tool offset) of them; those both arms reach come first, then the
     ones nearest the midpoint of start and goal. Each gets the next rest (largest margin
-    first) and a random yaw, the centre of mass above the point, the object
-    ``placement_gap`` above the face; it must not overlap a fixture and must rest stably
-    (the friction-cone equilibrium of the goal's test, against the fixture it stands on: clear
-    of the fixtures by the gap, it touches no other).
+    first) and a random yaw, the centre of mass above the point, the object touching the
+    face; it must pass the goal's test (:meth:`PostureSearch.rest`: sinking into no fixture
+    deeper than the allowance, resting stably on the points where it touches).
     """
     rests = search.dp.T_plane_object
     points, owner = surface_points(search, params, rng)
@@ -104,12 +103,11 @@ def table_placements(search: PostureSearch, T_world_start: np.ndarray, T_world_g
     rest = np.arange(len(order)) % len(rests)
     T = np.tile(np.eye(4), (len(order), 1, 1))
     T[:, :3, :3] = Rotation.from_rotvec(np.outer(yaw[order], [0.0, 0.0, 1.0])).as_matrix()
-    T[:, :3, 3] = points[order] + [0.0, 0.0, params.placement_gap]
+    T[:, :3, 3] = points[order]
     T = T @ rests[rest]
-    clear = ~search.object_collides(T) if len(T) else np.zeros(0, bool)
     keep = []
-    for k in np.flatnonzero(clear):
-        if search.rests_stably(T[k], fixtures=(int(owner[order[k]]),))[0]:
+    for k in range(len(T)):
+        if search.rest(T[k]).ok:
             keep.append(k)
             if len(keep) == params.table_placements:
                 break

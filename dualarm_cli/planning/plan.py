@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.robotfile import SIDES, RobotSpec
 from ..io.scene import Fixture
+from ..params import ContactParams, contact_params_from_json
 from ..poses import pose_from_json, pose_to_json
 
 
@@ -75,7 +76,8 @@ class ObjectRef:
 class Plan:
     """A pick-and-place plan; ``steps`` in order, the first at ``T_world_start``, the last at ``T_world_goal``.
 
-    ``timing_s`` maps stage names to seconds (``total`` among them).
+    ``timing_s`` maps stage names to seconds (``total`` among them); ``contact`` the contact
+    parameters the start, the goal and the table placements were judged with.
     """
 
     strategy: str
@@ -86,6 +88,7 @@ class Plan:
     T_world_goal: np.ndarray
     steps: tuple[Step, ...]
     timing_s: Mapping[str, float]
+    contact: ContactParams = ContactParams()
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -104,6 +107,7 @@ class Plan:
             "goal": pose_to_json(self.T_world_goal),
             "steps": [_step_json(step) for step in self.steps],
             "timing_s": {k: round(float(v), 6) for k, v in self.timing_s.items()},
+            "contact_params": self.contact.as_json(),
         }
 
 
@@ -167,7 +171,8 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                 object=object_ref, fixtures=tuple(fixtures),
                 T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
                 T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
-                steps=tuple(steps), timing_s=timing)
+                steps=tuple(steps), timing_s=timing,
+                contact=contact_params_from_json(top.get("contact_params", {}), f"{what}: contact_params"))
 
 
 def _get(table: dict, key: str, where: str) -> Any:

@@ -3,8 +3,9 @@
 :class:`PostureSearch` owns what one query needs: the robot, a collision checker with the
 scene's fixtures and the object, a :class:`~dualarm_cli.robot.parallel.ParallelIK` pool, the
 grasp sets ``DG_r``, ``DG_l`` and the regrasp set ``DP`` of the object database. For a
-start and a goal pose of the object (:meth:`PostureSearch.set_query`) it checks the object
-alone (clear of the fixtures; the goal a stable rest) and filters each hand's grasps at
+start and a goal pose of the object (:meth:`PostureSearch.set_query`) it judges the object
+alone with the one contact model (resting on the fixtures, sinking at most the allowance, or
+hovering at the start; the goal a stable rest) and filters each hand's grasps at
 any named pose of the query (start, goal, table placements) by IK (in parallel) and
 collision (the robot against itself and the fixtures, the lying object against every link
 but the holding fingers), once per (hand, pose). :mod:`.graph` searches the manipulation
@@ -25,9 +26,9 @@ import numpy as np
 
 from ..db.hdf5 import Database
 from ..errors import NoSolution
-from ..geometry.support import rests_on
+from ..geometry.contact import Fixtures, Rest, Surface
 from ..io.robotfile import SIDES
-from ..params import IKParams, PickPlaceParams, PlaceParams
+from ..params import ContactParams, IKParams, PickPlaceParams
 from ..poses import transform_points
 from ..robot.collision import CollisionChecker, Obstacle
 from ..robot.model import Robot
@@ -89,10 +90,13 @@ class PostureSearch:
     """The postures of one object database in one scene; :meth:`set_query` starts a start/goal query."""
 
     def __init__(self, robot: Robot, obstacles: tuple[Obstacle, ...], db: Database, ik: ParallelIK,
-                 params: PickPlaceParams = PickPlaceParams(), seed: int = 0, threads: int = 1):
+                 params: PickPlaceParams = PickPlaceParams(), seed: int = 0, threads: int = 1,
+                 contact: ContactParams = ContactParams()):
         self.robot = robot
         self.obstacles = obstacles
-        self._supports = [(transform_points(o.T_world_obstacle, o.vertices), o.faces) for o in obstacles]
+        self.contact = contact
+        self.fixtures = Fixtures([Surface(o.name, transform_points(o.T_world_obstacle, o.vertices), o.faces)
+                                  for o in obstacles], db.mesh.vertices, db.mesh.faces)
         self.grasps = db.grasps
         self.dp = db.regrasp
         self.mesh = db.mesh
@@ -109,12 +113,21 @@ class PostureSearch:
         self.timing[stage] = self.timing.get(stage, 0.0) + time.perf_counter() - started
 
     def set_query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray) -> None:
-        """Start a new query: forget the survivors, check the object alone at the start and the goal."""
+        """Start a new query: forget the survivors, judge the object alone at the start and the goal.
+
+        The start may rest on the fixtures (sinking at most the allowance) or hover; the goal
+        must rest stably (:meth:`rest`). NoSolution naming the pose, the fixture and the depth otherwise.
+        """
         self._survivors.clear()
         self._poses = {"start": T_world_start, "goal": T_world_goal}
-        for where in ("start", "goal"):
-            self._object_clear(where)
-        self._goal_stable()
+        for where, must_rest in (("start", False), ("goal", True)):
+            started = time.perf_counter()
+            verdict = self.rest(self._poses[where], must_rest)
+            self.clock("object_check", started)
+            if not verdict.ok:
+                hint = ("lift it out of the fixture" if verdict.contact.gap < -self.contact.sink_allowance else
+                        "give a stable rest, for example one that plan-place prints")
+                raise NoSolution(f"the object at the {where} pose {verdict.reason}; {hint}")
 
     def add_pose(self, where: str, T_world_object: np.ndarray) -> None:
         """Name another object pose of this query (a table placement) for :meth:`survivors`."""
@@ -127,46 +140,11 @@ class PostureSearch:
 
     # -- the object alone ------------------------------------------------------------------
 
-    def _object_clear(self, where: str) -> None:
-        """NoSolution if the object at the start or the goal overlaps a fixture."""
-        started = time.perf_counter()
-        T = self._poses[where]
-        mask = np.zeros(len(self.checker.geometry_model.collisionPairs), bool)
-        mask[self.checker.object_fixture_pairs] = True
-        hit = self.checker.collides_masked(self.robot.q_home[None], mask, T)[0]
-        self.clock("object_check", started)
-        if hit:
-            names = [o.name for o, k in zip(self.obstacles, self.checker.object_fixture_pairs)
-                     if self.checker.collides_masked(self.robot.q_home[None], _only(mask, k), T)[0]]
-            raise NoSolution(f"the object at the {where} pose overlaps fixture {', '.join(names)}; "
-                             f"give a {where} pose clear of the fixtures (plan-place leaves a 0.1 mm gap)")
-
-    def object_collides(self, T_world_object: np.ndarray) -> np.ndarray:
-        """``(N,)`` bool: the object at ``T_world_object`` (N, 4, 4) overlaps a fixture (touching counts)."""
-        mask = np.zeros(len(self.checker.geometry_model.collisionPairs), bool)
-        mask[self.checker.object_fixture_pairs] = True
-        T = np.asarray(T_world_object).reshape(-1, 4, 4)
-        return self.checker.collides_masked(np.tile(self.robot.q_home, (len(T), 1)), mask, T)
-
-    def rests_stably(self, T_world_object: np.ndarray, place: PlaceParams = PlaceParams(),
-                     fixtures: tuple[int, ...] | None = None) -> tuple[bool, int]:
-        """Whether the fixtures (all, or those of index ``fixtures``) hold the object at ``T_world_object`` in static
-        equilibrium; and the contact count."""
-        supports = self._supports if fixtures is None else [self._supports[k] for k in fixtures]
-        eq, contacts = rests_on(transform_points(T_world_object, self.mesh.vertices), self.mesh.faces,
-                                transform_points(T_world_object, self.mesh.com[None])[0], self.mesh.mass, supports,
-                                place.contact_tolerance, place.friction, place.friction_edges, place.force_cap)
-        return bool(eq.feasible), contacts
-
-    def _goal_stable(self, place: PlaceParams = PlaceParams()) -> None:
-        """NoSolution unless the fixtures hold the object at the goal in static equilibrium (friction cones)."""
-        started = time.perf_counter()
-        stable, contacts = self.rests_stably(self._poses["goal"], place)
-        self.clock("object_check", started)
-        if not stable:
-            raise NoSolution(f"the object at the goal pose does not rest stably on the fixtures ({contacts} "
-                             f"contact points within {place.contact_tolerance * 1000:g} mm); give a stable rest, "
-                             "for example one that plan-place prints")
+    def rest(self, T_world_object: np.ndarray, must_rest: bool = True) -> Rest:
+        """The one test of a resting object (:meth:`dualarm_cli.geometry.contact.Fixtures.judge`) with this
+        query's contact parameters: it sinks into no fixture deeper than the allowance and (``must_rest``)
+        touches them and rests on the touching set in static equilibrium under gravity (-z)."""
+        return self.fixtures.judge(T_world_object, self.mesh.com, self.mesh.mass, self.contact, must_rest)
 
     # -- step 1: filter a hand's grasps at the start or goal pose --------------------------
 
@@ -227,12 +205,6 @@ class PostureSearch:
     def _describe(self, side: str, where: str) -> str:
         s = self.survivors(side, where)
         return f"{side} hand at the {where}: {s.ik_ok} of {s.tried} grasps reach by IK, {len(s.grasp)} collision-free"
-
-def _only(mask: np.ndarray, k: int) -> np.ndarray:
-    one = np.zeros_like(mask)
-    one[k] = True
-    return one
-
 
 def _filter_order(key: tuple[str, str]) -> tuple[int, int]:
     return (("start", "goal").index(key[1]), SIDES.index(key[0]))
