@@ -17,8 +17,12 @@ The question is answered with signed gaps, not booleans:
 4. The object's *gap* is the smallest of these; ``-gap`` is how deep it sinks. The margin
    grows (touching band, sink allowance, the object's size) until it holds the deepest
    piece, so the depth is exact however deep the object sinks.
-5. The *touching set* is the part of the pieces within ``band`` of the smallest gap: the
-   object as if lifted out by its sink. Its corners, each with the direction the fixture
+5. The *touching set* is the corners of the pieces (vertices of either body over the
+   other's faces, and the points where their edges cross) within ``band`` of the smallest
+   gap: the object as if lifted out by its sink. Only corners count, so a curved part
+   standing on one vertex touches at that vertex, not on a disc the band would cut; an
+   edge crossing counts where it touches (within 1 um of the smallest gap), so the
+   internal edges of a tessellated table add no support. These points, each with the direction the fixture
    can push the object along (the fixture face's normal, or minus the object face's), are
    the contacts of the friction-cone equilibrium (:func:`dualarm_cli.geometry.support.static_equilibrium`).
 """
@@ -35,9 +39,11 @@ from ..params import ContactParams
 from .bvh import coal_mesh
 from .support import STANDARD_GRAVITY, Equilibrium, hull_indices_2d, plane_basis, static_equilibrium, support_margin
 
-_ROUND_OFF = 1e-9  # m: gaps this close to a bound are on it
+_ROUND_OFF = 1e-7  # m: gaps this close to a bound are on it (float32 STL coordinates are good to ~3e-8 m)
+_CROSSING_TOUCH = 1e-6  # m: an edge crossing counts in the touching set this close to the smallest gap
+_MIN_MARGIN = 1e-6    # m: a centre of mass closer than this to the edge of a flat support polygon is balanced, not resting
 _FACING = 0.05         # triangles face each other when their normals' dot product is below -_FACING (3 deg off edge-on)
-_PRISM_SLACK = 1e-9   # m: the prism over a triangle is widened by this (points on its edges belong to it)
+_PRISM_SLACK = _ROUND_OFF  # m: the prism over a triangle is widened by this (points on its edges belong to it)
 _MAX_PAIRS = 1 << 20  # triangle pairs one coal query may report
 _HULL_CORNERS = 16      # at most this many contacts per direction bucket: the hull's extreme corners
 _DIRECTION_BUCKET = 0.2  # contact directions in one bucket of this size (~11 deg) share one hull (reduce_contacts)
@@ -229,9 +235,12 @@ class Fixtures:
         gap = float(fixture_gap.min())
         points, normals, fixture, face = [], [], [], []
         for piece in pieces:
-            cut, size = clip_polygons(piece.poly, piece.count, piece.plane, piece.offset + gap + params.band)
-            rows = np.nonzero(np.arange(cut.shape[1])[None, :] < size[:, None])[0]
-            points.append(cut[np.arange(cut.shape[1])[None, :] < size[:, None]])
+            # the corners (object and fixture vertices over the other's faces, edge crossings) within the band
+            # (a corner cut by the other's edges counts only where it touches: an edge crossing a table's
+            # diagonal a little above it is no support)
+            near = np.where(piece.vertex, piece.s <= gap + params.band + _ROUND_OFF, piece.s <= gap + _CROSSING_TOUCH)
+            rows, slots = np.nonzero((np.arange(piece.poly.shape[1])[None, :] < piece.count[:, None]) & near)
+            points.append(piece.poly[rows, slots])
             normals.append(piece.push[rows])
             fixture.append(np.full(len(rows), piece.fixture))
             face.append(piece.face[rows])
@@ -264,14 +273,25 @@ class Fixtures:
                         f"more than the {params.band * 1000:g} mm touching band)", contact, None, -np.inf)
         com = T_frame_object[:3, :3] @ np.asarray(com_object, dtype=float) + T_frame_object[:3, 3]
         gravity = np.asarray(gravity, dtype=float)
+        margin = support_margin(contact.points, com, gravity).margin
+        height = contact.points @ -gravity
+        if (margin < _MIN_MARGIN and np.all(contact.normals @ -gravity > 0.0)
+                and len(height) and np.ptp(height) <= params.band + _ROUND_OFF):
+            # every contact pushes up and all lie at one height: equilibrium needs the centre of mass over
+            # their polygon (the LP would say the same, slower), and by more than round-off: a part balanced
+            # on one vertex or edge topples
+            return Rest(False, self._unstable(contact, params), contact, None, margin)
         eq = static_equilibrium(contact.points, contact.normals, com, mass, params.friction, params.friction_edges,
                                 gravity=STANDARD_GRAVITY * gravity, force_cap=params.force_cap)
-        margin = support_margin(contact.points, com, gravity).margin
         if not eq.feasible:
-            return Rest(False, f"does not rest stably: it touches the fixtures at {len(contact.points)} points (within "
-                        f"{params.band * 1000:g} mm of its lowest) and no contact forces inside the friction cones "
-                        f"(mu {params.friction:g}) balance gravity", contact, eq, margin)
+            return Rest(False, self._unstable(contact, params), contact, eq, margin)
         return Rest(True, "", contact, eq, margin)
+
+    @staticmethod
+    def _unstable(contact: Contact, params: ContactParams) -> str:
+        return (f"does not rest stably: it touches the fixtures at {len(contact.points)} points (within "
+                f"{params.band * 1000:g} mm of its lowest) and no contact forces inside the friction cones "
+                f"(mu {params.friction:g}) balance gravity")
 
     def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray,
                 margin: float) -> tuple[_Pieces | None, bool, float]:
@@ -310,18 +330,20 @@ class Fixtures:
         # faces under the object's (a rim, an edge: pushed against the object face's normal)
         up_poly, up_count, up_s = pieces_over(object_tri, fixture_tri, fixture_normal)
         down_poly, down_count, down_s = pieces_over(fixture_tri, object_tri, object_normal)
+        vertex = np.concatenate([_is_corner_of(up_poly, object_tri), _is_corner_of(down_poly, fixture_tri)])
         poly = np.concatenate([up_poly, down_poly])
         count = np.concatenate([up_count, down_count])
         s = np.concatenate([up_s, down_s])
-        plane = np.concatenate([fixture_normal, object_normal])
-        offset = np.concatenate([np.einsum("nj,nj->n", fixture_normal, fixture_tri[:, 0]),
-                                 np.einsum("nj,nj->n", object_normal, object_tri[:, 0])])
         valid = np.arange(poly.shape[1])[None, :] < count[:, None]
         if not valid.any():
             return None, bool(meets.any()), depth
         keep = count > 0
-        gap = float(np.min(s[valid]))
-        return _Pieces(poly[keep], count[keep], plane[keep], offset[keep],
+        # the gap: from the object's corners over the fixture's faces (exact distances to the surface under
+        # them); the fixture's corners under the object's faces only where none lies over a fixture face
+        # (a knife edge, a rim's corner), as inside the object they measure to one face, maybe not the nearest
+        up = np.arange(len(poly)) < len(up_poly)
+        gap = float(np.min(s[valid & up[:, None]] if np.any(valid & up[:, None]) else s[valid]))
+        return _Pieces(poly[keep], count[keep], s[keep], vertex[keep],
                        np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep],
                        gap), bool(meets.any()), depth
 
@@ -358,6 +380,11 @@ class Fixtures:
         return out
 
 
+def _is_corner_of(poly: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """``(N, K)`` bool: which corners of the pieces ``poly`` (N, K, 3) are vertices of their triangles ``tri`` (N, 3, 3)."""
+    return np.min(np.linalg.norm(poly[:, :, None, :] - tri[:, None, :, :], axis=3), axis=2) <= 1e-12
+
+
 def _corners_behind(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray, margin: float) -> np.ndarray:
     """The distinct corners ``(P, 3)`` of triangles ``tri`` (N, 3, 3) that lie more than ``margin`` behind the
     plane of ``base`` (N, 3, 3) (unit normals ``base_normal`` (N, 3)) and inside the prism over it."""
@@ -372,14 +399,14 @@ def _corners_behind(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray, 
 
 
 class _Pieces(NamedTuple):
-    """Clipped pieces of one fixture's triangle pairs: ``poly`` (N, 6, 3) with ``count`` (N,) corners, on
-    the side ``plane . x >= offset + s`` measured by ``plane`` (N, 3) / ``offset`` (N,); ``push`` (N, 3) the
-    force direction on the object; ``fixture`` index, fixture triangle ``face`` (N,), smallest ``gap``."""
+    """Clipped pieces of one fixture's triangle pairs: ``poly`` (N, 6, 3) with ``count`` (N,) corners and their
+    signed gaps ``s`` (N, 6), ``vertex`` (N, 6) where a corner is a vertex of its triangle; ``push`` (N, 3) the force direction on the object; ``fixture`` index, fixture
+    triangle ``face`` (N,), smallest ``gap``."""
 
     poly: np.ndarray
     count: np.ndarray
-    plane: np.ndarray
-    offset: np.ndarray
+    s: np.ndarray
+    vertex: np.ndarray
     push: np.ndarray
     fixture: int
     face: np.ndarray

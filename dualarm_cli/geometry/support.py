@@ -20,7 +20,6 @@ import numpy as np
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
-from .triangles import resting_contacts
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 
@@ -195,16 +194,3 @@ def inside_loops(points: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:
         x_cross = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / dy[None, :]
         inside ^= (np.count_nonzero(straddles & (x < x_cross), axis=1) % 2).astype(bool)
     return inside
-
-
-def rests_on(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, mass: float,
-             supports: list[tuple[np.ndarray, np.ndarray]], tolerance: float, mu: float, edges: int = 8,
-             force_cap: float = 4.0) -> tuple[Equilibrium, int]:
-    """Does a body (``vertices`` (V, 3), ``faces``, ``com`` (3,), ``mass`` kg) rest on ``supports``
-    [(vertices, faces), ...] in static equilibrium under gravity (-z)? All in one frame, metres.
-
-    The contacts are :func:`~dualarm_cli.geometry.triangles.resting_contacts` within
-    ``tolerance``; returns the :func:`static_equilibrium` result and the contact count.
-    """
-    points, normals = resting_contacts(vertices, faces, supports, tolerance)
-    return static_equilibrium(points, normals, com, mass, mu, edges, force_cap=force_cap), len(points)
