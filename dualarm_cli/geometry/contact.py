@@ -15,8 +15,8 @@ The question is answered with signed gaps, not booleans:
    object face). The signed distance of a piece's corners to the other triangle's plane is
    the gap there: positive above the fixture's surface, negative inside it.
 4. The object's *gap* is the smallest of these; ``-gap`` is how deep it sinks. The margin
-   grows (touching band, sink allowance, the object's size) until it holds the deepest
-   piece, so the depth is exact however deep the object sinks.
+   grows (touching band, sink allowance) until it holds the deepest piece (or, deeper than the allowance, coal's distance from the object's vertices inside a
+   fixture to its surface), so the depth is exact however deep the object sinks.
 5. The *touching set* is the corners of the pieces (vertices of either body over the
    other's faces, and the points where their edges cross) within ``band`` of the smallest
    gap: the object as if lifted out by its sink. Only corners count, so a curved part
@@ -197,16 +197,20 @@ class Fixtures:
         self._object_bvh = coal_mesh(object_vertices, object_faces)
         self._object_faces = np.asarray(object_faces)
         self._object_vertex_faces = trimesh.Trimesh(object_vertices, object_faces, process=False).vertex_faces
-        self._size = float(np.linalg.norm(np.ptp(self._vertices, axis=0)))
 
-    def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams()) -> Contact:
-        """Where the object at ``T_frame_object`` (4, 4) touches the fixtures, and its gap (see :class:`Contact`)."""
+    def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams(),
+                exact_depth: bool = True) -> Contact:
+        """Where the object at ``T_frame_object`` (4, 4) touches the fixtures, and its gap (see :class:`Contact`).
+
+        An object deeper in a fixture than the sink allowance has no touching set; its depth is exact
+        (coal's distance from each of its vertices inside the fixture to the fixture's surface) with
+        ``exact_depth``, else a lower bound (more than the allowance), which is all a search needs.
+        """
         R, t = T_frame_object[:3, :3], T_frame_object[:3, 3]
         placed = self._vertices @ R.T + t
         box = np.array([placed.min(axis=0), placed.max(axis=0)])
         tf = coal.Transform3s(np.ascontiguousarray(R), np.ascontiguousarray(t))
-        margins = sorted({2.0 * params.band + 1e-7, params.sink_allowance + 2.0 * params.band + 1e-7,
-                          max(self._size, 1e-3)})
+        margins = (2.0 * params.band + 1e-7, params.sink_allowance + 2.0 * params.band + 1e-7)
         near = np.flatnonzero(np.all(self._box[:, 0] <= box[1] + margins[0], axis=1)
                               & np.all(self._box[:, 1] >= box[0] - margins[0], axis=1))
         fixture_gap = np.full(len(self.names), np.inf)
@@ -217,18 +221,27 @@ class Fixtures:
                 # Exact once the margin holds the deepest facing piece and it explains how deep crossing faces
                 # reach; clear (or touching edge to edge) when nothing faces the object within the margin and
                 # coal finds no overlap. Otherwise a larger margin finds the faces the object sinks behind.
-                if piece is not None and piece.gap > -margin and crossing <= max(-piece.gap, 0.0) + params.band:
+                exact = ((piece is not None and piece.gap > -margin and crossing <= max(-piece.gap, 0.0) + params.band)
+                         or (piece is None and not overlaps))
+                if exact:
                     break
-                if piece is None and not overlaps:
-                    break
-            if piece is not None:
+            if exact and piece is not None:
                 pieces.append(piece)
                 fixture_gap[k] = piece.gap
-            elif overlaps:
-                fixture_gap[k] = -max(crossing, margin)
+            elif not exact:          # deeper than the allowance: how deep?
+                depth = max(crossing, margin, -piece.gap if piece is not None else 0.0)
+                if exact_depth:
+                    inside = placed[np.all((placed >= self._box[k, 0]) & (placed <= self._box[k, 1]), axis=1)]
+                    depth = max(crossing, self._inside_depth(inside, self._bvh[k], coal.Transform3s(), self._tri[k],
+                                                             self._normal[k], self._vertex_faces[k], self._faces[k]))
+                fixture_gap[k] = -depth
+        if np.any(fixture_gap < -params.sink_allowance - _ROUND_OFF):
+            empty = np.zeros((0, 3))
+            return Contact(float(fixture_gap.min()), fixture_gap, empty, empty, np.zeros(0, np.int64),
+                           np.zeros(0, np.int64))
         if not pieces:
             gap = self._distances(tf)
-            fixture_gap = np.where(np.isfinite(fixture_gap), fixture_gap, gap)
+            fixture_gap = np.minimum(fixture_gap, gap)
             empty = np.zeros((0, 3))
             return Contact(float(fixture_gap.min(initial=np.inf)), fixture_gap, empty, empty,
                            np.zeros(0, np.int64), np.zeros(0, np.int64))
@@ -250,19 +263,20 @@ class Fixtures:
 
     def judge(self, T_frame_object: np.ndarray, com_object: np.ndarray, mass: float,
               params: ContactParams = ContactParams(), must_rest: bool = True,
-              gravity: np.ndarray = (0.0, 0.0, -1.0)) -> Rest:
+              gravity: np.ndarray = (0.0, 0.0, -1.0), exact_depth: bool = True) -> Rest:
         """Is the object at ``T_frame_object`` an allowed rest? The one test of every placement.
 
         Always: it sinks into no fixture deeper than ``params.sink_allowance``. With
         ``must_rest`` (a goal, a placement; a start may hover): it touches (gap at most
         ``params.band``) and the touching set holds it in static equilibrium under gravity
         (unit direction ``gravity``; ``com_object`` (3,) object frame, ``mass`` kg) with
-        friction ``params.friction``.
+        friction ``params.friction``. ``exact_depth``: see :meth:`contact`.
         """
-        contact = self.contact(T_frame_object, params)
+        contact = self.contact(T_frame_object, params, exact_depth)
         if contact.gap < -params.sink_allowance:
             k = int(np.argmin(contact.fixture_gap))
-            return Rest(False, f"sinks {-contact.fixture_gap[k] * 1000:.2f} mm into fixture {self.names[k]} (more than "
+            depth = f"{-contact.fixture_gap[k] * 1000:.2f} mm" if exact_depth else "more"
+            return Rest(False, f"sinks {depth} into fixture {self.names[k]} (more than "
                         f"the {params.sink_allowance * 1000:g} mm sink allowance)", contact, None, -np.inf)
         if not must_rest:
             return Rest(True, "", contact, None, np.nan)

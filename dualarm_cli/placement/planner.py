@@ -166,13 +166,13 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
             tally["duplicates"] += 1
             continue
-        rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env)
+        rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env, exact_depth=False)
         if -params.contact.sink_allowance <= rest.contact.gap < 0.0:
             # a support patch that is not quite flat (a hull facet of a curved part) sinks in a little: the
             # touching set is judged as if lifted out, and the placement printed is the lifted one
             T = T.copy()
             T[:3, 3] -= rest.contact.gap * env_patch.normal
-            rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env)
+            rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env, exact_depth=False)
         contact = rest.contact
         if contact.gap < -params.contact.sink_allowance:
             tally["penetration"] += 1
