@@ -22,7 +22,7 @@ PART = "l_bracket"
 
 @pytest.fixture(scope="module")
 def dbs(tmp_path_factory, small_params):
-    from tests.conftest import run_cli
+    from conftest import run_cli
 
     out = tmp_path_factory.mktemp("resting")
     obj, env = out / f"{PART}.h5", out / "tray_env.h5"

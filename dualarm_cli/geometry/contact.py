@@ -94,25 +94,23 @@ def clip_polygons(poly: np.ndarray, count: np.ndarray, normal: np.ndarray,
     ``normal`` ``(N, 3)``, ``offset`` ``(N,)``. Returns ``(N, K + 1, 3)`` and the new counts.
     """
     n, k = poly.shape[:2]
-    rows = np.arange(n)
+    rows = np.arange(n)[:, None]
+    slot = np.arange(k)[None, :]
+    active = slot < count[:, None]
+    nxt = np.where(slot + 1 < count[:, None], slot + 1, 0)                  # the next corner, cyclic
     d = np.einsum("nkj,nj->nk", poly, normal) - offset[:, None]
-    out = np.zeros((n, k + 1, 3))
-    size = np.zeros(n, dtype=np.int64)
-    safe = np.maximum(count, 1)
-
-    def append(mask: np.ndarray, points: np.ndarray) -> None:
-        out[rows[mask], size[mask]] = points[mask]
-        size[mask] += 1
-
-    for i in range(k):
-        active = i < count
-        j = (i + 1) % safe
-        cur, nxt = poly[:, i], poly[rows, j]
-        dc, dn = d[:, i], d[rows, j]
-        append(active & (dc <= 0), cur)
-        cross = active & (((dc < 0) & (dn > 0)) | ((dc > 0) & (dn < 0)))
-        t = np.where(cross, dc / np.where(cross, dc - dn, 1.0), 0.0)
-        append(cross, cur + t[:, None] * (nxt - cur))
+    dn = d[rows, nxt]
+    inside = active & (d <= 0)
+    cross = active & (((d < 0) & (dn > 0)) | ((d > 0) & (dn < 0)))
+    t = np.where(cross, d / np.where(cross, d - dn, 1.0), 0.0)
+    between = poly + t[..., None] * (poly[rows, nxt] - poly)
+    # each corner gives itself (if inside) then the crossing on its edge (if any), in order
+    candidates = np.stack([poly, between], axis=2).reshape(n, 2 * k, 3)
+    keep = np.stack([inside, cross], axis=2).reshape(n, 2 * k)
+    order = np.argsort(~keep, axis=1, kind="stable")[:, :k + 1]
+    out = np.take_along_axis(candidates, order[..., None], axis=1)
+    size = keep.sum(axis=1)
+    out[np.arange(k + 1)[None, :] >= size[:, None]] = 0.0
     return out, size
 
 
@@ -217,7 +215,8 @@ class Fixtures:
         pieces = []
         for k in near:
             for margin in margins:
-                piece, overlaps, crossing = self._pieces(k, tf, R, t, margin)
+                piece, overlaps, crossing = self._pieces(k, tf, R, t, margin,
+                                                         np.inf if exact_depth else params.sink_allowance + _ROUND_OFF)
                 # Exact once the margin holds the deepest facing piece and it explains how deep crossing faces
                 # reach; clear (or touching edge to edge) when nothing faces the object within the margin and
                 # coal finds no overlap. Otherwise a larger margin finds the faces the object sinks behind.
@@ -225,6 +224,9 @@ class Fixtures:
                          or (piece is None and not overlaps))
                 if exact:
                     break
+                if not exact_depth and (crossing > params.sink_allowance + _ROUND_OFF or
+                                        (piece is not None and piece.gap < -params.sink_allowance - _ROUND_OFF)):
+                    break            # deeper than the allowance already: a search needs no more
             if exact and piece is not None:
                 pieces.append(piece)
                 fixture_gap[k] = piece.gap
@@ -307,12 +309,13 @@ class Fixtures:
                 f"{params.band * 1000:g} mm of its lowest) and no contact forces inside the friction cones "
                 f"(mu {params.friction:g}) balance gravity")
 
-    def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray,
-                margin: float) -> tuple[_Pieces | None, bool, float]:
+    def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray, margin: float,
+                depth_limit: float = np.inf) -> tuple[_Pieces | None, bool, float]:
         """The pieces of the object over fixture ``k``'s faces and of its faces under the object's, within
         ``margin``; whether coal finds the object touching or overlapping the fixture; and how deep (m) the
         faces that cross each other without facing (a side face through the table top) reach behind one
-        another, which no facing piece within the margin may leave unexplained."""
+        another, which no facing piece within the margin may leave unexplained (measured up to
+        ``depth_limit``; not measured when the facing pieces already reach beyond the margin)."""
         request = coal.CollisionRequest(coal.CollisionRequestFlag.CONTACT, _MAX_PAIRS)
         request.security_margin = margin
         result = coal.CollisionResult()
@@ -327,48 +330,58 @@ class Fixtures:
         object_normal = self._object_normal[a] @ R.T
         fixture_tri, fixture_normal = self._tri[k][b], self._normal[k][b]
         facing = np.einsum("nj,nj->n", object_normal, fixture_normal) < -_FACING
+        if np.isfinite(depth_limit) and np.any(facing):
+            # a search only asks "deeper than the limit?": an object vertex that far behind a facing fixture
+            # face, over it, answers without clipping
+            deep = _corners_behind(object_tri[facing], fixture_tri[facing], fixture_normal[facing], depth_limit)
+            if len(deep):
+                return None, True, 2.0 * depth_limit
+        piece = self._facing_pieces(k, object_tri[facing], object_normal[facing], fixture_tri[facing],
+                                    fixture_normal[facing], b[facing]) if np.any(facing) else None
         crossing = meets & ~facing
         depth = 0.0
-        if np.any(crossing):   # corners of a crossing face behind the other face, over it: how deep inside?
+        if np.any(crossing) and (piece is None or piece.gap > -margin):
+            # corners of a crossing face behind the other face, over it: how deep inside?
             behind_object = _corners_behind(object_tri[crossing], fixture_tri[crossing], fixture_normal[crossing], margin)
-            behind_fixture = _corners_behind(fixture_tri[crossing], object_tri[crossing], object_normal[crossing], margin)
-            depth = max(self._inside_depth(behind_object, self._bvh[k], coal.Transform3s(), self._tri[k],
-                                           self._normal[k], self._vertex_faces[k], self._faces[k]),
-                        self._inside_depth(behind_fixture, self._object_bvh, tf, self._object_tri @ R.T + t,
-                                           self._object_normal @ R.T, self._object_vertex_faces, self._object_faces))
-        if not np.any(facing):
-            return None, bool(meets.any()), depth
-        object_tri, object_normal = object_tri[facing], object_normal[facing]
-        fixture_tri, fixture_normal, b = fixture_tri[facing], fixture_normal[facing], b[facing]
+            depth = self._inside_depth(behind_object, self._bvh[k], coal.Transform3s(), self._tri[k],
+                                       self._normal[k], self._vertex_faces[k], self._faces[k], depth_limit)
+            if depth <= depth_limit:
+                behind_fixture = _corners_behind(fixture_tri[crossing], object_tri[crossing], object_normal[crossing],
+                                                 margin)
+                depth = max(depth, self._inside_depth(behind_fixture, self._object_bvh, tf, self._object_tri @ R.T + t,
+                                                      self._object_normal @ R.T, self._object_vertex_faces,
+                                                      self._object_faces, depth_limit))
+        return piece, bool(meets.any()), depth
+
+    @staticmethod
+    def _facing_pieces(k: int, object_tri: np.ndarray, object_normal: np.ndarray, fixture_tri: np.ndarray,
+                       fixture_normal: np.ndarray, b: np.ndarray) -> _Pieces | None:
+        """The pieces of facing triangle pairs (world triangles and unit normals, fixture face indices ``b``)."""
         # the object's faces over the fixture's (pushed along the fixture's normal), and the fixture's
-        # faces under the object's (a rim, an edge: pushed against the object face's normal)
-        up_poly, up_count, up_s = pieces_over(object_tri, fixture_tri, fixture_normal)
-        down_poly, down_count, down_s = pieces_over(fixture_tri, object_tri, object_normal)
-        vertex = np.concatenate([_is_corner_of(up_poly, object_tri), _is_corner_of(down_poly, fixture_tri)])
-        poly = np.concatenate([up_poly, down_poly])
-        count = np.concatenate([up_count, down_count])
-        s = np.concatenate([up_s, down_s])
+        # faces under the object's (a rim, an edge: pushed against the object face's normal), in one batch
+        n = len(object_tri)
+        tri, base = np.concatenate([object_tri, fixture_tri]), np.concatenate([fixture_tri, object_tri])
+        poly, count, s = pieces_over(tri, base, np.concatenate([fixture_normal, object_normal]))
         valid = np.arange(poly.shape[1])[None, :] < count[:, None]
         if not valid.any():
-            return None, bool(meets.any()), depth
+            return None
         keep = count > 0
         # the gap: from the object's corners over the fixture's faces (exact distances to the surface under
         # them); the fixture's corners under the object's faces only where none lies over a fixture face
         # (a knife edge, a rim's corner), as inside the object they measure to one face, maybe not the nearest
-        up = np.arange(len(poly)) < len(up_poly)
-        gap = float(np.min(s[valid & up[:, None]] if np.any(valid & up[:, None]) else s[valid]))
-        return _Pieces(poly[keep], count[keep], s[keep], vertex[keep],
-                       np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep],
-                       gap), bool(meets.any()), depth
+        up = (np.arange(len(poly)) < n)[:, None] & valid
+        gap = float(np.min(s[up] if np.any(up) else s[valid]))
+        return _Pieces(poly[keep], count[keep], s[keep], _is_corner_of(poly, tri)[keep],
+                       np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep], gap)
 
     @staticmethod
     def _inside_depth(points: np.ndarray, bvh, tf: coal.Transform3s, triangles: np.ndarray, normals: np.ndarray,
-                      vertex_faces: np.ndarray, faces: np.ndarray) -> float:
+                      vertex_faces: np.ndarray, faces: np.ndarray, limit: float = np.inf) -> float:
         """How deep (m) the deepest of ``points`` (P, 3) lies inside the mesh ``bvh`` placed at ``tf``
         (``triangles`` (F, 3, 3) and unit ``normals`` (F, 3) in the query frame, ``faces`` (F, 3) and
         trimesh's ``vertex_faces``): coal's distance to the nearest surface point, inside where the point
         lies behind the face through that point it is most clearly behind or in front of (the faces around
-        an edge or a corner disagree only where one of them is edge-on)."""
+        an edge or a corner disagree only where one of them is edge-on). Stops once deeper than ``limit``."""
         depth = 0.0
         dot = coal.Sphere(0.0)
         for p in points:
@@ -383,6 +396,8 @@ class Fixtures:
             side = np.einsum("nj,nj->n", p - q[on], normals[around[on]])
             if len(side) and side[np.argmax(np.abs(side))] < 0.0:
                 depth = float(d)
+                if depth > limit:
+                    break
         return depth
 
     def _distances(self, tf: coal.Transform3s) -> np.ndarray:
