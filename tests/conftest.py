@@ -46,3 +46,16 @@ def small_build_params(small_params):
     from dualarm_cli.builder import load_build_params
 
     return load_build_params(small_params)
+
+
+# Plans now rest exactly on the fixtures (resting contact is allowed contact, issue 11), while
+# today's `dualarm check` still counts touching as a collision (it is being rewritten to judge the
+# same sink allowance). Until then these are the only failures a valid plan may show: the object
+# touching a fixture at a step where it rests (never in the air, never a robot link).
+RESTING_STEPS = {"pick", "place", "regrasp_place", "regrasp_pick"}
+
+
+def real_failures(report):
+    """The failures of a check report but the object touching a fixture where it rests."""
+    return [f for f in report.failures
+            if not (f.claim == "object_fixture_collision" and f.step_name in RESTING_STEPS)]

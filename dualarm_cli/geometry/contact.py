@@ -263,6 +263,19 @@ class Fixtures:
                                                          np.concatenate(fixture), np.concatenate(face))
         return Contact(gap, fixture_gap, points, normals, fixture, face)
 
+    def overlaps(self, T_frame_object: np.ndarray, shift: np.ndarray = np.zeros(3)) -> bool:
+        """Does the object at ``T_frame_object`` moved by ``shift`` (3,) m overlap or touch a fixture? (coal's
+        boolean collision, cheap: a search moves a candidate off the planes it put it against by more
+        than the sink allowance, and one that still overlaps sinks in deeper somewhere.)"""
+        tf = coal.Transform3s(np.ascontiguousarray(T_frame_object[:3, :3]),
+                              np.ascontiguousarray(T_frame_object[:3, 3] + shift))
+        request = coal.CollisionRequest()
+        for bvh in self._bvh:
+            result = coal.CollisionResult()
+            if coal.collide(self._object_bvh, tf, bvh, coal.Transform3s(), request, result):
+                return True
+        return False
+
     def judge(self, T_frame_object: np.ndarray, com_object: np.ndarray, mass: float,
               params: ContactParams = ContactParams(), must_rest: bool = True,
               gravity: np.ndarray = (0.0, 0.0, -1.0), exact_depth: bool = True) -> Rest:

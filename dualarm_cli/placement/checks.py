@@ -166,9 +166,10 @@ def aligned_poses(object_patch: Patch, env_patch: Patch, angles: np.ndarray, poi
 
 
 def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, com_object: np.ndarray,
-                          support: Patch, seconds: list[Patch], max_slide: float) -> np.ndarray:
+                          support: Patch, seconds: list[Patch], max_slide: float) -> tuple[np.ndarray, np.ndarray]:
     """Slide each pose ``T_env_object`` (N, 4, 4) along ``support``'s plane until the object rests
-    against each of ``seconds``' planes (touching it); returns the slid poses ``(M, 4, 4)``.
+    against each of ``seconds``' planes (touching it); returns the slid poses ``(M, 4, 4)`` and the
+    normal ``(M, 3)`` of the second plane each rests against.
 
     ``hull_vertices`` (H, 3): the object's convex-hull vertices (object frame). A pose
     moves towards a second plane if the object is clear of it, away if it overlaps it. A
@@ -177,7 +178,7 @@ def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, c
     ``max_slide`` (m).
     """
     if not seconds:
-        return np.zeros((0, 4, 4))
+        return np.zeros((0, 4, 4)), np.zeros((0, 3))
     n_support = support.normal
     normals = np.array([w.normal for w in seconds])                          # (W, 3)
     offsets = np.array([w.offset for w in seconds])
@@ -192,7 +193,7 @@ def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, c
     pose, wall = np.nonzero(ok)
     slid = T_env_object[pose].copy()
     slid[:, :3, 3] += shift[pose, wall][:, None] * (toward / np.maximum(reach, 1e-12)[:, None])[wall]
-    return slid
+    return slid, normals[wall]
 
 
 def patch_distance(patch: Patch, point: np.ndarray) -> float:

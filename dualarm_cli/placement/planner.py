@@ -124,7 +124,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
                          f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
     object_supports = checks.object_supports(hull, object_db.clusters, params)
 
-    poses, distances, pair_of, pairs, pruned = [], [], [], [], 0
+    poses, distances, pair_of, pairs, pruned, away = [], [], [], [], 0, []
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
     angles = 2.0 * np.pi * np.arange(params.rotations) / params.rotations
     for env_patch in supports:
@@ -137,8 +137,9 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
                 pruned += 1
                 continue
             aligned = checks.aligned_poses(object_patch, env_patch, angles, positions, com)
-            both = np.concatenate([aligned, checks.second_contact_slides(aligned, hull_vertices, com, env_patch,
-                                                                         seconds, radius)])
+            slid, second = checks.second_contact_slides(aligned, hull_vertices, com, env_patch, seconds, radius)
+            both = np.concatenate([aligned, slid])
+            away.append(env_patch.normal + np.concatenate([np.zeros((len(aligned), 3)), second]))
             c = both[:, :3, :3] @ com + both[:, :3, 3]
             foot = c - np.outer(c @ env_patch.normal - env_patch.offset, env_patch.normal)
             poses.append(both)
@@ -147,6 +148,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     poses = np.concatenate(poses) if poses else np.zeros((0, 4, 4))
     distances = np.concatenate(distances) if distances else np.zeros(0)
     pair_of = np.concatenate(pair_of) if pair_of else np.zeros(0, dtype=int)
+    away = np.concatenate(away) if away else np.zeros((0, 3))
     order = np.lexsort((np.arange(len(distances)), np.round(distances, 9)))
 
     fixtures = Fixtures([Surface("environment", env_db.mesh.vertices, env_db.mesh.faces)], vertices,
@@ -165,6 +167,9 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         placed_hull = transform_points(T, hull_vertices)
         if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
             tally["duplicates"] += 1
+            continue
+        if fixtures.overlaps(T, away[i] * (params.contact.sink_allowance + 2.0 * params.contact.band)):
+            tally["penetration"] += 1   # still overlapping when moved off the planes it was put against
             continue
         rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env, exact_depth=False)
         if -params.contact.sink_allowance <= rest.contact.gap < 0.0:
