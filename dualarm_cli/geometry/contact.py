@@ -41,7 +41,8 @@ from .support import STANDARD_GRAVITY, Equilibrium, hull_indices_2d, plane_basis
 
 _ROUND_OFF = 1e-7  # m: gaps this close to a bound are on it (float32 STL coordinates are good to ~3e-8 m)
 _CROSSING_TOUCH = 1e-6  # m: an edge crossing counts in the touching set this close to the smallest gap
-_MIN_MARGIN = 1e-6    # m: a centre of mass closer than this to the edge of a flat support polygon is balanced, not resting
+_MIN_MARGIN = 1e-6    # m: a centre of mass this close to the edge of a flat support polygon of no area ...
+_MIN_AREA = 1e-8      # m^2: ... (less than 0.1 x 0.1 mm: a vertex or an edge) is balanced there, not resting
 _FACING = 0.05         # triangles face each other when their normals' dot product is below -_FACING (3 deg off edge-on)
 _PRISM_SLACK = _ROUND_OFF  # m: the prism over a triangle is widened by this (points on its edges belong to it)
 _MAX_PAIRS = 1 << 20  # triangle pairs one coal query may report
@@ -232,9 +233,9 @@ class Fixtures:
                 fixture_gap[k] = piece.gap
             elif not exact:          # deeper than the allowance: how deep?
                 depth = max(crossing, margin, -piece.gap if piece is not None else 0.0)
-                if exact_depth:
+                if exact_depth:   # (at least the margin: the object overlaps the fixture beyond it)
                     inside = placed[np.all((placed >= self._box[k, 0]) & (placed <= self._box[k, 1]), axis=1)]
-                    depth = max(crossing, self._inside_depth(inside, self._bvh[k], coal.Transform3s(), self._tri[k],
+                    depth = max(crossing, margin, self._inside_depth(inside, self._bvh[k], coal.Transform3s(), self._tri[k],
                                                              self._normal[k], self._vertex_faces[k], self._faces[k]))
                 fixture_gap[k] = -depth
         if np.any(fixture_gap < -params.sink_allowance - _ROUND_OFF):
@@ -302,13 +303,15 @@ class Fixtures:
                         f"more than the {params.band * 1000:g} mm touching band)", contact, None, -np.inf)
         com = T_frame_object[:3, :3] @ np.asarray(com_object, dtype=float) + T_frame_object[:3, 3]
         gravity = np.asarray(gravity, dtype=float)
-        margin = support_margin(contact.points, com, gravity).margin
+        polygon = support_margin(contact.points, com, gravity)
+        margin = polygon.margin
         height = contact.points @ -gravity
-        if (margin < _MIN_MARGIN and np.all(contact.normals @ -gravity > 0.0)
+        balanced = margin < _MIN_MARGIN and _area(polygon.polygon) < _MIN_AREA
+        if ((margin < -_ROUND_OFF or balanced) and np.all(contact.normals @ -gravity > 0.0)
                 and len(height) and np.ptp(height) <= params.band + _ROUND_OFF):
             # every contact pushes up and all lie at one height: equilibrium needs the centre of mass over
-            # their polygon (the LP would say the same, slower), and by more than round-off: a part balanced
-            # on one vertex or edge topples
+            # their polygon (the LP would say the same, slower); a part balanced on one vertex or one edge
+            # (a polygon of no area, the centre of mass on it) topples
             return Rest(False, self._unstable(contact, params), contact, None, margin)
         eq = static_equilibrium(contact.points, contact.normals, com, mass, params.friction, params.friction_edges,
                                 gravity=STANDARD_GRAVITY * gravity, force_cap=params.force_cap)
@@ -420,6 +423,14 @@ class Fixtures:
             result = coal.DistanceResult()
             out[k] = max(coal.distance(self._object_bvh, tf, bvh, coal.Transform3s(), coal.DistanceRequest(), result), 0.0)
         return out
+
+
+def _area(polygon: np.ndarray) -> float:
+    """Area (m^2) of a counter-clockwise polygon ``(H, 2)`` (0 for fewer than 3 corners)."""
+    if len(polygon) < 3:
+        return 0.0
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
 def _is_corner_of(poly: np.ndarray, tri: np.ndarray) -> np.ndarray:
