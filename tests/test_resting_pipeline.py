@@ -61,11 +61,8 @@ def test_exactly_resting_starts_are_picked_and_the_plan_checks(dbs, dualarm):
         assert plan.returncode == 0, plan.stdout + plan.stderr
         out = json.loads(plan.stdout)
         assert out["contact_params"] == json.loads(place.stdout)["contact_params"]
-        check = dualarm("check", "-", input=plan.stdout)
-        failures = json.loads(check.stdout).get("failures", [])
-        # Today's checker counts touching as collision (coal sees no gap); it is being rewritten to judge
-        # the same allowance. Anything else failing is a real fault.
-        assert check.returncode == 0 or all(f["claim"] == "object_fixture_collision" for f in failures), failures
+        check = dualarm("check", "-", "--scene", SCENE, input=plan.stdout)
+        assert check.returncode == 0, check.stdout
 
 
 def test_a_start_sunk_1_5_mm_is_accepted_and_3_mm_is_refused_with_the_depth(dbs, dualarm):
