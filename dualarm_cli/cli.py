@@ -153,7 +153,7 @@ def inspect_db(database, as_json) -> None:
 @click.option("--sink-allowance", default=None, type=float, metavar="M",
               help="How deep (m) a resting object may sink into its support  [default: 0.002]")
 @click.option("--band", default=None, type=float, metavar="M",
-              help="The touching set: points within this (m) of the object's smallest gap  [default: 0.0001]")
+              help="The touching set: points within this (m) of the object's smallest gap  [default: 0.0002]")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the positions sampled around the point.")
 @click.option("--keep-symmetric", is_flag=True,
               help="List poses that differ only by a symmetry of the part (by default they count as one).")

@@ -102,7 +102,7 @@ class ContactParams:
 
     friction: float = 0.5              # Coulomb coefficient at every contact
     sink_allowance: float = 0.002      # a resting object may sink this far into the fixtures it rests on
-    band: float = 0.0001               # the touching set: points within this of the object's smallest gap
+    band: float = 0.0002               # the touching set: points within this of the object's smallest gap
     friction_edges: int = 8            # generators of each linearised friction cone
     force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
 

@@ -87,7 +87,7 @@ def test_a_cube_tipped_onto_an_edge_touches_along_the_edge_only_and_falls():
 
 
 def test_the_touching_band_is_a_parameter():
-    """Tilted so that the far edge hovers 0.35 mm: a band of 0.5 mm counts both edges, 0.1 mm one."""
+    """Tilted so that the far edge hovers 0.35 mm: a band of 0.5 mm counts both edges, 0.2 mm one."""
     cube, fixtures = cube_on_slab()
     T = on_top(cube.vertices, Rotation.from_euler("x", np.arcsin(0.00035 / 0.04)).as_matrix())
     assert not fixtures.judge(T, np.zeros(3), 0.1).ok

@@ -82,7 +82,7 @@ def test_a_start_sunk_1_5_mm_is_accepted_and_3_mm_is_refused_with_the_depth(dbs,
 def test_the_friction_a_placement_was_judged_with_travels_with_it(dbs, dualarm):
     place, plan = place_then_pick(dualarm, dbs, resting_starts(1)[0], "--friction", "0.3", "--sink-allowance", "0.001")
     line = json.loads(place.stdout)
-    assert line["contact_params"] == {"friction": 0.3, "sink_allowance": 0.001, "band": 0.0001}
+    assert line["contact_params"] == {"friction": 0.3, "sink_allowance": 0.001, "band": 0.0002}
     assert plan.returncode == 0, plan.stderr
     assert json.loads(plan.stdout)["contact_params"] == line["contact_params"]
     bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", "0.7,-0.7,-0.15,0,0,0,1",
