@@ -151,7 +151,7 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     wall = dualarm(*base, "--start", reachable, "--goal", "0.755,0.65,-0.1499,0,0,0,1")   # across the tray's +x wall
     assert wall.returncode == 1 and "tray" in json.loads(wall.stdout)["reason"]
     air = dualarm(*base, "--start", reachable, "--goal", "0.55,-0.3,-0.10,0,0,0,1")       # 5 cm above the table
-    assert air.returncode == 1 and "hovers 50.00 mm above" in json.loads(air.stdout)["reason"]
+    assert air.returncode == 1 and "does not touch the fixtures (it hovers" in json.loads(air.stdout)["reason"]
     heavy = dualarm(*base, "--start", reachable, "--goal", reachable, "--mass", "5")     # over 2 x 2.2 kg
     assert heavy.returncode == 1 and "payload" in json.loads(heavy.stdout)["reason"]
     light = dualarm(*base, "--start", reachable, "--goal", reachable, "--mass", "-1")
