@@ -121,16 +121,6 @@ def check_contact_params(params: ContactParams, what: str) -> ContactParams:
     return params
 
 
-def contact_params_from_json(obj: object, what: str) -> ContactParams:
-    """The :class:`ContactParams` of a ``"contact_params"`` record ``{"friction", "sink_allowance", "band"}``
-    (missing keys keep their defaults); :class:`InputError` naming ``what`` for anything else."""
-    known = set(ContactParams().as_json())
-    if not isinstance(obj, dict) or not set(obj) <= known:
-        raise InputError(f'{what}: expected {{"friction": MU, "sink_allowance": M, "band": M}}, got {obj!r}')
-    values = {k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v for k, v in obj.items()}
-    return check_contact_params(ContactParams(**values), what)
-
-
 @dataclass(frozen=True)
 class PlaceParams:
     """The online placement planner (see docs/placement.md). Metres, radians."""

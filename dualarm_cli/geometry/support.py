@@ -17,8 +17,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, QhullError
 
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
@@ -70,6 +68,8 @@ def hull_indices_2d(points: np.ndarray) -> np.ndarray:
 
     Degenerate input (collinear points, one point) gives the two ends of the segment or one index.
     """
+    from scipy.spatial import ConvexHull, QhullError  # imported here, as linprog below (start-up)
+
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     if len(points) >= 3:
         try:
@@ -151,6 +151,8 @@ def static_equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray,
     on the total normal force (``force_cap`` times the weight; it bounds the internal
     squeezing forces that walls facing each other allow).
     """
+    from scipy.optimize import linprog  # imported here: reading a database pays nothing for it (start-up)
+
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     count = len(points)
     if count == 0:

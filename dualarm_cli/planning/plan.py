@@ -21,7 +21,8 @@ from ..errors import InputError
 from ..io.jsonfile import read_json_file
 from ..io.robotfile import SIDES, RobotSpec
 from ..io.scene import Fixture
-from ..params import ContactParams, contact_params_from_json
+from ..params import ContactParams
+from .goals import contact_from_json
 from ..poses import pose_from_json, pose_to_json
 
 
@@ -77,8 +78,9 @@ class ObjectRef:
 class Plan:
     """A pick-and-place plan; ``steps`` in order, the first at ``T_world_start``, the last at ``T_world_goal``.
 
-    ``timing_s`` maps stage names to seconds (``total`` among them); ``contact`` the contact
-    parameters the start, the goal and the table placements were judged with.
+    ``timing_s`` maps stage names to seconds (``total`` among them). ``goal_index``: which of
+    the query's goal candidates (in the order given) the plan places the object at. ``contact``:
+    the contact parameters the start, the goal and the table placements were judged with.
     """
 
     strategy: str
@@ -89,6 +91,7 @@ class Plan:
     T_world_goal: np.ndarray
     steps: tuple[Step, ...]
     timing_s: Mapping[str, float]
+    goal_index: int = 0
     contact: ContactParams = ContactParams()
 
     def to_json(self) -> dict:
@@ -106,6 +109,7 @@ class Plan:
                                     "pose": pose_to_json(f.T_world_fixture)} for f in self.fixtures]},
             "start": pose_to_json(self.T_world_start),
             "goal": pose_to_json(self.T_world_goal),
+            "goal_index": int(self.goal_index),
             "steps": [_step_json(step) for step in self.steps],
             "timing_s": {k: round(float(v), 6) for k, v in self.timing_s.items()},
             "contact_params": self.contact.as_json(),
@@ -168,12 +172,16 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
     if not steps:
         raise InputError(f"{what}: steps is empty; a plan has at least a pick and a place")
     timing = {str(k): _finite(v, f"{what}: timing_s.{k}") for k, v in _table(top.get("timing_s", {}), f"{what}: timing_s").items()}
+    goal_index = top.get("goal_index", 0)
+    if isinstance(goal_index, bool) or not isinstance(goal_index, int) or goal_index < 0:
+        raise InputError(f"{what}: goal_index must be a whole number >= 0, got {goal_index!r}")
     return Plan(strategy=_string(_get(top, "strategy", what), f"{what}: strategy"), robot=robot_ref,
                 object=object_ref, fixtures=tuple(fixtures),
                 T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
                 T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
-                steps=tuple(steps), timing_s=timing,
-                contact=contact_params_from_json(top.get("contact_params", {}), f"{what}: contact_params"))
+                steps=tuple(steps), timing_s=timing, goal_index=goal_index,
+                contact=(ContactParams() if "contact_params" not in top
+                         else contact_from_json(top["contact_params"], f"{what}: contact_params")))
 
 
 def read_plan_file(path: Path | str) -> Plan:
