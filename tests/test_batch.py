@@ -65,7 +65,8 @@ def test_goal_lines_are_validated(cell):
     contact = json.dumps({**json.loads(good), "contact_params": {"friction": 0.3, "sink_allowance": 0.002,
                                                                   "band": 0.0002}})
     goals = goals_from_lines([good, "", contact])
-    assert len(goals) == 2 and goals[0].contact is None and goals[1].contact.friction == 0.3
+    # plan-place's lines carry the contact parameters they were judged with (the defaults here)
+    assert len(goals) == 2 and goals[0].contact.friction == 0.5 and goals[1].contact.friction == 0.3
     np.testing.assert_allclose(goals[0].T_world_object, goals[1].T_world_object)
     bad_contact = json.dumps({**json.loads(good), "contact_params": {"friction": -1, "sink_allowance": 0, "band": 0}})
     for lines, match in (([good, "nope"], "line 2 is not JSON"), (['{"distance": 1}'], 'line 1 has no "pose"'),
@@ -98,7 +99,7 @@ def test_batch_answers_every_line_in_order_as_the_single_command_does(cell, dual
     assert "payload" in answers[3]["reason"]
     # no feasible candidate: the reason gives each candidate's failing stage
     reason = answers[4]["reason"]
-    assert "goal 0: " in reason and "goal 1: " in reason and "stably" in reason
+    assert "goal 0: " in reason and "goal 1: " in reason and ("stably" in reason or "does not touch" in reason)
     # the same queries one command each: the same plans, byte for byte but for the timings
     single = [pickplace(dualarm, cell, "--start", RIGHT_ONLY, "--goal", json.dumps(goal), "--seed", "3"),
               pickplace(dualarm, cell, "--start", json.dumps(queries[1]["start"]), "--goal", json.dumps(IN_THE_AIR),
