@@ -46,3 +46,4 @@ def small_build_params(small_params):
     from dualarm_cli.builder import load_build_params
 
     return load_build_params(small_params)
+

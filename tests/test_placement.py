@@ -15,8 +15,7 @@ from dualarm_cli.errors import NoSolution
 from dualarm_cli.geometry.support import static_equilibrium, support_margin
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import GraspParams, PlaceParams, RegraspParams
-from dualarm_cli.placement.checks import bvh
+from dualarm_cli.params import ContactParams, GraspParams, PlaceParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.poses import rotation_angle
 
@@ -41,6 +40,15 @@ def env_db(name, path=None):
     return build_environment_database(mesh)
 
 
+def bvh(vertices, faces):
+    """A python-fcl BVH (the independent collision library of the tests and the checker)."""
+    model = fcl.BVHModel()
+    model.beginModel(len(vertices), len(faces))
+    model.addSubModel(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int32))
+    model.endModel()
+    return fcl.CollisionObject(model, fcl.Transform())
+
+
 def world_vertices(db, T):
     return db.mesh.vertices @ T[:3, :3].T + T[:3, 3]
 
@@ -49,6 +57,21 @@ def surface_distance(triangles, points):
     """Distance (m) from each of ``points`` (P, 3) to the nearest of ``triangles`` (F, 3, 3)."""
     return np.array([np.min(np.linalg.norm(trimesh.triangles.closest_point(triangles, np.tile(p, (len(triangles), 1)))
                                            - p, axis=1)) for p in points])
+
+
+def inside_depth(points, triangles):
+    """How deep (m) the deepest of ``points`` (P, 3) lies inside the closed mesh ``triangles`` (F, 3, 3): its
+    distance to the surface if its winding number (Van Oosterom and Strackee's solid angles) says inside, else 0."""
+    if len(points) == 0:
+        return 0.0
+    a, b, c = (triangles[None, :, k] - points[:, None] for k in range(3))
+    la, lb, lc = (np.linalg.norm(v, axis=2) for v in (a, b, c))
+    det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("pfi,pfi->pf", a, b) * lc + np.einsum("pfi,pfi->pf", b, c) * la \
+        + np.einsum("pfi,pfi->pf", c, a) * lb
+    winding = np.arctan2(det, den).sum(axis=1) / (2 * np.pi)
+    inside = points[winding > 0.5]
+    return float(np.max(surface_distance(triangles, inside), initial=0.0))
 
 
 def env_contact_normals(env, T_world_env, point):
@@ -69,9 +92,14 @@ def assert_valid(placement, obj, env, T_world_env=np.eye(4), mu=0.5):
     T = placement.T_world_object
     env_fcl, obj_fcl = bvh(world_vertices(env, T_world_env), env.mesh.faces), bvh(obj.mesh.vertices, obj.mesh.faces)
     obj_fcl.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
-    collision = fcl.CollisionResult()
-    fcl.collide(env_fcl, obj_fcl, fcl.CollisionRequest(num_max_contacts=100, enable_contact=True), collision)
-    depth = max([c.penetration_depth for c in collision.contacts], default=0.0)
+    # No vertex of either body lies deeper than TOL inside the other (winding numbers; FCL's
+    # mesh-mesh penetration depth means nothing for touching faces).
+    env_triangles = world_vertices(env, T_world_env)[env.mesh.faces]
+    obj_triangles = world_vertices(obj, T)[obj.mesh.faces]
+    lo, hi = obj_triangles.reshape(-1, 3).min(axis=0) - TOL, obj_triangles.reshape(-1, 3).max(axis=0) + TOL
+    env_points = world_vertices(env, T_world_env)
+    near = env_points[np.all((env_points >= lo) & (env_points <= hi), axis=1)]
+    depth = max(inside_depth(world_vertices(obj, T), env_triangles), inside_depth(near, obj_triangles))
     assert depth <= TOL, f"penetrates {depth * 1000:.2f} mm"
     distance = fcl.DistanceResult()
     gap = fcl.distance(env_fcl, obj_fcl, fcl.DistanceRequest(), distance)
@@ -146,9 +174,9 @@ def touched_clusters(env, placement, T_world_env=np.eye(4)):
 
 def test_hex_prism_lies_in_the_v_groove_touching_both_faces():
     obj, groove = object_db("hex_prism"), env_db("v_groove")
-    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=12)
-    # The nearest rests stand the prism on its end against one face and its side against the
-    # other; further on, it lies along the groove. Every one touches both faces.
+    result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=20)
+    # The nearest rests stand the prism on its end against one face and its side (or an edge of
+    # it) against the other; further on, it lies along the groove. Every one touches both faces.
     lying = [p for p in result.placements if abs(p.T_world_object[0, 2]) > 0.999]  # axis along the groove
     assert lying
     for p in result.placements:
@@ -158,7 +186,7 @@ def test_hex_prism_lies_in_the_v_groove_touching_both_faces():
 
 def test_square_bar_lies_flush_in_the_v_groove_even_without_friction():
     obj, groove = object_db("square_bar"), env_db("v_groove")
-    params = replace(PlaceParams(), friction=0.0)
+    params = replace(PlaceParams(), contact=ContactParams(friction=0.0))
     result = plan_place(obj, groove, np.eye(4), np.array([0.0, 0.0, 0.02]), top=3, params=params)
     best = result.placements[0]
     faces = groove_face_ids(groove)
@@ -244,20 +272,15 @@ def test_face_on_a_smaller_rotated_face_touches_over_their_intersection():
     """A 4 cm cube centred on a 3 cm pedestal turned 45 degrees: neither square's corners lie
     inside the other, so the contact is the octagon where their edges cross, and the centre of
     mass is 1.5 cm (the pedestal's half width) inside it."""
-    from dualarm_cli.geometry.clusters import cluster_mesh
-    from dualarm_cli.placement.checks import cluster_patches, contact_points, object_supports, patch_set
+    from dualarm_cli.geometry.contact import Fixtures, Surface
 
     pedestal = trimesh.creation.box(extents=(0.03, 0.03, 0.03))
     pedestal.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 4, [0, 0, 1]))
     cube = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
-    env_clusters = cluster_mesh(pedestal.vertices, pedestal.faces, "environment")
-    obj_clusters = cluster_mesh(cube.vertices, cube.faces, "object")
-    object_patches = patch_set(cluster_patches(obj_clusters, np.arange(obj_clusters.count))
-                               + [p for p in object_supports(cube.convex_hull, obj_clusters) if p.cluster < 0])
-    env_patches = patch_set(cluster_patches(env_clusters, np.arange(env_clusters.count)))
     T_env_object = np.eye(4)
-    T_env_object[2, 3] = 0.015 + 0.02 + 1e-4
-    contacts = contact_points(T_env_object, cube.vertices, object_patches, env_patches, 1e-3)
+    T_env_object[2, 3] = 0.015 + 0.02
+    contacts = Fixtures([Surface("pedestal", pedestal.vertices, pedestal.faces)], cube.vertices,
+                        cube.faces).contact(T_env_object)
     assert len(contacts.points) >= 8
     np.testing.assert_allclose(contacts.points[:, 2], 0.015, atol=1e-9)
     # The octagon's corners: the cube's edges x, y = +-0.02 cross the pedestal's |x| + |y| = 0.015 sqrt 2.

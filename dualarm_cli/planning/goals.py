@@ -19,19 +19,10 @@ from typing import Any, Iterable
 import numpy as np
 
 from ..errors import InputError, NoSolution
+from ..params import ContactParams
 from ..poses import parse_pose, pose_from_json
 
 CONTACT_KEYS = ("friction", "sink_allowance", "band")
-
-
-@dataclass(frozen=True)
-class GoalContact:
-    """The contact model's parameters a placement was judged with: Coulomb ``friction``, ``sink_allowance`` (m) the
-    object may sink into its support, ``band`` (m) of the touching set above the smallest gap."""
-
-    friction: float
-    sink_allowance: float
-    band: float
 
 
 @dataclass(frozen=True)
@@ -39,11 +30,11 @@ class Goal:
     """One goal candidate: the object at ``T_world_object`` (4, 4); ``contact`` as judged by plan-place, or None."""
 
     T_world_object: np.ndarray
-    contact: GoalContact | None = None
+    contact: ContactParams | None = None
 
 
-def contact_from_json(obj: Any, where: str) -> GoalContact:
-    """A :class:`GoalContact` from a line's ``"contact_params"`` object (three non-negative numbers)."""
+def contact_from_json(obj: Any, where: str) -> ContactParams:
+    """The :class:`~dualarm_cli.params.ContactParams` of a ``"contact_params"`` object (three non-negative numbers)."""
     if not isinstance(obj, dict):
         raise InputError(f"{where}: contact_params must be a JSON object with {', '.join(CONTACT_KEYS)}")
     unknown = sorted(set(obj) - set(CONTACT_KEYS))
@@ -58,7 +49,7 @@ def contact_from_json(obj: Any, where: str) -> GoalContact:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise InputError(f"{where}: contact_params.{key} must be a finite number >= 0, got {v!r}")
         values[key] = float(v)
-    return GoalContact(**values)
+    return ContactParams(**values)
 
 
 def goal_from_json(obj: Any, where: str) -> Goal:

@@ -22,7 +22,7 @@ from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
 from ..motion.planner import MotionPlanner
 from ..motion.records import Motion, join
-from ..params import GraphParams, MotionParams, PickPlaceParams
+from ..params import ContactParams, GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
@@ -85,6 +85,8 @@ class PickPlaceSession:
         failures = []
         for index, goal in enumerate(goals):
             planning = time.perf_counter()
+            # the goal (and the start, the table placements) judged with what plan-place judged it with
+            search.contact = goal.contact or ContactParams()
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
                                            self.graph_params, seed, motion=None if postures_only else motion)
@@ -102,7 +104,7 @@ class PickPlaceSession:
             return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
                         fixtures=self.scene.fixtures, T_world_start=T_world_start,
                         T_world_goal=goal.T_world_object, steps=steps, timing_s=dict(search.timing),
-                        goal_index=index, cost_s=result.cost, motion=executed)
+                        goal_index=index, cost_s=result.cost, contact=search.contact, motion=executed)
         if len(failures) == 1:
             raise NoSolution(failures[0])
         raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "

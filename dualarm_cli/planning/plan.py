@@ -22,6 +22,8 @@ from ..io.jsonfile import read_json_file
 from ..io.robotfile import SIDES, RobotSpec
 from ..io.scene import Fixture
 from ..motion.records import Motion, Segment
+from ..params import ContactParams
+from .goals import contact_from_json
 from ..poses import pose_from_json, pose_to_json
 
 
@@ -80,6 +82,7 @@ class Plan:
     ``timing_s`` maps stage names to seconds (``total`` among them). ``goal_index``: which of
     the query's goal candidates (in the order given) the plan places the object at;
     ``cost_s`` is the manipulation graph's weight of the plan (its estimated or planned duration, s);
+    ``contact``: the contact parameters the start, the goal and the table placements were judged with;
     ``motion`` executes the steps (None with ``--postures-only``).
     """
 
@@ -94,6 +97,7 @@ class Plan:
     goal_index: int = 0
     cost_s: float | None = None
     motion: Motion | None = None
+    contact: ContactParams = ContactParams()
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -108,6 +112,7 @@ class Plan:
             "goal": pose_to_json(self.T_world_goal),
             "goal_index": int(self.goal_index),
             "steps": [_step_json(step) for step in self.steps],
+            "contact_params": self.contact.as_json(),
         }
         if self.motion is not None:
             out["motion"] = motion_json(self.motion)
@@ -199,7 +204,9 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                 object=object_ref, fixtures=tuple(fixtures),
                 T_world_start=pose_from_json(_get(top, "start", what), f"{what}: start"),
                 T_world_goal=pose_from_json(_get(top, "goal", what), f"{what}: goal"),
-                steps=tuple(steps), timing_s=timing, goal_index=goal_index)
+                steps=tuple(steps), timing_s=timing, goal_index=goal_index,
+                contact=(ContactParams() if "contact_params" not in top
+                         else contact_from_json(top["contact_params"], f"{what}: contact_params")))
 
 
 def robot_from_json(top: dict, what: str) -> RobotRef:
