@@ -791,6 +791,8 @@ def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_worl
     else:
         attempts = [SIDES, ("both",)]
     graph = ManipulationGraph(postures, start, goal, plan, mass, params, seed, motion)
+    if not all(any(len(graph.reach(side, state).grasp) for side in SIDES) for state in (start, goal)):
+        raise NoSolution(graph.reason())   # no hand holds the object at one end: no path, whatever the edges
     for picks in attempts:
         result = graph.search(picks)
         if result is not None:
