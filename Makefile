@@ -13,7 +13,7 @@ $(BIN)/dualarm: pyproject.toml
 	@touch $@
 
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
 # The demo: an L-bracket lying where only the right arm reaches (table, y = -0.7) goes into the
 # tray, which only the left arm reaches, by a handover. Databases are rebuilt only when their

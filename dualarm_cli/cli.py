@@ -394,15 +394,7 @@ def check_cmd(plan_file, scene_file, initial_q, pretty) -> None:
     from .check import check_plan
     from .io.jsonfile import read_json_file
 
-    initial = None
-    if initial_q is not None:
-        try:
-            initial = json.loads(initial_q)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"--initial-q: malformed JSON ({exc.msg}); give joint values by name, "
-                             'e.g. \'{"right_s0": 0.1}\'') from None
-        if not isinstance(initial, dict):
-            raise InputError("--initial-q: give a JSON object of joint values by name")
+    initial = None if initial_q is None else _joint_values(initial_q, "--initial-q")
     document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
     report = check_plan(document, scene_file, initial)
     click.echo(json.dumps(report.to_json(), indent=2 if pretty else None))

@@ -44,7 +44,7 @@ def dualarm_module():
 
 
 def pickplace(run, cell, *args, input=None):
-    return run("plan-pickplace", "--object-db", cell["db"], "--scene", SCENE, *args, input=input)
+    return run("plan-pickplace", "--postures-only", "--object-db", cell["db"], "--scene", SCENE, *args, input=input)
 
 
 def test_goal_sets_the_first_feasible_candidate_wins(cell, dualarm):

@@ -79,7 +79,11 @@ def test_a_wrong_robot_description(real):
 
 
 def test_a_missing_or_moved_fixture_against_the_users_scene(real):
-    plan = edited(real, lambda p: p["scene"].update(fixtures=[f for f in p["scene"]["fixtures"] if f["name"] != "shelf"]))
+    # leave out the fixture farthest from every object pose of the plan (the object rests on none of it)
+    where = np.array([s["object_pose"]["xyz"] for s in real[0]["steps"]])
+    far = max(real[0]["scene"]["fixtures"],
+              key=lambda f: np.linalg.norm(where - np.array(f["pose"]["xyz"]), axis=1).min())["name"]
+    plan = edited(real, lambda p: p["scene"].update(fixtures=[f for f in p["scene"]["fixtures"] if f["name"] != far]))
     assert check_plan(plan).ok                      # judged on its own fixtures, the plan holds...
     assert failed(plan, scene=SCENE) == {(None, "scene")}     # ...but it is not the user's cell
 

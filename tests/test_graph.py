@@ -19,13 +19,19 @@ from dualarm_cli.params import GraspParams, RegraspParams
 from dualarm_cli.check import check_plan
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.planning.graph import plan_manipulation
-from dualarm_cli.planning.pickplace import plan_pickplace, plan_steps
+from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace, plan_steps
 from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef, plan_from_json
 from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
+
+
+def plan_pickplace(*args, **kwargs):
+    """The postures of a plan (the graph is the subject here; tests/test_motion.py tests the motions)."""
+    return _plan_pickplace(*args, postures_only=True, **kwargs)
+
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "demo.toml"
@@ -102,7 +108,7 @@ def test_heavy_part_goes_with_both_hands(dbs, dualarm):
     start, goal = on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03)
     with pytest.raises(NoSolution, match="payload"):
         plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="right", workers=2, mass=3.0)
-    r = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--mass", "3",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--mass", "3",
                 "--start", json.dumps(pose_to_json(start)), "--goal", json.dumps(pose_to_json(goal)))
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
@@ -115,7 +121,7 @@ def test_heavy_part_goes_with_both_hands(dbs, dualarm):
 
 
 def test_a_goal_no_arm_reaches_names_the_failing_stage(dbs, dualarm):
-    r = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", SCENE,
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE,
                 "--start", "0.7,-0.7,-0.1499,0,0,0,1", "--goal", "1.15,0.0,-0.1499,0,0,0,1")
     assert r.returncode == 1
     out = json.loads(r.stdout)
@@ -162,13 +168,13 @@ def test_heavy_part_whose_two_handed_grasps_do_not_reach_the_goal_is_put_down_an
 
 def test_forced_sequence_that_is_not_feasible_exits_1(dbs, dualarm):
     # a hand cannot leave a one-hand hold: a plan that starts with "leave" has no pick
-    r = dualarm("plan-pickplace", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover",
                 "--start", json.dumps(pose_to_json(on_table(0.7, -0.7, CUBE / 2))),
                 "--goal", json.dumps(pose_to_json(on_table(0.5, 0.65, CUBE / 2))))
     assert r.returncode == 1, r.stderr
     out = json.loads(r.stdout)
     assert out["status"] == "no_plan" and out["reason"].startswith("no handover plan")
-    r = dualarm("plan-pickplace", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover+swap",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover+swap",
                 "--start", "0.7,-0.7,-0.1674,0,0,0,1", "--goal", "0.5,0.65,-0.1674,0,0,0,1")
     assert r.returncode == 2 and "'swap' is not a grasp change" in r.stderr
 
@@ -237,7 +243,10 @@ def test_a_part_is_turned_over_on_the_table_then_handed_over(small_bracket):
     for forced in ("right", "left", "handover"):
         with pytest.raises(NoSolution):
             plan_pickplace(small_bracket, SCENE, start, goal, strategy=forced, workers=2)
-    plan = plan_pickplace(small_bracket, SCENE, start, goal, workers=2)
+    # auto may put it down and let the left hand take it from the table (one change); the chain of two changes
+    # is forced here, and must give exactly its steps
+    assert plan_pickplace(small_bracket, SCENE, start, goal, workers=2).strategy.startswith("place-regrasp")
+    plan = plan_pickplace(small_bracket, SCENE, start, goal, strategy="place-regrasp+handover", workers=2)
     assert plan.strategy == "place-regrasp+handover"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "handover", "place"]
     assert holders(plan)[0] == ("right",) and holders(plan)[3] == ("left", "right") and holders(plan)[4] == ("left",)

@@ -80,7 +80,7 @@ def assert_motion_executes_plan(answer):
 
 
 def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(dbs, in_tray):
-    plan = plan_pickplace(dbs[0], SCENE, on_table(0.7, -0.7), in_tray, workers=1).to_json()
+    plan = plan_pickplace(dbs[0], SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1).to_json()
     assert plan["strategy"] == "handover"
     kinds = [s["kind"] for s in plan["motion"]["segments"]]
     for kind in ("transit", "approach", "grasp", "lift", "transfer", "release", "retreat", "place"):

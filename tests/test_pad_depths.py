@@ -98,7 +98,7 @@ def test_lying_cylinder_and_small_cube_are_picked_by_each_hand_above_the_table(d
     z, z_goal = TABLE_TOP + half_height + GAP, TABLE_TOP + half_height + GOAL_GAP
     for side in ("right", "left"):
         assert len(np.unique(np.round(depth[side], 6))) >= 3, "contacts at several depths along the pad"
-        r = dualarm("plan-pickplace", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
+        r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
                     "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z_goal},0,0,0,1", "--strategy", side)
         assert r.returncode == 0, r.stdout
         plan = json.loads(r.stdout)
@@ -115,7 +115,7 @@ def test_no_plan_names_what_stopped_the_grasps(dualarm, parts):
     small.write_text("[grasp]\nmax_grasps = 30\npad_depths = 1\n[regrasp]\nhandover_grid = [1, 1, 1]\norientation_spins = 1\n")
     assert dualarm("build-db", "--object", parts / "cylinder.stl", "--out", db, "--params", small).returncode == 0
     z = TABLE_TOP + 0.015 + GAP
-    r = dualarm("plan-pickplace", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
                 "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z},0,0,0,1", "--strategy", "left")
     assert r.returncode == 1, r.stdout
     reason = json.loads(r.stdout)["reason"]
@@ -190,7 +190,7 @@ def test_every_shipped_robot_end_to_end(dualarm, tmp_path, small_params, robot):
     place = dualarm("plan-place", "--object-db", db, "--env-db", env, "--env-pose", f"{tray[0]},{tray[1]},{tray[2]},0,0,0,1",
                     "--point", "0,0,0.01", "--top", "3")
     assert place.returncode == 0, place.stderr
-    plan = dualarm("plan-pickplace", "--object-db", db, "--scene", ROOT / "scenes" / scene, "--start", start,
+    plan = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", ROOT / "scenes" / scene, "--start", start,
                    "--goal", "-", input=place.stdout)
     assert plan.returncode == 0, plan.stdout + plan.stderr
     assert json.loads(plan.stdout)["robot"]["name"] == robot

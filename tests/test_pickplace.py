@@ -15,9 +15,15 @@ from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.check import check_plan
-from dualarm_cli.planning.pickplace import plan_pickplace
+from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace
 from dualarm_cli.planning.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
+
+
+def plan_pickplace(*args, **kwargs):
+    """The postures of a plan (the graph is the subject here; tests/test_motion.py tests the motions)."""
+    return _plan_pickplace(*args, postures_only=True, **kwargs)
+
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "demo.toml"
@@ -76,7 +82,7 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
                     "--env-pose", "0.65,0.65,-0.18,0,0,0,1", "--point", "0,0,0.01", "--top", "2")
     assert place.returncode == 0, place.stderr
     start = json.dumps(pose_to_json(on_table(0.7, -0.7, 0.03)))
-    r = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--start", start,
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--start", start,
                 "--goal", "-", "--workers", "2", input=place.stdout)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
@@ -141,7 +147,7 @@ def test_one_arm_cannot_reach_across(dbs):
 
 
 def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
-    base = ["plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", SCENE]
+    base = ["plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE]
     reachable = "0.55,-0.3,-0.1499,0,0,0,1"
     far = dualarm(*base, "--start", "1.15,0.0,-0.1499,0,0,0,1", "--goal", reachable)
     assert far.returncode == 1 and json.loads(far.stdout)["status"] == "no_plan"
@@ -159,7 +165,7 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     panda = tmp_path / "panda.toml"
     panda.write_text(SCENE.read_text().replace('robot = "baxter"', 'robot = "dual_panda"')
                      .replace("../objects/", str(ROOT / "objects") + "/"))
-    other = dualarm("plan-pickplace", "--object-db", dbs["l_bracket"], "--scene", panda, "--start", reachable,
+    other = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", panda, "--start", reachable,
                     "--goal", reachable)
     assert other.returncode == 2 and "built for robot" in other.stderr and "Traceback" not in other.stderr
 

@@ -50,7 +50,7 @@ def place_then_pick(dualarm, dbs, T_start, *place_flags):
     place = dualarm("plan-place", "--object-db", obj, "--env-db", env, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1", *place_flags)
     assert place.returncode == 0, place.stderr
-    plan = dualarm("plan-pickplace", "--object-db", obj, "--scene", SCENE, "--start", json.dumps(pose_to_json(T_start)),
+    plan = dualarm("plan-pickplace", "--postures-only", "--object-db", obj, "--scene", SCENE, "--start", json.dumps(pose_to_json(T_start)),
                    "--goal", "-", "--workers", "1", input=place.stdout)
     return place, plan
 
@@ -85,14 +85,14 @@ def test_the_friction_a_placement_was_judged_with_travels_with_it(dbs, dualarm):
     assert line["contact_params"] == {"friction": 0.3, "sink_allowance": 0.001, "band": 0.0002}
     assert plan.returncode == 0, plan.stderr
     assert json.loads(plan.stdout)["contact_params"] == line["contact_params"]
-    bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", "0.7,-0.7,-0.15,0,0,0,1",
+    bad = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs[0], "--scene", SCENE, "--start", "0.7,-0.7,-0.15,0,0,0,1",
                   "--goal", "-", input=json.dumps({**line, "contact_params": {"friction": -1}}) + "\n")
     assert bad.returncode == 2 and "friction" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_absurd_coordinates_exit_2_naming_the_pose(dbs, dualarm):
     for start in ("1e308,0,0,0,0,0,1", "0.7,-0.7,150,0,0,0,1"):
-        r = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", start,
+        r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs[0], "--scene", SCENE, "--start", start,
                     "--goal", "0.7,-0.7,-0.15,0,0,0,1")
         assert r.returncode == 2, r.stderr
         assert r.stderr.startswith("Error: --start") and "100 m" in r.stderr and len(r.stderr.splitlines()) == 1
