@@ -104,7 +104,9 @@ class PickPlaceSession:
             return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
                         fixtures=self.scene.fixtures, T_world_start=T_world_start,
                         T_world_goal=goal.T_world_object, steps=steps, timing_s=dict(search.timing),
-                        goal_index=index, cost_s=result.cost, contact=search.contact, motion=executed)
+                        goal_index=index, cost_s=result.cost, contact=search.contact, motion=executed,
+                        initial_q=None if executed is None else dict(zip(self.robot.joint_names(),
+                                                                         q_initial.tolist())))
         if len(failures) == 1:
             raise NoSolution(failures[0])
         raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "

@@ -83,7 +83,8 @@ class Plan:
     the query's goal candidates (in the order given) the plan places the object at;
     ``cost_s`` is the manipulation graph's weight of the plan (its estimated or planned duration, s);
     ``contact``: the contact parameters the start, the goal and the table placements were judged with;
-    ``motion`` executes the steps (None with ``--postures-only``).
+    ``motion`` executes the steps (None with ``--postures-only``) from ``initial_q``, the
+    configuration the query asked for (every joint by name: ``--initial-q``, the rest at home).
     """
 
     strategy: str
@@ -97,6 +98,7 @@ class Plan:
     goal_index: int = 0
     cost_s: float | None = None
     motion: Motion | None = None
+    initial_q: Mapping[str, float] | None = None
     contact: ContactParams = ContactParams()
 
     def to_json(self) -> dict:
@@ -116,6 +118,8 @@ class Plan:
         }
         if self.motion is not None:
             out["motion"] = motion_json(self.motion)
+        if self.initial_q is not None:
+            out["initial_q"] = {name: float(v) for name, v in self.initial_q.items()}
         out["timing_s"] = {k: round(float(v), 6) for k, v in self.timing_s.items()}
         if self.cost_s is not None:
             out["cost_s"] = round(float(self.cost_s), 6)
