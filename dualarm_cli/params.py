@@ -194,8 +194,6 @@ class GraphParams:
     """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians, seconds, kilograms."""
 
     max_grasp_changes: int = 3         # grasp changes (handovers, put-downs, a hand joining or leaving) per plan
-    approach_distance: float = 0.06    # m: the hand approaches and retreats this far along its approach axis
-    lift_height: float = 0.05          # m: the object is lifted off and lowered onto a fixture by this much
     finger_time: float = 0.5           # s to close or open a jaw (the URDF's finger velocity limits are not physical)
     jacobian_damping: float = 1e-6     # damping of J J^T in the tool-line time estimates (singular postures)
     hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)

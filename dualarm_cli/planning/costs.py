@@ -11,8 +11,8 @@ the posture). A grasp change is what the hands do at it (CONTRACT.md's segment k
 - *take*: transit from home to the grasp, approach ``approach_distance``, close the fingers
   (``finger_time``);
 - *release*: open (``finger_time``), retreat ``approach_distance``, transit home;
-- *carry*: lift ``lift_height`` if the object rested, move every carrying arm (they move
-  together: the slowest sets the time), lower ``lift_height`` if it comes to rest.
+- *carry*: lift ``lift_distance`` if the object rested, move every carrying arm (they move
+  together: the slowest sets the time), lower ``lift_distance`` if it comes to rest.
 
 Arrays: joint values ``(N, 7)`` rad, times ``(N,)`` s.
 """
@@ -21,17 +21,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import GraphParams
+from ..params import GraphParams, MotionParams
 from ..robot.kinematics import fk_jacobian
 from ..robot.model import Robot
 
 
 class DurationModel:
-    """Motion time estimates of one robot (velocity limits, home posture, tool axes)."""
+    """Motion time estimates of one robot (velocity limits, home posture, tool axes).
 
-    def __init__(self, robot: Robot, params: GraphParams = GraphParams()):
+    The approach and lift distances are the motion layer's (``MotionParams``), so that the
+    estimates time the segments the motion layer plans."""
+
+    def __init__(self, robot: Robot, params: GraphParams = GraphParams(), motion: MotionParams = MotionParams()):
         self.robot = robot
         self.params = params
+        self.motion = motion
         self.v = {side: np.asarray(robot.model.velocityLimit, dtype=float)[arm.q_index]
                   for side, arm in robot.arms.items()}
         self.q_home = {side: robot.q_home[arm.q_index] for side, arm in robot.arms.items()}
@@ -48,7 +52,7 @@ class DurationModel:
 
     def lines(self, side: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Times (s) of the approach (``approach_distance`` along the tool's approach axis) and of the lift
-        (``lift_height`` along world z) at postures ``q`` ``(N, 7)``: ``(N,)`` each."""
+        (``lift_distance`` along world z) at postures ``q`` ``(N, 7)``: ``(N,)`` each."""
         q = np.atleast_2d(q)
         if not len(q):
             return np.zeros(0), np.zeros(0)
@@ -61,7 +65,7 @@ class DurationModel:
         JJt = J @ J.transpose(0, 2, 1) + self.params.jacobian_damping * np.eye(6)
         dq = J.transpose(0, 2, 1) @ np.linalg.solve(JJt, twists)          # (N, 7, 2)
         per_metre = np.max(np.abs(dq) / self.v[side][None, :, None], axis=1)   # (N, 2) s/m
-        return self.params.approach_distance * per_metre[:, 0], self.params.lift_height * per_metre[:, 1]
+        return self.motion.approach_distance * per_metre[:, 0], self.motion.lift_distance * per_metre[:, 1]
 
     def take(self, side: str, q: np.ndarray, approach: np.ndarray) -> np.ndarray:
         """A hand takes the object: transit from home to ``q``, approach (times ``approach``), close."""
