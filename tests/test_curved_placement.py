@@ -87,3 +87,18 @@ def test_every_placement_of_a_curved_part_settles_and_covers_trimesh_stable_pose
     for T in transforms[probability > 0.01]:
         down = T[:3, :3].T @ [0.0, 0.0, -1.0]                  # the object-frame direction that faces the table
         assert np.max(found @ down) > np.cos(0.02), (name, down)
+
+
+def test_a_curved_part_is_placed_on_its_flattest_side_without_judging_its_sides(tmp):
+    """Of a scanned-like ellipsoid's hundreds of hull facets, equally near the point, the planner judges those
+    the part stands on first: the first placement is the lowest (the shortest semi-axis up, centre of mass
+    14 mm above the table), found after judging fewer than 5% of the facets (nearest first alone, in facet
+    order, judged 272 of the 414 unstable before it)."""
+    obj, table = curved_db("ellipsoid", tmp), table_db()
+    top = float(table.mesh.vertices[:, 2].max())
+    result = plan_place(obj, table, np.eye(4), np.array([0.0, 0.0, top]), top=1, radius=0.05)
+    (placement,) = result.placements
+    assert settles(placement.T_world_object, obj.mesh.vertices, obj.mesh.com, top)
+    com_z = placement.T_world_object[:3, :3] @ obj.mesh.com + placement.T_world_object[:3, 3]
+    assert abs(com_z[2] - top - 0.014) < 5e-4, com_z[2] - top
+    assert result.counts.unstable < 0.05 * result.counts.pairs, result.counts

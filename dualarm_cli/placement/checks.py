@@ -109,9 +109,12 @@ def object_supports(hull: trimesh.Trimesh, clusters: Clusters, params: PlacePara
     for g in groups:
         normal = hull.face_normals[g[0]]
         offset = float(normal @ hull.vertices[hull.faces[g[0]][0]])
-        corners = hull.vertices[np.unique(hull.faces[g])]
-        basis = plane_basis(normal)
-        loop = convex_hull_2d(corners @ basis.T) @ basis + normal * offset
+        if len(g) == 1:
+            loop = hull.vertices[hull.faces[g[0]]]          # a lone triangle is its own outline
+        else:
+            corners = hull.vertices[np.unique(hull.faces[g])]
+            basis = plane_basis(normal)
+            loop = convex_hull_2d(corners @ basis.T) @ basis + normal * offset
         coplanar = np.flatnonzero((clusters.normal @ normal > np.cos(params.coplanar_angle))
                                   & (np.abs(clusters.offset - offset) < tol))
         cluster = int(coplanar[np.argmax(clusters.area[coplanar])]) if len(coplanar) else -1
@@ -196,16 +199,34 @@ def second_contact_slides(T_env_object: np.ndarray, hull_vertices: np.ndarray, c
     return slid, normals[wall]
 
 
+def standing_margin(patch: Patch, com_object: np.ndarray) -> float:
+    """How far (m) the centre of mass ``com_object`` (3,), projected along the patch's normal, lies
+    inside the patch's region; negative outside.
+
+    Positive means the object standing on this patch on a level plane is statically stable
+    (conservatively: the support polygon is the region's convex hull). The planner tries such
+    pairs first among candidates equally near the point.
+    """
+    uv = patch.to_2d(np.asarray(com_object, dtype=float)[None])
+    gap = _boundary_gap(patch, uv)
+    return gap if inside_loops(uv, list(patch.loops))[0] else -gap
+
+
 def patch_distance(patch: Patch, point: np.ndarray) -> float:
     """Distance (m) from ``point`` (3,) to the patch's region of its plane."""
     height = float(patch.normal @ point - patch.offset)
     uv = patch.to_2d(point[None])
     if inside_loops(uv, list(patch.loops))[0]:
         return abs(height)
+    return float(np.hypot(height, _boundary_gap(patch, uv)))
+
+
+def _boundary_gap(patch: Patch, uv: np.ndarray) -> float:
+    """In-plane distance (m) from the point ``uv`` (1, 2) to the nearest edge of the patch's loops."""
     gaps = []
     for loop in patch.loops:
         a, b = loop, np.roll(loop, -1, axis=0)
         edge = b - a
         s = np.clip(np.einsum("ij,ij->i", uv - a, edge) / np.maximum(np.einsum("ij,ij->i", edge, edge), 1e-300), 0, 1)
         gaps.append(np.min(np.linalg.norm(a + s[:, None] * edge - uv, axis=1)))
-    return float(np.hypot(height, min(gaps)))
+    return float(min(gaps))

@@ -149,7 +149,10 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     distances = np.concatenate(distances) if distances else np.zeros(0)
     pair_of = np.concatenate(pair_of) if pair_of else np.zeros(0, dtype=int)
     away = np.concatenate(away) if away else np.zeros((0, 3))
-    order = np.lexsort((np.arange(len(distances)), np.round(distances, 9)))
+    # nearest first; among candidates equally near, the pairs the object stands on stably on a level
+    # plane first (a curved part has thousands of hull facets, most of them on its sides)
+    standing = np.array([checks.standing_margin(object_patch, com) for object_patch, _ in pairs], dtype=float)
+    order = np.lexsort((np.arange(len(distances)), -standing[pair_of], np.round(distances, 9)))
 
     fixtures = Fixtures([Surface("environment", env_db.mesh.vertices, env_db.mesh.faces)], vertices,
                         object_db.mesh.faces)
@@ -235,12 +238,18 @@ def _has_duplicate(placed_hull: np.ndarray, accepted_hulls: list[np.ndarray], to
     fills the same space, so poses that differ by a symmetry of the part (a bar turned end
     for end, a peg about its axis) are one placement.
     """
+    from scipy.spatial import cKDTree  # imported here (start-up)
+
     for other in accepted_hulls:
         if not merge_symmetric:
             if np.linalg.norm(placed_hull - other, axis=1).max() <= tolerance:
                 return True
             continue
-        gap = np.linalg.norm(placed_hull[:, None] - other[None], axis=2)
-        if gap.min(axis=1).max() <= tolerance and gap.min(axis=0).max() <= tolerance:
+        # sets within the tolerance of each other have bounding boxes within it too
+        if (np.abs(placed_hull.min(axis=0) - other.min(axis=0)).max() > tolerance
+                or np.abs(placed_hull.max(axis=0) - other.max(axis=0)).max() > tolerance):
+            continue
+        if (np.isfinite(cKDTree(other).query(placed_hull, distance_upper_bound=tolerance)[0]).all()
+                and np.isfinite(cKDTree(placed_hull).query(other, distance_upper_bound=tolerance)[0]).all()):
             return True
     return False
