@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
@@ -20,8 +20,6 @@ from ..db.hdf5 import read_database
 from ..errors import InputError, NoSolution
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
-from ..motion.planner import MotionPlanner
-from ..motion.records import Motion, join
 from ..params import ContactParams, GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
@@ -30,6 +28,10 @@ from .goals import Goal
 from .graph import Strategy, plan_manipulation
 from .plan import Holding, ObjectRef, Plan, RobotRef, Step
 from .postures import PostureResult, PostureSearch
+
+if TYPE_CHECKING:  # the motion layer (OMPL, TOPP-RA, scipy) is imported only when a query plans motions
+    from ..motion.planner import MotionPlanner
+    from ..motion.records import Motion
 
 
 class PickPlaceSession:
@@ -81,6 +83,8 @@ class PickPlaceSession:
         search = self.search
         search.seed, search.timing = seed, {"setup": self.setup_s}
         if motion is None and not postures_only:
+            from ..motion.planner import MotionPlanner
+
             motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed)
         failures = []
         for index, goal in enumerate(goals):
@@ -165,6 +169,8 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
 def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, result: PostureResult) -> Motion:
     """The motion of a plan: from ``q_initial`` (nq,) into the first posture, the motions the graph planned on its
     edges (``result.edge_motions``), the retreat from the last posture; MotionFailure names a failing stage."""
+    from ..motion.records import Motion, join
+
     postures = result.postures
     motions = [planner.start(q_initial, postures[0]), *result.edge_motions, planner.finish(postures[-1])]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
