@@ -5,7 +5,12 @@ BIN := $(VENV)/bin
 
 .PHONY: install test demo bench objects clean
 
+# After the install: the IK kernel compiled ahead of time (about 10 s of CPU once, then only when
+# robot/_ik_kernel.py changes; without a C compiler numba's JIT serves, ~0.5 s slower per command), and
+# the package's bytecode written (with PYTHONDONTWRITEBYTECODE set, every command compiled ~15k lines).
 install: $(BIN)/dualarm
+	@$(BIN)/python -m dualarm_cli.robot.aot || true
+	@$(BIN)/python -m compileall -q dualarm_cli
 
 $(BIN)/dualarm: pyproject.toml
 	$(PYTHON) -m venv $(VENV)

@@ -14,8 +14,26 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ..params import IKParams
-from ._ik_kernel import solve_batch
 from .kinematics import Chain
+
+
+def load_kernel():
+    """``solve_batch`` of :mod:`._ik_kernel`: compiled ahead of time (:mod:`.aot`) when that module was built from
+    the present source, else numba's just-in-time kernel (same bytes; the JIT costs ~0.5 s CPU of start-up)."""
+    from . import aot
+
+    try:
+        from . import _ik_aot
+    except ImportError:
+        _ik_aot = None
+    if _ik_aot is not None and _ik_aot.source_hash() == aot.source_hash():
+        return _ik_aot.solve_batch
+    from ._ik_kernel import solve_batch
+
+    return solve_batch
+
+
+solve_batch = load_kernel()
 
 
 @dataclass(frozen=True)
