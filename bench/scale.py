@@ -55,7 +55,7 @@ def load() -> str:
     return "load average " + ", ".join(f"{v:.1f}" for v in os.getloadavg())
 
 
-def throughput(n: int, n_separate: int) -> None:
+def throughput(n: int, n_separate: int, motions: int) -> None:
     rng = np.random.default_rng(0)
     queries = []
     while len(queries) < n:
@@ -63,21 +63,31 @@ def throughput(n: int, n_separate: int) -> None:
     queries = queries[:n]
     lines = [json.dumps({"id": k, "start": pose_to_json(T_start), "goal": pose_to_json(T_goal)})
              for k, (_, T_start, T_goal) in enumerate(queries)]
+    common = ["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE]
+    print(f"throughput, demo cell, {n} queries, {load()}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         file = Path(tmp) / "queries.jsonl"
         file.write_text("\n".join(lines) + "\n")
-        r, wall, cpu = run(["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE, "--queries", file])
-    answers = [json.loads(line) for line in r.stdout.splitlines()]
-    assert [a["id"] for a in answers] == list(range(n)), r.stderr
-    solved = sum(a["status"] == "ok" for a in answers)
-    print(f"throughput, demo cell, {n} queries (postures only), {load()}", flush=True)
-    print(f"  one --queries batch: {wall:.1f} s wall, {cpu:.1f} s CPU -> {n / wall:.1f} queries/s "
-          f"({solved}/{n} with a plan, exit {r.returncode})", flush=True)
+        for workers in (1, 2):
+            r, wall, cpu = run([*common, "--queries", file, "--postures-only", "--workers", workers])
+            answers = [json.loads(line) for line in r.stdout.splitlines()]
+            assert [a["id"] for a in answers] == list(range(n)), r.stderr
+            solved = sum(a["status"] == "ok" for a in answers)
+            print(f"  one --queries batch, postures only, --workers {workers}: {wall:.1f} s wall, {cpu:.1f} s CPU "
+                  f"-> {n / wall:.1f} queries/s, {cpu / n:.3f} CPU s a query ({solved}/{n} with a plan, "
+                  f"exit {r.returncode}; {load()})", flush=True)
+        if motions:
+            file.write_text("\n".join(lines[:motions]) + "\n")
+            for workers in (1, 2):
+                r, wall, cpu = run([*common, "--queries", file, "--workers", workers])
+                got = [json.loads(line) for line in r.stdout.splitlines()]
+                moving = sum("motion" in a for a in got)
+                print(f"  the first {motions} with motions, --workers {workers}: {wall:.1f} s wall, {cpu:.1f} s CPU "
+                      f"-> {motions / wall:.2f} queries/s ({moving}/{motions} with a motion; {load()})", flush=True)
     separate, separate_cpu, differ = 0.0, 0.0, 0
     for k, (_, T_start, T_goal) in enumerate(queries[:n_separate]):
-        one, wall_one, cpu_one = run(["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE,
-                                      "--start", json.dumps(pose_to_json(T_start)),
-                                      "--goal", json.dumps(pose_to_json(T_goal))])
+        one, wall_one, cpu_one = run([*common, "--start", json.dumps(pose_to_json(T_start)),
+                                      "--goal", json.dumps(pose_to_json(T_goal)), "--postures-only"])
         separate += wall_one
         separate_cpu += cpu_one
         expected = json.loads(one.stdout)
@@ -87,9 +97,10 @@ def throughput(n: int, n_separate: int) -> None:
             plan.pop("timing_s", None)
         differ += json.dumps(expected) != json.dumps(got)
     m = n_separate
-    print(f"  the first {m} as separate commands: {separate:.1f} s wall, {separate_cpu:.1f} s CPU -> "
-          f"{m / separate:.2f} queries/s; the batch {(separate / m) / (wall / n):.1f}x faster per query; "
-          f"answers differing from the batch's: {differ}")
+    if m:
+        print(f"  the first {m} as separate commands: {separate:.1f} s wall, {separate_cpu:.1f} s CPU -> "
+              f"{m / separate:.2f} queries/s; the batch (--workers 2) {(separate / m) / (wall / n):.1f}x faster per "
+              f"query; answers differing from the batch's: {differ}")
 
 
 def median_of(args, repeat: int) -> tuple[float, float, subprocess.CompletedProcess]:
@@ -122,32 +133,56 @@ def startup(repeat: int = 5) -> None:
     plan_place(obj, env, T_tray, np.array([0.0, 0.0, 0.01]), top=1)
     alone = time.perf_counter() - started
     print(f"  plan-place: whole {wall:.2f} s wall, {cpu:.2f} s CPU; planning alone {alone * 1000:.0f} ms")
-    args = ["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE, "--start", start, "--goal", goal]
+    args = ["plan-pickplace", "--object-db", OBJECT_DB, "--scene", SCENE, "--start", start, "--goal", goal,
+            "--postures-only"]
     for workers in (1, 2):
         wall, cpu, last = median_of([*args, "--workers", workers], repeat)
         timing = json.loads(last.stdout)["timing_s"]
-        print(f"  plan-pickplace --workers {workers}: whole {wall:.2f} s wall, {cpu:.2f} s CPU; in it set-up "
+        print(f"  plan-pickplace --postures-only --workers {workers}: whole {wall:.2f} s wall, {cpu:.2f} s CPU; in it set-up "
               f"{timing['setup']:.2f} s, planning {timing['planning']:.3f} s")
     with PickPlaceSession(OBJECT_DB, SCENE) as session:
-        session.plan(parse_pose(start), parse_pose(goal))
+        session.plan(parse_pose(start), parse_pose(goal), postures_only=True)
         started = time.perf_counter()
-        session.plan(parse_pose(start), parse_pose(goal))
+        session.plan(parse_pose(start), parse_pose(goal), postures_only=True)
         alone = time.perf_counter() - started
     print(f"  plan-pickplace planning alone (warm session, 2 workers) {alone * 1000:.0f} ms")
-    print("  imports, each in a fresh interpreter after numpy (s):")
-    probe = ("import time, numpy; t = time.perf_counter(); import {m}; print(round(time.perf_counter() - t, 3))")
-    for module in ("click", "h5py", "pinocchio", "coal", "fcl", "scipy.optimize", "scipy.spatial", "trimesh",
-                   "numba", "dask.distributed"):
-        r = subprocess.run([sys.executable, "-c", probe.format(m=module)], capture_output=True, text=True)
-        print(f"    {module:18s} {r.stdout.strip() or r.stderr.strip()[-80:]}")
-    kernel = ("import time, numpy as np; t = time.perf_counter()\n"
-              "from dualarm_cli.robot.ik import solve_ik\nfrom dualarm_cli.robot.parallel import _chains\n"
-              "from dualarm_cli.io.robotfile import load_robot_spec\nfrom dualarm_cli.params import IKParams\n"
-              "c = _chains(load_robot_spec('baxter')); t1 = time.perf_counter()\n"
-              "solve_ik(c['right'], np.eye(4)[None], IKParams(restarts=0, max_iterations=1))\n"
-              "print(round(time.perf_counter() - t1, 3))")
-    r = subprocess.run([sys.executable, "-c", kernel], capture_output=True, text=True, cwd=ROOT)
-    print(f"    {'IK kernel (numba cache load)':18s} {r.stdout.strip() or r.stderr.strip()[-80:]}")
+    print("  where a plan-pickplace --postures-only command's CPU goes (a fresh interpreter, libraries imported in the "
+          "order the command needs them, s of CPU):")
+    r = subprocess.run([sys.executable, "-c", FLOOR, str(OBJECT_DB), str(SCENE), start, goal], capture_output=True,
+                       text=True, cwd=ROOT)
+    print(r.stdout.rstrip() or r.stderr.strip()[-300:])
+    probe = "import time, numpy; t = time.process_time(); import {m}; print(round(time.process_time() - t, 3))"
+    r = subprocess.run([sys.executable, "-c", probe.format(m="dask.distributed")], capture_output=True, text=True)
+    print(f"    (not imported by it: dask.distributed {r.stdout.strip() or r.stderr.strip()[-80:]}; toppra, ompl and "
+          "matplotlib only when motions are planned)")
+
+
+# The stages of one plan-pickplace --postures-only command in one interpreter, CPU time of each.
+FLOOR = """
+import sys, time
+clock = time.process_time
+stages, mark = [], clock()
+def stage(name):
+    global mark
+    now = clock(); stages.append((name, now - mark)); mark = now
+stages.append(("interpreter start-up", mark))
+import numpy; stage("numpy")
+import click; stage("click")
+import h5py; stage("h5py")
+import pinocchio, coal; stage("pinocchio + coal")
+import scipy.spatial, scipy.optimize; stage("scipy.spatial + scipy.optimize (hulls, rotations, LPs)")
+import trimesh; stage("trimesh (fixture meshes, contact faces; networkx with it when installed)")
+from dualarm_cli.robot import ik; stage("the IK kernel (" + ("compiled ahead of time" if "numba" not in sys.modules
+                                                              else "numba JIT from its cache") + ")")
+from dualarm_cli.planning.pickplace import PickPlaceSession; from dualarm_cli.poses import parse_pose
+stage("dualarm_cli's own modules")
+session = PickPlaceSession(sys.argv[1], sys.argv[2], workers=1); stage("set-up (scene, robot, database, IK)")
+plan = session.plan(parse_pose(sys.argv[3]), parse_pose(sys.argv[4]), postures_only=True); stage("planning")
+import json; json.dumps(plan.to_json()); stage("the plan's JSON")
+for name, cpu in stages:
+    print(f"    {name:70s} {cpu:.3f}")
+print(f"    {'whole':70s} {clock():.3f}")
+"""
 
 
 def catalogue(params: Path | None) -> None:
@@ -182,8 +217,10 @@ def catalogue(params: Path | None) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--queries", type=int, default=100, help="queries of the throughput test")
-    parser.add_argument("--separate", type=int, default=None,
-                        help="how many of the queries also run as separate commands (default: all)")
+    parser.add_argument("--separate", type=int, default=20,
+                        help="how many of the queries also run as separate commands, compared with the batch's")
+    parser.add_argument("--motions", type=int, default=10,
+                        help="how many of the queries also run as a batch with motions (0: none; about 10 s each)")
     parser.add_argument("--params", type=Path, default=None, help="build parameters of the catalogue test")
     parser.add_argument("--skip-catalogue", action="store_true", help="leave out the catalogue builds (minutes)")
     parser.add_argument("--only", choices=("throughput", "startup", "catalogue"), default=None)
@@ -195,7 +232,7 @@ def main() -> None:
     if args.only in (None, "startup"):
         startup()
     if args.only in (None, "throughput"):
-        throughput(args.queries, args.queries if args.separate is None else min(args.separate, args.queries))
+        throughput(args.queries, min(args.separate, args.queries), args.motions)
     if args.only == "catalogue" or (args.only is None and not args.skip_catalogue):
         catalogue(args.params)
 
