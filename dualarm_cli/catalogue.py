@@ -121,9 +121,22 @@ def _build_task(mesh: str, out: str, robot: str, scale: float, mass: float | Non
     return {"mesh": mesh, **summary, "notes": notes}
 
 
+# what a catalogue task imports: loaded once in the local cluster's fork server, so no worker imports it again
+BUILD_MODULES = ("distributed", "dualarm_cli.catalogue", "dualarm_cli.builder", "dualarm_cli.db.hdf5",
+                 "dualarm_cli.io.meshes", "pinocchio")
+
+
 def connect(scheduler: str | None, workers: int):
     """A Dask ``Client``: of the scheduler at ``scheduler`` (InputError naming it if unreachable), or of a new
-    ``LocalCluster`` on 127.0.0.1 with ``workers`` single-threaded processes (0: one per core), no dashboard."""
+    ``LocalCluster`` on 127.0.0.1 with ``workers`` single-threaded processes (0: one per core), no dashboard.
+
+    The local workers are forked from a fork server that has imported :data:`BUILD_MODULES`
+    (where the platform has one), rather than each starting a fresh interpreter that imports
+    Dask and then the builder: about 2 s of CPU less per worker before its first task.
+    """
+    import multiprocessing
+
+    import dask
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -132,8 +145,14 @@ def connect(scheduler: str | None, workers: int):
         except (OSError, TimeoutError, ValueError) as exc:
             raise InputError(f"--scheduler {scheduler}: cannot be reached ({exc}); start one with `dask scheduler` "
                              "(and workers with `dask worker ADDRESS`) or drop --scheduler for a local cluster") from None
-    cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    with dask.config.set({"distributed.worker.multiprocessing-method": method}):
+        if method == "forkserver":
+            from distributed.utils import get_mp_context
+
+            get_mp_context().set_forkserver_preload(list(BUILD_MODULES))   # after Dask's own (it sets it once)
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster, set_as_default=False)
 
 
@@ -171,11 +190,14 @@ def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float 
 
 
 def _run(client, todo: list[tuple[Path, Path]], robot, scale, mass, params, progress) -> dict:
-    """Submit one task a mesh and collect the answers as they finish."""
+    """Submit one task a mesh, the largest mesh files first (the longest builds, so that no long one starts last
+    while the other workers idle), and collect the answers as they finish."""
     from dask.distributed import as_completed
 
-    futures = {client.submit(_build_task, str(mesh), str(out), robot, scale, mass, params, pure=False): mesh
-               for mesh, out in todo}
+    size = {mesh: mesh.stat().st_size for mesh, _ in todo}
+    futures = {client.submit(_build_task, str(mesh), str(out), robot, scale, mass, params, pure=False,
+                             priority=size[mesh]): mesh
+               for mesh, out in sorted(todo, key=lambda job: -size[job[0]])}
     answers = {}
     for done, future in enumerate(as_completed(futures), 1):
         mesh = futures[future]
