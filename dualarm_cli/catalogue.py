@@ -163,7 +163,8 @@ def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float 
 
     ``ok`` carries the build's summary and ``notes``, ``kept`` the database left as it was
     (unchanged inputs), ``error`` the mesh's error; the other meshes are built regardless.
-    ``progress(stage, done, total)`` is told of every finished mesh.
+    ``progress(stage, done, total)`` is told of every finished mesh. ``out_dir`` is created
+    once the cluster is reached (an unreachable scheduler leaves no folder behind).
     """
     from .builder import BuildParams
 
@@ -178,6 +179,7 @@ def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float 
     if todo:
         client = connect(scheduler, workers)
         try:
+            Path(out_dir).mkdir(exist_ok=True)
             with client.as_current():
                 answers.update(_run(client, todo, robot, scale, mass, params, progress))
         finally:

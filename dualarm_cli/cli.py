@@ -143,7 +143,6 @@ def _build_catalogue(catalogue, robot, out, scale, mass, seed, workers, schedule
         raise InputError(f"--out {out}: folder {out.parent} does not exist; create it or choose another path")
     if mass is not None and not (mass > 0 and mass < float("inf")):
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
-    out.mkdir(exist_ok=True)
     params = load_build_params(params_file, seed=seed)
     spec = load_robot_spec(robot)  # checked here, named by its resolved path for the workers
     progress = _Progress()

@@ -68,6 +68,7 @@ def test_catalogue_on_an_existing_scheduler(catalogue, small_params, dualarm, tm
 def test_catalogue_input_errors(catalogue, dualarm, tmp_path):
     gone = dualarm("build-db", "--catalogue", catalogue, "--out", tmp_path / "x", "--scheduler", "tcp://127.0.0.1:9")
     assert gone.returncode == 2 and "tcp://127.0.0.1:9" in gone.stderr and "Traceback" not in gone.stderr
+    assert not (tmp_path / "x").exists()                # nothing half-made: the folder waits for the cluster
     empty = tmp_path / "empty"
     empty.mkdir()
     r = dualarm("build-db", "--catalogue", empty, "--out", tmp_path / "y")
