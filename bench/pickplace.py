@@ -29,20 +29,12 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
-from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
-from dualarm_cli.io.scene import load_scene  # noqa: E402
 from dualarm_cli.placement.planner import plan_place  # noqa: E402
-from dualarm_cli.check import check_plan  # noqa: E402
-from dualarm_cli.planning.graph import plan_manipulation  # noqa: E402
-from dualarm_cli.planning.pickplace import plan_steps  # noqa: E402
-from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
-from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
+from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 from dualarm_cli.poses import pose_to_json  # noqa: E402
-from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
-from dualarm_cli.robot.model import load_robot  # noqa: E402
-from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
 
 PART = "l_bracket"
 HALF_HEIGHT = 0.03
@@ -79,17 +71,15 @@ def pairs(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
-def solve_and_check(search, spec, part, scene, T_start, T_goal, strategy="auto"):
-    """One query in a warm process: (seconds, result or None, no-plan reason, check report or None)."""
+def solve_and_check(session: PickPlaceSession, T_start, T_goal, strategy="auto"):
+    """One query on a loaded session, postures only: (seconds, plan or None, no-plan reason, check report or None)."""
     started = time.perf_counter()
     try:
-        result = plan_manipulation(search, T_start, T_goal, strategy)
+        plan = session.plan(T_start, T_goal, strategy, postures_only=True)
     except NoSolution as exc:
         return time.perf_counter() - started, None, exc.reason, None
     seconds = time.perf_counter() - started
-    plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
-                plan_steps(search.robot, search.grasps, result), {})
-    return seconds, result, "", check_plan(plan.to_json())
+    return seconds, plan, "", check_plan(plan.to_json())
 
 
 def ensure_databases() -> None:
@@ -102,25 +92,19 @@ def ensure_databases() -> None:
 def main() -> None:
     ensure_databases()
     queries = pairs(np.random.default_rng(0))
-    spec = load_robot_spec("baxter")
-    robot, db = load_robot(spec), read_database(OBJECT_DB, "object", spec)
-    scene = load_scene(SCENE)
-    part = ObjectRef(Path(str(db.attrs["mesh_path"])), float(db.attrs["mesh_scale"]), db.mesh.mass, db.mesh.com)
     planning, strategies, failures, invalid = [], {}, [], 0
-    with ParallelIK(spec) as ik:
-        search = PostureSearch(robot, scene_obstacles(scene), db, ik)
-        plan_manipulation(search, queries[0][1], queries[0][2])      # warm-up: the pool's workers load the robot
+    with PickPlaceSession(OBJECT_DB, SCENE) as session:             # what plan-pickplace loads, loaded once
+        session.plan(queries[0][1], queries[0][2], postures_only=True)  # warm-up
         for label, T_start, T_goal in queries:
-            search.timing.clear()
-            seconds, result, reason, report = solve_and_check(search, spec, part, scene, T_start, T_goal)
+            seconds, plan, reason, report = solve_and_check(session, T_start, T_goal)
             planning.append(seconds)
-            if result is None:
+            if plan is None:
                 failures.append(f"{label}: no plan: {reason[:160]}")
                 continue
-            strategies[result.strategy] = strategies.get(result.strategy, 0) + 1
+            strategies[plan.strategy] = strategies.get(plan.strategy, 0) + 1
             if not report.ok:
                 invalid += 1
-                failures.append(f"{label}: {result.strategy} plan fails `dualarm check`: "
+                failures.append(f"{label}: {plan.strategy} plan fails `dualarm check`: "
                                 + "; ".join(f"{f.step_name} {f.claim} ({f.detail[:80]})" for f in report.failures))
     whole = []
     for label, T_start, T_goal in queries:
