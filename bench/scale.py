@@ -204,11 +204,12 @@ def catalogue(params: Path | None) -> None:
                 sequential = total
         listing = tmp / "parts.txt"
         listing.write_text("".join(f"{ROOT / 'objects' / part}.stl\n" for part in PARTS))
-        r, wall, cpu = run(["build-db", "--catalogue", listing, "--out", tmp / "cat", "--workers", 2, *extra])
+        r, wall, _ = run(["build-db", "--catalogue", listing, "--out", tmp / "cat", "--workers", 2, *extra])
         assert r.returncode == 0, r.stderr
         same = sum((tmp / "cat" / f"{p}.h5").read_bytes() == (tmp / f"{p}.h5").read_bytes() for p in PARTS)
-        print(f"  --catalogue on a LocalCluster of 2 workers: {wall:.1f} s wall, {cpu:.1f} s CPU "
-              f"({sequential / wall:.2f}x the one-IK-process sequence); byte-identical {same}/{len(PARTS)}")
+        # (no CPU figure: the local workers are forked by Dask's fork server, not children of the command)
+        print(f"  --catalogue on a LocalCluster of 2 workers: {wall:.1f} s wall "
+              f"({sequential / wall:.2f}x the one-IK-process sequence); byte-identical {same}/{len(PARTS)}; {load()}")
         r, wall, _ = run(["build-db", "--catalogue", listing, "--out", tmp / "cat", "--workers", 2, *extra])
         kept = sum(json.loads(line)["status"] == "kept" for line in r.stdout.splitlines())
         print(f"  again, nothing changed: {wall:.1f} s, {kept}/{len(PARTS)} kept")
