@@ -220,8 +220,9 @@ def main() -> None:
     parser.add_argument("--queries", type=int, default=100, help="queries of the throughput test")
     parser.add_argument("--separate", type=int, default=20,
                         help="how many of the queries also run as separate commands, compared with the batch's")
-    parser.add_argument("--motions", type=int, default=10,
-                        help="how many of the queries also run as a batch with motions (0: none; about 10 s each)")
+    parser.add_argument("--motions", type=int, default=2,
+                        help="how many of the queries also run as a batch with motions, with 1 and 2 workers (0: none; "
+                             "minutes each: the demo query's motions took 154 s at idle on main at 1efd7ff)")
     parser.add_argument("--params", type=Path, default=None, help="build parameters of the catalogue test")
     parser.add_argument("--skip-catalogue", action="store_true", help="leave out the catalogue builds (minutes)")
     parser.add_argument("--only", choices=("throughput", "startup", "catalogue"), default=None)
