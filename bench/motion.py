@@ -1,26 +1,33 @@
-"""Motions of whole plans in the demo cell: plans with motions, planning time, durations, validity-check cost.
+"""Motions of whole plans in the demo cell, through the real path: plans with motions, planning time, durations.
 
-The 24 L-bracket start/goal pairs of bench/pickplace.py (seed 0) and the demo's own query
-(`make demo`: from (0.7, -0.7) on the table into the tray), ``--strategy auto``, in one warm
-process (databases, robot, IK pool loaded). For each: the posture path of the manipulation
-graph, then its motion (``plan_motion_of``: start, every edge, the retreat) timed alone,
-the plan checked by `dualarm check`'s ``check_plan``; as plan-pickplace does, a failing
-motion stage makes ``auto`` try the other strategies' paths (a stopgap until the graph
-drops the failing edge itself). Strategies are counted as planned with motions. Reported: plans with motions, plans
-passing the check, motion planning time per plan (median, worst), the trajectory's duration,
-OMPL queries that needed RRT-Connect (the straight joint line was not free).
+The demo's own query (`make demo`: from (0.7, -0.7) on the table into the tray) and the 24
+L-bracket start/goal pairs of bench/pickplace.py (seed 0), ``--strategy auto``, on one
+:class:`PickPlaceSession` (databases, robot, IK pool with 2 workers loaded once). Each query
+is planned twice: ``postures_only`` (the graph alone) and with motions, as
+``dualarm plan-pickplace`` plans them: the graph plans the motion of every edge its search
+takes (lazily; an edge whose motion fails is dropped), then the start and the finish. The
+motion planner is the session's own :class:`MotionPlanner` with its calls timed. Every plan
+is checked with `dualarm check`'s ``check_plan`` (the independent checker: dense sweep,
+limits, rigid hold).
 
-Then the cost of one validity check: configurations of the demo plan's transfer (the
-object in the right hand) checked (a) one at a time through the segment's checker as
-OMPL's state validity callback calls it, (b) in the batches OMPL's motion checks send
-(every 0.05 rad of a motion), (c) a plain Python loop of ``pinocchio.computeCollisions``
-on the same geometry model, pairs and configurations (the baseline).
+Reported per plan and as medians: the whole plan's planning time (wall and this process's
+CPU; the IK workers' CPU is not in it), the time inside the motion planner (edges, start,
+finish) and its share, the edges whose motion was planned (of them, those in the plan), the
+joint-space queries and how many needed OMPL (the straight joint line collided), the
+trajectory's duration, plans passing the check. Then the cost of one validity check:
+configurations of the demo plan's transfer (object in the hand) checked (a) one at a time
+(OMPL's state validity callback), (b) in the batches OMPL's motion checks send, (c) a plain
+Python loop of ``pinocchio.computeCollisions`` on the same model, pairs and configurations
+(the issue's baseline).
 
-Run: ``.venv/bin/python bench/motion.py`` (about 1 minute; builds the databases first if missing).
+Run: ``nice .venv/bin/python bench/motion.py [--queries N]`` (a few minutes; builds the
+databases first if missing). ``--planners`` runs the planner comparison instead (see
+:func:`compare_planners`).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -32,21 +39,40 @@ import pinocchio as pin
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pickplace as triple  # noqa: E402  (the same queries and scene)
+from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
-from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
-from dualarm_cli.io.scene import load_scene  # noqa: E402
 from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
-from dualarm_cli.params import GraphParams  # noqa: E402
 from dualarm_cli.motion.validity import SegmentCheck, densify  # noqa: E402
-from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.planning.graph import plan_manipulation  # noqa: E402
-from dualarm_cli.planning.pickplace import motion_with_fallback, plan_steps  # noqa: E402
-from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef  # noqa: E402
-from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
-from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
-from dualarm_cli.robot.model import load_robot  # noqa: E402
-from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
+from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
+
+
+class TimedPlanner(MotionPlanner):
+    """The session's motion planner with its calls (edge, start, finish) timed: wall and CPU seconds, call counts."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.wall = self.cpu = 0.0
+        self.edges = 0
+
+    def _timed(self, method, *args):
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            return method(*args)
+        finally:
+            self.wall += time.perf_counter() - wall
+            self.cpu += time.process_time() - cpu
+
+    def edge(self, before, after):
+        self.edges += 1
+        return self._timed(super().edge, before, after)
+
+    def start(self, q_initial, first):
+        return self._timed(super().start, q_initial, first)
+
+    def finish(self, last):
+        return self._timed(super().finish, last)
 
 
 def demo_query() -> tuple[str, np.ndarray, np.ndarray]:
@@ -59,14 +85,19 @@ def demo_query() -> tuple[str, np.ndarray, np.ndarray]:
     return "make demo", start, goal
 
 
-def validity_cost(search: PostureSearch, robot, planner: MotionPlanner, postures) -> None:
+def load() -> str:
+    return ", ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -> None:
     """(a) one at a time, (b) in motion-check batches, (c) Python loop of computeCollisions; same configurations."""
+    robot = session.robot
     pick = postures[0]
     q0 = planner.configuration(pick)
     side = next(iter(pick.arms))
     grip = planner._grips(pick)[side]
     arm = robot.arms[side].q_index
-    check = SegmentCheck(search.checker, q0, arm, {side: np.linalg.inv(grip.T_object_tool)}, None, (side,))
+    check = SegmentCheck(session.search.checker, q0, arm, {side: np.linalg.inv(grip.T_object_tool)}, None, (side,))
     rng = np.random.default_rng(0)
     lo, hi = robot.model.lowerPositionLimit[arm], robot.model.upperPositionLimit[arm]
     ends = rng.uniform(lo, hi, (40, 7))
@@ -81,12 +112,11 @@ def validity_cost(search: PostureSearch, robot, planner: MotionPlanner, postures
     for e in ends:
         check.collides(densify(np.stack([q0[arm], e]), 0.05))
     batched = (time.perf_counter() - started) / len(samples)
-    checker = search.checker
-    mask = check._mask
+    checker = session.search.checker
     gm = checker.geometry_model
     gd = pin.GeometryData(gm)
     for k in range(len(gm.collisionPairs)):
-        gd.activateCollisionPair(k) if mask[k] else gd.deactivateCollisionPair(k)
+        gd.activateCollisionPair(k) if check._mask[k] else gd.deactivateCollisionPair(k)
     data = checker.model.createData()
     full = check.full(samples)
     q_full = checker.full_configuration(full, check.object_poses(full))
@@ -102,66 +132,76 @@ def validity_cost(search: PostureSearch, robot, planner: MotionPlanner, postures
           f"(baseline; {loop / batched:.1f}x the batched time)")
 
 
-def main() -> None:
+def plans(count: int | None) -> None:
     triple.ensure_databases()
-    queries = [demo_query(), *triple.pairs(np.random.default_rng(0))]
-    spec = load_robot_spec("baxter")
-    robot, db = load_robot(spec), read_database(triple.OBJECT_DB, "object", spec)
-    scene = load_scene(triple.SCENE)
-    part = ObjectRef(Path(str(db.attrs["mesh_path"])), float(db.attrs["mesh_scale"]), db.mesh.mass, db.mesh.com)
-    times, durations, failures, invalid, posture_plans, rrt, strategies, fallbacks = [], [], [], 0, 0, [], {}, 0
-    print(f"load average at the start: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores)")
-    print(f"motions, demo cell, {triple.PART}: the make-demo query and the {len(queries) - 1} pairs of "
-          "bench/pickplace.py, --strategy auto, 2 IK workers")
-    with ParallelIK(spec) as ik:
-        search = PostureSearch(robot, scene_obstacles(scene), db, ik)
-        planner = MotionPlanner(robot, search.checker, db.grasps)
-        first = plan_manipulation(search, queries[0][1], queries[0][2])
-        first, _ = motion_with_fallback(planner, search, robot.q_home, first, queries[0][1], queries[0][2], "auto",
-                                        None, GraphParams(), 0)          # warm-up
+    queries = [demo_query(), *triple.pairs(np.random.default_rng(0))][:count]
+    print(f"load average at the start: {load()} (2 cores)")
+    print(f"motions, demo cell, {triple.PART}: the make-demo query and the pairs of bench/pickplace.py "
+          f"({len(queries)} queries), --strategy auto, 2 IK workers, one PickPlaceSession")
+    rows, failures = [], []
+    with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2) as session:
+        def planner() -> TimedPlanner:
+            return TimedPlanner(session.robot, session.search.checker, session.db.grasps, session.motion_params, 0)
+
+        session.plan(queries[0][1], queries[0][2], "auto", postures_only=True)     # warm-up (IK workers, caches)
+        print(f"  {'query':<22} {'posture s':>9} {'plan wall':>9} {'plan CPU':>8} {'motion':>7} {'share':>5} "
+              f"{'edges':>7} {'OMPL':>6} {'dur s':>6}  check  strategy")
         for label, T_start, T_goal in queries:
+            wall = time.perf_counter()
             try:
-                result = plan_manipulation(search, T_start, T_goal, "auto")
+                session.plan(T_start, T_goal, "auto", postures_only=True)
             except NoSolution as exc:
                 failures.append(f"{label}: no posture plan: {exc.reason[:120]}")
                 continue
-            posture_plans += 1
-            queries_before, ompl_before = planner.queries, planner.ompl_queries
-            started = time.perf_counter()
-            original = result
+            postures_s = time.perf_counter() - wall
+            timed = planner()
+            wall, cpu = time.perf_counter(), time.process_time()
             try:
-                result, motion = motion_with_fallback(planner, search, robot.q_home, result, T_start, T_goal, "auto",
-                                                      None, GraphParams(), 0)
+                plan = session.plan(T_start, T_goal, "auto", motion=timed)
             except NoSolution as exc:
-                times.append(time.perf_counter() - started)
-                failures.append(f"{label}: {result.strategy} posture plan, no motion: {exc.reason[:200]}")
+                rows.append(dict(postures=postures_s, wall=time.perf_counter() - wall, motion=timed.wall, ok=None))
+                failures.append(f"{label}: a posture plan, no plan with motions: {exc.reason[:200]}")
                 continue
-            times.append(time.perf_counter() - started)
-            durations.append(motion.duration)
-            strategies[result.strategy] = strategies.get(result.strategy, 0) + 1
-            fallbacks += result is not original
-            rrt.append((planner.queries - queries_before, planner.ompl_queries - ompl_before))
-            plan = Plan(result.strategy, RobotRef.from_spec(spec), part, scene.fixtures, T_start, T_goal,
-                        plan_steps(robot, db.grasps, result), {}, motion)
+            wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
             report = check_plan(plan.to_json(), scene=triple.SCENE)
             if not report.ok:
-                invalid += 1
-                failures.append(f"{label}: fails `dualarm check`: " + "; ".join(f.claim for f in report.failures))
-        n = len(times)
-        found = len(durations)
-        print(f"  posture plans {posture_plans}/{len(queries)}; plans with motions {found}/{posture_plans}; "
-              f"failing `dualarm check` {invalid}; strategies {strategies}; {fallbacks} of them another "
-              "strategy's path after the graph's first choice had a failing motion stage")
-        print(f"  motion planning time per plan: median {np.median(times):.3f} s, worst {max(times):.3f} s "
-              f"(of {n} plans)")
-        print(f"  trajectory duration: median {np.median(durations):.1f} s, range {min(durations):.1f}..{max(durations):.1f} s")
-        rrt = np.array(rrt)
-        print(f"  joint-space (transit and transfer) queries per plan: median {np.median(rrt[:, 0]):.0f}, of which "
-              f"OMPL planned (the straight line collided): median {np.median(rrt[:, 1]):.0f}, worst {rrt[:, 1].max()}")
+                failures.append(f"{label}: fails `dualarm check`: "
+                                + "; ".join(f"{f.claim} ({f.detail[:80]})" for f in report.failures[:3]))
+            in_plan = len(plan.steps) - 1
+            row = dict(postures=postures_s, wall=wall, cpu=cpu, motion=timed.wall, motion_cpu=timed.cpu,
+                       edges=timed.edges, in_plan=in_plan, queries=timed.queries, ompl=timed.ompl_queries,
+                       duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy)
+            rows.append(row)
+            print(f"  {label:<22} {postures_s:9.2f} {wall:9.2f} {cpu:8.2f} {timed.wall:7.2f} "
+                  f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} {timed.ompl_queries:2d}/{timed.queries:<3d} "
+                  f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}", flush=True)
+        found = [r for r in rows if r["ok"] is not None]
+        med = lambda key: float(np.median([r[key] for r in found]))  # noqa: E731
+        print(f"  posture plans {len(rows)}/{len(queries)}; plans with motions {len(found)}/{len(rows)}; "
+              f"passing `dualarm check` {sum(bool(r['ok']) for r in found)}/{len(found)}")
+        print(f"  motion planning per plan: median {med('motion'):.3f} s wall ({med('motion_cpu'):.3f} s CPU), "
+              f"worst {max(r['motion'] for r in rows):.3f} s; share of the plan's time: median "
+              f"{float(np.median([r['motion'] / r['wall'] for r in found])):.0%}")
+        print(f"  whole plan with motions: median {med('wall'):.3f} s wall ({med('cpu'):.3f} s CPU of this process), "
+              f"worst {max(r['wall'] for r in rows):.3f} s; postures only: median {med('postures'):.3f} s")
+        print(f"  edges whose motion was planned: median {med('edges'):.0f} (in the plan: median {med('in_plan'):.0f}); "
+              f"joint-space queries per plan: median {med('queries'):.0f}, needing OMPL: median {med('ompl'):.0f}, "
+              f"worst {max(r['ompl'] for r in found)}")
+        print(f"  trajectory duration: median {med('duration'):.1f} s, range "
+              f"{min(r['duration'] for r in found):.1f}..{max(r['duration'] for r in found):.1f} s")
         for line in failures:
             print(f"  {line}")
-        validity_cost(search, robot, planner, first.postures)
-    print(f"  load average at the end: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores)")
+        label, T_start, T_goal = queries[0]
+        result = plan_manipulation(session.search, T_start, T_goal)
+        validity_cost(session, planner(), result.postures)
+    print(f"  load average at the end: {load()} (2 cores)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--queries", type=int, default=None, help="only the first N queries (default: all 25)")
+    args = parser.parse_args()
+    plans(args.queries)
 
 
 if __name__ == "__main__":
