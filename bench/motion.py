@@ -141,7 +141,8 @@ def plans(count: int | None) -> None:
     rows, failures = [], []
     with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2) as session:
         def planner() -> TimedPlanner:
-            return TimedPlanner(session.robot, session.search.checker, session.db.grasps, session.motion_params, 0)
+            return TimedPlanner(session.robot, session.search.checker, session.db.grasps, session.motion_params, 0,
+                                support=session.search.fixtures)
 
         session.plan(queries[0][1], queries[0][2], "auto", postures_only=True)     # warm-up (IK workers, caches)
         print(f"  {'query':<22} {'posture s':>9} {'plan wall':>9} {'plan CPU':>8} {'motion':>7} {'share':>5} "
@@ -197,11 +198,108 @@ def plans(count: int | None) -> None:
     print(f"  load average at the end: {load()} (2 cores)")
 
 
+def wall_queries(robot) -> list[tuple[str, SegmentCheck, np.ndarray, np.ndarray]]:
+    """plan-motion queries around a wall (tests/test_motion.py's plate across the right hand's sweep), no object."""
+    import trimesh
+
+    from dualarm_cli.robot.collision import CollisionChecker, Obstacle
+
+    T = np.eye(4)
+    T[:3, 3] = [0.625, -0.30, 0.06]
+    box = trimesh.creation.box(extents=[0.65, 0.02, 0.48], transform=T)
+    checker = CollisionChecker(robot, [Obstacle("wall", box.vertices, box.faces.astype(np.int64), np.eye(4))])
+    arm = robot.arms["right"].q_index
+    names = robot.joint_names()
+    out = []
+    for s0_from, s0_to, e1 in ((-0.7, 0.5, 0.0), (0.5, -0.7, 0.0), (-0.8, 0.4, 0.6), (-0.6, 0.6, 1.0)):
+        q_start, q_goal = robot.q_home.copy(), robot.q_home.copy()
+        q_start[names.index("right_s0")], q_goal[names.index("right_s0")] = s0_from, s0_to
+        q_start[names.index("right_e1")] = q_goal[names.index("right_e1")] = e1
+        check = SegmentCheck(checker, q_start, arm)
+        if check.collides(np.stack([q_start[arm], q_goal[arm]])).any():
+            continue
+        out.append((f"wall, right_s0 {s0_from:+.1f} -> {s0_to:+.1f}", check, q_start[arm], q_goal[arm]))
+    return out
+
+
+def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: int = 24) -> None:
+    """OMPL's planners on the same joint-space queries: ``sample`` of those (evenly spread) of the plans of the first
+    ``count`` pairs whose straight joint line collides (captured as the graph planned them), and plan-motion queries
+    around a wall; ``seeds`` seeds each."""
+    from dualarm_cli.motion import paths
+    from dualarm_cli.motion import planner as motion_planner
+    from dualarm_cli.motion.validity import sweep_free
+
+    triple.ensure_databases()
+    captured = []
+    plain = motion_planner.plan_path
+
+    def capture(check, q_start, q_goal, lower, upper, *args, **kwargs):
+        if not sweep_free(check, np.stack([q_start, q_goal]), 0.005):
+            captured.append((args[-1] if args else "", check, q_start.copy(), q_goal.copy(), lower, upper))
+        return plain(check, q_start, q_goal, lower, upper, *args, **kwargs)
+
+    print(f"load average at the start: {load()} (2 cores)")
+    queries = triple.pairs(np.random.default_rng(0))[:count]
+    motion_planner.plan_path = capture
+    with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2) as session:
+        for label, T_start, T_goal in queries:
+            try:
+                session.plan(T_start, T_goal, "auto")
+            except NoSolution:
+                pass
+        motion_planner.plan_path = plain
+        robot = session.robot
+        demo = [("demo: " + stage.split(",")[0], check, a, b) for stage, check, a, b, _, _ in captured]
+        found = len(demo)
+        demo = [demo[k] for k in np.unique(np.linspace(0, found - 1, sample).astype(int))] if found else []
+        walls = wall_queries(robot)
+        params = session.motion_params
+        print(f"  {len(demo)} of the {found} joint-space queries of the plans of {count} pairs whose straight line collides, "
+              f"{len(walls)} around a wall; {seeds} seeds each, {params.edge_time_limit:g} s budget, "
+              f"planner step {params.planner_step} rad, then the path swept every {params.sweep_step} rad")
+        print(f"  {'planner':<11} {'set':<5} {'solved':>7} {'swept ok':>8} {'median s':>8} {'mean s':>7} "
+              f"{'CPU s':>6} {'length rad':>10}")
+        for name in planners:
+            for what, items in (("demo", demo), ("wall", walls)):
+                times, cpus, lengths, solved, clean, total = [], [], [], 0, 0, 0
+                for _, check, a, b in items:
+                    lo = robot.model.lowerPositionLimit[check.active]
+                    hi = robot.model.upperPositionLimit[check.active]
+                    for seed in range(seeds):
+                        total += 1
+                        wall, cpu = time.perf_counter(), time.process_time()
+                        try:
+                            path = paths.ompl_path(check, a, b, lo, hi, params.edge_time_limit, seed + 1,
+                                                   params.planner_step, "bench", name)
+                        except NoSolution:
+                            times.append(time.perf_counter() - wall)
+                            cpus.append(time.process_time() - cpu)
+                            continue
+                        times.append(time.perf_counter() - wall)
+                        cpus.append(time.process_time() - cpu)
+                        solved += 1
+                        clean += sweep_free(check, path, params.sweep_step)
+                        lengths.append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+                print(f"  {name:<11} {what:<5} {solved:3d}/{total:<3d} {clean:8d} {np.median(times):8.3f} "
+                      f"{np.mean(times):7.3f} {np.mean(cpus):6.3f} {np.median(lengths) if lengths else np.nan:10.2f}",
+                      flush=True)
+    print(f"  load average at the end: {load()} (2 cores)")
+
+
 def main() -> None:
+    from dualarm_cli.motion.paths import PLANNERS
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--queries", type=int, default=None, help="only the first N queries (default: all 25)")
+    parser.add_argument("--planners", nargs="*", choices=PLANNERS, default=None,
+                        help="compare these OMPL planners instead (no name: RRTConnect KPIECE1 BKPIECE1 LBKPIECE1 "
+                             "PRM) on the queries of the first --queries pairs (default 2) and around a wall")
     args = parser.parse_args()
-    plans(args.queries)
+    if args.planners is None:
+        plans(args.queries)
+    else:
+        compare_planners(args.queries or 2, args.planners or ["RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"])
 
 
 if __name__ == "__main__":

@@ -83,10 +83,10 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
     plan = plan_pickplace(dbs[0], SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1).to_json()
     assert plan["strategy"] == "handover"
     kinds = [s["kind"] for s in plan["motion"]["segments"]]
-    for kind in ("transit", "approach", "grasp", "lift", "transfer", "release", "retreat", "place"):
+    for kind in ("transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"):
         assert kind in kinds
-    closing = [s for s in plan["motion"]["segments"] if s["kind"] == "grasp"]
-    assert [sorted(s["holding"]) for s in closing] == [[], ["right"]]     # the left hand closes while the right holds
+    closing = [(s["kind"], sorted(s["holding"])) for s in plan["motion"]["segments"] if s["kind"] in ("grasp", "handover")]
+    assert closing == [("grasp", []), ("handover", ["right"])]     # the left hand closes while the right holds
     counts = assert_motion_executes_plan(json.loads(json.dumps(plan)))
     assert counts["samples"] > 1000
 
@@ -201,3 +201,43 @@ def test_plan_motion_exits_1_naming_the_stage_when_the_only_way_is_blocked(tmp_p
     assert out["status"] == "no_plan" and "stage motion" in out["reason"] and "transit" in out["reason"]
     bad = dualarm("plan-motion", "--scene", scene, "--start-q", "{}", "--goal-q", '{"right_s0": 9}')
     assert bad.returncode == 2 and "right_s0" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_a_part_leaves_a_tilted_support_along_its_normal_and_sinks_at_most_the_allowance_near_it():
+    """A cube resting on a slab tilted 25 degrees (out of the robot's reach, carried by the right tool's FK): the lift
+    direction is the slab's normal, not +z; near the rest the part may sink 1 mm (within the contact model's 2 mm) but
+    not 5 mm, which the collision pairs alone would not judge there."""
+    from scipy.spatial.transform import Rotation
+
+    from dualarm_cli.geometry.contact import Fixtures, Surface
+    from dualarm_cli.motion.planner import MotionPlanner
+    from dualarm_cli.motion.validity import SegmentCheck
+
+    robot = load_robot(load_robot_spec("baxter"))
+    R = Rotation.from_euler("x", 25, degrees=True).as_matrix()
+    normal = R @ [0.0, 0.0, 1.0]
+    centre = np.array([1.6, -1.2, 0.0])                           # far beyond both arms' reach
+    slab = trimesh.creation.box(extents=(0.3, 0.3, 0.02))
+    slab.apply_transform(np.block([[R, (centre - 0.01 * normal)[:, None]], [np.zeros((1, 3)), np.ones((1, 1))]]))
+    cube = trimesh.creation.box(extents=(0.04, 0.04, 0.04))
+    checker = CollisionChecker(robot, [Obstacle("slab", slab.vertices, slab.faces.astype(np.int64), np.eye(4))],
+                               (cube.vertices, cube.faces.astype(np.int64)))
+    support = Fixtures([Surface("slab", slab.vertices, slab.faces)], cube.vertices, cube.faces)
+    T_rest = np.eye(4)
+    T_rest[:3, :3], T_rest[:3, 3] = R, centre + 0.02 * normal     # the cube's bottom face on the slab's top face
+    planner = MotionPlanner(robot, checker, None, support=support)
+    assert np.allclose(planner.lift_direction(T_rest), normal, atol=1e-6)
+    q = robot.q_home
+    T_world_tool = robot.tool_pose("right", q[None])[0]
+    arm = robot.arms["right"].q_index
+
+    def collides(sink, support=support):
+        T = T_rest.copy()
+        T[:3, 3] -= sink * normal
+        check = SegmentCheck(checker, q, arm, {"right": np.linalg.inv(T_world_tool) @ T}, None, ("right",),
+                             (T_rest,), support=support)
+        return bool(check.collides(q[arm][None])[0])
+
+    assert not collides(0.0) and not collides(0.001)
+    assert collides(0.005)
+    assert not collides(0.005, support=None)                      # without the contact model it went unjudged

@@ -187,7 +187,7 @@ def _exempt_fingers(cell: Cell, segments, i: int) -> set[int]:
     """Robot shapes that may touch the object in segment ``i``: the fingers of the hands that take, hold or release it."""
     seg = segments[i]
     sides = set(seg.holding)
-    if seg.kind == "grasp":
+    if seg.kind in ("grasp", "handover"):     # a handover: the taker's fingers close while the giver holds
         sides |= next((set(s.holding) for s in segments[i + 1:] if s.holding), set())
     if seg.kind == "release":
         sides |= next((set(s.holding) for s in reversed(segments[:i]) if s.holding), set())

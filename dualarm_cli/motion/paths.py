@@ -39,9 +39,12 @@ class _BatchMotionValidator(ob.MotionValidator):
         return sweep_free(self.check, np.stack([a, b]), self.step)
 
 
+PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # those the ompl wheel exposes
+
+
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-              time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str
-              ) -> tuple[np.ndarray, bool]:
+              time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str,
+              planner: str = "RRTConnect") -> tuple[np.ndarray, bool]:
     """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
     and whether OMPL planned it (False: the straight line was free).
 
@@ -57,13 +60,16 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     if sweep_free(check, line, sweep_step):
         return line, False
     for step in (planner_step, planner_step / 4, sweep_step):
-        path = _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage)
+        path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage, planner)
         if sweep_free(check, path, sweep_step):
             return path, True
     raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")
 
 
-def _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage) -> np.ndarray:
+def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: float, seed: int, step: float,
+              stage: str, planner: str = "RRTConnect") -> np.ndarray:
+    """OMPL's ``planner`` (a name of :data:`PLANNERS`) from ``q_start`` to ``q_goal``, simplified; motions checked every
+    ``step`` rad. :class:`MotionFailure` naming ``stage`` when it finds no exact path within ``time_limit`` s."""
     n = len(q_start)
     ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)     # OMPL ignores 0
     space = ob.RealVectorStateSpace(n)
@@ -84,10 +90,10 @@ def _rrt_connect(check, q_start, q_goal, lower, upper, time_limit, seed, step, s
     for i in range(n):
         start[i], goal[i] = float(q_start[i]), float(q_goal[i])
     setup.setStartAndGoalStates(start, goal)
-    setup.setPlanner(og.RRTConnect(si))
+    setup.setPlanner(getattr(og, planner)(si))
     solved = setup.solve(float(time_limit))
     if not setup.haveExactSolutionPath():
-        raise MotionFailure(stage, f"OMPL's RRT-Connect found no collision-free path within {time_limit:g} s "
+        raise MotionFailure(stage, f"OMPL's {planner} found no collision-free path within {time_limit:g} s "
                                    f"({solved}); {check.checks} configurations checked")
     path = setup.getSolutionPath()
     og.PathSimplifier(si).simplifyMax(path)

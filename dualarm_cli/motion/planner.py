@@ -21,7 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from ..io.robotfile import SIDES
-from ..params import MotionParams
+from ..params import ContactParams, MotionParams
 from ..robot.collision import CollisionChecker
 from ..robot.model import Robot
 from .cartesian import LineFailure, interpolate_poses, solve_along, tool_line
@@ -30,7 +30,7 @@ from .records import EdgeMotion, Grip, MotionFailure, Segment
 from .timing import time_polyline
 from .validity import SegmentCheck, densify, sweep_free
 
-_UP = np.array([0.0, 0.0, 1.0])   # the normal of the horizontal supports objects rest on
+_UP = np.array([0.0, 0.0, 1.0])   # the lift direction without a contact model (horizontal supports)
 
 
 def _approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.ndarray]:
@@ -66,7 +66,10 @@ class MotionPlanner:
     """
 
     def __init__(self, robot: Robot, checker: CollisionChecker, grasps: Mapping | None = None,
-                 params: MotionParams = MotionParams(), seed: int = 0):
+                 params: MotionParams = MotionParams(), seed: int = 0, support=None,
+                 contact: ContactParams = ContactParams()):
+        self.support = support      # the contact model's Fixtures (world frame): lift normals, sink near rests
+        self.contact = contact
         self.robot = robot
         self.checker = checker
         self.grasps = grasps
@@ -81,6 +84,8 @@ class MotionPlanner:
         self.a_max = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
         self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
         self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
+        self._pieces: dict = {}   # pieces of edges planned before (see _memo)
+        self.reused = 0           # pieces replayed from _pieces
 
     # -- the edge interface ------------------------------------------------------------------
 
@@ -93,12 +98,14 @@ class MotionPlanner:
         take = [s for s in SIDES if s in after.arms and s not in carry]
         where = f"{before.name} -> {after.name}"
         for s in release:
-            self._release(cur, s, home=s not in take, where=where)
+            self._memo(cur, ("release", s, s not in take), where,
+                       lambda: self._release(cur, s, home=s not in take, where=where))
         if carry:
             self._carry(cur, carry, before, after, where)
         cur.T_world_object = after.T_world_object
         for s in take:
-            self._take(cur, s, after, where)
+            self._memo(cur, ("take", s, after.arms[s].grasp, after.arms[s].q.tobytes()), where,
+                       lambda: self._take(cur, s, after, where))
         return self._close(cur, self.configuration(after), where)
 
     def start(self, q_initial: np.ndarray, first) -> EdgeMotion:
@@ -156,11 +163,58 @@ class MotionPlanner:
 
     # -- the pieces of an edge ---------------------------------------------------------------
 
+    def _memo(self, cur: _Cursor, key: tuple, where: str, piece) -> None:
+        """Run ``piece()`` (it appends segments to ``cur``), or replay what it did from the same cursor before.
+
+        The edges of one search share pieces: every edge out of a pick lifts the object the same
+        way, every handover of one DP pose and grasp carries it there the same way whatever the
+        taker's grasp, a hand takes one grasp posture the same way from every predecessor. A
+        piece is the same when the cursor is (configuration, holders' grasps, the object's rest)
+        and ``key`` says what is done; its segments (immutable, times from 0) are shared, and a
+        failure is raised again with this edge's ``where`` in its stage.
+        """
+        full = (key, cur.q.tobytes(), tuple((s, g.grasp) for s, g in sorted(cur.holders.items())),
+                None if cur.T_world_object is None else cur.T_world_object.tobytes())
+        hit = self._pieces.get(full)
+        if hit is None:
+            n = len(cur.segments)
+            try:
+                piece()
+            except MotionFailure as exc:
+                self._pieces[full] = (None, None, None, where, exc)
+                raise
+            self._pieces[full] = (tuple(cur.segments[n:]), cur.q.copy(), dict(cur.holders), where, None)
+            return
+        segments, q, holders, first, failure = hit
+        self.reused += 1
+        if failure is not None:
+            raise MotionFailure(failure.stage.replace(first, where), failure.detail)
+        cur.segments.extend(segments)
+        cur.q = q.copy()
+        cur.holders.clear()
+        cur.holders.update(holders)
+
     def _check(self, cur: _Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
         return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
-                            tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance)
+                            tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
+                            self.support, self.contact.sink_allowance)
+
+    def lift_direction(self, T_world_object: np.ndarray) -> np.ndarray:
+        """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
+        push it at its touching set (the contact model's normals: +z on a flat table, the groove's bisector in a V);
+        +z without a contact model or a touching set."""
+        key = ("normal", T_world_object.tobytes())
+        if key not in self._pieces:
+            d = _UP
+            if self.support is not None:
+                normals = self.support.contact(T_world_object, self.contact, exact_depth=False).normals
+                mean = normals.sum(axis=0) if len(normals) else np.zeros(3)
+                if np.linalg.norm(mean) > 1e-9:
+                    d = mean / np.linalg.norm(mean)
+            self._pieces[key] = d
+        return self._pieces[key]
 
     def _emit(self, cur: _Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None) -> None:
         """Time the polyline of full configurations ``rows_full`` and append it as a segment."""
@@ -242,7 +296,8 @@ class MotionPlanner:
         rows = np.tile(cur.q, (len(line), 1))
         rows[:, arm] = line
         self._emit(cur, "approach", (side,), rows, grid_step=self.params.sweep_step * 4)
-        self._fingers_move(cur, side, grip.width, "grasp", where)
+        # at a handover the other hand holds the object while this one closes on it: the contract's `handover`
+        self._fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
         cur.holders[side] = grip
 
     def _approach_line(self, cur: _Cursor, side: str, after, grip: Grip, where: str):
@@ -325,7 +380,6 @@ class MotionPlanner:
 
     def _carry(self, cur: _Cursor, carry: list[str], before, after, where: str) -> None:
         """Lift (if resting), transfer, set down (if resting) with the arms of ``carry`` keeping their grasps."""
-        lift = self.params.lift_distance * _UP
         q_after = self.configuration(after)
         if len(carry) == 2:
             self._carry_closed_chain(cur, before, after, q_after, where)
@@ -333,18 +387,32 @@ class MotionPlanner:
         side = carry[0]
         arm = self.arm_index[side]
         if before.resting:
-            self._line(cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,))
+            lift = self.params.lift_distance * self.lift_direction(before.T_world_object)
+            self._memo(cur, ("lift", side), where, lambda: self._line(
+                cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,)))
         top = q_after.copy()
         if after.resting:
-            top_arm = self._line(cur, side, lift, "place", where, reverse_from=q_after)
+            key = ("set-down line", side, q_after.tobytes())
+            if key not in self._pieces:
+                try:
+                    lower = self.params.lift_distance * self.lift_direction(after.T_world_object)
+                    self._pieces[key] = self._line(cur, side, lower, "place", "{where}", reverse_from=q_after)
+                except MotionFailure as exc:
+                    self._pieces[key] = exc
+            top_arm = self._pieces[key]
+            if isinstance(top_arm, MotionFailure):
+                raise MotionFailure(top_arm.stage.format(where=where), top_arm.detail)
             top[arm] = top_arm[-1]
-        self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,))
+        self._memo(cur, ("transfer", side, top.tobytes()), where,
+                   lambda: self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,)))
         if after.resting:
-            rows = np.tile(cur.q, (len(top_arm), 1))
-            rows[:, arm] = top_arm[::-1]
-            self._sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,),
-                                rests=(after.T_world_object,))
-            self._emit(cur, "place", (side,), rows, grid_step=self.params.sweep_step * 4)
+            def set_down():
+                rows = np.tile(cur.q, (len(top_arm), 1))
+                rows[:, arm] = top_arm[::-1]
+                self._sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,),
+                                    rests=(after.T_world_object,))
+                self._emit(cur, "place", (side,), rows, grid_step=self.params.sweep_step * 4)
+            self._memo(cur, ("place", side, after.T_world_object.tobytes()), where, set_down)
 
     def _carry_closed_chain(self, cur: _Cursor, before, after, q_after: np.ndarray, where: str) -> None:
         """Both arms carry: the object's path (lift, straight transfer, set-down), both arms solved along it.
@@ -353,12 +421,13 @@ class MotionPlanner:
         solution), so both tools keep their grasps at every row; between rows the hands
         drift apart by at most ``closed_chain_drift`` (checked densely, else the stage fails).
         """
-        lift = self.params.lift_distance * _UP
         step = self.params.cartesian_step
         T_a, T_b = before.T_world_object, after.T_world_object
         T_a_up, T_b_up = T_a.copy(), T_b.copy()
-        T_a_up[:3, 3] += lift if before.resting else 0.0
-        T_b_up[:3, 3] += lift if after.resting else 0.0
+        if before.resting:
+            T_a_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_a)
+        if after.resting:
+            T_b_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_b)
         legs = [("transfer", interpolate_poses(T_a_up, T_b_up, step), ())]
         if before.resting:
             legs.insert(0, ("lift", interpolate_poses(T_a, T_a_up, step), (T_a,)))

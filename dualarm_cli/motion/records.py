@@ -3,6 +3,8 @@
 A :class:`Segment` is a stretch of motion of one kind (``transit``, ``approach``, ...; see
 CONTRACT.md, "The plan's motion") with rows ``q`` (K, nq) of full robot configurations at
 times ``t`` (K,) s; between rows the robot moves on the straight line in joint space.
+One record for both directions: the motion planner builds it, ``planning.plan.motion_json``
+writes it, ``planning.motion_json.motion_from_json`` reads it back (for ``dualarm show``).
 """
 
 from __future__ import annotations
@@ -28,8 +30,10 @@ class Grip:
 class Segment:
     """One segment of a motion.
 
-    ``kind``: what the moving ``arms`` do; ``holding``: side -> :class:`Grip` of the arms that
-    hold the object throughout (the arm whose fingers close or open is not among them);
+    ``kind``: what the moving ``arms`` do; ``holding``: side -> the hold of each arm that holds
+    the object throughout (the arm whose fingers close or open is not among them): a
+    :class:`Grip` when planned, a ``planning.plan.Holding`` (no grasp index) when read from
+    JSON, both with ``T_object_tool`` and ``width``;
     ``T_world_object`` (4, 4): where the object rests while no arm holds it, else None;
     ``t`` (K,) s, rising strictly, starting at 0 for a segment on its own; ``q`` (K, nq).
     """
@@ -89,3 +93,29 @@ class Motion:
     @property
     def duration(self) -> float:
         return float(self.segments[-1].t[-1] - self.segments[0].t[0]) if self.segments else 0.0
+
+    @property
+    def start(self) -> float:
+        return float(self.segments[0].t[0])
+
+    @property
+    def end(self) -> float:
+        return float(self.segments[-1].t[-1])
+
+    def segment_at(self, time: float) -> int:
+        """The index of the segment running at ``time`` (at a boundary: the one that begins there)."""
+        starts = np.array([s.t[0] for s in self.segments])
+        return int(np.clip(np.searchsorted(starts, time, side="right") - 1, 0, len(self.segments) - 1))
+
+    def at(self, time: float) -> tuple[int, np.ndarray]:
+        """The segment index and the configuration (J,) at ``time`` (clamped to the motion's span)."""
+        index = self.segment_at(time)
+        t, q = self.segments[index].t, self.segments[index].q
+        k = int(np.clip(np.searchsorted(t, time, side="right") - 1, 0, len(t) - 1))
+        if k == len(t) - 1:
+            return index, q[k].copy()
+        s = float(np.clip((time - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0))
+        return index, (1.0 - s) * q[k] + s * q[k + 1]
+
+    def q_by_name(self, q: np.ndarray) -> dict[str, float]:
+        return dict(zip(self.joint_names, map(float, q)))

@@ -5,9 +5,12 @@ others at ``q_base``), the arms carrying the object (its pose then follows the f
 carrier's tool: ``T_world_object = T_world_tool @ inv(T_object_tool)``) or the object's
 fixed pose, and which hands' fingers may touch the object (those that hold, take or
 release it). Every query checks the robot against itself (SRDF pairs excepted) and the
-fixtures, the object against every other link, and a moving object against the fixtures,
-except within ``rest_clearance`` of the rest it is lifted from or set down on (the
-resting contact; the 2 mm sink allowance of the contact model is not used here).
+fixtures, the object against every other link, and a moving object against the fixtures.
+Within ``rest_clearance`` of the rest it is lifted from or set down on, the object touches
+its support: there the contact model (``support``, a
+:class:`~dualarm_cli.geometry.contact.Fixtures`) judges it instead of the collision pairs, and
+the object may sink at most ``sink_allowance`` into any fixture (the allowance a resting
+object has); without ``support`` the object is not checked against the fixtures there.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ class SegmentCheck:
     fingers_free: tuple[str, ...] = ()
     rests: tuple[np.ndarray, ...] = ()        # object poses of the rests it leaves or reaches
     rest_clearance: float = 0.01
+    support: object | None = None            # the contact model's Fixtures (world frame), or None
+    sink_allowance: float = 0.002
     checks: int = 0
 
     def __post_init__(self):
@@ -75,6 +80,9 @@ class SegmentCheck:
         for sel, mask in ((near, self._mask_at_rest), (~near, self._mask)):
             if sel.any():
                 out[sel] = self.checker.collides_masked(q[sel], mask, T[sel])
+        if self.support is not None:
+            for k in np.flatnonzero(near & ~out):
+                out[k] = self.support.contact(T[k], exact_depth=False).gap < -self.sink_allowance
         return out
 
     def colliding_pairs(self, q_active: np.ndarray) -> list[str]:

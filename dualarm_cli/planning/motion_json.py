@@ -1,4 +1,5 @@
-"""A plan's ``motion`` read from its JSON form (CONTRACT.md, "The plan's motion").
+"""A plan's ``motion`` read from its JSON form (CONTRACT.md, "The plan's motion"): the reader of the one motion
+record (:class:`~dualarm_cli.motion.records.Motion`; ``planning.plan.motion_json`` is its writer).
 
 :func:`motion_from_json` checks the layout (names, row lengths, rising times, a rest pose
 where nothing holds the object) and raises :class:`InputError` naming the malformed field;
@@ -9,61 +10,15 @@ space, as the contract says.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
+from ..io.robotfile import SIDES
+from ..motion.records import Motion, Segment
 from ..poses import pose_from_json
-from .plan import Holding, _finite, _get, _list, _string, _table, holding_from_json
-
-
-@dataclass(frozen=True)
-class MotionSegment:
-    """One segment: its ``kind``, the arms ``holding`` the object, the object's rest pose
-    ``T_world_object`` (4, 4) where nothing holds it (None when held, or when there is no
-    object), times ``t`` (K,) s rising strictly and rows ``q`` (K, J) in the motion's joint order."""
-
-    kind: str
-    holding: Mapping[str, Holding]
-    T_world_object: np.ndarray | None
-    t: np.ndarray
-    q: np.ndarray
-
-
-@dataclass(frozen=True)
-class Motion:
-    """``joint_names`` (J,) and the ``segments`` in order of execution."""
-
-    joint_names: tuple[str, ...]
-    segments: tuple[MotionSegment, ...]
-
-    @property
-    def start(self) -> float:
-        return float(self.segments[0].t[0])
-
-    @property
-    def end(self) -> float:
-        return float(self.segments[-1].t[-1])
-
-    def segment_at(self, time: float) -> int:
-        """The index of the segment running at ``time`` (at a boundary: the one that begins there)."""
-        starts = np.array([s.t[0] for s in self.segments])
-        return int(np.clip(np.searchsorted(starts, time, side="right") - 1, 0, len(self.segments) - 1))
-
-    def at(self, time: float) -> tuple[int, np.ndarray]:
-        """The segment index and the configuration (J,) at ``time`` (clamped to the motion's span)."""
-        index = self.segment_at(time)
-        t, q = self.segments[index].t, self.segments[index].q
-        k = int(np.clip(np.searchsorted(t, time, side="right") - 1, 0, len(t) - 1))
-        if k == len(t) - 1:
-            return index, q[k].copy()
-        s = float(np.clip((time - t[k]) / (t[k + 1] - t[k]), 0.0, 1.0))
-        return index, (1.0 - s) * q[k] + s * q[k + 1]
-
-    def q_by_name(self, q: np.ndarray) -> dict[str, float]:
-        return dict(zip(self.joint_names, map(float, q)))
+from .plan import _finite, _get, _list, _string, _table, holding_from_json
 
 
 def motion_from_json(value: Any, what: str, needs_rest_pose: bool = True) -> Motion:
@@ -102,7 +57,10 @@ def motion_from_json(value: Any, what: str, needs_rest_pose: bool = True) -> Mot
             if len(row) != len(names):
                 raise InputError(f"{where}.q[{k}]: {len(row)} values for {len(names)} joint_names")
             q[k] = [_finite(v, f"{where}.q[{k}]") for v in row]
-        segments.append(MotionSegment(_string(_get(item, "kind", where), where + ".kind"), holding,
-                                      None if holding else T_world_object, t, q))
+        arms = tuple(_string(a, f"{where}.arms[{k}]") for k, a in enumerate(_list(item.get("arms", []), where + ".arms")))
+        if set(arms) - set(SIDES):
+            raise InputError(f"{where}.arms: {list(arms)!r}; the arms are {', '.join(SIDES)}")
+        segments.append(Segment(_string(_get(item, "kind", where), where + ".kind"), arms, holding,
+                                None if holding else T_world_object, t, q))
         previous_end = t[-1]
     return Motion(names, tuple(segments))

@@ -81,12 +81,15 @@ class PickPlaceSession:
         search = self.search
         search.seed, search.timing = seed, {"setup": self.setup_s}
         if motion is None and not postures_only:
-            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed)
+            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed,
+                                   support=search.fixtures)
         failures = []
         for index, goal in enumerate(goals):
             planning = time.perf_counter()
             # the goal (and the start, the table placements) judged with what plan-place judged it with
             search.contact = goal.contact or ContactParams()
+            if isinstance(motion, MotionPlanner):
+                motion.contact = search.contact     # the sink allowance near rests: the goal's contact model
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
                                            self.graph_params, seed, motion=None if postures_only else motion)

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io.robotfile import SIDES
-from ..planning.motion_json import Motion, MotionSegment
+from ..motion.records import Motion, Segment
 from ..poses import invert
 from .records import Animation, Panel, Part, Picture
 from .robot_meshes import RobotMeshes
@@ -49,7 +49,7 @@ class PosedMotion:
             rows.append(segment.q[first:])
         return np.concatenate(times), np.concatenate(owners), np.concatenate(rows)
 
-    def object_pose(self, segment: MotionSegment, q: np.ndarray) -> np.ndarray | None:
+    def object_pose(self, segment: Segment, q: np.ndarray) -> np.ndarray | None:
         """The object's world pose (4, 4) in ``segment`` at configuration ``q`` (nq,); None without an object."""
         if self.object_mesh is None:
             return None
@@ -61,7 +61,7 @@ class PosedMotion:
         T_world_tool = self.robot.frame_pose(q, self.tool_frames[side], f"{self.what}: robot.tool_frames.{side}")
         return T_world_tool @ invert(segment.holding[side].T_object_tool)
 
-    def parts_at(self, time: float) -> tuple[tuple[Part, ...], MotionSegment]:
+    def parts_at(self, time: float) -> tuple[tuple[Part, ...], Segment]:
         """Every part (robot, fixtures, object) at ``time`` and the segment running then."""
         index, row = self.motion.at(time)
         segment = self.motion.segments[index]
@@ -104,6 +104,6 @@ class PosedMotion:
         return robot_legend(self.robot_name, [p for p in parts if p.role == "robot"], self.object_mesh is not None)
 
 
-def _holding_words(segment: MotionSegment) -> str:
+def _holding_words(segment: Segment) -> str:
     holding = [side for side in SIDES if side in segment.holding]
     return f" ({' + '.join(holding)} holding)" if holding else ""
