@@ -292,7 +292,7 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--queries", type=int, default=None, help="only the first N queries (default: all 25)")
-    parser.add_argument("--planners", nargs="*", choices=PLANNERS, default=None,
+    parser.add_argument("--planners", nargs="*", choices=PLANNERS, default=None, metavar="PLANNER",
                         help="compare these OMPL planners instead (no name: RRTConnect KPIECE1 BKPIECE1 LBKPIECE1 "
                              "PRM) on the queries of the first --queries pairs (default 2) and around a wall")
     args = parser.parse_args()

@@ -215,6 +215,7 @@ class MotionParams:
     cartesian_step: float = 0.005      # straight segments: IK every 5 mm of tool travel
     max_joint_jump: float = 0.1        # rad: consecutive IK solutions of a straight segment may differ this much at most
     rest_clearance: float = 0.01       # object vs its support not checked within 1 cm of the rest on a lift / set-down
+    planner: str = "RRTConnect"        # OMPL's planner (motion.paths.PLANNERS; measured best: bench/README.md)
     planner_step: float = 0.05         # rad (largest joint change): OMPL's motion checks inside the planner
     sweep_step: float = 0.005          # rad: the dense sweep every path and every timed trajectory must pass
     edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan

@@ -1,4 +1,5 @@
-"""Joint-space paths on OMPL (the ``ompl`` 2.x wheel): RRT-Connect and OMPL's path simplifier.
+"""Joint-space paths on OMPL (the ``ompl`` 2.x wheel): RRT-Connect (or another of :data:`PLANNERS` by name; RRT-Connect
+measured best here, bench/README.md) and OMPL's path simplifier.
 
 The state space is the box of the moving joints' limits; the validity checker is a
 :class:`~.validity.SegmentCheck` (the robot layer's collision checker). OMPL's planner

@@ -84,8 +84,7 @@ class MotionPlanner:
         self.a_max = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
         self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
         self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
-        self._pieces: dict = {}   # pieces of edges planned before (see _memo)
-        self.reused = 0           # pieces replayed from _pieces
+        self._normals: dict[bytes, np.ndarray] = {}   # lift directions by rest pose
 
     # -- the edge interface ------------------------------------------------------------------
 
@@ -98,14 +97,12 @@ class MotionPlanner:
         take = [s for s in SIDES if s in after.arms and s not in carry]
         where = f"{before.name} -> {after.name}"
         for s in release:
-            self._memo(cur, ("release", s, s not in take), where,
-                       lambda: self._release(cur, s, home=s not in take, where=where))
+            self._release(cur, s, home=s not in take, where=where)
         if carry:
             self._carry(cur, carry, before, after, where)
         cur.T_world_object = after.T_world_object
         for s in take:
-            self._memo(cur, ("take", s, after.arms[s].grasp, after.arms[s].q.tobytes()), where,
-                       lambda: self._take(cur, s, after, where))
+            self._take(cur, s, after, where)
         return self._close(cur, self.configuration(after), where)
 
     def start(self, q_initial: np.ndarray, first) -> EdgeMotion:
@@ -163,37 +160,6 @@ class MotionPlanner:
 
     # -- the pieces of an edge ---------------------------------------------------------------
 
-    def _memo(self, cur: _Cursor, key: tuple, where: str, piece) -> None:
-        """Run ``piece()`` (it appends segments to ``cur``), or replay what it did from the same cursor before.
-
-        The edges of one search share pieces: every edge out of a pick lifts the object the same
-        way, every handover of one DP pose and grasp carries it there the same way whatever the
-        taker's grasp, a hand takes one grasp posture the same way from every predecessor. A
-        piece is the same when the cursor is (configuration, holders' grasps, the object's rest)
-        and ``key`` says what is done; its segments (immutable, times from 0) are shared, and a
-        failure is raised again with this edge's ``where`` in its stage.
-        """
-        full = (key, cur.q.tobytes(), tuple((s, g.grasp) for s, g in sorted(cur.holders.items())),
-                None if cur.T_world_object is None else cur.T_world_object.tobytes())
-        hit = self._pieces.get(full)
-        if hit is None:
-            n = len(cur.segments)
-            try:
-                piece()
-            except MotionFailure as exc:
-                self._pieces[full] = (None, None, None, where, exc)
-                raise
-            self._pieces[full] = (tuple(cur.segments[n:]), cur.q.copy(), dict(cur.holders), where, None)
-            return
-        segments, q, holders, first, failure = hit
-        self.reused += 1
-        if failure is not None:
-            raise MotionFailure(failure.stage.replace(first, where), failure.detail)
-        cur.segments.extend(segments)
-        cur.q = q.copy()
-        cur.holders.clear()
-        cur.holders.update(holders)
-
     def _check(self, cur: _Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
         return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
@@ -205,16 +171,16 @@ class MotionPlanner:
         """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
         push it at its touching set (the contact model's normals: +z on a flat table, the groove's bisector in a V);
         +z without a contact model or a touching set."""
-        key = ("normal", T_world_object.tobytes())
-        if key not in self._pieces:
+        key = T_world_object.tobytes()
+        if key not in self._normals:
             d = _UP
             if self.support is not None:
                 normals = self.support.contact(T_world_object, self.contact, exact_depth=False).normals
                 mean = normals.sum(axis=0) if len(normals) else np.zeros(3)
                 if np.linalg.norm(mean) > 1e-9:
                     d = mean / np.linalg.norm(mean)
-            self._pieces[key] = d
-        return self._pieces[key]
+            self._normals[key] = d
+        return self._normals[key]
 
     def _emit(self, cur: _Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None) -> None:
         """Time the polyline of full configurations ``rows_full`` and append it as a segment."""
@@ -359,7 +325,7 @@ class MotionPlanner:
         seed = self.seed * 100003 + self.queries
         try:
             path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
-                                   self.params.planner_step, self.params.sweep_step, stage)
+                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner)
         except MotionFailure:
             idle = [s for s in SIDES if s not in arms and s not in cur.holders
                     and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
@@ -370,7 +336,7 @@ class MotionPlanner:
             check = self._check(cur, both, carriers, rests=rests)
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                              self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
-                                   stage + f" (the {idle[0]} arm stepping aside)")
+                                   stage + f" (the {idle[0]} arm stepping aside)", self.params.planner)
             active = both
             arms = tuple(arms) + (idle[0],)
         self.ompl_queries += used
@@ -388,31 +354,19 @@ class MotionPlanner:
         arm = self.arm_index[side]
         if before.resting:
             lift = self.params.lift_distance * self.lift_direction(before.T_world_object)
-            self._memo(cur, ("lift", side), where, lambda: self._line(
-                cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,)))
+            self._line(cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,))
         top = q_after.copy()
         if after.resting:
-            key = ("set-down line", side, q_after.tobytes())
-            if key not in self._pieces:
-                try:
-                    lower = self.params.lift_distance * self.lift_direction(after.T_world_object)
-                    self._pieces[key] = self._line(cur, side, lower, "place", "{where}", reverse_from=q_after)
-                except MotionFailure as exc:
-                    self._pieces[key] = exc
-            top_arm = self._pieces[key]
-            if isinstance(top_arm, MotionFailure):
-                raise MotionFailure(top_arm.stage.format(where=where), top_arm.detail)
+            lower = self.params.lift_distance * self.lift_direction(after.T_world_object)
+            top_arm = self._line(cur, side, lower, "place", where, reverse_from=q_after)
             top[arm] = top_arm[-1]
-        self._memo(cur, ("transfer", side, top.tobytes()), where,
-                   lambda: self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,)))
+        self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,))
         if after.resting:
-            def set_down():
-                rows = np.tile(cur.q, (len(top_arm), 1))
-                rows[:, arm] = top_arm[::-1]
-                self._sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,),
-                                    rests=(after.T_world_object,))
-                self._emit(cur, "place", (side,), rows, grid_step=self.params.sweep_step * 4)
-            self._memo(cur, ("place", side, after.T_world_object.tobytes()), where, set_down)
+            rows = np.tile(cur.q, (len(top_arm), 1))
+            rows[:, arm] = top_arm[::-1]
+            self._sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,),
+                                rests=(after.T_world_object,))
+            self._emit(cur, "place", (side,), rows, grid_step=self.params.sweep_step * 4)
 
     def _carry_closed_chain(self, cur: _Cursor, before, after, q_after: np.ndarray, where: str) -> None:
         """Both arms carry: the object's path (lift, straight transfer, set-down), both arms solved along it.
