@@ -85,12 +85,15 @@ class PickPlaceSession:
         if motion is None and not postures_only:
             from ..motion.planner import MotionPlanner
 
-            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed)
+            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed,
+                                   support=search.fixtures)
         failures = []
         for index, goal in enumerate(goals):
             planning = time.perf_counter()
             # the goal (and the start, the table placements) judged with what plan-place judged it with
             search.contact = goal.contact or ContactParams()
+            if not postures_only:
+                motion.contact = search.contact     # the sink allowance near rests: the goal's contact model
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
                                            self.graph_params, seed, motion=None if postures_only else motion)
