@@ -47,3 +47,13 @@ def small_build_params(small_params):
 
     return load_build_params(small_params)
 
+
+
+def same_pose(a: dict, b: dict, tol: float = 1e-12) -> bool:
+    """Two poses of the contract (``xyz``, ``quat_xyzw``) equal to ``tol``; q and -q are one rotation. A pose read
+    into a matrix and written again may differ from its input in the last bit."""
+    import numpy as np
+
+    qa, qb = np.array(a["quat_xyzw"]), np.array(b["quat_xyzw"])
+    return bool(np.allclose(a["xyz"], b["xyz"], rtol=0, atol=tol)
+                and min(np.abs(qa - qb).max(), np.abs(qa + qb).max()) <= tol)

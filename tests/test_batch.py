@@ -11,6 +11,7 @@ import pytest
 from dualarm_cli.planning.goals import goals_from_lines
 from dualarm_cli.errors import InputError
 from dualarm_cli.poses import pose_to_json
+from conftest import same_pose
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENE = ROOT / "scenes" / "demo.toml"
@@ -55,8 +56,8 @@ def test_goal_sets_the_first_feasible_candidate_wins(cell, dualarm):
                   input="\n".join(lines) + "\n")
     assert r.returncode == 0, r.stderr
     plan = json.loads(r.stdout)
-    assert plan["goal_index"] == 2 and plan["goal"] == tray[0]["pose"]
-    assert plan["steps"][-1]["object_pose"] == tray[0]["pose"]
+    assert plan["goal_index"] == 2 and same_pose(plan["goal"], tray[0]["pose"])
+    assert same_pose(plan["steps"][-1]["object_pose"], tray[0]["pose"])
     # (one goal gets goal_index 0, and no feasible candidate a reason for each: in the batch tests below)
 
 

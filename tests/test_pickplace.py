@@ -16,6 +16,7 @@ from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace
+from conftest import same_pose
 from dualarm_cli.planning.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
 
@@ -91,7 +92,7 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
     # is shorter (the two differ by a few hundredths of a second here)
     assert out["strategy"] in ("handover", "place-regrasp")
     assert holders(plan)[0] == ("right",) and holders(plan)[-1] == ("left",)
-    assert out["goal"] == json.loads(place.stdout.splitlines()[0])["pose"]
+    assert same_pose(out["goal"], json.loads(place.stdout.splitlines()[0])["pose"])
     assert all(Path(p).is_absolute() for p in (out["robot"]["urdf"], out["robot"]["srdf"], out["object"]["mesh"]))
     assert {"setup", "start_ik", "goal_ik", "planning", "total"} <= set(out["timing_s"])
     assert check_plan(out).ok
