@@ -194,8 +194,6 @@ class GraphParams:
     """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians, seconds, kilograms."""
 
     max_grasp_changes: int = 3         # grasp changes (handovers, put-downs, a hand joining or leaving) per plan
-    finger_time: float = 0.5           # s to close or open a jaw (the URDF's finger velocity limits are not physical)
-    jacobian_damping: float = 1e-6     # damping of J J^T in the tool-line time estimates (singular postures)
     hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)
     hold_friction_edges: int = 8       # generators of each pad's linearised friction cone (inscribed: conservative)
     hold_force_cap: float = 4.0        # total pad normal force of a two-handed hold, in weights

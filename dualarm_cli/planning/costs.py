@@ -1,76 +1,125 @@
-"""Estimated durations (s) of the motions between key postures, from joint distances and velocity limits.
+"""Lower bounds (s) of the motions between key postures, from joint distances, velocity and acceleration limits.
 
-The weights of the manipulation graph until the motion layer has planned an edge
-(docs/graph.md, "Costs"). Between two configurations an arm needs at least
-``max_k |q_b[k] - q_a[k]| / v[k]`` seconds (``v``: the URDF's velocity limits,
-``robot.model.velocityLimit``). A straight tool line of length ``d`` (approach, retreat,
-lift, lower) takes ``d * max_k |dq[k]| / v[k]``, ``dq = J^+ u`` the joint velocity that
-moves the tool at unit speed along ``u`` without turning it (the arm's geometric Jacobian at
-the posture). A grasp change is what the hands do at it (CONTRACT.md's segment kinds):
+The weights of the manipulation graph until the motion layer has planned an edge, and the
+lower bounds its A* search relies on (docs/graph.md, "Costs"). Every bound here is *provable*
+for the motion layer's trajectories (docs/motion.md): each segment is timed by TOPP-RA from
+rest to rest under ``limit_scale`` (<= 1) of the velocity limits ``v`` (the URDF's) and
+acceleration limits ``a`` (the robot description's ``[acceleration_limits]``), and the
+segments of an edge follow one another in time.
 
-- *take*: transit from home to the grasp, approach ``approach_distance``, close the fingers
-  (``finger_time``);
-- *release*: open (``finger_time``), retreat ``approach_distance``, transit home;
-- *carry*: lift ``lift_distance`` if the object rested, move every carrying arm (they move
-  together: the slowest sets the time), lower ``lift_distance`` if it comes to rest.
+- A joint that moves ``d`` from rest to rest needs at least ``T(d) = d/v + v/a`` if
+  ``d > v^2/a`` (it reaches ``v``), else ``2 sqrt(d/a)`` (the bang-bang profile). ``T`` is
+  concave with ``T(0) = 0``, hence subadditive: a chain of rest-to-rest segments whose joint
+  travels add up to at least the net displacement takes at least ``T`` of the net
+  displacement, whatever the segments (transit, approach, lift, OMPL's detours). So an arm
+  going from ``q_a`` to ``q_b`` through any segments needs ``max_k T_k(|q_b[k] - q_a[k]|)``.
+- Fingers: a grasp closes the jaw from the pre-grasp opening to the grasp's width; the motion
+  layer opens it by ``finger_margin`` (a third of it where the wide opening collides), at most
+  to the jaw's ``max_width``, and opens it by ``finger_margin`` to let go. Each finger joint
+  moves half the width change: ``fingers`` is ``T`` of that for the least opening.
+- Arms move one at a time except in a two-handed carry, where both move in one segment (the
+  slower sets the time); an idle arm that steps aside returns home within the same segment,
+  so it adds nothing to the other arm's bound.
 
-Arrays: joint values ``(N, 7)`` rad, times ``(N,)`` s.
+So, following the motion layer's order (releasing, then carrying, then taking):
+
+- *take*: home to the grasp (transit and approach), then close the fingers;
+- *release*: open the fingers, then back home (retreat and transit);
+- *regrasp* by the same hand: open, from the old grasp to the new, close (no transit home);
+- *carry*: from one posture to the other with the grasp kept (lift, transfer, set down).
+
+Arrays: joint values ``(N, 7)`` rad, grasp indices ``(N,)``, times ``(N,)`` s.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..params import GraphParams, MotionParams
-from ..robot.kinematics import fk_jacobian
+from ..io.robotfile import SIDES
+from ..params import MotionParams
 from ..robot.model import Robot
 
 
+def rest_to_rest(d: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """The least time (s) to move ``|d|`` from rest to rest with speed at most ``v`` and acceleration at most ``a``
+    (broadcast; ``a`` inf: ``|d| / v``)."""
+    d = np.abs(np.asarray(d, dtype=float))
+    v, a = np.asarray(v, dtype=float), np.asarray(a, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cruise = d / v + np.where(np.isfinite(a), v / a, 0.0)
+        short = np.where(np.isfinite(a), 2.0 * np.sqrt(d * np.where(np.isfinite(a), 1.0 / a, 0.0)), 0.0)
+    return np.where(d * a > v * v, cruise, short)
+
+
 class DurationModel:
-    """Motion time estimates of one robot (velocity limits, home posture, tool axes).
+    """Lower bounds of motion times of one robot (velocity and acceleration limits, home posture, grasp widths).
 
-    The approach and lift distances are the motion layer's (``MotionParams``), so that the
-    estimates time the segments the motion layer plans."""
+    ``grasps``: side -> grasp set (``width`` (G,) m), for the finger times."""
 
-    def __init__(self, robot: Robot, params: GraphParams = GraphParams(), motion: MotionParams = MotionParams()):
+    def __init__(self, robot: Robot, grasps, motion: MotionParams = MotionParams()):
         self.robot = robot
-        self.params = params
         self.motion = motion
-        self.v = {side: np.asarray(robot.model.velocityLimit, dtype=float)[arm.q_index]
-                  for side, arm in robot.arms.items()}
+        v = np.asarray(robot.model.velocityLimit, dtype=float)
+        a = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in robot.joint_names()])
+        self.v = {side: v[arm.q_index] for side, arm in robot.arms.items()}
+        self.a = {side: a[arm.q_index] for side, arm in robot.arms.items()}
+        # rest_to_rest's constants per arm joint, for travel's inner loop: where the cruise starts, 1/v, v/a, 4/a
+        self._t = {side: (np.where(np.isfinite(self.a[side]), self.v[side] ** 2 / self.a[side], 0.0), 1 / self.v[side],
+                          np.where(np.isfinite(self.a[side]), self.v[side] / self.a[side], 0.0),
+                          np.where(np.isfinite(self.a[side]), 4 / self.a[side], 0.0)) for side in robot.arms}
         self.q_home = {side: robot.q_home[arm.q_index] for side, arm in robot.arms.items()}
-        self.approach_axis = {side: np.asarray(robot.spec.arms[side].gripper.approach_axis, dtype=float)
-                              for side in robot.arms}
+        self._fingers = {}
+        for side in robot.arms:
+            gripper = robot.spec.arms[side].gripper
+            width = np.asarray(grasps[side].width, dtype=float)
+            opened = np.minimum(width + motion.finger_margin / 3, gripper.max_width)
+            fi = robot.finger_index[side]
+            travel = robot.finger_values(side, opened) - robot.finger_values(side, width)     # (G, n_fingers)
+            self._fingers[side] = np.max(rest_to_rest(travel, v[fi], a[fi]), axis=-1) if len(width) else np.zeros(0)
 
     def travel(self, side: str, q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
-        """Least time (s) of the ``side`` arm from ``q_a`` to ``q_b`` (broadcast ``(N, 7)``) at its velocity limits."""
-        return np.max(np.abs(np.asarray(q_b) - np.asarray(q_a)) / self.v[side], axis=-1)
+        """Least time (s) of the ``side`` arm from rest at ``q_a`` to rest at ``q_b`` (broadcast ``(N, 7)``)."""
+        d = np.abs(np.asarray(q_b) - np.asarray(q_a))
+        cruise_from, inv_v, v_a, four_a = self._t[side]          # rest_to_rest, unrolled (the search's hot loop)
+        return np.max(np.where(d > cruise_from, d * inv_v + v_a, np.sqrt(d * four_a)), axis=-1)
 
     def from_home(self, side: str, q: np.ndarray) -> np.ndarray:
         """Least time (s) between home and ``q`` ``(N, 7)``."""
         return self.travel(side, self.q_home[side], q)
 
-    def lines(self, side: str, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Times (s) of the approach (``approach_distance`` along the tool's approach axis) and of the lift
-        (``lift_distance`` along world z) at postures ``q`` ``(N, 7)``: ``(N,)`` each."""
-        q = np.atleast_2d(q)
-        if not len(q):
-            return np.zeros(0), np.zeros(0)
-        R, _, J = fk_jacobian(self.robot.arms[side].chain, q)
-        u_approach = R @ self.approach_axis[side]                          # (N, 3) world
-        twists = np.zeros((len(q), 6, 2))                                  # move along u without turning
-        twists[:, :3, 0] = u_approach
-        twists[:, 2, 1] = 1.0
-        # least-norm joint velocities J^T (J J^T)^-1 twist (damped near singular postures)
-        JJt = J @ J.transpose(0, 2, 1) + self.params.jacobian_damping * np.eye(6)
-        dq = J.transpose(0, 2, 1) @ np.linalg.solve(JJt, twists)          # (N, 7, 2)
-        per_metre = np.max(np.abs(dq) / self.v[side][None, :, None], axis=1)   # (N, 2) s/m
-        return self.motion.approach_distance * per_metre[:, 0], self.motion.lift_distance * per_metre[:, 1]
+    def fingers(self, side: str, grasp) -> np.ndarray:
+        """Least time (s) to close (or open) the ``side`` jaw on grasps ``grasp`` (indices)."""
+        return self._fingers[side][grasp]
 
-    def take(self, side: str, q: np.ndarray, approach: np.ndarray) -> np.ndarray:
-        """A hand takes the object: transit from home to ``q``, approach (times ``approach``), close."""
-        return self.from_home(side, q) + approach + self.params.finger_time
+    def least_fingers(self) -> float:
+        """The least finger time (s) of any grasp of either hand."""
+        return float(min((f.min() for f in self._fingers.values() if len(f)), default=0.0))
 
-    def release(self, side: str, q: np.ndarray, approach: np.ndarray) -> np.ndarray:
-        """A hand lets go: open, retreat (times ``approach``), transit home."""
-        return self.params.finger_time + approach + self.from_home(side, q)
+    def take(self, side: str, q: np.ndarray, grasp) -> np.ndarray:
+        """A hand takes the object: from home to ``q`` (transit, approach), close."""
+        return self.from_home(side, q) + self.fingers(side, grasp)
+
+    def release(self, side: str, q: np.ndarray, grasp) -> np.ndarray:
+        """A hand lets go: open, back home (retreat, transit)."""
+        return self.fingers(side, grasp) + self.from_home(side, q)
+
+    def regrasp(self, side: str, q_a: np.ndarray, grasp_a, q_b: np.ndarray, grasp_b) -> np.ndarray:
+        """The same hand lets go of grasp ``grasp_a`` at ``q_a`` and takes grasp ``grasp_b`` at ``q_b`` (no transit home)."""
+        return self.fingers(side, grasp_a) + self.travel(side, q_a, q_b) + self.fingers(side, grasp_b)
+
+    def edge(self, before, after) -> float:
+        """A lower bound (s) of the motion layer's edge ``before -> after`` (two ``KeyPosture``), from the two postures
+        alone as docs/motion.md's table reads them: each releasing, carrying and taking arm's least time, the
+        carrying arms together (the slower), the others one after another."""
+        total, carry = 0.0, 0.0
+        for side in SIDES:
+            a, b = before.arms.get(side), after.arms.get(side)
+            if a is not None and b is not None and a.grasp == b.grasp:
+                carry = max(carry, float(self.travel(side, a.q, b.q)))
+            elif a is not None and b is not None:
+                total += float(self.regrasp(side, a.q, a.grasp, b.q, b.grasp))
+            elif a is not None:
+                total += float(self.release(side, a.q, a.grasp))
+            elif b is not None:
+                total += float(self.take(side, b.q, b.grasp))
+        return total + carry

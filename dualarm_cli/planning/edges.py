@@ -257,7 +257,8 @@ class RestRegrasp(RestChange):
                 keep = np.flatnonzero(~((s.grasp == H.grasp) & (b == H.side)))
                 if not len(keep):
                     continue
-                cost = off + graph.take(b, p)[keep]
+                # the same hand goes from one grasp to the other; the other hand comes from home
+                cost = graph.regrasp(b, p, H.grasp, keep) if b == H.side else off + graph.take(b, p)[keep]
                 yield Fanout(g, cost, graph.h_one(b, p, keep, visit.progress + 1), lambda k, c, s=s, keep=keep, b=b: Edge(
                     self, visit, Visit(Node(p, OneHand(b, int(s.grasp[keep[k]])), Phase.READY), visit.progress + 1),
                     c, token=PLACE_REGRASP))

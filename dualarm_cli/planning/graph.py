@@ -182,13 +182,14 @@ class ManipulationGraph:
         self.payload = float(postures.robot.spec.payload_kg)
         self.heavy = mass > self.payload
         self.one_hand_ok = not self.heavy
-        self.costs = DurationModel(postures.robot, params)
+        # the arms move one after the other for the rest of any plan: no two-handed carry can come
+        self.sequential = self.one_hand_ok and not any(strategy.allows(p, JOIN) for p in range(strategy.max_changes))
+        self.costs = DurationModel(postures.robot, postures.grasps)
         self.notes: dict[str, str] = {}
         self.failed_checks = 0
         self.evaluated = 0
         self.motions: dict[tuple[Node, Node], object] = {}
         self._reach: dict[tuple[str, ObjectState], Survivors] = {}
-        self._lines: dict[tuple[str, ObjectState], tuple[np.ndarray, np.ndarray]] = {}
         self._air: dict[int, AirPose] = {}
         self._tables: tuple[TableRest, ...] | None = None
         self._posture_ok: dict[tuple[ObjectState, Holding], bool] = {}
@@ -196,8 +197,10 @@ class ManipulationGraph:
         self._dp_rows: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._air_bound: dict[str, np.ndarray] = {}
         self._handover_bound: dict[str, np.ndarray] = {}
-        self._h_finish: float | None = None
-        self._floor: float | None = None
+        self._goal_ends: dict[str, tuple[float, float, float]] = {}
+        self._h_change: dict[tuple[str, ObjectState, int], np.ndarray] = {}
+        self._onward: dict[tuple[str, ObjectState], np.ndarray] = {}
+        self._after: dict[tuple[str, int, int], float] = {}
         self._key_postures: dict[Node, KeyPosture] = {}
         self._pairs: dict[ObjectState, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._stopped: list[tuple[float, Visit]] = []
@@ -221,43 +224,33 @@ class ManipulationGraph:
         k = int(np.searchsorted(s.grasp, grasp))
         return k if k < len(s.grasp) and s.grasp[k] == grasp else None
 
-    def lines(self, side: str, state: ObjectState) -> tuple[np.ndarray, np.ndarray]:
-        """Approach and lift times (s) of each surviving grasp of ``side`` at ``state`` (aligned with :meth:`reach`)."""
-        key = (side, state)
-        if key not in self._lines:
-            if isinstance(state, AirPose):       # rows of DP's table, shared by every query
-                indptr = self.ps.dp.reach[side].indptr
-                self._lines[key] = self.dp_lines(side, np.arange(indptr[state.index], indptr[state.index + 1]))
-            else:
-                self._lines[key] = self.costs.lines(side, self.reach(side, state).q)
-        return self._lines[key]
-
     def take(self, side: str, state: ObjectState) -> np.ndarray:
         """Times (s) for ``side`` to take the object at ``state`` with each surviving grasp."""
-        return self.costs.take(side, self.reach(side, state).q, self.lines(side, state)[0])
+        s = self.reach(side, state)
+        return self.costs.take(side, s.q, s.grasp)
 
     def release(self, side: str, state: ObjectState, grasp: int) -> float:
         """Time (s) for ``side`` holding with ``grasp`` at ``state`` to let go and go home."""
-        k = self.row(side, grasp, state)
-        return float(self.costs.release(side, self.reach(side, state).q[k], self.lines(side, state)[0][k]))
+        return float(self.costs.release(side, self.q(side, grasp, state), grasp))
+
+    def regrasp(self, side: str, state: ObjectState, grasp: int, rows: np.ndarray) -> np.ndarray:
+        """Times (s) for ``side`` holding with ``grasp`` at ``state`` to let go and take it again with its surviving
+        grasps ``rows`` there (indices into :meth:`reach`), without going home."""
+        s = self.reach(side, state)
+        return self.costs.regrasp(side, self.q(side, grasp, state), grasp, s.q[rows], s.grasp[rows])
 
     def release_all(self, H: Holding, state: ObjectState) -> float:
         return sum(self.release(side, state, g) for side, g in H.arms().items())
 
     def carry(self, H: Holding, a: ObjectState, b: ObjectState) -> float | None:
         """Time (s) to carry the object held as ``H`` from ``a`` to ``b`` (lift, move, lower); None if ``b`` is out of reach."""
-        move = lift = lower = 0.0
+        move = 0.0
         for side, g in H.arms().items():
-            ka, kb = self.row(side, g, a), self.row(side, g, b)
-            if ka is None or kb is None:
+            q_a, q_b = self.q(side, g, a), self.q(side, g, b)
+            if q_a is None or q_b is None:
                 return None
-            q_a, q_b = self.reach(side, a).q[ka], self.reach(side, b).q[kb]
-            move = max(move, float(self.costs.travel(side, q_a, q_b)))
-            if a.resting:
-                lift = max(lift, float(self.lines(side, a)[1][ka]))
-            if b.resting:
-                lower = max(lower, float(self.lines(side, b)[1][kb]))
-        return move + lift + lower
+            move = max(move, float(self.costs.travel(side, q_a, q_b)))     # the arms move together
+        return move
 
     def pairs_free(self) -> np.ndarray:
         """DP's hand-pair table as bools (N_r, N_l), unpacked once."""
@@ -282,10 +275,11 @@ class ManipulationGraph:
             self._pairs[state] = (r.grasp[ok_i], l.grasp[ok_j],
                                   self.take("right", state)[ok_i] + self.take("left", state)[ok_j])
         i, j, cost = self._pairs[state]
-        if changed_from is not None:
+        if changed_from is not None:     # each hand lets go and takes again, without going home
             keep = (i != changed_from.right) & (j != changed_from.left)
-            off = self.release("right", state, changed_from.right) + self.release("left", state, changed_from.left)
-            i, j, cost = i[keep], j[keep], cost[keep] + off
+            i, j = i[keep], j[keep]
+            cost = sum(self.regrasp(side, state, old, np.searchsorted(self.reach(side, state).grasp, new))
+                       for side, old, new in (("right", changed_from.right, i), ("left", changed_from.left, j)))
         return (i, j, cost) if len(i) else None
 
     def air(self, m: int) -> AirPose:
@@ -309,21 +303,10 @@ class ManipulationGraph:
         rows = order[lo:hi]
         return pose_of[rows], self.ps.dp.reach[side].q[rows], rows
 
-    def dp_lines(self, side: str, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Approach and lift times (s) of rows ``rows`` of DP's table of ``side`` (each row computed once per database)."""
-        key = ("dp_lines", side)
-        if key not in self.ps.cache:
-            n = len(self.ps.dp.reach[side].grasp)
-            self.ps.cache[key] = (np.full(n, np.nan), np.full(n, np.nan))
-        approach, lift = self.ps.cache[key]
-        todo = rows[np.isnan(approach[rows])]
-        if len(todo):
-            approach[todo], lift[todo] = self.costs.lines(side, self.ps.dp.reach[side].q[todo])
-        return approach[rows], lift[rows]
-
     def dp_release(self, side: str, rows: np.ndarray) -> np.ndarray:
         """``(K,)`` s: letting go at rows ``rows`` of DP's table of ``side``."""
-        return self.costs.release(side, self.ps.dp.reach[side].q[rows], self.dp_lines(side, rows)[0])
+        reach = self.ps.dp.reach[side]
+        return self.costs.release(side, reach.q[rows], reach.grasp[rows])
 
     def handover_bound(self, side: str) -> np.ndarray:
         """``(M,)`` s: per pose of DP, the least time for ``side`` to take the object there and carry it straight to
@@ -334,11 +317,10 @@ class ManipulationGraph:
             if len(goal.grasp) and len(reach.grasp):
                 k = np.minimum(np.searchsorted(goal.grasp, reach.grasp), len(goal.grasp) - 1)
                 hit = np.flatnonzero(goal.grasp[k] == reach.grasp)
-                approach_g, lift_g = self.lines(side, self.goal)
-                kk = k[hit]
+                kk, g = k[hit], reach.grasp[hit]
                 q_m, q_g = reach.q[hit], goal.q[kk]
-                t = (self.costs.take(side, q_m, self.dp_lines(side, hit)[0]) + self.costs.travel(side, q_m, q_g)
-                     + lift_g[kk] + self.costs.release(side, q_g, approach_g[kk]))
+                t = (self.costs.take(side, q_m, g) + self.costs.travel(side, q_m, q_g)
+                     + self.costs.release(side, q_g, g))
                 pose_of = np.repeat(np.arange(len(bound)), np.diff(reach.indptr))
                 np.minimum.at(bound, pose_of[hit], t)
             self._handover_bound[side] = bound
@@ -348,21 +330,29 @@ class ManipulationGraph:
         """``(M,)`` s: a lower bound of the time ``side`` needs to take the object at each pose of DP."""
         if side not in self._air_bound:
             reach = self.ps.dp.reach[side]
-            t = self.costs.from_home(side, reach.q) if len(reach.q) else np.zeros(0)
+            t = self.costs.take(side, reach.q, reach.grasp) if len(reach.q) else np.zeros(0)
             bound = np.full(len(reach.indptr) - 1, np.inf)
             np.minimum.at(bound, np.repeat(np.arange(len(bound)), np.diff(reach.indptr)), t)
-            self._air_bound[side] = bound + self.params.finger_time
+            self._air_bound[side] = bound
         return self._air_bound[side]
+
+    # -- lower bounds of what a plan still needs (A*'s heuristic, admissible: docs/graph.md, "Search") ----------
+
+    def goal_ends(self, side: str) -> tuple[float, float, float]:
+        """For ``side`` at the goal, over its surviving grasps there: the least release (open, home), the least time
+        from home to the grasp, and the least of both together (s); inf where no grasp of ``side`` survives."""
+        if side not in self._goal_ends:
+            g = self.reach(side, self.goal)
+            if not len(g.grasp):
+                self._goal_ends[side] = (np.inf, np.inf, np.inf)
+            else:
+                home, release = self.costs.from_home(side, g.q), self.costs.release(side, g.q, g.grasp)
+                self._goal_ends[side] = (float(release.min()), float(home.min()), float((home + release).min()))
+        return self._goal_ends[side]
 
     def h_rest(self) -> float:
         """A lower bound of what every unfinished plan still needs: a hand letting go at the goal."""
-        if self._h_finish is None:
-            times = [self.costs.release(s, self.reach(s, self.goal).q, self.lines(s, self.goal)[0])
-                     for s in SIDES if len(self.reach(s, self.goal).grasp)]
-            self._h_finish = float(min((t.min() for t in times if len(t)), default=0.0))
-        return self._h_finish
-
-    # -- lower bounds of what a plan still needs (A*'s heuristic, admissible) -----------------
+        return min(self.goal_ends(s)[0] for s in SIDES)
 
     def direct(self, side: str, state: ObjectState, rows: np.ndarray) -> np.ndarray:
         """``(K,)`` s: carrying with ``side``'s surviving grasps ``rows`` (indices into :meth:`reach`) from ``state``
@@ -375,52 +365,102 @@ class ManipulationGraph:
         k = np.minimum(np.searchsorted(goal.grasp, grasp), len(goal.grasp) - 1)
         hit = goal.grasp[k] == grasp
         q_a, q_b = s.q[rows[hit]], goal.q[k[hit]]
-        approach, lift = self.lines(side, self.goal)
-        t = self.costs.travel(side, q_a, q_b) + lift[k[hit]] + self.costs.release(side, q_b, approach[k[hit]])
-        if state.resting:
-            t = t + self.lines(side, state)[1][rows[hit]]
-        out[hit] = t
+        out[hit] = self.costs.travel(side, q_a, q_b) + self.costs.release(side, q_b, grasp[hit])
         return out
 
     def h_one(self, side: str, state: ObjectState, rows: np.ndarray, progress: int) -> np.ndarray:
-        """Lower bounds (s) for one-hand holds ready to carry: the direct finish, or another grasp change
-        (each of which closes one hand and opens one: ``2 finger_time``) and a release at the goal."""
+        """Lower bounds (s) for one-hand holds ready to carry: the direct finish, or :meth:`h_change`."""
         out = self.direct(side, state, rows) if self.budget.done(progress) else np.full(len(rows), np.inf)
         if self.budget.may_change(progress, CHANGES):
-            out = np.minimum(out, self.change_floor() + self.h_rest())
+            out = np.minimum(out, self.h_change(side, state, progress)[rows])
         return out
 
-    def change_floor(self) -> float:
-        """The least a further grasp change of a one-hand hold takes (s): a hand lets go (``finger_time``) and one
-        takes the object, no quicker than the quickest take at the start, the goal or a pose of DP.
+    def h_change(self, side: str, state: ObjectState, progress: int) -> np.ndarray:
+        """``(K,)`` s, per surviving grasp of ``side`` at ``state``: a lower bound of every rest of a plan, from ``side``
+        holding the object there after ``progress`` changes, that changes grasps again (docs/graph.md, "Search").
 
-        An estimate where put-downs are concerned (their IK has not run yet): docs/graph.md, "Search"."""
-        if self._floor is None:
-            takes = [float(self.take(s, st).min()) for s in SIDES for st in (self.start, self.goal)
-                     if len(self.reach(s, st).grasp)]
-            takes += [float(self.air_bound(s).min()) for s in SIDES if np.isfinite(self.air_bound(s)).any()]
-            self._floor = self.params.finger_time + min(takes, default=0.0)
-        return self._floor
+        Either the other hand ends at the goal: ``side`` opens and goes home, the other closes, comes from home to
+        the goal and lets go (the two arms' times add up unless a two-handed carry may come, where they may
+        overlap). Or ``side`` ends there: when arms move one at a time it changes its own grasp only at a put-down
+        (from here to a table placement with this grasp, open and close, from there to a goal grasp) or by giving
+        the object away and taking it back (two changes: home on the way); otherwise (a second hand may join and
+        carry along) from here to a goal grasp with at least one finger move."""
+        more = min(self.budget.max_changes - progress, 2)
+        key = (side, state, more)
+        if key not in self._h_change:
+            q = self.reach(side, state).q
+            f = self.costs.least_fingers()
+            other = SIDES[1 - SIDES.index(side)]
+            release_b, home_b, both_b = self.goal_ends(other)
+            gone = self.costs.from_home(side, q) if len(q) else np.zeros(0)
+            if self.sequential:
+                other_end = gone + both_b
+                same = self.via_table(side, state) + 2 * f
+                if more >= 2:
+                    same = np.minimum(same, 4 * f + gone + self.goal_ends(side)[2])
+            else:
+                other_end = np.maximum(gone, home_b) + release_b
+                same = np.full(len(q), np.inf)
+                goal = self.reach(side, self.goal)
+                if len(goal.grasp) and len(q):
+                    to_goal = self.costs.travel(side, q[:, None], goal.q[None])               # (K, G)
+                    same = f + np.min(to_goal + self.costs.release(side, goal.q, goal.grasp)[None], axis=1)
+            self._h_change[key] = np.minimum(same, 2 * f + other_end)
+        return self._h_change[key]
+
+    def via_table(self, side: str, state: ObjectState) -> np.ndarray:
+        """``(K,)`` s, per surviving grasp of ``side`` at ``state``: the least time to carry the object with that grasp
+        to a put-down placement where it survives, then (with another grasp there, the fingers left out) on to a
+        goal grasp of ``side`` and let go; inf where none. Computes the put-down placements."""
+        s = self.reach(side, state)
+        out = np.full(len(s.grasp), np.inf)
+        goal = self.reach(side, self.goal)
+        if not len(goal.grasp) or not len(s.grasp):
+            return out
+        release = self.costs.release(side, goal.q, goal.grasp)
+        for p in self.tables():             # the state itself too: a regrasp where the object lies now
+            t = self.reach(side, p)
+            if not len(t.grasp):
+                continue
+            if (side, p) not in self._onward:      # from each grasp there to the nearest goal grasp, and let go
+                self._onward[(side, p)] = np.min(self.costs.travel(side, t.q[:, None], goal.q[None]) + release[None],
+                                                 axis=1)
+            onward = self._onward[(side, p)]
+            k = np.minimum(np.searchsorted(t.grasp, s.grasp), len(t.grasp) - 1)
+            hit = np.flatnonzero(t.grasp[k] == s.grasp)
+            if len(hit):
+                # the regrasp there goes on from the new grasp's posture, no quicker than from the old one's
+                # nearest onward: min over the placement's grasps, a lower bound whichever grasp comes next
+                out[hit] = np.minimum(out[hit], self.costs.travel(side, s.q[hit], t.q[k[hit]]) + onward.min())
+        return out
+
+    def after_handover(self, side: str, poses: np.ndarray, progress: int) -> np.ndarray:
+        """``(len(poses),)`` s: a lower bound, per pose of DP, of a plan's rest after ``side`` took the object there from
+        the other hand (that hand's release not included; the change made is number ``progress``) when another
+        grasp change follows: ``side``'s least take there plus :meth:`h_change` of that grasp."""
+        out = np.empty(len(poses))
+        for n, m in enumerate(poses.tolist()):
+            key = (side, m, progress)
+            if key not in self._after:
+                state = self.air(m)
+                take = self.take(side, state)
+                self._after[key] = float(np.min(take + self.h_change(side, state, progress), initial=np.inf))
+            out[n] = self._after[key]
+        return out
 
     def h_two(self) -> float:
         """Lower bound (s) for two-hand holds: both hands let go, one of them at the goal (for an object one arm
         cannot carry, both there, or a put-down first: both open and close again)."""
-        return self.both_finish() if self.heavy else self.params.finger_time + self.h_rest()
+        return self.both_finish() if self.heavy else self.costs.least_fingers() + self.h_rest()
 
     def h_two_change(self) -> float:
         """Lower bound (s) for two-hand holds before a grasp change: for an object one arm cannot carry, the change
         is a put-down with both (two hands open and close again) and both let go at the goal."""
-        return 4 * self.params.finger_time + self.both_finish() if self.heavy else self.h_two()
+        return 4 * self.costs.least_fingers() + self.both_finish() if self.heavy else self.h_two()
 
     def both_finish(self) -> float:
         """The least time (s) for both hands to let go at the goal."""
-        total = 0.0
-        for s in SIDES:
-            g = self.reach(s, self.goal)
-            if not len(g.grasp):
-                return np.inf
-            total += float(self.costs.release(s, g.q, self.lines(s, self.goal)[0]).min())
-        return total
+        return sum(self.goal_ends(s)[0] for s in SIDES)
 
     def h_pair(self, state: ObjectState, i: np.ndarray, j: np.ndarray, progress: int) -> np.ndarray:
         """Lower bounds (s) for the two-hand holds ``(i[k], j[k])`` ready to carry at ``state``: the direct finish
@@ -436,12 +476,8 @@ class ManipulationGraph:
                 ks = np.searchsorted(s.grasp, grasps)
                 kg = np.minimum(np.searchsorted(goal.grasp, grasps), len(goal.grasp) - 1)
                 ok &= goal.grasp[kg] == grasps
-                approach, lift = self.lines(side, self.goal)
-                move = self.costs.travel(side, s.q[ks], goal.q[kg]) + lift[kg]
-                if state.resting:
-                    move = move + self.lines(side, state)[1][ks]
-                t = np.maximum(t, move)
-                release = release + self.costs.release(side, goal.q[kg], approach[kg])
+                t = np.maximum(t, self.costs.travel(side, s.q[ks], goal.q[kg]))
+                release = release + self.costs.release(side, goal.q[kg], grasps)
             out = np.where(ok, t + release, np.inf)
         if self.budget.may_change(progress, CHANGES):
             out = np.minimum(out, self.h_two_change())
@@ -458,18 +494,15 @@ class ManipulationGraph:
         if poses is None or not len(poses):
             return
         move = np.zeros(len(poses))
-        lift = 0.0
         release = np.zeros(len(poses))
         for side, grasp in arms.items():
-            k = self.row(side, grasp, src)
-            if k is None:
+            q_src = self.q(side, grasp, src)
+            if q_src is None:
                 return
             m, q, rows = self._air_rows(side, grasp)
             at = np.searchsorted(m, poses)
-            move = np.maximum(move, self.costs.travel(side, self.reach(side, src).q[k], q[at]))
+            move = np.maximum(move, self.costs.travel(side, q_src, q[at]))
             release = self.dp_release(side, rows[at])
-            if src.resting:
-                lift = max(lift, float(self.lines(side, src)[1][k]))
         if isinstance(H, OneHand):
             # the other hand takes it there; then this one lets go (a handover) or both carry on (a join)
             b, budget, p = H.other, self.budget, visit.progress
@@ -477,24 +510,27 @@ class ManipulationGraph:
             if budget.allows(p, HANDOVER):
                 over = self.handover_bound(b)[poses]
                 if budget.may_change(p + 1, CHANGES):
-                    over = np.minimum(over, self.air_bound(b)[poses] + self.change_floor() + self.h_rest())
+                    over = np.minimum(over, self.after_handover(b, poses, p + 1))
                 h = release + over
             if budget.allows(p, JOIN):
                 h = np.minimum(h, self.air_bound(b)[poses] + self.h_two())
         else:
             h = np.full(len(poses), self.h_two())
-        yield Fanout(g, move + lift, h, lambda k, c: Edge(
+        yield Fanout(g, move, h, lambda k, c: Edge(
             kind, visit, Visit(Node(self.air(int(poses[k])), H, Phase.ARRIVED), visit.progress), c))
+
+    def h_table(self, H: Holding, state: ObjectState, progress: int) -> float:
+        """Lower bound (s) at a put-down, or before going to one, held as ``H`` at ``state``: a grasp change follows."""
+        if isinstance(H, OneHand):
+            return float(self.h_change(H.side, state, progress)[self.row(H.side, H.grasp, state)])
+        return self.h_two_change()
 
     def deferred_tables(self, kind, visit: Visit, g: float) -> Fanout:
         """One heap entry standing for the put-downs from ``visit``: the placements are computed when it comes up."""
-        H = visit.node.holding
-        bound = self.change_floor() + self.h_rest() if isinstance(H, OneHand) else self.h_two_change()
-
         def expand(k, c):
             self._pending.extend(self.table_fanouts(kind, visit, g))
             return None
-        return Fanout(g, np.array([bound]), np.zeros(1), expand)
+        return Fanout(g, np.zeros(1), np.array([self.h_table(visit.node.holding, visit.node.state, visit.progress)]), expand)
 
     def table_fanouts(self, kind, visit: Visit, g: float):
         H, src = visit.node.holding, visit.node.state
@@ -502,8 +538,8 @@ class ManipulationGraph:
         costs = [self.carry(H, src, p) for p in tables]
         keep = [k for k, c in enumerate(costs) if c is not None]
         if keep:
-            h = self.change_floor() + self.h_rest() if isinstance(H, OneHand) else self.h_two_change()
-            yield Fanout(g, np.array([costs[k] for k in keep]), np.full(len(keep), h), lambda k, c: Edge(
+            h = np.array([self.h_table(H, tables[k], visit.progress) for k in keep])
+            yield Fanout(g, np.array([costs[k] for k in keep]), h, lambda k, c: Edge(
                 kind, visit, Visit(Node(tables[keep[k]], H, Phase.ARRIVED), visit.progress), c))
 
     def tables(self, two_hands: bool = False) -> tuple[TableRest, ...]:

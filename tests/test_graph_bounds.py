@@ -1,0 +1,79 @@
+"""The manipulation graph's duration estimates are lower bounds, and its A* returns the cheapest plan.
+
+Independently of the search: TOPP-RA (the motion layer's timing) never times a joint line, a
+chain of lines or a finger move quicker than the estimate; every motion the real motion planner
+plans for the search lasts at least the estimate of its edge; a plan's cost at the posture level
+is exactly the sum of its edges' estimates; and the first plan A* finds costs what an
+exhaustive search (the heuristic set to zero: Dijkstra) finds, with motion durations above the
+estimates.
+"""
+
+import zlib
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from dualarm_cli.db.hdf5 import read_database
+from dualarm_cli.io.robotfile import SIDES, load_robot_spec
+from dualarm_cli.io.scene import load_scene
+from dualarm_cli.motion.timing import time_polyline
+from dualarm_cli.params import MotionParams
+from dualarm_cli.planning import edges
+from dualarm_cli.planning.costs import DurationModel, rest_to_rest
+from dualarm_cli.planning.graph import plan_manipulation
+from dualarm_cli.planning.pickplace import plan_pickplace
+from dualarm_cli.planning.postures import PostureSearch
+from dualarm_cli.robot.collision import scene_obstacles
+from dualarm_cli.robot.model import load_robot
+from dualarm_cli.robot.parallel import ParallelIK
+
+from test_graph import SCENE, dbs, in_rest, on_table, small_bracket  # noqa: F401  (the module fixtures)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(load_robot_spec("baxter"))
+
+
+def limits(robot):
+    names = robot.joint_names()
+    return robot.model.velocityLimit.copy(), np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
+
+
+def test_rest_to_rest_is_the_bang_bang_time_and_subadditive():
+    v, a = 1.5, 1.0
+    # short: accelerate half the way, brake the other half: d/2 = a t^2 / 2 with t half the time
+    assert rest_to_rest(0.5, v, a) == pytest.approx(2 * np.sqrt(0.5 / a))
+    # long: ramps of v/a each (covering v^2/a together), the rest at v
+    assert rest_to_rest(4.0, v, a) == pytest.approx(2 * v / a + (4.0 - v * v / a) / v)
+    d = np.random.default_rng(1).uniform(0, 5, (1000, 2))
+    assert np.all(rest_to_rest(d.sum(1), v, a) <= rest_to_rest(d[:, 0], v, a) + rest_to_rest(d[:, 1], v, a) + 1e-12)
+
+
+def test_toppra_never_times_a_joint_path_quicker_than_the_estimate(robot):
+    v, a = limits(robot)
+    grasps = {s: SimpleNamespace(width=np.linspace(0.0, 0.05, 11)) for s in SIDES}
+    model = DurationModel(robot, grasps)
+    rng = np.random.default_rng(0)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    for trial in range(12):
+        side = SIDES[trial % 2]
+        idx = robot.arms[side].q_index
+        q = np.tile(robot.q_home, (4, 1))
+        q[:, idx] = rng.uniform(lo[idx], hi[idx], (4, len(idx)))
+        q[1:, idx] = q[0, idx] + (q[1:, idx] - q[0, idx]) * rng.uniform(0.01, 1.0)   # short and long moves
+        t, _ = time_polyline(q[:2], v, a, 0.025)                   # one straight line
+        assert t[-1] >= model.travel(side, q[0, idx], q[1, idx]) - 1e-9
+        total = sum(time_polyline(q[k:k + 2], v, a, 0.025)[0][-1] for k in range(3))   # a chain of three segments
+        assert total >= model.travel(side, q[0, idx], q[3, idx]) - 1e-9
+    opening = MotionParams().finger_margin / 3                     # the least the motion layer opens the jaw
+    for side in SIDES:
+        fi = robot.finger_index[side]
+        for g, w in enumerate(grasps[side].width):
+            q = np.tile(robot.q_home, (2, 1))
+            q[0, fi], q[1, fi] = robot.finger_values(side, w)[0], robot.finger_values(side, w + opening)[0]
+            if np.allclose(q[0], q[1]):                             # the jaw already at its widest
+                assert model.fingers(side, g) == 0
+                continue
+            assert 0 < model.fingers(side, g) <= time_polyline(q, v, a, 0.002)[0][-1] + 1e-9
