@@ -2,19 +2,26 @@
 
 The 24 L-bracket queries of bench/pickplace.py (seed 0) in one warm process (databases,
 robot, IK pool loaded; posture level, no motions): ``plan_manipulation`` under ``auto``
-(plans with 0 or 1 grasp change, whatever is cheapest) and under forced sequences of 2 and 3
-changes (``handover+place-regrasp``, ``place-regrasp+handover+place-regrasp``), every plan
-run through `dualarm check`'s ``check_plan``. Reported per run: plans found by number of
-grasp changes, plans failing the check, median and worst time to the first plan (s, the call
-to ``plan_manipulation``), and the edges the lazy search evaluated (took from its queue and
-checked) against the edges of the whole graph of the query (``ManipulationGraph.edge_count``).
+(plans with 0 or 1 grasp change here, whatever is cheapest) and, on the first 8 queries,
+under forced sequences of 2 and 3 changes (``place-regrasp+handover``,
+``handover+place-regrasp``, ``handover+handover+handover``: right to left, back, and over
+again); every plan run through `dualarm check`'s ``check_plan``. Then ``--motions N``
+queries under ``auto`` with the motion layer planning every edge the search takes.
+Reported per run: plans found by number of grasp changes, plans failing the check, median
+and worst time to the first plan (s, the call to ``plan_manipulation``: wall, and the
+process's CPU time beside it, with the load average, because the machine may be shared),
+and the edges the lazy search evaluated (took from its queue and checked) against the
+edges of the whole graph of the query (``ManipulationGraph.edge_count``).
 
-Run: ``.venv/bin/python bench/graph.py`` (a few minutes).
+Run: ``.venv/bin/python bench/graph.py [--motions N]`` (a few minutes).
 """
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +31,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pickplace as triple  # noqa: E402  (the same queries and scene)
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
+from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.io.scene import load_scene  # noqa: E402
+from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
+from dualarm_cli.params import MotionParams  # noqa: E402
 from dualarm_cli.planning import graph as manipulation  # noqa: E402
 from dualarm_cli.planning.plan import ObjectRef  # noqa: E402
 from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
@@ -32,7 +42,7 @@ from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
 from dualarm_cli.robot.model import load_robot  # noqa: E402
 from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
 
-RUNS = ("auto", "handover+place-regrasp", "place-regrasp+handover+place-regrasp")
+RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("handover+handover+handover", 8))
 
 
 class Counting(manipulation.ManipulationGraph):
@@ -50,6 +60,10 @@ def changes(strategy: str) -> int:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--motions", type=int, default=3, help="queries planned with motions under auto (0: none)")
+    args = parser.parse_args()
+    triple.ensure_databases()
     queries = triple.pairs(np.random.default_rng(0))
     spec = load_robot_spec("baxter")
     robot, db = load_robot(spec), read_database(triple.OBJECT_DB, "object", spec)
@@ -57,34 +71,53 @@ def main() -> None:
     part = ObjectRef(Path(str(db.attrs["mesh_path"])), float(db.attrs["mesh_scale"]), db.mesh.mass, db.mesh.com)
     manipulation.ManipulationGraph = Counting
     print(f"manipulation graph, demo cell, {triple.PART}: {len(queries)} start/goal pairs of bench/pickplace.py, "
-          "2 IK workers, posture level (no motions)")
+          f"2 IK workers, posture level (no motions); load average {os.getloadavg()[0]:.1f}")
     with ParallelIK(spec) as ik:
         search = PostureSearch(robot, scene_obstacles(scene), db, ik)
         manipulation.plan_manipulation(search, queries[0][1], queries[0][2])      # warm-up
-        for strategy in RUNS:
-            by_changes: dict[int, list[float]] = {}
+        for strategy, first in RUNS:
+            by_changes: dict[int, list[tuple[float, float]]] = {}
             invalid, failed, ratios = 0, [], []
-            for label, T_start, T_goal in queries:
+            for label, T_start, T_goal in queries[:first]:
+                cpu = time.process_time()
                 seconds, result, reason, report = triple.solve_and_check(search, spec, part, scene, T_start, T_goal,
                                                                          strategy)
-                if result is None:
-                    failed.append(f"{label}: {reason[:120]}")
-                    continue
-                by_changes.setdefault(changes(result.strategy), []).append(seconds)
-                invalid += not report.ok
+                cpu = time.process_time() - cpu        # includes the check; the IK workers' CPU not counted
                 graph = Counting.last
                 ratios.append((graph.evaluated, graph.edge_count()))
+                if result is None:
+                    failed.append(f"{label} ({seconds:.1f} s): {reason[-160:]}")
+                    continue
+                by_changes.setdefault(changes(result.strategy), []).append((seconds, cpu))
+                invalid += not report.ok
             found = sum(len(v) for v in by_changes.values())
-            print(f"  {strategy}: solved {found}/{len(queries)}, failing check {invalid}")
+            print(f"  {strategy}: solved {found}/{len(queries[:first])}, failing check {invalid}, "
+                  f"load average {os.getloadavg()[0]:.1f}")
             for n, times in sorted(by_changes.items()):
+                wall, cpu = np.array(times).T
                 print(f"    {n} grasp change(s): {len(times):2d} plans, time to the first plan median "
-                      f"{np.median(times):.3f} s, worst {max(times):.3f} s")
+                      f"{np.median(wall):.3f} s (CPU {np.median(cpu):.3f} s), worst {wall.max():.3f} s")
             if ratios:
                 ev, total = np.array(ratios).T
-                print(f"    edges evaluated: median {np.median(ev):.0f} of {np.median(total):.0f} in the whole graph "
-                      f"(median share {100 * np.median(ev / total):.2f} %)")
+                print(f"    edges evaluated: median {np.median(ev):.0f}, worst {ev.max():.0f}, of {np.median(total):.0f} "
+                      f"in the whole graph (median share {100 * np.median(ev / total):.3f} %)")
             for line in failed[:3]:
                 print(f"    no plan: {line}")
+        if args.motions:
+            planner = MotionPlanner(robot, search.checker, db.grasps, MotionParams(), 0)
+            times = []
+            for label, T_start, T_goal in queries[:args.motions]:
+                started, cpu = time.perf_counter(), time.process_time()
+                try:
+                    result = manipulation.plan_manipulation(search, T_start, T_goal, motion=planner)
+                    outcome = f"{result.strategy}, {result.cost:.2f} s of motion"
+                except NoSolution as exc:
+                    outcome = f"no plan: {exc.reason[-120:]}"
+                times.append(time.perf_counter() - started)
+                print(f"  with motions, {label}: {outcome}; first plan after {times[-1]:.1f} s "
+                      f"(CPU {time.process_time() - cpu:.1f} s), {Counting.last.evaluated} edges evaluated, "
+                      f"{len(Counting.last.motions)} edge motions planned, load average {os.getloadavg()[0]:.1f}")
+            print(f"  with motions: median {np.median(times):.1f} s to the first plan")
 
 
 if __name__ == "__main__":

@@ -201,6 +201,7 @@ class GraphParams:
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
     max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up
+    max_edges: int = 20000             # edges the search evaluates before it gives up (a forced sequence that has no plan)
 
 
 @dataclass(frozen=True)

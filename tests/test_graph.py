@@ -18,6 +18,7 @@ from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraspParams, RegraspParams
 from dualarm_cli.check import check_plan
 from dualarm_cli.io.scene import load_scene
+from dualarm_cli.planning.costs import DurationModel
 from dualarm_cli.planning.graph import plan_manipulation
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace, plan_steps
 from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef, plan_from_json
@@ -180,17 +181,23 @@ def test_forced_sequence_that_is_not_feasible_exits_1(dbs, dualarm):
 
 
 class FakeMotion:
-    """A stand-in for the motion layer's MotionPlanner: every edge takes 1 s, except the ones ``fails`` names."""
+    """A stand-in for the motion layer's MotionPlanner: every edge takes 1 s more than its estimate (a planned
+    duration is never below it), except the ones ``fails`` names."""
 
-    def __init__(self, fails):
+    def __init__(self, fails, model):
         self.fails = fails
+        self.model = model
         self.calls = []
+
+    def duration(self, before, after):
+        return self.model.edge(before, after) + 1.0
 
     def edge(self, before, after):
         self.calls.append((before, after))
         if self.fails(before, after):
             raise NoSolution("motion: no path (test double)")
-        return SimpleNamespace(segments=(), duration=1.0, before=before, after=after)
+        return SimpleNamespace(segments=(SimpleNamespace(t=np.array([0.0, self.duration(before, after)])),),
+                               before=before, after=after)
 
 
 def same_posture(a, b):
@@ -204,12 +211,13 @@ def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
     with ParallelIK(spec, 2) as ik:
         search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
-        first = plan_manipulation(search, start, goal, motion=FakeMotion(lambda a, b: False))
+        model = DurationModel(robot, db.grasps)
+        first = plan_manipulation(search, start, goal, motion=FakeMotion(lambda a, b: False, model))
         assert first.strategy == "handover" and len(first.edge_motions) == len(first.postures) - 1
         for motion, (a, b) in zip(first.edge_motions, zip(first.postures, first.postures[1:])):
             assert motion.before is a and motion.after is b      # the planned motions of consecutive postures
         handover = first.postures[1]
-        double = FakeMotion(lambda a, b: same_posture(b, handover))
+        double = FakeMotion(lambda a, b: same_posture(b, handover), model)
         second = plan_manipulation(search, start, goal, motion=double)
     assert any(same_posture(b, handover) for _, b in double.calls)          # the search took that edge, and
     assert not any(same_posture(p, handover) for p in second.postures)      # dropped it

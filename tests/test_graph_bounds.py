@@ -15,13 +15,14 @@ import numpy as np
 import pytest
 
 from dualarm_cli.db.hdf5 import read_database
+from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.motion.timing import time_polyline
 from dualarm_cli.params import MotionParams
 from dualarm_cli.planning import edges
 from dualarm_cli.planning.costs import DurationModel, rest_to_rest
-from dualarm_cli.planning.graph import plan_manipulation
+from dualarm_cli.planning.graph import motion_seconds, plan_manipulation
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.robot.collision import scene_obstacles
@@ -77,3 +78,74 @@ def test_toppra_never_times_a_joint_path_quicker_than_the_estimate(robot):
                 assert model.fingers(side, g) == 0
                 continue
             assert 0 < model.fingers(side, g) <= time_polyline(q, v, a, 0.002)[0][-1] + 1e-9
+
+
+def session(db_path):
+    spec = load_robot_spec("baxter")
+    robot, db = load_robot(spec), read_database(db_path, "object", spec)
+    return spec, robot, db
+
+
+def posture_cost(model, result):
+    """A plan's cost from its postures alone: the first take(s), each motion edge's estimate, the last release(s)."""
+    first, last = result.postures[0], result.postures[-1]
+    return (sum(float(model.take(s, a.q, a.grasp)) for s, a in first.arms.items())
+            + sum(model.edge(a, b) for a, b in zip(result.postures, result.postures[1:]))
+            + sum(float(model.release(s, a.q, a.grasp)) for s, a in last.arms.items()))
+
+
+class SlowerMotion:
+    """A motion planner double: each edge lasts its estimate times 1 to 1.5 (a fixed function of the two postures)."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def edge(self, before, after):
+        key = repr([(p.name, np.round(p.T_world_object, 6).tolist(), sorted((s, a.grasp) for s, a in p.arms.items()))
+                    for p in (before, after)]).encode()
+        duration = self.model.edge(before, after) * (1 + 0.5 * zlib.crc32(key) / 2 ** 32)
+        return SimpleNamespace(segments=(SimpleNamespace(t=np.array([0.0, duration])),), before=before, after=after)
+
+
+def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_cheapest(dbs, small_bracket, monkeypatch):
+    for db_path, start, goal, changes in ((dbs["l_bracket"], on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1),
+                                          (small_bracket, in_rest(small_bracket, 1, 0.7, -0.7),
+                                           in_rest(small_bracket, 3, 0.5, 0.68), 2)):
+        spec, robot, db = session(db_path)
+        model = DurationModel(robot, db.grasps)
+        with ParallelIK(spec, 2) as ik:
+            search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+            posture = plan_manipulation(search, start, goal, max_grasp_changes=changes)
+            assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
+            first = plan_manipulation(search, start, goal, motion=SlowerMotion(model), max_grasp_changes=changes)
+            assert first.cost >= posture.cost - 1e-9          # planned durations only add to the estimates
+            with monkeypatch.context() as m:                 # the heuristic set to zero: Dijkstra, exhaustive
+                init = edges.Fanout.__init__
+                m.setattr(edges.Fanout, "__init__", lambda self, g, costs, h, build: init(   # inf: no way on, kept
+                    self, g, costs, np.where(np.isinf(h), np.inf, 0.0), build))
+                exhaustive = plan_manipulation(search, start, goal, motion=SlowerMotion(model),
+                                               max_grasp_changes=changes)
+        assert first.cost == pytest.approx(exhaustive.cost, abs=1e-9)
+
+
+def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
+    """The edges of a handover and of a put-down plan (posture level), planned by the real motion layer."""
+    from dualarm_cli.motion.planner import MotionPlanner
+
+    spec, robot, db = session(dbs["l_bracket"])
+    model = DurationModel(robot, db.grasps)
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    with ParallelIK(spec, 2) as ik:
+        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+        planner = MotionPlanner(robot, search.checker, db.grasps, MotionParams(), 0)
+        planned = 0
+        for strategy in ("handover", "place-regrasp"):
+            postures = plan_manipulation(search, start, goal, strategy=strategy).postures
+            for before, after in zip(postures, postures[1:]):
+                try:
+                    motion = planner.edge(before, after)
+                except NoSolution:
+                    continue                  # the graph would drop this edge; its bound claims nothing
+                planned += 1
+                assert 0 < model.edge(before, after) <= motion_seconds(motion), (strategy, before.name, after.name)
+    assert planned >= 3
