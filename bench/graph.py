@@ -4,8 +4,7 @@ The 24 L-bracket queries of bench/pickplace.py (seed 0) in one warm process (dat
 robot, IK pool loaded; posture level, no motions): ``plan_manipulation`` under ``auto``
 (plans with 0 or 1 grasp change here, whatever is cheapest) and, on the first 8 queries,
 under forced sequences of 2 and 3 changes (``place-regrasp+handover``,
-``handover+place-regrasp``, ``handover+handover+handover``: right to left, back, and over
-again); every plan run through `dualarm check`'s ``check_plan``. Then ``--motions N``
+``handover+place-regrasp``, ``place-regrasp+place-regrasp+handover``); every plan run through `dualarm check`'s ``check_plan``. Then ``--motions N``
 queries under ``auto`` with the motion layer planning every edge the search takes.
 Reported per run: plans found by number of grasp changes, plans failing the check, median
 and worst time to the first plan (s, the call to ``plan_manipulation``: wall, and the
@@ -42,7 +41,7 @@ from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
 from dualarm_cli.robot.model import load_robot  # noqa: E402
 from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
 
-RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("handover+handover+handover", 8))
+RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("place-regrasp+place-regrasp+handover", 8))
 
 
 class Counting(manipulation.ManipulationGraph):
@@ -62,6 +61,7 @@ def changes(strategy: str) -> int:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--motions", type=int, default=3, help="queries planned with motions under auto (0: none)")
+    parser.add_argument("--only", default=None, help="run only this strategy of the posture-level runs")
     args = parser.parse_args()
     triple.ensure_databases()
     queries = triple.pairs(np.random.default_rng(0))
@@ -75,7 +75,7 @@ def main() -> None:
     with ParallelIK(spec) as ik:
         search = PostureSearch(robot, scene_obstacles(scene), db, ik)
         manipulation.plan_manipulation(search, queries[0][1], queries[0][2])      # warm-up
-        for strategy, first in RUNS:
+        for strategy, first in [r for r in RUNS if args.only in (None, r[0])]:
             by_changes: dict[int, list[tuple[float, float]]] = {}
             invalid, failed, ratios = 0, [], []
             for label, T_start, T_goal in queries[:first]:

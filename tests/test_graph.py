@@ -80,9 +80,14 @@ def test_right_arm_only_when_it_reaches_both_poses(dbs):
 
 
 def test_handover_from_the_right_only_start_to_the_left_only_goal(dbs):
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), workers=2)
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="handover", workers=2)
     assert plan.strategy == "handover" and holders(plan) == [("right",), ("left", "right"), ("left",)]
     checked(plan)
+    # auto takes the quicker of the handover and a put-down for the left hand (their bounds are close here)
+    quickest = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, workers=2)
+    assert quickest.strategy in ("handover", "place-regrasp") and quickest.cost_s <= plan.cost_s + 1e-9
+    checked(quickest)
 
 
 def test_small_part_is_put_down_and_regrasped(dbs):
@@ -213,14 +218,14 @@ def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
         search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
         model = DurationModel(robot, db.grasps)
         first = plan_manipulation(search, start, goal, motion=FakeMotion(lambda a, b: False, model))
-        assert first.strategy == "handover" and len(first.edge_motions) == len(first.postures) - 1
+        assert first.strategy in ("handover", "place-regrasp") and len(first.edge_motions) == len(first.postures) - 1
         for motion, (a, b) in zip(first.edge_motions, zip(first.postures, first.postures[1:])):
             assert motion.before is a and motion.after is b      # the planned motions of consecutive postures
-        handover = first.postures[1]
-        double = FakeMotion(lambda a, b: same_posture(b, handover), model)
+        changed = first.postures[1]       # the handover, or the put-down
+        double = FakeMotion(lambda a, b: same_posture(b, changed), model)
         second = plan_manipulation(search, start, goal, motion=double)
-    assert any(same_posture(b, handover) for _, b in double.calls)          # the search took that edge, and
-    assert not any(same_posture(p, handover) for p in second.postures)      # dropped it
+    assert any(same_posture(b, changed) for _, b in double.calls)          # the search took that edge, and
+    assert not any(same_posture(p, changed) for p in second.postures)      # dropped it
     assert second.cost >= first.cost - 1e-9
     plan = Plan(second.strategy, RobotRef.from_spec(spec), ObjectRef(ROOT / "objects" / "l_bracket.stl", 1.0,
                 db.mesh.mass, db.mesh.com), load_scene(SCENE).fixtures, start, goal,
