@@ -201,8 +201,7 @@ class FakeMotion:
         self.calls.append((before, after))
         if self.fails(before, after):
             raise NoSolution("motion: no path (test double)")
-        return SimpleNamespace(segments=(SimpleNamespace(t=np.array([0.0, self.duration(before, after)])),),
-                               before=before, after=after)
+        return SimpleNamespace(segments=(), duration=self.duration(before, after), before=before, after=after)
 
 
 def same_posture(a, b):

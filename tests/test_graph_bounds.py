@@ -22,7 +22,7 @@ from dualarm_cli.motion.timing import time_polyline
 from dualarm_cli.params import MotionParams
 from dualarm_cli.planning import edges
 from dualarm_cli.planning.costs import DurationModel, rest_to_rest
-from dualarm_cli.planning.graph import motion_seconds, plan_manipulation
+from dualarm_cli.planning.graph import plan_manipulation
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.robot.collision import scene_obstacles
@@ -104,7 +104,7 @@ class SlowerMotion:
         key = repr([(p.name, np.round(p.T_world_object, 6).tolist(), sorted((s, a.grasp) for s, a in p.arms.items()))
                     for p in (before, after)]).encode()
         duration = self.model.edge(before, after) * (1 + 0.5 * zlib.crc32(key) / 2 ** 32)
-        return SimpleNamespace(segments=(SimpleNamespace(t=np.array([0.0, duration])),), before=before, after=after)
+        return SimpleNamespace(segments=(), duration=duration, before=before, after=after)
 
 
 def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_cheapest(dbs, small_bracket, monkeypatch):
@@ -126,6 +126,12 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
                 exhaustive = plan_manipulation(search, start, goal, motion=SlowerMotion(model),
                                                max_grasp_changes=changes)
         assert first.cost == pytest.approx(exhaustive.cost, abs=1e-9)
+
+
+def motion_seconds(motion) -> float:
+    """An edge's motion time: its segments' durations added up. (``EdgeMotion.duration`` subtracts the first
+    segment's start from the last one's end, but the motion layer times each segment of an edge from 0.)"""
+    return float(sum(seg.t[-1] - seg.t[0] for seg in motion.segments))
 
 
 def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):

@@ -702,7 +702,7 @@ class ManipulationGraph:
         planned = self.motions[key]
         if planned is None:
             return False
-        return closed[before][1] + motion_seconds(planned) + edge.finish
+        return closed[before][1] + float(planned.duration) + edge.finish
 
     def _result(self, goal: Visit, closed) -> PostureResult:
         path = [goal]
@@ -777,13 +777,6 @@ class ManipulationGraph:
                 f"{_describe_path(v, closed)} ({g:.2f} s, no edge out within the strategy)" for g, v, closed in stops))
         stages += list(self.notes.values())
         return f"no {self.budget.text} plan: " + "; ".join(stages)
-
-
-def motion_seconds(motion) -> float:
-    """The duration (s) of an edge's motion: its segments' durations added up. (``EdgeMotion.duration`` subtracts
-    the first segment's start from the last one's end, but the motion layer times each segment of an edge from 0,
-    so it gives the last segment's duration only.)"""
-    return float(sum(seg.t[-1] - seg.t[0] for seg in motion.segments))
 
 
 def _describe_path(visit: Visit, closed) -> str:
