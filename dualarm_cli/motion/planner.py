@@ -21,7 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from ..io.robotfile import SIDES
-from ..params import MotionParams
+from ..params import ContactParams, MotionParams
 from ..robot.collision import CollisionChecker
 from ..robot.model import Robot
 from .cartesian import LineFailure, interpolate_poses, solve_along, tool_line
@@ -30,7 +30,7 @@ from .records import EdgeMotion, Grip, MotionFailure, Segment
 from .timing import time_polyline
 from .validity import SegmentCheck, densify, sweep_free
 
-_UP = np.array([0.0, 0.0, 1.0])   # the normal of the horizontal supports objects rest on
+_UP = np.array([0.0, 0.0, 1.0])   # the lift direction without a contact model (horizontal supports)
 
 
 def _approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.ndarray]:
@@ -66,7 +66,10 @@ class MotionPlanner:
     """
 
     def __init__(self, robot: Robot, checker: CollisionChecker, grasps: Mapping | None = None,
-                 params: MotionParams = MotionParams(), seed: int = 0):
+                 params: MotionParams = MotionParams(), seed: int = 0, support=None,
+                 contact: ContactParams = ContactParams()):
+        self.support = support      # the contact model's Fixtures (world frame): lift normals, sink near rests
+        self.contact = contact
         self.robot = robot
         self.checker = checker
         self.grasps = grasps
@@ -81,6 +84,7 @@ class MotionPlanner:
         self.a_max = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
         self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
         self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
+        self._normals: dict[bytes, np.ndarray] = {}   # lift directions by rest pose
 
     # -- the edge interface ------------------------------------------------------------------
 
@@ -160,7 +164,23 @@ class MotionPlanner:
         return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
-                            tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance)
+                            tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
+                            self.support, self.contact.sink_allowance)
+
+    def lift_direction(self, T_world_object: np.ndarray) -> np.ndarray:
+        """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
+        push it at its touching set (the contact model's normals: +z on a flat table, the groove's bisector in a V);
+        +z without a contact model or a touching set."""
+        key = T_world_object.tobytes()
+        if key not in self._normals:
+            d = _UP
+            if self.support is not None:
+                normals = self.support.contact(T_world_object, self.contact, exact_depth=False).normals
+                mean = normals.sum(axis=0) if len(normals) else np.zeros(3)
+                if np.linalg.norm(mean) > 1e-9:
+                    d = mean / np.linalg.norm(mean)
+            self._normals[key] = d
+        return self._normals[key]
 
     def _emit(self, cur: _Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None) -> None:
         """Time the polyline of full configurations ``rows_full`` and append it as a segment."""
@@ -242,7 +262,8 @@ class MotionPlanner:
         rows = np.tile(cur.q, (len(line), 1))
         rows[:, arm] = line
         self._emit(cur, "approach", (side,), rows, grid_step=self.params.sweep_step * 4)
-        self._fingers_move(cur, side, grip.width, "grasp", where)
+        # at a handover the other hand holds the object while this one closes on it: the contract's `handover`
+        self._fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
         cur.holders[side] = grip
 
     def _approach_line(self, cur: _Cursor, side: str, after, grip: Grip, where: str):
@@ -304,7 +325,7 @@ class MotionPlanner:
         seed = self.seed * 100003 + self.queries
         try:
             path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
-                                   self.params.planner_step, self.params.sweep_step, stage)
+                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner)
         except MotionFailure:
             idle = [s for s in SIDES if s not in arms and s not in cur.holders
                     and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
@@ -315,7 +336,7 @@ class MotionPlanner:
             check = self._check(cur, both, carriers, rests=rests)
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                              self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
-                                   stage + f" (the {idle[0]} arm stepping aside)")
+                                   stage + f" (the {idle[0]} arm stepping aside)", self.params.planner)
             active = both
             arms = tuple(arms) + (idle[0],)
         self.ompl_queries += used
@@ -325,7 +346,6 @@ class MotionPlanner:
 
     def _carry(self, cur: _Cursor, carry: list[str], before, after, where: str) -> None:
         """Lift (if resting), transfer, set down (if resting) with the arms of ``carry`` keeping their grasps."""
-        lift = self.params.lift_distance * _UP
         q_after = self.configuration(after)
         if len(carry) == 2:
             self._carry_closed_chain(cur, before, after, q_after, where)
@@ -333,10 +353,12 @@ class MotionPlanner:
         side = carry[0]
         arm = self.arm_index[side]
         if before.resting:
+            lift = self.params.lift_distance * self.lift_direction(before.T_world_object)
             self._line(cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,))
         top = q_after.copy()
         if after.resting:
-            top_arm = self._line(cur, side, lift, "place", where, reverse_from=q_after)
+            lower = self.params.lift_distance * self.lift_direction(after.T_world_object)
+            top_arm = self._line(cur, side, lower, "place", where, reverse_from=q_after)
             top[arm] = top_arm[-1]
         self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,))
         if after.resting:
@@ -353,12 +375,13 @@ class MotionPlanner:
         solution), so both tools keep their grasps at every row; between rows the hands
         drift apart by at most ``closed_chain_drift`` (checked densely, else the stage fails).
         """
-        lift = self.params.lift_distance * _UP
         step = self.params.cartesian_step
         T_a, T_b = before.T_world_object, after.T_world_object
         T_a_up, T_b_up = T_a.copy(), T_b.copy()
-        T_a_up[:3, 3] += lift if before.resting else 0.0
-        T_b_up[:3, 3] += lift if after.resting else 0.0
+        if before.resting:
+            T_a_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_a)
+        if after.resting:
+            T_b_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_b)
         legs = [("transfer", interpolate_poses(T_a_up, T_b_up, step), ())]
         if before.resting:
             legs.insert(0, ("lift", interpolate_poses(T_a, T_a_up, step), (T_a,)))
