@@ -202,6 +202,7 @@ class GraphParams:
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
     max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up
     max_edges: int = 20000             # edges the search evaluates before it gives up (a forced sequence that has no plan)
+    motion_suboptimality: float = 1.5  # with motions: a plan costs at most this times the cheapest (docs/graph.md)
 
 
 @dataclass(frozen=True)

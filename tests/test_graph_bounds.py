@@ -19,7 +19,7 @@ from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.motion.timing import time_polyline
-from dualarm_cli.params import MotionParams
+from dualarm_cli.params import GraphParams, MotionParams
 from dualarm_cli.planning import edges
 from dualarm_cli.planning.costs import DurationModel, rest_to_rest
 from dualarm_cli.planning.graph import plan_manipulation
@@ -95,19 +95,28 @@ def posture_cost(model, result):
 
 
 class SlowerMotion:
-    """A motion planner double: each edge lasts its estimate times 1 to 1.5 (a fixed function of the two postures)."""
+    """A motion planner double: each edge lasts its estimate times 1 to 1 + ``spread`` (a fixed function of the two
+    postures); ``calls`` counts the edges planned."""
 
-    def __init__(self, model):
+    def __init__(self, model, spread=0.5):
         self.model = model
+        self.spread = spread
+        self.calls = 0
 
     def edge(self, before, after):
+        self.calls += 1
         key = repr([(p.name, np.round(p.T_world_object, 6).tolist(), sorted((s, a.grasp) for s, a in p.arms.items()))
                     for p in (before, after)]).encode()
-        duration = self.model.edge(before, after) * (1 + 0.5 * zlib.crc32(key) / 2 ** 32)
+        duration = self.model.edge(before, after) * (1 + self.spread * zlib.crc32(key) / 2 ** 32)
         return SimpleNamespace(segments=(), duration=duration, before=before, after=after)
 
 
 def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_cheapest(dbs, small_bracket, monkeypatch):
+    """At the posture level A*'s first plan costs what Dijkstra's exhaustive search finds (the heuristics are
+    admissible). With motions lasting 1 to 1.5 times their bounds, the path-lazy search's plan costs at most
+    ``motion_suboptimality`` times the cheapest plan's (itself at most 1.5 times the posture-level optimum); with
+    motions lasting exactly their bounds it is the posture-level optimum, its edges' motions planned once."""
+    w = GraphParams().motion_suboptimality
     for db_path, start, goal, changes in ((dbs["l_bracket"], on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1),
                                           (small_bracket, in_rest(small_bracket, 1, 0.7, -0.7),
                                            in_rest(small_bracket, 3, 0.5, 0.68), 2)):
@@ -118,20 +127,17 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
             posture = plan_manipulation(search, start, goal, max_grasp_changes=changes)
             assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
             first = plan_manipulation(search, start, goal, motion=SlowerMotion(model), max_grasp_changes=changes)
-            assert first.cost >= posture.cost - 1e-9          # planned durations only add to the estimates
+            assert posture.cost - 1e-9 <= first.cost <= w * 1.5 * posture.cost + 1e-9
+            exact = SlowerMotion(model, spread=0.0)
+            same = plan_manipulation(search, start, goal, motion=exact, max_grasp_changes=changes)
+            assert same.cost == pytest.approx(posture.cost, abs=1e-9)
+            assert exact.calls == len(same.postures) - 1     # only the plan's own edges were planned
             with monkeypatch.context() as m:                 # the heuristic set to zero: Dijkstra, exhaustive
                 init = edges.Fanout.__init__
                 m.setattr(edges.Fanout, "__init__", lambda self, g, costs, h, build: init(   # inf: no way on, kept
                     self, g, costs, np.where(np.isinf(h), np.inf, 0.0), build))
-                exhaustive = plan_manipulation(search, start, goal, motion=SlowerMotion(model),
-                                               max_grasp_changes=changes)
-        assert first.cost == pytest.approx(exhaustive.cost, abs=1e-9)
-
-
-def motion_seconds(motion) -> float:
-    """An edge's motion time: its segments' durations added up. (``EdgeMotion.duration`` subtracts the first
-    segment's start from the last one's end, but the motion layer times each segment of an edge from 0.)"""
-    return float(sum(seg.t[-1] - seg.t[0] for seg in motion.segments))
+                exhaustive = plan_manipulation(search, start, goal, max_grasp_changes=changes)
+        assert posture.cost == pytest.approx(exhaustive.cost, abs=1e-9)
 
 
 def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
@@ -153,5 +159,6 @@ def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
                 except NoSolution:
                     continue                  # the graph would drop this edge; its bound claims nothing
                 planned += 1
-                assert 0 < model.edge(before, after) <= motion_seconds(motion), (strategy, before.name, after.name)
+                assert motion.duration == pytest.approx(sum(s.t[-1] - s.t[0] for s in motion.segments))
+                assert 0 < model.edge(before, after) <= motion.duration, (strategy, before.name, after.name)
     assert planned >= 3

@@ -54,13 +54,14 @@ class Segment:
 
 @dataclass(frozen=True)
 class EdgeMotion:
-    """The segments of one edge (or of the start or the finish), times from 0; ``duration`` (s)."""
+    """The segments of one edge (or of the start or the finish), each timed from 0 (:func:`join` puts them on one
+    clock); ``duration`` (s): all of them, one after another."""
 
     segments: tuple[Segment, ...]
 
     @property
     def duration(self) -> float:
-        return float(self.segments[-1].t[-1] - self.segments[0].t[0]) if self.segments else 0.0
+        return float(sum(s.t[-1] - s.t[0] for s in self.segments))
 
 
 def join(motions) -> tuple[Segment, ...]:

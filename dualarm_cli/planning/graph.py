@@ -188,6 +188,7 @@ class ManipulationGraph:
         self.notes: dict[str, str] = {}
         self.failed_checks = 0
         self.evaluated = 0
+        self.searches = 0           # A* runs after the first (their paths' motions failed or cost too much)
         self.motions: dict[tuple[Node, Node], object] = {}
         self._reach: dict[tuple[str, ObjectState], Survivors] = {}
         self._air: dict[int, AirPose] = {}
@@ -619,8 +620,41 @@ class ManipulationGraph:
     # -- the search --------------------------------------------------------------------------
 
     def search(self, picks: tuple[str, ...]) -> PostureResult | None:
-        """The cheapest plan whose pick holds the object as one of ``picks`` (``right``, ``left``, ``both``)."""
+        """The cheapest plan whose pick holds the object as one of ``picks`` (``right``, ``left``, ``both``).
+
+        With a motion planner, lazily along whole paths (LazySP's forward selector): A* over the
+        edges' lower bounds and the durations planned so far gives the cheapest path; the
+        motions of its unplanned edges are planned in order; an edge whose motion fails is
+        dropped. The path is the plan once its planned cost is within
+        ``GraphParams.motion_suboptimality`` of that search's cost (a lower bound of every
+        plan's), else the search runs again with what it learned.
+        """
         started = time.perf_counter()
+        while True:
+            found = self._astar(picks)
+            if found is None or self.motion is None:
+                break
+            goal, closed = found
+            keys = [v for v in self._path(goal, closed) if v.node.is_key]
+            cost = closed[keys[0]][1]     # the path's cost with its motions' durations
+            for a, b in zip(keys, keys[1:]):
+                motion = self._edge_motion(a.node, b.node)
+                if motion is None:
+                    break
+                cost += float(motion.duration) + closed[b][0].finish
+            else:
+                if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9:
+                    closed[goal] = (closed[goal][0], cost)
+                    break
+            self.searches += 1
+        self.ps.clock("graph_search", started)
+        if found is None:
+            return None
+        return self._result(*found)
+
+    def _astar(self, picks: tuple[str, ...]):
+        """One A* from the picks to the goal: ``(goal visit, closed)``, or None. Edges between key postures cost
+        their planned duration where planned (and are dropped where it failed), their lower bound elsewhere."""
         heap: list = []
         counter = itertools.count()
         closed: dict[Visit, tuple[Edge, float]] = {}
@@ -632,7 +666,7 @@ class ManipulationGraph:
 
         for fanout in Pick(picks).fanouts(self, None, 0.0):
             push(fanout)
-        result = None
+        taken = 0                   # edges evaluated by this A* (the cap is per run; self.evaluated: all runs)
         while heap:
             f, _, fanout, evaluated = heapq.heappop(heap)
             if fanout is not None:
@@ -651,11 +685,12 @@ class ManipulationGraph:
             if target in closed:
                 continue
             if fanout is not None:       # first time up: the lazy checks, then the planned motion
-                if self.evaluated >= self.params.max_edges:
-                    self.notes["edges"] = (f"gave up after evaluating {self.evaluated} edges (GraphParams.max_edges): "
+                if taken >= self.params.max_edges:
+                    self.notes["edges"] = (f"gave up after evaluating {taken} edges (GraphParams.max_edges): "
                                            "no plan within them")
                     break
                 self.evaluated += 1
+                taken += 1
                 if edge.source is not None and not self.posture_ok(edge.source.node):
                     continue
                 if not edge.kind.check(self, edge):
@@ -669,8 +704,7 @@ class ManipulationGraph:
                 g = g if planned is None else planned
             closed[target] = (edge, g)
             if isinstance(target.node.state, Goal):
-                result = self._result(target, closed)
-                break
+                return target, closed
             grew = False
             for kind in EDGE_KINDS:
                 for out in kind.fanouts(self, target, g):
@@ -678,8 +712,7 @@ class ManipulationGraph:
                     push(out)
             if not grew:
                 self._stopped.append((g, target, closed))
-        self.ps.clock("graph_search", started)
-        return result
+        return None
 
     def _previous_key(self, visit: Visit, closed) -> Visit:
         while not visit.node.is_key:
@@ -687,28 +720,40 @@ class ManipulationGraph:
         return visit
 
     def _plan_motion(self, edge: Edge, closed):
-        """The planned cost (s) of the path to ``edge.target`` when a motion planner is given and the target is a key
-        posture: the motion of the edge from the previous key posture; False if it fails; None without planning."""
+        """The planned cost (s) of the path to ``edge.target`` when the target is a key posture whose motion from the
+        previous key posture is planned: False if that motion failed; None when not planned (or no motion planner)."""
         if self.motion is None or edge.source is None or not edge.target.node.is_key:
             return None
         before = self._previous_key(edge.source, closed)
         key = (before.node, edge.target.node)
         if key not in self.motions:
-            try:
-                self.motions[key] = self.motion.edge(self.key_posture(before.node), self.key_posture(edge.target.node))
-            except NoSolution as exc:
-                self.motions[key] = None
-                self.notes["motion"] = f"motion: {exc.reason}"
+            return None
         planned = self.motions[key]
         if planned is None:
             return False
         return closed[before][1] + float(planned.duration) + edge.finish
 
-    def _result(self, goal: Visit, closed) -> PostureResult:
+    def _edge_motion(self, before: Node, after: Node):
+        """The motion between two key nodes, planned once (None: it failed, the reason kept in the notes)."""
+        key = (before, after)
+        if key not in self.motions:
+            try:
+                self.motions[key] = self.motion.edge(self.key_posture(before), self.key_posture(after))
+            except NoSolution as exc:
+                self.motions[key] = None
+                self.notes["motion"] = f"motion: {exc.reason}"
+        return self.motions[key]
+
+    @staticmethod
+    def _path(goal: Visit, closed) -> list[Visit]:
         path = [goal]
         while closed[path[-1]][0].source is not None:
             path.append(closed[path[-1]][0].source)
         path.reverse()
+        return path
+
+    def _result(self, goal: Visit, closed) -> PostureResult:
+        path = self._path(goal, closed)
         tokens: list[str] = []
         for visit in path[1:]:
             edge = closed[visit][0]
