@@ -5,7 +5,11 @@ hand: eight segments, about 410 swept configurations); ``databases/demo_plan.jso
 too when `make demo` has written it. The whole command is a fresh process (Python start and
 imports included), median of RUNS; CPU time is the child's user + system time.
 
-    .venv/bin/python bench/check.py
+Then the checker's resting contact on bench/placement.py's large curved case: the noisy
+ellipsoid (5,120 faces) sunk 0.1 mm into the dome (20,480 faces), `resting_contact` (the gap
+and the touching set: object triangles clipped against fixture triangles), median of RUNS.
+
+    .venv/bin/python bench/check.py [--rest-only]
 """
 
 from __future__ import annotations
@@ -20,12 +24,19 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+sys.path.insert(0, str(ROOT / "bench"))
+
 from check_motion_plan import MotionPlan, description_with_accelerations  # noqa: E402
 from dualarm_cli.check import check_plan  # noqa: E402
+from dualarm_cli.check.contact import fixture_gap, resting_contact  # noqa: E402
+from dualarm_cli.check.world import Body, World  # noqa: E402
+from placement import curved_large  # noqa: E402
 
 RUNS = 3
 
@@ -49,6 +60,9 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.1f}")
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
+        if "--rest-only" in sys.argv[1:]:
+            curved_rest(folder)
+            return
         made = MotionPlan(folder, description_with_accelerations(folder))
         plans = [("hand-built box plan (8 segments)", made.json)]
         demo = ROOT / "databases" / "demo_plan.json"
@@ -64,6 +78,32 @@ def main() -> None:
             wall, child_cpu, status = command(path)
             print(f"{name}: {status}; {swept}; check_plan {cpu:.2f} s CPU in this process; "
                   f"`dualarm check` {wall:.2f} s wall, {child_cpu:.2f} s CPU (median of {RUNS})")
+        curved_rest(folder)
+    print(f"load average {os.getloadavg()[0]:.1f} at end")
+
+
+def curved_rest(folder: Path) -> None:
+    """The checker's touching set of the noisy ellipsoid sunk 0.1 mm into the dome."""
+    import trimesh
+
+    part_path, dome_path = curved_large(folder)
+    part, dome = trimesh.load(part_path, force="mesh"), trimesh.load(dome_path, force="mesh")
+    world = World(None, [Body("dome", dome)], Body("part", part))
+    T = np.eye(4)
+    T[2, 3] = dome.bounds[1, 2] - part.bounds[0, 2] + 1e-3
+    placed = part.copy()
+    placed.apply_transform(T)
+    world.place_object(T)
+    T[2, 3] -= fixture_gap(world, 0, placed) + 1e-4
+    walls, cpus = [], []
+    for _ in range(RUNS):
+        wall, cpu = time.perf_counter(), time.process_time()
+        rest = resting_contact(world, T, band=2e-4)
+        walls.append(time.perf_counter() - wall)
+        cpus.append(time.process_time() - cpu)
+    print(f"resting contact, noisy ellipsoid ({len(part.faces):,} faces) on the dome ({len(dome.faces):,} faces): "
+          f"gap {rest.gap * 1000:.3f} mm, {len(rest.points)} contact points; {statistics.median(walls):.2f} s wall, "
+          f"{statistics.median(cpus):.2f} s CPU (median of {RUNS})")
 
 
 if __name__ == "__main__":

@@ -7,14 +7,18 @@ table (scenes/demo.toml) 0.2 mm above its top, axis along x or y, at 6 positions
 arms reach (12 start poses); a hand picks where at least one of its grasps has a
 collision-free IK solution at the start (PostureSearch.survivors). Each cylinder is built
 twice with the default parameters: with contacts at the pad centre only (pad_depths = 1,
-the earlier behaviour) and along the pad (the default pad_depths). Sphere: `dualarm
-build-db` of a 6 cm icosphere of 327,680 faces (issue 15's part), wall time of the command.
+the earlier behaviour) and along the pad (the default pad_depths). Spheres: `dualarm
+build-db` of icospheres of 327,680 faces (issue 15's parts): 6 cm (wider than both hands, no
+grasps) and 4 cm (graspable); wall and CPU time of the command (user + system of the child),
+the load average, and the grasps per hand.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -55,7 +59,7 @@ def starts(radius: float) -> list[np.ndarray]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
-    parser.add_argument("--skip-sphere", action="store_true", help="leave out the 327,680-face build")
+    parser.add_argument("--skip-sphere", action="store_true", help="leave out the 327,680-face builds")
     args = parser.parse_args()
     print(f"workers {args.workers}, load average {os.getloadavg()[0]:.2f} at start")
     spec = load_robot_spec("baxter")
@@ -88,14 +92,20 @@ def main() -> None:
                 print(f"{diameter * 100:>4.0f} cm{depths:>15}{picks['right']:>9} / {n}{picks['left']:>8} / {n}{built:>9.1f}",
                       flush=True)
     if not args.skip_sphere:
-        sphere = tmp / "sphere327k.stl"
-        trimesh.creation.icosphere(subdivisions=7, radius=0.03).export(sphere)
-        t0 = time.perf_counter()
-        r = subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", "--object", sphere, "--out",
-                            tmp / "sphere.h5", "--workers", str(args.workers)], capture_output=True, text=True)
-        print(f"build-db, 6 cm sphere of 327,680 faces: {time.perf_counter() - t0:.1f} s (exit {r.returncode}) "
-              f"{r.stdout.strip()[:160]}")
-
+        for diameter in (0.06, 0.04):
+            sphere = tmp / f"sphere{int(diameter * 100)}cm.stl"
+            trimesh.creation.icosphere(subdivisions=7, radius=diameter / 2).export(sphere)
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            r = subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", "--object", sphere, "--out",
+                                tmp / "sphere.h5", "--workers", str(args.workers)], capture_output=True, text=True)
+            wall = time.perf_counter() - t0
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+            out = json.loads(r.stdout) if r.returncode == 0 else {}
+            print(f"build-db, {diameter * 100:.0f} cm sphere of 327,680 faces: {wall:.1f} s wall, {cpu:.1f} s CPU, "
+                  f"load {os.getloadavg()[0]:.1f} (exit {r.returncode}); grasps right {out.get('grasps_right')}, "
+                  f"left {out.get('grasps_left')}", flush=True)
 
 if __name__ == "__main__":
     main()

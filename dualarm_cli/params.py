@@ -64,6 +64,7 @@ class GraspParams:
     antipodal_rotations: int = 8        # rotations about the closing axis per antipodal contact pair
     quality_length: float = 0.02        # quality = 1 / (1 + d / quality_length), d = centre of mass to grasp axis
     max_grasps: int = 500               # per hand: a spread-out subset of the collision-free candidates
+    max_candidates: int = 16000         # per hand and source (planar, antipodal): a seeded draw of this many is tried
 
 
 @dataclass(frozen=True)

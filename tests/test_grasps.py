@@ -170,3 +170,44 @@ def test_pad_geometries_must_name_finger_shapes(tmp_path):
     with pytest.raises(InputError, match="pad_geometries"):
         load_hand(load_robot_spec(str(bad)), "right")
     assert load_hand(load_robot_spec(str(bad)), "left").pads == load_hand(load_robot_spec("baxter"), "left").pads
+
+
+def test_collider_frees_opened_pads_and_catches_squeezed_ones(hands):
+    # the separating-plane shortcut (a finger beyond the mesh's extent along the closing axis) must not free a
+    # pad that enters the part: the same grasps squeezed by 1 mm a side collide, opened by the clearance they
+    # do not (a sphere's planar clusters are caps: their contacts lie on the cap's plane, up to 0.25 mm inside)
+    from dualarm_cli.grasping.hand import HandCollider
+
+    v, f, clusters = mesh_and_clusters(trimesh.creation.icosphere(subdivisions=4, radius=0.02))
+    for side, hand in hands.items():
+        g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
+        collider = HandCollider(hand, v, f)
+        assert not collider.collides(g.T_object_tool, g.width + 2 * FEW.clearance).any(), side
+        assert collider.collides(g.T_object_tool, g.width - 2e-3).all(), side
+
+
+def test_coarse_and_fine_sphere_give_equivalent_grasps(hands):
+    # a 4 cm sphere at 1,280 and 20,480 faces: both have far more candidates than are tried (a seeded draw of
+    # max_candidates), and the kept grasps are alike in number and in how they cover the sphere
+    hand = hands["right"]
+    directions = trimesh.creation.icosphere(subdivisions=1).vertices              # 42 directions
+    found = {}
+    for subdivisions in (3, 5):
+        mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.02)
+        v, f, clusters = mesh_and_clusters(mesh)
+        g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
+        contacts = g.contacts.reshape(-1, 3)
+        assert np.all(np.abs(np.linalg.norm(contacts, axis=1) - 0.02) < 5e-4)   # on the surface (caps: 0.5 mm)
+        np.testing.assert_allclose(g.width, np.linalg.norm(g.contacts[:, 0] - g.contacts[:, 1], axis=1), atol=1e-9)
+        unit = contacts / np.linalg.norm(contacts, axis=1, keepdims=True)
+        covered = np.mean(np.max(directions @ unit.T, axis=1) > np.cos(np.radians(25)))
+        obj = fcl_mesh(v, f)
+        opened = g.width + 2 * FEW.clearance
+        for T, w in zip(g.T_object_tool[::10], opened[::10]):                  # fingers touch, never enter
+            assert not any(collide(s, obj) for s in shapes_at(hand, T, w))
+            assert min(distance(fcl_shape(hand.shapes[i], T @ hand.shapes[i].T_tool_shape(w)), obj)
+                       for i in hand.pads) <= 1e-3
+        found[subdivisions] = (g.count, covered)
+    (n_coarse, c_coarse), (n_fine, c_fine) = found[3], found[5]
+    assert n_coarse == n_fine == FEW.max_grasps
+    assert c_coarse >= 0.9 and c_fine >= 0.9 and abs(c_coarse - c_fine) <= 0.1, found

@@ -87,22 +87,21 @@ def _touching_points(obj: trimesh.Trimesh, fixture: trimesh.Trimesh, low: float,
     o_lo, o_hi = o_tri.min(1) - margin, o_tri.max(1) + margin
     f_lo, f_hi = f_tri.min(1), f_tri.max(1)
     near = np.flatnonzero(np.all((f_hi >= o_lo.min(0)) & (f_lo <= o_hi.max(0)), axis=1))
-    points, normals = [], []
-    for f in near:
-        n = fixture.face_normals[f]
-        a, b, c = f_tri[f]
-        # the prism over the fixture triangle (inward edge normals), then the slab above its plane
-        planes = [(np.cross(n, q - p), float(np.cross(n, q - p) @ p)) for p, q in ((a, b), (b, c), (c, a))]
-        planes += [(n, float(n @ a) + low), (-n, -float(n @ a) - high)]
-        overlapping = np.flatnonzero(np.all((o_hi >= f_lo[f]) & (o_lo <= f_hi[f]), axis=1))
-        for o in overlapping:
-            polygon = list(o_tri[o])
-            for normal, offset in planes:
-                polygon = _clip(polygon, normal, offset)
-                if not polygon:
-                    break
-            points += polygon
-            normals += [n] * len(polygon)
+    f_of, o_of = _box_pairs(f_lo[near], f_hi[near], o_lo, o_hi)
+    f_of = near[f_of]
+    # the prism over each fixture triangle (inward edge normals), then the slab above its plane: (K, 5) planes
+    n = fixture.face_normals[f_of]
+    a, b, c = (f_tri[f_of, i] for i in range(3))
+    normals = [np.cross(n, q - p) for p, q in ((a, b), (b, c), (c, a))] + [n, -n]
+    offsets = [np.einsum("ki,ki->k", e, p) for e, p in zip(normals[:3], (a, b, c))]
+    offsets += [np.einsum("ki,ki->k", n, a) + low, -np.einsum("ki,ki->k", n, a) - high]
+    polygon, count = np.zeros((len(f_of), 8, 3)), np.full(len(f_of), 3)
+    polygon[:, :3] = o_tri[o_of]
+    for normal, offset in zip(normals, offsets):
+        polygon, count = _clip(polygon, count, normal, offset)
+    keep = np.arange(polygon.shape[1])[None] < count[:, None]
+    points = list(polygon[keep])
+    normals = list(np.repeat(n, count, axis=0))
     lo, hi = obj.bounds
     inside_box = np.all((fixture.vertices >= lo - 1e-3) & (fixture.vertices <= hi + 1e-3), axis=1)
     candidates = fixture.vertices[inside_box]
@@ -115,17 +114,43 @@ def _touching_points(obj: trimesh.Trimesh, fixture: trimesh.Trimesh, low: float,
     return np.array(points).reshape(-1, 3), np.array(normals).reshape(-1, 3)
 
 
-def _clip(polygon: list, normal: np.ndarray, offset: float) -> list:
-    """The part of a convex polygon (list of (3,) points) where ``normal . x >= offset`` (Sutherland-Hodgman)."""
-    out = []
-    for i, p in enumerate(polygon):
-        q = polygon[(i + 1) % len(polygon)]
-        dp, dq = float(normal @ p) - offset, float(normal @ q) - offset
-        if dp >= 0:
-            out.append(p)
-        if (dp >= 0) != (dq >= 0):
-            out.append(p + (q - p) * (dp / (dp - dq)))
-    return out
+def _box_pairs(a_lo: np.ndarray, a_hi: np.ndarray, b_lo: np.ndarray, b_hi: np.ndarray,
+               block: int = 4_000_000) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs ``(i, j)`` of overlapping boxes ``a`` ``(A, 3)`` and ``b`` ``(B, 3)``, ``i`` major, ``j`` ascending."""
+    rows = max(1, block // max(len(b_lo), 1))
+    found_i, found_j = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for start in range(0, len(a_lo), rows):
+        overlap = np.all((b_hi[None] >= a_lo[start:start + rows, None]) & (b_lo[None] <= a_hi[start:start + rows, None]),
+                         axis=2)
+        i, j = np.nonzero(overlap)
+        found_i.append(i + start)
+        found_j.append(j)
+    return np.concatenate(found_i), np.concatenate(found_j)
+
+
+def _clip(polygon: np.ndarray, count: np.ndarray, normal: np.ndarray, offset: np.ndarray):
+    """The parts of convex polygons where ``normal . x >= offset`` (Sutherland-Hodgman, all at once).
+
+    ``polygon`` ``(K, M, 3)`` holds ``count`` ``(K,)`` corners each, in order; ``normal`` ``(K, 3)``,
+    ``offset`` ``(K,)``. Returns the clipped polygons (same layout; an empty one has count 0).
+    """
+    k, m = polygon.shape[:2]
+    slot = np.arange(m)[None]
+    valid = slot < count[:, None]
+    following = np.where(slot + 1 < count[:, None], slot + 1, 0)
+    q = np.take_along_axis(polygon, following[..., None], axis=1)
+    dp = np.einsum("kmi,ki->km", polygon, normal) - offset[:, None]
+    dq = np.einsum("kmi,ki->km", q, normal) - offset[:, None]
+    keep_p = valid & (dp >= 0)
+    cross = valid & ((dp >= 0) != (dq >= 0))
+    t = np.where(cross, dp / np.where(cross, dp - dq, 1.0), 0.0)
+    crossing = polygon + (q - polygon) * t[..., None]
+    # each corner emits itself (if kept) then the crossing of its edge (if any): the order of the polygon
+    emitted = np.stack([polygon, crossing], axis=2).reshape(k, 2 * m, 3)
+    emit = np.stack([keep_p, cross], axis=2).reshape(k, 2 * m)
+    order = np.argsort(~emit, axis=1, kind="stable")
+    out = np.take_along_axis(emitted, order[..., None], axis=1)[:, :m]
+    return out, np.minimum(emit.sum(axis=1), m)
 
 
 def equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray, friction: float, size: float,

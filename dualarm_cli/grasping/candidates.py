@@ -87,7 +87,9 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     ``params.rotations`` (antipodal: ``params.antipodal_rotations``) rotations of the
     hand about the closing axis and at ``params.pad_depths`` contact positions along the
     pads (:meth:`HandModel.contact_offsets`); the hand, opened by ``2 * params.clearance``,
-    must not touch the mesh. When more survive than ``params.max_grasps``, a subset spread
+    must not touch the mesh; of more than ``params.max_candidates`` candidates of one source, a
+    seeded uniform draw of that many is tried (a fine mesh yields many more than the database
+    keeps). When more survive than ``params.max_grasps``, a subset spread
     over the object, the approach directions and the depths is kept (see :func:`_spread`).
     ``com`` ``(3,)`` m.
     """
@@ -99,9 +101,10 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     covered = np.isin(clusters.face_cluster, np.unique(planar.clusters))
     antipodal = _antipodal_contacts(vertices, faces, ~covered, usable, params, rng)
     collider = HandCollider(hand, vertices, faces)
-    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params),
-            _place_hand(antipodal, params.antipodal_rotations, rng.uniform(0, 2 * np.pi, len(antipodal.p_plus)),
-                        hand, collider, com, params)]
+    phase = rng.uniform(0, 2 * np.pi, len(antipodal.p_plus))
+    budget = np.random.default_rng([seed, 1])           # the candidate draws: the sampling above stays as it was
+    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params, budget),
+            _place_hand(antipodal, params.antipodal_rotations, phase, hand, collider, com, params, budget)]
     grasps = GraspSet(*(np.concatenate(parts) for parts in zip(*sets)))
     grasps = grasps.take(np.argsort(-grasps.quality, kind="stable"))
     if grasps.count > params.max_grasps:
@@ -131,31 +134,37 @@ def _spread(centre: np.ndarray, approach: np.ndarray, depth: np.ndarray, k: int,
 
 
 def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: HandModel,
-                collider: HandCollider, com: np.ndarray, params: GraspParams) -> GraspSet:
+                collider: HandCollider, com: np.ndarray, params: GraspParams,
+                rng: np.random.Generator) -> GraspSet:
     """Grasps at every contact pair, rotation and depth whose hand is free of the object.
 
-    The depths of one contact pair and rotation come together, deepest first.
+    The depths of one contact pair and rotation come together, deepest first. When there are
+    more than ``params.max_candidates`` of them, that many drawn uniformly (``rng``, without
+    replacement, kept in that order) are the ones tried against the hand.
     """
     k = len(contacts.p_plus)
     if k == 0:
         return empty_grasps()
     offsets, depths = hand.contact_offsets(params.pad_depths, params.tip_margin)
     n = rotations * len(offsets)
-    angles = np.repeat((phase[:, None] + 2 * np.pi * np.arange(rotations) / rotations).reshape(-1), len(offsets))
-    closing = np.repeat(contacts.closing, n, axis=0)
+    tried = np.arange(k * n)
+    if len(tried) > params.max_candidates:
+        tried = np.sort(rng.choice(len(tried), params.max_candidates, replace=False))
+    pair, rotation, depth = tried // n, (tried % n) // len(offsets), tried % len(offsets)
+    angles = phase[pair] + 2 * np.pi * rotation / rotations
+    closing = contacts.closing[pair]
     u, v = np.moveaxis(plane_basis(closing), 1, 0)
     approach = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v
-    p_plus, p_minus = (np.repeat(p, n, axis=0) for p in (contacts.p_plus, contacts.p_minus))
+    p_plus, p_minus = contacts.p_plus[pair], contacts.p_minus[pair]
     centre = (p_plus + p_minus) / 2
     width = np.einsum("ni,ni->n", p_plus - p_minus, closing)
-    T = hand.tool_from_contacts(centre, closing, approach, np.tile(offsets, k * rotations))
+    T = hand.tool_from_contacts(centre, closing, approach, offsets[depth])
     free = ~collider.collides(T, width + 2 * params.clearance)
     offset = centre - com
     axis_distance = np.linalg.norm(offset - np.einsum("ni,ni->n", offset, closing)[:, None] * closing, axis=1)
     quality = 1.0 / (1.0 + axis_distance / params.quality_length)
     grasps = GraspSet(T, width, quality, np.full(len(width), contacts.source, np.int8),
-                      np.repeat(contacts.clusters, n, axis=0), np.stack([p_plus, p_minus], axis=1),
-                      np.tile(depths, k * rotations))
+                      contacts.clusters[pair], np.stack([p_plus, p_minus], axis=1), depths[depth])
     return grasps.take(free)
 
 

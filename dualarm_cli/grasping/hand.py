@@ -19,6 +19,7 @@ from ..io.robotfile import RobotSpec
 
 _LINEAR_TOL = 1e-6      # m: finger shapes must move along a straight line, linearly in the width
 _JAW_TOL = 1e-4         # m: the URDF pads must be `width` apart for the TOML's finger mapping
+_SEPARATION = 1e-6      # m: a finger shape this far past the mesh is free (coal reports touching below ~0.5 um)
 
 
 @dataclass(frozen=True)
@@ -274,15 +275,32 @@ class HandCollider:
     The mesh is a BVH of its triangles: a hand shape counts as colliding when it touches
     or crosses a triangle (a shape wholly inside a closed mesh is not detected; the
     fingers reach the object from outside, so the pads would cross the surface first).
+
+    Two shortcuts leave the verdicts as they are: a finger shape that lies wholly beyond the
+    mesh along the closing axis (past the mesh's extent that way, from its convex hull's
+    vertices, by more than ``_SEPARATION``) is free without a coal call (a separating plane;
+    on a convex part every pad at the clearance is), and coal's ``break_distance`` is 0: it
+    only refines a distance lower bound that is not used, and at its default (1 mm) coal
+    narrow-phase tests every triangle within 1 mm of a pad (2 ms per pad on 327,680 faces).
     """
 
     def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
+        from scipy.spatial import ConvexHull, QhullError
+
         self.hand = hand
         self._mesh = coal_mesh(vertices, faces)
         self._shapes = [_coal_geometry(s) for s in hand.shapes]
         self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         self._centre, self._radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
+        try:
+            self._hull = vertices[ConvexHull(vertices).vertices]
+        except (QhullError, ValueError):          # a flat mesh: every vertex is on its hull
+            self._hull = vertices
+        # finger shapes and the side of the closing axis they open towards (+1, -1)
+        self._sides = np.sign([s.motion @ hand.closing_axis for s in hand.shapes])
+        self._request = coal.CollisionRequest()
+        self._request.break_distance = 0.0
 
     def placements(self, T_object_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
         """``T_object_shape`` ``(N, S, 4, 4)`` of the hand's shapes for grasps ``(N, 4, 4)`` at ``widths`` ``(N,)``."""
@@ -292,16 +310,43 @@ class HandCollider:
         """``(N,)`` bool: the hand at ``T_object_tool`` ``(N, 4, 4)``, opened to ``widths`` (m), touches the mesh."""
         T = self.placements(T_object_tool, widths)
         near = np.linalg.norm(T[:, :, :3, 3] - self._centre, axis=2) < self._radius + self._radii
+        near &= ~self._beyond(T_object_tool, T)
         hit = np.zeros(len(T), dtype=bool)
-        request = coal.CollisionRequest()
         identity = coal.Transform3s()
         for n, s in zip(*np.nonzero(near)):
             if hit[n]:
                 continue
             result = coal.CollisionResult()
             hit[n] = coal.collide(self._shapes[s], _transform(T[n, s]), self._mesh, identity,
-                                        request, result) > 0
+                                  self._request, result) > 0
         return hit
+
+    def _beyond(self, T_object_tool: np.ndarray, T_object_shape: np.ndarray) -> np.ndarray:
+        """``(N, S)`` bool: finger shape ``s`` lies beyond the mesh along its side of the closing axis."""
+        out = np.zeros(T_object_shape.shape[:2], dtype=bool)
+        fingers = np.flatnonzero(self._sides)
+        if not len(fingers) or not len(T_object_tool):
+            return out
+        closing = T_object_tool[:, :3, :3] @ self.hand.closing_axis                 # (N, 3)
+        # one extent per direction: the candidates of one contact pair share it (up to round-off, 1e-12)
+        directions, which = np.unique(np.round(closing, 12), axis=0, return_inverse=True)
+        extent = _extents(self._hull, directions)[which.reshape(-1)]
+        for s in fingers:
+            d = self._sides[s] * closing
+            inner = -self.hand.shapes[s].support(T_object_shape[:, s], -d)          # the shape's least d . x
+            out[:, s] = inner > extent[:, 0 if self._sides[s] > 0 else 1] + _SEPARATION
+        return out
+
+
+def _extents(points: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """``(N, 2)``: ``max d . p`` and ``max -d . p`` over ``points`` ``(P, 3)`` for each of ``directions`` ``(N, 3)``."""
+    out = np.empty((len(directions), 2))
+    chunk = max(1, 20_000_000 // max(len(points), 1))          # about 160 MB of products at a time
+    for start in range(0, len(directions), chunk):
+        proj = points @ directions[start:start + chunk].T                            # (P, n)
+        out[start:start + chunk, 0] = proj.max(axis=0)
+        out[start:start + chunk, 1] = -proj.min(axis=0)
+    return out
 
 
 def _transform(T: np.ndarray) -> coal.Transform3s:
