@@ -18,7 +18,7 @@ from .db.hdf5 import Database, MeshRecord
 from .errors import InputError
 from .geometry.clusters import cluster_mesh
 from .grasping.candidates import plan_grasps
-from .grasping.hand import load_hand
+from .grasping.hand import HandCollider, load_hand
 from .io.meshes import MeshData
 from .io.robotfile import SIDES, RobotSpec
 from .params import ClusterParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
@@ -145,12 +145,14 @@ def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None =
     clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster)
     attrs = object_attrs(mesh, robot, mass_given, params)
     hands = {side: load_hand(robot, side) for side in SIDES}
-    grasps = {}
+    grasps, collider = {}, None
     for k, side in enumerate(SIDES):
         if progress:
             progress("grasps", k, len(SIDES))
+        collider = (HandCollider(hands[side], mesh.vertices, mesh.faces) if collider is None
+                    else collider.for_hand(hands[side]))             # one BVH of the object for both hands
         grasps[side] = plan_grasps(mesh.vertices, mesh.faces, mesh.com, clusters, hands[side], params.grasp,
-                                   seed=params.seed)
+                                   seed=params.seed, collider=collider)
     regrasp = build_regrasp_set(robot, hands, grasps, mesh.vertices, mesh.faces, mesh.com, params.regrasp,
                                 params.grasp, params.ik, workers=params.workers or os.cpu_count() or 1,
                                 seed=params.seed, progress=progress)

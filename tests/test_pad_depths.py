@@ -166,6 +166,26 @@ def test_hostile_meshes_that_are_handled(dualarm, tmp_path, small_params):
             assert f["/mesh"].attrs["mass"] == pytest.approx(volume * 2700, rel=1e-6)
             np.testing.assert_allclose(f["/mesh"].attrs["com"], 0.0, atol=1e-9)
             assert len(f["/grasps/right/width"]) > 0
+    # scanner-like: uneven triangles (corners slid up to 40 % of an edge, 0.05 mm radial noise) and three zero-area
+    # faces (two with a repeated corner, a sliver along an edge): those are dropped, the rest is one closed solid
+    rng = np.random.default_rng(5)
+    sphere = trimesh.creation.icosphere(subdivisions=3, radius=0.02)
+    v = sphere.vertices + 0.0015 * rng.uniform(-1, 1, sphere.vertices.shape)
+    v *= ((0.02 + rng.uniform(-5e-5, 5e-5, len(v))) / np.linalg.norm(v, axis=1))[:, None]
+    a, b = sphere.faces[0, :2]
+    v = np.vstack([v, (v[a] + v[b]) / 2])
+    f = np.vstack([sphere.faces, [[a, a, b], [b, b, a], [a, len(v) - 1, b]]])
+    trimesh.Trimesh(v, f, process=False).export(tmp_path / "scan.stl")
+    r = dualarm("build-db", "--object", tmp_path / "scan.stl", "--out", tmp_path / "scan.h5", "--params", small_params)
+    assert r.returncode == 0, r.stderr
+    assert "3 zero-area faces" in r.stderr and "not watertight" not in r.stderr
+    assert_no_nan(tmp_path / "scan.h5")
+    clean = trimesh.Trimesh(v[:-1], sphere.faces, process=False)
+    with h5py.File(tmp_path / "scan.h5", "r") as f:
+        assert len(f["/mesh/faces"]) == len(sphere.faces)
+        assert f["/mesh"].attrs["mass"] == pytest.approx(clean.volume * 2700, rel=1e-6)   # not its hull (+0.2 %)
+        np.testing.assert_allclose(f["/mesh"].attrs["com"], clean.center_mass, atol=1e-7)
+        assert len(f["/grasps/right/width"]) > 0 and len(f["/grasps/left/width"]) > 0
     # a flat mesh is a fine fixture: an environment database, with a finite centre
     HOSTILE["flat"][0].export(tmp_path / "sheet.stl")
     r = dualarm("build-db", "--environment", tmp_path / "sheet.stl", "--out", tmp_path / "sheet.h5")

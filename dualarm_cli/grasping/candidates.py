@@ -14,6 +14,8 @@ from ..geometry.support import plane_basis
 from ..params import GraspParams
 
 if TYPE_CHECKING:
+    import trimesh
+
     from .hand import HandCollider, HandModel
 
 PLANAR, ANTIPODAL = 0, 1
@@ -77,7 +79,8 @@ class _Contacts(NamedTuple):
 
 
 def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, clusters: Clusters,
-                hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0) -> GraspSet:
+                hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0,
+                collider: HandCollider | None = None) -> GraspSet:
     """The collision-free grasps of ``hand`` on the mesh ``(V, 3)``, ``(F, 3)``, best first.
 
     Planar clusters with opposite normals whose distance fits the jaw give contacts on
@@ -91,7 +94,8 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     seeded uniform draw of that many is tried (a fine mesh yields many more than the database
     keeps). When more survive than ``params.max_grasps``, a subset spread
     over the object, the approach directions and the depths is kept (see :func:`_spread`).
-    ``com`` ``(3,)`` m.
+    ``com`` ``(3,)`` m. ``collider``: this mesh's :class:`HandCollider` for ``hand`` when the caller has one
+    (:meth:`HandCollider.for_hand` shares a mesh's BVH between the hands).
     """
     from .hand import HandCollider  # imported here: a command that does not build pays nothing for it (start-up)
 
@@ -99,8 +103,9 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
     planar = _planar_contacts(vertices, faces, clusters, usable, params)
     covered = np.isin(clusters.face_cluster, np.unique(planar.clusters))
-    antipodal = _antipodal_contacts(vertices, faces, ~covered, usable, params, rng)
-    collider = HandCollider(hand, vertices, faces)
+    if collider is None:
+        collider = HandCollider(hand, vertices, faces)
+    antipodal = _antipodal_contacts(collider.surface, ~covered, usable, params, rng)
     phase = rng.uniform(0, 2 * np.pi, len(antipodal.p_plus))
     budget = np.random.default_rng([seed, 1])           # the candidate draws: the sampling above stays as it was
     sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params, budget),
@@ -252,7 +257,7 @@ def _in_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
 
 
-def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, faces_free: np.ndarray,
+def _antipodal_contacts(mesh: trimesh.Trimesh, faces_free: np.ndarray,
                         widths: tuple[float, float], params: GraspParams,
                         rng: np.random.Generator) -> _Contacts:
     """Antipodal contact pairs from ``params.antipodal_samples`` points on the faces where ``faces_free`` ``(F,)``.
@@ -263,7 +268,6 @@ def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, faces_free: np.
     none = _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), ANTIPODAL)
     import trimesh
 
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
     weight = np.where(faces_free, mesh.area_faces, 0.0)
     if params.antipodal_samples == 0 or not weight.sum() > 0:
         return none

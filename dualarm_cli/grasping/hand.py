@@ -8,6 +8,7 @@ model at run time; :class:`HandCollider` turns them into ``coal`` geometries.
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 
 import coal
@@ -287,20 +288,33 @@ class HandCollider:
     def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
         from scipy.spatial import ConvexHull, QhullError
 
-        self.hand = hand
+        import trimesh
+
+        self.surface = trimesh.Trimesh(vertices, faces, process=False)   # its ray tree is built once, when asked
         self._mesh = coal_mesh(vertices, faces)
-        self._shapes = [_coal_geometry(s) for s in hand.shapes]
-        self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
+        self._set_hand(hand)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         self._centre, self._radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
         try:
             self._hull = vertices[ConvexHull(vertices).vertices]
         except (QhullError, ValueError):          # a flat mesh: every vertex is on its hull
             self._hull = vertices
-        # finger shapes and the side of the closing axis they open towards (+1, -1)
-        self._sides = np.sign([s.motion @ hand.closing_axis for s in hand.shapes])
+        self._reach = float(np.max(np.linalg.norm(self._hull, axis=1)))
         self._request = coal.CollisionRequest()
         self._request.break_distance = 0.0
+
+    def _set_hand(self, hand: HandModel) -> None:
+        self.hand = hand
+        self._shapes = [_coal_geometry(s) for s in hand.shapes]
+        self._radii = np.array([np.linalg.norm(s.obb()[1]) + np.linalg.norm(s.obb()[0]) for s in hand.shapes])
+        # finger shapes and the side of the closing axis they open towards (+1, -1)
+        self._sides = np.sign([s.motion @ hand.closing_axis for s in hand.shapes])
+
+    def for_hand(self, hand: HandModel) -> "HandCollider":
+        """The same mesh (its BVH, hull and ray tree shared, not rebuilt) against another hand."""
+        other = copy.copy(self)
+        other._set_hand(hand)
+        return other
 
     def placements(self, T_object_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
         """``T_object_shape`` ``(N, S, 4, 4)`` of the hand's shapes for grasps ``(N, 4, 4)`` at ``widths`` ``(N,)``."""
@@ -328,9 +342,12 @@ class HandCollider:
         if not len(fingers) or not len(T_object_tool):
             return out
         closing = T_object_tool[:, :3, :3] @ self.hand.closing_axis                 # (N, 3)
-        # one extent per direction: the candidates of one contact pair share it (up to round-off, 1e-12)
-        directions, which = np.unique(np.round(closing, 12), axis=0, return_inverse=True)
-        extent = _extents(self._hull, directions)[which.reshape(-1)]
+        # one extent per direction rounded to 1e-9 (the candidates of a contact pair, or of a pair of planar
+        # clusters, share one), raised by what the rounding can change: |d - d_rounded| * the farthest hull point
+        directions, which = np.unique(np.round(closing, 9), axis=0, return_inverse=True)
+        which = which.reshape(-1)
+        slack = np.linalg.norm(closing - directions[which], axis=1) * self._reach
+        extent = _extents(self._hull, directions)[which] + slack[:, None]
         for s in fingers:
             d = self._sides[s] * closing
             inner = -self.hand.shapes[s].support(T_object_shape[:, s], -d)          # the shape's least d . x

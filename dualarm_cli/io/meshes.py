@@ -16,6 +16,8 @@ from ..params import MeshParams
 if TYPE_CHECKING:
     import trimesh
 
+_DEGENERATE_HEIGHT = 1e-9   # m: a triangle no taller than this over its longest edge has no area (a scanner's slivers)
+
 
 @dataclass(frozen=True)
 class MeshData:
@@ -112,6 +114,14 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
         mesh.update_faces(unique)
         mesh.remove_unreferenced_vertices()
         notes.append(f"{what} {path}: {int((~unique).sum())} duplicate faces were dropped")
+    proper = mesh.nondegenerate_faces(height=_DEGENERATE_HEIGHT)
+    if not proper.all():
+        if not proper.any():
+            raise InputError(f"{what} {path}: all its triangles are degenerate; repair the mesh")
+        mesh.update_faces(proper)
+        mesh.remove_unreferenced_vertices()
+        notes.append(f"{what} {path}: {int((~proper).sum())} zero-area faces (a repeated corner or three corners "
+                     "in a line) were dropped")
     flat = _is_flat(mesh.vertices)
     if solid and flat:
         raise InputError(f"{what} {path}: encloses no volume (all its {len(mesh.vertices)} points lie in one plane, "
