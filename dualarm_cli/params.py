@@ -195,8 +195,6 @@ class GraphParams:
     """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians, seconds, kilograms."""
 
     max_grasp_changes: int = 3         # grasp changes (handovers, put-downs, a hand joining or leaving) per plan
-    finger_time: float = 0.5           # s to close or open a jaw (the URDF's finger velocity limits are not physical)
-    jacobian_damping: float = 1e-6     # damping of J J^T in the tool-line time estimates (singular postures)
     hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)
     hold_friction_edges: int = 8       # generators of each pad's linearised friction cone (inscribed: conservative)
     hold_force_cap: float = 4.0        # total pad normal force of a two-handed hold, in weights
@@ -204,6 +202,7 @@ class GraphParams:
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first
     surface_normal_z: float = 0.999    # a fixture face is a horizontal support when its normal's z exceeds this
     max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up
+    max_edges: int = 20000             # edges the search evaluates before it gives up (a forced sequence that has no plan)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,157 @@
+"""The manipulation graph's duration estimates are lower bounds, and its A* returns the cheapest plan.
+
+Independently of the search: TOPP-RA (the motion layer's timing) never times a joint line, a
+chain of lines or a finger move quicker than the estimate; every motion the real motion planner
+plans for the search lasts at least the estimate of its edge; a plan's cost at the posture level
+is exactly the sum of its edges' estimates; and the first plan A* finds costs what an
+exhaustive search (the heuristic set to zero: Dijkstra) finds, with motion durations above the
+estimates.
+"""
+
+import zlib
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from dualarm_cli.db.hdf5 import read_database
+from dualarm_cli.errors import NoSolution
+from dualarm_cli.io.robotfile import SIDES, load_robot_spec
+from dualarm_cli.io.scene import load_scene
+from dualarm_cli.motion.timing import time_polyline
+from dualarm_cli.params import MotionParams
+from dualarm_cli.planning import edges
+from dualarm_cli.planning.costs import DurationModel, rest_to_rest
+from dualarm_cli.planning.graph import plan_manipulation
+from dualarm_cli.planning.pickplace import plan_pickplace
+from dualarm_cli.planning.postures import PostureSearch
+from dualarm_cli.robot.collision import scene_obstacles
+from dualarm_cli.robot.model import load_robot
+from dualarm_cli.robot.parallel import ParallelIK
+
+from test_graph import SCENE, dbs, in_rest, on_table, small_bracket  # noqa: F401  (the module fixtures)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(load_robot_spec("baxter"))
+
+
+def limits(robot):
+    names = robot.joint_names()
+    return robot.model.velocityLimit.copy(), np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
+
+
+def test_rest_to_rest_is_the_bang_bang_time_and_subadditive():
+    v, a = 1.5, 1.0
+    # short: accelerate half the way, brake the other half: d/2 = a t^2 / 2 with t half the time
+    assert rest_to_rest(0.5, v, a) == pytest.approx(2 * np.sqrt(0.5 / a))
+    # long: ramps of v/a each (covering v^2/a together), the rest at v
+    assert rest_to_rest(4.0, v, a) == pytest.approx(2 * v / a + (4.0 - v * v / a) / v)
+    d = np.random.default_rng(1).uniform(0, 5, (1000, 2))
+    assert np.all(rest_to_rest(d.sum(1), v, a) <= rest_to_rest(d[:, 0], v, a) + rest_to_rest(d[:, 1], v, a) + 1e-12)
+
+
+def test_toppra_never_times_a_joint_path_quicker_than_the_estimate(robot):
+    v, a = limits(robot)
+    grasps = {s: SimpleNamespace(width=np.linspace(0.0, 0.05, 11)) for s in SIDES}
+    model = DurationModel(robot, grasps)
+    rng = np.random.default_rng(0)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    for trial in range(12):
+        side = SIDES[trial % 2]
+        idx = robot.arms[side].q_index
+        q = np.tile(robot.q_home, (4, 1))
+        q[:, idx] = rng.uniform(lo[idx], hi[idx], (4, len(idx)))
+        q[1:, idx] = q[0, idx] + (q[1:, idx] - q[0, idx]) * rng.uniform(0.01, 1.0)   # short and long moves
+        t, _ = time_polyline(q[:2], v, a, 0.025)                   # one straight line
+        assert t[-1] >= model.travel(side, q[0, idx], q[1, idx]) - 1e-9
+        total = sum(time_polyline(q[k:k + 2], v, a, 0.025)[0][-1] for k in range(3))   # a chain of three segments
+        assert total >= model.travel(side, q[0, idx], q[3, idx]) - 1e-9
+    opening = MotionParams().finger_margin / 3                     # the least the motion layer opens the jaw
+    for side in SIDES:
+        fi = robot.finger_index[side]
+        for g, w in enumerate(grasps[side].width):
+            q = np.tile(robot.q_home, (2, 1))
+            q[0, fi], q[1, fi] = robot.finger_values(side, w)[0], robot.finger_values(side, w + opening)[0]
+            if np.allclose(q[0], q[1]):                             # the jaw already at its widest
+                assert model.fingers(side, g) == 0
+                continue
+            assert 0 < model.fingers(side, g) <= time_polyline(q, v, a, 0.002)[0][-1] + 1e-9
+
+
+def session(db_path):
+    spec = load_robot_spec("baxter")
+    robot, db = load_robot(spec), read_database(db_path, "object", spec)
+    return spec, robot, db
+
+
+def posture_cost(model, result):
+    """A plan's cost from its postures alone: the first take(s), each motion edge's estimate, the last release(s)."""
+    first, last = result.postures[0], result.postures[-1]
+    return (sum(float(model.take(s, a.q, a.grasp)) for s, a in first.arms.items())
+            + sum(model.edge(a, b) for a, b in zip(result.postures, result.postures[1:]))
+            + sum(float(model.release(s, a.q, a.grasp)) for s, a in last.arms.items()))
+
+
+class SlowerMotion:
+    """A motion planner double: each edge lasts its estimate times 1 to 1.5 (a fixed function of the two postures)."""
+
+    def __init__(self, model):
+        self.model = model
+
+    def edge(self, before, after):
+        key = repr([(p.name, np.round(p.T_world_object, 6).tolist(), sorted((s, a.grasp) for s, a in p.arms.items()))
+                    for p in (before, after)]).encode()
+        duration = self.model.edge(before, after) * (1 + 0.5 * zlib.crc32(key) / 2 ** 32)
+        return SimpleNamespace(segments=(), duration=duration, before=before, after=after)
+
+
+def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_cheapest(dbs, small_bracket, monkeypatch):
+    for db_path, start, goal, changes in ((dbs["l_bracket"], on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1),
+                                          (small_bracket, in_rest(small_bracket, 1, 0.7, -0.7),
+                                           in_rest(small_bracket, 3, 0.5, 0.68), 2)):
+        spec, robot, db = session(db_path)
+        model = DurationModel(robot, db.grasps)
+        with ParallelIK(spec, 2) as ik:
+            search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+            posture = plan_manipulation(search, start, goal, max_grasp_changes=changes)
+            assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
+            first = plan_manipulation(search, start, goal, motion=SlowerMotion(model), max_grasp_changes=changes)
+            assert first.cost >= posture.cost - 1e-9          # planned durations only add to the estimates
+            with monkeypatch.context() as m:                 # the heuristic set to zero: Dijkstra, exhaustive
+                init = edges.Fanout.__init__
+                m.setattr(edges.Fanout, "__init__", lambda self, g, costs, h, build: init(   # inf: no way on, kept
+                    self, g, costs, np.where(np.isinf(h), np.inf, 0.0), build))
+                exhaustive = plan_manipulation(search, start, goal, motion=SlowerMotion(model),
+                                               max_grasp_changes=changes)
+        assert first.cost == pytest.approx(exhaustive.cost, abs=1e-9)
+
+
+def motion_seconds(motion) -> float:
+    """An edge's motion time: its segments' durations added up. (``EdgeMotion.duration`` subtracts the first
+    segment's start from the last one's end, but the motion layer times each segment of an edge from 0.)"""
+    return float(sum(seg.t[-1] - seg.t[0] for seg in motion.segments))
+
+
+def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
+    """The edges of a handover and of a put-down plan (posture level), planned by the real motion layer."""
+    from dualarm_cli.motion.planner import MotionPlanner
+
+    spec, robot, db = session(dbs["l_bracket"])
+    model = DurationModel(robot, db.grasps)
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    with ParallelIK(spec, 2) as ik:
+        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+        planner = MotionPlanner(robot, search.checker, db.grasps, MotionParams(), 0)
+        planned = 0
+        for strategy in ("handover", "place-regrasp"):
+            postures = plan_manipulation(search, start, goal, strategy=strategy).postures
+            for before, after in zip(postures, postures[1:]):
+                try:
+                    motion = planner.edge(before, after)
+                except NoSolution:
+                    continue                  # the graph would drop this edge; its bound claims nothing
+                planned += 1
+                assert 0 < model.edge(before, after) <= motion_seconds(motion), (strategy, before.name, after.name)
+    assert planned >= 3
