@@ -14,6 +14,8 @@ from ..geometry.support import plane_basis
 from ..params import GraspParams
 
 if TYPE_CHECKING:
+    import trimesh
+
     from .hand import HandCollider, HandModel
 
 PLANAR, ANTIPODAL = 0, 1
@@ -77,7 +79,8 @@ class _Contacts(NamedTuple):
 
 
 def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, clusters: Clusters,
-                hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0) -> GraspSet:
+                hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0,
+                collider: HandCollider | None = None) -> GraspSet:
     """The collision-free grasps of ``hand`` on the mesh ``(V, 3)``, ``(F, 3)``, best first.
 
     Planar clusters with opposite normals whose distance fits the jaw give contacts on
@@ -87,9 +90,12 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     ``params.rotations`` (antipodal: ``params.antipodal_rotations``) rotations of the
     hand about the closing axis and at ``params.pad_depths`` contact positions along the
     pads (:meth:`HandModel.contact_offsets`); the hand, opened by ``2 * params.clearance``,
-    must not touch the mesh. When more survive than ``params.max_grasps``, a subset spread
+    must not touch the mesh; of more than ``params.max_candidates`` candidates of one source, a
+    seeded uniform draw of that many is tried (a fine mesh yields many more than the database
+    keeps). When more survive than ``params.max_grasps``, a subset spread
     over the object, the approach directions and the depths is kept (see :func:`_spread`).
-    ``com`` ``(3,)`` m.
+    ``com`` ``(3,)`` m. ``collider``: this mesh's :class:`HandCollider` for ``hand`` when the caller has one
+    (:meth:`HandCollider.for_hand` shares a mesh's BVH between the hands).
     """
     from .hand import HandCollider  # imported here: a command that does not build pays nothing for it (start-up)
 
@@ -97,11 +103,13 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
     planar = _planar_contacts(vertices, faces, clusters, usable, params)
     covered = np.isin(clusters.face_cluster, np.unique(planar.clusters))
-    antipodal = _antipodal_contacts(vertices, faces, ~covered, usable, params, rng)
-    collider = HandCollider(hand, vertices, faces)
-    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params),
-            _place_hand(antipodal, params.antipodal_rotations, rng.uniform(0, 2 * np.pi, len(antipodal.p_plus)),
-                        hand, collider, com, params)]
+    if collider is None:
+        collider = HandCollider(hand, vertices, faces)
+    antipodal = _antipodal_contacts(collider.surface, ~covered, usable, params, rng)
+    phase = rng.uniform(0, 2 * np.pi, len(antipodal.p_plus))
+    budget = np.random.default_rng([seed, 1])           # the candidate draws: the sampling above stays as it was
+    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params, budget),
+            _place_hand(antipodal, params.antipodal_rotations, phase, hand, collider, com, params, budget)]
     grasps = GraspSet(*(np.concatenate(parts) for parts in zip(*sets)))
     grasps = grasps.take(np.argsort(-grasps.quality, kind="stable"))
     if grasps.count > params.max_grasps:
@@ -131,31 +139,37 @@ def _spread(centre: np.ndarray, approach: np.ndarray, depth: np.ndarray, k: int,
 
 
 def _place_hand(contacts: _Contacts, rotations: int, phase: np.ndarray, hand: HandModel,
-                collider: HandCollider, com: np.ndarray, params: GraspParams) -> GraspSet:
+                collider: HandCollider, com: np.ndarray, params: GraspParams,
+                rng: np.random.Generator) -> GraspSet:
     """Grasps at every contact pair, rotation and depth whose hand is free of the object.
 
-    The depths of one contact pair and rotation come together, deepest first.
+    The depths of one contact pair and rotation come together, deepest first. When there are
+    more than ``params.max_candidates`` of them, that many drawn uniformly (``rng``, without
+    replacement, kept in that order) are the ones tried against the hand.
     """
     k = len(contacts.p_plus)
     if k == 0:
         return empty_grasps()
     offsets, depths = hand.contact_offsets(params.pad_depths, params.tip_margin)
     n = rotations * len(offsets)
-    angles = np.repeat((phase[:, None] + 2 * np.pi * np.arange(rotations) / rotations).reshape(-1), len(offsets))
-    closing = np.repeat(contacts.closing, n, axis=0)
+    tried = np.arange(k * n)
+    if len(tried) > params.max_candidates:
+        tried = np.sort(rng.choice(len(tried), params.max_candidates, replace=False))
+    pair, rotation, depth = tried // n, (tried % n) // len(offsets), tried % len(offsets)
+    angles = phase[pair] + 2 * np.pi * rotation / rotations
+    closing = contacts.closing[pair]
     u, v = np.moveaxis(plane_basis(closing), 1, 0)
     approach = np.cos(angles)[:, None] * u + np.sin(angles)[:, None] * v
-    p_plus, p_minus = (np.repeat(p, n, axis=0) for p in (contacts.p_plus, contacts.p_minus))
+    p_plus, p_minus = contacts.p_plus[pair], contacts.p_minus[pair]
     centre = (p_plus + p_minus) / 2
     width = np.einsum("ni,ni->n", p_plus - p_minus, closing)
-    T = hand.tool_from_contacts(centre, closing, approach, np.tile(offsets, k * rotations))
+    T = hand.tool_from_contacts(centre, closing, approach, offsets[depth])
     free = ~collider.collides(T, width + 2 * params.clearance)
     offset = centre - com
     axis_distance = np.linalg.norm(offset - np.einsum("ni,ni->n", offset, closing)[:, None] * closing, axis=1)
     quality = 1.0 / (1.0 + axis_distance / params.quality_length)
     grasps = GraspSet(T, width, quality, np.full(len(width), contacts.source, np.int8),
-                      np.repeat(contacts.clusters, n, axis=0), np.stack([p_plus, p_minus], axis=1),
-                      np.tile(depths, k * rotations))
+                      contacts.clusters[pair], np.stack([p_plus, p_minus], axis=1), depths[depth])
     return grasps.take(free)
 
 
@@ -243,7 +257,7 @@ def _in_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return np.where(inside.any(axis=1), inside.argmax(axis=1), -1)
 
 
-def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, faces_free: np.ndarray,
+def _antipodal_contacts(mesh: trimesh.Trimesh, faces_free: np.ndarray,
                         widths: tuple[float, float], params: GraspParams,
                         rng: np.random.Generator) -> _Contacts:
     """Antipodal contact pairs from ``params.antipodal_samples`` points on the faces where ``faces_free`` ``(F,)``.
@@ -254,7 +268,6 @@ def _antipodal_contacts(vertices: np.ndarray, faces: np.ndarray, faces_free: np.
     none = _Contacts(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 2), np.int64), ANTIPODAL)
     import trimesh
 
-    mesh = trimesh.Trimesh(vertices, faces, process=False)
     weight = np.where(faces_free, mesh.area_faces, 0.0)
     if params.antipodal_samples == 0 or not weight.sum() > 0:
         return none
