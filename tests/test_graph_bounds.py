@@ -23,7 +23,6 @@ from dualarm_cli.params import GraphParams, MotionParams
 from dualarm_cli.planning import edges
 from dualarm_cli.planning.costs import DurationModel, rest_to_rest
 from dualarm_cli.planning.graph import plan_manipulation
-from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
