@@ -158,12 +158,18 @@ def test_a_link_in_the_object(real):
     k = next(i for i, s in enumerate(plan["steps"]) if s["name"] == "regrasp_place")
     step = plan["steps"][k]
     idle = next(s for s in ("right", "left") if s not in step["holding"])
-    T_world_tool = pose_from_json(step["object_pose"]) @ np.diag([1.0, -1.0, -1.0, 1.0])
-    T_world_tool[2, 3] += 0.01
-    r = solve_ik(robot.arms[idle].chain, T_world_tool[None])
-    assert r.ok[0]
+    T_world_object = pose_from_json(step["object_pose"])
+    tools = []
+    for yaw in np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False):     # the tool pointing down, turned about z
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        T = np.eye(4)
+        T[:3, :3] = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]]) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = T_world_object[:3, 3] + [0.0, 0.0, 0.01]
+        tools.append(T)
+    r = solve_ik(robot.arms[idle].chain, np.array(tools))
+    assert r.ok.any()
     q = dict(step["q"])
-    q.update(zip(robot.spec.arms[idle].joints, r.q[0]))
+    q.update(zip(robot.spec.arms[idle].joints, r.q[int(np.argmax(r.ok))]))
     assert (k, "object_robot_collision") in failed(edited(real, lambda p: p["steps"][k].update(q=q)))
 
 
