@@ -28,18 +28,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pickplace as triple  # noqa: E402  (the same queries and scene)
-from dualarm_cli.db.hdf5 import read_database  # noqa: E402
-from dualarm_cli.io.robotfile import load_robot_spec  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
-from dualarm_cli.io.scene import load_scene  # noqa: E402
-from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
-from dualarm_cli.params import MotionParams  # noqa: E402
 from dualarm_cli.planning import graph as manipulation  # noqa: E402
-from dualarm_cli.planning.plan import ObjectRef  # noqa: E402
-from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
-from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
-from dualarm_cli.robot.model import load_robot  # noqa: E402
-from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
+from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("place-regrasp+place-regrasp+handover", 8))
 
@@ -65,23 +56,17 @@ def main() -> None:
     args = parser.parse_args()
     triple.ensure_databases()
     queries = triple.pairs(np.random.default_rng(0))
-    spec = load_robot_spec("baxter")
-    robot, db = load_robot(spec), read_database(triple.OBJECT_DB, "object", spec)
-    scene = load_scene(triple.SCENE)
-    part = ObjectRef(Path(str(db.attrs["mesh_path"])), float(db.attrs["mesh_scale"]), db.mesh.mass, db.mesh.com)
     manipulation.ManipulationGraph = Counting
     print(f"manipulation graph, demo cell, {triple.PART}: {len(queries)} start/goal pairs of bench/pickplace.py, "
           f"2 IK workers, posture level (no motions); load average {os.getloadavg()[0]:.1f}")
-    with ParallelIK(spec) as ik:
-        search = PostureSearch(robot, scene_obstacles(scene), db, ik)
-        manipulation.plan_manipulation(search, queries[0][1], queries[0][2])      # warm-up
+    with PickPlaceSession(triple.OBJECT_DB, triple.SCENE) as session:     # what plan-pickplace loads, loaded once
+        session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
         for strategy, first in [r for r in RUNS if args.only in (None, r[0])]:
             by_changes: dict[int, list[tuple[float, float]]] = {}
             invalid, failed, ratios = 0, [], []
             for label, T_start, T_goal in queries[:first]:
                 cpu = time.process_time()
-                seconds, result, reason, report = triple.solve_and_check(search, spec, part, scene, T_start, T_goal,
-                                                                         strategy)
+                seconds, result, reason, report = triple.solve_and_check(session, T_start, T_goal, strategy)
                 cpu = time.process_time() - cpu        # includes the check; the IK workers' CPU not counted
                 graph = Counting.last
                 ratios.append((graph.evaluated, graph.edge_count()))
@@ -104,13 +89,12 @@ def main() -> None:
             for line in failed[:3]:
                 print(f"    no plan: {line}")
         if args.motions:
-            planner = MotionPlanner(robot, search.checker, db.grasps, MotionParams(), 0)
             times = []
             for label, T_start, T_goal in queries[:args.motions]:
                 started, cpu = time.perf_counter(), time.process_time()
                 try:
-                    result = manipulation.plan_manipulation(search, T_start, T_goal, motion=planner)
-                    outcome = f"{result.strategy}, {result.cost:.2f} s of motion"
+                    plan = session.plan(T_start, T_goal)
+                    outcome = f"{plan.strategy}, {plan.motion.duration:.2f} s of motion"
                 except NoSolution as exc:
                     outcome = f"no plan: {exc.reason[-120:]}"
                 times.append(time.perf_counter() - started)
