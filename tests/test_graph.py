@@ -232,6 +232,40 @@ def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
     checked(plan)
 
 
+class FinishingMotion(FakeMotion):
+    """The double that also plans finishes (release and retreat at the goal), failing the ones ``fails_finish`` names."""
+
+    def __init__(self, fails_finish, model):
+        super().__init__(lambda a, b: False, model)
+        self.fails_finish = fails_finish
+        self.finished = []
+
+    def finish(self, last):
+        self.finished.append(last)
+        if self.fails_finish(last):
+            raise NoSolution("motion: the release collides (test double)")
+        return SimpleNamespace(segments=(), duration=1.0, before=last, after=None)
+
+
+def test_a_goal_posture_whose_release_fails_is_dropped_and_the_search_goes_on(dbs):
+    """The release and retreat at the goal are planned inside the search: a goal grasp whose finish fails is not the
+    plan's, another is (before, the finish was planned after the search and failed the whole query)."""
+    spec = load_robot_spec("baxter")
+    robot, db = load_robot(spec), read_database(dbs["l_bracket"], "object", spec)
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    with ParallelIK(spec, 2) as ik:
+        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+        model = DurationModel(robot, db.grasps)
+        first = plan_manipulation(search, start, goal, motion=FinishingMotion(lambda last: False, model))
+        placed = first.postures[-1]
+        assert first.finish_motion is not None and first.finish_motion.before is placed
+        double = FinishingMotion(lambda last: same_posture(last, placed), model)
+        second = plan_manipulation(search, start, goal, motion=double)
+    assert any(same_posture(last, placed) for last in double.finished)      # tried, failed, and
+    assert not same_posture(second.postures[-1], placed)                    # the plan places with another grasp
+    assert second.finish_motion.before is second.postures[-1] and second.cost >= first.cost - 1e-9
+
+
 @pytest.fixture(scope="module")
 def small_bracket(tmp_path_factory, small_build_params):
     """The L-bracket with 60 grasps a hand and 12 handover poses (conftest's small build): handovers are rare."""

@@ -190,6 +190,7 @@ class ManipulationGraph:
         self.evaluated = 0
         self.searches = 0           # A* runs after the first (their paths' motions failed or cost too much)
         self.motions: dict[tuple[Node, Node], object] = {}
+        self.finishes: dict[Node, object] = {}   # goal posture -> its release and retreat (False: failed)
         self._reach: dict[tuple[str, ObjectState], Survivors] = {}
         self._air: dict[int, AirPose] = {}
         self._tables: tuple[TableRest, ...] | None = None
@@ -643,7 +644,8 @@ class ManipulationGraph:
                     break
                 cost += float(motion.duration) + closed[b][0].finish
             else:
-                if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9:
+                if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9 \
+                        and self._finish_motion(goal.node) is not False:
                     closed[goal] = (closed[goal][0], cost)
                     break
             self.searches += 1
@@ -724,6 +726,8 @@ class ManipulationGraph:
         previous key posture is planned: False if that motion failed; None when not planned (or no motion planner)."""
         if self.motion is None or edge.source is None or not edge.target.node.is_key:
             return None
+        if self.finishes.get(edge.target.node, True) is False:
+            return False                   # the goal posture whose release and retreat failed
         before = self._previous_key(edge.source, closed)
         key = (before.node, edge.target.node)
         if key not in self.motions:
@@ -743,6 +747,19 @@ class ManipulationGraph:
                 self.motions[key] = None
                 self.notes["motion"] = f"motion: {exc.reason}"
         return self.motions[key]
+
+    def _finish_motion(self, node: Node):
+        """The release and retreat from the goal posture ``node``, planned once when the motion planner plans finishes
+        (False: it failed, so the search drops every edge into that posture; None: not planned by the graph)."""
+        if not hasattr(self.motion, "finish"):
+            return None
+        if node not in self.finishes:
+            try:
+                self.finishes[node] = self.motion.finish(self.key_posture(node))
+            except NoSolution as exc:
+                self.finishes[node] = False
+                self.notes["finish"] = f"motion: {exc.reason}"
+        return self.finishes[node]
 
     @staticmethod
     def _path(goal: Visit, closed) -> list[Visit]:
@@ -767,7 +784,8 @@ class ManipulationGraph:
         if self.motion is not None:
             motions = tuple(self.motions[(a.node, b.node)] for a, b in zip(keys, keys[1:]))
         strategy = "+".join(tokens) if tokens else path[0].node.holding.name
-        return PostureResult(strategy, float(closed[goal][1]), postures, motions)
+        finish = self.finishes.get(goal.node) or None
+        return PostureResult(strategy, float(closed[goal][1]), postures, motions, finish)
 
     def edge_count(self) -> int:
         """The number of edges of the whole graph of this query (every node, the put-downs computed, no change budget;

@@ -175,7 +175,8 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, result: PostureR
     from ..motion.records import Motion, join
 
     postures = result.postures
-    motions = [planner.start(q_initial, postures[0]), *result.edge_motions, planner.finish(postures[-1])]
+    finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1])
+    motions = [planner.start(q_initial, postures[0]), *result.edge_motions, finish]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
 
 

@@ -71,12 +71,15 @@ class PostureResult:
 
     ``edge_motions``: with a motion planner, the ``EdgeMotion`` of each consecutive pair of
     ``postures`` (``len(postures) - 1``), as the search planned them; empty without one.
+    ``finish_motion``: the release and retreat from the last posture when the search planned
+    it (a planner with ``finish``), else None.
     """
 
     strategy: str
     cost: float
     postures: tuple[KeyPosture, ...]
     edge_motions: tuple = ()
+    finish_motion: object = None
 
 
 @dataclass(frozen=True)
