@@ -2,6 +2,7 @@
 hands as the geometry and the payload require; every plan passes `dualarm check`."""
 
 import json
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
@@ -204,18 +205,25 @@ class FakeMotion:
         return SimpleNamespace(segments=(), duration=self.duration(before, after), before=before, after=after)
 
 
+@contextmanager
+def bracket_search(dbs):
+    """The L-bracket's posture search in the demo cell (2 IK workers) with its duration model:
+    ``(spec, robot, db, search, model)``."""
+    spec = load_robot_spec("baxter")
+    robot, db = load_robot(spec), read_database(dbs["l_bracket"], "object", spec)
+    with ParallelIK(spec, 2) as ik:
+        yield spec, robot, db, PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik), \
+            DurationModel(robot, db.grasps)
+
+
 def same_posture(a, b):
     return (a.name == b.name and np.allclose(a.T_world_object, b.T_world_object)
             and {s: p.grasp for s, p in a.arms.items()} == {s: p.grasp for s, p in b.arms.items()})
 
 
 def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
-    spec = load_robot_spec("baxter")
-    robot, db = load_robot(spec), read_database(dbs["l_bracket"], "object", spec)
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
-    with ParallelIK(spec, 2) as ik:
-        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
-        model = DurationModel(robot, db.grasps)
+    with bracket_search(dbs) as (spec, robot, db, search, model):
         first = plan_manipulation(search, start, goal, motion=FakeMotion(lambda a, b: False, model))
         assert first.strategy in ("handover", "place-regrasp") and len(first.edge_motions) == len(first.postures) - 1
         for motion, (a, b) in zip(first.edge_motions, zip(first.postures, first.postures[1:])):
@@ -250,12 +258,8 @@ class FinishingMotion(FakeMotion):
 def test_a_goal_posture_whose_release_fails_is_dropped_and_the_search_goes_on(dbs):
     """The release and retreat at the goal are planned inside the search: a goal grasp whose finish fails is not the
     plan's, another is (before, the finish was planned after the search and failed the whole query)."""
-    spec = load_robot_spec("baxter")
-    robot, db = load_robot(spec), read_database(dbs["l_bracket"], "object", spec)
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
-    with ParallelIK(spec, 2) as ik:
-        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
-        model = DurationModel(robot, db.grasps)
+    with bracket_search(dbs) as (spec, robot, db, search, model):
         first = plan_manipulation(search, start, goal, motion=FinishingMotion(lambda last: False, model))
         placed = first.postures[-1]
         assert first.finish_motion is not None and first.finish_motion.before is placed
