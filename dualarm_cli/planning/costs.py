@@ -40,15 +40,27 @@ from ..params import MotionParams
 from ..robot.model import Robot
 
 
-def rest_to_rest(d: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+class RestToRest:
     """The least time (s) to move ``|d|`` from rest to rest with speed at most ``v`` and acceleration at most ``a``
-    (broadcast; ``a`` inf: ``|d| / v``)."""
-    d = np.abs(np.asarray(d, dtype=float))
-    v, a = np.asarray(v, dtype=float), np.asarray(a, dtype=float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        cruise = d / v + np.where(np.isfinite(a), v / a, 0.0)
-        short = np.where(np.isfinite(a), 2.0 * np.sqrt(d * np.where(np.isfinite(a), 1.0 / a, 0.0)), 0.0)
-    return np.where(d * a > v * v, cruise, short)
+    (per joint; ``a`` inf: ``|d| / v``), its constants computed once: the search's hot loop calls it."""
+
+    def __init__(self, v: np.ndarray, a: np.ndarray):
+        v, a = np.asarray(v, dtype=float), np.asarray(a, dtype=float)
+        finite = np.isfinite(a)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.cruise_from = np.where(finite, v * v / a, 0.0)      # the travel beyond which the joint reaches v
+            self.inv_v = 1.0 / v
+            self.v_a = np.where(finite, v / a, 0.0)
+            self.four_a = np.where(finite, 4.0 / a, 0.0)
+
+    def __call__(self, d: np.ndarray) -> np.ndarray:
+        d = np.abs(np.asarray(d, dtype=float))
+        return np.where(d > self.cruise_from, d * self.inv_v + self.v_a, np.sqrt(d * self.four_a))
+
+
+def rest_to_rest(d: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """:class:`RestToRest` of ``v`` and ``a`` at ``d`` (broadcast)."""
+    return RestToRest(v, a)(d)
 
 
 class DurationModel:
@@ -63,10 +75,7 @@ class DurationModel:
         a = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in robot.joint_names()])
         self.v = {side: v[arm.q_index] for side, arm in robot.arms.items()}
         self.a = {side: a[arm.q_index] for side, arm in robot.arms.items()}
-        # rest_to_rest's constants per arm joint, for travel's inner loop: where the cruise starts, 1/v, v/a, 4/a
-        self._t = {side: (np.where(np.isfinite(self.a[side]), self.v[side] ** 2 / self.a[side], 0.0), 1 / self.v[side],
-                          np.where(np.isfinite(self.a[side]), self.v[side] / self.a[side], 0.0),
-                          np.where(np.isfinite(self.a[side]), 4 / self.a[side], 0.0)) for side in robot.arms}
+        self._times = {side: RestToRest(self.v[side], self.a[side]) for side in robot.arms}
         self.q_home = {side: robot.q_home[arm.q_index] for side, arm in robot.arms.items()}
         self._fingers = {}
         for side in robot.arms:
@@ -79,9 +88,7 @@ class DurationModel:
 
     def travel(self, side: str, q_a: np.ndarray, q_b: np.ndarray) -> np.ndarray:
         """Least time (s) of the ``side`` arm from rest at ``q_a`` to rest at ``q_b`` (broadcast ``(N, 7)``)."""
-        d = np.abs(np.asarray(q_b) - np.asarray(q_a))
-        cruise_from, inv_v, v_a, four_a = self._t[side]          # rest_to_rest, unrolled (the search's hot loop)
-        return np.max(np.where(d > cruise_from, d * inv_v + v_a, np.sqrt(d * four_a)), axis=-1)
+        return np.max(self._times[side](np.asarray(q_b) - np.asarray(q_a)), axis=-1)
 
     def from_home(self, side: str, q: np.ndarray) -> np.ndarray:
         """Least time (s) between home and ``q`` ``(N, 7)``."""
