@@ -196,13 +196,12 @@ class ManipulationGraph:
         self._tables: tuple[TableRest, ...] | None = None
         self._posture_ok: dict[tuple[ObjectState, Holding], bool] = {}
         self._free: np.ndarray | None = None
-        self._dp_rows: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        self._air_bound: dict[str, np.ndarray] = {}
         self._handover_bound: dict[str, np.ndarray] = {}
         self._goal_ends: dict[str, tuple[float, float, float]] = {}
-        self._h_change: dict[tuple[str, ObjectState, int], np.ndarray] = {}
-        self._onward: dict[tuple[str, ObjectState], np.ndarray] = {}
-        self._after: dict[tuple[str, int, int], float] = {}
+        self._h_change: dict[tuple[str, ObjectState | None, int], np.ndarray] = {}
+        self._h_rows: dict[tuple[str, ObjectState | None], tuple[np.ndarray, np.ndarray]] = {}
+        self._put_down: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._after: dict[tuple[str, int], np.ndarray] = {}
         self._key_postures: dict[Node, KeyPosture] = {}
         self._pairs: dict[ObjectState, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._stopped: list[tuple[float, Visit]] = []
@@ -291,12 +290,13 @@ class ManipulationGraph:
 
     def _rows(self, side: str):
         """DP's reachability of ``side`` by grasp: sorted grasps, their rows, each row's pose index."""
-        if side not in self._dp_rows:
+        key = ("dp_rows", side)
+        if key not in self.ps.cache:
             reach = self.ps.dp.reach[side]
             pose_of = np.repeat(np.arange(len(reach.indptr) - 1), np.diff(reach.indptr))
             order = np.argsort(reach.grasp, kind="stable")
-            self._dp_rows[side] = (reach.grasp[order], order, pose_of)
-        return self._dp_rows[side]
+            self.ps.cache[key] = (reach.grasp[order], order, pose_of)
+        return self.ps.cache[key]
 
     def _air_rows(self, side: str, grasp: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rows of DP's table of ``side`` for ``grasp``: (pose indices, joint values, row indices)."""
@@ -305,10 +305,22 @@ class ManipulationGraph:
         rows = order[lo:hi]
         return pose_of[rows], self.ps.dp.reach[side].q[rows], rows
 
-    def dp_release(self, side: str, rows: np.ndarray) -> np.ndarray:
-        """``(K,)`` s: letting go at rows ``rows`` of DP's table of ``side``."""
-        reach = self.ps.dp.reach[side]
-        return self.costs.release(side, reach.q[rows], reach.grasp[rows])
+    def dp_home(self, side: str) -> np.ndarray:
+        """``(N,)`` s, per row of DP's table of ``side``: between home and the row's posture. It depends on the
+        database and the robot only, so it is kept across the queries of a session (``PostureSearch.cache``)."""
+        key = ("dp_home", side)
+        if key not in self.ps.cache:
+            q = self.ps.dp.reach[side].q
+            self.ps.cache[key] = self.costs.from_home(side, q) if len(q) else np.zeros(0)
+        return self.ps.cache[key]
+
+    def dp_hand(self, side: str) -> np.ndarray:
+        """``(N,)`` s: :meth:`dp_home` and the fingers' close or open at the row's grasp (a take and a release have
+        the same bound; kept across queries)."""
+        key = ("dp_hand", side)
+        if key not in self.ps.cache:
+            self.ps.cache[key] = self.dp_home(side) + self.costs.fingers(side, self.ps.dp.reach[side].grasp)
+        return self.ps.cache[key]
 
     def handover_bound(self, side: str) -> np.ndarray:
         """``(M,)`` s: per pose of DP, the least time for ``side`` to take the object there and carry it straight to
@@ -320,23 +332,20 @@ class ManipulationGraph:
                 k = np.minimum(np.searchsorted(goal.grasp, reach.grasp), len(goal.grasp) - 1)
                 hit = np.flatnonzero(goal.grasp[k] == reach.grasp)
                 kk, g = k[hit], reach.grasp[hit]
-                q_m, q_g = reach.q[hit], goal.q[kk]
-                t = (self.costs.take(side, q_m, g) + self.costs.travel(side, q_m, q_g)
-                     + self.costs.release(side, q_g, g))
-                pose_of = np.repeat(np.arange(len(bound)), np.diff(reach.indptr))
-                np.minimum.at(bound, pose_of[hit], t)
+                q_g = goal.q[kk]
+                t = self.dp_hand(side)[hit] + self.costs.travel(side, reach.q[hit], q_g) + self.costs.release(side, q_g, g)
+                np.minimum.at(bound, self._rows(side)[2][hit], t)
             self._handover_bound[side] = bound
         return self._handover_bound[side]
 
     def air_bound(self, side: str) -> np.ndarray:
         """``(M,)`` s: a lower bound of the time ``side`` needs to take the object at each pose of DP."""
-        if side not in self._air_bound:
-            reach = self.ps.dp.reach[side]
-            t = self.costs.take(side, reach.q, reach.grasp) if len(reach.q) else np.zeros(0)
-            bound = np.full(len(reach.indptr) - 1, np.inf)
-            np.minimum.at(bound, np.repeat(np.arange(len(bound)), np.diff(reach.indptr)), t)
-            self._air_bound[side] = bound
-        return self._air_bound[side]
+        key = ("air_bound", side)
+        if key not in self.ps.cache:
+            bound = np.full(len(self.ps.dp.reach[side].indptr) - 1, np.inf)
+            np.minimum.at(bound, self._rows(side)[2], self.dp_hand(side))
+            self.ps.cache[key] = bound
+        return self.ps.cache[key]
 
     # -- lower bounds of what a plan still needs (A*'s heuristic, admissible: docs/graph.md, "Search") ----------
 
@@ -386,69 +395,109 @@ class ManipulationGraph:
         overlap). Or ``side`` ends there: when arms move one at a time it changes its own grasp only at a put-down
         (from here to a table placement with this grasp, open and close, from there to a goal grasp) or by giving
         the object away and taking it back (two changes: home on the way); otherwise (a second hand may join and
-        carry along) from here to a goal grasp with at least one finger move."""
+        carry along) from here to a goal grasp with at least one finger move.
+
+        At a pose of DP the bound is a slice of one array over DP's whole table of ``side``, computed on first
+        need: the search asks it at hundreds of DP's poses a query."""
         more = min(self.budget.max_changes - progress, 2)
+        if isinstance(state, AirPose):
+            indptr = self.ps.dp.reach[side].indptr
+            return self._h_change_of(side, None, more)[indptr[state.index]:indptr[state.index + 1]]
+        return self._h_change_of(side, state, more)
+
+    def _h_change_of(self, side: str, state: ObjectState | None, more: int) -> np.ndarray:
+        """:meth:`h_change` at ``state`` (None: every row of DP's table) with at most ``more`` (1, 2) changes left."""
         key = (side, state, more)
         if key not in self._h_change:
-            q = self.reach(side, state).q
+            gone, same = self._h_parts(side, state)
             f = self.costs.least_fingers()
-            other = SIDES[1 - SIDES.index(side)]
-            release_b, home_b, both_b = self.goal_ends(other)
-            gone = self.costs.from_home(side, q) if len(q) else np.zeros(0)
+            release_b, home_b, both_b = self.goal_ends(SIDES[1 - SIDES.index(side)])
             if self.sequential:
                 other_end = gone + both_b
-                same = self.via_table(side, state) + 2 * f
                 if more >= 2:
                     same = np.minimum(same, 4 * f + gone + self.goal_ends(side)[2])
             else:
                 other_end = np.maximum(gone, home_b) + release_b
-                same = np.full(len(q), np.inf)
-                goal = self.reach(side, self.goal)
-                if len(goal.grasp) and len(q):
-                    to_goal = self.costs.travel(side, q[:, None], goal.q[None])               # (K, G)
-                    same = f + np.min(to_goal + self.costs.release(side, goal.q, goal.grasp)[None], axis=1)
             self._h_change[key] = np.minimum(same, 2 * f + other_end)
         return self._h_change[key]
 
-    def via_table(self, side: str, state: ObjectState) -> np.ndarray:
-        """``(K,)`` s, per surviving grasp of ``side`` at ``state``: the least time to carry the object with that grasp
-        to a put-down placement where it survives, then (with another grasp there, the fingers left out) on to a
-        goal grasp of ``side`` and let go; inf where none. Computes the put-down placements."""
-        s = self.reach(side, state)
-        out = np.full(len(s.grasp), np.inf)
+    def _h_parts(self, side: str, state: ObjectState | None) -> tuple[np.ndarray, np.ndarray]:
+        """What :meth:`h_change` needs per surviving grasp of ``side`` at ``state`` (None: DP's table), whatever the
+        changes left: the time from its posture to home, and the bound of ``side`` changing its own grasp once and
+        ending at the goal."""
+        key = (side, state)
+        if key not in self._h_rows:
+            if state is None:
+                reach = self.ps.dp.reach[side]
+                q, grasp = reach.q, reach.grasp
+                gone = self.dp_home(side)
+            else:
+                s = self.reach(side, state)
+                q, grasp = s.q, s.grasp
+                gone = self.costs.from_home(side, q) if len(q) else np.zeros(0)
+            f = self.costs.least_fingers()
+            same = self.via_table(side, q, grasp) + 2 * f if self.sequential else f + self.to_goal(side, q)
+            self._h_rows[key] = (gone, same)
+        return self._h_rows[key]
+
+    def to_goal(self, side: str, q: np.ndarray) -> np.ndarray:
+        """``(K,)`` s: from each posture ``q`` ``(K, 7)`` of ``side`` to its nearest goal grasp and let go there (the
+        fingers' close left out); inf where no grasp of ``side`` survives at the goal. In blocks of rows: the
+        pairs (K, G) of a whole DP table would not fit in memory."""
         goal = self.reach(side, self.goal)
-        if not len(goal.grasp) or not len(s.grasp):
+        out = np.full(len(q), np.inf)
+        if not len(goal.grasp):
             return out
-        release = self.costs.release(side, goal.q, goal.grasp)
-        for p in self.tables():             # the state itself too: a regrasp where the object lies now
-            t = self.reach(side, p)
-            if not len(t.grasp):
-                continue
-            if (side, p) not in self._onward:      # from each grasp there to the nearest goal grasp, and let go
-                self._onward[(side, p)] = np.min(self.costs.travel(side, t.q[:, None], goal.q[None]) + release[None],
-                                                 axis=1)
-            onward = self._onward[(side, p)]
-            k = np.minimum(np.searchsorted(t.grasp, s.grasp), len(t.grasp) - 1)
-            hit = np.flatnonzero(t.grasp[k] == s.grasp)
-            if len(hit):
-                # the regrasp there goes on from the new grasp's posture, no quicker than from the old one's
-                # nearest onward: min over the placement's grasps, a lower bound whichever grasp comes next
-                out[hit] = np.minimum(out[hit], self.costs.travel(side, s.q[hit], t.q[k[hit]]) + onward.min())
+        release = self.costs.release(side, goal.q, goal.grasp)[None]
+        block = max(1, 2 ** 18 // len(goal.grasp))
+        for lo in range(0, len(q), block):
+            rows = q[lo:lo + block]
+            out[lo:lo + len(rows)] = np.min(self.costs.travel(side, rows[:, None], goal.q[None]) + release, axis=1)
         return out
+
+    def via_table(self, side: str, q: np.ndarray, grasp: np.ndarray) -> np.ndarray:
+        """``(K,)`` s, for ``side`` holding with grasps ``grasp`` ``(K,)`` at postures ``q`` ``(K, 7)``: the least time to
+        carry the object with that grasp to a put-down placement where it survives, then (with another grasp there,
+        the fingers left out) on to a goal grasp of ``side`` and let go; inf where none. Computes the put-down
+        placements. All (row, placement) pairs at once, from :meth:`put_down_rows`."""
+        out = np.full(len(grasp), np.inf)
+        t_grasp, t_q, t_onward = self.put_down_rows(side)
+        if not len(t_grasp) or not len(grasp):
+            return out
+        lo, hi = np.searchsorted(t_grasp, grasp, "left"), np.searchsorted(t_grasp, grasp, "right")
+        n = hi - lo
+        src = np.repeat(np.arange(len(grasp)), n)
+        dst = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)
+        np.minimum.at(out, src, self.costs.travel(side, q[src], t_q[dst]) + t_onward[dst])
+        return out
+
+    def put_down_rows(self, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The surviving grasps of ``side`` at every put-down placement (the start's rest included: a regrasp where
+        the object lies now), sorted by grasp: grasp ``(R,)``, posture ``(R, 7)``, and per row its placement's least
+        time from any of its grasps to the nearest goal grasp and let go (:meth:`to_goal`; min over the
+        placement's grasps: a lower bound whichever grasp comes next). Empty where no goal grasp survives."""
+        if side not in self._put_down:
+            there = [self.reach(side, p) for p in self.tables()] if len(self.reach(side, self.goal).grasp) else []
+            there = [t for t in there if len(t.grasp)]
+            grasp = np.concatenate([t.grasp for t in there] + [np.zeros(0, np.int64)])
+            q = np.concatenate([t.q for t in there] + [np.zeros((0, self.ps.dp.reach[side].q.shape[1]))])
+            onward = np.concatenate([np.full(len(t.grasp), self.to_goal(side, t.q).min()) for t in there] + [np.zeros(0)])
+            order = np.argsort(grasp, kind="stable")
+            self._put_down[side] = (grasp[order], q[order], onward[order])
+        return self._put_down[side]
 
     def after_handover(self, side: str, poses: np.ndarray, progress: int) -> np.ndarray:
         """``(len(poses),)`` s: a lower bound, per pose of DP, of a plan's rest after ``side`` took the object there from
         the other hand (that hand's release not included; the change made is number ``progress``) when another
-        grasp change follows: ``side``'s least take there plus :meth:`h_change` of that grasp."""
-        out = np.empty(len(poses))
-        for n, m in enumerate(poses.tolist()):
-            key = (side, m, progress)
-            if key not in self._after:
-                state = self.air(m)
-                take = self.take(side, state)
-                self._after[key] = float(np.min(take + self.h_change(side, state, progress), initial=np.inf))
-            out[n] = self._after[key]
-        return out
+        grasp change follows: ``side``'s least take there plus :meth:`h_change` of that grasp. Computed for all
+        of DP's poses at once, on first need."""
+        key = (side, progress)
+        if key not in self._after:
+            t = self.dp_hand(side) + self._h_change_of(side, None, min(self.budget.max_changes - progress, 2))
+            after = np.full(len(self.ps.dp.reach[side].indptr) - 1, np.inf)
+            np.minimum.at(after, self._rows(side)[2], t)
+            self._after[key] = after
+        return self._after[key][poses]
 
     def h_two(self) -> float:
         """Lower bound (s) for two-hand holds: both hands let go, one of them at the goal (for an object one arm
@@ -504,7 +553,7 @@ class ManipulationGraph:
             m, q, rows = self._air_rows(side, grasp)
             at = np.searchsorted(m, poses)
             move = np.maximum(move, self.costs.travel(side, q_src, q[at]))
-            release = self.dp_release(side, rows[at])
+            release = self.dp_hand(side)[rows[at]]
         if isinstance(H, OneHand):
             # the other hand takes it there; then this one lets go (a handover) or both carry on (a join)
             b, budget, p = H.other, self.budget, visit.progress
