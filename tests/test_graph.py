@@ -16,7 +16,7 @@ from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import GraspParams, RegraspParams
+from dualarm_cli.params import GraphParams, GraspParams, RegraspParams
 from dualarm_cli.check import check_plan
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.planning.costs import DurationModel
@@ -303,3 +303,36 @@ def test_a_part_is_turned_over_on_the_table_then_handed_over(small_bracket):
     # put down in another rest: the object's up direction differs from the start's
     assert not np.allclose(plan.steps[1].T_world_object[:3, 2], start[:3, 2], atol=1e-3)
     checked(plan)
+
+
+SPLIT = ROOT / "scenes" / "split.toml"       # the demo cell's table split into a bench under each arm, a gap between
+
+
+def test_auto_turns_a_part_over_on_the_right_bench_then_hands_it_over(small_bracket, dualarm, tmp_path):
+    """In the split cell nothing lies where both arms reach: a put-down is taken again by the hand that made it. From
+    rest 1 on the right bench to rest 3 on the left one no grasp of either hand works at both ends and no handover
+    joins a start grasp to a goal grasp, so every one-change plan fails and auto chains two changes: the right hand
+    turns the part over on its bench, takes it again, and hands it to the left."""
+    start, goal = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
+    for forced in ("right", "left", "both", "handover", "place-regrasp", "both-place-regrasp"):
+        with pytest.raises(NoSolution):
+            plan_pickplace(small_bracket, SPLIT, start, goal, strategy=forced, workers=2)
+    with pytest.raises(NoSolution):      # and no plan at all within one change
+        plan_pickplace(small_bracket, SPLIT, start, goal, workers=2, graph_params=GraphParams(max_grasp_changes=1))
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", small_bracket, "--scene", SPLIT,
+                "--start", json.dumps(pose_to_json(start)), "--goal", json.dumps(pose_to_json(goal)))
+    assert r.returncode == 0, r.stderr
+    plan = plan_from_json(json.loads(r.stdout))
+    assert plan.strategy == "place-regrasp+handover"
+    assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "handover", "place"]
+    assert holders(plan) == [("right",), ("right",), ("right",), ("left", "right"), ("left",)]
+    down = plan.steps[1].T_world_object
+    assert np.allclose(down, plan.steps[2].T_world_object)
+    assert down[1, 3] < -0.6 and not np.allclose(down[:3, 2], start[:3, 2], atol=1e-3)   # turned over on the right bench
+    assert not np.allclose(plan.steps[1].holding["right"].T_object_tool,          # and taken again otherwise
+                           plan.steps[2].holding["right"].T_object_tool)
+    checked(plan)
+    out = tmp_path / "plan.json"
+    out.write_text(r.stdout)
+    r = dualarm("check", out)
+    assert r.returncode == 0, r.stdout + r.stderr
