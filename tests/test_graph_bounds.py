@@ -28,7 +28,7 @@ from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
 
-from test_graph import SCENE, dbs, in_rest, on_table, small_bracket  # noqa: F401  (the module fixtures)
+from test_graph import SCENE, SPLIT, dbs, in_rest, on_table, small_bracket  # noqa: F401  (the module fixtures)
 
 
 @pytest.fixture(scope="module")
@@ -116,14 +116,20 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
     ``motion_suboptimality`` times the cheapest plan's (itself at most 1.5 times the posture-level optimum); with
     motions lasting exactly their bounds it is the posture-level optimum, its edges' motions planned once."""
     w = GraphParams().motion_suboptimality
-    for db_path, start, goal, changes in ((dbs["l_bracket"], on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1),
-                                          (small_bracket, in_rest(small_bracket, 1, 0.7, -0.7),
-                                           in_rest(small_bracket, 3, 0.5, 0.68), 2)):
+    turned, handed = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
+    for db_path, scene, start, goal, changes in (
+            (dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1),
+            (small_bracket, SCENE, turned, handed, 2),
+            # two changes in the split cell: turned over on the right bench, then handed over (test_graph.py) ...
+            (small_bracket, SPLIT, turned, handed, 2),
+            # ... and handed over, then turned over on the left bench
+            (small_bracket, SPLIT, in_rest(small_bracket, 0, 0.7, -0.75), in_rest(small_bracket, 0, 0.6, 0.75), 2)):
         spec, robot, db = session(db_path)
         model = DurationModel(robot, db.grasps)
         with ParallelIK(spec, 2) as ik:
-            search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+            search = PostureSearch(robot, scene_obstacles(load_scene(scene)), db, ik)
             posture = plan_manipulation(search, start, goal, max_grasp_changes=changes)
+            assert scene == SCENE or len(posture.strategy.split("+")) == 2
             assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
             first = plan_manipulation(search, start, goal, motion=SlowerMotion(model), max_grasp_changes=changes)
             assert posture.cost - 1e-9 <= first.cost <= w * 1.5 * posture.cost + 1e-9

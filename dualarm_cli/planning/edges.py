@@ -108,6 +108,11 @@ class EdgeKind:
         """The lazy feasibility test of the edge's target posture (collision, two-handed hold)."""
         return graph.posture_ok(edge.target.node)
 
+    def superseded(self, graph: ManipulationGraph, edge: Edge, closed) -> bool:
+        """Whether every way on from the edge's target leads into visits the search has ``closed`` (reached at
+        their least cost): then taking the edge cannot improve the plan, as if its target were closed."""
+        return False
+
 
 class Pick(EdgeKind):
     """From the robot's initial posture to the pick: a hand (or both) transits, approaches and closes."""
@@ -198,6 +203,16 @@ class AirJoin(EdgeKind):
 
     def check(self, graph, edge):
         return True       # the two-handed posture is checked when the search takes an edge out of it
+
+    def superseded(self, graph, edge, closed):
+        """Unless both may carry on (a ``join``), the only way on is the handover to the joining hand's one-hand
+        visit at this pose, which many first hands' grasps share: once one of them reached it, the rest are moot."""
+        target = edge.target
+        if graph.budget.pending(target.progress, JOIN):
+            return False
+        node = target.node
+        keep = node.holding.keep(node.by)
+        return Visit(Node(node.state, keep, Phase.READY), target.progress) in closed
 
 
 class AirLeave(EdgeKind):

@@ -481,10 +481,19 @@ class ManipulationGraph:
             there = [t for t in there if len(t.grasp)]
             grasp = np.concatenate([t.grasp for t in there] + [np.zeros(0, np.int64)])
             q = np.concatenate([t.q for t in there] + [np.zeros((0, self.ps.dp.reach[side].q.shape[1]))])
-            onward = np.concatenate([np.full(len(t.grasp), self.to_goal(side, t.q).min()) for t in there] + [np.zeros(0)])
+            onward = np.concatenate([self._regrasp_onward(side, t.q) for t in there] + [np.zeros(0)])
             order = np.argsort(grasp, kind="stable")
             self._put_down[side] = (grasp[order], q[order], onward[order])
         return self._put_down[side]
+
+    def _regrasp_onward(self, side: str, q: np.ndarray) -> np.ndarray:
+        """``(R,)`` s, per surviving grasp of ``side`` at one put-down placement (postures ``q`` ``(R, 7)``): the least
+        time to move to the posture of another grasp there (the same hand changes its grasp) and from it on to a goal
+        grasp and let go (:meth:`to_goal`); inf where the placement has no other grasp. ``travel`` obeys the triangle
+        inequality, so whatever follows that regrasp (more put-downs) takes at least this."""
+        pairs = self.costs.travel(side, q[:, None], q[None]) + self.to_goal(side, q)[None]
+        np.fill_diagonal(pairs, np.inf)
+        return pairs.min(axis=1)
 
     def after_handover(self, side: str, poses: np.ndarray, progress: int) -> np.ndarray:
         """``(len(poses),)`` s: a lower bound, per pose of DP, of a plan's rest after ``side`` took the object there from
@@ -733,7 +742,7 @@ class ManipulationGraph:
             else:
                 edge, g = evaluated
             target = edge.target
-            if target in closed:
+            if target in closed or (fanout is not None and edge.kind.superseded(self, edge, closed)):
                 continue
             if fanout is not None:       # first time up: the lazy checks, then the planned motion
                 if taken >= self.params.max_edges:
