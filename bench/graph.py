@@ -1,25 +1,37 @@
 """The manipulation graph: time to the first plan with 0, 1, 2 and 3 grasp changes, and how lazy the search is.
 
-The 24 L-bracket queries of bench/pickplace.py (seed 0) in one warm process (databases,
-robot, IK pool loaded; posture level, no motions): ``plan_manipulation`` under ``auto``
-(plans with 0 or 1 grasp change here, whatever is cheapest) and, on the first 8 queries,
-under forced sequences of 2 and 3 changes (``place-regrasp+handover``,
-``handover+place-regrasp``, ``place-regrasp+place-regrasp+handover``); every plan run through `dualarm check`'s ``check_plan``. Then ``--motions N``
-queries under ``auto`` with the motion layer planning every edge the search takes.
+Two cells, each in one warm process (databases, robot, IK pool loaded; posture level, no
+motions unless said), every plan run through `dualarm check`'s ``check_plan``:
+
+- the demo cell: the 24 L-bracket queries of bench/pickplace.py (seed 0) under ``auto``
+  (plans with 0 or 1 grasp change here, whatever is cheapest) and, on the first 8 queries,
+  under forced sequences of 2 and 3 changes (``place-regrasp+handover``,
+  ``handover+place-regrasp``, ``place-regrasp+place-regrasp+handover``); then ``--motions N``
+  queries under ``auto`` with the motion layer (lazily along whole paths, docs/graph.md);
+- the split cell (scenes/split.toml: a bench under each arm, nothing where both reach) with
+  the coarse L-bracket (60 grasps a hand, 12 handover poses; databases/l_bracket_coarse.h5,
+  built if missing): 48 queries from a random rest on the right bench to a random rest on the
+  left one (seed 0) under ``auto``, where a put-down is taken again only by the hand that made
+  it, so auto chains two changes (turned over, then handed over, or the reverse) wherever no
+  handover joins a start grasp to a goal grasp; then the first ``--motions N`` two-change
+  queries with motions.
+
 Reported per run: plans found by number of grasp changes, plans failing the check, median
 and worst time to the first plan (s, the call to ``plan_manipulation``: wall, and the
 process's CPU time beside it, with the load average, because the machine may be shared),
 and the edges the lazy search evaluated (took from its queue and checked) against the
 edges of the whole graph of the query (``ManipulationGraph.edge_count``).
 
-Run: ``.venv/bin/python bench/graph.py [--motions N]`` (a few minutes).
+Run: ``.venv/bin/python bench/graph.py [--motions N] [--cells demo,split] [--only STRATEGY]`` (a few minutes).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,11 +40,15 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pickplace as triple  # noqa: E402  (the same queries and scene)
+from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.planning import graph as manipulation  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("place-regrasp+place-regrasp+handover", 8))
+SPLIT = triple.ROOT / "scenes" / "split.toml"
+COARSE_DB = triple.ROOT / "databases" / "l_bracket_coarse.h5"
+COARSE_PARAMS = "[grasp]\nmax_grasps = 60\n[regrasp]\nhandover_grid = [1, 1, 1]\norientation_spins = 1\n"
 
 
 class Counting(manipulation.ManipulationGraph):
@@ -49,59 +65,115 @@ def changes(strategy: str) -> int:
     return 0 if strategy in ("right", "left", "both") else len(strategy.split("+"))
 
 
+def ensure_coarse_database() -> None:
+    """databases/l_bracket_coarse.h5: the L-bracket with 60 grasps a hand and 12 handover poses (`dualarm build-db`)."""
+    if COARSE_DB.exists():
+        return
+    with tempfile.NamedTemporaryFile("w", suffix=".toml") as params:
+        params.write(COARSE_PARAMS)
+        params.flush()
+        subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", "--object", "objects/l_bracket.stl",
+                        "--params", params.name, "--out", str(COARSE_DB)], cwd=triple.ROOT, check=True,
+                       stdout=subprocess.DEVNULL)
+
+
+def split_queries(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """48 (label, start, goal): a random stable rest of the coarse L-bracket at a random place and yaw on the right
+    bench, to one on the left bench."""
+    rests = read_database(COARSE_DB, "object").regrasp.T_plane_object
+
+    def on_bench(y_lo: float, y_hi: float) -> tuple[int, np.ndarray]:
+        r, yaw = int(rng.integers(len(rests))), rng.uniform(-np.pi, np.pi)
+        c, s = np.cos(yaw), np.sin(yaw)
+        T = np.array([[c, -s, 0, rng.uniform(0.55, 0.85)], [s, c, 0, rng.uniform(y_lo, y_hi)],
+                      [0, 0, 1, triple.TABLE_TOP + triple.GAP], [0, 0, 0, 1.0]])
+        return r, T @ rests[r]
+
+    out = []
+    for _ in range(48):
+        (r, start), (s, goal) = on_bench(-0.78, -0.68), on_bench(0.68, 0.78)
+        out.append((f"rest {r} right bench -> rest {s} left bench", start, goal))
+    return out
+
+
+def run(session: PickPlaceSession, queries, strategy: str) -> list[tuple[str, np.ndarray, np.ndarray, int]]:
+    """Plan ``queries`` under ``strategy`` at the posture level and print the summary; the solved queries with their
+    number of grasp changes."""
+    by_changes: dict[int, list[tuple[float, float]]] = {}
+    invalid, failed, ratios, solved = 0, [], [], []
+    for label, T_start, T_goal in queries:
+        cpu = time.process_time()
+        seconds, result, reason, report = triple.solve_and_check(session, T_start, T_goal, strategy)
+        cpu = time.process_time() - cpu        # includes the check; the IK workers' CPU not counted
+        graph = Counting.last
+        ratios.append((graph.evaluated, graph.edge_count()))
+        if result is None:
+            failed.append(f"{label} ({seconds:.1f} s): {reason[-160:]}")
+            continue
+        n = changes(result.strategy)
+        by_changes.setdefault(n, []).append((seconds, cpu))
+        solved.append((label, T_start, T_goal, n))
+        invalid += not report.ok
+    print(f"  {strategy}: solved {len(solved)}/{len(queries)}, failing check {invalid}, "
+          f"load average {os.getloadavg()[0]:.1f}")
+    for n, times in sorted(by_changes.items()):
+        wall, cpu = np.array(times).T
+        print(f"    {n} grasp change(s): {len(times):2d} plans, time to the first plan median "
+              f"{np.median(wall):.3f} s (CPU {np.median(cpu):.3f} s), worst {wall.max():.3f} s")
+    if ratios:
+        ev, total = np.array(ratios).T
+        print(f"    edges evaluated: median {np.median(ev):.0f}, worst {ev.max():.0f}, of {np.median(total):.0f} "
+              f"in the whole graph (median share {100 * np.median(ev / total):.3f} %)")
+    for line in failed[:3]:
+        print(f"    no plan: {line}")
+    return solved
+
+
+def with_motions(session: PickPlaceSession, queries) -> None:
+    """Plan ``queries`` under ``auto`` with motions and print each and the median time to the first plan."""
+    times = []
+    for label, T_start, T_goal in queries:
+        started, cpu = time.perf_counter(), time.process_time()
+        try:
+            plan = session.plan(T_start, T_goal)
+            outcome = f"{plan.strategy}, {plan.motion.duration:.2f} s of motion"
+        except NoSolution as exc:
+            outcome = f"no plan: {exc.reason[-120:]}"
+        times.append(time.perf_counter() - started)
+        print(f"  with motions, {label}: {outcome}; first plan after {times[-1]:.1f} s "
+              f"(CPU {time.process_time() - cpu:.1f} s), {Counting.last.evaluated} edges evaluated, "
+              f"{len(Counting.last.motions)} edge motions planned, load average {os.getloadavg()[0]:.1f}")
+    if times:
+        print(f"  with motions: median {np.median(times):.1f} s to the first plan")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--motions", type=int, default=3, help="queries planned with motions under auto (0: none)")
-    parser.add_argument("--only", default=None, help="run only this strategy of the posture-level runs")
+    parser.add_argument("--only", default=None, help="run only this strategy of the demo cell's posture-level runs")
+    parser.add_argument("--cells", default="demo,split", help="the cells to run, of demo and split")
     args = parser.parse_args()
-    triple.ensure_databases()
-    queries = triple.pairs(np.random.default_rng(0))
+    cells = args.cells.split(",")
     manipulation.ManipulationGraph = Counting
-    print(f"manipulation graph, demo cell, {triple.PART}: {len(queries)} start/goal pairs of bench/pickplace.py, "
-          f"2 IK workers, posture level (no motions); load average {os.getloadavg()[0]:.1f}")
-    with PickPlaceSession(triple.OBJECT_DB, triple.SCENE) as session:     # what plan-pickplace loads, loaded once
-        session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
-        for strategy, first in [r for r in RUNS if args.only in (None, r[0])]:
-            by_changes: dict[int, list[tuple[float, float]]] = {}
-            invalid, failed, ratios = 0, [], []
-            for label, T_start, T_goal in queries[:first]:
-                cpu = time.process_time()
-                seconds, result, reason, report = triple.solve_and_check(session, T_start, T_goal, strategy)
-                cpu = time.process_time() - cpu        # includes the check; the IK workers' CPU not counted
-                graph = Counting.last
-                ratios.append((graph.evaluated, graph.edge_count()))
-                if result is None:
-                    failed.append(f"{label} ({seconds:.1f} s): {reason[-160:]}")
-                    continue
-                by_changes.setdefault(changes(result.strategy), []).append((seconds, cpu))
-                invalid += not report.ok
-            found = sum(len(v) for v in by_changes.values())
-            print(f"  {strategy}: solved {found}/{len(queries[:first])}, failing check {invalid}, "
-                  f"load average {os.getloadavg()[0]:.1f}")
-            for n, times in sorted(by_changes.items()):
-                wall, cpu = np.array(times).T
-                print(f"    {n} grasp change(s): {len(times):2d} plans, time to the first plan median "
-                      f"{np.median(wall):.3f} s (CPU {np.median(cpu):.3f} s), worst {wall.max():.3f} s")
-            if ratios:
-                ev, total = np.array(ratios).T
-                print(f"    edges evaluated: median {np.median(ev):.0f}, worst {ev.max():.0f}, of {np.median(total):.0f} "
-                      f"in the whole graph (median share {100 * np.median(ev / total):.3f} %)")
-            for line in failed[:3]:
-                print(f"    no plan: {line}")
-        if args.motions:
-            times = []
-            for label, T_start, T_goal in queries[:args.motions]:
-                started, cpu = time.perf_counter(), time.process_time()
-                try:
-                    plan = session.plan(T_start, T_goal)
-                    outcome = f"{plan.strategy}, {plan.motion.duration:.2f} s of motion"
-                except NoSolution as exc:
-                    outcome = f"no plan: {exc.reason[-120:]}"
-                times.append(time.perf_counter() - started)
-                print(f"  with motions, {label}: {outcome}; first plan after {times[-1]:.1f} s "
-                      f"(CPU {time.process_time() - cpu:.1f} s), {Counting.last.evaluated} edges evaluated, "
-                      f"{len(Counting.last.motions)} edge motions planned, load average {os.getloadavg()[0]:.1f}")
-            print(f"  with motions: median {np.median(times):.1f} s to the first plan")
+    if "demo" in cells:
+        triple.ensure_databases()
+        queries = triple.pairs(np.random.default_rng(0))
+        print(f"manipulation graph, demo cell, {triple.PART}: {len(queries)} start/goal pairs of bench/pickplace.py, "
+              f"2 IK workers, posture level (no motions); load average {os.getloadavg()[0]:.1f}")
+        with PickPlaceSession(triple.OBJECT_DB, triple.SCENE) as session:     # what plan-pickplace loads, loaded once
+            session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
+            for strategy, first in [r for r in RUNS if args.only in (None, r[0])]:
+                run(session, queries[:first], strategy)
+            with_motions(session, queries[:args.motions])
+    if "split" in cells:
+        ensure_coarse_database()
+        queries = split_queries(np.random.default_rng(0))
+        print(f"manipulation graph, split cell, coarse {triple.PART} (60 grasps a hand, 12 handover poses): "
+              f"{len(queries)} right bench -> left bench pairs, 2 IK workers; load average {os.getloadavg()[0]:.1f}")
+        with PickPlaceSession(COARSE_DB, SPLIT) as session:
+            session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
+            solved = run(session, queries, "auto")
+            with_motions(session, [q[:3] for q in solved if q[3] == 2][:args.motions])
 
 
 if __name__ == "__main__":

@@ -568,7 +568,8 @@ class ManipulationGraph:
             b, budget, p = H.other, self.budget, visit.progress
             h = np.full(len(poses), np.inf)
             if budget.allows(p, HANDOVER):
-                over = self.handover_bound(b)[poses]
+                # the taker carries it straight to the goal only if the plan may end after this change
+                over = self.handover_bound(b)[poses] if budget.done(p + 1) else np.full(len(poses), np.inf)
                 if budget.may_change(p + 1, CHANGES):
                     over = np.minimum(over, self.after_handover(b, poses, p + 1))
                 h = release + over
