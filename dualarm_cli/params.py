@@ -213,6 +213,7 @@ class MotionParams:
     approach_distance: float = 0.06    # the hand approaches (and retreats) this far along its approach axis
     lift_distance: float = 0.05        # a resting object is lifted (and set down) this far along the support's normal
     finger_margin: float = 0.015       # fingers open this much wider than the grasp's jaw width to approach
+    narrow_finger_margin: float = 0.005  # ... or this much where that opening collides (the graph's finger bound: the least)
     cartesian_step: float = 0.005      # straight segments: IK every 5 mm of tool travel
     max_joint_jump: float = 0.1        # rad: consecutive IK solutions of a straight segment may differ this much at most
     rest_clearance: float = 0.01       # object vs its support not checked within 1 cm of the rest on a lift / set-down

@@ -67,16 +67,19 @@ def test_toppra_never_times_a_joint_path_quicker_than_the_estimate(robot):
         assert t[-1] >= model.travel(side, q[0, idx], q[1, idx]) - 1e-9
         total = sum(time_polyline(q[k:k + 2], v, a, 0.025)[0][-1] for k in range(3))   # a chain of three segments
         assert total >= model.travel(side, q[0, idx], q[3, idx]) - 1e-9
-    opening = MotionParams().finger_margin / 3                     # the least the motion layer opens the jaw
-    for side in SIDES:
-        fi = robot.finger_index[side]
-        for g, w in enumerate(grasps[side].width):
-            q = np.tile(robot.q_home, (2, 1))
-            q[0, fi], q[1, fi] = robot.finger_values(side, w)[0], robot.finger_values(side, w + opening)[0]
-            if np.allclose(q[0], q[1]):                             # the jaw already at its widest
-                assert model.fingers(side, g) == 0
-                continue
-            assert 0 < model.fingers(side, g) <= time_polyline(q, v, a, 0.002)[0][-1] + 1e-9
+    # the least the motion layer opens the jaw (its narrower opening), with the defaults and with a wider one
+    for params in (MotionParams(), MotionParams(finger_margin=0.02, narrow_finger_margin=0.012)):
+        model = DurationModel(robot, grasps, params)
+        opening = params.narrow_finger_margin
+        for side in SIDES:
+            fi = robot.finger_index[side]
+            for g, w in enumerate(grasps[side].width):
+                q = np.tile(robot.q_home, (2, 1))
+                q[0, fi], q[1, fi] = robot.finger_values(side, w)[0], robot.finger_values(side, w + opening)[0]
+                if np.allclose(q[0], q[1]):                             # the jaw already at its widest
+                    assert model.fingers(side, g) == 0
+                    continue
+                assert 0 < model.fingers(side, g) <= time_polyline(q, v, a, 0.002)[0][-1] + 1e-9
 
 
 def session(db_path):
@@ -170,3 +173,19 @@ def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
                 assert motion.duration == pytest.approx(sum(s.t[-1] - s.t[0] for s in motion.segments))
                 assert 0 < model.edge(before, after) <= motion.duration, (strategy, before.name, after.name)
     assert planned >= 3
+
+
+def test_the_bounds_follow_the_motion_layers_finger_openings(small_bracket):
+    """The finger bound is the motion layer's least opening (``MotionParams.narrow_finger_margin``), so a search for a
+    motion layer that opens wider gives every plan longer finger moves: the cheapest plan costs more, and exactly the
+    sum of its postures' bounds under those parameters."""
+    spec, robot, db = session(small_bracket)
+    start, goal = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
+    wide = MotionParams(finger_margin=0.03, narrow_finger_margin=0.03)
+    with ParallelIK(spec, 2) as ik:
+        search = PostureSearch(robot, scene_obstacles(load_scene(SPLIT)), db, ik)
+        default = plan_manipulation(search, start, goal)
+        wider = plan_manipulation(search, start, goal, motion_params=wide)
+    assert wider.cost > default.cost + 0.05
+    assert wider.cost == pytest.approx(posture_cost(DurationModel(robot, db.grasps, wide), wider), abs=1e-9)
+    assert default.cost == pytest.approx(posture_cost(DurationModel(robot, db.grasps), default), abs=1e-9)

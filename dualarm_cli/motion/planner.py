@@ -271,14 +271,14 @@ class MotionPlanner:
 
         The hand approaches along its approach axis by ``approach_distance`` with the fingers
         ``finger_margin`` wider than the jaw width. Where that pre-grasp or line collides (a
-        hand close by at a handover, a tray wall, a leg of the part in the way), a narrower
-        opening, then 25 other directions (the tool frame's axes, their diagonals, off the
-        part's side first: see :func:`_approach_directions`), then half the distance, a
-        quarter, a sixth, in that order.
+        hand close by at a handover, a tray wall, a leg of the part in the way), the narrower
+        opening ``narrow_finger_margin``, then 25 other directions (the tool frame's axes, their
+        diagonals, off the part's side first: see :func:`_approach_directions`), then half the
+        distance, a quarter, a sixth, in that order.
         """
         arm, fingers = self.arm_index[side], self.robot.finger_index[side]
         gripper = self.robot.spec.arms[side].gripper
-        d0, m0 = self.params.approach_distance, self.params.finger_margin
+        d0, m0, narrow = self.params.approach_distance, self.params.finger_margin, self.params.narrow_finger_margin
         q_grasp = cur.q.copy()
         q_grasp[arm] = after.arms[side].q
         R_world_tool = self.robot.tool_pose(side, q_grasp[None])[0][:3, :3]
@@ -286,7 +286,7 @@ class MotionPlanner:
         why = ""
         for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
             for k, direction in enumerate(directions):
-                for margin in ((m0, m0 / 3) if k == 0 else (m0 / 3,)):
+                for margin in ((m0, narrow) if k == 0 else (narrow,)):
                     q_open = q_grasp.copy()
                     q_open[fingers] = self._fingers(side, min(grip.width + margin, gripper.max_width))
                     transit = self._check(cur, arm, q_base=q_open)          # the pre-grasp: no finger on the part

@@ -14,9 +14,10 @@ segments of an edge follow one another in time.
   displacement, whatever the segments (transit, approach, lift, OMPL's detours). So an arm
   going from ``q_a`` to ``q_b`` through any segments needs ``max_k T_k(|q_b[k] - q_a[k]|)``.
 - Fingers: a grasp closes the jaw from the pre-grasp opening to the grasp's width; the motion
-  layer opens it by ``finger_margin`` (a third of it where the wide opening collides), at most
-  to the jaw's ``max_width``, and opens it by ``finger_margin`` to let go. Each finger joint
-  moves half the width change: ``fingers`` is ``T`` of that for the least opening.
+  layer opens it by ``MotionParams.finger_margin`` (``narrow_finger_margin`` where the wide
+  opening collides), at most to the jaw's ``max_width``, and opens it by ``finger_margin`` to
+  let go. Each finger joint moves half the width change: ``fingers`` is ``T`` of that for the
+  least of the two openings (the model must be built with the motion layer's parameters).
 - Arms move one at a time except in a two-handed carry, where both move in one segment (the
   slower sets the time); an idle arm that steps aside returns home within the same segment,
   so it adds nothing to the other arm's bound.
@@ -81,7 +82,7 @@ class DurationModel:
         for side in robot.arms:
             gripper = robot.spec.arms[side].gripper
             width = np.asarray(grasps[side].width, dtype=float)
-            opened = np.minimum(width + motion.finger_margin / 3, gripper.max_width)
+            opened = np.minimum(width + min(motion.finger_margin, motion.narrow_finger_margin), gripper.max_width)
             fi = robot.finger_index[side]
             travel = robot.finger_values(side, opened) - robot.finger_values(side, width)     # (G, n_fingers)
             self._fingers[side] = np.max(rest_to_rest(travel, v[fi], a[fi]), axis=-1) if len(width) else np.zeros(0)

@@ -27,7 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from ..errors import InputError, NoSolution
 from ..io.robotfile import SIDES
-from ..params import GraphParams
+from ..params import GraphParams, MotionParams
 from ..poses import transform_points
 from .costs import DurationModel
 from .edges import CHANGES, EDGE_KINDS, HANDOVER, JOIN, Edge, Fanout, Pick, Visit
@@ -168,10 +168,12 @@ class ManipulationGraph:
 
     ``motion``: anything with ``edge(before, after) -> EdgeMotion`` (``.duration`` s) raising
     :class:`NoSolution` when it fails (docs/motion.md); None: estimated durations only.
+    ``motion_params``: the motion layer's parameters, which the duration bounds follow.
     """
 
     def __init__(self, postures: PostureSearch, start: ObjectState, goal: Goal, strategy: Strategy,
-                 mass: float, params: GraphParams = GraphParams(), seed: int = 0, motion=None):
+                 mass: float, params: GraphParams = GraphParams(), seed: int = 0, motion=None,
+                 motion_params: MotionParams = MotionParams()):
         self.ps = postures
         self.start, self.goal = start, goal
         self.budget = strategy
@@ -184,7 +186,7 @@ class ManipulationGraph:
         self.one_hand_ok = not self.heavy
         # the arms move one after the other for the rest of any plan: no two-handed carry can come
         self.sequential = self.one_hand_ok and not any(strategy.allows(p, JOIN) for p in range(strategy.max_changes))
-        self.costs = DurationModel(postures.robot, postures.grasps)
+        self.costs = DurationModel(postures.robot, postures.grasps, motion_params)   # the motion layer's openings
         self.notes: dict[str, str] = {}
         self.failed_checks = 0
         self.evaluated = 0
@@ -916,7 +918,8 @@ def _describe_path(visit: Visit, closed) -> str:
 
 def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_world_goal: np.ndarray,
                       strategy: str = "auto", mass: float | None = None, params: GraphParams = GraphParams(),
-                      seed: int = 0, motion=None, max_grasp_changes: int | None = None) -> PostureResult:
+                      seed: int = 0, motion=None, max_grasp_changes: int | None = None,
+                      motion_params: MotionParams = MotionParams()) -> PostureResult:
     """The cheapest plan of ``strategy`` from ``T_world_start`` to ``T_world_goal`` (4, 4); :class:`NoSolution` if none.
 
     ``strategy``: ``auto`` (any grasp changes, at most ``max_grasp_changes``, default
@@ -925,8 +928,8 @@ def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_worl
     against the robot description's ``payload_kg`` per arm, whether one arm may carry the
     object: heavier objects go with both hands, each within its payload. ``auto`` tries
     one-hand picks first and two-handed picks when they find no plan (or the object is too
-    heavy for one arm). ``motion``: a motion planner (``edge(before, after)``), see
-    :class:`ManipulationGraph`.
+    heavy for one arm). ``motion``: a motion planner (``edge(before, after)``) and
+    ``motion_params`` its parameters, see :class:`ManipulationGraph`.
     """
     plan = Strategy.parse(strategy, params.max_grasp_changes if max_grasp_changes is None else max_grasp_changes)
     mass = float(postures.mesh.mass if mass is None else mass)
@@ -952,7 +955,7 @@ def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_worl
         attempts = [("both",)]
     else:
         attempts = [SIDES, ("both",)]
-    graph = ManipulationGraph(postures, start, goal, plan, mass, params, seed, motion)
+    graph = ManipulationGraph(postures, start, goal, plan, mass, params, seed, motion, motion_params)
     if not all(any(len(graph.reach(side, state).grasp) for side in SIDES) for state in (start, goal)):
         raise NoSolution(graph.reason())   # no hand holds the object at one end: no path, whatever the edges
     for picks in attempts:

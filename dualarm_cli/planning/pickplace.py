@@ -96,7 +96,8 @@ class PickPlaceSession:
                 motion.contact = search.contact     # the sink allowance near rests: the goal's contact model
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
-                                           self.graph_params, seed, motion=None if postures_only else motion)
+                                           self.graph_params, seed, motion=None if postures_only else motion,
+                                           motion_params=self.motion_params)
                 executed = None if postures_only else whole_motion(motion, q_initial, result)
             except NoSolution as exc:
                 failures.append(exc.reason)
