@@ -33,7 +33,6 @@ from typing import NamedTuple, Sequence
 
 import coal
 import numpy as np
-import trimesh
 
 from ..params import ContactParams
 from .bvh import coal_mesh
@@ -145,6 +144,17 @@ def touches(contact: Contact, params: ContactParams) -> bool:
     return contact.gap <= params.band + _ROUND_OFF
 
 
+def vertex_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
+    """``(V, k)``: the faces around each vertex of a mesh with ``faces`` (F, 3), padded with -1 (trimesh's
+    ``Trimesh.vertex_faces``, without importing trimesh at start-up)."""
+    flat = np.asarray(faces, dtype=np.int64).ravel()
+    count = np.bincount(flat, minlength=n_vertices)
+    order = np.argsort(flat, kind="stable")
+    out = np.full((n_vertices, max(int(count.max(initial=0)), 1)), -1, dtype=np.int64)
+    out[flat[order], np.arange(len(flat)) - np.repeat(np.cumsum(count) - count, count)] = order // 3
+    return out
+
+
 def triangle_normals(triangles: np.ndarray) -> np.ndarray:
     """Unit normals ``(N, 3)`` of counter-clockwise triangles ``(N, 3, 3)`` (zero for a degenerate one)."""
     n = _cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
@@ -188,14 +198,14 @@ class Fixtures:
         self._tri = [np.asarray(s.vertices, dtype=float)[np.asarray(s.faces)] for s in surfaces]
         self._normal = [triangle_normals(t) for t in self._tri]
         self._faces = [np.asarray(s.faces) for s in surfaces]
-        self._vertex_faces = [trimesh.Trimesh(s.vertices, s.faces, process=False).vertex_faces for s in surfaces]
+        self._vertex_faces = [vertex_faces(s.faces, len(s.vertices)) for s in surfaces]
         self._box = np.array([[np.min(s.vertices, axis=0), np.max(s.vertices, axis=0)] for s in surfaces]).reshape(-1, 2, 3)
         self._vertices = np.asarray(object_vertices, dtype=float)
         self._object_tri = self._vertices[np.asarray(object_faces)]
         self._object_normal = triangle_normals(self._object_tri)
         self._object_bvh = coal_mesh(object_vertices, object_faces)
         self._object_faces = np.asarray(object_faces)
-        self._object_vertex_faces = trimesh.Trimesh(object_vertices, object_faces, process=False).vertex_faces
+        self._object_vertex_faces = vertex_faces(object_faces, len(object_vertices))
 
     def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams(),
                 exact_depth: bool = True) -> Contact:
@@ -395,9 +405,11 @@ class Fixtures:
                       vertex_faces: np.ndarray, faces: np.ndarray, limit: float = np.inf) -> float:
         """How deep (m) the deepest of ``points`` (P, 3) lies inside the mesh ``bvh`` placed at ``tf``
         (``triangles`` (F, 3, 3) and unit ``normals`` (F, 3) in the query frame, ``faces`` (F, 3) and
-        trimesh's ``vertex_faces``): coal's distance to the nearest surface point, inside where the point
+        :func:`vertex_faces`): coal's distance to the nearest surface point, inside where the point
         lies behind the face through that point it is most clearly behind or in front of (the faces around
         an edge or a corner disagree only where one of them is edge-on). Stops once deeper than ``limit``."""
+        import trimesh.triangles  # imported here: a resting object that sinks into nothing never needs it (start-up)
+
         depth = 0.0
         dot = coal.Sphere(0.0)
         for p in points:

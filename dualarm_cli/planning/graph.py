@@ -23,7 +23,6 @@ import time
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import InputError, NoSolution
 from ..io.robotfile import SIDES
@@ -96,7 +95,8 @@ def table_placements(search: PostureSearch, T_world_start: np.ndarray, T_world_g
     order = order[reach.any(axis=0)[order]]
     rest = np.arange(len(order)) % len(rests)
     T = np.tile(np.eye(4), (len(order), 1, 1))
-    T[:, :3, :3] = Rotation.from_rotvec(np.outer(yaw[order], [0.0, 0.0, 1.0])).as_matrix()
+    c, s = np.cos(yaw[order]), np.sin(yaw[order])
+    T[:, 0, :2], T[:, 1, :2] = np.stack([c, -s], axis=1), np.stack([s, c], axis=1)   # turned about z
     T[:, :3, 3] = points[order]
     T = T @ rests[rest]
     keep = []

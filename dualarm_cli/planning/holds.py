@@ -21,7 +21,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from scipy.optimize import linprog
 
 from ..geometry.support import STANDARD_GRAVITY, friction_pyramid
 
@@ -49,6 +48,7 @@ def two_hand_hold(points: np.ndarray, normals: np.ndarray, com: np.ndarray, mass
     ``points`` and ``normals`` ``(2, 2, 3)``: per hand its two pad contacts and their
     normals into the body; ``payload_kg`` what each hand's arm may lift; gravity -z.
     """
+    from scipy.optimize import linprog  # imported here: start-up of commands that hold nothing with two hands
     points = np.asarray(points, dtype=float).reshape(4, 3)
     generators = friction_pyramid(np.asarray(normals, dtype=float).reshape(4, 3), mu, edges).reshape(-1, 3)
     n = len(generators)
