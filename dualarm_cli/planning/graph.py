@@ -201,8 +201,8 @@ class ManipulationGraph:
         self._handover_bound: dict[str, np.ndarray] = {}
         self._goal_ends: dict[str, tuple[float, float, float]] = {}
         self._h_change: dict[tuple[str, ObjectState | None, int], np.ndarray] = {}
-        self._h_rows: dict[tuple[str, ObjectState | None], tuple[np.ndarray, np.ndarray]] = {}
-        self._put_down: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._h_rows: dict[tuple[str, ObjectState | None, bool], tuple[np.ndarray, np.ndarray]] = {}
+        self._put_down: dict[tuple[str, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._after: dict[tuple[str, int], np.ndarray] = {}
         self._key_postures: dict[Node, KeyPosture] = {}
         self._pairs: dict[ObjectState, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -411,7 +411,7 @@ class ManipulationGraph:
         """:meth:`h_change` at ``state`` (None: every row of DP's table) with at most ``more`` (1, 2) changes left."""
         key = (side, state, more)
         if key not in self._h_change:
-            gone, same = self._h_parts(side, state)
+            gone, same = self._h_parts(side, state, last=more == 1)
             f = self.costs.least_fingers()
             release_b, home_b, both_b = self.goal_ends(SIDES[1 - SIDES.index(side)])
             if self.sequential:
@@ -423,11 +423,11 @@ class ManipulationGraph:
             self._h_change[key] = np.minimum(same, 2 * f + other_end)
         return self._h_change[key]
 
-    def _h_parts(self, side: str, state: ObjectState | None) -> tuple[np.ndarray, np.ndarray]:
-        """What :meth:`h_change` needs per surviving grasp of ``side`` at ``state`` (None: DP's table), whatever the
-        changes left: the time from its posture to home, and the bound of ``side`` changing its own grasp once and
-        ending at the goal."""
-        key = (side, state)
+    def _h_parts(self, side: str, state: ObjectState | None, last: bool) -> tuple[np.ndarray, np.ndarray]:
+        """What :meth:`h_change` needs per surviving grasp of ``side`` at ``state`` (None: DP's table): the time from its
+        posture to home, and the bound of ``side`` changing its own grasp once and ending at the goal (``last``: that
+        change is the plan's last, so the new grasp is carried straight to the goal)."""
+        key = (side, state, last)
         if key not in self._h_rows:
             if state is None:
                 reach = self.ps.dp.reach[side]
@@ -438,7 +438,7 @@ class ManipulationGraph:
                 q, grasp = s.q, s.grasp
                 gone = self.costs.from_home(side, q) if len(q) else np.zeros(0)
             f = self.costs.least_fingers()
-            same = self.via_table(side, q, grasp) + 2 * f if self.sequential else f + self.to_goal(side, q)
+            same = self.via_table(side, q, grasp, last) + 2 * f if self.sequential else f + self.to_goal(side, q)
             self._h_rows[key] = (gone, same)
         return self._h_rows[key]
 
@@ -457,13 +457,13 @@ class ManipulationGraph:
             out[lo:lo + len(rows)] = np.min(self.costs.travel(side, rows[:, None], goal.q[None]) + release, axis=1)
         return out
 
-    def via_table(self, side: str, q: np.ndarray, grasp: np.ndarray) -> np.ndarray:
+    def via_table(self, side: str, q: np.ndarray, grasp: np.ndarray, last: bool = False) -> np.ndarray:
         """``(K,)`` s, for ``side`` holding with grasps ``grasp`` ``(K,)`` at postures ``q`` ``(K, 7)``: the least time to
         carry the object with that grasp to a put-down placement where it survives, then (with another grasp there,
-        the fingers left out) on to a goal grasp of ``side`` and let go; inf where none. Computes the put-down
-        placements. All (row, placement) pairs at once, from :meth:`put_down_rows`."""
+        the fingers left out) on to a goal grasp of ``side`` (``last``: that same grasp) and let go; inf where none.
+        Computes the put-down placements. All (row, placement) pairs at once, from :meth:`put_down_rows`."""
         out = np.full(len(grasp), np.inf)
-        t_grasp, t_q, t_onward = self.put_down_rows(side)
+        t_grasp, t_q, t_onward = self.put_down_rows(side, last)
         if not len(t_grasp) or not len(grasp):
             return out
         lo, hi = np.searchsorted(t_grasp, grasp, "left"), np.searchsorted(t_grasp, grasp, "right")
@@ -473,27 +473,30 @@ class ManipulationGraph:
         np.minimum.at(out, src, self.costs.travel(side, q[src], t_q[dst]) + t_onward[dst])
         return out
 
-    def put_down_rows(self, side: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The surviving grasps of ``side`` at every put-down placement (the start's rest included: a regrasp where
-        the object lies now), sorted by grasp: grasp ``(R,)``, posture ``(R, 7)``, and per row its placement's least
-        time from any of its grasps to the nearest goal grasp and let go (:meth:`to_goal`; min over the
-        placement's grasps: a lower bound whichever grasp comes next). Empty where no goal grasp survives."""
-        if side not in self._put_down:
-            there = [self.reach(side, p) for p in self.tables()] if len(self.reach(side, self.goal).grasp) else []
-            there = [t for t in there if len(t.grasp)]
-            grasp = np.concatenate([t.grasp for t in there] + [np.zeros(0, np.int64)])
-            q = np.concatenate([t.q for t in there] + [np.zeros((0, self.ps.dp.reach[side].q.shape[1]))])
-            onward = np.concatenate([self._regrasp_onward(side, t.q) for t in there] + [np.zeros(0)])
+    def put_down_rows(self, side: str, last: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The surviving grasps of ``side`` at every put-down placement, sorted by grasp: grasp ``(R,)``, posture
+        ``(R, 7)``, and per row :meth:`regrasp_onward` (``last``: the regrasp there is the plan's last change). Empty
+        where no goal grasp survives."""
+        key = (side, last)
+        if key not in self._put_down:
+            there = [p for p in self.tables() if len(self.reach(side, p).grasp)] \
+                if len(self.reach(side, self.goal).grasp) else []
+            grasp = np.concatenate([self.reach(side, p).grasp for p in there] + [np.zeros(0, np.int64)])
+            q = np.concatenate([self.reach(side, p).q for p in there] + [np.zeros((0, self.ps.dp.reach[side].q.shape[1]))])
+            onward = np.concatenate([self.regrasp_onward(side, p, last) for p in there] + [np.zeros(0)])
             order = np.argsort(grasp, kind="stable")
-            self._put_down[side] = (grasp[order], q[order], onward[order])
-        return self._put_down[side]
+            self._put_down[key] = (grasp[order], q[order], onward[order])
+        return self._put_down[key]
 
-    def _regrasp_onward(self, side: str, q: np.ndarray) -> np.ndarray:
-        """``(R,)`` s, per surviving grasp of ``side`` at one put-down placement (postures ``q`` ``(R, 7)``): the least
-        time to move to the posture of another grasp there (the same hand changes its grasp) and from it on to a goal
-        grasp and let go (:meth:`to_goal`); inf where the placement has no other grasp. ``travel`` obeys the triangle
-        inequality, so whatever follows that regrasp (more put-downs) takes at least this."""
-        pairs = self.costs.travel(side, q[:, None], q[None]) + self.to_goal(side, q)[None]
+    def regrasp_onward(self, side: str, p: TableRest, last: bool) -> np.ndarray:
+        """``(R,)`` s, per surviving grasp of ``side`` at put-down placement ``p``: the least time to move to the posture
+        of another grasp there (the same hand changes its grasp, the fingers left out) and from it on to a goal grasp
+        and let go (:meth:`to_goal`; ``last``: no change follows, so that grasp carried straight to the goal,
+        :meth:`direct`); inf where there is none. ``travel`` obeys the triangle inequality, so whatever follows the
+        regrasp (more put-downs) takes at least this."""
+        s = self.reach(side, p)
+        onward = self.direct(side, p, np.arange(len(s.grasp))) if last else self.to_goal(side, s.q)
+        pairs = self.costs.travel(side, s.q[:, None], s.q[None]) + onward[None]
         np.fill_diagonal(pairs, np.inf)
         return pairs.min(axis=1)
 
