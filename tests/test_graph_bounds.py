@@ -120,34 +120,39 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
     motions lasting exactly their bounds it is the posture-level optimum, its edges' motions planned once."""
     w = GraphParams().motion_suboptimality
     turned, handed = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
-    for db_path, scene, start, goal, changes, strategy in (
-            (dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1, "auto"),
-            (small_bracket, SCENE, turned, handed, 2, "auto"),
-            (small_bracket, SCENE, turned, handed, 2, "handover+place-regrasp"),    # forced: the bounds of a sequence
+    for db_path, scene, start, goal, changes, strategy, mass in (
+            (dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1, "auto", None),
+            (small_bracket, SCENE, turned, handed, 2, "auto", None),
+            (small_bracket, SCENE, turned, handed, 2, "handover+place-regrasp", None),    # forced: the bounds of a sequence
             # two changes in the split cell: turned over on the right bench, then handed over (test_graph.py) ...
-            (small_bracket, SPLIT, turned, handed, 2, "auto"),
+            (small_bracket, SPLIT, turned, handed, 2, "auto", None),
             # ... and handed over, then turned over on the left bench
             (small_bracket, SPLIT, in_rest(small_bracket, 0, 0.7, -0.75), in_rest(small_bracket, 0, 0.6, 0.75), 2,
-             "auto")):
+             "auto", None),
+            # 3 kg, over one arm's payload: two-handed holds only, carried straight or put down with both hands
+            (dbs["l_bracket"], SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 3, "auto", 3.0),
+            (dbs["l_bracket"], SCENE, in_rest(dbs["l_bracket"], 0, 0.45, -0.3),
+             in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6), 3, "auto", 3.0)):
         spec, robot, db = session(db_path)
         model = DurationModel(robot, db.grasps)
         with ParallelIK(spec, 2) as ik:
             search = PostureSearch(robot, scene_obstacles(load_scene(scene)), db, ik)
-            posture = plan_manipulation(search, start, goal, strategy, max_grasp_changes=changes)
+            posture = plan_manipulation(search, start, goal, strategy, mass, max_grasp_changes=changes)
             assert scene == SCENE or len(posture.strategy.split("+")) == 2
             assert strategy == "auto" or posture.strategy == strategy
             assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
-            first = plan_manipulation(search, start, goal, strategy, motion=SlowerMotion(model), max_grasp_changes=changes)
+            first = plan_manipulation(search, start, goal, strategy, mass, motion=SlowerMotion(model),
+                                      max_grasp_changes=changes)
             assert posture.cost - 1e-9 <= first.cost <= w * 1.5 * posture.cost + 1e-9
             exact = SlowerMotion(model, spread=0.0)
-            same = plan_manipulation(search, start, goal, strategy, motion=exact, max_grasp_changes=changes)
+            same = plan_manipulation(search, start, goal, strategy, mass, motion=exact, max_grasp_changes=changes)
             assert same.cost == pytest.approx(posture.cost, abs=1e-9)
             assert exact.calls == len(same.postures) - 1     # only the plan's own edges were planned
             with monkeypatch.context() as m:                 # the heuristic set to zero: Dijkstra, exhaustive
                 init = edges.Fanout.__init__
                 m.setattr(edges.Fanout, "__init__", lambda self, g, costs, h, build: init(   # inf: no way on, kept
                     self, g, costs, np.where(np.isinf(h), np.inf, 0.0), build))
-                exhaustive = plan_manipulation(search, start, goal, strategy, max_grasp_changes=changes)
+                exhaustive = plan_manipulation(search, start, goal, strategy, mass, max_grasp_changes=changes)
         assert posture.cost == pytest.approx(exhaustive.cost, abs=1e-9)
 
 

@@ -204,6 +204,7 @@ class ManipulationGraph:
         self._h_rows: dict[tuple[str, ObjectState | None, bool], tuple[np.ndarray, np.ndarray]] = {}
         self._put_down: dict[tuple[str, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._after: dict[tuple[str, int], np.ndarray] = {}
+        self._onward: dict[tuple[str, TableRest, bool], np.ndarray] = {}
         self._key_postures: dict[Node, KeyPosture] = {}
         self._pairs: dict[ObjectState, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._stopped: list[tuple[float, Visit]] = []
@@ -494,11 +495,14 @@ class ManipulationGraph:
         and let go (:meth:`to_goal`; ``last``: no change follows, so that grasp carried straight to the goal,
         :meth:`direct`); inf where there is none. ``travel`` obeys the triangle inequality, so whatever follows the
         regrasp (more put-downs) takes at least this."""
-        s = self.reach(side, p)
-        onward = self.direct(side, p, np.arange(len(s.grasp))) if last else self.to_goal(side, s.q)
-        pairs = self.costs.travel(side, s.q[:, None], s.q[None]) + onward[None]
-        np.fill_diagonal(pairs, np.inf)
-        return pairs.min(axis=1)
+        key = (side, p, last)
+        if key not in self._onward:
+            s = self.reach(side, p)
+            onward = self.direct(side, p, np.arange(len(s.grasp))) if last else self.to_goal(side, s.q)
+            pairs = self.costs.travel(side, s.q[:, None], s.q[None]) + onward[None]
+            np.fill_diagonal(pairs, np.inf)
+            self._onward[key] = pairs.min(axis=1) if len(s.grasp) else np.zeros(0)
+        return self._onward[key]
 
     def after_handover(self, side: str, poses: np.ndarray, progress: int) -> np.ndarray:
         """``(len(poses),)`` s: a lower bound, per pose of DP, of a plan's rest after ``side`` took the object there from
@@ -523,6 +527,44 @@ class ManipulationGraph:
         is a put-down with both (two hands open and close again) and both let go at the goal."""
         return 4 * self.costs.least_fingers() + self.both_finish() if self.heavy else self.h_two()
 
+    def h_both_change(self, state: ObjectState, i: np.ndarray, j: np.ndarray, progress: int,
+                      arrived: bool = False) -> np.ndarray:
+        """For an object one arm cannot carry: ``(K,)`` s, lower bounds of the rest of a plan from the two-hand holds
+        ``(i[k], j[k])`` at ``state`` whose next grasp change is a put-down with both hands (the only change such an
+        object has): at ``state`` itself when it has just ``arrived`` at that put-down, else at another, after a
+        two-handed carry there (the slower arm's move). At the put-down both hands open, move to other grasps and
+        close (four finger moves), then carry on to the goal and let go: at least each hand's own move to another
+        grasp there and on to the goal with its release (:meth:`regrasp_onward`; the arms move one after the other
+        there), the slower of the two plus the other's least release at the goal."""
+        last = self.budget.max_changes - progress == 1
+        out = np.full(len(i), np.inf)
+        for p in [state] if arrived else [p for p in self.tables(two_hands=True) if p is not state]:
+            carry, onward, ok = np.zeros(len(i)), {}, np.ones(len(i), bool)
+            for side, grasps, other in (("right", i, "left"), ("left", j, "right")):
+                there = self.reach(side, p)
+                if not len(there.grasp):
+                    ok[:] = False
+                    break
+                k = np.minimum(np.searchsorted(there.grasp, grasps), len(there.grasp) - 1)
+                ok &= there.grasp[k] == grasps
+                onward[side] = self.regrasp_onward(side, p, last)[k] + self.goal_ends(other)[0]
+                if not arrived:
+                    here = self.reach(side, state)
+                    carry = np.maximum(carry, self.costs.travel(side, here.q[np.searchsorted(here.grasp, grasps)],
+                                                                there.q[k]))
+            if ok.any():
+                bound = carry + 4 * self.costs.least_fingers() + np.maximum(onward["right"], onward["left"])
+                out = np.minimum(out, np.where(ok, bound, np.inf))
+        return out
+
+    def pair_change(self, state: ObjectState, i: np.ndarray, j: np.ndarray, progress: int,
+                    arrived: bool = False) -> np.ndarray:
+        """``(K,)`` s: lower bounds for the two-hand holds ``(i[k], j[k])`` at ``state`` when a grasp change comes next:
+        :meth:`h_both_change` for an object one arm cannot carry, else :meth:`h_two_change`."""
+        if self.heavy:
+            return self.h_both_change(state, i, j, progress, arrived)
+        return np.full(len(i), self.h_two_change())
+
     def both_finish(self) -> float:
         """The least time (s) for both hands to let go at the goal."""
         return sum(self.goal_ends(s)[0] for s in SIDES)
@@ -537,7 +579,7 @@ class ManipulationGraph:
             for side, grasps in (("right", i), ("left", j)):
                 s, goal = self.reach(side, state), self.reach(side, self.goal)
                 if not len(goal.grasp):
-                    return np.full(len(i), self.h_two_change()) if self.budget.may_change(progress, CHANGES) else out
+                    return self.pair_change(state, i, j, progress) if self.budget.may_change(progress, CHANGES) else out
                 ks = np.searchsorted(s.grasp, grasps)
                 kg = np.minimum(np.searchsorted(goal.grasp, grasps), len(goal.grasp) - 1)
                 ok &= goal.grasp[kg] == grasps
@@ -545,7 +587,7 @@ class ManipulationGraph:
                 release = release + self.costs.release(side, goal.q[kg], grasps)
             out = np.where(ok, t + release, np.inf)
         if self.budget.may_change(progress, CHANGES):
-            out = np.minimum(out, self.h_two_change())
+            out = np.minimum(out, self.pair_change(state, i, j, progress))
         return out
 
     def air_fanouts(self, kind, visit: Visit, g: float):
@@ -585,11 +627,12 @@ class ManipulationGraph:
         yield Fanout(g, move, h, lambda k, c: Edge(
             kind, visit, Visit(Node(self.air(int(poses[k])), H, Phase.ARRIVED), visit.progress), c))
 
-    def h_table(self, H: Holding, state: ObjectState, progress: int) -> float:
-        """Lower bound (s) at a put-down, or before going to one, held as ``H`` at ``state``: a grasp change follows."""
+    def h_table(self, H: Holding, state: ObjectState, progress: int, arrived: bool = False) -> float:
+        """Lower bound (s) at a put-down (``arrived`` there), or before going to one, held as ``H`` at ``state``: a grasp
+        change follows."""
         if isinstance(H, OneHand):
             return float(self.h_change(H.side, state, progress)[self.row(H.side, H.grasp, state)])
-        return self.h_two_change()
+        return float(self.pair_change(state, np.array([H.right]), np.array([H.left]), progress, arrived)[0])
 
     def deferred_tables(self, kind, visit: Visit, g: float) -> Fanout:
         """One heap entry standing for the put-downs from ``visit``: the placements are computed when it comes up."""
@@ -604,7 +647,7 @@ class ManipulationGraph:
         costs = [self.carry(H, src, p) for p in tables]
         keep = [k for k, c in enumerate(costs) if c is not None]
         if keep:
-            h = np.array([self.h_table(H, tables[k], visit.progress) for k in keep])
+            h = np.array([self.h_table(H, tables[k], visit.progress, arrived=True) for k in keep])
             yield Fanout(g, np.array([costs[k] for k in keep]), h, lambda k, c: Edge(
                 kind, visit, Visit(Node(tables[keep[k]], H, Phase.ARRIVED), visit.progress), c))
 
