@@ -6,7 +6,9 @@ motions unless said), every plan run through `dualarm check`'s ``check_plan``:
 - the demo cell: the 24 L-bracket queries of bench/pickplace.py (seed 0) under ``auto``
   (plans with 0 or 1 grasp change here, whatever is cheapest) and, on the first 8 queries,
   under forced sequences of 2 and 3 changes (``place-regrasp+handover``,
-  ``handover+place-regrasp``, ``place-regrasp+place-regrasp+handover``); then ``--motions N``
+  ``handover+place-regrasp``, ``place-regrasp+place-regrasp+handover``); the 6 pairs both
+  arms reach with the part weighing 3 kg (over one arm's payload: two-handed holds only)
+  under ``auto`` and forced ``both-place-regrasp``; then ``--motions N``
   queries under ``auto`` with the motion layer (lazily along whole paths, docs/graph.md);
 - the split cell (scenes/split.toml: a bench under each arm, nothing where both reach) with
   the coarse L-bracket (60 grasps a hand, 12 handover poses; databases/l_bracket_coarse.h5,
@@ -46,6 +48,8 @@ from dualarm_cli.planning import graph as manipulation  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("place-regrasp+place-regrasp+handover", 8))
+HEAVY = 3.0      # kg: over Baxter's 2.2 kg payload per arm, two-handed holds only (the 6 pairs both arms reach)
+HEAVY_RUNS = ("auto", "both-place-regrasp")
 SPLIT = triple.ROOT / "scenes" / "split.toml"
 COARSE_DB = triple.ROOT / "databases" / "l_bracket_coarse.h5"
 COARSE_PARAMS = "[grasp]\nmax_grasps = 60\n[regrasp]\nhandover_grid = [1, 1, 1]\norientation_spins = 1\n"
@@ -96,14 +100,15 @@ def split_queries(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.nd
     return out
 
 
-def run(session: PickPlaceSession, queries, strategy: str) -> list[tuple[str, np.ndarray, np.ndarray, int]]:
-    """Plan ``queries`` under ``strategy`` at the posture level and print the summary; the solved queries with their
-    number of grasp changes."""
+def run(session: PickPlaceSession, queries, strategy: str, mass: float | None = None
+        ) -> list[tuple[str, np.ndarray, np.ndarray, int]]:
+    """Plan ``queries`` under ``strategy`` (the part weighing ``mass`` kg, default the database's) at the posture level
+    and print the summary; the solved queries with their number of grasp changes."""
     by_changes: dict[int, list[tuple[float, float]]] = {}
     invalid, failed, ratios, solved = 0, [], [], []
     for label, T_start, T_goal in queries:
         cpu = time.process_time()
-        seconds, result, reason, report = triple.solve_and_check(session, T_start, T_goal, strategy)
+        seconds, result, reason, report = triple.solve_and_check(session, T_start, T_goal, strategy, mass)
         cpu = time.process_time() - cpu        # includes the check; the IK workers' CPU not counted
         graph = Counting.last
         ratios.append((graph.evaluated, graph.edge_count()))
@@ -114,7 +119,8 @@ def run(session: PickPlaceSession, queries, strategy: str) -> list[tuple[str, np
         by_changes.setdefault(n, []).append((seconds, cpu))
         solved.append((label, T_start, T_goal, n))
         invalid += not report.ok
-    print(f"  {strategy}: solved {len(solved)}/{len(queries)}, failing check {invalid}, "
+    weight = "" if mass is None else f" ({mass:g} kg)"
+    print(f"  {strategy}{weight}: solved {len(solved)}/{len(queries)}, failing check {invalid}, "
           f"load average {os.getloadavg()[0]:.1f}")
     for n, times in sorted(by_changes.items()):
         wall, cpu = np.array(times).T
@@ -164,6 +170,8 @@ def main() -> None:
             session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
             for strategy, first in [r for r in RUNS if args.only in (None, r[0])]:
                 run(session, queries[:first], strategy)
+            for strategy in [s for s in HEAVY_RUNS if args.only in (None, s)]:
+                run(session, queries[18:], strategy, HEAVY)
             with_motions(session, queries[:args.motions])
     if "split" in cells:
         ensure_coarse_database()

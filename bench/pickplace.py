@@ -71,11 +71,11 @@ def pairs(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
-def solve_and_check(session: PickPlaceSession, T_start, T_goal, strategy="auto"):
+def solve_and_check(session: PickPlaceSession, T_start, T_goal, strategy="auto", mass=None):
     """One query on a loaded session, postures only: (seconds, plan or None, no-plan reason, check report or None)."""
     started = time.perf_counter()
     try:
-        plan = session.plan(T_start, T_goal, strategy, postures_only=True)
+        plan = session.plan(T_start, T_goal, strategy, mass=mass, postures_only=True)
     except NoSolution as exc:
         return time.perf_counter() - started, None, exc.reason, None
     seconds = time.perf_counter() - started
