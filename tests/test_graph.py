@@ -2,6 +2,7 @@
 hands as the geometry and the payload require; every plan passes `dualarm check`."""
 
 import json
+import re
 from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
@@ -133,7 +134,9 @@ def test_a_goal_no_arm_reaches_names_the_failing_stage(dbs, dualarm):
     assert r.returncode == 1
     out = json.loads(r.stdout)
     assert out["status"] == "no_plan" and "stage goal grasps" in out["reason"]
-    assert "right hand at the goal: 0 of 500 grasps reach by IK" in out["reason"]
+    # most grasps put the hand into the table or the shelf and are not solved; none of the others reaches
+    assert re.search(r"right hand at the goal: \d+ of 500 grasps put the hand into a fixture \(not solved\), "
+                     r"0 of the other \d+ reach by IK", out["reason"]), out["reason"]
 
 
 def steps_of(plan):

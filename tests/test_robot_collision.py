@@ -11,7 +11,7 @@ import trimesh
 
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.robot.collision import CollisionChecker, Obstacle, scene_obstacles
+from dualarm_cli.robot.collision import CollisionChecker, FreeHands, Obstacle, scene_obstacles
 from dualarm_cli.robot.kinematics import fk
 from dualarm_cli.robot.model import load_robot
 
@@ -75,6 +75,30 @@ def test_batched_checks_agree_with_direct_coal_queries(robot):
         expected = direct(checker, checker.full_configuration(q, T_world_object), mask)
         assert np.array_equal(got, expected), case
         assert 0 < got.sum() < len(got) or case.get("hands_only"), case  # the sample mixes both outcomes
+
+
+def test_a_free_hand_hits_a_fixture_exactly_where_the_robot_hand_does(robot):
+    # the hand alone at the tool pose (no IK) against the whole robot at postures whose tool is there (FK)
+    fixtures = scene_obstacles(load_scene(ROOT / "scenes" / "demo.toml")) if robot.spec.name == "baxter" else (table_at(0.0),)
+    checker = CollisionChecker(robot, fixtures)
+    hands = FreeHands(robot, fixtures)
+    gm, labels = checker.geometry_model, checker.pair_labels
+    q_arm, q = random_postures(robot, 400, 3)
+    for side in SIDES:
+        gripper = robot.spec.arms[side].gripper
+        width = (q[:, robot.finger_index[side][0]] - gripper.finger_offset[0]) / gripper.finger_per_width[0]
+        hand = {g for g in range(gm.ngeoms) if gm.geometryObjects[g].parentJoint in robot.hand_joint_ids[side]}
+        mask = np.array([bool({p.first, p.second} & hand) and "hit fixture" in label
+                         for p, label in zip(gm.collisionPairs, labels)])
+        T_world_tool = robot.tool_pose(side, q)
+        got = hands.hits(side, T_world_tool, width)
+        assert np.array_equal(got, checker.collides_masked(q, mask)), side
+        assert 0 < got.sum() < len(got), side          # the sample mixes both outcomes
+        first = hands.first_hit(side, T_world_tool, width)
+        assert np.array_equal(first >= 0, got)
+        for k in np.flatnonzero(got)[:20]:             # the fixture it names is one the robot's hand hits
+            named = mask & np.array([label.endswith(f"hit fixture {hands.names[first[k]]}") for label in labels])
+            assert checker.collides_masked(q[k:k + 1], named)[0]
 
 
 def test_home_is_free_and_a_hand_in_the_table_collides(robot):

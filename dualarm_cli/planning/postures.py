@@ -19,7 +19,7 @@ non-holding arm stays at its home posture. Joint values in radians, poses (4, 4)
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Mapping
 
 import numpy as np
@@ -30,7 +30,7 @@ from ..geometry.contact import Fixtures, Rest, Surface
 from ..io.robotfile import SIDES
 from ..params import ContactParams, IKParams, PickPlaceParams
 from ..poses import transform_points
-from ..robot.collision import CollisionChecker, Obstacle
+from ..robot.collision import CollisionChecker, FreeHands, Obstacle
 from ..robot.model import Robot
 from ..robot.parallel import ParallelIK
 from .states import Goal, ObjectState, Start
@@ -86,13 +86,15 @@ class PostureResult:
 class Survivors:
     """Grasps of one hand that survive IK and collision at one pose: indices ``grasp`` (K,), ascending, and ``q`` (K, 7).
 
-    ``tried`` grasps were solved, ``ik_ok`` of them converged.
+    Of the ``tried`` grasps, ``hand_hit`` put the hand into a fixture (left out before IK:
+    :class:`~dualarm_cli.robot.collision.FreeHands`); IK converged for ``ik_ok`` of the others.
     """
 
     grasp: np.ndarray
     q: np.ndarray
     tried: int
     ik_ok: int
+    hand_hit: int = 0
 
 
 class PostureSearch:
@@ -113,11 +115,13 @@ class PostureSearch:
         self.params = params
         self.seed = seed
         self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads)
+        self.free_hands = FreeHands(robot, obstacles, threads=threads)
         self.timing: dict[str, float] = {}
         self.cache: dict = {}       # what depends on the database and robot only (per-row estimates of DP), kept across queries
         self._survivors: dict[tuple[str, ObjectState], Survivors] = {}
         self._raw: dict[tuple[str, ObjectState], Survivors] = {}
         self._collided: dict[tuple[str, ObjectState], tuple[np.ndarray, np.ndarray]] = {}
+        self._hand_hit: dict[tuple[str, ObjectState], tuple[np.ndarray, np.ndarray]] = {}
         self._families = {side: g.families() for side, g in self.grasps.items()}
         self._ends: tuple[ObjectState, ...] = ()
 
@@ -135,6 +139,7 @@ class PostureSearch:
         self._survivors.clear()
         self._raw.clear()
         self._collided.clear()
+        self._hand_hit.clear()
         self._goal = Goal(T_world_goal)
         ends = self._ends = (Start(T_world_start), self._goal)
         for where, must_rest in zip(ends, (False, True)):
@@ -190,26 +195,37 @@ class PostureSearch:
             T_object = [wheres[k].T_world_object for k in todo]
             tool = np.concatenate([T @ grasps.T_object_tool[g] for T, g in zip(T_object, index)]).reshape(-1, 4, 4)
             stages = [wheres[k].stage for k in todo]
+            sizes = [len(g) for g in index]
+            grasp_of = np.concatenate(index) if index else np.zeros(0, np.int64)
+            pose_of = np.repeat(np.arange(len(todo)), sizes)
+            started = time.perf_counter()
+            # the hand alone at each tool pose first: most grasps of a part lying at the start or the goal put the
+            # fingers into its support (not solved: most of a query's IK was theirs)
+            hit = self.free_hands.hits(side, tool, grasps.width[grasp_of])
+            self._clock_shares(stages, "collision", started, sizes)
             started = time.perf_counter()
             arm = self.robot.arms[side]
-            result = self.ik.solve(side, tool, IKParams(restarts=self.params.ik_restarts), seed=self.seed,
+            solve = np.flatnonzero(~hit)
+            result = self.ik.solve(side, tool[solve], IKParams(restarts=self.params.ik_restarts), seed=self.seed,
                                    q_first=self.robot.q_home[arm.q_index])
-            self._clock_shares(stages, "ik", started, [len(g) for g in index])
+            self._clock_shares(stages, "ik", started, sizes)
             started = time.perf_counter()
-            grasp_of = np.concatenate(index) if index else np.zeros(0, np.int64)
-            pose_of = np.repeat(np.arange(len(todo)), [len(g) for g in index])
-            ok = np.flatnonzero(result.ok)
-            q = self.robot.configuration({side: result.q[ok]}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
+            ok = solve[result.ok]
+            q_ok = result.q[result.ok]
+            q = self.robot.configuration({side: q_ok}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
             T_world = np.array(T_object).reshape(-1, 4, 4)[pose_of[ok]]
             free = ~self.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
-            self._clock_shares(stages, "collision", started, [len(g) for g in index])
+            self._clock_shares(stages, "collision", started, sizes)
             for n, k in enumerate(todo):
                 mine = pose_of[ok] == n
-                keep = ok[mine][free[mine]]
-                order = np.argsort(grasp_of[keep], kind="stable")
+                keep = np.flatnonzero(mine & free)
+                order = np.argsort(grasp_of[ok[keep]], kind="stable")
                 self._raw[(side, wheres[k])] = Survivors(
-                    grasp=grasp_of[keep][order], q=result.q[keep][order], tried=len(index[n]), ik_ok=int(mine.sum()))
+                    grasp=grasp_of[ok[keep]][order], q=q_ok[keep][order], tried=sizes[n], ik_ok=int(mine.sum()),
+                    hand_hit=int(np.sum(hit[pose_of == n])))
                 self._collided[(side, wheres[k])] = (q[mine & ~free], T_world[mine & ~free])
+                struck = np.flatnonzero(hit & (pose_of == n))
+                self._hand_hit[(side, wheres[k])] = (tool[struck], grasps.width[grasp_of[struck]])
             for k in todo:
                 self._survivors[(side, wheres[k])] = self._prefer_deeper(side, wheres[k])
         return [self._survivors[(side, where)] for where in wheres]
@@ -235,7 +251,7 @@ class PostureSearch:
         for n, g in enumerate(raw.grasp):
             keep[n] = not any(depth[h] > depth[g] and h in here and all(h in e for e in ends if g in e)
                               for h in members[int(family[g])])
-        return Survivors(grasp=raw.grasp[keep], q=raw.q[keep], tried=raw.tried, ik_ok=raw.ik_ok)
+        return replace(raw, grasp=raw.grasp[keep], q=raw.q[keep])
 
     def posture_collides(self, arms: Mapping[str, ArmPosture], T_world_object: np.ndarray,
                          object_fixtures: bool) -> bool:
@@ -256,13 +272,24 @@ class PostureSearch:
         them (``fingers hit fixture table: 141``, the first pair group each collides in, most frequent first)."""
         s = self.survivors(side, where)
         raw = self._raw[(side, where)]
-        text = f"{side} hand at the {where}: {s.ik_ok} of {s.tried} grasps reach by IK, {len(raw.grasp)} collision-free"
+        solved = s.tried - s.hand_hit
+        text = f"{side} hand at the {where}: " + (f"{s.hand_hit} of {s.tried} grasps put the hand into a fixture (not solved), "
+                                                   f"{s.ik_ok} of the other {solved} reach by IK" if s.hand_hit else
+                                                   f"{s.ik_ok} of {s.tried} grasps reach by IK")
+        text += f", {len(raw.grasp)} collision-free"
         if len(raw.grasp) > len(s.grasp):
             text += f" ({len(raw.grasp) - len(s.grasp)} of them left for a deeper grasp of the same contacts)"
         q, T = self._collided[(side, where)]
+        stopped = []
         if len(q):
             mask = self.checker.pair_mask(holding=(side,), object_fixtures=False)
-            labels, counts = np.unique(self.checker.stopped_by(q, mask, T), return_counts=True)
+            stopped += self.checker.stopped_by(q, mask, T)
+        T_tool, width = self._hand_hit[(side, where)]
+        if len(T_tool):
+            names = self.free_hands.names
+            stopped += [f"hand hit fixture {names[k]}" for k in self.free_hands.first_hit(side, T_tool, width)]
+        if stopped:
+            labels, counts = np.unique(stopped, return_counts=True)
             order = np.lexsort((labels, -counts))
             text += "; stopped by " + ", ".join(f"{labels[k] or 'a contact'}: {counts[k]}" for k in order)
         return text

@@ -210,16 +210,105 @@ class CollisionChecker:
 
     def _set_active(self, mask: np.ndarray) -> None:
         key = mask.tobytes()
-        if key == self._active:
-            return
-        datas = [self.pool.getGeometryData(i) for i in range(self.pool.size())]
-        for gd in datas:
-            for k, on in enumerate(mask):
-                if on:
-                    gd.activateCollisionPair(k)
-                else:
-                    gd.deactivateCollisionPair(k)
-        self._active = key
+        if key != self._active:
+            activate(self.pool, mask)
+            self._active = key
+
+
+class FreeHands:
+    """Each hand alone, free in the world at a tool pose, against the fixtures: which grasps put the hand into a
+    fixture before IK solves them (the IK of grasps whose fingers go under the table is most of a query's IK).
+
+    The hand is the robot's own collision geometry on the last arm joint and the fingers (the
+    ``hand`` and ``fingers`` of :class:`CollisionChecker`), carried by a free-flyer joint at the
+    tool frame and the fingers by copies of their joints; the fixtures are the same meshes. So a
+    hand that hits a fixture here hits it in :class:`CollisionChecker` at any IK solution of that
+    tool pose, up to the IK tolerance (1e-4 m, 1e-3 rad). One batched C++ call, as there.
+    """
+
+    def __init__(self, robot: Robot, fixtures: Sequence[Obstacle] = (), threads: int = 1):
+        self.robot = robot
+        self.threads = max(1, int(threads))
+        self.names = tuple(fx.name for fx in fixtures)
+        full, data = robot.model, robot.model.createData()
+        q0 = robot.q_home.copy()
+        for side in SIDES:
+            q0[robot.finger_index[side]] = 0.0               # the finger joints at their zero: placements are theirs
+        pin.framesForwardKinematics(full, data, q0)
+        self._models: dict[str, tuple] = {}
+        for side in SIDES:
+            tool = full.getFrameId(robot.spec.arms[side].tool_frame)
+            wrist = full.frames[tool].parentJoint
+            T_tool_wrist = data.oMf[tool].inverse() * data.oMi[wrist]
+            model, gm = pin.Model(), pin.GeometryModel()
+            joints = {wrist: model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), f"{side}_free_hand")}
+            for j in sorted(robot.finger_joint_ids[side]):
+                parent = full.parents[j]
+                if parent not in joints:
+                    raise InputError(f"robot description {robot.spec.path}: finger joint {full.names[j]} does not hang "
+                                     f"from the {side} arm's last joint or another finger; FreeHands needs that")
+                placement = (T_tool_wrist if parent == wrist else pin.SE3.Identity()) * full.jointPlacements[j]
+                joints[j] = model.addJoint(joints[parent], full.joints[j], placement, full.names[j])
+            hand = []
+            for g in robot.collision_model.geometryObjects:
+                if g.parentJoint in joints:
+                    placement = (T_tool_wrist if g.parentJoint == wrist else pin.SE3.Identity()) * g.placement
+                    hand.append(gm.addGeometryObject(pin.GeometryObject(g.name, joints[g.parentJoint], placement,
+                                                                        g.geometry)))
+            groups = []
+            for fx in fixtures:
+                f = gm.addGeometryObject(pin.GeometryObject(fx.name, 0, 0, pin.SE3(np.asarray(fx.T_world_obstacle, float)),
+                                                            coal_mesh(fx.vertices, fx.faces)))
+                groups.append(CollisionChecker._add_pairs(gm, [(h, f) for h in hand]))
+            fingers = np.array([model.idx_qs[joints[j]] for j in robot.finger_joint_ids[side]], dtype=np.int64)
+            pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(model, gm, self.threads)
+            self._models[side] = (model.nq, fingers, groups, len(gm.collisionPairs), pool)
+
+    def hits(self, side: str, T_world_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: the ``side`` hand at tool poses ``T_world_tool`` (N, 4, 4), opened to ``widths`` (N,) m,
+        hits a fixture."""
+        nq, fingers, groups, n_pairs, pool = self._models[side]
+        if not groups or not len(T_world_tool):
+            return np.zeros(len(T_world_tool), bool)
+        activate(pool, np.ones(n_pairs, bool))
+        return self._query(side, T_world_tool, widths)
+
+    def first_hit(self, side: str, T_world_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
+        """``(N,)`` int: as :meth:`hits`, the index (into :attr:`names`) of the first fixture the hand hits, -1 where
+        none (one query per fixture: for messages)."""
+        nq, fingers, groups, n_pairs, pool = self._models[side]
+        out = np.full(len(T_world_tool), -1, dtype=np.int64)
+        todo = np.arange(len(T_world_tool))
+        for k, pairs in enumerate(groups):
+            if not len(todo):
+                break
+            mask = np.zeros(n_pairs, bool)
+            mask[pairs] = True
+            activate(pool, mask)
+            hit = self._query(side, T_world_tool[todo], widths[todo])
+            out[todo[hit]] = k
+            todo = todo[~hit]
+        return out
+
+    def _query(self, side: str, T_world_tool: np.ndarray, widths: np.ndarray) -> np.ndarray:
+        nq, fingers, groups, n_pairs, pool = self._models[side]
+        T = np.asarray(T_world_tool, dtype=float).reshape(-1, 4, 4)
+        q = np.zeros((len(T), nq))
+        q[:, :3] = T[:, :3, 3]
+        q[:, 3:7] = quaternions_xyzw(T[:, :3, :3])
+        q[:, fingers] = self.robot.finger_values(side, widths)
+        return np.asarray(pin.computeCollisionsInParallel(self.threads, pool, np.asfortranarray(q.T), True), dtype=bool)
+
+
+def activate(pool, mask: np.ndarray) -> None:
+    """Check only the collision pairs of ``mask`` (bool, one per pair) in every geometry data of ``pool``."""
+    for i in range(pool.size()):
+        gd = pool.getGeometryData(i)
+        for k, on in enumerate(mask):
+            if on:
+                gd.activateCollisionPair(k)
+            else:
+                gd.deactivateCollisionPair(k)
 
 
 def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
