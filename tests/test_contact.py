@@ -140,3 +140,24 @@ def test_a_large_flat_contact_is_a_bvh_query_not_points_times_triangles():
     rest = fixtures.judge(T, np.zeros(3), 0.1)
     assert time.perf_counter() - started < 1.0
     assert rest.ok and rest.margin == pytest.approx(0.02, abs=1e-6)
+
+
+def test_the_verdict_without_forces_is_the_lps():
+    # forces=False decides without the LP where every contact can push straight against gravity and the centre
+    # of mass lies over the polygon; elsewhere it solves the LP: the verdicts must be the LP's everywhere
+    cube, fixtures = cube_on_slab()
+    T = on_top(cube.vertices)
+    skipped = solved = 0
+    for tilt in np.radians([0.0, 10.0, 20.0, 24.0, 25.5, 26.0, 27.0, 35.0]):
+        gravity = Rotation.from_euler("x", tilt).as_matrix() @ [0.0, 0.0, -1.0]
+        for com_x in (0.0, 0.015, 0.0199, 0.0201, 0.03):
+            com = np.array([com_x, 0.0, 0.0])
+            exact = fixtures.judge(T, com, 0.1, gravity=gravity)
+            quick = fixtures.judge(T, com, 0.1, gravity=gravity, forces=False)
+            assert quick.ok == exact.ok, (np.degrees(tilt), com_x)
+            if quick.equilibrium is None and quick.ok:
+                skipped += 1
+                assert np.degrees(tilt) < 24.8           # inside the inscribed cone of 8 generators at mu 0.5
+            elif exact.equilibrium is not None:
+                solved += 1
+    assert skipped and solved

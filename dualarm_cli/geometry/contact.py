@@ -289,7 +289,7 @@ class Fixtures:
 
     def judge(self, T_frame_object: np.ndarray, com_object: np.ndarray, mass: float,
               params: ContactParams = ContactParams(), must_rest: bool = True,
-              gravity: np.ndarray = (0.0, 0.0, -1.0), exact_depth: bool = True) -> Rest:
+              gravity: np.ndarray = (0.0, 0.0, -1.0), exact_depth: bool = True, forces: bool = True) -> Rest:
         """Is the object at ``T_frame_object`` an allowed rest? The one test of every placement.
 
         Always: it sinks into no fixture deeper than ``params.sink_allowance``. With
@@ -297,6 +297,11 @@ class Fixtures:
         ``params.band``) and the touching set holds it in static equilibrium under gravity
         (unit direction ``gravity``; ``com_object`` (3,) object frame, ``mass`` kg) with
         friction ``params.friction``. ``exact_depth``: see :meth:`contact`.
+
+        ``forces`` False: the verdict only, where it needs no LP: every contact can push straight
+        against gravity (its normal within the inscribed cone of its friction pyramid) and the
+        centre of mass lies over their polygon, so forces along gravity alone balance it and the
+        LP would find them (``equilibrium`` None then; the robustness and forces need the LP).
         """
         contact = self.contact(T_frame_object, params, exact_depth)
         if contact.gap < -params.sink_allowance:
@@ -323,6 +328,11 @@ class Fixtures:
             # their polygon (the LP would say the same, slower); a part balanced on one vertex or one edge
             # (a polygon of no area, the centre of mass on it) topples
             return Rest(False, self._unstable(contact, params), contact, None, margin)
+        if not forces and margin > _ROUND_OFF and len(height):
+            # the inscribed cone of a pyramid of `edges` generators n + mu t_k: half-angle atan(mu cos(pi / edges))
+            cone = np.cos(np.arctan(params.friction * np.cos(np.pi / params.friction_edges)))
+            if np.all(contact.normals @ -gravity > cone + _ROUND_OFF):
+                return Rest(True, "", contact, None, margin)
         eq = static_equilibrium(contact.points, contact.normals, com, mass, params.friction, params.friction_edges,
                                 gravity=STANDARD_GRAVITY * gravity, force_cap=params.force_cap)
         if not eq.feasible:

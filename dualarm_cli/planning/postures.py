@@ -162,7 +162,7 @@ class PostureSearch:
         """The one test of a resting object (:meth:`dualarm_cli.geometry.contact.Fixtures.judge`) with this
         query's contact parameters: it sinks into no fixture deeper than the allowance and (``must_rest``)
         touches them and rests on the touching set in static equilibrium under gravity (-z)."""
-        return self.fixtures.judge(T_world_object, self.mesh.com, self.mesh.mass, self.contact, must_rest)
+        return self.fixtures.judge(T_world_object, self.mesh.com, self.mesh.mass, self.contact, must_rest, forces=False)
 
     # -- step 1: filter a hand's grasps at the start or goal pose --------------------------
 
