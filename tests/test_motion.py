@@ -14,7 +14,7 @@ from dualarm_cli.builder import BuildParams, build_environment_database, build_o
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
+from dualarm_cli.params import ContactParams, GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.poses import pose_to_json
@@ -227,6 +227,13 @@ def test_a_part_leaves_a_tilted_support_along_its_normal_and_sinks_at_most_the_a
     T_rest[:3, :3], T_rest[:3, 3] = R, centre + 0.02 * normal     # the cube's bottom face on the slab's top face
     planner = MotionPlanner(robot, checker, None, support=support)
     assert np.allclose(planner.lift_direction(T_rest), normal, atol=1e-6)
+    # 1 mm above the slab: touching within a 2 mm band (the slab's normal), not within the default 0.2 mm (+z);
+    # goals of one query may carry either setting, so the direction follows the setting, not the first answer
+    T_above = T_rest.copy()
+    T_above[:3, 3] += 0.001 * normal
+    for band, expected in ((0.002, normal), (ContactParams().band, [0.0, 0.0, 1.0]), (0.002, normal)):
+        planner.contact = ContactParams(band=band)
+        assert np.allclose(planner.lift_direction(T_above), expected, atol=1e-6), band
     q = robot.q_home
     T_world_tool = robot.tool_pose("right", q[None])[0]
     arm = robot.arms["right"].q_index

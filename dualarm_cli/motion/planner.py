@@ -84,7 +84,7 @@ class MotionPlanner:
         self.a_max = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
         self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
         self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
-        self._normals: dict[bytes, np.ndarray] = {}   # lift directions by rest pose
+        self._normals: dict[tuple, np.ndarray] = {}   # lift directions by (rest pose, contact settings)
 
     # -- the edge interface ------------------------------------------------------------------
 
@@ -171,7 +171,7 @@ class MotionPlanner:
         """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
         push it at its touching set (the contact model's normals: +z on a flat table, the groove's bisector in a V);
         +z without a contact model or a touching set."""
-        key = T_world_object.tobytes()
+        key = (T_world_object.tobytes(), self.contact)     # goals of one query may carry other contact settings
         if key not in self._normals:
             d = _UP
             if self.support is not None:
