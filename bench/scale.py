@@ -108,6 +108,29 @@ def median_of(args, repeat: int) -> tuple[float, float, subprocess.CompletedProc
     return (float(np.median([w for _, w, _ in runs])), float(np.median([c for _, _, c in runs])), runs[-1][0])
 
 
+def kept_open(n: int = 10) -> None:
+    """One query at a time into one kept-open ``plan-pickplace --queries -`` process (a program driving it through a
+    pipe): the latency of each answer after the first, against the one-query command's whole time."""
+    lines = [json.dumps({"id": k, "start": pose_to_json(T_start), "goal": pose_to_json(T_goal)})
+             for k, (_, T_start, T_goal) in enumerate(pairs(np.random.default_rng(0))[:n])]
+    cmd = [*DUALARM, "plan-pickplace", "--object-db", str(OBJECT_DB), "--scene", str(SCENE), "--queries", "-",
+           "--postures-only", "--workers", "1"]
+    started = time.perf_counter()
+    p = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, bufsize=1)
+    latency = []
+    for k, line in enumerate(lines):
+        t = time.perf_counter()
+        p.stdin.write(line + "\n")
+        p.stdin.flush()
+        assert json.loads(p.stdout.readline())["id"] == k
+        latency.append(time.perf_counter() - (started if k == 0 else t))
+    p.stdin.close()
+    p.wait()
+    print(f"  one query at a time into a kept-open plan-pickplace --queries - (--workers 1): first answer "
+          f"{latency[0]:.2f} s after the start, then {np.median(latency[1:]):.3f} s median, {max(latency[1:]):.3f} s "
+          f"worst an answer ({n - 1} queries, {load()})")
+
+
 def startup(repeat: int = 5) -> None:
     from dualarm_cli.db.hdf5 import read_database
     from dualarm_cli.db.summary import summarise
@@ -146,6 +169,7 @@ def startup(repeat: int = 5) -> None:
         session.plan(parse_pose(start), parse_pose(goal), postures_only=True)
         alone = time.perf_counter() - started
     print(f"  plan-pickplace planning alone (warm session, 2 workers) {alone * 1000:.0f} ms")
+    kept_open()
     print("  where a plan-pickplace --postures-only command's CPU goes (a fresh interpreter, libraries imported in the "
           "order the command needs them, s of CPU):")
     r = subprocess.run([sys.executable, "-c", FLOOR, str(OBJECT_DB), str(SCENE), start, goal], capture_output=True,
@@ -170,7 +194,7 @@ import numpy; stage("numpy")
 import click; stage("click")
 import h5py; stage("h5py")
 import pinocchio, coal; stage("pinocchio + coal")
-import scipy.spatial, scipy.optimize; stage("scipy.spatial + scipy.optimize (hulls, rotations, LPs)")
+import scipy.spatial; stage("scipy.spatial (support polygons' hulls, rotations)")
 import trimesh; stage("trimesh (fixture meshes, contact faces; networkx with it when installed)")
 from dualarm_cli.robot import ik; stage("the IK kernel (" + ("compiled ahead of time" if "numba" not in sys.modules
                                                               else "numba JIT from its cache") + ")")
@@ -179,6 +203,8 @@ stage("dualarm_cli's own modules")
 session = PickPlaceSession(sys.argv[1], sys.argv[2], workers=1); stage("set-up (scene, robot, database, IK)")
 plan = session.plan(parse_pose(sys.argv[3]), parse_pose(sys.argv[4]), postures_only=True); stage("planning")
 import json; json.dumps(plan.to_json()); stage("the plan's JSON")
+stages.append(("(scipy.optimize imported: an LP was needed)" if "scipy.optimize" in sys.modules else
+               "(scipy.optimize not imported: every rest judged without an LP)", 0.0))
 for name, cpu in stages:
     print(f"    {name:70s} {cpu:.3f}")
 print(f"    {'whole':70s} {clock():.3f}")
