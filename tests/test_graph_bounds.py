@@ -124,6 +124,9 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
             (dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1, "auto", None),
             (small_bracket, SCENE, turned, handed, 2, "auto", None),
             (small_bracket, SCENE, turned, handed, 2, "handover+place-regrasp", None),    # forced: the bounds of a sequence
+            # a second hand joining and both carrying on, forced (the two-hand bounds of a light part)
+            (small_bracket, SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 1, "join", None),
+            (small_bracket, SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 2, "handover+join", None),
             # two changes in the split cell: turned over on the right bench, then handed over (test_graph.py) ...
             (small_bracket, SPLIT, turned, handed, 2, "auto", None),
             # ... and handed over, then turned over on the left bench

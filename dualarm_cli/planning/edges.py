@@ -196,7 +196,7 @@ class AirJoin(EdgeKind):
         # then the first hand lets go (a handover) or both carry on (a join)
         over = (graph.release(H.side, m, H.grasp) + graph.h_one(b, m, rows, visit.progress + 1)
                 if budget.allows(visit.progress, HANDOVER) else inf)
-        join = graph.h_two() if budget.allows(visit.progress, JOIN) else inf
+        join = graph.h_join(H, m, s.grasp[rows], visit.progress + 1) if budget.allows(visit.progress, JOIN) else inf
         yield Fanout(g, cost, np.minimum(over, join), lambda k, c: Edge(
             self, visit, Visit(Node(m, TwoHands.of(H, int(s.grasp[rows[k]])), Phase.JOINED, by=b),
                                visit.progress + 1), c, token=JOIN))
@@ -303,7 +303,8 @@ class RestJoin(RestChange):
         s = graph.reach(b, p)
         rows = np.flatnonzero(graph.free_with(H, s.grasp))
         if len(rows):
-            yield Fanout(g, graph.take(b, p)[rows], np.full(len(rows), graph.h_two()), lambda k, c: Edge(
+            h = graph.h_join(H, p, s.grasp[rows], visit.progress + 1)
+            yield Fanout(g, graph.take(b, p)[rows], h, lambda k, c: Edge(
                 self, visit, Visit(Node(p, TwoHands.of(H, int(s.grasp[rows[k]])), Phase.READY), visit.progress + 1),
                 c, token=JOIN))
 

@@ -162,6 +162,11 @@ class Strategy:
         """Whether a path may end after ``progress`` changes."""
         return self.sequence is None or progress == len(self.sequence)
 
+    def joins_only(self, progress: int) -> bool:
+        """Whether the changes still to come after ``progress`` are all a second hand joining (a forced sequence)."""
+        return self.sequence is not None and progress < len(self.sequence) and \
+            all(t == JOIN for t in self.sequence[progress:])
+
 
 class ManipulationGraph:
     """The manipulation graph of one query on a :class:`PostureSearch`; :meth:`search` finds the cheapest plan.
@@ -385,7 +390,12 @@ class ManipulationGraph:
     def h_one(self, side: str, state: ObjectState, rows: np.ndarray, progress: int) -> np.ndarray:
         """Lower bounds (s) for one-hand holds ready to carry: the direct finish, or :meth:`h_change`."""
         out = self.direct(side, state, rows) if self.budget.done(progress) else np.full(len(rows), np.inf)
-        if self.budget.may_change(progress, CHANGES):
+        if self.budget.joins_only(progress):
+            # the other hand joins and both carry on: this hand keeps its grasp to the goal (its own moves there add
+            # up to at least the direct carry), the other closes on the object and both let go
+            other = self.goal_ends(SIDES[1 - SIDES.index(side)])[0]
+            out = np.minimum(out, self.direct(side, state, rows) + self.costs.least_fingers() + other)
+        elif self.budget.may_change(progress, CHANGES):
             out = np.minimum(out, self.h_change(side, state, progress)[rows])
         return out
 
@@ -589,6 +599,13 @@ class ManipulationGraph:
         if self.budget.may_change(progress, CHANGES):
             out = np.minimum(out, self.pair_change(state, i, j, progress))
         return out
+
+    def h_join(self, H: OneHand, state: ObjectState, grasps: np.ndarray, progress: int) -> np.ndarray:
+        """Lower bounds (s) for the two-hand holds at ``state`` made by the other hand joining ``H`` with ``grasps``
+        ``(K,)`` (change number ``progress``) when both carry on: :meth:`h_pair` of those pairs."""
+        mine = np.full(len(grasps), H.grasp)
+        i, j = (mine, grasps) if H.side == "right" else (grasps, mine)
+        return self.h_pair(state, i, j, progress)
 
     def air_fanouts(self, kind, visit: Visit, g: float):
         """Transfers from ``visit`` to the poses of DP where its holding reaches (a grasp change follows there)."""
