@@ -225,3 +225,7 @@ class MotionParams:
     control_period: float = 0.05       # s: rows of q every this much within a segment (plus its last row)
     limit_scale: float = 0.95          # TOPP-RA plans under this share of the velocity and acceleration limits
     closed_chain_drift: float = 0.001  # m: two hands agree on the object within this along a two-handed carry
+    object_path_step: float = 0.005    # m: a two-handed transfer OMPL plans for the object is solved every 5 mm
+    object_path_margin: float = 0.3    # m: ... in a box this much wider than its start and goal positions
+    object_path_rise: float = 0.4      # m: ... and up to this much above the higher of them
+    object_path_time_limit: float = 0.5  # s: OMPL's budget for such an object path (a failing one takes all of it)

@@ -244,18 +244,25 @@ def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
 
 
 class FinishingMotion(FakeMotion):
-    """The double that also plans finishes (release and retreat at the goal), failing the ones ``fails_finish`` names."""
+    """The double that also plans finishes (release and retreat at the goal) and beginnings (from the initial posture
+    into the pick), failing the ones ``fails_finish`` and ``fails_begin`` name."""
 
-    def __init__(self, fails_finish, model):
+    def __init__(self, fails_finish, model, fails_begin=lambda first: False):
         super().__init__(lambda a, b: False, model)
-        self.fails_finish = fails_finish
-        self.finished = []
+        self.fails_finish, self.fails_begin = fails_finish, fails_begin
+        self.finished, self.begun = [], []
 
     def finish(self, last):
         self.finished.append(last)
         if self.fails_finish(last):
             raise NoSolution("motion: the release collides (test double)")
         return SimpleNamespace(segments=(), duration=1.0, before=last, after=None)
+
+    def begin(self, first):
+        self.begun.append(first)
+        if self.fails_begin(first):
+            raise NoSolution("motion: no transit into the pick (test double)")
+        return SimpleNamespace(segments=(), duration=1.0, before=None, after=first)
 
 
 def test_a_goal_posture_whose_release_fails_is_dropped_and_the_search_goes_on(dbs):
@@ -306,3 +313,18 @@ def test_a_part_is_turned_over_on_the_table_then_handed_over(small_bracket):
     # put down in another rest: the object's up direction differs from the start's
     assert not np.allclose(plan.steps[1].T_world_object[:3, 2], start[:3, 2], atol=1e-3)
     checked(plan)
+
+
+def test_a_pick_posture_the_arm_cannot_reach_from_its_initial_posture_is_dropped_and_the_search_goes_on(dbs):
+    """The motion into the pick is planned inside the search: a pick grasp the arm cannot reach from where it starts
+    is not the plan's, another is (before, it was planned after the search and failed the whole query)."""
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    with bracket_search(dbs) as (spec, robot, db, search, model):
+        first = plan_manipulation(search, start, goal, motion=FinishingMotion(lambda last: False, model))
+        picked = first.postures[0]
+        assert first.begin_motion is not None and first.begin_motion.after is picked
+        double = FinishingMotion(lambda last: False, model, fails_begin=lambda p: same_posture(p, picked))
+        second = plan_manipulation(search, start, goal, motion=double)
+    assert any(same_posture(p, picked) for p in double.begun)              # tried, failed, and
+    assert not same_posture(second.postures[0], picked)                    # the plan picks with another grasp
+    assert second.begin_motion.after is second.postures[0] and second.cost >= first.cost - 1e-9

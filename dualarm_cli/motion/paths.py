@@ -3,7 +3,7 @@ measured best here, bench/README.md) and OMPL's path simplifier.
 
 The state space is the box of the moving joints' limits; the validity checker is a
 :class:`~.validity.SegmentCheck` (the robot layer's collision checker). OMPL's planner
-checks a motion between two states with :class:`_BatchMotionValidator`, which samples the
+checks a motion between two states with :class:`_MotionValidator`, which samples the
 straight line every ``planner_step`` rad and checks all samples in one batched call. The
 simplified path is then swept every ``sweep_step`` rad (finer than the 0.01 rad of
 ``dualarm check``); a path that fails the sweep is planned again with a planner step a
@@ -27,17 +27,15 @@ from .validity import SegmentCheck, sweep_free
 ou.setLogLevel(ou.LogLevel.LOG_NONE)   # OMPL's own messages go to stdout; failures are raised instead
 
 
-class _BatchMotionValidator(ob.MotionValidator):
-    """OMPL motion checks: the line between two states sampled every ``step`` rad, checked in one batch."""
+class _MotionValidator(ob.MotionValidator):
+    """OMPL's motion checks by a function of two states (a joint line sampled and checked in one batch)."""
 
-    def __init__(self, si: ob.SpaceInformation, check: SegmentCheck, n: int, step: float):
+    def __init__(self, si: ob.SpaceInformation, motion_valid):
         super().__init__(si)
-        self.check, self.n, self.step = check, n, step
+        self.motion_valid = motion_valid
 
     def checkMotion(self, s1, s2) -> bool:
-        a = np.array([s1[i] for i in range(self.n)])
-        b = np.array([s2[i] for i in range(self.n)])
-        return sweep_free(self.check, np.stack([a, b]), self.step)
+        return self.motion_valid(s1, s2)
 
 
 PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # those the ompl wheel exposes
@@ -71,33 +69,48 @@ def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: fl
               stage: str, planner: str = "RRTConnect") -> np.ndarray:
     """OMPL's ``planner`` (a name of :data:`PLANNERS`) from ``q_start`` to ``q_goal``, simplified; motions checked every
     ``step`` rad. :class:`MotionFailure` naming ``stage`` when it finds no exact path within ``time_limit`` s."""
-    n = len(q_start)
+    return solve_box(lambda q: check.first_collision(q[None]) is None,
+                     lambda a, b: sweep_free(check, np.stack([a, b]), step),
+                     q_start, q_goal, np.minimum(lower, np.minimum(q_start, q_goal)),
+                     np.maximum(upper, np.maximum(q_start, q_goal)), time_limit, seed, stage, planner,
+                     lambda: f"{check.checks} configurations checked")
+
+
+def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, time_limit: float, seed: int, stage: str,
+              planner: str = "RRTConnect", counted=lambda: "") -> np.ndarray:
+    """OMPL's ``planner`` in the box ``[lo, hi]`` (n,) from ``x_start`` to ``x_goal``, simplified: a path ``(K, n)``.
+
+    ``valid(x)`` judges a state (n,), ``motion_valid(a, b)`` the straight motion between two
+    valid states. :class:`MotionFailure` naming ``stage`` when no exact path is found within
+    ``time_limit`` s (``counted()`` says what was checked).
+    """
+    n = len(x_start)
     ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)     # OMPL ignores 0
     space = ob.RealVectorStateSpace(n)
     bounds = ob.RealVectorBounds(n)
-    lo = np.minimum(lower, np.minimum(q_start, q_goal))
-    hi = np.maximum(upper, np.maximum(q_start, q_goal))
     for i in range(n):
         bounds.setLow(i, float(lo[i]))
         bounds.setHigh(i, float(hi[i]) if hi[i] > lo[i] else float(lo[i]) + 1e-9)
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
-    si.setStateValidityChecker(lambda s: check.first_collision(np.array([s[i] for i in range(n)])[None]) is None)
-    validator = _BatchMotionValidator(si, check, n, step)
-    si.setMotionValidator(validator)
+
+    def vector(state) -> np.ndarray:
+        return np.array([state[i] for i in range(n)])
+
+    si.setStateValidityChecker(lambda state: bool(valid(vector(state))))
+    si.setMotionValidator(_MotionValidator(si, lambda a, b: bool(motion_valid(vector(a), vector(b)))))
     si.setup()
     setup = og.SimpleSetup(si)
     start, goal = space.allocState(), space.allocState()
     for i in range(n):
-        start[i], goal[i] = float(q_start[i]), float(q_goal[i])
+        start[i], goal[i] = float(x_start[i]), float(x_goal[i])
     setup.setStartAndGoalStates(start, goal)
     setup.setPlanner(getattr(og, planner)(si))
     solved = setup.solve(float(time_limit))
     if not setup.haveExactSolutionPath():
+        what = counted()
         raise MotionFailure(stage, f"OMPL's {planner} found no collision-free path within {time_limit:g} s "
-                                   f"({solved}); {check.checks} configurations checked")
+                                   f"({solved}){'; ' + what if what else ''}")
     path = setup.getSolutionPath()
     og.PathSimplifier(si).simplifyMax(path)
-    return np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
-
-
+    return np.array([vector(path.getState(k)) for k in range(path.getStateCount())])

@@ -21,11 +21,12 @@ from typing import Mapping
 import numpy as np
 
 from ..io.robotfile import SIDES
-from ..params import ContactParams, MotionParams
+from ..params import ContactParams, IKParams, MotionParams
 from ..robot.collision import CollisionChecker
+from ..robot.ik import solve_ik
 from ..robot.model import Robot
-from .cartesian import LineFailure, interpolate_poses, solve_along, tool_line
-from .paths import plan_path
+from .cartesian import LineFailure, interpolate_poses, slerp_poses, solve_along, tool_line
+from .paths import plan_path, solve_box
 from .records import EdgeMotion, Grip, MotionFailure, Segment
 from .timing import time_polyline
 from .validity import SegmentCheck, densify, sweep_free
@@ -70,6 +71,7 @@ class MotionPlanner:
                  contact: ContactParams = ContactParams()):
         self.support = support      # the contact model's Fixtures (world frame): lift normals, sink near rests
         self.contact = contact
+        self.q_initial: np.ndarray | None = None   # the robot's configuration (nq,) before the plan (None: home)
         self.robot = robot
         self.checker = checker
         self.grasps = grasps
@@ -104,6 +106,11 @@ class MotionPlanner:
         for s in take:
             self._take(cur, s, after, where)
         return self._close(cur, self.configuration(after), where)
+
+    def begin(self, first) -> EdgeMotion:
+        """:meth:`start` from :attr:`q_initial` (the robot's initial configuration; home when None): the manipulation
+        graph plans it for the path it is about to accept and drops a pick posture it cannot reach."""
+        return self.start(self.robot.q_home if self.q_initial is None else self.q_initial, first)
 
     def start(self, q_initial: np.ndarray, first) -> EdgeMotion:
         """From the full configuration ``q_initial`` (nq,) into the first key posture (the pick)."""
@@ -223,9 +230,12 @@ class MotionPlanner:
 
     def _sweep_or_fail(self, cur, idx, rows, kind, side, where, carriers=(), fingers_free=(), rests=()) -> None:
         check = self._check(cur, idx, carriers, fingers_free, rests)
-        hit = check.first_collision(densify(rows[:, idx], self.params.sweep_step))
+        dense = densify(rows[:, idx], self.params.sweep_step)
+        hit = check.first_collision(dense)
         if hit is not None:
-            raise MotionFailure(f"{kind} of the {side} arm, {where}", "the straight segment collides")
+            pairs = check.colliding_pairs(dense[hit])
+            raise MotionFailure(f"{kind} of the {side} arm, {where}", "the straight segment collides"
+                                + (f" ({', '.join(pairs[:3])})" if pairs else " (the object sinks into its support)"))
 
     def _release(self, cur: _Cursor, side: str, home: bool, where: str) -> None:
         grip = cur.holders.pop(side)
@@ -369,11 +379,13 @@ class MotionPlanner:
             self._emit(cur, "place", (side,), rows, grid_step=self.params.sweep_step * 4)
 
     def _carry_closed_chain(self, cur: _Cursor, before, after, q_after: np.ndarray, where: str) -> None:
-        """Both arms carry: the object's path (lift, straight transfer, set-down), both arms solved along it.
+        """Both arms carry: the object's path (lift, transfer, set-down), both arms solved along it.
 
         The object's poses along the path are solved for each arm (seeded by the previous
         solution), so both tools keep their grasps at every row; between rows the hands
         drift apart by at most ``closed_chain_drift`` (checked densely, else the stage fails).
+        The transfer is the straight line between the lifted poses when it is valid, else
+        a path OMPL plans for the object (:meth:`_object_path`).
         """
         step = self.params.cartesian_step
         T_a, T_b = before.T_world_object, after.T_world_object
@@ -387,9 +399,22 @@ class MotionPlanner:
             legs.insert(0, ("lift", interpolate_poses(T_a, T_a_up, step), (T_a,)))
         if after.resting:
             legs.append(("place", interpolate_poses(T_b_up, T_b, step), (T_b,)))
-        both = np.concatenate([self.arm_index[s] for s in SIDES])
         for kind, T_object, rests in legs:
-            stage = f"two-handed {kind}, {where}"
+            try:
+                self._carry_leg(cur, kind, T_object, rests, q_after, where)
+            except MotionFailure as exc:
+                if kind != "transfer":
+                    raise
+                rows = self._object_path(cur, T_a_up, T_b_up, q_after, f"two-handed transfer, {where}", exc.reason)
+                self._carry_leg(cur, kind, None, rests, q_after, where, q_rows=rows)
+
+    def _carry_leg(self, cur: _Cursor, kind: str, T_object: np.ndarray | None, rests, q_after: np.ndarray, where: str,
+                   q_rows: np.ndarray | None = None) -> None:
+        """Both arms solved along the object's poses ``T_object`` (K, 4, 4) (or given as full configurations ``q_rows``
+        (K, nq)), checked, and emitted as one segment."""
+        both = np.concatenate([self.arm_index[s] for s in SIDES])
+        stage = f"two-handed {kind}, {where}"
+        if q_rows is None:
             q_rows = np.tile(cur.q, (len(T_object), 1))
             for s in SIDES:
                 idx = self.arm_index[s]
@@ -398,17 +423,121 @@ class MotionPlanner:
                                                  self.params.max_joint_jump)
                 except LineFailure as exc:
                     raise MotionFailure(stage, exc.why) from None
-            if kind == "place":
-                gap = np.abs(q_rows[-1] - q_after).max()
-                if gap > self.params.max_joint_jump:
-                    raise MotionFailure(stage, f"the arms arrive {gap:.2f} rad from the place posture (another "
-                                               "IK branch)")
-                q_rows[-1] = q_after
-            drift = self._drift(q_rows, cur.holders)
-            if drift > self.params.closed_chain_drift:
-                raise MotionFailure(stage, f"the hands disagree on the object by {drift * 1000:.2f} mm")
-            self._sweep_or_fail(cur, both, q_rows, kind, "right and left", where, carriers=SIDES, rests=rests)
-            self._emit(cur, kind, SIDES, q_rows, grid_step=self.params.sweep_step * 4)
+        if kind == "place":
+            gap = np.abs(q_rows[-1] - q_after).max()
+            if gap > self.params.max_joint_jump:
+                raise MotionFailure(stage, f"the arms arrive {gap:.2f} rad from the place posture (another "
+                                           "IK branch)")
+            q_rows[-1] = q_after
+        drift = self._drift(q_rows, cur.holders)
+        if drift > self.params.closed_chain_drift:
+            raise MotionFailure(stage, f"the hands disagree on the object by {drift * 1000:.2f} mm")
+        self._sweep_or_fail(cur, both, q_rows, kind, "right and left", where, carriers=SIDES, rests=rests)
+        self._emit(cur, kind, SIDES, q_rows, grid_step=self.params.sweep_step * 4)
+
+    def _object_path(self, cur: _Cursor, T_a: np.ndarray, T_b: np.ndarray, q_end: np.ndarray, stage: str,
+                     straight: str) -> np.ndarray:
+        """Full configurations ``(K, nq)`` carrying the object in both hands from ``T_a`` to ``T_b`` around what the
+        straight line meets (``straight``: why it failed); ``q_end`` (nq,) is where the arms end, near ``T_b``.
+
+        OMPL plans over the object's position and the share ``u`` of its turn from ``T_a``'s
+        rotation to ``T_b``'s (the rotation stays on that slerp) in a box around both poses
+        (``object_path_margin`` wider, up to ``object_path_rise`` higher). A state is valid when
+        both arms reach its pose by IK (from their joints now or at the end) and the robot
+        holding the object there collides with nothing. A motion from a state the search has
+        reached is valid when both arms follow it on one IK branch (its poses every
+        ``object_path_step`` m solved from the posture the state was reached with, no joint
+        jumping more than ``max_joint_jump`` between them), the joint rows swept every
+        ``sweep_step`` collide with nothing, and it arrives where the search reached the other
+        state if it did: so every edge of OMPL's trees, and the path, keeps both arms on one
+        branch. The rows are those of the checked motions along the path.
+        """
+        both = np.concatenate([self.arm_index[s] for s in SIDES])
+        check = self._check(cur, both, carriers=SIDES)
+        params = IKParams(restarts=0)
+        R_a, R_b = T_a[:3, :3], T_b[:3, :3]
+        jump = self.params.max_joint_jump
+
+        def poses(x: np.ndarray) -> np.ndarray:
+            T = slerp_poses(R_a, R_b, x[:, 3])
+            T[:, :3, 3] = x[:, :3]
+            return T
+
+        def solve(x: np.ndarray, seeds) -> tuple[np.ndarray, np.ndarray]:
+            """Full configurations (N, nq) at the states ``x`` (N, 4), each arm from any of ``seeds``; which reach."""
+            T_object = poses(x)
+            q = np.tile(cur.q, (len(x), 1))
+            ok = np.ones(len(x), bool)
+            for s in SIDES:
+                T_tool = T_object @ cur.holders[s].T_object_tool
+                reached = np.zeros(len(x), bool)
+                for seed in seeds:
+                    todo = np.flatnonzero(~reached)
+                    r = solve_ik(self.robot.arms[s].chain, T_tool[todo], params,
+                                 q_first=np.tile(seed[self.arm_index[s]], (len(todo), 1)))
+                    q[todo[r.ok][:, None], self.arm_index[s]] = r.q[r.ok]
+                    reached[todo[r.ok]] = True
+                ok &= reached
+            return q, ok
+
+        def valid(x: np.ndarray) -> bool:
+            for seed in (cur.q, q_end):             # from the arms' joints now, or from those they end at
+                q, ok = solve(x[None], (seed,))
+                if ok[0] and not check.collides(q[:, both])[0]:
+                    return True
+            return False
+
+        reached: dict[tuple, np.ndarray] = {}      # state -> the posture (nq,) the search reached it with
+        checked: dict[tuple, np.ndarray] = {}      # (state a, state b) -> the rows (n, nq) of a valid motion a -> b
+
+        def along(a: np.ndarray, b: np.ndarray, q_a: np.ndarray) -> np.ndarray | None:
+            """Full configurations (n, nq) at the poses every ``object_path_step`` after ``a`` up to ``b``, all solved
+            from ``q_a`` (a's posture); None unless both arms reach every pose on one branch."""
+            n = max(1, int(np.ceil(np.linalg.norm(b[:3] - a[:3]) / self.params.object_path_step)))
+            q, ok = solve(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a), (q_a,))
+            if not ok.all() or np.abs(np.diff(np.vstack([q_a, q]), axis=0)).max() > jump:
+                return None
+            return q
+
+        def motion_valid(a: np.ndarray, b: np.ndarray) -> bool:
+            q_a = reached.get(tuple(a))
+            if q_a is None:         # a state the simplifier interpolated: not reached by a checked motion
+                return False
+            q = along(a, b, q_a)
+            if q is None or check.collides(densify(np.vstack([q_a, q])[:, both], self.params.sweep_step)[1:]).any():
+                return False
+            known = reached.get(tuple(b))
+            if known is not None and np.abs(q[-1] - known).max() > jump:
+                return False        # the other tree's state: arrive on its branch
+            reached.setdefault(tuple(b), q[-1])
+            checked[(tuple(a), tuple(b))] = q
+            return True
+
+        p_a, p_b = T_a[:3, 3], T_b[:3, 3]
+        margin = self.params.object_path_margin
+        lo = np.append(np.minimum(p_a, p_b) - margin, 0.0)
+        hi = np.append(np.maximum(p_a, p_b) + margin, 1.0)
+        lo[2], hi[2] = min(p_a[2], p_b[2]), max(p_a[2], p_b[2]) + self.params.object_path_rise
+        x_a, x_b = np.append(p_a, 0.0), np.append(p_b, 1.0)
+        q_b, ok = solve(x_b[None], (q_end,))
+        if not ok[0] or check.collides(q_b[:, both])[0]:
+            raise MotionFailure(stage, f"the straight line fails ({straight}) and the arms have no collision-free "
+                                       "posture near their place posture above it")
+        reached[tuple(x_a)], reached[tuple(x_b)] = cur.q.copy(), q_b[0]
+        self.queries += 1
+        try:
+            x = solve_box(valid, motion_valid, x_a, x_b, lo, hi, self.params.object_path_time_limit,
+                          self.seed * 100003 + self.queries, stage, self.params.planner)
+        except MotionFailure as exc:
+            raise MotionFailure(stage, f"the straight line fails ({straight}) and {exc.reason}") from None
+        self.ompl_queries += 1
+        rows = [cur.q[None]]
+        for a, b in zip(map(tuple, x[:-1]), map(tuple, x[1:])):     # each edge as it was checked (the goal's tree
+            if (a, b) in checked:                                    # checked its edges from b to a)
+                rows.append(checked[(a, b)])
+            else:
+                rows.append(np.vstack([checked[(b, a)][-2::-1], reached[b][None]]))
+        return np.vstack(rows)
 
     def _drift(self, q_rows: np.ndarray, holders: Mapping[str, Grip]) -> float:
         """Largest disagreement (m) of the two hands on the object along the rows, sampled densely.

@@ -191,6 +191,7 @@ class ManipulationGraph:
         self.searches = 0           # A* runs after the first (their paths' motions failed or cost too much)
         self.motions: dict[tuple[Node, Node], object] = {}
         self.finishes: dict[Node, object] = {}   # goal posture -> its release and retreat (False: failed)
+        self.begins: dict[Node, object] = {}     # pick posture -> the motion into it from the initial posture (False: failed)
         self._reach: dict[tuple[str, ObjectState], Survivors] = {}
         self._air: dict[int, AirPose] = {}
         self._tables: tuple[TableRest, ...] | None = None
@@ -694,7 +695,8 @@ class ManipulationGraph:
                 cost += float(motion.duration) + closed[b][0].finish
             else:
                 if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9 \
-                        and self._finish_motion(goal.node) is not False:
+                        and self._end_motion("finish", goal.node) is not False \
+                        and self._end_motion("begin", keys[0].node) is not False:
                     closed[goal] = (closed[goal][0], cost)
                     break
             self.searches += 1
@@ -773,10 +775,12 @@ class ManipulationGraph:
     def _plan_motion(self, edge: Edge, closed):
         """The planned cost (s) of the path to ``edge.target`` when the target is a key posture whose motion from the
         previous key posture is planned: False if that motion failed; None when not planned (or no motion planner)."""
-        if self.motion is None or edge.source is None or not edge.target.node.is_key:
+        if self.motion is None or not edge.target.node.is_key:
             return None
-        if self.finishes.get(edge.target.node, True) is False:
-            return False                   # the goal posture whose release and retreat failed
+        if self.finishes.get(edge.target.node, True) is False or self.begins.get(edge.target.node, True) is False:
+            return False                   # the goal posture whose release and retreat failed, the pick not reached
+        if edge.source is None:
+            return None
         before = self._previous_key(edge.source, closed)
         key = (before.node, edge.target.node)
         if key not in self.motions:
@@ -797,18 +801,20 @@ class ManipulationGraph:
                 self.notes["motion"] = f"motion: {exc.reason}"
         return self.motions[key]
 
-    def _finish_motion(self, node: Node):
-        """The release and retreat from the goal posture ``node``, planned once when the motion planner plans finishes
+    def _end_motion(self, method: str, node: Node):
+        """The motion into the pick posture ``node`` from the robot's initial posture (``method`` "begin") or the release
+        and retreat from the goal posture ``node`` ("finish"), planned once when the motion planner has that method
         (False: it failed, so the search drops every edge into that posture; None: not planned by the graph)."""
-        if not hasattr(self.motion, "finish"):
+        if not hasattr(self.motion, method):
             return None
-        if node not in self.finishes:
+        done = self.begins if method == "begin" else self.finishes
+        if node not in done:
             try:
-                self.finishes[node] = self.motion.finish(self.key_posture(node))
+                done[node] = getattr(self.motion, method)(self.key_posture(node))
             except NoSolution as exc:
-                self.finishes[node] = False
-                self.notes["finish"] = f"motion: {exc.reason}"
-        return self.finishes[node]
+                done[node] = False
+                self.notes[method] = f"motion: {exc.reason}"
+        return done[node]
 
     @staticmethod
     def _path(goal: Visit, closed) -> list[Visit]:
@@ -834,7 +840,8 @@ class ManipulationGraph:
             motions = tuple(self.motions[(a.node, b.node)] for a, b in zip(keys, keys[1:]))
         strategy = "+".join(tokens) if tokens else path[0].node.holding.name
         finish = self.finishes.get(goal.node) or None
-        return PostureResult(strategy, float(closed[goal][1]), postures, motions, finish)
+        begin = self.begins.get(keys[0].node) or None
+        return PostureResult(strategy, float(closed[goal][1]), postures, motions, finish, begin)
 
     def edge_count(self) -> int:
         """The number of edges of the whole graph of this query (every node, the put-downs computed, no change budget;

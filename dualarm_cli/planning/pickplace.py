@@ -87,6 +87,8 @@ class PickPlaceSession:
 
             motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed,
                                    support=search.fixtures)
+        if motion is not None and hasattr(motion, "q_initial"):
+            motion.q_initial = q_initial        # the search plans the motion into the pick from here
         failures = []
         for index, goal in enumerate(goals):
             planning = time.perf_counter()
@@ -176,7 +178,8 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, result: PostureR
 
     postures = result.postures
     finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1])
-    motions = [planner.start(q_initial, postures[0]), *result.edge_motions, finish]
+    begin = result.begin_motion if result.begin_motion is not None else planner.start(q_initial, postures[0])
+    motions = [begin, *result.edge_motions, finish]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
 
 

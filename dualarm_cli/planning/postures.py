@@ -72,7 +72,8 @@ class PostureResult:
     ``edge_motions``: with a motion planner, the ``EdgeMotion`` of each consecutive pair of
     ``postures`` (``len(postures) - 1``), as the search planned them; empty without one.
     ``finish_motion``: the release and retreat from the last posture when the search planned
-    it (a planner with ``finish``), else None.
+    it (a planner with ``finish``), else None; ``begin_motion``: the motion from the robot's
+    initial posture into the first when the search planned it (a planner with ``begin``).
     """
 
     strategy: str
@@ -80,6 +81,7 @@ class PostureResult:
     postures: tuple[KeyPosture, ...]
     edge_motions: tuple = ()
     finish_motion: object = None
+    begin_motion: object = None
 
 
 @dataclass(frozen=True)
