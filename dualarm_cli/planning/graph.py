@@ -317,8 +317,8 @@ class ManipulationGraph:
 
     def dp_hand(self, side: str) -> np.ndarray:
         """``(N,)`` s: :meth:`dp_home` and the fingers' close or open at the row's grasp (a take and a release have
-        the same bound; kept across queries)."""
-        key = ("dp_hand", side)
+        the same bound; kept across queries with the same motion parameters: the finger times follow them)."""
+        key = ("dp_hand", side, self.costs.motion)
         if key not in self.ps.cache:
             self.ps.cache[key] = self.dp_home(side) + self.costs.fingers(side, self.ps.dp.reach[side].grasp)
         return self.ps.cache[key]
@@ -341,7 +341,7 @@ class ManipulationGraph:
 
     def air_bound(self, side: str) -> np.ndarray:
         """``(M,)`` s: a lower bound of the time ``side`` needs to take the object at each pose of DP."""
-        key = ("air_bound", side)
+        key = ("air_bound", side, self.costs.motion)
         if key not in self.ps.cache:
             bound = np.full(len(self.ps.dp.reach[side].indptr) - 1, np.inf)
             np.minimum.at(bound, self._rows(side)[2], self.dp_hand(side))
