@@ -180,6 +180,8 @@ FIXTURES = {
     "shelf": side_profile(cm([(-10, 0), (10, 0), (10, 25), (8, 25), (8, 10), (-10, 10)]), 0.25),
     # Outer radius 2.6 cm, 5 cm tall, bore 4 cm deep of inscribed radius CUP_INNER_RADIUS.
     "cup_holder": cup(0.026, CUP_INNER_RADIUS / np.cos(np.pi / CUP_SEGMENTS), 0.05, 0.01),
+    # 6 cm thick (x), 40 cm wide, 12 cm tall: a barrier a part carried 5 cm above the table meets (scenes/barrier.toml).
+    "barrier": box((0.06, 0.40, 0.12)),
 }
 
 

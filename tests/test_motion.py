@@ -101,15 +101,13 @@ def test_two_handed_carry_keeps_both_hands_on_the_part(dbs):
     assert_motion_executes_plan(plan)
 
 
-def test_a_two_handed_carry_goes_over_a_block_the_straight_line_meets(dbs, tmp_path):
-    """3 kg in both hands from x 0.45 to x 0.73 with a 12 cm block between: the straight transfer 5 cm above the
+def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
+    """3 kg in both hands from x 0.45 to x 0.73 with a 12 cm barrier between: the straight transfer 5 cm above the
     table meets the block, so OMPL plans the object's path; read back by FK the part rises above the block, and the
     plan passes the dense sweep and the independent validator in that scene."""
     from motion_sweep import fk_tool
 
-    T_block = np.eye(4)
-    T_block[:3, 3] = [0.59, 0.0, -0.18 + 0.06]
-    scene = _scene(tmp_path, {"block": ([0.06, 0.4, 0.12], T_block)})
+    scene = ROOT / "scenes" / "barrier.toml"        # the demo table, a 12 cm barrier across it at x 0.59
     plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, on_table(0.45, 0.0), on_table(0.73, 0.0), workers=1,
                                                 mass=3.0).to_json()))
     assert plan["strategy"] == "both"
@@ -120,7 +118,7 @@ def test_a_two_handed_carry_goes_over_a_block_the_straight_line_meets(dbs, tmp_p
     assert len(transfer) == 1
     T_tool_object = np.linalg.inv(pose_from_json(transfer[0]["holding"]["right"]["T_object_tool"]))
     z = [(fk_tool(robot, "right", np.array(q)) @ T_tool_object)[2, 3] for q in dense(np.array(transfer[0]["q"]))]
-    assert max(z) > -0.06 + 0.02, max(z)              # the part's origin above the block's top (it lies 3 cm deep)
+    assert max(z) > -0.06 + 0.02, max(z)              # the part's origin above the barrier's top (it lies 3 cm deep)
     sweep(plan, rests=[pose_from_json(plan["steps"][0]["object_pose"]), pose_from_json(plan["steps"][-1]["object_pose"])])
     report = check_plan(plan, scene=scene)
     assert report.ok, report.failures

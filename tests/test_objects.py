@@ -11,7 +11,7 @@ import trimesh
 ROOT = Path(__file__).resolve().parents[1]
 OBJECTS = ROOT / "objects"
 GRASPABLE = ["l_bracket", "t_part", "bar", "square_bar", "hex_prism", "peg", "notched_block"]
-FIXTURES = ["table", "tray", "v_groove", "slot_holder", "shelf", "cup_holder"]
+FIXTURES = ["table", "tray", "v_groove", "slot_holder", "shelf", "cup_holder", "barrier"]
 ALL_FILES = [OBJECTS / f"{n}.stl" for n in GRASPABLE + ["wide_block"]] + \
             [OBJECTS / "fixtures" / f"{n}.stl" for n in FIXTURES]
 JAW_SPAN = (0.020, 0.045)   # both Baxter hands open over this range (right 6.5..48 mm, left 16..57.7 mm)
