@@ -418,7 +418,7 @@ class Fixtures:
         :func:`vertex_faces`): coal's distance to the nearest surface point, inside where the point
         lies behind the face through that point it is most clearly behind or in front of (the faces around
         an edge or a corner disagree only where one of them is edge-on). Stops once deeper than ``limit``."""
-        import trimesh.triangles  # imported here: a resting object that sinks into nothing never needs it (start-up)
+        import trimesh.triangles  # imported where it is used: building the contact model needs no trimesh (start-up)
 
         depth = 0.0
         dot = coal.Sphere(0.0)
