@@ -140,7 +140,26 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
         model = DurationModel(robot, db.grasps)
         with ParallelIK(spec, 2) as ik:
             search = PostureSearch(robot, scene_obstacles(load_scene(scene)), db, ik)
-            posture = plan_manipulation(search, start, goal, strategy, mass, max_grasp_changes=changes)
+            with monkeypatch.context() as m:                 # every edge the search takes, with its ends' bounds
+                h_of, taken = {}, []
+                take = edges.Fanout.take
+
+                def recorded(self):
+                    k = int(self.order[self.at])
+                    h = float(self.f[self.at] - self.g - self.costs[k])
+                    edge = take(self)
+                    if edge is not None:
+                        h_of.setdefault(edge.target, h)
+                        taken.append((edge.source, float(self.costs[k]), edge.target))
+                    return edge
+
+                m.setattr(edges.Fanout, "take", recorded)
+                posture = plan_manipulation(search, start, goal, strategy, mass, max_grasp_changes=changes)
+            # consistent bounds, h(u) <= c(u, v) + h(v) on every edge taken: A* closes each visit once, so its first
+            # plan is the cheapest (the Dijkstra comparison below checks the answer; this checks every step)
+            checked = [(u, c, v) for u, c, v in taken if u in h_of and v in h_of]
+            assert checked and all(h_of[u] <= c + h_of[v] + 1e-9 for u, c, v in checked), (strategy, [
+                (str(u.node.state), h_of[u], c, h_of[v]) for u, c, v in checked if h_of[u] > c + h_of[v] + 1e-9][:3])
             assert scene == SCENE or len(posture.strategy.split("+")) == 2
             assert strategy == "auto" or posture.strategy == strategy
             assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)

@@ -628,6 +628,7 @@ class ManipulationGraph:
             at = np.searchsorted(m, poses)
             move = np.maximum(move, self.costs.travel(side, q_src, q[at]))
             release = self.dp_hand(side)[rows[at]]
+            q_there = q[at]
         if isinstance(H, OneHand):
             # the other hand takes it there; then this one lets go (a handover) or both carry on (a join)
             b, budget, p = H.other, self.budget, visit.progress
@@ -639,7 +640,16 @@ class ManipulationGraph:
                     over = np.minimum(over, self.after_handover(b, poses, p + 1))
                 h = release + over
             if budget.allows(p, JOIN):
-                h = np.minimum(h, self.air_bound(b)[poses] + self.h_two())
+                join = self.air_bound(b)[poses] + self.h_two()
+                if budget.joins_only(p):
+                    # both carry on to the goal (as :meth:`h_one` bounds it before): this hand's carry from the pose
+                    # with its grasp, the other's take there and release at the goal (consistent with that bound:
+                    # travel obeys the triangle inequality)
+                    q_goal = self.q(H.side, H.grasp, self.goal)
+                    carry = np.full(len(poses), np.inf) if q_goal is None else (
+                        self.costs.travel(H.side, q_there, q_goal) + self.costs.release(H.side, q_goal, H.grasp))
+                    join = np.maximum(join, self.air_bound(b)[poses] + carry + self.goal_ends(b)[0])
+                h = np.minimum(h, join)
         else:
             h = np.full(len(poses), self.h_two())
         yield Fanout(g, move, h, lambda k, c: Edge(
@@ -649,7 +659,10 @@ class ManipulationGraph:
         """Lower bound (s) at a put-down (``arrived`` there), or before going to one, held as ``H`` at ``state``: a grasp
         change follows."""
         if isinstance(H, OneHand):
-            return float(self.h_change(H.side, state, progress)[self.row(H.side, H.grasp, state)])
+            row = self.row(H.side, H.grasp, state)
+            if self.budget.joins_only(progress):     # the other hand joins at the rest: as :meth:`h_one` bounds it
+                return float(self.h_one(H.side, state, np.array([row]), progress)[0])
+            return float(self.h_change(H.side, state, progress)[row])
         return float(self.pair_change(state, np.array([H.right]), np.array([H.left]), progress, arrived)[0])
 
     def deferred_tables(self, kind, visit: Visit, g: float) -> Fanout:
