@@ -463,26 +463,21 @@ class MotionPlanner:
             T[:, :3, 3] = x[:, :3]
             return T
 
-        def solve(x: np.ndarray, seeds) -> tuple[np.ndarray, np.ndarray]:
-            """Full configurations (N, nq) at the states ``x`` (N, 4), each arm from any of ``seeds``; which reach."""
+        def solve(x: np.ndarray, seed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """Full configurations (N, nq) at the states ``x`` (N, 4), both arms' IK from ``seed`` (nq,); which reach."""
             T_object = poses(x)
             q = np.tile(cur.q, (len(x), 1))
             ok = np.ones(len(x), bool)
             for s in SIDES:
-                T_tool = T_object @ cur.holders[s].T_object_tool
-                reached = np.zeros(len(x), bool)
-                for seed in seeds:
-                    todo = np.flatnonzero(~reached)
-                    r = solve_ik(self.robot.arms[s].chain, T_tool[todo], params,
-                                 q_first=np.tile(seed[self.arm_index[s]], (len(todo), 1)))
-                    q[todo[r.ok][:, None], self.arm_index[s]] = r.q[r.ok]
-                    reached[todo[r.ok]] = True
-                ok &= reached
+                r = solve_ik(self.robot.arms[s].chain, T_object @ cur.holders[s].T_object_tool, params,
+                             q_first=np.tile(seed[self.arm_index[s]], (len(x), 1)))
+                q[:, self.arm_index[s]] = r.q
+                ok &= r.ok
             return q, ok
 
         def valid(x: np.ndarray) -> bool:
             for seed in (cur.q, q_end):             # from the arms' joints now, or from those they end at
-                q, ok = solve(x[None], (seed,))
+                q, ok = solve(x[None], seed)
                 if ok[0] and not check.collides(q[:, both])[0]:
                     return True
             return False
@@ -494,7 +489,7 @@ class MotionPlanner:
             """Full configurations (n, nq) at the poses every ``object_path_step`` after ``a`` up to ``b``, all solved
             from ``q_a`` (a's posture); None unless both arms reach every pose on one branch."""
             n = max(1, int(np.ceil(np.linalg.norm(b[:3] - a[:3]) / self.params.object_path_step)))
-            q, ok = solve(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a), (q_a,))
+            q, ok = solve(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a), q_a)
             if not ok.all() or np.abs(np.diff(np.vstack([q_a, q]), axis=0)).max() > jump:
                 return None
             return q
@@ -519,7 +514,7 @@ class MotionPlanner:
         hi = np.append(np.maximum(p_a, p_b) + margin, 1.0)
         lo[2], hi[2] = min(p_a[2], p_b[2]), max(p_a[2], p_b[2]) + self.params.object_path_rise
         x_a, x_b = np.append(p_a, 0.0), np.append(p_b, 1.0)
-        q_b, ok = solve(x_b[None], (q_end,))
+        q_b, ok = solve(x_b[None], q_end)
         if not ok[0] or check.collides(q_b[:, both])[0]:
             raise MotionFailure(stage, f"the straight line fails ({straight}) and the arms have no collision-free "
                                        "posture near their place posture above it")

@@ -49,6 +49,13 @@ class TablePlacements:
     fixture: tuple[str, ...]
 
 
+def find(sorted_grasp: np.ndarray, grasp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where each of ``grasp`` (K,) sits in the ascending, non-empty ``sorted_grasp`` (indices clipped into it) and
+    whether it is there: ``(k, found)``."""
+    k = np.minimum(np.searchsorted(sorted_grasp, grasp), len(sorted_grasp) - 1)
+    return k, sorted_grasp[k] == grasp
+
+
 def surface_points(search: PostureSearch, params: GraphParams, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Points ``(n, 3)`` sampled uniformly by area on the fixtures' upward faces (world), and their fixture index ``(n,)``."""
     tris, owner = [], []
@@ -225,11 +232,12 @@ class ManipulationGraph:
         return self._reach[key]
 
     def q(self, side: str, grasp: int, state: ObjectState) -> np.ndarray | None:
-        s = self.reach(side, state)
-        k = int(np.searchsorted(s.grasp, grasp))
-        return s.q[k] if k < len(s.grasp) and s.grasp[k] == grasp else None
+        """The joint values (7,) of ``side`` holding with ``grasp`` at ``state``, None where that grasp does not survive."""
+        k = self.row(side, grasp, state)
+        return None if k is None else self.reach(side, state).q[k]
 
     def row(self, side: str, grasp: int, state: ObjectState) -> int | None:
+        """The index of ``grasp`` among the survivors of ``side`` at ``state`` (:meth:`reach`), None where it is not one."""
         s = self.reach(side, state)
         k = int(np.searchsorted(s.grasp, grasp))
         return k if k < len(s.grasp) and s.grasp[k] == grasp else None
@@ -338,8 +346,8 @@ class ManipulationGraph:
             reach, goal = self.ps.dp.reach[side], self.reach(side, self.goal)
             bound = np.full(len(reach.indptr) - 1, np.inf)
             if len(goal.grasp) and len(reach.grasp):
-                k = np.minimum(np.searchsorted(goal.grasp, reach.grasp), len(goal.grasp) - 1)
-                hit = np.flatnonzero(goal.grasp[k] == reach.grasp)
+                k, found = find(goal.grasp, reach.grasp)
+                hit = np.flatnonzero(found)
                 kk, g = k[hit], reach.grasp[hit]
                 q_g = goal.q[kk]
                 t = self.dp_hand(side)[hit] + self.costs.travel(side, reach.q[hit], q_g) + self.costs.release(side, q_g, g)
@@ -382,8 +390,7 @@ class ManipulationGraph:
         if not len(rows) or not len(goal.grasp):
             return out
         grasp = s.grasp[rows]
-        k = np.minimum(np.searchsorted(goal.grasp, grasp), len(goal.grasp) - 1)
-        hit = goal.grasp[k] == grasp
+        k, hit = find(goal.grasp, grasp)
         q_a, q_b = s.q[rows[hit]], goal.q[k[hit]]
         out[hit] = self.costs.travel(side, q_a, q_b) + self.costs.release(side, q_b, grasp[hit])
         return out
@@ -556,8 +563,8 @@ class ManipulationGraph:
                 if not len(there.grasp):
                     ok[:] = False
                     break
-                k = np.minimum(np.searchsorted(there.grasp, grasps), len(there.grasp) - 1)
-                ok &= there.grasp[k] == grasps
+                k, found = find(there.grasp, grasps)
+                ok &= found
                 onward[side] = self.regrasp_onward(side, p, last)[k] + self.goal_ends(other)[0]
                 if not arrived:
                     here = self.reach(side, state)
@@ -592,8 +599,8 @@ class ManipulationGraph:
                 if not len(goal.grasp):
                     return self.pair_change(state, i, j, progress) if self.budget.may_change(progress, CHANGES) else out
                 ks = np.searchsorted(s.grasp, grasps)
-                kg = np.minimum(np.searchsorted(goal.grasp, grasps), len(goal.grasp) - 1)
-                ok &= goal.grasp[kg] == grasps
+                kg, found = find(goal.grasp, grasps)
+                ok &= found
                 t = np.maximum(t, self.costs.travel(side, s.q[ks], goal.q[kg]))
                 release = release + self.costs.release(side, goal.q[kg], grasps)
             out = np.where(ok, t + release, np.inf)

@@ -222,11 +222,11 @@ class PostureSearch:
                 mine = pose_of[ok] == n
                 keep = np.flatnonzero(mine & free)
                 order = np.argsort(grasp_of[ok[keep]], kind="stable")
+                struck = np.flatnonzero(hit & (pose_of == n))
                 self._raw[(side, wheres[k])] = Survivors(
                     grasp=grasp_of[ok[keep]][order], q=q_ok[keep][order], tried=sizes[n], ik_ok=int(mine.sum()),
-                    hand_hit=int(np.sum(hit[pose_of == n])))
+                    hand_hit=len(struck))
                 self._collided[(side, wheres[k])] = (q[mine & ~free], T_world[mine & ~free])
-                struck = np.flatnonzero(hit & (pose_of == n))
                 self._hand_hit[(side, wheres[k])] = (tool[struck], grasps.width[grasp_of[struck]])
             for k in todo:
                 self._survivors[(side, wheres[k])] = self._prefer_deeper(side, wheres[k])
