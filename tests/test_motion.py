@@ -124,6 +124,27 @@ def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
     assert report.ok, report.failures
 
 
+def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_posture(tmp_path_factory):
+    """dual_panda (3 kg a Panda arm), 5 kg from (0.5, -0.2) to (0.45, 0.0): both hands carry. Solved forwards the
+    redundant arms reached the place 0.24 rad from the graph's place posture (another IK branch) and the carry
+    failed; the set-down is now solved backwards from the place posture and the transfer drifts onto its top. The
+    plan passes the dense sweep and the independent validator."""
+    from dualarm_cli.poses import pose_from_json
+
+    db = write_database(tmp_path_factory.mktemp("panda") / "l_bracket.h5", build_object_database(
+        load_mesh(ROOT / "objects" / "l_bracket.stl"), load_robot_spec("dual_panda"), None, SMALL))
+    scene = ROOT / "scenes" / "dual_panda.toml"
+    start, goal = np.eye(4), np.eye(4)
+    start[:3, 3], goal[:3, 3] = [0.5, -0.2, 0.0301], [0.45, 0.0, 0.0301]      # the part's rest 0, 0.1 mm above the table
+    plan = json.loads(json.dumps(plan_pickplace(db, scene, start, goal, workers=1, mass=5.0).to_json()))
+    assert plan["strategy"] == "both" and plan["robot"]["name"] == "dual_panda"
+    carried = [s["kind"] for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
+    assert carried == ["lift", "transfer", "place"]
+    sweep(plan, rests=[pose_from_json(plan["steps"][0]["object_pose"]), pose_from_json(plan["steps"][-1]["object_pose"])])
+    report = check_plan(plan, scene=scene)
+    assert report.ok, report.failures
+
+
 def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     start, goal = on_table(0.55, -0.3), on_table(0.5, -0.12)
     initial = {"right_s0": -0.3, "left_s0": 0.3, "head_pan": 0.2}

@@ -53,12 +53,20 @@ def slerp_poses(R_a: np.ndarray, R_b: np.ndarray, u: np.ndarray) -> np.ndarray:
     return T
 
 
-def solve_along(robot: Robot, side: str, T_world_tool: np.ndarray, q_from: np.ndarray, max_jump: float) -> np.ndarray:
-    """Arm joint values ``(K, 7)`` for the tool poses ``T_world_tool[1:]``, each seeded by the last; row 0 is ``q_from``."""
+def solve_along(robot: Robot, side: str, T_world_tool: np.ndarray, q_from: np.ndarray, max_jump: float,
+                q_to: np.ndarray | None = None) -> np.ndarray:
+    """Arm joint values ``(K, 7)`` for the tool poses ``T_world_tool[1:]``, each seeded by the last; row 0 is ``q_from``.
+
+    ``q_to`` (7,): a solution at the last pose to arrive at. A redundant arm solved step by step drifts along its
+    self-motion and may reach the last pose with other joint values; with ``q_to`` each seed is moved from the
+    last solution towards it by an equal share of what is left (the last seed is ``q_to``), so the solutions
+    drift there instead."""
     chain = robot.arms[side].chain
     out = [np.asarray(q_from, float)]
-    for k in range(1, len(T_world_tool)):
-        result = solve_ik(chain, T_world_tool[k][None], _SEEDED, q_first=out[-1][None])
+    n = len(T_world_tool) - 1
+    for k in range(1, n + 1):
+        seed = out[-1] if q_to is None else out[-1] + (np.asarray(q_to, float) - out[-1]) / (n - k + 1)
+        result = solve_ik(chain, T_world_tool[k][None], _SEEDED, q_first=seed[None])
         q = result.q[0]
         if not result.ok[0]:
             raise LineFailure(f"the {side} arm's IK fails {k} of {len(T_world_tool) - 1} steps along the line")

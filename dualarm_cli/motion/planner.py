@@ -384,8 +384,12 @@ class MotionPlanner:
         The object's poses along the path are solved for each arm (seeded by the previous
         solution), so both tools keep their grasps at every row; between rows the hands
         drift apart by at most ``closed_chain_drift`` (checked densely, else the stage fails).
-        The transfer is the straight line between the lifted poses when it is valid, else
-        a path OMPL plans for the object (:meth:`_object_path`).
+        The lift is solved from the arms' joints now, the set-down backwards from the place
+        posture (as a one-arm set-down is), and the transfer from the top of the lift must
+        arrive at the top of the set-down on its IK branch (the arms are redundant: solved
+        forwards they may reach the place another way); it is the straight line between the
+        lifted poses when that is valid, else a path OMPL plans for the object
+        (:meth:`_object_path`).
         """
         step = self.params.cartesian_step
         T_a, T_b = before.T_world_object, after.T_world_object
@@ -394,51 +398,60 @@ class MotionPlanner:
             T_a_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_a)
         if after.resting:
             T_b_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_b)
-        legs = [("transfer", interpolate_poses(T_a_up, T_b_up, step), ())]
-        if before.resting:
-            legs.insert(0, ("lift", interpolate_poses(T_a, T_a_up, step), (T_a,)))
+        place, q_top = None, q_after
         if after.resting:
-            legs.append(("place", interpolate_poses(T_b_up, T_b, step), (T_b,)))
-        for kind, T_object, rests in legs:
-            try:
-                self._carry_leg(cur, kind, T_object, rests, q_after, where)
-            except MotionFailure as exc:
-                if kind != "transfer":
-                    raise
-                rows = self._object_path(cur, T_a_up, T_b_up, q_after, f"two-handed transfer, {where}", exc.reason)
-                self._carry_leg(cur, kind, None, rests, q_after, where, q_rows=rows)
+            place = self._chain_rows(cur, interpolate_poses(T_b, T_b_up, step), q_after, f"two-handed place, {where}")[::-1]
+            q_top = place[0]
+        if before.resting:
+            lift = self._chain_rows(cur, interpolate_poses(T_a, T_a_up, step), cur.q, f"two-handed lift, {where}")
+            self._carry_leg(cur, "lift", lift, (T_a,), where)
+        stage = f"two-handed transfer, {where}"
+        try:
+            rows = self._chain_rows(cur, interpolate_poses(T_a_up, T_b_up, step), cur.q, stage, q_to=q_top)
+            self._carry_leg(cur, "transfer", rows, (), where, arrive=q_top)
+        except MotionFailure as exc:
+            rows = self._object_path(cur, T_a_up, T_b_up, q_top, stage, exc.reason)
+            self._carry_leg(cur, "transfer", rows, (), where, arrive=q_top)
+        if place is not None:
+            self._carry_leg(cur, "place", place, (T_b,), where)
 
-    def _carry_leg(self, cur: _Cursor, kind: str, T_object: np.ndarray | None, rests, q_after: np.ndarray, where: str,
-                   q_rows: np.ndarray | None = None) -> None:
-        """Both arms solved along the object's poses ``T_object`` (K, 4, 4) (or given as full configurations ``q_rows``
-        (K, nq)), checked, and emitted as one segment."""
+    def _chain_rows(self, cur: _Cursor, T_object: np.ndarray, q_from: np.ndarray, stage: str,
+                    q_to: np.ndarray | None = None) -> np.ndarray:
+        """Full configurations ``(K, nq)`` holding the object at the poses ``T_object`` (K, 4, 4) in both hands' grasps, each
+        arm solved from ``q_from`` (nq, row 0) pose by pose, drifting towards ``q_to`` (nq) at the last pose when given
+        (:func:`~.cartesian.solve_along`); :class:`MotionFailure` naming ``stage`` where an arm cannot."""
+        rows = np.tile(q_from, (len(T_object), 1))
+        for s in SIDES:
+            idx = self.arm_index[s]
+            try:
+                rows[:, idx] = solve_along(self.robot, s, T_object @ cur.holders[s].T_object_tool, q_from[idx],
+                                           self.params.max_joint_jump, None if q_to is None else q_to[idx])
+            except LineFailure as exc:
+                raise MotionFailure(stage, exc.why) from None
+        return rows
+
+    def _carry_leg(self, cur: _Cursor, kind: str, rows: np.ndarray, rests, where: str,
+                   arrive: np.ndarray | None = None) -> None:
+        """The two-handed rows ``rows`` (K, nq) from the arms' joints now, checked (the hands' drift, the dense sweep) and
+        emitted as one segment; ``arrive`` (nq,): the posture they must end at, within ``max_joint_jump``."""
         both = np.concatenate([self.arm_index[s] for s in SIDES])
         stage = f"two-handed {kind}, {where}"
-        if q_rows is None:
-            q_rows = np.tile(cur.q, (len(T_object), 1))
-            for s in SIDES:
-                idx = self.arm_index[s]
-                try:
-                    q_rows[:, idx] = solve_along(self.robot, s, T_object @ cur.holders[s].T_object_tool, cur.q[idx],
-                                                 self.params.max_joint_jump)
-                except LineFailure as exc:
-                    raise MotionFailure(stage, exc.why) from None
-        if kind == "place":
-            gap = np.abs(q_rows[-1] - q_after).max()
+        if arrive is not None:
+            gap = np.abs(rows[-1] - arrive).max()
             if gap > self.params.max_joint_jump:
-                raise MotionFailure(stage, f"the arms arrive {gap:.2f} rad from the place posture (another "
+                raise MotionFailure(stage, f"the arms arrive {gap:.2f} rad from the posture they go on from (another "
                                            "IK branch)")
-            q_rows[-1] = q_after
-        drift = self._drift(q_rows, cur.holders)
+            rows = np.vstack([rows[:-1], arrive[None]])
+        drift = self._drift(rows, cur.holders)
         if drift > self.params.closed_chain_drift:
             raise MotionFailure(stage, f"the hands disagree on the object by {drift * 1000:.2f} mm")
-        self._sweep_or_fail(cur, both, q_rows, kind, "right and left", where, carriers=SIDES, rests=rests)
-        self._emit(cur, kind, SIDES, q_rows, grid_step=self.params.sweep_step * 4)
+        self._sweep_or_fail(cur, both, rows, kind, "right and left", where, carriers=SIDES, rests=rests)
+        self._emit(cur, kind, SIDES, rows, grid_step=self.params.sweep_step * 4)
 
     def _object_path(self, cur: _Cursor, T_a: np.ndarray, T_b: np.ndarray, q_end: np.ndarray, stage: str,
                      straight: str) -> np.ndarray:
         """Full configurations ``(K, nq)`` carrying the object in both hands from ``T_a`` to ``T_b`` around what the
-        straight line meets (``straight``: why it failed); ``q_end`` (nq,) is where the arms end, near ``T_b``.
+        straight line meets (``straight``: why it failed); ``q_end`` (nq,) is the arms' posture at ``T_b``.
 
         OMPL plans over the object's position and the share ``u`` of its turn from ``T_a``'s
         rotation to ``T_b``'s (the rotation stays on that slerp) in a box around both poses
@@ -514,11 +527,9 @@ class MotionPlanner:
         hi = np.append(np.maximum(p_a, p_b) + margin, 1.0)
         lo[2], hi[2] = min(p_a[2], p_b[2]), max(p_a[2], p_b[2]) + self.params.object_path_rise
         x_a, x_b = np.append(p_a, 0.0), np.append(p_b, 1.0)
-        q_b, ok = solve(x_b[None], q_end)
-        if not ok[0] or check.collides(q_b[:, both])[0]:
-            raise MotionFailure(stage, f"the straight line fails ({straight}) and the arms have no collision-free "
-                                       "posture near their place posture above it")
-        reached[tuple(x_a)], reached[tuple(x_b)] = cur.q.copy(), q_b[0]
+        if check.collides(q_end[None, both])[0]:
+            raise MotionFailure(stage, f"the straight line fails ({straight}) and the arms' posture where it ends collides")
+        reached[tuple(x_a)], reached[tuple(x_b)] = cur.q.copy(), q_end.copy()
         self.queries += 1
         try:
             x = solve_box(valid, motion_valid, x_a, x_b, lo, hi, self.params.object_path_time_limit,
