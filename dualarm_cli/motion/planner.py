@@ -81,9 +81,7 @@ class MotionPlanner:
         self.ompl_queries = 0     # ... of which the straight joint line was not free
         model = robot.model
         self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
-        self.v_max = model.velocityLimit.copy()
-        names = robot.joint_names()
-        self.a_max = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in names])
+        self.v_max, self.a_max = robot.velocity_limit, robot.acceleration_limit
         self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
         self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
         self._normals: dict[tuple, np.ndarray] = {}   # lift directions by (rest pose, contact settings)

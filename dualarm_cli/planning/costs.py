@@ -72,8 +72,7 @@ class DurationModel:
     def __init__(self, robot: Robot, grasps, motion: MotionParams = MotionParams()):
         self.robot = robot
         self.motion = motion
-        v = np.asarray(robot.model.velocityLimit, dtype=float)
-        a = np.array([robot.spec.acceleration_limits.get(n, np.inf) for n in robot.joint_names()])
+        v, a = robot.velocity_limit, robot.acceleration_limit
         self.v = {side: v[arm.q_index] for side, arm in robot.arms.items()}
         self.a = {side: a[arm.q_index] for side, arm in robot.arms.items()}
         self._times = {side: RestToRest(self.v[side], self.a[side]) for side in robot.arms}

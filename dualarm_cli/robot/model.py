@@ -70,6 +70,13 @@ class Robot:
         # the hand: what the last arm joint and the fingers carry
         self.hand_joint_ids = {side: {_joint_id(self.model, spec.arms[side].joints[-1]), *self.finger_joint_ids[side]}
                                for side in SIDES}
+        # the limits every timing obeys, in configuration order (nq,): the URDF's velocities (rad/s, m/s) and the
+        # description's [acceleration_limits] (rad/s^2; inf for a joint it does not name)
+        self.velocity_limit: np.ndarray = np.asarray(self.model.velocityLimit, dtype=float).copy()
+        self.acceleration_limit: np.ndarray = np.array([spec.acceleration_limits.get(n, np.inf)
+                                                        for n in self.joint_names()])
+        self.velocity_limit.setflags(write=False)
+        self.acceleration_limit.setflags(write=False)
         self.collision_model: pin.GeometryModel = self._geometry(pin.COLLISION)
         self.collision_model.addAllCollisionPairs()
         try:
