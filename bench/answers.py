@@ -13,7 +13,7 @@ The queries are those the other benchmarks ask, as a user asks them (the ``duala
   the shelf (all lines printed).
 
 Each answer is written as one line ``{"set", "id", "exit", "answer"}`` with ``timing_s`` taken out
-(and the checkout's path replaced by ``ROOT``, so that two checkouts compare); ``--compare`` prints
+(the checkout's path replaced by ``ROOT`` and the virtualenv's by ``VENV``, so that two checkouts compare); ``--compare`` prints
 the lines that differ between two such files.
 
 Run: ``.venv/bin/python bench/answers.py --out FILE [--sets demo-100,...]`` (about 4 minutes; builds
@@ -95,7 +95,8 @@ def place_commands() -> list[tuple[str, list[str]]]:
 
 def normalized(answer: dict) -> dict:
     answer.pop("timing_s", None)
-    return json.loads(json.dumps(answer).replace(str(ROOT), "ROOT"))
+    text = json.dumps(answer).replace(str(Path(sys.prefix).resolve()), "VENV")   # the robot's files in the venv
+    return json.loads(text.replace(str(ROOT), "ROOT"))
 
 
 def run_sets(names: list[str], out: Path) -> None:
