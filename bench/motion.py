@@ -64,15 +64,15 @@ class TimedPlanner(MotionPlanner):
             self.wall += time.perf_counter() - wall
             self.cpu += time.process_time() - cpu
 
-    def edge(self, before, after):
+    def edge(self, before, after, contact):
         self.edges += 1
-        return self._timed(super().edge, before, after)
+        return self._timed(super().edge, before, after, contact)
 
-    def start(self, q_initial, first):
-        return self._timed(super().start, q_initial, first)
+    def start(self, q_initial, first, contact):
+        return self._timed(super().start, q_initial, first, contact)
 
-    def finish(self, last):
-        return self._timed(super().finish, last)
+    def finish(self, last, contact):
+        return self._timed(super().finish, last, contact)
 
 
 def demo_query() -> tuple[str, np.ndarray, np.ndarray]:

@@ -201,7 +201,7 @@ class FakeMotion:
     def duration(self, before, after):
         return self.model.edge(before, after) + 1.0
 
-    def edge(self, before, after):
+    def edge(self, before, after, contact):
         self.calls.append((before, after))
         if self.fails(before, after):
             raise NoSolution("motion: no path (test double)")
@@ -252,13 +252,13 @@ class FinishingMotion(FakeMotion):
         self.fails_finish, self.fails_begin = fails_finish, fails_begin
         self.finished, self.begun = [], []
 
-    def finish(self, last):
+    def finish(self, last, contact):
         self.finished.append(last)
         if self.fails_finish(last):
             raise NoSolution("motion: the release collides (test double)")
         return SimpleNamespace(segments=(), duration=1.0, before=last, after=None)
 
-    def begin(self, first):
+    def start(self, q_initial, first, contact):
         self.begun.append(first)
         if self.fails_begin(first):
             raise NoSolution("motion: no transit into the pick (test double)")

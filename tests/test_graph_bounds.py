@@ -19,7 +19,7 @@ from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.motion.timing import time_polyline
-from dualarm_cli.params import GraphParams, MotionParams
+from dualarm_cli.params import ContactParams, GraphParams, MotionParams
 from dualarm_cli.planning import edges
 from dualarm_cli.planning.costs import DurationModel, rest_to_rest
 from dualarm_cli.planning.graph import plan_manipulation
@@ -105,7 +105,7 @@ class SlowerMotion:
         self.spread = spread
         self.calls = 0
 
-    def edge(self, before, after):
+    def edge(self, before, after, contact):
         self.calls += 1
         key = repr([(p.name, np.round(p.T_world_object, 6).tolist(), sorted((s, a.grasp) for s, a in p.arms.items()))
                     for p in (before, after)]).encode()
@@ -193,7 +193,7 @@ def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
             postures = plan_manipulation(search, start, goal, strategy=strategy).postures
             for before, after in zip(postures, postures[1:]):
                 try:
-                    motion = planner.edge(before, after)
+                    motion = planner.edge(before, after, ContactParams())
                 except NoSolution:
                     continue                  # the graph would drop this edge; its bound claims nothing
                 planned += 1

@@ -50,11 +50,13 @@ def _approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.n
 
 @dataclass
 class _Cursor:
-    """The motion being built: the current full configuration, the holders, the resting pose, the segments."""
+    """The motion being built: the current full configuration, the holders, the resting pose, the query's contact
+    model, the segments."""
 
     q: np.ndarray
     holders: dict[str, Grip]
     T_world_object: np.ndarray | None     # where the object is while no moving arm carries it
+    contact: ContactParams                # the goal candidate's contact model: sink allowance near rests, lifts
     segments: list[Segment] = field(default_factory=list)
 
 
@@ -63,15 +65,13 @@ class MotionPlanner:
 
     ``checker``: the robot layer's :class:`CollisionChecker` of the scene (with the object's
     mesh when there is an object); ``grasps``: side -> grasp set (``T_object_tool`` (N, 4, 4),
-    ``width`` (N,)), or None for motions without an object; ``seed`` seeds OMPL.
+    ``width`` (N,)), or None for motions without an object; ``seed`` seeds OMPL. The per-query
+    values (the initial configuration, the goal candidate's contact model) come with each call.
     """
 
     def __init__(self, robot: Robot, checker: CollisionChecker, grasps: Mapping | None = None,
-                 params: MotionParams = MotionParams(), seed: int = 0, support=None,
-                 contact: ContactParams = ContactParams()):
+                 params: MotionParams = MotionParams(), seed: int = 0, support=None):
         self.support = support      # the contact model's Fixtures (world frame): lift normals, sink near rests
-        self.contact = contact
-        self.q_initial: np.ndarray | None = None   # the robot's configuration (nq,) before the plan (None: home)
         self.robot = robot
         self.checker = checker
         self.grasps = grasps
@@ -88,9 +88,10 @@ class MotionPlanner:
 
     # -- the edge interface ------------------------------------------------------------------
 
-    def edge(self, before, after) -> EdgeMotion:
-        """The motion from key posture ``before`` to ``after`` (``planning.postures.KeyPosture``)."""
-        cur = _Cursor(self.configuration(before), self._grips(before), before.T_world_object)
+    def edge(self, before, after, contact: ContactParams) -> EdgeMotion:
+        """The motion from key posture ``before`` to ``after`` (``planning.postures.KeyPosture``) under the goal
+        candidate's ``contact`` model."""
+        cur = _Cursor(self.configuration(before), self._grips(before), before.T_world_object, contact)
         release = [s for s in SIDES if s in before.arms and (s not in after.arms
                                                                or before.arms[s].grasp != after.arms[s].grasp)]
         carry = [s for s in SIDES if s in before.arms and s in after.arms and s not in release]
@@ -105,14 +106,10 @@ class MotionPlanner:
             self._take(cur, s, after, where)
         return self._close(cur, self.configuration(after), where)
 
-    def begin(self, first) -> EdgeMotion:
-        """:meth:`start` from :attr:`q_initial` (the robot's initial configuration; home when None): the manipulation
+    def start(self, q_initial: np.ndarray, first, contact: ContactParams) -> EdgeMotion:
+        """From the full configuration ``q_initial`` (nq,) into the first key posture (the pick): the manipulation
         graph plans it for the path it is about to accept and drops a pick posture it cannot reach."""
-        return self.start(self.robot.q_home if self.q_initial is None else self.q_initial, first)
-
-    def start(self, q_initial: np.ndarray, first) -> EdgeMotion:
-        """From the full configuration ``q_initial`` (nq,) into the first key posture (the pick)."""
-        cur = _Cursor(np.asarray(q_initial, float).copy(), {}, first.T_world_object)
+        cur = _Cursor(np.asarray(q_initial, float).copy(), {}, first.T_world_object, contact)
         home = self.robot.q_home
         takers = [s for s in SIDES if s in first.arms]
         others = np.setdiff1d(np.flatnonzero(np.abs(cur.q - home) > 1e-12),
@@ -124,9 +121,9 @@ class MotionPlanner:
             self._take(cur, s, first, f"initial configuration -> {first.name}")
         return self._close(cur, self.configuration(first), f"initial configuration -> {first.name}")
 
-    def finish(self, last) -> EdgeMotion:
+    def finish(self, last, contact: ContactParams) -> EdgeMotion:
         """From the last key posture (the place): every holding arm releases, retreats and goes home."""
-        cur = _Cursor(self.configuration(last), self._grips(last), last.T_world_object)
+        cur = _Cursor(self.configuration(last), self._grips(last), last.T_world_object, contact)
         for s in SIDES:
             if s in last.arms:
                 self._release(cur, s, home=True, where=f"{last.name} -> home")
@@ -135,7 +132,7 @@ class MotionPlanner:
     def transit(self, q_start: np.ndarray, q_goal: np.ndarray, active: np.ndarray, time_limit: float,
                 arms: tuple[str, ...]) -> EdgeMotion:
         """A transit (no object) of the joints ``active`` from full configuration ``q_start`` to ``q_goal``."""
-        cur = _Cursor(np.asarray(q_start, float).copy(), {}, None)
+        cur = _Cursor(np.asarray(q_start, float).copy(), {}, None, ContactParams())
         self._transit(cur, active, np.asarray(q_goal, float)[active], "transit", arms, "start -> goal",
                       time_limit=time_limit, out_of_the_way=False)
         return EdgeMotion(tuple(cur.segments))
@@ -170,17 +167,17 @@ class MotionPlanner:
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
                             tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
-                            self.support, self.contact.sink_allowance)
+                            self.support, cur.contact.sink_allowance)
 
-    def lift_direction(self, T_world_object: np.ndarray) -> np.ndarray:
+    def lift_direction(self, T_world_object: np.ndarray, contact: ContactParams) -> np.ndarray:
         """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
         push it at its touching set (the contact model's normals: +z on a flat table, the groove's bisector in a V);
-        +z without a contact model or a touching set."""
-        key = (T_world_object.tobytes(), self.contact)     # goals of one query may carry other contact settings
+        +z without a contact model or a touching set (``contact``: the touching band)."""
+        key = (T_world_object.tobytes(), contact)     # goals of one query may carry other contact settings
         if key not in self._normals:
             d = _UP
             if self.support is not None:
-                normals = self.support.contact(T_world_object, self.contact, exact_depth=False).normals
+                normals = self.support.contact(T_world_object, contact, exact_depth=False).normals
                 mean = normals.sum(axis=0) if len(normals) else np.zeros(3)
                 if np.linalg.norm(mean) > 1e-9:
                     d = mean / np.linalg.norm(mean)
@@ -361,11 +358,11 @@ class MotionPlanner:
         side = carry[0]
         arm = self.arm_index[side]
         if before.resting:
-            lift = self.params.lift_distance * self.lift_direction(before.T_world_object)
+            lift = self.params.lift_distance * self.lift_direction(before.T_world_object, cur.contact)
             self._line(cur, side, lift, "lift", where, carriers=(side,), rests=(before.T_world_object,))
         top = q_after.copy()
         if after.resting:
-            lower = self.params.lift_distance * self.lift_direction(after.T_world_object)
+            lower = self.params.lift_distance * self.lift_direction(after.T_world_object, cur.contact)
             top_arm = self._line(cur, side, lower, "place", where, reverse_from=q_after)
             top[arm] = top_arm[-1]
         self._transit(cur, arm, top[arm], "transfer", (side,), where, carriers=(side,))
@@ -393,9 +390,9 @@ class MotionPlanner:
         T_a, T_b = before.T_world_object, after.T_world_object
         T_a_up, T_b_up = T_a.copy(), T_b.copy()
         if before.resting:
-            T_a_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_a)
+            T_a_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_a, cur.contact)
         if after.resting:
-            T_b_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_b)
+            T_b_up[:3, 3] += self.params.lift_distance * self.lift_direction(T_b, cur.contact)
         place, q_top = None, q_after
         if after.resting:
             place = self._chain_rows(cur, interpolate_poses(T_b, T_b_up, step), q_after, f"two-handed place, {where}")[::-1]

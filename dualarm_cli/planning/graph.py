@@ -178,15 +178,17 @@ class Strategy:
 class ManipulationGraph:
     """The manipulation graph of one query on a :class:`PostureSearch`; :meth:`search` finds the cheapest plan.
 
-    ``motion``: anything with ``edge(before, after) -> EdgeMotion`` (``.duration`` s) raising
-    :class:`NoSolution` when it fails (docs/motion.md); None: estimated durations only.
-    ``motion_params``: the motion layer's parameters, which the duration bounds follow.
+    ``motion``: anything with ``edge(before, after, contact) -> EdgeMotion`` (``.duration`` s) raising
+    :class:`NoSolution` when it fails (docs/motion.md), ``contact`` the search's contact model; None:
+    estimated durations only. ``motion_params``: the motion layer's parameters, which the duration
+    bounds follow. ``q_initial``: the robot's configuration (nq,) before the plan (None: home).
     """
 
     def __init__(self, postures: PostureSearch, start: ObjectState, goal: Goal, strategy: Strategy,
                  mass: float, params: GraphParams = GraphParams(), seed: int = 0, motion=None,
-                 motion_params: MotionParams = MotionParams()):
+                 motion_params: MotionParams = MotionParams(), q_initial: np.ndarray | None = None):
         self.ps = postures
+        self.q_initial = postures.robot.q_home if q_initial is None else q_initial
         self.start, self.goal = start, goal
         self.budget = strategy
         self.params = params
@@ -791,7 +793,7 @@ class ManipulationGraph:
             else:
                 if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9 \
                         and self._end_motion("finish", goal.node) is not False \
-                        and self._end_motion("begin", keys[0].node) is not False:
+                        and self._end_motion("start", keys[0].node) is not False:
                     closed[goal] = (closed[goal][0], cost)
                     break
             self.searches += 1
@@ -890,22 +892,24 @@ class ManipulationGraph:
         key = (before, after)
         if key not in self.motions:
             try:
-                self.motions[key] = self.motion.edge(self.key_posture(before), self.key_posture(after))
+                self.motions[key] = self.motion.edge(self.key_posture(before), self.key_posture(after), self.ps.contact)
             except NoSolution as exc:
                 self.motions[key] = None
                 self.notes["motion"] = f"motion: {exc.reason}"
         return self.motions[key]
 
     def _end_motion(self, method: str, node: Node):
-        """The motion into the pick posture ``node`` from the robot's initial posture (``method`` "begin") or the release
+        """The motion into the pick posture ``node`` from the initial posture (``method`` "start") or the release
         and retreat from the goal posture ``node`` ("finish"), planned once when the motion planner has that method
         (False: it failed, so the search drops every edge into that posture; None: not planned by the graph)."""
         if not hasattr(self.motion, method):
             return None
-        done = self.begins if method == "begin" else self.finishes
+        done = self.begins if method == "start" else self.finishes
         if node not in done:
             try:
-                done[node] = getattr(self.motion, method)(self.key_posture(node))
+                posture = self.key_posture(node)
+                done[node] = (self.motion.start(self.q_initial, posture, self.ps.contact) if method == "start"
+                              else self.motion.finish(posture, self.ps.contact))
             except NoSolution as exc:
                 done[node] = False
                 self.notes[method] = f"motion: {exc.reason}"
@@ -1009,7 +1013,8 @@ def _describe_path(visit: Visit, closed) -> str:
 def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_world_goal: np.ndarray,
                       strategy: str = "auto", mass: float | None = None, params: GraphParams = GraphParams(),
                       seed: int = 0, motion=None, max_grasp_changes: int | None = None,
-                      motion_params: MotionParams = MotionParams()) -> PostureResult:
+                      motion_params: MotionParams = MotionParams(),
+                      q_initial: np.ndarray | None = None) -> PostureResult:
     """The cheapest plan of ``strategy`` from ``T_world_start`` to ``T_world_goal`` (4, 4); :class:`NoSolution` if none.
 
     ``strategy``: ``auto`` (any grasp changes, at most ``max_grasp_changes``, default
@@ -1018,8 +1023,9 @@ def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_worl
     against the robot description's ``payload_kg`` per arm, whether one arm may carry the
     object: heavier objects go with both hands, each within its payload. ``auto`` tries
     one-hand picks first and two-handed picks when they find no plan (or the object is too
-    heavy for one arm). ``motion``: a motion planner (``edge(before, after)``) and
-    ``motion_params`` its parameters, see :class:`ManipulationGraph`.
+    heavy for one arm). ``motion``: a motion planner (``edge(before, after, contact)``),
+    ``motion_params`` its parameters and ``q_initial`` (nq,) the robot's configuration before
+    the plan (None: home), see :class:`ManipulationGraph`.
     """
     plan = Strategy.parse(strategy, params.max_grasp_changes if max_grasp_changes is None else max_grasp_changes)
     mass = float(postures.mesh.mass if mass is None else mass)
@@ -1045,7 +1051,7 @@ def plan_manipulation(postures: PostureSearch, T_world_start: np.ndarray, T_worl
         attempts = [("both",)]
     else:
         attempts = [SIDES, ("both",)]
-    graph = ManipulationGraph(postures, start, goal, plan, mass, params, seed, motion, motion_params)
+    graph = ManipulationGraph(postures, start, goal, plan, mass, params, seed, motion, motion_params, q_initial)
     if not all(any(len(graph.reach(side, state).grasp) for side in SIDES) for state in (start, goal)):
         raise NoSolution(graph.reason())   # no hand holds the object at one end: no path, whatever the edges
     for picks in attempts:

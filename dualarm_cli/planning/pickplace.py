@@ -87,20 +87,16 @@ class PickPlaceSession:
 
             motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed,
                                    support=search.fixtures)
-        if motion is not None and hasattr(motion, "q_initial"):
-            motion.q_initial = q_initial        # the search plans the motion into the pick from here
         failures = []
         for index, goal in enumerate(goals):
             planning = time.perf_counter()
             # the goal (and the start, the table placements) judged with what plan-place judged it with
             search.contact = goal.contact or ContactParams()
-            if not postures_only:
-                motion.contact = search.contact     # the sink allowance near rests: the goal's contact model
             try:
                 result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
                                            self.graph_params, seed, motion=None if postures_only else motion,
-                                           motion_params=self.motion_params)
-                executed = None if postures_only else whole_motion(motion, q_initial, result)
+                                           motion_params=self.motion_params, q_initial=q_initial)
+                executed = None if postures_only else whole_motion(motion, q_initial, search.contact, result)
             except NoSolution as exc:
                 failures.append(exc.reason)
                 continue
@@ -172,14 +168,16 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
     return replace(plan, timing_s={**plan.timing_s, "total": plan.timing_s["total"] + session.setup_s})
 
 
-def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, result: PostureResult) -> Motion:
+def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: ContactParams,
+                 result: PostureResult) -> Motion:
     """The motion of a plan: from ``q_initial`` (nq,) into the first posture, the motions the graph planned on its
-    edges (``result.edge_motions``), the retreat from the last posture; MotionFailure names a failing stage."""
+    edges (``result.edge_motions``), the retreat from the last posture, under the goal candidate's ``contact``
+    model; MotionFailure names a failing stage."""
     from ..motion.records import Motion, join
 
     postures = result.postures
-    finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1])
-    begin = result.begin_motion if result.begin_motion is not None else planner.start(q_initial, postures[0])
+    finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1], contact)
+    begin = result.begin_motion if result.begin_motion is not None else planner.start(q_initial, postures[0], contact)
     motions = [begin, *result.edge_motions, finish]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
 
