@@ -95,7 +95,7 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
     pick = postures[0]
     q0 = planner.configuration(pick)
     side = next(iter(pick.arms))
-    grip = planner._grips(pick)[side]
+    grip = planner.grips(pick)[side]
     arm = robot.arms[side].q_index
     check = SegmentCheck(session.search.checker, q0, arm, {side: np.linalg.inv(grip.T_object_tool)}, None, (side,))
     rng = np.random.default_rng(0)
@@ -169,12 +169,13 @@ def plans(count: int | None) -> None:
                 failures.append(f"{label}: fails `dualarm check`: "
                                 + "; ".join(f"{f.claim} ({f.detail[:80]})" for f in report.failures[:3]))
             in_plan = len(plan.steps) - 1
+            counted = timed.segments
             row = dict(postures=postures_s, wall=wall, cpu=cpu, motion=timed.wall, motion_cpu=timed.cpu,
-                       edges=timed.edges, in_plan=in_plan, queries=timed.queries, ompl=timed.ompl_queries,
+                       edges=timed.edges, in_plan=in_plan, queries=counted.queries, ompl=counted.ompl_queries,
                        duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy)
             rows.append(row)
             print(f"  {label:<22} {postures_s:9.2f} {wall:9.2f} {cpu:8.2f} {timed.wall:7.2f} "
-                  f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} {timed.ompl_queries:2d}/{timed.queries:<3d} "
+                  f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} {counted.ompl_queries:2d}/{counted.queries:<3d} "
                   f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}", flush=True)
         found = [r for r in rows if r["ok"] is not None]
         med = lambda key: float(np.median([r[key] for r in found]))  # noqa: E731
@@ -227,12 +228,12 @@ def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: in
     ``count`` pairs whose straight joint line collides (captured as the graph planned them), and plan-motion queries
     around a wall; ``seeds`` seeds each."""
     from dualarm_cli.motion import paths
-    from dualarm_cli.motion import planner as motion_planner
+    from dualarm_cli.motion import segments as motion_segments
     from dualarm_cli.motion.validity import sweep_free
 
     triple.ensure_databases()
     captured = []
-    plain = motion_planner.plan_path
+    plain = motion_segments.plan_path
 
     def capture(check, q_start, q_goal, lower, upper, *args, **kwargs):
         if not sweep_free(check, np.stack([q_start, q_goal]), 0.005):
@@ -241,14 +242,14 @@ def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: in
 
     print(f"load average at the start: {load()} (2 cores)")
     queries = triple.pairs(np.random.default_rng(0))[:count]
-    motion_planner.plan_path = capture
+    motion_segments.plan_path = capture
     with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2) as session:
         for label, T_start, T_goal in queries:
             try:
                 session.plan(T_start, T_goal, "auto")
             except NoSolution:
                 pass
-        motion_planner.plan_path = plain
+        motion_segments.plan_path = plain
         robot = session.robot
         demo = [("demo: " + stage.split(",")[0], check, a, b) for stage, check, a, b, _, _ in captured]
         found = len(demo)

@@ -270,13 +270,13 @@ def test_a_part_leaves_a_tilted_support_along_its_normal_and_sinks_at_most_the_a
     T_rest = np.eye(4)
     T_rest[:3, :3], T_rest[:3, 3] = R, centre + 0.02 * normal     # the cube's bottom face on the slab's top face
     planner = MotionPlanner(robot, checker, None, support=support)
-    assert np.allclose(planner.lift_direction(T_rest, ContactParams()), normal, atol=1e-6)
+    assert np.allclose(planner.segments.lift_direction(T_rest, ContactParams()), normal, atol=1e-6)
     # 1 mm above the slab: touching within a 2 mm band (the slab's normal), not within the default 0.2 mm (+z);
     # goals of one query may carry either setting, so the direction follows the setting, not the first answer
     T_above = T_rest.copy()
     T_above[:3, 3] += 0.001 * normal
     for band, expected in ((0.002, normal), (ContactParams().band, [0.0, 0.0, 1.0]), (0.002, normal)):
-        assert np.allclose(planner.lift_direction(T_above, ContactParams(band=band)), expected, atol=1e-6), band
+        assert np.allclose(planner.segments.lift_direction(T_above, ContactParams(band=band)), expected, atol=1e-6), band
     q = robot.q_home
     T_world_tool = robot.tool_pose("right", q[None])[0]
     arm = robot.arms["right"].q_index

@@ -1,0 +1,129 @@
+"""The grasp-state changes of an edge: an arm lets go (release, retreat, home) or takes the object (transit to
+the pre-grasp, approach, close) (docs/motion.md, "Segments of an edge").
+
+Each appends its segments to a :class:`~.segments.Cursor` through a
+:class:`~.segments.SegmentPlanner`. Joint values in radians (metres for fingers), distances
+in metres.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .cartesian import LineFailure, tool_line
+from .records import Grip, MotionFailure
+from .segments import Cursor, SegmentPlanner
+from .validity import densify
+
+
+def approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.ndarray]:
+    """Unit directions in the tool frame the hand may come in along: the approach axis, then the 25 other
+    combinations of -1, 0, 1 along (approach, third axis, closing), those most along the approach axis first."""
+    third = np.cross(approach, closing)
+    out = []
+    for a in (1, 0, -1):
+        for b in (0, 1, -1):
+            for c in (0, 1, -1):
+                if a or b or c:
+                    d = a * approach + b * third + c * closing
+                    out.append(d / np.linalg.norm(d))
+    return out
+
+
+def release(seg: SegmentPlanner, cur: Cursor, side: str, home: bool, where: str) -> None:
+    """The ``side`` hand lets go: its fingers open by ``finger_margin``, it retreats, and (if ``home``) goes home."""
+    grip = cur.holders.pop(side)
+    open_width = min(grip.width + seg.params.finger_margin, seg.robot.spec.arms[side].gripper.max_width)
+    seg.fingers_move(cur, side, open_width, "release", where)
+    retreat(seg, cur, side, where)
+    if home:
+        idx = seg.hand_index[side]
+        seg.transit(cur, idx, seg.robot.q_home[idx], "transit", (side,), where)
+
+
+def retreat(seg: SegmentPlanner, cur: Cursor, side: str, where: str) -> None:
+    """Back off the released object: along the approach axis, else the other approach directions, shorter."""
+    gripper = seg.robot.spec.arms[side].gripper
+    R_world_tool = seg.robot.tool_pose(side, cur.q[None])[0][:3, :3]
+    d0 = seg.params.approach_distance
+    why = ""
+    for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+        for direction in approach_directions(gripper.approach_axis, gripper.closing_axis):
+            try:
+                seg.line(cur, side, -distance * (R_world_tool @ direction), "retreat", where)
+                return
+            except MotionFailure as exc:
+                why = exc.detail
+    raise MotionFailure(f"retreat of the {side} arm, {where}", why)
+
+
+def take(seg: SegmentPlanner, cur: Cursor, side: str, grip: Grip, q_arm: np.ndarray, where: str) -> None:
+    """Transit to the pre-grasp, approach along the approach axis, close the fingers on the object at ``grip`` with
+    the ``side`` arm's joints ``q_arm`` (7,)."""
+    arm = seg.arm_index[side]
+    line, q_open = approach_line(seg, cur, side, q_arm, grip, where)
+    idx = seg.hand_index[side]
+    target = q_open.copy()
+    target[arm] = line[0]
+    seg.transit(cur, idx, target[idx], "transit", (side,), where)
+    rows = np.tile(cur.q, (len(line), 1))
+    rows[:, arm] = line
+    seg.emit(cur, "approach", (side,), rows, grid_step=seg.params.sweep_step * 4)
+    # at a handover the other hand holds the object while this one closes on it: the contract's `handover`
+    seg.fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
+    cur.holders[side] = grip
+
+
+def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray, grip: Grip,
+                  where: str) -> tuple[np.ndarray, np.ndarray]:
+    """The approach's arm rows (K, 7) (pre-grasp first) and the grasp configuration (nq,) with open fingers.
+
+    The hand approaches along its approach axis by ``approach_distance`` with the fingers
+    ``finger_margin`` wider than the jaw width. Where that pre-grasp or line collides (a
+    hand close by at a handover, a tray wall, a leg of the part in the way), the narrower
+    opening ``narrow_finger_margin``, then 25 other directions (the tool frame's axes, their
+    diagonals, off the part's side first: see :func:`approach_directions`), then half the
+    distance, a quarter, a sixth, in that order.
+    """
+    arm, fingers = seg.arm_index[side], seg.robot.finger_index[side]
+    gripper = seg.robot.spec.arms[side].gripper
+    d0, m0, narrow = seg.params.approach_distance, seg.params.finger_margin, seg.params.narrow_finger_margin
+    q_grasp = cur.q.copy()
+    q_grasp[arm] = q_arm
+    R_world_tool = seg.robot.tool_pose(side, q_grasp[None])[0][:3, :3]
+    directions = [R_world_tool @ d for d in approach_directions(gripper.approach_axis, gripper.closing_axis)]
+    why = ""
+    for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+        for k, direction in enumerate(directions):
+            for margin in ((m0, narrow) if k == 0 else (narrow,)):
+                q_open = q_grasp.copy()
+                q_open[fingers] = seg.fingers(side, min(grip.width + margin, gripper.max_width))
+                found = _approach_from(seg, cur, side, q_open, distance, direction)
+                if isinstance(found, str):
+                    why = found
+                    continue
+                return found, q_open
+    raise MotionFailure(f"approach of the {side} arm, {where}", why)
+
+
+def _approach_from(seg: SegmentPlanner, cur: Cursor, side: str, q_open: np.ndarray, distance: float,
+                   direction: np.ndarray) -> np.ndarray | str:
+    """The approach's arm rows (K, 7) into ``q_open`` (nq,) from the pre-grasp ``distance`` m back along the unit
+    ``direction`` (3,, world), or why not (the pre-grasp alone is solved and checked first: it is cheap)."""
+    arm = seg.arm_index[side]
+    transit = seg.check(cur, arm, q_base=q_open)          # the pre-grasp: no finger on the part
+    try:
+        pre = tool_line(seg.robot, side, q_open[arm], -distance * direction, distance, np.inf)[-1]
+    except LineFailure as exc:
+        return exc.why
+    if transit.first_collision(pre[None]) is not None:
+        return f"every pre-grasp collides (last: {', '.join(transit.colliding_pairs(pre)[:3])})"
+    try:
+        line = tool_line(seg.robot, side, q_open[arm], -distance * direction, seg.params.cartesian_step,
+                         seg.params.max_joint_jump)[::-1]
+    except LineFailure as exc:
+        return exc.why
+    approach = seg.check(cur, arm, q_base=q_open)     # open fingers clear of the part
+    if approach.first_collision(densify(line, seg.params.sweep_step)) is not None:
+        return "every approach line collides"
+    return line

@@ -1,0 +1,179 @@
+"""The motion being built and the segment primitives every stage of an edge uses (docs/motion.md).
+
+A :class:`Cursor` is the motion under construction: the current full configuration, the
+arms holding the object, where the object rests while no moving arm carries it, the goal
+candidate's contact model, and the segments so far. :class:`SegmentPlanner` appends timed
+segments to it: a finger move, a straight tool line, a joint-space path on OMPL (a transit
+or a transfer, with the idle arm stepping aside when needed). The grasp-state changes
+(:mod:`.grasp_changes`) and the carries (:mod:`.carries`) are built from these. Joint values
+in radians (metres for fingers), poses (4, 4) in metres, times in seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..io.robotfile import SIDES
+from ..params import ContactParams, MotionParams
+from ..robot.collision import CollisionChecker
+from ..robot.model import Robot
+from .cartesian import LineFailure, tool_line
+from .paths import plan_path
+from .records import Grip, MotionFailure, Segment
+from .timing import time_polyline
+from .validity import SegmentCheck, densify, sweep_free
+
+_UP = np.array([0.0, 0.0, 1.0])   # the lift direction without a contact model (horizontal supports)
+
+
+@dataclass
+class Cursor:
+    """The motion being built: the current full configuration, the holders, the resting pose, the query's contact
+    model, the segments."""
+
+    q: np.ndarray
+    holders: dict[str, Grip]
+    T_world_object: np.ndarray | None     # where the object is while no moving arm carries it
+    contact: ContactParams                # the goal candidate's contact model: sink allowance near rests, lifts
+    segments: list[Segment] = field(default_factory=list)
+
+
+class SegmentPlanner:
+    """The segments of one robot in one scene, appended to a :class:`Cursor`.
+
+    ``checker``: the robot layer's :class:`CollisionChecker` of the scene; ``support``: the
+    contact model's ``Fixtures`` (world frame) or None; ``seed`` seeds OMPL, with
+    :attr:`queries` counting the joint-space queries (each query's seed is
+    ``seed * 100003 + queries``) and :attr:`ompl_queries` those the straight line did not solve.
+    """
+
+    def __init__(self, robot: Robot, checker: CollisionChecker, params: MotionParams, seed: int, support=None):
+        self.robot = robot
+        self.checker = checker
+        self.params = params
+        self.support = support      # the contact model's Fixtures (world frame): lift normals, sink near rests
+        self.seed = int(seed)
+        self.queries = 0          # joint-space queries (transits, transfers, object paths)
+        self.ompl_queries = 0     # ... of which the straight joint line was not free
+        model = robot.model
+        self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        self.v_max, self.a_max = robot.velocity_limit, robot.acceleration_limit
+        self.arm_index = {s: robot.arms[s].q_index for s in SIDES}
+        self.hand_index = {s: np.concatenate([robot.arms[s].q_index, robot.finger_index[s]]) for s in SIDES}
+        self._normals: dict[tuple, np.ndarray] = {}   # lift directions by (rest pose, contact settings)
+
+    def next_seed(self) -> int:
+        """The OMPL seed of the next joint-space query (counted in :attr:`queries`)."""
+        self.queries += 1
+        return self.seed * 100003 + self.queries
+
+    def check(self, cur: Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
+        """The validity check of a segment moving the joints ``active`` from ``cur`` (or from ``q_base`` (nq,)):
+        the object carried by ``carriers`` or resting, touching its support near ``rests``."""
+        return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
+                            {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
+                            cur.T_world_object if not carriers else None,
+                            tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
+                            self.support, cur.contact.sink_allowance)
+
+    def lift_direction(self, T_world_object: np.ndarray, contact: ContactParams) -> np.ndarray:
+        """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
+        push it at its touching set (the contact model's normals: +z on a flat table, the groove's bisector in a V);
+        +z without a contact model or a touching set (``contact``: the touching band)."""
+        key = (T_world_object.tobytes(), contact)     # goals of one query may carry other contact settings
+        if key not in self._normals:
+            d = _UP
+            if self.support is not None:
+                normals = self.support.contact(T_world_object, contact, exact_depth=False).normals
+                mean = normals.sum(axis=0) if len(normals) else np.zeros(3)
+                if np.linalg.norm(mean) > 1e-9:
+                    d = mean / np.linalg.norm(mean)
+            self._normals[key] = d
+        return self._normals[key]
+
+    def emit(self, cur: Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None) -> None:
+        """Time the polyline of full configurations ``rows_full`` (K, nq) and append it as a segment."""
+        t, q = time_polyline(rows_full, self.v_max, self.a_max, grid_step or self.params.planner_step / 2,
+                             self.params.limit_scale)
+        holding = dict(cur.holders)
+        cur.segments.append(Segment(kind, tuple(arms), holding, None if holding else cur.T_world_object, t, q))
+        cur.q = q[-1].copy()
+
+    def fingers(self, side: str, width: float) -> np.ndarray:
+        """The ``side`` finger joint values at jaw ``width`` (m)."""
+        return self.robot.finger_values(side, width)[0]
+
+    def fingers_move(self, cur: Cursor, side: str, width: float, kind: str, where: str) -> None:
+        """Open or close the ``side`` fingers to ``width`` with the arm still (the object stays put)."""
+        idx = self.robot.finger_index[side]
+        target = cur.q.copy()
+        target[idx] = self.fingers(side, width)
+        if np.allclose(target, cur.q, atol=1e-12, rtol=0):
+            return
+        check = self.check(cur, idx, fingers_free=(side,))
+        rows = np.stack([cur.q, target])
+        if not sweep_free(check, rows[:, idx], self.params.sweep_step / 10):
+            raise MotionFailure(f"{kind} of the {side} hand, {where}", "the fingers collide while they move")
+        self.emit(cur, kind, (side,), rows, grid_step=0.002)
+
+    def line(self, cur: Cursor, side: str, displacement: np.ndarray, kind: str, where: str, carriers=(),
+             fingers_free=(), rests=(), reverse_from: np.ndarray | None = None) -> np.ndarray:
+        """Arm rows of a straight tool line by ``displacement`` (3,) m; emitted from ``cur`` unless ``reverse_from``
+        (nq,) (then solved from there and returned, not emitted)."""
+        q_from = cur.q if reverse_from is None else reverse_from
+        idx = self.arm_index[side]
+        try:
+            arm_rows = tool_line(self.robot, side, q_from[idx], displacement, self.params.cartesian_step,
+                                 self.params.max_joint_jump)
+        except LineFailure as exc:
+            raise MotionFailure(f"{kind} of the {side} arm, {where}", exc.why) from None
+        if reverse_from is not None:
+            return arm_rows
+        rows = np.tile(cur.q, (len(arm_rows), 1))
+        rows[:, idx] = arm_rows
+        self.sweep_or_fail(cur, idx, rows, kind, side, where, carriers, fingers_free, rests)
+        self.emit(cur, kind, (side,), rows, grid_step=self.params.sweep_step * 4)
+        return arm_rows
+
+    def sweep_or_fail(self, cur, idx, rows, kind, side, where, carriers=(), fingers_free=(), rests=()) -> None:
+        """:class:`MotionFailure` unless the rows (K, nq) of joints ``idx``, swept densely, are free."""
+        check = self.check(cur, idx, carriers, fingers_free, rests)
+        dense = densify(rows[:, idx], self.params.sweep_step)
+        hit = check.first_collision(dense)
+        if hit is not None:
+            pairs = check.colliding_pairs(dense[hit])
+            raise MotionFailure(f"{kind} of the {side} arm, {where}", "the straight segment collides"
+                                + (f" ({', '.join(pairs[:3])})" if pairs else " (the object sinks into its support)"))
+
+    def transit(self, cur: Cursor, active: np.ndarray, goal: np.ndarray, kind: str, arms, where: str,
+                carriers=(), rests=(), time_limit: float | None = None, out_of_the_way: bool = True) -> None:
+        """An OMPL path of the joints ``active`` to the values ``goal``; the idle arm may step aside if needed."""
+        active = np.asarray(active)
+        if np.allclose(cur.q[active], goal, atol=1e-12, rtol=0):
+            return
+        stage = f"{kind} of the {' and '.join(arms) or 'other'} joints, {where}"
+        limit = self.params.edge_time_limit if time_limit is None else time_limit
+        check = self.check(cur, active, carriers, rests=rests)
+        seed = self.next_seed()
+        try:
+            path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
+                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner)
+        except MotionFailure:
+            idle = [s for s in SIDES if s not in arms and s not in cur.holders
+                    and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
+            if not (out_of_the_way and idle):
+                raise
+            extra = self.arm_index[idle[0]]
+            both = np.concatenate([active, extra])
+            check = self.check(cur, both, carriers, rests=rests)
+            path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
+                                   self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
+                                   stage + f" (the {idle[0]} arm stepping aside)", self.params.planner)
+            active = both
+            arms = tuple(arms) + (idle[0],)
+        self.ompl_queries += used
+        rows = np.tile(cur.q, (len(path), 1))
+        rows[:, active] = path
+        self.emit(cur, kind, arms, rows)
