@@ -87,14 +87,13 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     from the point to the environment clusters used. ``seed`` turns the ring of
     positions sampled around the point. Raises :class:`NoSolution` when no Contacting
     cluster is near the point or nothing rests stably there.
+
+    The stages: the environment's supports near the point (:func:`_environment_near`), the
+    candidates of every (object patch, support) pair the Convexity Test lets through, in
+    the order they are judged (:func:`_candidates`), then the Contact and Stability Tests
+    nearest first until ``top`` are accepted (:func:`_accept`).
     """
-    if top < 1:
-        raise InputError(f"--top {top}: must be at least 1")
-    if not np.isfinite(radius) or radius <= 0:
-        raise InputError(f"--radius {radius}: must be a positive number of metres")
-    check_contact_params(params.contact, "plan-place (--friction, --sink-allowance, --band)")
-    if not object_db.mesh.mass > 0:
-        raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
+    _check_query(object_db, top, radius, params)
     point_env = np.asarray(point_env, dtype=float)
     gravity_env = T_world_env[:3, :3].T @ np.array([0.0, 0.0, -1.0])
     com = np.asarray(object_db.mesh.com, dtype=float)
@@ -102,11 +101,46 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     body_radius = float(np.max(np.linalg.norm(vertices - com, axis=1)))
     hull = trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull
     hull_vertices = np.asarray(hull.vertices)
+    near, nearby, supports = _environment_near(env_db.clusters, point_env, radius, radius + 2.0 * body_radius,
+                                               gravity_env, params)
+    object_supports = checks.object_supports(hull, object_db.clusters, params)
+    candidates = _candidates(supports, nearby, object_supports, hull_vertices, com, point_env, radius, params, seed)
+    fixtures = Fixtures([Surface("environment", env_db.mesh.vertices, env_db.mesh.faces)], vertices,
+                        object_db.mesh.faces)
+    judge = _Judge(fixtures, com, object_db.mesh.mass, gravity_env, np.asarray(env_db.clusters.face_cluster),
+                   params)
+    accepted, tally, evaluated = _accept(candidates, judge, hull_vertices, T_world_env, top)
+    pairs, pruned, count = len(candidates.pairs), candidates.pruned, len(candidates.poses)
+    counts = PlaceCounts(env_clusters=near, pairs=pairs, convexity_pruned=pruned, candidates=count,
+                         accepted=len(accepted), unevaluated=count - evaluated, **tally)
+    if not accepted:
+        raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
+                         f"{pairs} cluster pairs ({pruned} pruned by the Convexity Test), {count} "
+                         f"poses: {tally['no_contact']} not touching, {tally['penetration']} sinking in deeper than "
+                         f"{params.contact.sink_allowance * 1000:g} mm, "
+                         f"{tally['unstable']} unstable")
+    return PlaceResult(tuple(accepted), counts)
 
-    env_clusters = env_db.clusters
+
+def _check_query(object_db: Database, top: int, radius: float, params: PlaceParams) -> None:
+    """InputError for a bad ``--top``, ``--radius``, contact setting, or an object without a positive mass."""
+    if top < 1:
+        raise InputError(f"--top {top}: must be at least 1")
+    if not np.isfinite(radius) or radius <= 0:
+        raise InputError(f"--radius {radius}: must be a positive number of metres")
+    check_contact_params(params.contact, "plan-place (--friction, --sink-allowance, --band)")
+    if not object_db.mesh.mass > 0:
+        raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
+
+
+def _environment_near(env_clusters, point_env: np.ndarray, radius: float, reach: float, gravity_env: np.ndarray,
+                      params: PlaceParams) -> tuple[int, list[checks.Patch], list[checks.Patch]]:
+    """The environment near ``point_env`` (3,): how many Contacting clusters lie within ``radius`` m, their patches
+    (the second contacts) and those of them facing up within ``max_support_tilt`` of -``gravity_env`` (the
+    supports). ``reach`` (m): the radius plus the object's size, the clusters worth looking at.
+    :class:`NoSolution` when there is no Contacting cluster, none near the point, or no support."""
     if not np.any(env_clusters.contacting):
         raise NoSolution("the environment database has no Contacting cluster to place on")
-    reach = radius + 2.0 * body_radius
     env_patches = checks.cluster_patches(env_clusters, _clusters_within(env_clusters, point_env, reach))
     cluster_distance = np.array([checks.patch_distance(p, point_env) for p in env_patches])
     contacting = np.array([bool(env_clusters.contacting[p.cluster]) for p in env_patches], dtype=bool)
@@ -122,8 +156,33 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     if not supports:
         raise NoSolution(f"the environment clusters within {radius:g} m of the point are all steeper than "
                          f"{np.degrees(params.max_support_tilt):.0f} degrees; nothing can rest there")
-    object_supports = checks.object_supports(hull, object_db.clusters, params)
+    return int(np.count_nonzero(near)), nearby, supports
 
+
+class _Candidates(NamedTuple):
+    """The candidate poses of the placement search, in the environment's frame.
+
+    ``poses`` (N, 4, 4) ``T_env_object``; ``distances`` (N,) m from the point to where the
+    centre of mass projects onto the support plane; ``pair_of`` (N,) the index in ``pairs``
+    ((object patch, environment support) of every pair tried, the pruned ones included);
+    ``away`` (N, 3): the directions off the planes each was put against; ``pruned``: pairs
+    the Convexity Test dropped; ``order`` (N,): the order they are judged in.
+    """
+
+    poses: np.ndarray
+    distances: np.ndarray
+    pair_of: np.ndarray
+    away: np.ndarray
+    pairs: list
+    pruned: int
+    order: np.ndarray
+
+
+def _candidates(supports: list[checks.Patch], nearby: list[checks.Patch], object_supports: list[checks.Patch],
+                hull_vertices: np.ndarray, com: np.ndarray, point_env: np.ndarray, radius: float,
+                params: PlaceParams, seed: int) -> _Candidates:
+    """The poses of every (object patch, support) pair the Convexity Test lets through: aligned, turned about the
+    normal, placed around the point, and slid against the second contacts (``nearby``, within ``radius`` m)."""
     poses, distances, pair_of, pairs, pruned, away = [], [], [], [], 0, []
     phase = np.random.default_rng(seed).uniform(0.0, 2.0 * np.pi)
     angles = 2.0 * np.pi * np.arange(params.rotations) / params.rotations
@@ -153,57 +212,75 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     # plane first (a curved part has thousands of hull facets, most of them on its sides)
     standing = np.array([checks.standing_margin(object_patch, com) for object_patch, _ in pairs], dtype=float)
     order = np.lexsort((np.arange(len(distances)), -standing[pair_of], np.round(distances, 9)))
+    return _Candidates(poses, distances, pair_of, away, pairs, pruned, order)
 
-    fixtures = Fixtures([Surface("environment", env_db.mesh.vertices, env_db.mesh.faces)], vertices,
-                        object_db.mesh.faces)
-    face_cluster = np.asarray(env_db.clusters.face_cluster)
-    accepted: list[Placement] = []
-    accepted_hulls: list[np.ndarray] = []
-    tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
-    evaluated = 0
-    for i in order:
-        if len(accepted) == top:
-            break
-        evaluated += 1
-        T = poses[i]
-        object_patch, env_patch = pairs[pair_of[i]]
-        placed_hull = transform_points(T, hull_vertices)
-        if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
-            tally["duplicates"] += 1
-            continue
-        if fixtures.overlaps(T, away[i] * (params.contact.sink_allowance + 2.0 * params.contact.band)):
-            tally["penetration"] += 1   # still overlapping when moved off the planes it was put against
-            continue
-        rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env, exact_depth=False)
-        if -params.contact.sink_allowance <= rest.contact.gap < 0.0:
+
+class _Judge(NamedTuple):
+    """The Contact and Stability Tests of one placement query (environment frame): the one contact model
+    ``fixtures``, the object's centre of mass ``com`` (3,) and ``mass`` (kg), ``gravity_env`` (3,), the
+    environment's ``face_cluster`` (F,) and the parameters."""
+
+    fixtures: Fixtures
+    com: np.ndarray
+    mass: float
+    gravity_env: np.ndarray
+    face_cluster: np.ndarray
+    params: PlaceParams
+
+    def __call__(self, T: np.ndarray, away: np.ndarray, env_patch: checks.Patch):
+        """``(failure, T, rest)`` of the candidate ``T`` (4, 4) ``T_env_object`` put against planes whose directions
+        off them sum to ``away`` (3,): ``failure`` the tally it counts in (``penetration``, ``no_contact``,
+        ``unstable``) or None when it rests, ``T`` lifted out of a slight sinking, ``rest`` the contact model's
+        verdict (None when the candidate overlaps the environment)."""
+        contact_params = self.params.contact
+        if self.fixtures.overlaps(T, away * (contact_params.sink_allowance + 2.0 * contact_params.band)):
+            return "penetration", T, None   # still overlapping when moved off the planes it was put against
+        rest = self.fixtures.judge(T, self.com, self.mass, contact_params, gravity=self.gravity_env,
+                                   exact_depth=False)
+        if -contact_params.sink_allowance <= rest.contact.gap < 0.0:
             # a support patch that is not quite flat (a hull facet of a curved part) sinks in a little: the
             # touching set is judged as if lifted out, and the placement printed is the lifted one
             T = T.copy()
             T[:3, 3] -= rest.contact.gap * env_patch.normal
-            rest = fixtures.judge(T, com, object_db.mesh.mass, params.contact, gravity=gravity_env, exact_depth=False)
+            rest = self.fixtures.judge(T, self.com, self.mass, contact_params, gravity=self.gravity_env,
+                                       exact_depth=False)
         contact = rest.contact
-        if contact.gap < -params.contact.sink_allowance:
-            tally["penetration"] += 1
+        if contact.gap < -contact_params.sink_allowance:
+            return "penetration", T, rest
+        if not touches(contact, contact_params) or not np.any(self.face_cluster[contact.face] == env_patch.cluster):
+            return "no_contact", T, rest
+        if not rest.ok or rest.equilibrium.robustness < self.params.min_robustness - 1e-9:
+            return "unstable", T, rest
+        return None, T, rest
+
+
+def _accept(candidates: _Candidates, judge: _Judge, hull_vertices: np.ndarray, T_world_env: np.ndarray,
+            top: int) -> tuple[list[Placement], dict[str, int], int]:
+    """The candidates judged in order until ``top`` are accepted, duplicates skipped: the placements (world frame),
+    the tally of the rejected by reason, and how many were evaluated."""
+    accepted: list[Placement] = []
+    accepted_hulls: list[np.ndarray] = []
+    tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
+    evaluated = 0
+    params = judge.params
+    for i in candidates.order:
+        if len(accepted) == top:
+            break
+        evaluated += 1
+        object_patch, env_patch = candidates.pairs[candidates.pair_of[i]]
+        placed_hull = transform_points(candidates.poses[i], hull_vertices)
+        if _has_duplicate(placed_hull, accepted_hulls, params.duplicate_distance, params.merge_symmetric):
+            tally["duplicates"] += 1
             continue
-        if not touches(contact, params.contact) or not np.any(face_cluster[contact.face] == env_patch.cluster):
-            tally["no_contact"] += 1
-            continue
-        if not rest.ok or rest.equilibrium.robustness < params.min_robustness - 1e-9:
-            tally["unstable"] += 1
+        failure, T, rest = judge(candidates.poses[i], candidates.away[i], env_patch)
+        if failure is not None:
+            tally[failure] += 1
             continue
         accepted_hulls.append(placed_hull)
-        accepted.append(Placement(T_world_env @ T, float(distances[i]), object_patch.cluster,
-                                  env_patch.cluster, transform_points(T_world_env, contact.points),
+        accepted.append(Placement(T_world_env @ T, float(candidates.distances[i]), object_patch.cluster,
+                                  env_patch.cluster, transform_points(T_world_env, rest.contact.points),
                                   rest.margin, rest.equilibrium.robustness))
-    counts = PlaceCounts(env_clusters=int(np.count_nonzero(near)), pairs=len(pairs), convexity_pruned=pruned,
-                         candidates=len(poses), accepted=len(accepted), unevaluated=len(poses) - evaluated, **tally)
-    if not accepted:
-        raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
-                         f"{len(pairs)} cluster pairs ({pruned} pruned by the Convexity Test), {len(poses)} "
-                         f"poses: {tally['no_contact']} not touching, {tally['penetration']} sinking in deeper than "
-                         f"{params.contact.sink_allowance * 1000:g} mm, "
-                         f"{tally['unstable']} unstable")
-    return PlaceResult(tuple(accepted), counts)
+    return accepted, tally, evaluated
 
 
 def _clusters_within(clusters, point: np.ndarray, reach: float) -> np.ndarray:
