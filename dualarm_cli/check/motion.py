@@ -196,70 +196,95 @@ def _exempt_fingers(cell: Cell, segments, i: int) -> set[int]:
 
 def _sweep(cell: Cell, tally: Tally, segments, rows) -> None:
     """Collisions along the straight lines between rows, every ``sweep_step`` of joint travel."""
-    world, robot, params, doc = cell.world, cell.robot, cell.params, cell.doc
-    first: dict[str, tuple] = {}
-    counts: dict[str, int] = {}
+    params, doc = cell.params, cell.doc
     claims = ["motion.self_collision", "motion.robot_fixture_collision"]
     if doc.is_plan:
         claims += ["motion.object_robot_collision", "motion.object_fixture_collision", "motion.two_hands"]
-    rests = cell.rest_poses
-
-    def fail(claim, i, t, detail):
-        counts[claim] = counts.get(claim, 0) + 1
-        first.setdefault(claim, (i, t, detail))
-
+    fail = _Failures()
     samples = 0
     for i, (seg, q) in enumerate(zip(segments, rows)):
         exempt = _exempt_fingers(cell, segments, i) if doc.is_plan else set()
         resting_here = [seg.T_world_object] if not seg.holding and seg.T_world_object is not None else []
-        for k in range(len(q)):
-            if k == 0:
-                configs = [(q[0], seg.t[0])]
-            else:
-                n = max(1, math.ceil(float(np.max(np.abs(q[k] - q[k - 1]))) / params.sweep_step))
-                s = np.arange(1, n + 1) / n
-                configs = [(q[k - 1] + (q[k] - q[k - 1]) * f, seg.t[k - 1] + (seg.t[k] - seg.t[k - 1]) * f) for f in s]
-            for qs, ts in configs:
-                samples += 1
-                world.set_configuration(qs)
-                pairs = world.self_collisions()
-                if pairs:
-                    fail("motion.self_collision", i, ts, ", ".join(
-                        f"{robot.shapes[a].name}/{robot.shapes[b].name}" for a, b in pairs[:3]))
-                hits = world.robot_fixture_collisions()
-                if hits:
-                    fail("motion.robot_fixture_collision", i, ts, ", ".join(
-                        f"{robot.shapes[a].name}/{world.fixtures[f].name}" for a, f in hits[:3]))
-                if not doc.is_plan:
-                    continue
-                T = _object_pose(cell, seg)
-                if len(seg.holding) == 2:
-                    off = cell.displacement(_object_pose(cell, seg, "right"), _object_pose(cell, seg, "left"))
-                    if off > params.two_hands:
-                        fail("motion.two_hands", i, ts, f"the hands disagree on the object by {off * 1000:.3f} mm")
-                world.place_object(T)
-                links = sorted(world.object_robot_collisions() - exempt)
-                if links:
-                    fail("motion.object_robot_collision", i, ts, "the object touches " + ", ".join(world.shape_names(links[:3])))
-                touching = world.object_fixture_collisions()
-                if touching:
-                    near = resting_here or [R for R in rests if cell.displacement(T, R) <= params.rest_reach]
-                    names = ", ".join(world.fixtures[f].name for f in sorted(touching))
-                    if not near:
-                        fail("motion.object_fixture_collision", i, ts, f"the object touches {names} away from any rest")
-                    else:
-                        rest = cell.rest(T)
-                        if rest.gap < -cell.contact["sink_allowance"]:
-                            fail("motion.object_fixture_collision", i, ts, f"the object sinks {-rest.gap * 1000:.3f} mm "
-                                 f"into {names}, deeper than the allowance")
+        for qs, ts in _swept(q, seg.t, params.sweep_step):
+            samples += 1
+            cell.world.set_configuration(qs)
+            _robot_collisions(cell, fail, i, ts)
+            if doc.is_plan:
+                _object_collisions(cell, fail, seg, i, ts, exempt, resting_here)
     for claim in claims:
-        if claim in first:
-            i, t, detail = first[claim]
-            tally.claim(False, claim, f"{counts[claim]} of {samples} swept configurations; first at t = {t:.4f} s: "
-                        f"{detail}", segment=i)
+        if claim in fail.first:
+            i, t, detail = fail.first[claim]
+            tally.claim(False, claim, f"{fail.counts[claim]} of {samples} swept configurations; first at "
+                        f"t = {t:.4f} s: {detail}", segment=i)
         else:
             tally.claim(True, claim, "")
-    tally.notes.append(f"the motion was swept at {samples} configurations (every {params.sweep_step:g} rad of joint travel)")
+    tally.notes.append(f"the motion was swept at {samples} configurations (every {params.sweep_step:g} rad of joint "
+                       "travel)")
+
+
+class _Failures:
+    """The sweep's failures: per claim, the first (segment index, time s, detail) and how many configurations fail."""
+
+    def __init__(self):
+        self.first: dict[str, tuple] = {}
+        self.counts: dict[str, int] = {}
+
+    def __call__(self, claim: str, i: int, t: float, detail: str) -> None:
+        self.counts[claim] = self.counts.get(claim, 0) + 1
+        self.first.setdefault(claim, (i, t, detail))
+
+
+def _swept(q: np.ndarray, t: np.ndarray, sweep_step: float):
+    """The swept configurations of one segment's rows ``q`` (K, nq) at times ``t`` (K,) s, with their times: the first
+    row, then every line between rows in ``n`` equal steps of at most ``sweep_step`` rad on any joint."""
+    for k in range(len(q)):
+        if k == 0:
+            yield q[0], t[0]
+            continue
+        n = max(1, math.ceil(float(np.max(np.abs(q[k] - q[k - 1]))) / sweep_step))
+        for f in np.arange(1, n + 1) / n:
+            yield q[k - 1] + (q[k] - q[k - 1]) * f, t[k - 1] + (t[k] - t[k - 1]) * f
+
+
+def _robot_collisions(cell: Cell, fail: _Failures, i: int, ts: float) -> None:
+    """The robot at the world's configuration against itself and the fixtures."""
+    world, robot = cell.world, cell.robot
+    pairs = world.self_collisions()
+    if pairs:
+        fail("motion.self_collision", i, ts, ", ".join(
+            f"{robot.shapes[a].name}/{robot.shapes[b].name}" for a, b in pairs[:3]))
+    hits = world.robot_fixture_collisions()
+    if hits:
+        fail("motion.robot_fixture_collision", i, ts, ", ".join(
+            f"{robot.shapes[a].name}/{world.fixtures[f].name}" for a, f in hits[:3]))
+
+
+def _object_collisions(cell: Cell, fail: _Failures, seg: SegmentDoc, i: int, ts: float, exempt: set,
+                       resting_here: list) -> None:
+    """The object where segment ``seg`` puts it at the world's configuration: the two hands agreeing on it, against
+    the robot (the fingers ``exempt`` aside) and the fixtures (touching only near a rest, sinking at most the
+    allowance)."""
+    world, params = cell.world, cell.params
+    T = _object_pose(cell, seg)
+    if len(seg.holding) == 2:
+        off = cell.displacement(_object_pose(cell, seg, "right"), _object_pose(cell, seg, "left"))
+        if off > params.two_hands:
+            fail("motion.two_hands", i, ts, f"the hands disagree on the object by {off * 1000:.3f} mm")
+    world.place_object(T)
+    links = sorted(world.object_robot_collisions() - exempt)
+    if links:
+        fail("motion.object_robot_collision", i, ts, "the object touches " + ", ".join(world.shape_names(links[:3])))
+    touching = world.object_fixture_collisions()
+    if touching:
+        near = resting_here or [R for R in cell.rest_poses if cell.displacement(T, R) <= params.rest_reach]
+        names = ", ".join(world.fixtures[f].name for f in sorted(touching))
+        if not near:
+            fail("motion.object_fixture_collision", i, ts, f"the object touches {names} away from any rest")
+        else:
+            rest = cell.rest(T)
+            if rest.gap < -cell.contact["sink_allowance"]:
+                fail("motion.object_fixture_collision", i, ts, f"the object sinks {-rest.gap * 1000:.3f} mm "
+                     f"into {names}, deeper than the allowance")
 
 
 def _retreat_claim(cell: Cell, tally: Tally, segments, rows) -> None:

@@ -31,7 +31,46 @@ def rasterize(xy: np.ndarray, depth: np.ndarray, rgb: np.ndarray, width: int, he
 
     A pixel belongs to a triangle when its centre lies inside it (edges included).
     """
-    xy = np.asarray(xy, dtype=float)
+    tri = _triangles(np.asarray(xy, dtype=float), np.asarray(depth, dtype=float), width, height)
+    zbuf = np.full(width * height, np.inf, dtype=np.float32)
+    pixels, depths, owners = [], [], []
+    for chunk in _chunks(tri.rows, _ROW_BATCH):
+        pix, z, k = _fragments(tri, chunk, width)
+        pixels.append(pix)
+        depths.append(z)
+        owners.append(k)
+    triangle = np.full(width * height, -1, dtype=np.int64)
+    if pixels:
+        pix, z, owner = np.concatenate(pixels), np.concatenate(depths), np.concatenate(owners)
+        np.minimum.at(zbuf, pix, z)
+        nearest = z <= zbuf[pix]
+        triangle[pix[nearest]] = owner[nearest]
+    image = np.tile(np.asarray(background, dtype=np.float32), (width * height, 1))
+    seen = triangle >= 0
+    image[seen] = np.asarray(rgb, dtype=np.float32)[triangle[seen]]
+    return Raster(image.reshape(height, width, 3), zbuf.reshape(height, width), triangle.reshape(height, width))
+
+
+class _Triangles(NamedTuple):
+    """The triangles worth drawing (``live`` (L,): their indices; ``xy`` (T, 3, 2) px of all), the rows each spans
+    (``row_lo`` (L,), ``rows`` (L,)), the edge half-planes ``a x + b y + c >= 0`` (``a``, ``b``, ``c`` (L, 3): edge i
+    from corner i to corner i + 1) and the depth planes ``z = d0 + gx (x - x0) + gy (y - y0)`` (``d`` (L, 3) corner
+    depths, ``gx``, ``gy`` (L,))."""
+
+    xy: np.ndarray
+    live: np.ndarray
+    row_lo: np.ndarray
+    rows: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    gx: np.ndarray
+    gy: np.ndarray
+
+
+def _triangles(xy: np.ndarray, depth: np.ndarray, width: int, height: int) -> _Triangles:
+    """The non-degenerate triangles of ``xy`` (T, 3, 2) px that touch the frame, with their edges and depth planes."""
     e1, e2 = xy[:, 1] - xy[:, 0], xy[:, 2] - xy[:, 0]
     area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
     row_lo = np.maximum(np.ceil(xy[:, :, 1].min(axis=1) - 0.5), 0).astype(np.int64)
@@ -45,50 +84,39 @@ def rasterize(xy: np.ndarray, depth: np.ndarray, rgb: np.ndarray, width: int, he
     b = sign * (end[:, :, 0] - start[:, :, 0])
     c = -a * start[:, :, 0] - b * start[:, :, 1]
     # depth plane z = z0 + gx (x - x0) + gy (y - y0)
-    d = np.asarray(depth, dtype=float)[live]
+    d = depth[live]
     e1, e2, det = e1[live], e2[live], area[live]
     gx = ((d[:, 1] - d[:, 0]) * e2[:, 1] - (d[:, 2] - d[:, 0]) * e1[:, 1]) / det
     gy = ((d[:, 2] - d[:, 0]) * e1[:, 0] - (d[:, 1] - d[:, 0]) * e2[:, 0]) / det
+    return _Triangles(xy, live, row_lo[live], row_hi[live] - row_lo[live] + 1, a, b, c, d, gx, gy)
 
-    zbuf = np.full(width * height, np.inf, dtype=np.float32)
-    pixels, depths, owners = [], [], []
-    rows = row_hi[live] - row_lo[live] + 1
-    for chunk in _chunks(rows, _ROW_BATCH):
-        t = np.repeat(chunk, rows[chunk])                     # local triangle index of each (triangle, row)
-        first = np.cumsum(rows[chunk]) - rows[chunk]
-        row = row_lo[live][t] + np.arange(len(t)) - np.repeat(first, rows[chunk])
-        y = row + 0.5
-        lower = np.full(len(t), -np.inf)
-        upper = np.full(len(t), np.inf)
-        for i in range(3):
-            ai, rest = a[t, i], b[t, i] * y + c[t, i]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                bound = -rest / ai
-            lower = np.where(ai > 0, np.maximum(lower, bound), lower)
-            upper = np.where(ai < 0, np.minimum(upper, bound), upper)
-            upper = np.where((ai == 0) & (rest < 0), -np.inf, upper)
-        col0 = np.maximum(np.ceil(np.maximum(lower, -1.0) - 0.5 - 1e-9), 0).astype(np.int64)
-        col1 = np.minimum(np.floor(np.minimum(upper, width + 1.0) - 0.5 + 1e-9), width - 1).astype(np.int64)
-        count = np.maximum(col1 - col0 + 1, 0)
-        tf = np.repeat(t, count)
-        run_start = np.cumsum(count) - count
-        col = np.repeat(col0, count) + np.arange(len(tf)) - np.repeat(run_start, count)
-        rowf = np.repeat(row, count)
-        k = live[tf]
-        z = d[tf, 0] + gx[tf] * (col + 0.5 - xy[k, 0, 0]) + gy[tf] * (rowf + 0.5 - xy[k, 0, 1])
-        pixels.append(rowf * width + col)
-        depths.append(z.astype(np.float32))
-        owners.append(k)
-    triangle = np.full(width * height, -1, dtype=np.int64)
-    if pixels:
-        pix, z, tri = np.concatenate(pixels), np.concatenate(depths), np.concatenate(owners)
-        np.minimum.at(zbuf, pix, z)
-        nearest = z <= zbuf[pix]
-        triangle[pix[nearest]] = tri[nearest]
-    image = np.tile(np.asarray(background, dtype=np.float32), (width * height, 1))
-    seen = triangle >= 0
-    image[seen] = np.asarray(rgb, dtype=np.float32)[triangle[seen]]
-    return Raster(image.reshape(height, width, 3), zbuf.reshape(height, width), triangle.reshape(height, width))
+
+def _fragments(tri: _Triangles, chunk: np.ndarray, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The fragments of the live triangles ``chunk`` (local indices): pixel index (F,), depth (F,) float32 and the
+    triangle's index (F,) of every pixel centre inside one of them, row by row."""
+    t = np.repeat(chunk, tri.rows[chunk])                     # local triangle index of each (triangle, row)
+    first = np.cumsum(tri.rows[chunk]) - tri.rows[chunk]
+    row = tri.row_lo[t] + np.arange(len(t)) - np.repeat(first, tri.rows[chunk])
+    y = row + 0.5
+    lower = np.full(len(t), -np.inf)
+    upper = np.full(len(t), np.inf)
+    for i in range(3):
+        ai, rest = tri.a[t, i], tri.b[t, i] * y + tri.c[t, i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -rest / ai
+        lower = np.where(ai > 0, np.maximum(lower, bound), lower)
+        upper = np.where(ai < 0, np.minimum(upper, bound), upper)
+        upper = np.where((ai == 0) & (rest < 0), -np.inf, upper)
+    col0 = np.maximum(np.ceil(np.maximum(lower, -1.0) - 0.5 - 1e-9), 0).astype(np.int64)
+    col1 = np.minimum(np.floor(np.minimum(upper, width + 1.0) - 0.5 + 1e-9), width - 1).astype(np.int64)
+    count = np.maximum(col1 - col0 + 1, 0)
+    tf = np.repeat(t, count)
+    run_start = np.cumsum(count) - count
+    col = np.repeat(col0, count) + np.arange(len(tf)) - np.repeat(run_start, count)
+    rowf = np.repeat(row, count)
+    k = tri.live[tf]
+    z = tri.d[tf, 0] + tri.gx[tf] * (col + 0.5 - tri.xy[k, 0, 0]) + tri.gy[tf] * (rowf + 0.5 - tri.xy[k, 0, 1])
+    return rowf * width + col, z.astype(np.float32), k
 
 
 def _chunks(rows: np.ndarray, budget: int):
