@@ -222,8 +222,6 @@ class MotionParams:
     sweep_step: float = 0.005          # rad: the dense sweep every path and every timed trajectory must pass
     edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan
     time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit
-    simplify_time: float = 0.05        # s: OMPL's path simplification budget per path
-    control_period: float = 0.05       # s: rows of q every this much within a segment (plus its last row)
     limit_scale: float = 0.95          # TOPP-RA plans under this share of the velocity and acceleration limits
     closed_chain_drift: float = 0.001  # m: two hands agree on the object within this along a two-handed carry
     object_path_step: float = 0.005    # m: a two-handed transfer OMPL plans for the object is solved every 5 mm
