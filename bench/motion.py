@@ -175,24 +175,10 @@ def plans(count: int | None) -> None:
                        duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy)
             rows.append(row)
             print(f"  {label:<22} {postures_s:9.2f} {wall:9.2f} {cpu:8.2f} {timed.wall:7.2f} "
-                  f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} {counted.ompl_queries:2d}/{counted.queries:<3d} "
+                  f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} "
+                  f"{counted.ompl_queries:2d}/{counted.queries:<3d} "
                   f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}", flush=True)
-        found = [r for r in rows if r["ok"] is not None]
-        med = lambda key: float(np.median([r[key] for r in found]))  # noqa: E731
-        print(f"  posture plans {len(rows)}/{len(queries)}; plans with motions {len(found)}/{len(rows)}; "
-              f"passing `dualarm check` {sum(bool(r['ok']) for r in found)}/{len(found)}")
-        print(f"  motion planning per plan: median {med('motion'):.3f} s wall ({med('motion_cpu'):.3f} s CPU), "
-              f"worst {max(r['motion'] for r in rows):.3f} s; share of the plan's time: median "
-              f"{float(np.median([r['motion'] / r['wall'] for r in found])):.0%}")
-        print(f"  whole plan with motions: median {med('wall'):.3f} s wall ({med('cpu'):.3f} s CPU of this process), "
-              f"worst {max(r['wall'] for r in rows):.3f} s; postures only: median {med('postures'):.3f} s")
-        print(f"  edges whose motion was planned: median {med('edges'):.0f} (in the plan: median {med('in_plan'):.0f}); "
-              f"joint-space queries per plan: median {med('queries'):.0f}, needing OMPL: median {med('ompl'):.0f}, "
-              f"worst {max(r['ompl'] for r in found)}")
-        print(f"  trajectory duration: median {med('duration'):.1f} s, range "
-              f"{min(r['duration'] for r in found):.1f}..{max(r['duration'] for r in found):.1f} s")
-        for line in failures:
-            print(f"  {line}")
+        summary(rows, failures, len(queries))
         label, T_start, T_goal = queries[0]
         result = plan_manipulation(session.search, T_start, T_goal)
         validity_cost(session, planner(), result.postures)
@@ -223,11 +209,30 @@ def wall_queries(robot) -> list[tuple[str, SegmentCheck, np.ndarray, np.ndarray]
     return out
 
 
+def summary(rows: list[dict], failures: list[str], queries: int) -> None:
+    """Print the medians and worst cases of the plans' ``rows`` (of ``queries`` queries) and the ``failures``."""
+    found = [r for r in rows if r["ok"] is not None]
+    med = lambda key: float(np.median([r[key] for r in found]))  # noqa: E731
+    print(f"  posture plans {len(rows)}/{queries}; plans with motions {len(found)}/{len(rows)}; "
+          f"passing `dualarm check` {sum(bool(r['ok']) for r in found)}/{len(found)}")
+    print(f"  motion planning per plan: median {med('motion'):.3f} s wall ({med('motion_cpu'):.3f} s CPU), "
+          f"worst {max(r['motion'] for r in rows):.3f} s; share of the plan's time: median "
+          f"{float(np.median([r['motion'] / r['wall'] for r in found])):.0%}")
+    print(f"  whole plan with motions: median {med('wall'):.3f} s wall ({med('cpu'):.3f} s CPU of this process), "
+          f"worst {max(r['wall'] for r in rows):.3f} s; postures only: median {med('postures'):.3f} s")
+    print(f"  edges whose motion was planned: median {med('edges'):.0f} (in the plan: median {med('in_plan'):.0f}); "
+          f"joint-space queries per plan: median {med('queries'):.0f}, needing OMPL: median {med('ompl'):.0f}, "
+          f"worst {max(r['ompl'] for r in found)}")
+    print(f"  trajectory duration: median {med('duration'):.1f} s, range "
+          f"{min(r['duration'] for r in found):.1f}..{max(r['duration'] for r in found):.1f} s")
+    for line in failures:
+        print(f"  {line}")
+
+
 def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: int = 24) -> None:
     """OMPL's planners on the same joint-space queries: ``sample`` of those (evenly spread) of the plans of the first
     ``count`` pairs whose straight joint line collides (captured as the graph planned them), and plan-motion queries
     around a wall; ``seeds`` seeds each."""
-    from dualarm_cli.motion import paths
     from dualarm_cli.motion import segments as motion_segments
     from dualarm_cli.motion.validity import sweep_free
 
@@ -263,29 +268,38 @@ def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: in
               f"{'CPU s':>6} {'length rad':>10}")
         for name in planners:
             for what, items in (("demo", demo), ("wall", walls)):
-                times, cpus, lengths, solved, clean, total = [], [], [], 0, 0, 0
-                for _, check, a, b in items:
-                    lo = robot.model.lowerPositionLimit[check.active]
-                    hi = robot.model.upperPositionLimit[check.active]
-                    for seed in range(seeds):
-                        total += 1
-                        wall, cpu = time.perf_counter(), time.process_time()
-                        try:
-                            path = paths.ompl_path(check, a, b, lo, hi, params.edge_time_limit, seed + 1,
-                                                   params.planner_step, "bench", name)
-                        except NoSolution:
-                            times.append(time.perf_counter() - wall)
-                            cpus.append(time.process_time() - cpu)
-                            continue
-                        times.append(time.perf_counter() - wall)
-                        cpus.append(time.process_time() - cpu)
-                        solved += 1
-                        clean += sweep_free(check, path, params.sweep_step)
-                        lengths.append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
-                print(f"  {name:<11} {what:<5} {solved:3d}/{total:<3d} {clean:8d} {np.median(times):8.3f} "
-                      f"{np.mean(times):7.3f} {np.mean(cpus):6.3f} {np.median(lengths) if lengths else np.nan:10.2f}",
-                      flush=True)
+                planner_row(robot, params, name, what, items, seeds)
     print(f"  load average at the end: {load()} (2 cores)")
+
+
+def planner_row(robot, params, name: str, what: str, items, seeds: int) -> None:
+    """Print one row of the planner comparison: OMPL's planner ``name`` on the queries ``items`` (label, check,
+    start, goal) of the set ``what``, ``seeds`` seeds each."""
+    from dualarm_cli.motion import paths
+    from dualarm_cli.motion.validity import sweep_free
+
+    times, cpus, lengths, solved, clean, total = [], [], [], 0, 0, 0
+    for _, check, a, b in items:
+        lo = robot.model.lowerPositionLimit[check.active]
+        hi = robot.model.upperPositionLimit[check.active]
+        for seed in range(seeds):
+            total += 1
+            wall, cpu = time.perf_counter(), time.process_time()
+            try:
+                path = paths.ompl_path(check, a, b, lo, hi, params.edge_time_limit, seed + 1,
+                                       params.planner_step, "bench", name)
+            except NoSolution:
+                times.append(time.perf_counter() - wall)
+                cpus.append(time.process_time() - cpu)
+                continue
+            times.append(time.perf_counter() - wall)
+            cpus.append(time.process_time() - cpu)
+            solved += 1
+            clean += sweep_free(check, path, params.sweep_step)
+            lengths.append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+    print(f"  {name:<11} {what:<5} {solved:3d}/{total:<3d} {clean:8d} {np.median(times):8.3f} "
+          f"{np.mean(times):7.3f} {np.mean(cpus):6.3f} {np.median(lengths) if lengths else np.nan:10.2f}",
+          flush=True)
 
 
 def main() -> None:

@@ -39,6 +39,28 @@ def dense(q: np.ndarray) -> np.ndarray:
 
 def sweep(answer: dict, rests=()) -> dict:
     """Check ``answer``'s motion; returns counts. Asserts every claim (AssertionError names the segment)."""
+    spec, robot, checker, has_part = cell(answer)
+    motion = answer["motion"]
+    assert motion["joint_names"] == robot.joint_names()
+    rests = [np.asarray(T) for T in rests]
+    samples = 0
+    previous_end, previous_T = None, None
+    for k, seg in enumerate(motion["segments"]):
+        where = f"segment {k} ({seg['kind']})"
+        t, q = np.array(seg["t"]), np.array(seg["q"])
+        check_timing(robot, spec, t, q, previous_end, where)
+        previous_end = (t[-1], q[-1])
+        Q = dense(q)
+        samples += len(Q)
+        if not has_part:
+            assert checker.collides(Q).sum() == 0, where + ": collides"
+            continue
+        previous_T = check_object(robot, checker, seg, q, Q, rests, previous_T, where)
+    return {"samples": samples, "segments": len(motion["segments"])}
+
+
+def cell(answer: dict):
+    """``(spec, robot, checker, has_part)`` of the answer's robot, fixtures and part, loaded from its own fields."""
     spec = load_robot_spec(answer["robot"]["description"])
     robot = load_robot(spec)
     fixtures = tuple(Fixture(f["name"], Path(f["mesh"]), f["scale"], pose_from_json(f["pose"]), None)
@@ -48,63 +70,58 @@ def sweep(answer: dict, rests=()) -> dict:
     if "object" in answer:
         mesh = load_mesh(answer["object"]["mesh"], answer["object"]["scale"], "object")
         part = (mesh.vertices, mesh.faces)
-    checker = CollisionChecker(robot, obstacles, part)
-    motion = answer["motion"]
-    names = robot.joint_names()
-    assert motion["joint_names"] == names
-    rests = [np.asarray(T) for T in rests]
+    return spec, robot, CollisionChecker(robot, obstacles, part), part is not None
+
+
+def check_timing(robot, spec, t: np.ndarray, q: np.ndarray, previous_end, where: str) -> None:
+    """One segment's times (K,) s and rows (K, nq): rising, joined to the previous segment's end ``(t, q)``, within
+    the joint limits, the velocity limits and the acceleration limits (finite differences on the rows)."""
+    assert len(t) >= 2 and np.all(np.diff(t) > 0), where
+    if previous_end is not None:
+        assert t[0] == previous_end[0] and np.array_equal(q[0], previous_end[1]), where + ": not joined"
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9), where + ": joint limits"
     v_max = robot.model.velocityLimit
-    a_max = np.array([spec.acceleration_limits.get(n, np.inf) for n in names])
-    samples = 0
-    previous_end, previous_T = None, None
-    for k, seg in enumerate(motion["segments"]):
-        where = f"segment {k} ({seg['kind']})"
-        t, q = np.array(seg["t"]), np.array(seg["q"])
-        assert len(t) >= 2 and np.all(np.diff(t) > 0), where
-        if previous_end is not None:
-            assert t[0] == previous_end[0] and np.array_equal(q[0], previous_end[1]), where + ": not joined"
-        previous_end = (t[-1], q[-1])
-        lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
-        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9), where + ": joint limits"
-        v = np.diff(q, axis=0) / np.diff(t)[:, None]
-        assert np.all(np.abs(v) <= v_max * (1 + 1e-6)), where + f": velocity {np.max(np.abs(v) / v_max):.3f} x limit"
-        if len(t) > 2:
-            a = np.diff(v, axis=0) / (0.5 * (np.diff(t)[:-1] + np.diff(t)[1:]))[:, None]
-            assert np.all(np.abs(a) <= a_max * (1 + 1e-6)), where + ": acceleration"
-        Q = dense(q)
-        samples += len(Q)
-        moving = [s for s in SIDES if np.abs(q[:, robot.arms[s].q_index] - q[0, robot.arms[s].q_index]).max() > 0
-                  or np.abs(q[:, robot.finger_index[s]] - q[0, robot.finger_index[s]]).max() > 0]
-        holding = {s: pose_from_json(h["T_object_tool"]) for s, h in seg["holding"].items()}
-        if part is None:
-            assert checker.collides(Q).sum() == 0, where + ": collides"
-            continue
-        if holding:
-            side = next(s for s in SIDES if s in holding)
-            T = np.array([fk_tool(robot, side, x) @ np.linalg.inv(holding[side]) for x in Q])
-            for other in holding:
-                T2 = np.array([fk_tool(robot, other, x) @ np.linalg.inv(holding[other]) for x in Q])
-                assert np.abs(T2[:, :3, 3] - T[:, :3, 3]).max() <= 1e-3, where + ": the hands disagree on the object"
-        else:
-            T = np.broadcast_to(pose_from_json(seg["object_pose"]), (len(Q), 4, 4))
-        if previous_T is not None:   # the object does not jump between segments (it stays in the hand)
-            assert np.abs(T[0] - previous_T).max() <= 1e-3, where + ": the object jumps"
-        previous_T = T[-1]
-        free_fingers = tuple(s for s in SIDES if s in holding or s in moving)
-        moves = bool(holding) and np.abs(T[:, :3, 3] - T[0, :3, 3]).max() > 1e-9
-        near = np.zeros(len(Q), bool)
-        for R in rests:
-            near |= np.linalg.norm(T[:, :3, 3] - R[:3, 3], axis=1) < REST_BAND
-        robot_only = checker.pair_mask(holding=None)
-        hit = checker.collides_masked(Q, robot_only, T)
-        assert not hit.any(), where + f": the robot collides at sample {np.flatnonzero(hit)[0]}"
-        obj = checker.pair_mask(robot=False, fixtures=False, holding=free_fingers, object_fixtures=False)
-        hit = checker.collides_masked(Q, obj, T)
-        assert not hit.any(), where + ": a robot link is in the object"
-        if moves:
-            far = ~near
-            fx = np.zeros(len(checker.geometry_model.collisionPairs), bool)
-            fx[checker.object_fixture_pairs] = True
-            hit = checker.collides_masked(Q[far], fx, T[far])
-            assert not hit.any(), where + ": the carried object hits a fixture"
-    return {"samples": samples, "segments": len(motion["segments"])}
+    a_max = np.array([spec.acceleration_limits.get(n, np.inf) for n in robot.joint_names()])
+    v = np.diff(q, axis=0) / np.diff(t)[:, None]
+    assert np.all(np.abs(v) <= v_max * (1 + 1e-6)), where + f": velocity {np.max(np.abs(v) / v_max):.3f} x limit"
+    if len(t) > 2:
+        a = np.diff(v, axis=0) / (0.5 * (np.diff(t)[:-1] + np.diff(t)[1:]))[:, None]
+        assert np.all(np.abs(a) <= a_max * (1 + 1e-6)), where + ": acceleration"
+
+
+def check_object(robot, checker, seg: dict, q: np.ndarray, Q: np.ndarray, rests, previous_T, where: str) -> np.ndarray:
+    """One segment with the part, at its dense samples ``Q`` (S, nq) of rows ``q`` (K, nq): the hands agree on the
+    object (FK), it does not jump from ``previous_T`` (4, 4), the robot is free, no link is in the object, and a
+    carried object hits no fixture away from the ``rests``. Returns the object's last pose (4, 4)."""
+    moving = [s for s in SIDES if np.abs(q[:, robot.arms[s].q_index] - q[0, robot.arms[s].q_index]).max() > 0
+              or np.abs(q[:, robot.finger_index[s]] - q[0, robot.finger_index[s]]).max() > 0]
+    holding = {s: pose_from_json(h["T_object_tool"]) for s, h in seg["holding"].items()}
+    if holding:
+        side = next(s for s in SIDES if s in holding)
+        T = np.array([fk_tool(robot, side, x) @ np.linalg.inv(holding[side]) for x in Q])
+        for other in holding:
+            T2 = np.array([fk_tool(robot, other, x) @ np.linalg.inv(holding[other]) for x in Q])
+            assert np.abs(T2[:, :3, 3] - T[:, :3, 3]).max() <= 1e-3, where + ": the hands disagree on the object"
+    else:
+        T = np.broadcast_to(pose_from_json(seg["object_pose"]), (len(Q), 4, 4))
+    if previous_T is not None:   # the object does not jump between segments (it stays in the hand)
+        assert np.abs(T[0] - previous_T).max() <= 1e-3, where + ": the object jumps"
+    free_fingers = tuple(s for s in SIDES if s in holding or s in moving)
+    moves = bool(holding) and np.abs(T[:, :3, 3] - T[0, :3, 3]).max() > 1e-9
+    near = np.zeros(len(Q), bool)
+    for R in rests:
+        near |= np.linalg.norm(T[:, :3, 3] - R[:3, 3], axis=1) < REST_BAND
+    robot_only = checker.pair_mask(holding=None)
+    hit = checker.collides_masked(Q, robot_only, T)
+    assert not hit.any(), where + f": the robot collides at sample {np.flatnonzero(hit)[0]}"
+    obj = checker.pair_mask(robot=False, fixtures=False, holding=free_fingers, object_fixtures=False)
+    hit = checker.collides_masked(Q, obj, T)
+    assert not hit.any(), where + ": a robot link is in the object"
+    if moves:
+        far = ~near
+        fx = np.zeros(len(checker.geometry_model.collisionPairs), bool)
+        fx[checker.object_fixture_pairs] = True
+        hit = checker.collides_masked(Q[far], fx, T[far])
+        assert not hit.any(), where + ": the carried object hits a fixture"
+    return T[-1]
