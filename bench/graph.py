@@ -22,7 +22,7 @@ Reported per run: plans found by number of grasp changes, plans failing the chec
 and worst time to the first plan (s, the call to ``plan_manipulation``: wall, and the
 process's CPU time beside it, with the load average, because the machine may be shared),
 and the edges the lazy search evaluated (took from its queue and checked) against the
-edges of the whole graph of the query (``ManipulationGraph.edge_count``).
+edges of the whole graph of the query (``Tables.edge_count``).
 
 Run: ``.venv/bin/python bench/graph.py [--motions N] [--cells demo,split] [--only STRATEGY]`` (a few minutes).
 """
@@ -44,7 +44,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pickplace as triple  # noqa: E402  (the same queries and scene)
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
-from dualarm_cli.planning import graph as manipulation  # noqa: E402
+from dualarm_cli.planning.graph import manipulation  # noqa: E402
+from dualarm_cli.planning.graph.search import ManipulationGraph  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("place-regrasp+place-regrasp+handover", 8))
@@ -55,7 +56,7 @@ COARSE_DB = triple.ROOT / "databases" / "l_bracket_coarse.h5"
 COARSE_PARAMS = "[grasp]\nmax_grasps = 60\n[regrasp]\nhandover_grid = [1, 1, 1]\norientation_spins = 1\n"
 
 
-class Counting(manipulation.ManipulationGraph):
+class Counting(ManipulationGraph):
     """The graph of the library, remembered so the benchmark can read its counters after the search."""
 
     last = None
@@ -111,7 +112,7 @@ def run(session: PickPlaceSession, queries, strategy: str, mass: float | None = 
         seconds, result, reason, report = triple.solve_and_check(session, T_start, T_goal, strategy, mass)
         cpu = time.process_time() - cpu        # includes the check; the IK workers' CPU not counted
         graph = Counting.last
-        ratios.append((graph.evaluated, graph.edge_count()))
+        ratios.append((graph.evaluated, graph.tables.edge_count()))
         if result is None:
             failed.append(f"{label} ({seconds:.1f} s): {reason[-160:]}")
             continue
@@ -148,7 +149,7 @@ def with_motions(session: PickPlaceSession, queries) -> None:
         times.append(time.perf_counter() - started)
         print(f"  with motions, {label}: {outcome}; first plan after {times[-1]:.1f} s "
               f"(CPU {time.process_time() - cpu:.1f} s), {Counting.last.evaluated} edges evaluated, "
-              f"{len(Counting.last.motions)} edge motions planned, load average {os.getloadavg()[0]:.1f}")
+              f"{len(Counting.last.motions.edges)} edge motions planned, load average {os.getloadavg()[0]:.1f}")
     if times:
         print(f"  with motions: median {np.median(times):.1f} s to the first plan")
 

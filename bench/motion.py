@@ -44,7 +44,9 @@ from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
 from dualarm_cli.motion.validity import SegmentCheck, densify  # noqa: E402
-from dualarm_cli.planning.graph import plan_manipulation  # noqa: E402
+from dualarm_cli.planning.goals import Goal  # noqa: E402
+from dualarm_cli.planning.graph.manipulation import plan_manipulation  # noqa: E402
+from dualarm_cli.planning.graph.query import Query  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 
@@ -193,7 +195,7 @@ def plans(count: int | None) -> None:
         for line in failures:
             print(f"  {line}")
         label, T_start, T_goal = queries[0]
-        result = plan_manipulation(session.search, T_start, T_goal)
+        result = plan_manipulation(session.search, Query(T_start, (Goal(T_goal),)))
         validity_cost(session, planner(), result.postures)
     print(f"  load average at the end: {load()} (2 cores)")
 

@@ -37,7 +37,7 @@ from dualarm_cli.db.hdf5 import write_database, read_database  # noqa: E402
 from dualarm_cli.io.meshes import load_mesh  # noqa: E402
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec  # noqa: E402
 from dualarm_cli.io.scene import load_scene  # noqa: E402
-from dualarm_cli.planning.postures import PostureSearch  # noqa: E402
+from dualarm_cli.planning.graph.postures import PostureSearch  # noqa: E402
 from dualarm_cli.robot.collision import scene_obstacles  # noqa: E402
 from dualarm_cli.robot.model import load_robot  # noqa: E402
 from dualarm_cli.robot.parallel import ParallelIK  # noqa: E402
@@ -85,9 +85,9 @@ def main() -> None:
                 search = PostureSearch(robot, obstacles, db, ik)
                 picks = {side: 0 for side in SIDES}
                 for T in starts(diameter / 2):
-                    search.set_query(T, T)
+                    postures = search.query(T, T)
                     for side in SIDES:
-                        picks[side] += int(len(search.survivors(side, "start").grasp) > 0)
+                        picks[side] += int(len(postures.survivors(side, postures.start).grasp) > 0)
                 n = len(POSITIONS) * 2
                 print(f"{diameter * 100:>4.0f} cm{depths:>15}{picks['right']:>9} / {n}{picks['left']:>8} / {n}{built:>9.1f}",
                       flush=True)

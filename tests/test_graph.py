@@ -20,15 +20,22 @@ from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraphParams, GraspParams, RegraspParams
 from dualarm_cli.check import check_plan
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.planning.costs import DurationModel
-from dualarm_cli.planning.graph import plan_manipulation
+from dualarm_cli.planning.goals import Goal
+from dualarm_cli.planning.graph.costs import DurationModel
+from dualarm_cli.planning.graph.manipulation import plan_manipulation
+from dualarm_cli.planning.graph.postures import PostureSearch
+from dualarm_cli.planning.graph.query import Query
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace, plan_steps
 from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef, plan_from_json
-from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
+
+
+def query(T_world_start, T_world_goal, **kwargs):
+    """The query from ``T_world_start`` to the one goal candidate ``T_world_goal`` (4, 4)."""
+    return Query(T_world_start, (Goal(T_world_goal),), **kwargs)
 
 
 def plan_pickplace(*args, **kwargs):
@@ -227,13 +234,13 @@ def same_posture(a, b):
 def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
     with bracket_search(dbs) as (spec, robot, db, search, model):
-        first = plan_manipulation(search, start, goal, motion=FakeMotion(lambda a, b: False, model))
+        first = plan_manipulation(search, query(start, goal), motion=FakeMotion(lambda a, b: False, model))
         assert first.strategy in ("handover", "place-regrasp") and len(first.edge_motions) == len(first.postures) - 1
         for motion, (a, b) in zip(first.edge_motions, zip(first.postures, first.postures[1:])):
             assert motion.before is a and motion.after is b      # the planned motions of consecutive postures
         changed = first.postures[1]       # the handover, or the put-down
         double = FakeMotion(lambda a, b: same_posture(b, changed), model)
-        second = plan_manipulation(search, start, goal, motion=double)
+        second = plan_manipulation(search, query(start, goal), motion=double)
     assert any(same_posture(b, changed) for _, b in double.calls)          # the search took that edge, and
     assert not any(same_posture(p, changed) for p in second.postures)      # dropped it
     assert second.cost >= first.cost - 1e-9
@@ -270,11 +277,11 @@ def test_a_goal_posture_whose_release_fails_is_dropped_and_the_search_goes_on(db
     plan's, another is (before, the finish was planned after the search and failed the whole query)."""
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
     with bracket_search(dbs) as (spec, robot, db, search, model):
-        first = plan_manipulation(search, start, goal, motion=FinishingMotion(lambda last: False, model))
+        first = plan_manipulation(search, query(start, goal), motion=FinishingMotion(lambda last: False, model))
         placed = first.postures[-1]
         assert first.finish_motion is not None and first.finish_motion.before is placed
         double = FinishingMotion(lambda last: same_posture(last, placed), model)
-        second = plan_manipulation(search, start, goal, motion=double)
+        second = plan_manipulation(search, query(start, goal), motion=double)
     assert any(same_posture(last, placed) for last in double.finished)      # tried, failed, and
     assert not same_posture(second.postures[-1], placed)                    # the plan places with another grasp
     assert second.finish_motion.before is second.postures[-1] and second.cost >= first.cost - 1e-9
@@ -320,14 +327,26 @@ def test_a_pick_posture_the_arm_cannot_reach_from_its_initial_posture_is_dropped
     is not the plan's, another is (before, it was planned after the search and failed the whole query)."""
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
     with bracket_search(dbs) as (spec, robot, db, search, model):
-        first = plan_manipulation(search, start, goal, motion=FinishingMotion(lambda last: False, model))
+        first = plan_manipulation(search, query(start, goal), motion=FinishingMotion(lambda last: False, model))
         picked = first.postures[0]
-        assert first.begin_motion is not None and first.begin_motion.after is picked
+        assert first.start_motion is not None and first.start_motion.after is picked
         double = FinishingMotion(lambda last: False, model, fails_begin=lambda p: same_posture(p, picked))
-        second = plan_manipulation(search, start, goal, motion=double)
+        second = plan_manipulation(search, query(start, goal), motion=double)
     assert any(same_posture(p, picked) for p in double.begun)              # tried, failed, and
     assert not same_posture(second.postures[0], picked)                    # the plan picks with another grasp
-    assert second.begin_motion.after is second.postures[0] and second.cost >= first.cost - 1e-9
+    assert second.start_motion.after is second.postures[0] and second.cost >= first.cost - 1e-9
+
+
+def test_a_search_past_the_query_time_limit_stops_there_and_says_so(dbs):
+    """The query's time limit stops the search where its edge cap does, with NoSolution naming the limit and the
+    edges evaluated (here the limit has passed before the first edge); a limit not reached changes nothing."""
+    start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
+    with bracket_search(dbs) as (spec, robot, db, search, model):
+        unlimited = plan_manipulation(search, query(start, goal))
+        limited = plan_manipulation(search, query(start, goal, time_limit=600.0))
+        with pytest.raises(NoSolution, match=r"gave up at the time limit \(0 s\) after evaluating 0 edges"):
+            plan_manipulation(search, query(start, goal, time_limit=0.0))
+    assert limited.strategy == unlimited.strategy and limited.cost == unlimited.cost
 
 
 SPLIT = ROOT / "scenes" / "split.toml"       # the demo cell's table split into a bench under each arm, a gap between

@@ -20,15 +20,15 @@ from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.motion.timing import time_polyline
 from dualarm_cli.params import ContactParams, GraphParams, MotionParams
-from dualarm_cli.planning import edges
-from dualarm_cli.planning.costs import DurationModel, rest_to_rest
-from dualarm_cli.planning.graph import plan_manipulation
-from dualarm_cli.planning.postures import PostureSearch
+from dualarm_cli.planning.graph import edges
+from dualarm_cli.planning.graph.costs import DurationModel, rest_to_rest
+from dualarm_cli.planning.graph.manipulation import plan_manipulation
+from dualarm_cli.planning.graph.postures import PostureSearch
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
 
-from test_graph import SCENE, SPLIT, dbs, in_rest, on_table, small_bracket  # noqa: F401  (the module fixtures)
+from test_graph import SCENE, SPLIT, dbs, in_rest, on_table, query, small_bracket  # noqa: F401  (the module fixtures)
 
 
 @pytest.fixture(scope="module")
@@ -140,6 +140,7 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
         model = DurationModel(robot, db.grasps)
         with ParallelIK(spec, 2) as ik:
             search = PostureSearch(robot, scene_obstacles(load_scene(scene)), db, ik)
+            asked = query(start, goal, strategy=strategy, mass=mass)
             with monkeypatch.context() as m:                 # every edge the search takes, with its ends' bounds
                 h_of, taken = {}, []
                 take = edges.Fanout.take
@@ -154,7 +155,7 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
                     return edge
 
                 m.setattr(edges.Fanout, "take", recorded)
-                posture = plan_manipulation(search, start, goal, strategy, mass, max_grasp_changes=changes)
+                posture = plan_manipulation(search, asked, max_grasp_changes=changes)
             # consistent bounds, h(u) <= c(u, v) + h(v) on every edge taken: A* closes each visit once, so its first
             # plan is the cheapest (the Dijkstra comparison below checks the answer; this checks every step)
             checked = [(u, c, v) for u, c, v in taken if u in h_of and v in h_of]
@@ -163,18 +164,17 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
             assert scene == SCENE or len(posture.strategy.split("+")) == 2
             assert strategy == "auto" or posture.strategy == strategy
             assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
-            first = plan_manipulation(search, start, goal, strategy, mass, motion=SlowerMotion(model),
-                                      max_grasp_changes=changes)
+            first = plan_manipulation(search, asked, motion=SlowerMotion(model), max_grasp_changes=changes)
             assert posture.cost - 1e-9 <= first.cost <= w * 1.5 * posture.cost + 1e-9
             exact = SlowerMotion(model, spread=0.0)
-            same = plan_manipulation(search, start, goal, strategy, mass, motion=exact, max_grasp_changes=changes)
+            same = plan_manipulation(search, asked, motion=exact, max_grasp_changes=changes)
             assert same.cost == pytest.approx(posture.cost, abs=1e-9)
             assert exact.calls == len(same.postures) - 1     # only the plan's own edges were planned
             with monkeypatch.context() as m:                 # the heuristic set to zero: Dijkstra, exhaustive
                 init = edges.Fanout.__init__
                 m.setattr(edges.Fanout, "__init__", lambda self, g, costs, h, build: init(   # inf: no way on, kept
                     self, g, costs, np.where(np.isinf(h), np.inf, 0.0), build))
-                exhaustive = plan_manipulation(search, start, goal, strategy, mass, max_grasp_changes=changes)
+                exhaustive = plan_manipulation(search, asked, max_grasp_changes=changes)
         assert posture.cost == pytest.approx(exhaustive.cost, abs=1e-9)
 
 
@@ -190,7 +190,7 @@ def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
         planner = MotionPlanner(robot, search.checker, db.grasps, MotionParams(), 0)
         planned = 0
         for strategy in ("handover", "place-regrasp"):
-            postures = plan_manipulation(search, start, goal, strategy=strategy).postures
+            postures = plan_manipulation(search, query(start, goal, strategy=strategy)).postures
             for before, after in zip(postures, postures[1:]):
                 try:
                     motion = planner.edge(before, after, ContactParams())
@@ -211,8 +211,8 @@ def test_the_bounds_follow_the_motion_layers_finger_openings(small_bracket):
     wide = MotionParams(finger_margin=0.03, narrow_finger_margin=0.03)
     with ParallelIK(spec, 2) as ik:
         search = PostureSearch(robot, scene_obstacles(load_scene(SPLIT)), db, ik)
-        default = plan_manipulation(search, start, goal)
-        wider = plan_manipulation(search, start, goal, motion_params=wide)
+        default = plan_manipulation(search, query(start, goal))
+        wider = plan_manipulation(search, query(start, goal), motion_params=wide)
     assert wider.cost > default.cost + 0.05
     assert wider.cost == pytest.approx(posture_cost(DurationModel(robot, db.grasps, wide), wider), abs=1e-9)
     assert default.cost == pytest.approx(posture_cost(DurationModel(robot, db.grasps), default), abs=1e-9)

@@ -89,7 +89,7 @@ class MotionPlanner:
     # -- the edge interface ------------------------------------------------------------------
 
     def edge(self, before, after, contact: ContactParams) -> EdgeMotion:
-        """The motion from key posture ``before`` to ``after`` (``planning.postures.KeyPosture``) under the goal
+        """The motion from key posture ``before`` to ``after`` (``planning.graph.postures.KeyPosture``) under the goal
         candidate's ``contact`` model."""
         cur = _Cursor(self.configuration(before), self._grips(before), before.T_world_object, contact)
         release = [s for s in SIDES if s in before.arms and (s not in after.arms

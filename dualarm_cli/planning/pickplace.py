@@ -25,9 +25,11 @@ from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
 from .goals import Goal
-from .graph import Strategy, plan_manipulation
+from .graph.manipulation import plan_manipulation
+from .graph.postures import PostureResult, PostureSearch
+from .graph.query import Query, QueryClock
+from .graph.strategy import Strategy
 from .plan import Holding, ObjectRef, Plan, RobotRef, Step
-from .postures import PostureResult, PostureSearch
 
 if TYPE_CHECKING:  # the motion layer (OMPL, TOPP-RA, scipy) is imported only when a query plans motions
     from ..motion.planner import MotionPlanner
@@ -62,7 +64,8 @@ class PickPlaceSession:
 
     def plan(self, T_world_start: np.ndarray, goals: np.ndarray | Goal | Sequence[Goal | np.ndarray],
              strategy: str = "auto", mass: float | None = None, seed: int = 0,
-             initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None) -> Plan:
+             initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None,
+             time_limit: float | None = None) -> Plan:
         """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
 
         ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`Goal` records (their
@@ -71,52 +74,64 @@ class PickPlaceSession:
         ``postures_only``, the graph plans the motion of every edge its search takes
         (docs/motion.md; ``motion`` replaces the session's :class:`MotionPlanner`, for tests)
         and the plan carries the whole motion from ``initial_q`` (joint values by name, rad;
-        the others at home) to the hands retreated from the placed object. The answer
-        depends only on the query and ``seed``, not on the queries answered before it.
+        the others at home) to the hands retreated from the placed object. ``time_limit``
+        (s, None: none): the searches stop once it has passed. :meth:`answer` answers the
+        :class:`Query` these make.
+        """
+        check_query(strategy, mass, self.graph_params.max_grasp_changes)
+        query = Query(T_world_start, as_goals(goals), strategy, mass, seed,
+                      configuration_by_name(self.robot, initial_q or {}, "--initial-q"), time_limit)
+        return self.answer(query, postures_only, motion)
+
+    def answer(self, query: Query, postures_only: bool = False, motion=None) -> Plan:
+        """The plan of ``query`` (its ``q_initial`` a full configuration (nq,)), see :meth:`plan`.
+
+        The answer depends only on the query, not on the queries answered before it.
         :class:`NoSolution` when no candidate has a plan (the reason gives each candidate's
         failing stage); ``timing_s.total`` is this query's time (``setup`` is the session's).
         """
-        check_query(strategy, mass, self.graph_params.max_grasp_changes)
-        goals = as_goals(goals)
-        q_initial = configuration_by_name(self.robot, initial_q or {}, "--initial-q")
+        clock = QueryClock(query.time_limit, {"setup": self.setup_s})
         started = time.perf_counter()
-        search = self.search
-        search.seed, search.timing = seed, {"setup": self.setup_s}
         if motion is None and not postures_only:
             from ..motion.planner import MotionPlanner
 
-            motion = MotionPlanner(self.robot, search.checker, self.db.grasps, self.motion_params, seed,
-                                   support=search.fixtures)
+            motion = MotionPlanner(self.robot, self.search.checker, self.db.grasps, self.motion_params, query.seed,
+                                   support=self.search.fixtures)
         failures = []
-        for index, goal in enumerate(goals):
+        for index in range(len(query.goals)):
             planning = time.perf_counter()
             # the goal (and the start, the table placements) judged with what plan-place judged it with
-            search.contact = goal.contact or ContactParams()
+            contact = query.contact_of(index)
             try:
-                result = plan_manipulation(search, T_world_start, goal.T_world_object, strategy, mass,
-                                           self.graph_params, seed, motion=None if postures_only else motion,
-                                           motion_params=self.motion_params, q_initial=q_initial)
-                executed = None if postures_only else whole_motion(motion, q_initial, search.contact, result)
+                result = plan_manipulation(self.search, query, index, self.graph_params,
+                                           motion=None if postures_only else motion,
+                                           motion_params=self.motion_params, clock=clock)
+                executed = None if postures_only else whole_motion(motion, query.q_initial, contact, result)
             except NoSolution as exc:
                 failures.append(exc.reason)
                 continue
             finally:
-                search.clock("planning", planning)
-            steps = plan_steps(self.robot, self.db.grasps, result)
-            search.clock("total", started)
-            part = ObjectRef(mesh=Path(str(self.db.attrs["mesh_path"])), scale=float(self.db.attrs["mesh_scale"]),
-                             mass=float(self.db.mesh.mass if mass is None else mass),
-                             com=np.asarray(self.db.mesh.com, dtype=float))
-            return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
-                        fixtures=self.scene.fixtures, T_world_start=T_world_start,
-                        T_world_goal=goal.T_world_object, steps=steps, timing_s=dict(search.timing),
-                        goal_index=index, cost_s=result.cost, contact=search.contact, motion=executed,
-                        initial_q=None if executed is None else dict(zip(self.robot.joint_names(),
-                                                                         q_initial.tolist())))
+                clock.add("planning", planning)
+            clock.add("total", started)
+            return self._plan(query, index, result, executed, clock.timing)
         if len(failures) == 1:
             raise NoSolution(failures[0])
         raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "
                          + "; ".join(f"goal {k}: {reason}" for k, reason in enumerate(failures)))
+
+    def _plan(self, query: Query, index: int, result: PostureResult, executed: Motion | None,
+              timing: dict[str, float]) -> Plan:
+        """The plan record of ``result``, planned to goal candidate ``index`` of ``query``."""
+        mass = query.mass
+        part = ObjectRef(mesh=Path(str(self.db.attrs["mesh_path"])), scale=float(self.db.attrs["mesh_scale"]),
+                         mass=float(self.db.mesh.mass if mass is None else mass),
+                         com=np.asarray(self.db.mesh.com, dtype=float))
+        return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
+                    fixtures=self.scene.fixtures, T_world_start=query.T_world_start,
+                    T_world_goal=query.goals[index].T_world_object, steps=plan_steps(self.robot, self.db.grasps, result),
+                    timing_s=dict(timing), goal_index=index, cost_s=result.cost, contact=query.contact_of(index),
+                    motion=executed, initial_q=None if executed is None else dict(zip(self.robot.joint_names(),
+                                                                                      query.q_initial.tolist())))
 
     def close(self) -> None:
         """Stop the IK pool (idempotent)."""
@@ -177,8 +192,8 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: Contact
 
     postures = result.postures
     finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1], contact)
-    begin = result.begin_motion if result.begin_motion is not None else planner.start(q_initial, postures[0], contact)
-    motions = [begin, *result.edge_motions, finish]
+    start = result.start_motion if result.start_motion is not None else planner.start(q_initial, postures[0], contact)
+    motions = [start, *result.edge_motions, finish]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
 
 

@@ -36,9 +36,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..io.robotfile import SIDES
-from ..params import MotionParams
-from ..robot.model import Robot
+from ...io.robotfile import SIDES
+from ...params import MotionParams
+from ...robot.model import Robot
 
 
 class RestToRest:

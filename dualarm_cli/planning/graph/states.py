@@ -24,7 +24,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..io.robotfile import SIDES
+from ...io.robotfile import SIDES
 
 
 @dataclass(frozen=True, eq=False)
@@ -52,7 +52,8 @@ class ObjectState:
         return True
 
     def survivors(self, side: str, postures):
-        """The grasps of ``side`` with a collision-free IK solution here (:class:`~.postures.Survivors`)."""
+        """The grasps of ``side`` with a collision-free IK solution here (``postures``: the query's
+        :class:`~.postures.Postures`; a :class:`~.postures.Survivors`)."""
         return postures.survivors(side, self)
 
 
@@ -104,10 +105,7 @@ class AirPose(ObjectState):
         return f"DP pose {self.index}"
 
     def survivors(self, side: str, postures):
-        from .postures import Survivors
-
-        grasp, q = postures.dp.reach[side].at(self.index)
-        return Survivors(grasp=grasp, q=q, tried=len(grasp), ik_ok=len(grasp))
+        return postures.dp_survivors(side, self.index)
 
 
 class Holding:

@@ -1,18 +1,18 @@
-"""The postures of a query: grasps that survive IK and collision at an object pose, and posture checks.
+"""The postures of a query (Harada's Algorithm 1, generalized): grasps that survive IK and collision at an object pose.
 
-:class:`PostureSearch` owns what one query needs: the robot, a collision checker with the
-scene's fixtures and the object, a :class:`~dualarm_cli.robot.parallel.ParallelIK` pool, the
-grasp sets ``DG_r``, ``DG_l`` and the regrasp set ``DP`` of the object database. For a
-start and a goal pose of the object (:meth:`PostureSearch.set_query`) it judges the object
-alone with the one contact model (resting on the fixtures, sinking at most the allowance, or
-hovering at the start; the goal a stable rest) and filters each hand's grasps at
-any object state of the query (:mod:`.states`: start, goal, table placements) by IK (in parallel) and
-collision (the robot against itself and the fixtures, the lying object against every link
-but the holding fingers), once per (hand, pose). :mod:`.graph` searches the manipulation
-graph over these postures and the offline tables of ``DP`` (Harada's Algorithm 1 is its
-handover path).
+:class:`PostureSearch` owns what every query of one object database in one scene shares: the
+robot, a collision checker with the scene's fixtures and the object, a
+:class:`~dualarm_cli.robot.parallel.ParallelIK` pool, the grasp sets ``DG_r``, ``DG_l`` and
+the regrasp set ``DP``. For a start and a goal pose of the object
+(:meth:`PostureSearch.query`) a :class:`Postures` of that query judges the object alone with
+the query's contact model (resting on the fixtures, sinking at most the allowance, or hovering
+at the start; the goal a stable rest) and filters each hand's grasps at any object state of
+the query (:mod:`.states`: start, goal, table placements) by IK (in parallel) and collision
+(the robot against itself and the fixtures, the lying object against every link but the
+holding fingers), once per (hand, pose). The graph (:mod:`.search`) searches over these
+postures and the offline tables of ``DP`` (Algorithm 1 is its handover path).
 
-Postures are :class:`KeyPosture` records; :mod:`.plan` turns them into a plan. Every
+Postures are :class:`KeyPosture` records; ``planning.pickplace`` turns them into a plan. Every
 non-holding arm stays at its home posture. Joint values in radians, poses (4, 4) in metres.
 """
 
@@ -24,15 +24,16 @@ from typing import Mapping
 
 import numpy as np
 
-from ..db.hdf5 import Database
-from ..errors import NoSolution
-from ..geometry.contact import Fixtures, Rest, Surface
-from ..io.robotfile import SIDES
-from ..params import ContactParams, IKParams, PickPlaceParams
-from ..poses import transform_points
-from ..robot.collision import CollisionChecker, FreeHands, Obstacle
-from ..robot.model import Robot
-from ..robot.parallel import ParallelIK
+from ...db.hdf5 import Database
+from ...errors import NoSolution
+from ...geometry.contact import Fixtures, Rest, Surface
+from ...io.robotfile import SIDES
+from ...params import ContactParams, IKParams, PickPlaceParams
+from ...poses import transform_points
+from ...robot.collision import CollisionChecker, FreeHands, Obstacle
+from ...robot.model import Robot
+from ...robot.parallel import ParallelIK
+from .query import QueryClock
 from .states import Goal, ObjectState, Start
 
 
@@ -54,7 +55,7 @@ class KeyPosture:
 
     The edge interface (docs/motion.md): two consecutive key postures of a plan are the ends
     of one edge of the manipulation graph; the motion layer's ``MotionPlanner.edge(before,
-    after)`` plans what happens between them (arms in ``before`` only release and retreat,
+    after, contact)`` plans what happens between them (arms in ``before`` only release and retreat,
     arms in both carry, arms in ``after`` only approach and grasp), so every kind of edge
     plans its motion through the same call.
     """
@@ -72,8 +73,8 @@ class PostureResult:
     ``edge_motions``: with a motion planner, the ``EdgeMotion`` of each consecutive pair of
     ``postures`` (``len(postures) - 1``), as the search planned them; empty without one.
     ``finish_motion``: the release and retreat from the last posture when the search planned
-    it (a planner with ``finish``), else None; ``begin_motion``: the motion from the robot's
-    initial posture into the first when the search planned it (a planner with ``begin``).
+    it (a planner with ``finish``), else None; ``start_motion``: the motion from the robot's
+    initial posture into the first when the search planned it (a planner with ``start``).
     """
 
     strategy: str
@@ -81,7 +82,7 @@ class PostureResult:
     postures: tuple[KeyPosture, ...]
     edge_motions: tuple = ()
     finish_motion: object = None
-    begin_motion: object = None
+    start_motion: object = None
 
 
 @dataclass(frozen=True)
@@ -100,14 +101,16 @@ class Survivors:
 
 
 class PostureSearch:
-    """The postures of one object database in one scene; :meth:`set_query` starts a start/goal query."""
+    """What the queries of one object database in one scene share; :meth:`query` starts one start/goal query.
+
+    ``cache``: what depends on the database and the robot only (per-row estimates of DP), kept
+    across queries. Nothing of one query is kept here.
+    """
 
     def __init__(self, robot: Robot, obstacles: tuple[Obstacle, ...], db: Database, ik: ParallelIK,
-                 params: PickPlaceParams = PickPlaceParams(), seed: int = 0, threads: int = 1,
-                 contact: ContactParams = ContactParams()):
+                 params: PickPlaceParams = PickPlaceParams(), threads: int = 1):
         self.robot = robot
         self.obstacles = obstacles
-        self.contact = contact
         self.fixtures = Fixtures([Surface(o.name, transform_points(o.T_world_obstacle, o.vertices), o.faces)
                                   for o in obstacles], db.mesh.vertices, db.mesh.faces)
         self.grasps = db.grasps
@@ -115,44 +118,51 @@ class PostureSearch:
         self.mesh = db.mesh
         self.ik = ik
         self.params = params
-        self.seed = seed
         self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads)
         self.free_hands = FreeHands(robot, obstacles, threads=threads)
-        self.timing: dict[str, float] = {}
-        self.cache: dict = {}       # what depends on the database and robot only (per-row estimates of DP), kept across queries
+        self.cache: dict = {}
+        self.families = {side: g.families() for side, g in self.grasps.items()}
+
+    def query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray, contact: ContactParams = ContactParams(),
+              seed: int = 0, clock: QueryClock | None = None) -> Postures:
+        """The postures of a new query: the object alone judged at the start and the goal with ``contact``.
+
+        The start may rest on the fixtures (sinking at most the allowance) or hover; the goal
+        must rest stably (:meth:`Postures.rest`). NoSolution naming the pose, the fixture and
+        the depth otherwise. ``seed`` draws the IK restarts; ``clock`` (default a new one)
+        takes the query's timing.
+        """
+        postures = Postures(self, Start(T_world_start), Goal(T_world_goal), contact, seed,
+                            QueryClock() if clock is None else clock)
+        for where, must_rest in zip(postures.ends, (False, True)):
+            started = time.perf_counter()
+            verdict = postures.rest(where.T_world_object, must_rest)
+            postures.clock.add("object_check", started)
+            if not verdict.ok:
+                hint = ("lift it out of the fixture" if verdict.contact.gap < -contact.sink_allowance else
+                        "give a stable rest, for example one that plan-place prints")
+                raise NoSolution(f"the object at the {where} pose {verdict.reason}; {hint}")
+        return postures
+
+
+class Postures:
+    """The grasp filters of one query on ``search`` (:meth:`PostureSearch.query`): its ``start`` and ``goal`` states,
+    its ``contact`` model and IK ``seed``, its ``clock``, and the survivors found so far (by hand and state)."""
+
+    def __init__(self, search: PostureSearch, start: Start, goal: Goal, contact: ContactParams, seed: int,
+                 clock: QueryClock):
+        self.search = search
+        self.robot, self.obstacles, self.grasps = search.robot, search.obstacles, search.grasps
+        self.dp, self.mesh, self.cache = search.dp, search.mesh, search.cache
+        self.start, self.goal = start, goal
+        self.ends: tuple[ObjectState, ...] = (start, goal)
+        self.contact = contact
+        self.seed = seed
+        self.clock = clock
         self._survivors: dict[tuple[str, ObjectState], Survivors] = {}
         self._raw: dict[tuple[str, ObjectState], Survivors] = {}
         self._collided: dict[tuple[str, ObjectState], tuple[np.ndarray, np.ndarray]] = {}
         self._hand_hit: dict[tuple[str, ObjectState], tuple[np.ndarray, np.ndarray]] = {}
-        self._families = {side: g.families() for side, g in self.grasps.items()}
-        self._ends: tuple[ObjectState, ...] = ()
-
-    def clock(self, stage: str, started: float) -> None:
-        """Add the seconds since ``started`` to ``timing[stage]``."""
-        self.timing[stage] = self.timing.get(stage, 0.0) + time.perf_counter() - started
-
-    def set_query(self, T_world_start: np.ndarray, T_world_goal: np.ndarray) -> tuple[Start, Goal]:
-        """Start a new query: forget the survivors, judge the object alone at the start and the goal.
-
-        The start may rest on the fixtures (sinking at most the allowance) or hover; the goal
-        must rest stably (:meth:`rest`). NoSolution naming the pose, the fixture and the depth
-        otherwise. Returns the query's start and goal object states (the keys of :meth:`survivors`).
-        """
-        self._survivors.clear()
-        self._raw.clear()
-        self._collided.clear()
-        self._hand_hit.clear()
-        self._goal = Goal(T_world_goal)
-        ends = self._ends = (Start(T_world_start), self._goal)
-        for where, must_rest in zip(ends, (False, True)):
-            started = time.perf_counter()
-            verdict = self.rest(where.T_world_object, must_rest)
-            self.clock("object_check", started)
-            if not verdict.ok:
-                hint = ("lift it out of the fixture" if verdict.contact.gap < -self.contact.sink_allowance else
-                        "give a stable rest, for example one that plan-place prints")
-                raise NoSolution(f"the object at the {where} pose {verdict.reason}; {hint}")
-        return ends
 
     def describe_filters(self, states) -> list[str]:
         """The counts of every grasp filter run at ``states`` (the start and the goal), in order."""
@@ -164,9 +174,15 @@ class PostureSearch:
         """The one test of a resting object (:meth:`dualarm_cli.geometry.contact.Fixtures.judge`) with this
         query's contact parameters: it sinks into no fixture deeper than the allowance and (``must_rest``)
         touches them and rests on the touching set in static equilibrium under gravity (-z)."""
-        return self.fixtures.judge(T_world_object, self.mesh.com, self.mesh.mass, self.contact, must_rest, forces=False)
+        return self.search.fixtures.judge(T_world_object, self.mesh.com, self.mesh.mass, self.contact, must_rest,
+                                          forces=False)
 
-    # -- step 1: filter a hand's grasps at the start or goal pose --------------------------
+    # -- filter a hand's grasps at an object state --------------------------------------------
+
+    def dp_survivors(self, side: str, index: int) -> Survivors:
+        """The grasps of ``side`` reaching pose ``index`` of DP, from DP's offline table (no IK)."""
+        grasp, q = self.dp.reach[side].at(index)
+        return Survivors(grasp=grasp, q=q, tried=len(grasp), ik_ok=len(grasp))
 
     def survivors(self, side: str, where: ObjectState) -> Survivors:
         """The grasps of ``side`` with a collision-free IK solution with the object at ``where`` (cached)."""
@@ -185,8 +201,8 @@ class PostureSearch:
         lost). The start and the goal are therefore always filtered together.
         """
         wheres = tuple(wheres)
-        extra = tuple(w for w in self._ends if w not in wheres and (side, w) not in self._raw)
-        if subsets is None and extra and any(w in self._ends for w in wheres):
+        extra = tuple(w for w in self.ends if w not in wheres and (side, w) not in self._raw)
+        if subsets is None and extra and any(w in self.ends for w in wheres):
             self.survivors_many(side, wheres + extra)
             return [self._survivors[(side, where)] for where in wheres]
         todo = [k for k, where in enumerate(wheres) if (side, where) not in self._survivors]
@@ -194,57 +210,55 @@ class PostureSearch:
             grasps = self.grasps[side]
             every = np.arange(len(grasps.width))
             index = [every if subsets is None else np.asarray(subsets[k], dtype=np.int64) for k in todo]
-            T_object = [wheres[k].T_world_object for k in todo]
-            tool = np.concatenate([T @ grasps.T_object_tool[g] for T, g in zip(T_object, index)]).reshape(-1, 4, 4)
-            stages = [wheres[k].stage for k in todo]
-            sizes = [len(g) for g in index]
-            grasp_of = np.concatenate(index) if index else np.zeros(0, np.int64)
-            pose_of = np.repeat(np.arange(len(todo)), sizes)
-            started = time.perf_counter()
-            # the hand alone at each tool pose first: most grasps of a part lying at the start or the goal put the
-            # fingers into its support (not solved: most of a query's IK was theirs)
-            hit = self.free_hands.hits(side, tool, grasps.width[grasp_of])
-            self._clock_shares(stages, "collision", started, sizes)
-            started = time.perf_counter()
-            arm = self.robot.arms[side]
-            solve = np.flatnonzero(~hit)
-            result = self.ik.solve(side, tool[solve], IKParams(restarts=self.params.ik_restarts), seed=self.seed,
-                                   q_first=self.robot.q_home[arm.q_index])
-            self._clock_shares(stages, "ik", started, sizes)
-            started = time.perf_counter()
-            ok = solve[result.ok]
-            q_ok = result.q[result.ok]
-            q = self.robot.configuration({side: q_ok}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
-            T_world = np.array(T_object).reshape(-1, 4, 4)[pose_of[ok]]
-            free = ~self.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
-            self._clock_shares(stages, "collision", started, sizes)
-            for n, k in enumerate(todo):
-                mine = pose_of[ok] == n
-                keep = np.flatnonzero(mine & free)
-                order = np.argsort(grasp_of[ok[keep]], kind="stable")
-                struck = np.flatnonzero(hit & (pose_of == n))
-                self._raw[(side, wheres[k])] = Survivors(
-                    grasp=grasp_of[ok[keep]][order], q=q_ok[keep][order], tried=sizes[n], ik_ok=int(mine.sum()),
-                    hand_hit=len(struck))
-                self._collided[(side, wheres[k])] = (q[mine & ~free], T_world[mine & ~free])
-                self._hand_hit[(side, wheres[k])] = (tool[struck], grasps.width[grasp_of[struck]])
+            self._filter(side, [wheres[k] for k in todo], index)
             for k in todo:
                 self._survivors[(side, wheres[k])] = self._prefer_deeper(side, wheres[k])
         return [self._survivors[(side, where)] for where in wheres]
 
-    def _clock_shares(self, stages: list[str], what: str, started: float, sizes: list[int]) -> None:
-        """Share the seconds since ``started`` among ``timing[f"{stage}_{what}"]`` by the grasps tried at each."""
-        elapsed, total = time.perf_counter() - started, max(sum(sizes), 1)
-        for stage, size in zip(stages, sizes):
-            key = f"{stage}_{what}"
-            self.timing[key] = self.timing.get(key, 0.0) + elapsed * size / total
+    def _filter(self, side: str, wheres: list[ObjectState], index: list[np.ndarray]) -> None:
+        """The raw survivors of ``side`` with grasps ``index[n]`` at ``wheres[n]``: the hand alone, IK, the robot."""
+        search, grasps = self.search, self.grasps[side]
+        T_object = [where.T_world_object for where in wheres]
+        tool = np.concatenate([T @ grasps.T_object_tool[g] for T, g in zip(T_object, index)]).reshape(-1, 4, 4)
+        stages = [where.stage for where in wheres]
+        sizes = [len(g) for g in index]
+        grasp_of = np.concatenate(index) if index else np.zeros(0, np.int64)
+        pose_of = np.repeat(np.arange(len(wheres)), sizes)
+        started = time.perf_counter()
+        # the hand alone at each tool pose first: most grasps of a part lying at the start or the goal put the
+        # fingers into its support (not solved: most of a query's IK was theirs)
+        hit = search.free_hands.hits(side, tool, grasps.width[grasp_of])
+        self.clock.share(stages, "collision", started, sizes)
+        started = time.perf_counter()
+        arm = self.robot.arms[side]
+        solve = np.flatnonzero(~hit)
+        result = search.ik.solve(side, tool[solve], IKParams(restarts=search.params.ik_restarts), seed=self.seed,
+                                 q_first=self.robot.q_home[arm.q_index])
+        self.clock.share(stages, "ik", started, sizes)
+        started = time.perf_counter()
+        ok = solve[result.ok]
+        q_ok = result.q[result.ok]
+        q = self.robot.configuration({side: q_ok}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
+        T_world = np.array(T_object).reshape(-1, 4, 4)[pose_of[ok]]
+        free = ~search.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
+        self.clock.share(stages, "collision", started, sizes)
+        for n, where in enumerate(wheres):
+            mine = pose_of[ok] == n
+            keep = np.flatnonzero(mine & free)
+            order = np.argsort(grasp_of[ok[keep]], kind="stable")
+            struck = np.flatnonzero(hit & (pose_of == n))
+            self._raw[(side, where)] = Survivors(
+                grasp=grasp_of[ok[keep]][order], q=q_ok[keep][order], tried=sizes[n], ik_ok=int(mine.sum()),
+                hand_hit=len(struck))
+            self._collided[(side, where)] = (q[mine & ~free], T_world[mine & ~free])
+            self._hand_hit[(side, where)] = (tool[struck], grasps.width[grasp_of[struck]])
 
     def _prefer_deeper(self, side: str, where: ObjectState) -> Survivors:
         """The raw survivors at ``where`` less those a deeper grasp of the same family replaces (see
         :meth:`survivors_many`)."""
         raw = self._raw[(side, where)]
-        family, depth = self._families[side], self.grasps[side].depth
-        ends = [set(self._raw[(side, w)].grasp.tolist()) for w in self._ends if (side, w) in self._raw]
+        family, depth = self.search.families[side], self.grasps[side].depth
+        ends = [set(self._raw[(side, w)].grasp.tolist()) for w in self.ends if (side, w) in self._raw]
         here = set(raw.grasp.tolist())
         members: dict[int, list[int]] = {}
         for g in raw.grasp:
@@ -265,8 +279,9 @@ class PostureSearch:
         started = time.perf_counter()
         q = self.robot.configuration({s: a.q for s, a in arms.items()},
                                      {s: self.grasps[s].width[a.grasp] for s, a in arms.items()}, n=1)
-        hit = bool(self.checker.collides(q, T_world_object, holding=tuple(arms), object_fixtures=object_fixtures)[0])
-        self.clock("posture_collision", started)
+        hit = bool(self.search.checker.collides(q, T_world_object, holding=tuple(arms),
+                                                object_fixtures=object_fixtures)[0])
+        self.clock.add("posture_collision", started)
         return hit
 
     def _describe(self, side: str, where: ObjectState) -> str:
@@ -283,13 +298,13 @@ class PostureSearch:
             text += f" ({len(raw.grasp) - len(s.grasp)} of them left for a deeper grasp of the same contacts)"
         q, T = self._collided[(side, where)]
         stopped = []
+        checker, free_hands = self.search.checker, self.search.free_hands
         if len(q):
-            mask = self.checker.pair_mask(holding=(side,), object_fixtures=False)
-            stopped += self.checker.stopped_by(q, mask, T)
+            mask = checker.pair_mask(holding=(side,), object_fixtures=False)
+            stopped += checker.stopped_by(q, mask, T)
         T_tool, width = self._hand_hit[(side, where)]
         if len(T_tool):
-            names = self.free_hands.names
-            stopped += [f"hand hit fixture {names[k]}" for k in self.free_hands.first_hit(side, T_tool, width)]
+            stopped += [f"hand hit fixture {free_hands.names[k]}" for k in free_hands.first_hit(side, T_tool, width)]
         if stopped:
             labels, counts = np.unique(stopped, return_counts=True)
             order = np.lexsort((labels, -counts))

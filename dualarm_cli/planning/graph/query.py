@@ -1,0 +1,69 @@
+"""One query of ``plan-pickplace``, passed down explicitly, and the per-query clock its stages add their time to.
+
+The long-lived objects of a session (the posture search, the motion planner) hold what every
+query of one database in one scene shares; what belongs to one query travels in a
+:class:`Query` (its inputs) and a :class:`QueryClock` (its timing and its deadline).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...params import ContactParams
+from ..goals import Goal
+
+
+@dataclass(frozen=True)
+class Query:
+    """From ``T_world_start`` (4, 4), m, to the first feasible of ``goals`` (goal candidates, tried in order).
+
+    ``strategy`` (docs/graph.md) and ``mass`` (kg; None: the database's) decide which plans
+    count; ``seed`` draws the IK restarts, the put-down placements and the motion planner's
+    samples; ``q_initial`` (nq,) rad is the robot's configuration before the plan (None: home);
+    ``time_limit`` (s, None: none) stops the search of every candidate once it has passed,
+    counted from the start of the query. ``contact`` judges the candidates that carry no
+    contact parameters of their own (those plan-place judged them with).
+    """
+
+    T_world_start: np.ndarray
+    goals: tuple[Goal, ...]
+    strategy: str = "auto"
+    mass: float | None = None
+    seed: int = 0
+    q_initial: np.ndarray | None = None
+    time_limit: float | None = None
+    contact: ContactParams = ContactParams()
+
+    def contact_of(self, candidate: int) -> ContactParams:
+        """The contact model goal candidate ``candidate`` (and with it the start, the put-downs) is judged with."""
+        return self.goals[candidate].contact or self.contact
+
+
+class QueryClock:
+    """The seconds one query spent per stage (``timing``, the plan's ``timing_s``) and its deadline.
+
+    ``time_limit`` (s, None: none) counts from the clock's creation.
+    """
+
+    def __init__(self, time_limit: float | None = None, timing: dict[str, float] | None = None):
+        self.time_limit = time_limit
+        self.deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
+        self.timing: dict[str, float] = {} if timing is None else timing
+
+    def add(self, stage: str, started: float) -> None:
+        """Add the seconds since ``started`` (``time.perf_counter()``) to ``timing[stage]``."""
+        self.timing[stage] = self.timing.get(stage, 0.0) + time.perf_counter() - started
+
+    def share(self, stages: list[str], what: str, started: float, sizes: list[int]) -> None:
+        """Share the seconds since ``started`` among ``timing[f"{stage}_{what}"]`` by ``sizes`` (the grasps tried at each)."""
+        elapsed, total = time.perf_counter() - started, max(sum(sizes), 1)
+        for stage, size in zip(stages, sizes):
+            key = f"{stage}_{what}"
+            self.timing[key] = self.timing.get(key, 0.0) + elapsed * size / total
+
+    def expired(self) -> bool:
+        """Whether the deadline has passed."""
+        return self.deadline is not None and time.perf_counter() > self.deadline
