@@ -47,7 +47,7 @@ class MotionPlanner:
         self.segments = SegmentPlanner(robot, checker, params, seed, support)
 
     def edge(self, before, after, contact: ContactParams) -> EdgeMotion:
-        """The motion from key posture ``before`` to ``after`` (``planning.postures.KeyPosture``) under the goal
+        """The motion from key posture ``before`` to ``after`` (``planning.graph.postures.KeyPosture``) under the goal
         candidate's ``contact`` model."""
         cur = Cursor(self.configuration(before), self.grips(before), before.T_world_object, contact)
         releasing = [s for s in SIDES if s in before.arms and (s not in after.arms
