@@ -21,7 +21,7 @@ from .grasping.candidates import plan_grasps
 from .grasping.hand import HandCollider, load_hand
 from .io.meshes import MeshData
 from .io.robotfile import SIDES, RobotSpec
-from .params import ClusterParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
+from .params import ClusterParams, ContactParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
 from .planning.regrasp_set import build_regrasp_set
 
 Progress = Callable[[str, int, int], None]   # (stage, done, total)
@@ -32,6 +32,7 @@ class BuildParams:
     """Everything a build depends on besides its input files; recorded in the database."""
 
     cluster: ClusterParams = ClusterParams()
+    contact: ContactParams = ContactParams()   # its friction: the Contacting tag of an environment's supports
     mesh: MeshParams = MeshParams()
     grasp: GraspParams = GraspParams()
     regrasp: RegraspParams = RegraspParams()
@@ -45,7 +46,7 @@ class BuildParams:
 
 
 def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> BuildParams:
-    """BuildParams from a TOML file of tables ``[cluster]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
+    """BuildParams from a TOML file of tables ``[cluster]``, ``[contact]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
     (any subset of each dataclass's fields; the rest keep their defaults), or the defaults.
     """
     params = BuildParams(seed=seed, workers=workers)
@@ -63,7 +64,7 @@ def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> Bui
     for name, table in data.items():
         if name not in groups or not isinstance(table, dict):
             raise InputError(f"{where}: unknown table [{name}]; tables are {', '.join(f'[{g}]' for g in groups)}")
-        known = {f.name: f for f in fields(groups[name])}
+        known = {f.name: f for f in fields(groups[name]) if name != "contact" or f.name == "friction"}   # a build uses only that one
         values = {}
         for key, value in table.items():
             if key not in known:
@@ -106,13 +107,14 @@ def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
         "build.seed": params.seed,
     }
     attrs.update(as_attrs(params.cluster, "cluster"))
+    attrs["contact.friction"] = params.contact.friction     # the one contact parameter a build uses
     attrs.update(as_attrs(params.mesh, "mesh"))
     return attrs
 
 
 def build_environment_database(mesh: MeshData, params: BuildParams = BuildParams()) -> Database:
     """An environment database: the mesh and its planar clusters tagged for the environment side."""
-    clusters = cluster_mesh(mesh.vertices, mesh.faces, "environment", params.cluster)
+    clusters = cluster_mesh(mesh.vertices, mesh.faces, "environment", params.cluster, params.contact.friction)
     return Database(kind="environment", attrs=_source_attrs(mesh, "environment", params),
                     mesh=MeshRecord(mesh.vertices, mesh.faces, mass=0.0, com=mesh.com), clusters=clusters)
 

@@ -11,6 +11,12 @@ from dataclasses import asdict, dataclass
 
 from .errors import InputError
 
+# Friction: one Coulomb coefficient per physical contact, one discretization of every cone.
+# The finger pads on the part: GraspParams.pad_friction (the antipodal test of a build, and the
+# two-handed holds of the grasps it built). The part on a fixture: ContactParams.friction (every
+# placement's equilibrium; the build's Contacting tag of an environment's upward faces).
+FRICTION_CONE_EDGES = 8   # generators of each linearised (inscribed) friction cone; `dualarm check` uses its own
+
 
 @dataclass(frozen=True)
 class MeshParams:
@@ -44,7 +50,6 @@ class ClusterParams:
     # Contacting tag
     min_contact_area: float = 1e-5     # m^2 (10 mm^2): smaller clusters never take part in a resting contact
     hull_tolerance: float = 1e-3       # m: object clusters whose plane the convex hull passes by at most this much
-    support_cone_angle: float = 0.4636  # rad (atan 0.5, friction coefficient 0.5): an upward face this close to +z supports
     wall_angle: float = 0.1745         # rad (10 deg): a face this close to horizontal-normal (vertical wall) is a side contact
 
 
@@ -52,7 +57,7 @@ class ClusterParams:
 class GraspParams:
     """Grasp candidates of a parallel-jaw hand (see docs/grasping.md). Lengths in metres."""
 
-    friction: float = 0.5               # Coulomb coefficient of the pad contacts (antipodal cone test)
+    pad_friction: float = 0.5           # Coulomb coefficient of the finger pads (antipodal cone test, two-handed holds)
     opposite_angle_deg: float = 5.0     # two planar clusters pair when their normals are this close to opposite
     clearance: float = 0.0005           # the hand is opened by 2 x this when tested for collision
     min_patch_width: float = 0.004      # narrower planar clusters (cylinder facets) are left to the antipodal sampler
@@ -103,10 +108,9 @@ class ContactParams:
     line (``"contact_params"``) and a plan carries the ones its goal was judged with.
     """
 
-    friction: float = 0.5              # Coulomb coefficient at every contact
+    friction: float = 0.5              # Coulomb coefficient of the part on the fixtures (the supports)
     sink_allowance: float = 0.002      # a resting object may sink this far into the fixtures it rests on
     band: float = 0.0002               # the touching set: points within this of the object's smallest gap
-    friction_edges: int = 8            # generators of each linearised friction cone
     force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
 
     def as_json(self) -> dict:
@@ -195,8 +199,6 @@ class GraphParams:
     """The manipulation graph of `plan-pickplace` (see docs/graph.md). Metres, radians, seconds, kilograms."""
 
     max_grasp_changes: int = 3         # grasp changes (handovers, put-downs, a hand joining or leaving) per plan
-    hold_friction: float = 0.5         # Coulomb coefficient at the finger pads (two-handed holds)
-    hold_friction_edges: int = 8       # generators of each pad's linearised friction cone (inscribed: conservative)
     hold_force_cap: float = 4.0        # total pad normal force of a two-handed hold, in weights
     table_samples: int = 96            # points sampled on the fixtures' upward faces for table placements
     table_placements: int = 8          # placements kept (rests x positions), both arms' reach first

@@ -56,6 +56,11 @@ class Database:
     regrasp: RegraspSet | None = None
     path: Path | None = field(default=None, compare=False)
 
+    @property
+    def pad_friction(self) -> float:
+        """The finger pads' Coulomb coefficient the grasps were built with (``grasp.pad_friction``; object databases)."""
+        return float(self.attrs["grasp.pad_friction"])
+
 
 def mesh_digest(vertices: np.ndarray, faces: np.ndarray) -> str:
     """SHA-256 over the stored mesh arrays, to detect a database whose mesh was altered."""

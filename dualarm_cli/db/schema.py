@@ -6,7 +6,7 @@ whenever a dataset's meaning, shape or presence changes; readers refuse other ve
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 3
+SCHEMA_VERSION = 4   # 4: the pads' friction recorded as grasp.pad_friction (read by two-handed holds)
 KINDS = ("object", "environment")
 
 MESH_VERTICES = "/mesh/vertices"

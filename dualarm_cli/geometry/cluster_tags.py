@@ -71,13 +71,16 @@ def _edge_along_winding(vertices: np.ndarray, faces: np.ndarray, face: np.ndarra
 
 def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,
                     cluster_normal: np.ndarray, cluster_area: np.ndarray, convexity: np.ndarray,
-                    params: ClusterParams) -> np.ndarray:
+                    params: ClusterParams, support_friction: float) -> np.ndarray:
     """The Contacting tag ``(C,)`` bool.
+
+    ``support_friction`` is the Coulomb coefficient of the part on the environment
+    (:attr:`~dualarm_cli.params.ContactParams.friction`): its cone's half-angle is ``atan`` of it.
 
     Every contacting cluster has at least ``params.min_contact_area``. An object's
     cluster must lie on its convex hull: no hull vertex further than
     ``hull_tolerance`` beyond the cluster's outermost vertex along its normal. An
-    environment's cluster (z up) must face up within ``support_cone_angle`` of +z
+    environment's cluster (z up) must face up within the friction cone about +z
     (a support), or be a near-vertical wall (normal within ``wall_angle`` of
     horizontal), or face up more steeply than the cone but be concave (a side of a
     hollow, like a V-groove's face, that holds an object together with the opposite side).
@@ -87,7 +90,7 @@ def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_c
         return large & (_hull_gap(vertices, corners, face_cluster, cluster_normal)
                         <= params.hull_tolerance)
     tilt = np.arccos(np.clip(cluster_normal[:, 2], -1.0, 1.0))     # angle from +z
-    support = tilt <= params.support_cone_angle
+    support = tilt <= np.arctan(support_friction)
     wall = np.abs(tilt - np.pi / 2) <= params.wall_angle
     hollow_side = (tilt < np.pi / 2) & (convexity == CONCAVE)
     return large & (support | wall | hollow_side)

@@ -11,7 +11,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from ..errors import InputError
-from ..params import ClusterParams
+from ..params import ClusterParams, ContactParams
 from .cluster_boundary import boundary_loops
 from .cluster_tags import contacting_tags, convexity_tags
 from .region_growing import FaceGeometry, region_clusters, sum_per_cluster
@@ -60,11 +60,12 @@ class Clusters(NamedTuple):
 
 
 def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
-                 params: ClusterParams = ClusterParams()) -> Clusters:
+                 params: ClusterParams = ClusterParams(), support_friction: float = ContactParams.friction) -> Clusters:
     """Planar clusters of the mesh ``vertices (V, 3)`` m, ``faces (F, 3)`` (outward winding).
 
     ``kind`` selects the Contacting rule: ``"object"`` (clusters on the convex hull) or
-    ``"environment"`` (z up: supports, walls and hollow sides). Raises
+    ``"environment"`` (z up: supports within the cone of ``support_friction``, the part's Coulomb
+    coefficient on it; walls and hollow sides). Raises
     :class:`InputError` for arrays of the wrong shape, indices out of range, non-finite
     coordinates, an unknown ``kind`` or non-positive bounds in ``params``.
     """
@@ -88,7 +89,8 @@ def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
 
     convexity = convexity_tags(vertices, faces, face_cluster, c_normal, c_centroid, adjacency,
                                adjacency_edges, params)
-    contacting = contacting_tags(kind, vertices, corners, face_cluster, c_normal, c_area, convexity, params)
+    contacting = contacting_tags(kind, vertices, corners, face_cluster, c_normal, c_area, convexity, params,
+                                 support_friction)
     points, loop_start, loop_cluster = boundary_loops(vertices, faces, face_cluster, c_normal, c_offset)
     return Clusters(face_cluster=face_cluster, normal=c_normal, offset=c_offset, area=c_area,
                     centroid=c_centroid, convexity=convexity, contacting=contacting,
@@ -117,7 +119,7 @@ def _checked_mesh(vertices, faces, kind) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _check_params(params: ClusterParams) -> None:
-    positive = ("normal_angle", "plane_distance", "flat_angle", "support_cone_angle", "wall_angle")
+    positive = ("normal_angle", "plane_distance", "flat_angle", "wall_angle")
     bad = [name for name in positive if not getattr(params, name) > 0]
     if not 0 < params.grow_margin <= 1:
         bad.append("grow_margin")

@@ -36,14 +36,13 @@ import numpy as np
 
 from ..params import ContactParams
 from .bvh import coal_mesh
-from .support import STANDARD_GRAVITY, Equilibrium, hull_indices_2d, plane_basis, static_equilibrium, support_margin
+from .pieces import (ROUND_OFF, Pieces, corners_behind, is_corner_of, pieces_over, triangle_normals,
+                     vertex_faces)
+from .rest import Contact, Rest, rest_verdict
+from .support import hull_indices_2d, plane_basis
 
-_ROUND_OFF = 1e-7  # m: gaps this close to a bound are on it (float32 STL coordinates are good to ~3e-8 m)
 _CROSSING_TOUCH = 1e-6  # m: an edge crossing counts in the touching set this close to the smallest gap
-_MIN_MARGIN = 1e-6    # m: a centre of mass this close to the edge of a flat support polygon of no area ...
-_MIN_AREA = 1e-8      # m^2: ... (less than 0.1 x 0.1 mm: a vertex or an edge) is balanced there, not resting
 _FACING = 0.05         # triangles face each other when their normals' dot product is below -_FACING (3 deg off edge-on)
-_PRISM_SLACK = _ROUND_OFF  # m: the prism over a triangle is widened by this (points on its edges belong to it)
 _MAX_PAIRS = 1 << 20  # triangle pairs one coal query may report
 _HULL_CORNERS = 16      # at most this many contacts per direction bucket: the hull's extreme corners
 _DIRECTION_BUCKET = 0.2  # contact directions in one bucket of this size (~11 deg) share one hull (reduce_contacts)
@@ -55,110 +54,6 @@ class Surface(NamedTuple):
     name: str
     vertices: np.ndarray
     faces: np.ndarray
-
-
-class Contact(NamedTuple):
-    """The object against the fixtures at one pose (the query frame, metres).
-
-    ``gap``: the smallest signed gap to any fixture (negative: the object sinks in by
-    ``-gap``; ``inf``: no fixture within reach). ``fixture_gap`` ``(K,)``: the same per
-    fixture. The touching set (the points within ``band`` of ``gap``): ``points`` ``(P, 3)``,
-    ``normals`` ``(P, 3)`` unit (the direction a fixture can push the object there),
-    ``fixture`` ``(P,)`` and ``face`` ``(P,)`` (the fixture and its triangle touched).
-    """
-
-    gap: float
-    fixture_gap: np.ndarray
-    points: np.ndarray
-    normals: np.ndarray
-    fixture: np.ndarray
-    face: np.ndarray
-
-
-class Rest(NamedTuple):
-    """A verdict on a resting object: ``ok``, the ``reason`` when not, the :class:`Contact`, the
-    equilibrium LP's result (None when not reached) and the support-polygon ``margin`` (m)."""
-
-    ok: bool
-    reason: str
-    contact: Contact
-    equilibrium: Equilibrium | None
-    margin: float
-
-
-def clip_polygons(poly: np.ndarray, count: np.ndarray, normal: np.ndarray,
-                  offset: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The part of each convex polygon where ``normal . x <= offset`` (Sutherland-Hodgman, batched).
-
-    ``poly`` ``(N, K, 3)`` holds ``count`` ``(N,)`` corners each (the rest is padding);
-    ``normal`` ``(N, 3)``, ``offset`` ``(N,)``. Returns ``(N, K + 1, 3)`` and the new counts.
-    """
-    n, k = poly.shape[:2]
-    rows = np.arange(n)[:, None]
-    slot = np.arange(k)[None, :]
-    active = slot < count[:, None]
-    nxt = np.where(slot + 1 < count[:, None], slot + 1, 0)                  # the next corner, cyclic
-    d = np.einsum("nkj,nj->nk", poly, normal) - offset[:, None]
-    dn = d[rows, nxt]
-    inside = active & (d <= 0)
-    cross = active & (((d < 0) & (dn > 0)) | ((d > 0) & (dn < 0)))
-    t = np.where(cross, d / np.where(cross, d - dn, 1.0), 0.0)
-    between = poly + t[..., None] * (poly[rows, nxt] - poly)
-    # each corner gives itself (if inside) then the crossing on its edge (if any), in order
-    candidates = np.stack([poly, between], axis=2).reshape(n, 2 * k, 3)
-    keep = np.stack([inside, cross], axis=2).reshape(n, 2 * k)
-    order = np.argsort(~keep, axis=1, kind="stable")[:, :k + 1]
-    out = np.take_along_axis(candidates, order[..., None], axis=1)
-    size = keep.sum(axis=1)
-    out[np.arange(k + 1)[None, :] >= size[:, None]] = 0.0
-    return out, size
-
-
-def pieces_over(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The piece of each triangle ``tri`` (N, 3, 3) over the triangle ``base`` (N, 3, 3) of unit normal ``base_normal`` (N, 3).
-
-    "Over" is inside the prism that ``base`` sweeps along its normal. Returns the pieces
-    ``(N, 6, 3)``, their corner counts ``(N,)`` (0: none) and the signed distance ``(N, 6)``
-    of each corner to ``base``'s plane (positive on the side its normal points to).
-    """
-    poly = np.concatenate([tri, np.zeros((len(tri), 3, 3))], axis=1)[:, :3]
-    count = np.full(len(tri), 3, dtype=np.int64)
-    for i in range(3):
-        edge = base[:, (i + 1) % 3] - base[:, i]
-        inward = _cross(base_normal, edge)
-        inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
-        poly, count = clip_polygons(poly, count, -inward, -np.einsum("nj,nj->n", inward, base[:, i]) + _PRISM_SLACK)
-    s = np.einsum("nkj,nj->nk", poly, base_normal) - np.einsum("nj,nj->n", base_normal, base[:, 0])[:, None]
-    return poly, count, s
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Row-wise cross products of ``(N, 3)`` arrays (np.cross without its axis handling, which costs here)."""
-    return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
-                     u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]], axis=1)
-
-
-def touches(contact: Contact, params: ContactParams) -> bool:
-    """Does the object touch the fixtures: its smallest gap at most ``params.band`` (to float round-off:
-    a pose written as "0.1 mm above the table" touches with a band of 0.1 mm)?"""
-    return contact.gap <= params.band + _ROUND_OFF
-
-
-def vertex_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
-    """``(V, k)``: the faces around each vertex of a mesh with ``faces`` (F, 3), padded with -1 (trimesh's
-    ``Trimesh.vertex_faces``, without importing trimesh at start-up)."""
-    flat = np.asarray(faces, dtype=np.int64).ravel()
-    count = np.bincount(flat, minlength=n_vertices)
-    order = np.argsort(flat, kind="stable")
-    out = np.full((n_vertices, max(int(count.max(initial=0)), 1)), -1, dtype=np.int64)
-    out[flat[order], np.arange(len(flat)) - np.repeat(np.cumsum(count) - count, count)] = order // 3
-    return out
-
-
-def triangle_normals(triangles: np.ndarray) -> np.ndarray:
-    """Unit normals ``(N, 3)`` of counter-clockwise triangles ``(N, 3, 3)`` (zero for a degenerate one)."""
-    n = _cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def reduce_contacts(points: np.ndarray, normals: np.ndarray, *extra: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -225,30 +120,10 @@ class Fixtures:
         fixture_gap = np.full(len(self.names), np.inf)
         pieces = []
         for k in near:
-            for margin in margins:
-                piece, overlaps, crossing = self._pieces(k, tf, R, t, margin,
-                                                         np.inf if exact_depth else params.sink_allowance + _ROUND_OFF)
-                # Exact once the margin holds the deepest facing piece and it explains how deep crossing faces
-                # reach; clear (or touching edge to edge) when nothing faces the object within the margin and
-                # coal finds no overlap. Otherwise a larger margin finds the faces the object sinks behind.
-                exact = ((piece is not None and piece.gap > -margin and crossing <= max(-piece.gap, 0.0) + params.band)
-                         or (piece is None and not overlaps))
-                if exact:
-                    break
-                if not exact_depth and (crossing > params.sink_allowance + _ROUND_OFF or
-                                        (piece is not None and piece.gap < -params.sink_allowance - _ROUND_OFF)):
-                    break            # deeper than the allowance already: a search needs no more
-            if exact and piece is not None:
+            piece, fixture_gap[k] = self._fixture_gap(k, tf, R, t, placed, margins, params, exact_depth)
+            if piece is not None:
                 pieces.append(piece)
-                fixture_gap[k] = piece.gap
-            elif not exact:          # deeper than the allowance: how deep?
-                depth = max(crossing, margin, -piece.gap if piece is not None else 0.0)
-                if exact_depth:   # (at least the margin: the object overlaps the fixture beyond it)
-                    inside = placed[np.all((placed >= self._box[k, 0]) & (placed <= self._box[k, 1]), axis=1)]
-                    depth = max(crossing, margin, self._inside_depth(inside, self._bvh[k], coal.Transform3s(), self._tri[k],
-                                                             self._normal[k], self._vertex_faces[k], self._faces[k]))
-                fixture_gap[k] = -depth
-        if np.any(fixture_gap < -params.sink_allowance - _ROUND_OFF):
+        if np.any(fixture_gap < -params.sink_allowance - ROUND_OFF):
             empty = np.zeros((0, 3))
             return Contact(float(fixture_gap.min()), fixture_gap, empty, empty, np.zeros(0, np.int64),
                            np.zeros(0, np.int64))
@@ -258,21 +133,34 @@ class Fixtures:
             empty = np.zeros((0, 3))
             return Contact(float(fixture_gap.min(initial=np.inf)), fixture_gap, empty, empty,
                            np.zeros(0, np.int64), np.zeros(0, np.int64))
-        gap = float(fixture_gap.min())
-        points, normals, fixture, face = [], [], [], []
-        for piece in pieces:
-            # the corners (object and fixture vertices over the other's faces, edge crossings) within the band
-            # (a corner cut by the other's edges counts only where it touches: an edge crossing a table's
-            # diagonal a little above it is no support)
-            near = np.where(piece.vertex, piece.s <= gap + params.band + _ROUND_OFF, piece.s <= gap + _CROSSING_TOUCH)
-            rows, slots = np.nonzero((np.arange(piece.poly.shape[1])[None, :] < piece.count[:, None]) & near)
-            points.append(piece.poly[rows, slots])
-            normals.append(piece.push[rows])
-            fixture.append(np.full(len(rows), piece.fixture))
-            face.append(piece.face[rows])
-        points, normals, fixture, face = reduce_contacts(np.vstack(points), np.vstack(normals),
-                                                         np.concatenate(fixture), np.concatenate(face))
-        return Contact(gap, fixture_gap, points, normals, fixture, face)
+        return _touching_set(pieces, float(fixture_gap.min()), fixture_gap, params)
+
+    def _fixture_gap(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray, placed: np.ndarray,
+                     margins: tuple[float, float], params: ContactParams,
+                     exact_depth: bool) -> tuple[Pieces | None, float]:
+        """The facing pieces of the object (its vertices ``placed`` (V, 3) at ``R``, ``t``) over fixture ``k``
+        (None when there are none or the object sinks deeper than the margins reach), and its signed gap (m)
+        to fixture ``k`` (``inf``: clear of it). See :meth:`contact`."""
+        for margin in margins:
+            piece, overlaps, crossing = self._pieces(k, tf, R, t, margin,
+                                                     np.inf if exact_depth else params.sink_allowance + ROUND_OFF)
+            # Exact once the margin holds the deepest facing piece and it explains how deep crossing faces
+            # reach; clear (or touching edge to edge) when nothing faces the object within the margin and
+            # coal finds no overlap. Otherwise a larger margin finds the faces the object sinks behind.
+            exact = ((piece is not None and piece.gap > -margin and crossing <= max(-piece.gap, 0.0) + params.band)
+                     or (piece is None and not overlaps))
+            if exact:
+                return piece, (piece.gap if piece is not None else np.inf)
+            if not exact_depth and (crossing > params.sink_allowance + ROUND_OFF or
+                                    (piece is not None and piece.gap < -params.sink_allowance - ROUND_OFF)):
+                break            # deeper than the allowance already: a search needs no more
+        # deeper than the allowance: how deep?
+        depth = max(crossing, margin, -piece.gap if piece is not None else 0.0)
+        if exact_depth:   # (at least the margin: the object overlaps the fixture beyond it)
+            inside = placed[np.all((placed >= self._box[k, 0]) & (placed <= self._box[k, 1]), axis=1)]
+            depth = max(crossing, margin, self._inside_depth(inside, self._bvh[k], coal.Transform3s(), self._tri[k],
+                                                             self._normal[k], self._vertex_faces[k], self._faces[k]))
+        return None, -depth
 
     def overlaps(self, T_frame_object: np.ndarray, shift: np.ndarray = np.zeros(3)) -> bool:
         """Does the object at ``T_frame_object`` moved by ``shift`` (3,) m overlap or touch a fixture? (coal's
@@ -304,49 +192,12 @@ class Fixtures:
         LP would find them (``equilibrium`` None then; the robustness and forces need the LP).
         """
         contact = self.contact(T_frame_object, params, exact_depth)
-        if contact.gap < -params.sink_allowance:
-            k = int(np.argmin(contact.fixture_gap))
-            depth = f"{-contact.fixture_gap[k] * 1000:.2f} mm" if exact_depth else "more"
-            return Rest(False, f"sinks {depth} into fixture {self.names[k]} (more than "
-                        f"the {params.sink_allowance * 1000:g} mm sink allowance)", contact, None, -np.inf)
-        if not must_rest:
-            return Rest(True, "", contact, None, np.nan)
-        if not touches(contact, params):
-            where = "no fixture" if not np.isfinite(contact.gap) else \
-                f"fixture {self.names[int(np.argmin(contact.fixture_gap))]}"
-            return Rest(False, f"does not touch the fixtures (it hovers {contact.gap * 1000:.2f} mm above {where}, "
-                        f"more than the {params.band * 1000:g} mm touching band)", contact, None, -np.inf)
-        com = T_frame_object[:3, :3] @ np.asarray(com_object, dtype=float) + T_frame_object[:3, 3]
-        gravity = np.asarray(gravity, dtype=float)
-        polygon = support_margin(contact.points, com, gravity)
-        margin = polygon.margin
-        height = contact.points @ -gravity
-        balanced = margin < _MIN_MARGIN and _area(polygon.polygon) < _MIN_AREA
-        if ((margin < -_ROUND_OFF or balanced) and np.all(contact.normals @ -gravity > 0.0)
-                and len(height) and np.ptp(height) <= params.band + _ROUND_OFF):
-            # every contact pushes up and all lie at one height: equilibrium needs the centre of mass over
-            # their polygon (the LP would say the same, slower); a part balanced on one vertex or one edge
-            # (a polygon of no area, the centre of mass on it) topples
-            return Rest(False, self._unstable(contact, params), contact, None, margin)
-        if not forces and margin > _ROUND_OFF and len(height):
-            # the inscribed cone of a pyramid of `edges` generators n + mu t_k: half-angle atan(mu cos(pi / edges))
-            cone = np.cos(np.arctan(params.friction * np.cos(np.pi / params.friction_edges)))
-            if np.all(contact.normals @ -gravity > cone + _ROUND_OFF):
-                return Rest(True, "", contact, None, margin)
-        eq = static_equilibrium(contact.points, contact.normals, com, mass, params.friction, params.friction_edges,
-                                gravity=STANDARD_GRAVITY * gravity, force_cap=params.force_cap)
-        if not eq.feasible:
-            return Rest(False, self._unstable(contact, params), contact, eq, margin)
-        return Rest(True, "", contact, eq, margin)
+        return rest_verdict(contact, self.names, T_frame_object, com_object, mass, params, must_rest,
+                            np.asarray(gravity, dtype=float), exact_depth, forces)
 
-    @staticmethod
-    def _unstable(contact: Contact, params: ContactParams) -> str:
-        return (f"does not rest stably: it touches the fixtures at {len(contact.points)} points (within "
-                f"{params.band * 1000:g} mm of its lowest) and no contact forces inside the friction cones "
-                f"(mu {params.friction:g}) balance gravity")
 
     def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray, margin: float,
-                depth_limit: float = np.inf) -> tuple[_Pieces | None, bool, float]:
+                depth_limit: float = np.inf) -> tuple[Pieces | None, bool, float]:
         """The pieces of the object over fixture ``k``'s faces and of its faces under the object's, within
         ``margin``; whether coal finds the object touching or overlapping the fixture; and how deep (m) the
         faces that cross each other without facing (a side face through the table top) reach behind one
@@ -369,7 +220,7 @@ class Fixtures:
         if np.isfinite(depth_limit) and np.any(facing):
             # a search only asks "deeper than the limit?": an object vertex that far behind a facing fixture
             # face, over it, answers without clipping
-            deep = _corners_behind(object_tri[facing], fixture_tri[facing], fixture_normal[facing], depth_limit)
+            deep = corners_behind(object_tri[facing], fixture_tri[facing], fixture_normal[facing], depth_limit)
             if len(deep):
                 return None, True, 2.0 * depth_limit
         piece = self._facing_pieces(k, object_tri[facing], object_normal[facing], fixture_tri[facing],
@@ -378,11 +229,11 @@ class Fixtures:
         depth = 0.0
         if np.any(crossing) and (piece is None or piece.gap > -margin):
             # corners of a crossing face behind the other face, over it: how deep inside?
-            behind_object = _corners_behind(object_tri[crossing], fixture_tri[crossing], fixture_normal[crossing], margin)
+            behind_object = corners_behind(object_tri[crossing], fixture_tri[crossing], fixture_normal[crossing], margin)
             depth = self._inside_depth(behind_object, self._bvh[k], coal.Transform3s(), self._tri[k],
                                        self._normal[k], self._vertex_faces[k], self._faces[k], depth_limit)
             if depth <= depth_limit:
-                behind_fixture = _corners_behind(fixture_tri[crossing], object_tri[crossing], object_normal[crossing],
+                behind_fixture = corners_behind(fixture_tri[crossing], object_tri[crossing], object_normal[crossing],
                                                  margin)
                 depth = max(depth, self._inside_depth(behind_fixture, self._object_bvh, tf, self._object_tri @ R.T + t,
                                                       self._object_normal @ R.T, self._object_vertex_faces,
@@ -391,7 +242,7 @@ class Fixtures:
 
     @staticmethod
     def _facing_pieces(k: int, object_tri: np.ndarray, object_normal: np.ndarray, fixture_tri: np.ndarray,
-                       fixture_normal: np.ndarray, b: np.ndarray) -> _Pieces | None:
+                       fixture_normal: np.ndarray, b: np.ndarray) -> Pieces | None:
         """The pieces of facing triangle pairs (world triangles and unit normals, fixture face indices ``b``)."""
         # the object's faces over the fixture's (pushed along the fixture's normal), and the fixture's
         # faces under the object's (a rim, an edge: pushed against the object face's normal), in one batch
@@ -407,7 +258,7 @@ class Fixtures:
         # (a knife edge, a rim's corner), as inside the object they measure to one face, maybe not the nearest
         up = (np.arange(len(poly)) < n)[:, None] & valid
         gap = float(np.min(s[up] if np.any(up) else s[valid]))
-        return _Pieces(poly[keep], count[keep], s[keep], _is_corner_of(poly, tri)[keep],
+        return Pieces(poly[keep], count[keep], s[keep], is_corner_of(poly, tri)[keep],
                        np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep], gap)
 
     @staticmethod
@@ -447,42 +298,20 @@ class Fixtures:
         return out
 
 
-def _area(polygon: np.ndarray) -> float:
-    """Area (m^2) of a counter-clockwise polygon ``(H, 2)`` (0 for fewer than 3 corners)."""
-    if len(polygon) < 3:
-        return 0.0
-    x, y = polygon[:, 0], polygon[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def _is_corner_of(poly: np.ndarray, tri: np.ndarray) -> np.ndarray:
-    """``(N, K)`` bool: which corners of the pieces ``poly`` (N, K, 3) are vertices of their triangles ``tri`` (N, 3, 3)."""
-    return np.min(np.linalg.norm(poly[:, :, None, :] - tri[:, None, :, :], axis=3), axis=2) <= 1e-12
-
-
-def _corners_behind(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray, margin: float) -> np.ndarray:
-    """The distinct corners ``(P, 3)`` of triangles ``tri`` (N, 3, 3) that lie more than ``margin`` behind the
-    plane of ``base`` (N, 3, 3) (unit normals ``base_normal`` (N, 3)) and inside the prism over it."""
-    corners = tri.reshape(-1, 3)
-    pair = np.repeat(np.arange(len(tri)), 3)
-    b, n = base[pair], base_normal[pair]
-    behind = np.einsum("nj,nj->n", corners - b[:, 0], n) < -margin
-    for i in range(3):
-        inward = _cross(n, b[:, (i + 1) % 3] - b[:, i])
-        behind &= np.einsum("nj,nj->n", corners - b[:, i], inward) >= -_PRISM_SLACK * np.linalg.norm(inward, axis=1)
-    return np.unique(corners[behind], axis=0)
-
-
-class _Pieces(NamedTuple):
-    """Clipped pieces of one fixture's triangle pairs: ``poly`` (N, 6, 3) with ``count`` (N,) corners and their
-    signed gaps ``s`` (N, 6), ``vertex`` (N, 6) where a corner is a vertex of its triangle; ``push`` (N, 3) the force direction on the object; ``fixture`` index, fixture
-    triangle ``face`` (N,), smallest ``gap``."""
-
-    poly: np.ndarray
-    count: np.ndarray
-    s: np.ndarray
-    vertex: np.ndarray
-    push: np.ndarray
-    fixture: int
-    face: np.ndarray
-    gap: float
+def _touching_set(pieces: list[Pieces], gap: float, fixture_gap: np.ndarray, params: ContactParams) -> Contact:
+    """The :class:`Contact` of the facing ``pieces`` (the object's smallest ``gap``, its ``fixture_gap`` (K,)):
+    the pieces' corners within ``params.band`` of the gap, reduced to those equilibrium needs."""
+    points, normals, fixture, face = [], [], [], []
+    for piece in pieces:
+        # the corners (object and fixture vertices over the other's faces, edge crossings) within the band
+        # (a corner cut by the other's edges counts only where it touches: an edge crossing a table's
+        # diagonal a little above it is no support)
+        near = np.where(piece.vertex, piece.s <= gap + params.band + ROUND_OFF, piece.s <= gap + _CROSSING_TOUCH)
+        rows, slots = np.nonzero((np.arange(piece.poly.shape[1])[None, :] < piece.count[:, None]) & near)
+        points.append(piece.poly[rows, slots])
+        normals.append(piece.push[rows])
+        fixture.append(np.full(len(rows), piece.fixture))
+        face.append(piece.face[rows])
+    points, normals, fixture, face = reduce_contacts(np.vstack(points), np.vstack(normals),
+                                                     np.concatenate(fixture), np.concatenate(face))
+    return Contact(gap, fixture_gap, points, normals, fixture, face)

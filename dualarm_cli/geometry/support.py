@@ -18,6 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..params import FRICTION_CONE_EDGES
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 
@@ -138,21 +139,15 @@ def friction_pyramid(normals: np.ndarray, mu: float, edges: int) -> np.ndarray:
 
 
 def static_equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray, mass: float,
-                       mu: float, edges: int = 8, gravity: np.ndarray = (0.0, 0.0, -STANDARD_GRAVITY),
-                       force_cap: float = 4.0) -> Equilibrium:
+                       mu: float, edges: int = FRICTION_CONE_EDGES,
+                       gravity: np.ndarray = (0.0, 0.0, -STANDARD_GRAVITY), force_cap: float = 4.0) -> Equilibrium:
     """Static equilibrium of a body of ``mass`` (kg) with centre of mass ``com`` (3,) on point contacts.
 
     ``points`` (P, 3) are the contact points and ``normals`` (P, 3) the contact normals
     pointing into the body; ``mu`` the Coulomb friction coefficient; ``edges`` the
     number of generators of each friction pyramid; ``gravity`` (3,) in m/s^2.
-
-    Solves for generator coefficients ``lambda >= 0`` with ``sum f_i = -mass g`` and
-    ``sum (p_i - com) x f_i = 0``, maximising the smallest coefficient ``t`` under a cap
-    on the total normal force (``force_cap`` times the weight; it bounds the internal
-    squeezing forces that walls facing each other allow).
+    The linear program is :func:`equilibrium_lp`.
     """
-    from scipy.optimize import linprog  # imported here: reading a database pays nothing for it (start-up)
-
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     count = len(points)
     if count == 0:
@@ -161,23 +156,44 @@ def static_equilibrium(points: np.ndarray, normals: np.ndarray, com: np.ndarray,
     weight = mass * float(np.linalg.norm(gravity))
     generators = friction_pyramid(normals, mu, edges).reshape(-1, 3)  # (P * edges, 3)
     arms = np.repeat(points - np.asarray(com, dtype=float), edges, axis=0)
-    # Units of weight for forces: equations are O(1) whatever the mass.
-    a_eq = np.vstack([generators.T, np.cross(arms, generators).T])  # (6, n)
-    b_eq = np.concatenate([-gravity / np.linalg.norm(gravity), np.zeros(3)])
+    x = equilibrium_lp(generators, arms, -gravity / np.linalg.norm(gravity), force_cap)
+    if x is None:
+        return Equilibrium(False, -np.inf, np.zeros((count, 3)))
     n = len(generators)
-    a_eq = np.hstack([a_eq, np.zeros((6, 1))])
+    forces = (x[:n, None] * generators).reshape(count, edges, 3).sum(axis=1) * weight
+    return Equilibrium(True, float(x[-1] * n), forces)
+
+
+def equilibrium_lp(generators: np.ndarray, arms: np.ndarray, lift: np.ndarray, force_cap: float,
+                   a_extra: np.ndarray | None = None, b_extra: np.ndarray | None = None) -> np.ndarray | None:
+    """The one equilibrium linear program of the house: resting placements and two-handed holds.
+
+    ``generators`` ``(n, 3)``: friction-pyramid generators (unit normal part each, see
+    :func:`friction_pyramid`) applied at ``arms`` ``(n, 3)`` m from the centre of mass;
+    ``lift`` ``(3,)``: the force (in weights) the contacts must supply, minus gravity's unit
+    direction. Solves for coefficients ``lambda >= 0`` (forces in weights: the equations are
+    O(1) whatever the mass) with ``sum lambda_k g_k = lift`` and ``sum arm_k x lambda_k g_k = 0``,
+    maximising the smallest coefficient ``t`` under a cap on the total normal force
+    (``force_cap`` weights; it bounds the internal squeezing forces that walls or pads facing each
+    other allow) and the optional rows ``a_extra`` ``(m, n + 1)`` ``<= b_extra`` ``(m,)`` (the last
+    column is ``t``'s). Returns ``x`` ``(n + 1,)`` (the coefficients, then ``t``), or None when
+    infeasible. scipy's HiGHS.
+    """
+    from scipy.optimize import linprog  # imported here: reading a database pays nothing for it (start-up)
+
+    n = len(generators)
+    a_eq = np.hstack([np.vstack([generators.T, np.cross(arms, generators).T]), np.zeros((6, 1))])   # (6, n + 1)
+    b_eq = np.concatenate([lift, np.zeros(3)])
+    extra = [] if a_extra is None else [a_extra]
     a_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]),        # t <= lambda_k
+                      *extra,
                       np.concatenate([np.ones(n), [0.0]])[None, :]])     # sum lambda <= cap
-    b_ub = np.concatenate([np.zeros(n), [force_cap]])
+    b_ub = np.concatenate([np.zeros(n), *([] if b_extra is None else [b_extra]), [force_cap]])
     cost = np.zeros(n + 1)
     cost[-1] = -1.0
     bounds = [(0.0, None)] * n + [(None, None)]
     result = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
-    if result.status != 0:
-        return Equilibrium(False, -np.inf, np.zeros((count, 3)))
-    coefficients = result.x[:n]
-    forces = (coefficients[:, None] * generators).reshape(count, edges, 3).sum(axis=1) * weight
-    return Equilibrium(True, float(result.x[-1] * n), forces)
+    return result.x if result.status == 0 else None
 
 
 def inside_loops(points: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:

@@ -275,7 +275,7 @@ def _antipodal_contacts(mesh: trimesh.Trimesh, faces_free: np.ndarray,
     n_plus = mesh.face_normals[picked]
     first, first_face = _first_exit(mesh, p_plus - _RAY_EPS * n_plus, -n_plus, widths[1] + _RAY_EPS)
     first += _RAY_EPS                                                # from the contact, not the ray origin
-    cos_cone = np.cos(np.arctan(params.friction))
+    cos_cone = np.cos(np.arctan(params.pad_friction))
     ok = np.isfinite(first) & (first >= widths[0]) & (first <= widths[1])
     ok[ok] &= np.einsum("ni,ni->n", mesh.face_normals[first_face[ok]], -n_plus[ok]) >= cos_cone
     if not ok.any():

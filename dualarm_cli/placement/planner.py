@@ -19,7 +19,8 @@ import trimesh
 
 from ..db.hdf5 import Database
 from ..errors import InputError, NoSolution
-from ..geometry.contact import Fixtures, Surface, touches
+from ..geometry.contact import Fixtures, Surface
+from ..geometry.rest import touches
 from ..params import PlaceParams, check_contact_params
 from ..poses import transform_points
 from . import checks

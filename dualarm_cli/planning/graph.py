@@ -749,8 +749,7 @@ class ManipulationGraph:
             normals.append(n)
         com = transform_points(T, self.ps.mesh.com[None])[0]
         return two_hand_hold(np.array(points), np.array(normals), com, self.mass, (self.payload, self.payload),
-                             self.params.hold_friction, self.params.hold_friction_edges,
-                             self.params.hold_force_cap).feasible
+                             self.ps.pad_friction, force_cap=self.params.hold_force_cap).feasible
 
     def arm_postures(self, H: Holding, state: ObjectState) -> dict[str, ArmPosture]:
         return {side: ArmPosture(g, self.q(side, g, state)) for side, g in H.arms().items()}

@@ -11,9 +11,9 @@ force and torque about the centre of mass, with
   two pad forces at most ``payload_kg`` times g;
 - a bounded squeeze: the total normal force at most ``force_cap`` weights.
 
-A small linear program (scipy HiGHS), as the resting test of
-:func:`~dualarm_cli.geometry.support.static_equilibrium`, maximising the smallest cone
-coefficient. World frame, metres, kilograms.
+The linear program is the resting test's
+(:func:`~dualarm_cli.geometry.support.equilibrium_lp`, scipy HiGHS, maximising the smallest
+cone coefficient) with a row per hand for its payload. World frame, metres, kilograms.
 """
 
 from __future__ import annotations
@@ -22,7 +22,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..geometry.support import STANDARD_GRAVITY, friction_pyramid
+from ..geometry.support import STANDARD_GRAVITY, equilibrium_lp, friction_pyramid
+from ..params import FRICTION_CONE_EDGES
 
 
 class HoldEquilibrium(NamedTuple):
@@ -42,33 +43,27 @@ def pad_contacts(T_world_object: np.ndarray, T_object_tool: np.ndarray, contacts
 
 
 def two_hand_hold(points: np.ndarray, normals: np.ndarray, com: np.ndarray, mass: float,
-                  payload_kg: tuple[float, float], mu: float, edges: int = 8, force_cap: float = 4.0) -> HoldEquilibrium:
+                  payload_kg: tuple[float, float], mu: float, edges: int = FRICTION_CONE_EDGES,
+                  force_cap: float = 4.0) -> HoldEquilibrium:
     """Static equilibrium of a body (``mass`` kg, centre of mass ``com`` (3,)) held by two hands.
 
     ``points`` and ``normals`` ``(2, 2, 3)``: per hand its two pad contacts and their
     normals into the body; ``payload_kg`` what each hand's arm may lift; gravity -z.
+    The linear program is :func:`~dualarm_cli.geometry.support.equilibrium_lp`, with one
+    row per hand bounding its lift.
     """
-    from scipy.optimize import linprog  # imported here: start-up of commands that hold nothing with two hands
     points = np.asarray(points, dtype=float).reshape(4, 3)
     generators = friction_pyramid(np.asarray(normals, dtype=float).reshape(4, 3), mu, edges).reshape(-1, 3)
     n = len(generators)
     arms = np.repeat(points - np.asarray(com, dtype=float), edges, axis=0)
-    # forces in weights (mass * g): the equations are O(1) whatever the mass
-    a_eq = np.hstack([np.vstack([generators.T, np.cross(arms, generators).T]), np.zeros((6, 1))])
-    b_eq = np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     hand = np.repeat([0, 1], 2 * edges)
     lift = np.zeros((2, n + 1))
     for h in (0, 1):
         lift[h, :n] = np.where(hand == h, generators[:, 2], 0.0)
-    normal_part = np.ones(n)            # each generator carries a unit normal force
-    a_ub = np.vstack([np.hstack([-np.eye(n), np.ones((n, 1))]), lift, np.append(normal_part, 0.0)[None]])
-    b_ub = np.concatenate([np.zeros(n), np.asarray(payload_kg, dtype=float) / mass, [force_cap]])
-    cost = np.zeros(n + 1)
-    cost[-1] = -1.0
-    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=[(0.0, None)] * n + [(None, None)],
-                     method="highs")
-    if result.status != 0:
+    x = equilibrium_lp(generators, arms, np.array([0.0, 0.0, 1.0]), force_cap, lift,
+                       np.asarray(payload_kg, dtype=float) / mass)
+    if x is None:
         return HoldEquilibrium(False, np.full(2, np.nan), np.zeros((2, 2, 3)))
     weight = mass * STANDARD_GRAVITY
-    forces = (result.x[:n, None] * generators).reshape(2, 2, edges, 3).sum(axis=2) * weight
+    forces = (x[:n, None] * generators).reshape(2, 2, edges, 3).sum(axis=2) * weight
     return HoldEquilibrium(True, forces[:, :, 2].sum(axis=1) / STANDARD_GRAVITY, forces)

@@ -26,7 +26,8 @@ import numpy as np
 
 from ..db.hdf5 import Database
 from ..errors import NoSolution
-from ..geometry.contact import Fixtures, Rest, Surface
+from ..geometry.contact import Fixtures, Surface
+from ..geometry.rest import Rest
 from ..io.robotfile import SIDES
 from ..params import ContactParams, IKParams, PickPlaceParams
 from ..poses import transform_points
@@ -113,6 +114,7 @@ class PostureSearch:
         self.grasps = db.grasps
         self.dp = db.regrasp
         self.mesh = db.mesh
+        self.pad_friction = db.pad_friction
         self.ik = ik
         self.params = params
         self.seed = seed
