@@ -35,8 +35,7 @@ def bench_part(path: Path, spec, hands, params: BuildParams, workers: int) -> di
     t0 = time.perf_counter()
     clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster)
     t1 = time.perf_counter()
-    grasps = {side: plan_grasps(mesh.vertices, mesh.faces, mesh.com, clusters, hands[side], params.grasp,
-                                seed=params.seed) for side in SIDES}
+    grasps = {side: plan_grasps(mesh, clusters, hands[side], params.grasp, seed=params.seed) for side in SIDES}
     t2 = time.perf_counter()
     T_world_object = handover_poses(params.regrasp)
     reach = {side: reachability(spec, side, grasps[side], T_world_object, (mesh.vertices, mesh.faces),
@@ -44,7 +43,7 @@ def bench_part(path: Path, spec, hands, params: BuildParams, workers: int) -> di
     t3 = time.perf_counter()
     free = hands_free_table(hands, grasps, params.grasp)
     t4 = time.perf_counter()
-    T_rest, _ = rest_poses(mesh.vertices, mesh.faces, mesh.com)
+    T_rest, _ = rest_poses(mesh)
     for side in SIDES:
         rest_clearance(hands[side], grasps[side], T_rest, params.grasp)
     t5 = time.perf_counter()

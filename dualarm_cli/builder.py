@@ -14,13 +14,13 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
-from .db.hdf5 import Database, MeshRecord
+from .db.hdf5 import Database
 from .errors import InputError
 from .geometry.clusters import cluster_mesh
 from .grasping.candidates import plan_grasps
 from .grasping.hand import HandCollider, load_hand
-from .io.meshes import MeshData
 from .io.robotfile import SIDES, RobotSpec
+from .part import Part
 from .params import ClusterParams, ContactParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
 from .planning.regrasp_set import build_regrasp_set
 
@@ -95,15 +95,16 @@ def _same_kind(default, value):
     return type(default)(value)
 
 
-def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
+def _source_attrs(mesh: Part, kind: str, params: BuildParams) -> dict:
+    source = mesh.source
     attrs = {
         "kind": kind,
         "dualarm_version": __version__,
-        "mesh_path": str(mesh.path),
-        "mesh_sha256": mesh.sha256,
-        "mesh_scale": mesh.scale,
-        "mesh_watertight": mesh.watertight,
-        "mesh_com_source": mesh.com_source,
+        "mesh_path": str(source.path),
+        "mesh_sha256": source.sha256,
+        "mesh_scale": source.scale,
+        "mesh_watertight": source.watertight,
+        "mesh_com_source": source.com_source,
         "build.seed": params.seed,
     }
     attrs.update(as_attrs(params.cluster, "cluster"))
@@ -112,14 +113,17 @@ def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
     return attrs
 
 
-def build_environment_database(mesh: MeshData, params: BuildParams = BuildParams()) -> Database:
-    """An environment database: the mesh and its planar clusters tagged for the environment side."""
+def build_environment_database(mesh: Part, params: BuildParams = BuildParams()) -> Database:
+    """An environment database: the mesh (of mass 0) and its planar clusters tagged for the environment side.
+
+    ``mesh`` is a part loaded from a file (:func:`dualarm_cli.io.meshes.load_mesh`: its ``source`` is recorded).
+    """
     clusters = cluster_mesh(mesh.vertices, mesh.faces, "environment", params.cluster, params.contact.friction)
     return Database(kind="environment", attrs=_source_attrs(mesh, "environment", params),
-                    mesh=MeshRecord(mesh.vertices, mesh.faces, mass=0.0, com=mesh.com), clusters=clusters)
+                    mesh=mesh.but(mass=0.0, source=None), clusters=clusters)
 
 
-def object_attrs(mesh: MeshData, robot: RobotSpec, mass_given: bool, params: BuildParams) -> dict:
+def object_attrs(mesh: Part, robot: RobotSpec, mass_given: bool, params: BuildParams) -> dict:
     """The root attributes an object database of ``mesh`` for ``robot`` records: its sources and every parameter."""
     attrs = _source_attrs(mesh, "object", params)
     attrs.update({"robot_name": robot.name, "robot_path": str(robot.path), "robot_sha256": robot.sha256,
@@ -130,36 +134,35 @@ def object_attrs(mesh: MeshData, robot: RobotSpec, mass_given: bool, params: Bui
     return attrs
 
 
-def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None = None,
+def build_object_database(mesh: Part, robot: RobotSpec, mass: float | None = None,
                           params: BuildParams = BuildParams(), progress: Progress | None = None) -> Database:
     """An object database for ``robot``: mesh, mass, centre of mass, planar clusters, grasps, DP.
 
-    ``mass`` (kg) defaults to the mesh's volume times ``params.mesh.default_density``.
+    ``mesh`` is a part loaded from a file (:func:`dualarm_cli.io.meshes.load_mesh`: its ``source`` is recorded);
+    ``mass`` (kg) defaults to its volume times ``params.mesh.default_density``.
     The grasp databases DG_r, DG_l (grasping/) and the regrasp set DP
     (planning/regrasp_set.py) use ``params.workers`` processes for the IK; the result
     does not depend on their number. ``progress(stage, done, total)`` is told how far it got.
     """
     mass_given = mass is not None
     if mass is None:
-        mass = mesh.volume * params.mesh.default_density
+        mass = mesh.source.volume * params.mesh.default_density
     elif not np.isfinite(mass) or mass <= 0:
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
-    clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster)
+    clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster, hull_vertices=mesh.hull.vertices)
     attrs = object_attrs(mesh, robot, mass_given, params)
     hands = {side: load_hand(robot, side) for side in SIDES}
     grasps, collider = {}, None
     for k, side in enumerate(SIDES):
         if progress:
             progress("grasps", k, len(SIDES))
-        collider = (HandCollider(hands[side], mesh.vertices, mesh.faces) if collider is None
+        collider = (HandCollider(hands[side], mesh) if collider is None
                     else collider.for_hand(hands[side]))             # one BVH of the object for both hands
-        grasps[side] = plan_grasps(mesh.vertices, mesh.faces, mesh.com, clusters, hands[side], params.grasp,
-                                   seed=params.seed, collider=collider)
-    regrasp = build_regrasp_set(robot, hands, grasps, mesh.vertices, mesh.faces, mesh.com, params.regrasp,
+        grasps[side] = plan_grasps(mesh, clusters, hands[side], params.grasp, seed=params.seed, collider=collider)
+    regrasp = build_regrasp_set(robot, hands, grasps, mesh, params.regrasp,
                                 params.grasp, params.ik, workers=params.workers or os.cpu_count() or 1,
                                 seed=params.seed, progress=progress)
-    return Database(kind="object", attrs=attrs, mesh=MeshRecord(mesh.vertices, mesh.faces, mass=float(mass),
-                                                                com=mesh.com), clusters=clusters,
+    return Database(kind="object", attrs=attrs, mesh=mesh.but(mass=float(mass), source=None), clusters=clusters,
                     grasps=grasps, regrasp=regrasp)
 
 

@@ -79,7 +79,7 @@ def build_object_file(mesh_path: Path | str, out: Path | str, robot: str, scale:
     summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
                "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()), **grasp_counts(db),
                "seconds": round(time.perf_counter() - started, 3)}
-    return summary, [*mesh.notes, *grasp_notes(db, spec)]
+    return summary, [*mesh.source.notes, *grasp_notes(db, spec)]
 
 
 def is_current(db_path: Path, mesh_path: Path, robot: str, scale: float, mass: float | None, params) -> bool:

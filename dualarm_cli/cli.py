@@ -122,7 +122,7 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
     mesh = load_mesh(env_mesh, scale, "--environment", max_extent=params.mesh.max_environment_extent,
                      params=params.mesh)
     db = build_environment_database(mesh, params)
-    _note(mesh.notes)
+    _note(mesh.source.notes)
     path = write_database(out, db)
     summary = {"status": "ok", "out": str(path), "kind": db.kind, "faces": int(len(db.mesh.faces)),
                "clusters": db.clusters.count, "contacting": int(db.clusters.contacting.sum()),

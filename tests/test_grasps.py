@@ -14,6 +14,7 @@ from dualarm_cli.grasping.candidates import ANTIPODAL, PLANAR, plan_grasps
 from dualarm_cli.grasping.hand import load_hand
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.params import ClusterParams, GraspParams
+from dualarm_cli.part import Part
 
 ROOT = Path(__file__).resolve().parents[1]
 FEW = GraspParams(max_grasps=200)
@@ -87,7 +88,7 @@ def test_cube_grasps_on_exactly_three_face_pairs_and_pads_touch(hands):
                 if clusters.normal[i] @ clusters.normal[j] < -0.99}
     assert len(opposite) == 3
     for side, hand in hands.items():
-        g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
+        g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
         assert g.count > 0 and np.all(g.source == PLANAR)
         assert {tuple(sorted(p)) for p in g.clusters.tolist()} == opposite, side
         np.testing.assert_allclose(g.width, 0.04, atol=1e-9)
@@ -112,7 +113,7 @@ def test_stored_grasps_are_collision_free(hands):
         v, f, clusters = mesh_and_clusters(trimesh.load(ROOT / "objects" / f"{name}.stl"))
         obj = fcl_mesh(v, f)
         for side, hand in hands.items():
-            g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
+            g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
             assert g.count > 0, (name, side)
             for T, w in zip(g.T_object_tool, g.width):
                 assert not any(collide(s, obj) for s in shapes_at(hand, T, w + 2e-4)), (name, side)
@@ -122,7 +123,7 @@ def test_peg_side_is_grasped_by_the_antipodal_sampler(hands):
     v, f, clusters = mesh_and_clusters(trimesh.load(ROOT / "objects" / "peg.stl"))
     radius = np.max(np.linalg.norm(v[:, :2], axis=1))
     for side, hand in hands.items():
-        g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
+        g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
         side_grasps = g.take(g.source == ANTIPODAL)
         assert side_grasps.count >= 50, side
         closing = side_grasps.T_object_tool[:, :3, :3] @ hand.closing_axis
@@ -151,9 +152,9 @@ def test_too_wide_cube_builds_with_zero_grasps_and_says_so(dualarm, tmp_path):
 
 def test_same_seed_same_grasps_other_seed_other_antipodal_samples(hands):
     v, f, clusters = mesh_and_clusters(trimesh.load(ROOT / "objects" / "peg.stl"))
-    a = plan_grasps(v, f, np.zeros(3), clusters, hands["right"], FEW, seed=3)
-    b = plan_grasps(v, f, np.zeros(3), clusters, hands["right"], FEW, seed=3)
-    c = plan_grasps(v, f, np.zeros(3), clusters, hands["right"], FEW, seed=4)
+    a = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hands["right"], FEW, seed=3)
+    b = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hands["right"], FEW, seed=3)
+    c = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hands["right"], FEW, seed=4)
     for x, y in zip(a, b):
         np.testing.assert_array_equal(x, y)
     assert not np.array_equal(a.contacts, c.contacts)
@@ -180,8 +181,8 @@ def test_collider_frees_opened_pads_and_catches_squeezed_ones(hands):
 
     v, f, clusters = mesh_and_clusters(trimesh.creation.icosphere(subdivisions=4, radius=0.02))
     for side, hand in hands.items():
-        g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
-        collider = HandCollider(hand, v, f)
+        g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
+        collider = HandCollider(hand, Part(v, f, 0.0, np.zeros(3)))
         assert not collider.collides(g.T_object_tool, g.width + 2 * FEW.clearance).any(), side
         assert collider.collides(g.T_object_tool, g.width - 2e-3).all(), side
 
@@ -195,7 +196,7 @@ def test_coarse_and_fine_sphere_give_equivalent_grasps(hands):
     for subdivisions in (3, 5):
         mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=0.02)
         v, f, clusters = mesh_and_clusters(mesh)
-        g = plan_grasps(v, f, np.zeros(3), clusters, hand, FEW)
+        g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
         contacts = g.contacts.reshape(-1, 3)
         assert np.all(np.abs(np.linalg.norm(contacts, axis=1) - 0.02) < 5e-4)   # on the surface (caps: 0.5 mm)
         np.testing.assert_allclose(g.width, np.linalg.norm(g.contacts[:, 0] - g.contacts[:, 1], axis=1), atol=1e-9)

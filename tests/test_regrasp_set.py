@@ -15,6 +15,7 @@ from dualarm_cli.planning.regrasp_set import handover_poses, hands_free_table, r
 from dualarm_cli.db.regrasp import unpack_bits
 from dualarm_cli.grasping.hand import load_hand
 from dualarm_cli.params import GraspParams, RegraspParams
+from dualarm_cli.part import Part
 from dualarm_cli.robot.collision import CollisionChecker
 from dualarm_cli.robot.model import load_robot
 
@@ -100,7 +101,7 @@ def test_free_hand_pairs_are_free_by_python_fcl(cube_db, spec):
 
 def test_rest_poses_of_a_box(spec, cube_db):
     box = trimesh.creation.box(extents=(0.02, 0.04, 0.10))
-    T, margin = rest_poses(np.asarray(box.vertices), np.asarray(box.faces), np.zeros(3))
+    T, margin = rest_poses(Part(np.asarray(box.vertices), np.asarray(box.faces), 0.0, np.zeros(3)))
     assert len(T) == 6
     np.testing.assert_allclose(np.sort(margin), [0.01, 0.01, 0.01, 0.01, 0.02, 0.02], atol=1e-12)
     for T_plane_object in T:
@@ -111,7 +112,7 @@ def test_rest_poses_of_a_box(spec, cube_db):
     # a leaning prism (sheared box) whose centre of mass overhangs its end faces rests on its sides only
     leaning = box.copy()
     leaning.vertices[:, 0] += 1.5 * leaning.vertices[:, 2]
-    T, margin = rest_poses(np.asarray(leaning.vertices), np.asarray(leaning.faces), leaning.center_mass)
+    T, margin = rest_poses(Part(np.asarray(leaning.vertices), np.asarray(leaning.faces), 0.0, leaning.center_mass))
     ends = np.einsum("kij,j->ki", T[:, :3, :3], [0.0, 0.0, 1.0])[:, 2]     # object z in the plane frame
     assert len(T) == 4 and np.all(np.abs(ends) < 0.9) and margin.min() > 0
     # the stored rests and the hand clearance above the plane

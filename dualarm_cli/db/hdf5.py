@@ -19,22 +19,9 @@ from ..grasping.candidates import GraspSet
 from ..io.files import atomic_output
 from ..io.meshes import check_readable_file, file_sha256
 from ..io.robotfile import SIDES, RobotSpec
+from ..part import Part
 from . import schema
 from .regrasp import Reachability, RegraspSet
-
-
-@dataclass(frozen=True)
-class MeshRecord:
-    """The mesh as used (after ``--scale``), in the object's or environment's own frame.
-
-    ``vertices`` ``(V, 3)`` float64 m, ``faces`` ``(F, 3)`` int64; ``mass`` kg and ``com``
-    ``(3,)`` m of the solid (meaningful for objects).
-    """
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    mass: float
-    com: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -44,13 +31,14 @@ class Database:
     ``attrs`` holds the root attributes: ``schema_version``, ``kind``, the source mesh's
     path, scale and SHA-256, the robot's name, path and SHA-256 (object databases), every
     build parameter (``<group>.<name>``) and ``dualarm_version``. ``path`` is where it was
-    read from (None before it is written). Object databases also hold ``grasps`` (the
+    read from (None before it is written). ``mesh`` is the part or fixture as used (after
+    ``--scale``, in its own frame; an environment's mass is 0). Object databases also hold ``grasps`` (the
     grasp databases DG_r, DG_l by side) and ``regrasp`` (the regrasp set DP).
     """
 
     kind: str
     attrs: dict[str, Any]
-    mesh: MeshRecord
+    mesh: Part
     clusters: Clusters
     grasps: dict[str, GraspSet] | None = None
     regrasp: RegraspSet | None = None
@@ -175,8 +163,8 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
             raise InputError(f"{what} {path}: is an {found_kind} database, but an {kind} database is needed "
                              f"here; build one with `dualarm build-db {flag} MESH ...`")
         try:
-            mesh = MeshRecord(vertices=f[schema.MESH_VERTICES][()], faces=f[schema.MESH_FACES][()],
-                              mass=float(f["/mesh"].attrs["mass"]), com=np.asarray(f["/mesh"].attrs["com"]))
+            mesh = Part(vertices=f[schema.MESH_VERTICES][()], faces=f[schema.MESH_FACES][()],
+                        mass=float(f["/mesh"].attrs["mass"]), com=np.asarray(f["/mesh"].attrs["com"]))
             group = f[schema.CLUSTERS_GROUP]
             clusters = Clusters(*(group[name][()] for name in Clusters._fields))
             grasps = regrasp = None

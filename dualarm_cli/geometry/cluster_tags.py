@@ -71,11 +71,13 @@ def _edge_along_winding(vertices: np.ndarray, faces: np.ndarray, face: np.ndarra
 
 def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,
                     cluster_normal: np.ndarray, cluster_area: np.ndarray, convexity: np.ndarray,
-                    params: ClusterParams, support_friction: float) -> np.ndarray:
+                    params: ClusterParams, support_friction: float,
+                    hull_vertices: np.ndarray | None = None) -> np.ndarray:
     """The Contacting tag ``(C,)`` bool.
 
     ``support_friction`` is the Coulomb coefficient of the part on the environment
     (:attr:`~dualarm_cli.params.ContactParams.friction`): its cone's half-angle is ``atan`` of it.
+    ``hull_vertices`` ``(H, 3)``: the object's convex hull's vertices, when the caller has them.
 
     Every contacting cluster has at least ``params.min_contact_area``. An object's
     cluster must lie on its convex hull: no hull vertex further than
@@ -87,7 +89,7 @@ def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_c
     """
     large = cluster_area >= params.min_contact_area
     if kind == "object":
-        return large & (_hull_gap(vertices, corners, face_cluster, cluster_normal)
+        return large & (_hull_gap(vertices, corners, face_cluster, cluster_normal, hull_vertices)
                         <= params.hull_tolerance)
     tilt = np.arccos(np.clip(cluster_normal[:, 2], -1.0, 1.0))     # angle from +z
     support = tilt <= np.arctan(support_friction)
@@ -97,21 +99,22 @@ def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_c
 
 
 def _hull_gap(vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,
-              cluster_normal: np.ndarray, chunk: int = 1 << 22, hull_above: int = 50_000_000) -> np.ndarray:
+              cluster_normal: np.ndarray, hull_vertices: np.ndarray | None, chunk: int = 1 << 22,
+              hull_above: int = 50_000_000) -> np.ndarray:
     """``(C,)`` m: how far the convex hull reaches beyond each cluster along its normal.
 
-    The hull's reach along ``n`` is the vertices' largest ``n . v``; qhull thins the
-    vertices first only when clusters times vertices exceeds ``hull_above``.
+    The hull's reach along ``n`` is the vertices' largest ``n . v``; the hull's own vertices
+    (``hull_vertices`` ``(H, 3)``, or qhull's through :func:`dualarm_cli.part.convex_hull`)
+    stand for them only when clusters times vertices exceeds ``hull_above``.
     """
-    from scipy.spatial import ConvexHull, QhullError  # imported here: a command that does not build pays nothing for it (start-up)
-
     points = vertices
     n_clusters = len(cluster_normal)
     if n_clusters * len(vertices) > hull_above:
-        try:
-            points = np.ascontiguousarray(vertices[ConvexHull(vertices).vertices])
-        except (QhullError, ValueError):   # flat point sets: keep every vertex
-            pass
+        if hull_vertices is None:
+            from ..part import convex_hull  # imported here: a command that does not build pays nothing for it
+
+            hull_vertices = convex_hull(vertices).vertices
+        points = np.ascontiguousarray(hull_vertices)
     reach = np.empty(n_clusters)
     step = max(1, chunk // len(points))
     for start in range(0, n_clusters, step):

@@ -60,12 +60,14 @@ class Clusters(NamedTuple):
 
 
 def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
-                 params: ClusterParams = ClusterParams(), support_friction: float = ContactParams.friction) -> Clusters:
+                 params: ClusterParams = ClusterParams(), support_friction: float = ContactParams.friction,
+                 hull_vertices: np.ndarray | None = None) -> Clusters:
     """Planar clusters of the mesh ``vertices (V, 3)`` m, ``faces (F, 3)`` (outward winding).
 
     ``kind`` selects the Contacting rule: ``"object"`` (clusters on the convex hull) or
     ``"environment"`` (z up: supports within the cone of ``support_friction``, the part's Coulomb
-    coefficient on it; walls and hollow sides). Raises
+    coefficient on it; walls and hollow sides). ``hull_vertices`` ``(H, 3)``: the convex hull's
+    vertices when the caller has them (a :class:`~dualarm_cli.part.Part`'s), for a large object. Raises
     :class:`InputError` for arrays of the wrong shape, indices out of range, non-finite
     coordinates, an unknown ``kind`` or non-positive bounds in ``params``.
     """
@@ -90,7 +92,7 @@ def cluster_mesh(vertices: np.ndarray, faces: np.ndarray, kind: Kind,
     convexity = convexity_tags(vertices, faces, face_cluster, c_normal, c_centroid, adjacency,
                                adjacency_edges, params)
     contacting = contacting_tags(kind, vertices, corners, face_cluster, c_normal, c_area, convexity, params,
-                                 support_friction)
+                                 support_friction, hull_vertices)
     points, loop_start, loop_cluster = boundary_loops(vertices, faces, face_cluster, c_normal, c_offset)
     return Clusters(face_cluster=face_cluster, normal=c_normal, offset=c_offset, area=c_area,
                     centroid=c_centroid, convexity=convexity, contacting=contacting,

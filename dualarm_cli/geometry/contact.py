@@ -35,7 +35,7 @@ import coal
 import numpy as np
 
 from ..params import ContactParams
-from .bvh import coal_mesh
+from ..part import coal_mesh
 from .pieces import (ROUND_OFF, Pieces, corners_behind, is_corner_of, pieces_over, triangle_normals,
                      vertex_faces)
 from .rest import Contact, Rest, rest_verdict

@@ -16,6 +16,7 @@ from ..params import GraspParams
 if TYPE_CHECKING:
     import trimesh
 
+    from ..part import Part
     from .hand import HandCollider, HandModel
 
 PLANAR, ANTIPODAL = 0, 1
@@ -78,10 +79,9 @@ class _Contacts(NamedTuple):
     source: int
 
 
-def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, clusters: Clusters,
-                hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0,
+def plan_grasps(part: Part, clusters: Clusters, hand: HandModel, params: GraspParams = GraspParams(), seed: int = 0,
                 collider: HandCollider | None = None) -> GraspSet:
-    """The collision-free grasps of ``hand`` on the mesh ``(V, 3)``, ``(F, 3)``, best first.
+    """The collision-free grasps of ``hand`` on the ``part`` (its mesh and centre of mass), best first.
 
     Planar clusters with opposite normals whose distance fits the jaw give contacts on
     a grid over the overlap of the two patches; the faces that no such pair covers get
@@ -94,22 +94,23 @@ def plan_grasps(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray, cluste
     seeded uniform draw of that many is tried (a fine mesh yields many more than the database
     keeps). When more survive than ``params.max_grasps``, a subset spread
     over the object, the approach directions and the depths is kept (see :func:`_spread`).
-    ``com`` ``(3,)`` m. ``collider``: this mesh's :class:`HandCollider` for ``hand`` when the caller has one
+    ``collider``: this part's :class:`HandCollider` for ``hand`` when the caller has one
     (:meth:`HandCollider.for_hand` shares a mesh's BVH between the hands).
     """
     from .hand import HandCollider  # imported here: a command that does not build pays nothing for it (start-up)
 
     rng = np.random.default_rng(seed)
     usable = (hand.min_width, hand.max_width - 2 * params.clearance)
-    planar = _planar_contacts(vertices, faces, clusters, usable, params)
+    planar = _planar_contacts(part.vertices, part.faces, clusters, usable, params)
     covered = np.isin(clusters.face_cluster, np.unique(planar.clusters))
     if collider is None:
-        collider = HandCollider(hand, vertices, faces)
+        collider = HandCollider(hand, part)
     antipodal = _antipodal_contacts(collider.surface, ~covered, usable, params, rng)
     phase = rng.uniform(0, 2 * np.pi, len(antipodal.p_plus))
     budget = np.random.default_rng([seed, 1])           # the candidate draws: the sampling above stays as it was
-    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, com, params, budget),
-            _place_hand(antipodal, params.antipodal_rotations, phase, hand, collider, com, params, budget)]
+    sets = [_place_hand(planar, params.rotations, np.zeros(len(planar.p_plus)), hand, collider, part.com, params,
+                        budget),
+            _place_hand(antipodal, params.antipodal_rotations, phase, hand, collider, part.com, params, budget)]
     grasps = GraspSet(*(np.concatenate(parts) for parts in zip(*sets)))
     grasps = grasps.take(np.argsort(-grasps.quality, kind="stable"))
     if grasps.count > params.max_grasps:

@@ -15,8 +15,8 @@ import coal
 import numpy as np
 
 from ..errors import InputError
-from ..geometry.bvh import coal_mesh
 from ..io.robotfile import RobotSpec
+from ..part import Part, coal_mesh
 
 _LINEAR_TOL = 1e-6      # m: finger shapes must move along a straight line, linearly in the width
 _JAW_TOL = 1e-4         # m: the URDF pads must be `width` apart for the TOML's finger mapping
@@ -271,7 +271,7 @@ def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: flo
 
 
 class HandCollider:
-    """Collision queries (coal) between a hand and one rigid triangle mesh, both in the mesh's frame.
+    """Collision queries (coal) between a hand and one part's triangle mesh, both in the part's frame.
 
     The mesh is a BVH of its triangles: a hand shape counts as colliding when it touches
     or crosses a triangle (a shape wholly inside a closed mesh is not detected; the
@@ -285,20 +285,13 @@ class HandCollider:
     narrow-phase tests every triangle within 1 mm of a pad (2 ms per pad on 327,680 faces).
     """
 
-    def __init__(self, hand: HandModel, vertices: np.ndarray, faces: np.ndarray):
-        from scipy.spatial import ConvexHull, QhullError
-
-        import trimesh
-
-        self.surface = trimesh.Trimesh(vertices, faces, process=False)   # its ray tree is built once, when asked
-        self._mesh = coal_mesh(vertices, faces)
+    def __init__(self, hand: HandModel, part: Part):
+        self.surface = part.trimesh               # the part's: its ray tree is built once, when asked
+        self._mesh = part.bvh
         self._set_hand(hand)
-        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        lo, hi = part.vertices.min(axis=0), part.vertices.max(axis=0)
         self._centre, self._radius = (lo + hi) / 2, np.linalg.norm(hi - lo) / 2
-        try:
-            self._hull = vertices[ConvexHull(vertices).vertices]
-        except (QhullError, ValueError):          # a flat mesh: every vertex is on its hull
-            self._hull = vertices
+        self._hull = np.asarray(part.hull.vertices)
         self._reach = float(np.max(np.linalg.norm(self._hull, axis=1)))
         self._request = coal.CollisionRequest()
         self._request.break_distance = 0.0

@@ -1,50 +1,21 @@
-"""Loading and validating meshes (units, watertightness, NaN, emptiness)."""
+"""Loading and validating meshes (units, watertightness, NaN, emptiness) into a :class:`~dualarm_cli.part.Part`."""
 
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
 from pathlib import Path
-
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InputError
 from ..params import MeshParams
+from ..part import MeshSource, Part
 
 if TYPE_CHECKING:
     import trimesh
 
 _DEGENERATE_HEIGHT = 1e-9   # m: a triangle no taller than this over its longest edge has no area (a scanner's slivers)
-
-
-@dataclass(frozen=True)
-class MeshData:
-    """A validated triangle mesh in metres, in its own frame.
-
-    ``vertices`` is ``(V, 3)`` float64 (after ``scale``), ``faces`` ``(F, 3)`` int64 with
-    outward winding. ``com`` is the centre of mass ``(3,)`` of a uniform solid, from the
-    mesh itself when it is watertight, else from its convex hull (``com_source`` says
-    which). ``volume`` in m^3. ``notes`` are warnings meant for the user.
-    """
-
-    path: Path
-    sha256: str
-    scale: float
-    vertices: np.ndarray
-    faces: np.ndarray
-    watertight: bool
-    volume: float
-    com: np.ndarray
-    com_source: str
-    notes: tuple[str, ...] = field(default=())
-
-    def trimesh(self) -> trimesh.Trimesh:
-        """A trimesh view of this mesh (no processing)."""
-        import trimesh
-
-        return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
 def file_sha256(path: Path) -> str:
@@ -72,8 +43,8 @@ def check_readable_file(path: Path, what: str) -> Path:
 
 
 def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
-              max_extent: float | None = None, params: MeshParams = MeshParams(), solid: bool = False) -> MeshData:
-    """Load, scale and validate a mesh file that trimesh reads (STL, OBJ, PLY, OFF, GLB, DAE).
+              max_extent: float | None = None, params: MeshParams = MeshParams(), solid: bool = False) -> Part:
+    """Load, scale and validate a mesh file that trimesh reads (STL, OBJ, PLY, OFF, GLB, DAE): a :class:`Part`.
 
     Raises :class:`InputError` for a missing, unreadable, empty or non-finite mesh, and
     for one whose largest extent after scaling lies outside
@@ -83,79 +54,101 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
     ``solid`` (an object to pick): also an InputError for a mesh that encloses no volume
     (flat, a single triangle) and for one of several separate parts or of parts that cross
     each other (see :func:`check_one_solid`); a closed shell inside another is a cavity.
-    A flat mesh that need not be solid (a fixture) gets volume 0 and the area centroid as
-    its centre; nothing here is ever NaN.
+    The part's centre of mass is the uniform solid's, from the mesh when it is watertight,
+    else from its convex hull; its mass the volume times ``params.default_density``. A flat
+    mesh that need not be solid (a fixture) gets volume 0 and the area centroid as its
+    centre; nothing here is ever NaN. ``source`` records the file, the scale and the notes.
     """
-    import trimesh  # imported here: reading a database or a plan pays nothing for it (start-up)
-
     path = check_readable_file(Path(path), what)
     if not np.isfinite(scale) or scale <= 0:
         raise InputError(f"--scale {scale}: must be a positive finite number")
-    if max_extent is None:
-        max_extent = params.max_object_extent
+    where = f"{what} {path}"
+    mesh, notes = _read_scaled(path, scale, where)
+    flat = _is_flat(mesh.vertices)
+    if solid and flat:
+        raise InputError(f"{where}: encloses no volume (all its {len(mesh.vertices)} points lie in one plane, "
+                         "as a single triangle or a sheet does), so it has no mass to pick; give a closed solid")
+    extent = float(np.max(mesh.extents))
+    max_extent = params.max_object_extent if max_extent is None else max_extent
+    if extent > max_extent or extent < params.min_extent:
+        raise InputError(
+            f"{where}: largest extent is {extent:.4g} m after --scale {scale:g}, outside "
+            f"[{params.min_extent:g}, {max_extent:g}] m; the units are probably wrong: "
+            f"pass --scale (for example --scale 0.001 for a mesh in millimetres)")
+    watertight = _orient_outwards(mesh, where, notes)
+    if solid:
+        check_one_solid(mesh, where)
+    vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    part = Part(vertices, np.ascontiguousarray(mesh.faces, dtype=np.int64), 0.0, np.zeros(3))
+    com, volume, com_source = _mass_properties(mesh, part, flat, watertight)
+    if com_source == "convex_hull":
+        notes.append(f"{where} is not watertight: its volume and centre of mass are computed from its convex hull")
+    source = MeshSource(path=path, sha256=file_sha256(path), scale=float(scale), watertight=watertight,
+                        volume=volume, com_source=com_source, notes=tuple(notes))
+    return part.but(mass=volume * params.default_density, com=com, source=source)
+
+
+def _read_scaled(path: Path, scale: float, where: str) -> tuple[trimesh.Trimesh, list[str]]:
+    """The mesh file scaled to metres, merged, without unreferenced vertices, duplicate and degenerate faces;
+    and the notes of what was dropped."""
+    import trimesh  # imported here: reading a database or a plan pays nothing for it (start-up)
+
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
-        raise InputError(f"{what} {path}: cannot be read as a mesh ({type(exc).__name__}: {exc}); "
+        raise InputError(f"{where}: cannot be read as a mesh ({type(exc).__name__}: {exc}); "
                          "give an STL, OBJ, PLY, OFF, GLB or DAE file") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise InputError(f"{what} {path}: holds no triangles; give a mesh with at least one face")
+        raise InputError(f"{where}: holds no triangles; give a mesh with at least one face")
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     if not np.all(np.isfinite(vertices)):
-        raise InputError(f"{what} {path}: has NaN or infinite vertex coordinates; repair the mesh")
+        raise InputError(f"{where}: has NaN or infinite vertex coordinates; repair the mesh")
     mesh = trimesh.Trimesh(vertices * scale, np.asarray(loaded.faces, dtype=np.int64), process=True,
                            merge_tex=True, merge_norm=True)
     mesh.remove_unreferenced_vertices()
     if len(mesh.faces) == 0:
-        raise InputError(f"{what} {path}: all its triangles are degenerate; repair the mesh")
+        raise InputError(f"{where}: all its triangles are degenerate; repair the mesh")
     notes = []
     unique = mesh.unique_faces()
     if not unique.all():
         mesh.update_faces(unique)
         mesh.remove_unreferenced_vertices()
-        notes.append(f"{what} {path}: {int((~unique).sum())} duplicate faces were dropped")
+        notes.append(f"{where}: {int((~unique).sum())} duplicate faces were dropped")
     proper = mesh.nondegenerate_faces(height=_DEGENERATE_HEIGHT)
     if not proper.all():
         if not proper.any():
-            raise InputError(f"{what} {path}: all its triangles are degenerate; repair the mesh")
+            raise InputError(f"{where}: all its triangles are degenerate; repair the mesh")
         mesh.update_faces(proper)
         mesh.remove_unreferenced_vertices()
-        notes.append(f"{what} {path}: {int((~proper).sum())} zero-area faces (a repeated corner or three corners "
+        notes.append(f"{where}: {int((~proper).sum())} zero-area faces (a repeated corner or three corners "
                      "in a line) were dropped")
-    flat = _is_flat(mesh.vertices)
-    if solid and flat:
-        raise InputError(f"{what} {path}: encloses no volume (all its {len(mesh.vertices)} points lie in one plane, "
-                         "as a single triangle or a sheet does), so it has no mass to pick; give a closed solid")
-    extent = float(np.max(mesh.extents))
-    if extent > max_extent or extent < params.min_extent:
-        raise InputError(
-            f"{what} {path}: largest extent is {extent:.4g} m after --scale {scale:g}, outside "
-            f"[{params.min_extent:g}, {max_extent:g}] m; the units are probably wrong: "
-            f"pass --scale (for example --scale 0.001 for a mesh in millimetres)")
+    return mesh, notes
+
+
+def _orient_outwards(mesh: trimesh.Trimesh, where: str, notes: list[str]) -> bool:
+    """Wind ``mesh``'s faces consistently and, when it is closed, outwards (in place, with a note each);
+    whether it is watertight."""
+    import trimesh
+
     if not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
-        notes.append(f"{what} {path}: its faces were wound inconsistently; they were re-oriented")
+        notes.append(f"{where}: its faces were wound inconsistently; they were re-oriented")
     watertight = bool(mesh.is_watertight)
     if watertight and mesh.volume < 0:
         mesh.invert()
-        notes.append(f"{what} {path}: its normals pointed inwards; the faces were turned outwards")
-    if solid:
-        check_one_solid(mesh, f"{what} {path}")
+        notes.append(f"{where}: its normals pointed inwards; the faces were turned outwards")
+    return watertight
+
+
+def _mass_properties(mesh: trimesh.Trimesh, part: Part, flat: bool, watertight: bool) -> tuple[np.ndarray, float, str]:
+    """Centre of mass ``(3,)`` m, volume m^3 and its source of a uniform solid: the area centroid of a flat
+    ``mesh`` (volume 0), the mesh's own when it is closed, else ``part``'s convex hull's."""
     if flat:
         area = mesh.area_faces
-        com, volume, com_source = (mesh.triangles_center * area[:, None]).sum(axis=0) / area.sum(), 0.0, "surface"
-    elif watertight and mesh.volume > 0:
-        com, volume, com_source = np.asarray(mesh.center_mass, dtype=float), float(mesh.volume), "mesh"
-    else:
-        hull = mesh.convex_hull
-        com, volume, com_source = np.asarray(hull.center_mass, dtype=float), float(hull.volume), "convex_hull"
-        notes.append(f"{what} {path} is not watertight: its volume and centre of mass are computed "
-                     "from its convex hull")
-    return MeshData(path=path, sha256=file_sha256(path), scale=float(scale),
-                    vertices=np.ascontiguousarray(mesh.vertices, dtype=np.float64),
-                    faces=np.ascontiguousarray(mesh.faces, dtype=np.int64),
-                    watertight=watertight, volume=volume, com=com, com_source=com_source,
-                    notes=tuple(notes))
+        return (mesh.triangles_center * area[:, None]).sum(axis=0) / area.sum(), 0.0, "surface"
+    if watertight and mesh.volume > 0:
+        return np.asarray(mesh.center_mass, dtype=float), float(mesh.volume), "mesh"
+    return np.asarray(part.hull.center_mass, dtype=float), float(part.hull.volume), "convex_hull"
 
 
 def _is_flat(points: np.ndarray) -> bool:

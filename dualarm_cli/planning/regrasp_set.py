@@ -18,6 +18,7 @@ from ..grasping.candidates import GraspSet
 from ..grasping.hand import HandModel
 from ..io.robotfile import SIDES, RobotSpec
 from ..params import GraspParams, IKParams, RegraspParams
+from ..part import Part
 
 Progress = Callable[[str, int, int], None]
 _POSES_PER_BLOCK = 16   # handover poses per IK call: fixes the IK seeds, whatever the number of workers
@@ -56,15 +57,15 @@ def _align_z(d: np.ndarray) -> np.ndarray:
     return trimesh.geometry.align_vectors([0.0, 0.0, 1.0], d)[:3, :3]
 
 
-def rest_poses(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Stable rests on a horizontal plane: ``T_plane_object`` ``(K, 4, 4)`` and margins ``(K,)`` m.
+def rest_poses(part: Part) -> tuple[np.ndarray, np.ndarray]:
+    """Stable rests of ``part`` on a horizontal plane: ``T_plane_object`` ``(K, 4, 4)`` and margins ``(K,)`` m.
 
-    A rest is a face of the convex hull (coplanar hull triangles merged) on which the
-    centre of mass ``com`` ``(3,)`` projects strictly inside; the margin is its distance
+    A rest is a face of the part's convex hull (coplanar hull triangles merged) on which its
+    centre of mass projects strictly inside; the margin is its distance
     to the nearest edge. The object touches z = 0 from above, the centre of mass above
     the origin. Sorted by margin, largest first.
     """
-    hull = trimesh.Trimesh(vertices, faces, process=False).convex_hull
+    hull, com = part.hull, part.com
     groups = [np.asarray(f) for f in hull.facets]
     grouped = np.zeros(len(hull.faces), bool)
     for g in groups:
@@ -220,15 +221,14 @@ def moving_pairs(checker, side: str) -> np.ndarray:
 
 
 def build_regrasp_set(spec: RobotSpec, hands: dict[str, HandModel], grasps: dict[str, GraspSet],
-                      vertices: np.ndarray, faces: np.ndarray, com: np.ndarray,
-                      regrasp_params: RegraspParams = RegraspParams(), grasp_params: GraspParams = GraspParams(),
+                      part: Part, regrasp_params: RegraspParams = RegraspParams(), grasp_params: GraspParams = GraspParams(),
                       ik_params: IKParams = IKParams(), workers: int = 1, seed: int = 0,
                       progress: Progress | None = None) -> RegraspSet:
-    """DP of an object (mesh ``(V, 3)``, ``(F, 3)``, centre of mass ``(3,)``) for a robot and its grasps."""
+    """DP of a ``part`` (its mesh and centre of mass) for a robot and its grasps."""
     T_world_object = handover_poses(regrasp_params)
-    reach = {side: reachability(spec, side, grasps[side], T_world_object, (vertices, faces), grasp_params,
+    reach = {side: reachability(spec, side, grasps[side], T_world_object, (part.vertices, part.faces), grasp_params,
                                 workers, seed, ik_params, progress) for side in SIDES}
-    T_plane_object, margin = rest_poses(vertices, faces, com)
+    T_plane_object, margin = rest_poses(part)
     rest_free = {side: pack_bits(rest_clearance(hands[side], grasps[side], T_plane_object, grasp_params))
                  for side in SIDES}
     if progress:

@@ -18,11 +18,11 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InputError
-from ..geometry.bvh import coal_mesh
 from ..io.meshes import load_mesh
 from ..io.robotfile import SIDES
 from ..io.scene import Scene
 from ..params import MeshParams
+from ..part import coal_mesh
 from .model import Robot
 
 OBJECT_JOINT = "dualarm_object"
