@@ -22,14 +22,15 @@ sys.path.insert(0, str(ROOT))
 from dualarm_cli.builder import BuildParams  # noqa: E402
 from dualarm_cli.geometry.clusters import cluster_mesh  # noqa: E402
 from dualarm_cli.grasping.candidates import ANTIPODAL, plan_grasps  # noqa: E402
-from dualarm_cli.grasping.hand import load_hand  # noqa: E402
+from dualarm_cli.robot.hand import load_hand  # noqa: E402
+from dualarm_cli.robot.model import load_robot  # noqa: E402
 from dualarm_cli.io.meshes import load_mesh  # noqa: E402
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec  # noqa: E402
 from dualarm_cli.planning.regrasp_set import (handover_poses, hands_free_table, reachability,  # noqa: E402
                                               rest_clearance, rest_poses)
 
 
-def bench_part(path: Path, spec, hands, params: BuildParams, workers: int) -> dict:
+def bench_part(path: Path, robot, hands, params: BuildParams, workers: int) -> dict:
     mesh = load_mesh(path)
     row = {"part": path.stem}
     t0 = time.perf_counter()
@@ -38,7 +39,7 @@ def bench_part(path: Path, spec, hands, params: BuildParams, workers: int) -> di
     grasps = {side: plan_grasps(mesh, clusters, hands[side], params.grasp, seed=params.seed) for side in SIDES}
     t2 = time.perf_counter()
     T_world_object = handover_poses(params.regrasp)
-    reach = {side: reachability(spec, side, grasps[side], T_world_object, (mesh.vertices, mesh.faces),
+    reach = {side: reachability(robot, side, grasps[side], T_world_object, (mesh.vertices, mesh.faces),
                                 params.grasp, workers, params.seed, params.ik) for side in SIDES}
     t3 = time.perf_counter()
     free = hands_free_table(hands, grasps, params.grasp)
@@ -65,8 +66,8 @@ def main() -> None:
     parser.add_argument("parts", nargs="*", help="part names in objects/ (default: all)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     args = parser.parse_args()
-    spec = load_robot_spec("baxter")
-    hands = {side: load_hand(spec, side) for side in SIDES}
+    robot = load_robot(load_robot_spec("baxter"))
+    hands = {side: load_hand(robot, side) for side in SIDES}
     params = BuildParams(workers=args.workers)
     paths = [ROOT / "objects" / f"{p}.stl" for p in args.parts] or sorted((ROOT / "objects").glob("*.stl"))
     print(f"workers {args.workers}, load average {os.getloadavg()[0]:.2f} at start")
@@ -74,7 +75,7 @@ def main() -> None:
             f"{'free pairs':>11}{'handovers':>10}{'rests':>6} | {'grasps s':>8}{'reach s':>8}{'pairs s':>8}{'total s':>8}")
     print(head)
     for path in paths:
-        r = bench_part(path, spec, hands, params, args.workers)
+        r = bench_part(path, robot, hands, params, args.workers)
         print(f"{r['part']:<14}{r['g_r']:>9} ({r['g_r_anti']:>4}){r['g_l']:>9} ({r['g_l_anti']:>4}){r['poses']:>6}"
               f"{r['reach_r']:>9}{r['reach_l']:>9}{r['free']:>11}{r['handovers']:>10}{r['rests_n']:>6} | "
               f"{r['grasps']:>8.2f}{r['reach']:>8.1f}{r['pairs']:>8.2f}{r['total']:>8.1f}", flush=True)

@@ -18,7 +18,7 @@ from .db.hdf5 import Database
 from .errors import InputError
 from .geometry.clusters import cluster_mesh
 from .grasping.candidates import plan_grasps
-from .grasping.hand import HandCollider, load_hand
+from .grasping.hand import HandCollider
 from .io.robotfile import SIDES, RobotSpec
 from .part import Part
 from .params import ClusterParams, ContactParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
@@ -151,7 +151,11 @@ def build_object_database(mesh: Part, robot: RobotSpec, mass: float | None = Non
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster, hull_vertices=mesh.hull.vertices)
     attrs = object_attrs(mesh, robot, mass_given, params)
-    hands = {side: load_hand(robot, side) for side in SIDES}
+    from .robot.hand import load_hand
+    from .robot.model import load_robot
+
+    robot_model = load_robot(robot)                                  # the URDF read once, for the hands and DP
+    hands = {side: load_hand(robot_model, side) for side in SIDES}
     grasps, collider = {}, None
     for k, side in enumerate(SIDES):
         if progress:
@@ -159,7 +163,7 @@ def build_object_database(mesh: Part, robot: RobotSpec, mass: float | None = Non
         collider = (HandCollider(hands[side], mesh) if collider is None
                     else collider.for_hand(hands[side]))             # one BVH of the object for both hands
         grasps[side] = plan_grasps(mesh, clusters, hands[side], params.grasp, seed=params.seed, collider=collider)
-    regrasp = build_regrasp_set(robot, hands, grasps, mesh, params.regrasp,
+    regrasp = build_regrasp_set(robot_model, hands, grasps, mesh, params.regrasp,
                                 params.grasp, params.ik, workers=params.workers or os.cpu_count() or 1,
                                 seed=params.seed, progress=progress)
     return Database(kind="object", attrs=attrs, mesh=mesh.but(mass=float(mass), source=None), clusters=clusters,

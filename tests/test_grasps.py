@@ -11,7 +11,8 @@ import trimesh
 
 from dualarm_cli.geometry.clusters import cluster_mesh
 from dualarm_cli.grasping.candidates import ANTIPODAL, PLANAR, plan_grasps
-from dualarm_cli.grasping.hand import load_hand
+from dualarm_cli.robot.hand import load_hand
+from dualarm_cli.robot.model import load_robot
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.params import ClusterParams, GraspParams
 from dualarm_cli.part import Part
@@ -23,7 +24,7 @@ FEW = GraspParams(max_grasps=200)
 @pytest.fixture(scope="module")
 def hands():
     spec = load_robot_spec("baxter")
-    return {side: load_hand(spec, side) for side in SIDES}
+    return {side: load_hand(load_robot(spec), side) for side in SIDES}
 
 
 def mesh_and_clusters(mesh):
@@ -169,8 +170,9 @@ def test_pad_geometries_must_name_finger_shapes(tmp_path):
     bad.write_text(text.replace('"r_gripper_l_finger_tip_0", "r_gripper_r_finger_tip_0"',
                                 '"right_wrist_0", "r_gripper_r_finger_tip_0"'))
     with pytest.raises(InputError, match="pad_geometries"):
-        load_hand(load_robot_spec(str(bad)), "right")
-    assert load_hand(load_robot_spec(str(bad)), "left").pads == load_hand(load_robot_spec("baxter"), "left").pads
+        load_hand(load_robot(load_robot_spec(str(bad))), "right")
+    assert (load_hand(load_robot(load_robot_spec(str(bad))), "left").pads
+            == load_hand(load_robot(load_robot_spec("baxter")), "left").pads)
 
 
 def test_collider_frees_opened_pads_and_catches_squeezed_ones(hands):

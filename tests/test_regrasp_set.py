@@ -13,7 +13,7 @@ from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.planning.regrasp_set import handover_poses, hands_free_table, rest_poses
 from dualarm_cli.db.regrasp import unpack_bits
-from dualarm_cli.grasping.hand import load_hand
+from dualarm_cli.robot.hand import load_hand
 from dualarm_cli.params import GraspParams, RegraspParams
 from dualarm_cli.part import Part
 from dualarm_cli.robot.collision import CollisionChecker
@@ -81,7 +81,7 @@ def test_reachability_entries_are_confirmed_by_fk_and_collision(cube_db, spec):
 
 def test_free_hand_pairs_are_free_by_python_fcl(cube_db, spec):
     dp, grasps = cube_db.regrasp, cube_db.grasps
-    hands = {side: load_hand(spec, side) for side in SIDES}
+    hands = {side: load_hand(load_robot(spec), side) for side in SIDES}
     free = dp.pairs_free()
     assert free.shape == (grasps["right"].count, grasps["left"].count)
     assert free.any() and not free.all()
@@ -122,7 +122,7 @@ def test_rest_poses_of_a_box(spec, cube_db):
 
     clearance = cube_db.attrs["grasp.clearance"]
     for side in SIDES:
-        hand, g = load_hand(spec, side), cube_db.grasps[side]
+        hand, g = load_hand(load_robot(spec), side), cube_db.grasps[side]
         free = unpack_bits(dp.rest_free[side], g.count)
         assert free.any() and not free.all()
         for k, T_plane_object in enumerate(dp.T_plane_object):

@@ -11,7 +11,8 @@ import trimesh
 
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.robot.collision import CollisionChecker, FreeHands, Obstacle, scene_obstacles
+from dualarm_cli.robot.collision import CollisionChecker, Obstacle, scene_obstacles
+from dualarm_cli.robot.hand import FreeHands
 from dualarm_cli.robot.kinematics import fk
 from dualarm_cli.robot.model import load_robot
 

@@ -1,9 +1,10 @@
-"""The hand model of a parallel-jaw gripper, read from the robot's own URDF collision shapes.
+"""The hand model of a parallel-jaw gripper in its tool frame, and its collision queries against a part.
 
-The hand is every collision shape that moves rigidly with the tool frame (the last arm
-link, the palm, the wrist camera mount...) plus the shapes of the finger links. Shapes
-are kept as plain data in the tool frame, so the model pickles and needs no robot
-model at run time; :class:`HandCollider` turns them into ``coal`` geometries.
+:func:`dualarm_cli.robot.hand.load_hand` builds a :class:`HandModel` from the robot's own
+collision model: every collision shape that moves rigidly with the tool frame (the last arm
+link, the palm, the wrist camera mount...) plus the shapes of the finger links. Shapes are
+kept as plain data in the tool frame, so the model pickles and needs no robot model at run
+time; :class:`HandCollider` turns them into ``coal`` geometries.
 """
 
 from __future__ import annotations
@@ -14,12 +15,8 @@ from dataclasses import dataclass
 import coal
 import numpy as np
 
-from ..errors import InputError
-from ..io.robotfile import RobotSpec
 from ..part import Part, coal_mesh
 
-_LINEAR_TOL = 1e-6      # m: finger shapes must move along a straight line, linearly in the width
-_JAW_TOL = 1e-4         # m: the URDF pads must be `width` apart for the TOML's finger mapping
 _SEPARATION = 1e-6      # m: a finger shape this far past the mesh is free (coal reports touching below ~0.5 um)
 
 
@@ -140,134 +137,6 @@ class HandModel:
         T[:, :3, 3] = (center_object - T[:, :3, :3] @ self.pad_center
                        - np.asarray(offset, dtype=float).reshape(-1, 1) * approach_object)
         return T
-
-
-def load_hand(spec: RobotSpec, side: str) -> HandModel:
-    """The hand of arm ``side`` from the URDF's collision shapes (pinocchio reads the URDF).
-
-    Raises :class:`InputError` when the fingers do not translate linearly with the jaw
-    width, or when the URDF pads are not ``width`` apart at the widths the robot
-    description maps (its ``finger_offset`` / ``finger_per_width`` disagree with the URDF).
-    """
-    import pinocchio as pin
-
-    arm = spec.arms[side]
-    gripper = arm.gripper
-    try:
-        model = pin.buildModelFromUrdf(str(spec.urdf))
-        geom = pin.GeometryModel()
-        pin.buildGeomFromUrdf(model, str(spec.urdf), pin.GeometryType.COLLISION, geom,
-                              [str(p) for p in spec.package_dirs])
-    except (RuntimeError, ValueError) as exc:
-        raise InputError(f"robot description {spec.path}: cannot load URDF {spec.urdf} ({exc})") from None
-    where = f"robot description {spec.path}: [arms.{side}]"
-    if not model.existFrame(arm.tool_frame):
-        raise InputError(f"{where}: tool frame {arm.tool_frame!r} is not a frame of {spec.urdf}")
-    missing = [j for j in gripper.finger_joints if not model.existJointName(j)]
-    if missing:
-        raise InputError(f"{where}: finger joints {missing} are not joints of {spec.urdf}")
-    tool_id = model.getFrameId(arm.tool_frame)
-    finger_ids = {model.getJointId(j) for j in gripper.finger_joints}
-    hand_joints = finger_ids | {model.frames[tool_id].parentJoint}
-    members = [i for i, g in enumerate(geom.geometryObjects) if g.parentJoint in hand_joints]
-
-    def shape_poses(width: float) -> np.ndarray:
-        q = pin.neutral(model)
-        for name, value in zip(gripper.finger_joints, gripper.finger_values(width)):
-            q[model.idx_qs[model.getJointId(name)]] = value
-        data, gdata = model.createData(), geom.createData()
-        pin.framesForwardKinematics(model, data, q)
-        pin.updateGeometryPlacements(model, data, geom, gdata, q)
-        T_tool_world = data.oMf[tool_id].inverse()
-        return np.stack([(T_tool_world * gdata.oMg[i]).homogeneous for i in members])
-
-    w0, w1 = gripper.min_width, gripper.max_width
-    T_min, T_max, T_mid = shape_poses(w0), shape_poses(w1), shape_poses((w0 + w1) / 2)
-    motion = (T_max[:, :3, 3] - T_min[:, :3, 3]) / (w1 - w0)
-    linear = (np.abs(T_mid[:, :3, 3] - (T_min[:, :3, 3] + T_max[:, :3, 3]) / 2).max() < _LINEAR_TOL
-              and np.abs(T_max[:, :3, :3] - T_min[:, :3, :3]).max() < _LINEAR_TOL)
-    if not linear:
-        raise InputError(f"{where}: the finger shapes do not translate linearly with the jaw width; "
-                         "only parallel-jaw grippers with prismatic fingers are supported")
-    shapes = []
-    for k, i in enumerate(members):
-        T0 = T_min[k].copy()
-        T0[:3, 3] -= w0 * motion[k]
-        shapes.append(_shape(geom.geometryObjects[i], T0, motion[k], where))
-    shapes = tuple(shapes)
-    pads, pad_center = _pads(shapes, gripper.closing_axis, w0, w1, gripper.pad_geometries, where)
-    approach = gripper.approach_axis
-
-    def extent(i: int, sign: float) -> float:
-        return sign * shapes[i].support(shapes[i].T_tool_shape(w0)[None], sign * approach)[0]
-
-    pad_span = (float(max(extent(i, -1.0) for i in pads)), float(min(extent(i, 1.0) for i in pads)))
-    fingertip = float(max(extent(i, 1.0) for i, s in enumerate(shapes) if np.any(s.motion)))
-    return HandModel(side=side, tool_frame=arm.tool_frame, shapes=shapes, pads=pads, pad_center=pad_center,
-                     closing_axis=gripper.closing_axis, approach_axis=approach,
-                     min_width=w0, max_width=w1, pad_span=pad_span, fingertip=fingertip)
-
-
-def _shape(obj, T0: np.ndarray, motion: np.ndarray, where: str) -> HandShape:
-    g = obj.geometry
-    motion = np.where(np.abs(motion) < _LINEAR_TOL, 0.0, motion)
-    common = dict(name=obj.name, T_tool_shape0=T0, motion=motion)
-    if isinstance(g, coal.Box):
-        return HandShape(kind="box", size=np.asarray(g.halfSide, dtype=float).copy(), **common)
-    if isinstance(g, coal.Cylinder):
-        return HandShape(kind="cylinder", size=np.array([g.radius, g.halfLength, 0.0]), **common)
-    if isinstance(g, coal.Capsule):
-        return HandShape(kind="capsule", size=np.array([g.radius, g.halfLength, 0.0]), **common)
-    if isinstance(g, coal.Sphere):
-        return HandShape(kind="sphere", size=np.array([g.radius, 0.0, 0.0]), **common)
-    if isinstance(g, coal.BVHModelBase):
-        vertices = np.array([g.vertices(i) for i in range(g.num_vertices)], dtype=float) * np.asarray(obj.meshScale)
-        faces = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))], dtype=np.int64)
-        return HandShape(kind="mesh", size=np.zeros(3), vertices=vertices, faces=faces, **common)
-    raise InputError(f"{where}: collision shape {obj.name!r} of type {type(g).__name__} is not supported "
-                     "(boxes, cylinders, capsules, spheres and meshes are)")
-
-
-def _pads(shapes: tuple[HandShape, ...], closing: np.ndarray, w0: float, w1: float, named: tuple[str, ...],
-          where: str) -> tuple[tuple[int, int], np.ndarray]:
-    """The pads (``+closing`` side first) and the point midway between them.
-
-    The pads are the shapes ``named`` in the robot description (``pad_geometries``) or,
-    without names, the innermost finger shape on each side of the closing axis.
-    """
-
-    def inner_face(i: int, sign: float, width: float) -> float:
-        """``closing . x`` of the face of shape ``i`` that looks at the hand's centre."""
-        s = shapes[i]
-        return sign * -s.support(s.T_tool_shape(width)[None], -sign * closing)[0]
-
-    pads = []
-    for sign in (1.0, -1.0):
-        # finger shapes on this side that do not reach across the middle (a finger's mount does); a pad
-        # of a hand that closes fully (min_width 0) has its face on the middle, within round-off
-        side = [i for i, s in enumerate(shapes)
-                if sign * (s.motion @ closing) > 0 and inner_face(i, sign, w0) * sign > -_LINEAR_TOL]
-        if named:
-            side = [i for i in side if shapes[i].name in named]
-        if not side:
-            raise InputError(f"{where}: no {'pad_geometries ' if named else ''}finger shape opens along "
-                             f"{'+' if sign > 0 else '-'}closing_axis")
-        pads.append(min(side, key=lambda i: sign * inner_face(i, sign, w0)))
-    for width in (w0, w1):
-        gap = inner_face(pads[0], 1.0, width) - inner_face(pads[1], -1.0, width)
-        if abs(gap - width) > _JAW_TOL:
-            raise InputError(f"{where}: at jaw width {width * 1000:.2f} mm the URDF finger pads are "
-                             f"{gap * 1000:.2f} mm apart; fix finger_offset / finger_per_width")
-    centres = []
-    for i in pads:
-        T = shapes[i].T_tool_shape(w0)[None]
-        lo = np.array([-shapes[i].support(T, -e)[0] for e in np.eye(3)])
-        hi = np.array([shapes[i].support(T, e)[0] for e in np.eye(3)])
-        centres.append((lo + hi) / 2)
-    centre = (centres[0] + centres[1]) / 2
-    middle = (inner_face(pads[0], 1.0, w0) + inner_face(pads[1], -1.0, w0)) / 2
-    centre += (middle - centre @ closing) * closing
-    return (pads[0], pads[1]), centre
 
 
 class HandCollider:

@@ -31,7 +31,8 @@ from ..geometry.rest import Rest
 from ..io.robotfile import SIDES
 from ..params import ContactParams, IKParams, PickPlaceParams
 from ..poses import transform_points
-from ..robot.collision import CollisionChecker, FreeHands, Obstacle
+from ..robot.collision import CollisionChecker, Obstacle
+from ..robot.hand import FreeHands
 from ..robot.model import Robot
 from ..robot.parallel import ParallelIK
 from .states import Goal, ObjectState, Start
@@ -90,7 +91,7 @@ class Survivors:
     """Grasps of one hand that survive IK and collision at one pose: indices ``grasp`` (K,), ascending, and ``q`` (K, 7).
 
     Of the ``tried`` grasps, ``hand_hit`` put the hand into a fixture (left out before IK:
-    :class:`~dualarm_cli.robot.collision.FreeHands`); IK converged for ``ik_ok`` of the others.
+    :class:`~dualarm_cli.robot.hand.FreeHands`); IK converged for ``ik_ok`` of the others.
     """
 
     grasp: np.ndarray

@@ -6,7 +6,7 @@ See docs/regrasp_set.md. Poses are ``T_world_object`` (world = the robot's base 
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import trimesh
@@ -16,9 +16,12 @@ from ..db.regrasp import Reachability, RegraspSet, pack_bits
 from ..geometry.support import support_margin
 from ..grasping.candidates import GraspSet
 from ..grasping.hand import HandModel
-from ..io.robotfile import SIDES, RobotSpec
+from ..io.robotfile import SIDES
 from ..params import GraspParams, IKParams, RegraspParams
 from ..part import Part
+
+if TYPE_CHECKING:
+    from ..robot.model import Robot
 
 Progress = Callable[[str, int, int], None]
 _POSES_PER_BLOCK = 16   # handover poses per IK call: fixes the IK seeds, whatever the number of workers
@@ -160,7 +163,7 @@ def _boxes_overlap(c1, R1, h1, c2, R2, h2) -> np.ndarray:
     return ~sep
 
 
-def reachability(spec: RobotSpec, side: str, grasps: GraspSet, T_world_object: np.ndarray,
+def reachability(robot: Robot, side: str, grasps: GraspSet, T_world_object: np.ndarray,
                  object_mesh: tuple[np.ndarray, np.ndarray], grasp_params: GraspParams, workers: int,
                  seed: int, ik_params: IKParams,
                  progress: Progress | None = None) -> Reachability:
@@ -171,10 +174,9 @@ def reachability(spec: RobotSpec, side: str, grasps: GraspSet, T_world_object: n
     hand excepted. IK runs on ``workers`` processes; the result does not depend on it.
     """
     from ..robot.collision import CollisionChecker
-    from ..robot.model import load_robot
     from ..robot.parallel import ParallelIK
 
-    robot = load_robot(spec)
+    spec = robot.spec
     n_poses, n_grasps = len(T_world_object), grasps.count
     n_arm = len(spec.arms[side].joints)
     rows, cols, qs = [], [], []
@@ -220,13 +222,13 @@ def moving_pairs(checker, side: str) -> np.ndarray:
     return mask & (moves[pairs[:, 0]] | moves[pairs[:, 1]])
 
 
-def build_regrasp_set(spec: RobotSpec, hands: dict[str, HandModel], grasps: dict[str, GraspSet],
+def build_regrasp_set(robot: Robot, hands: dict[str, HandModel], grasps: dict[str, GraspSet],
                       part: Part, regrasp_params: RegraspParams = RegraspParams(), grasp_params: GraspParams = GraspParams(),
                       ik_params: IKParams = IKParams(), workers: int = 1, seed: int = 0,
                       progress: Progress | None = None) -> RegraspSet:
     """DP of a ``part`` (its mesh and centre of mass) for a robot and its grasps."""
     T_world_object = handover_poses(regrasp_params)
-    reach = {side: reachability(spec, side, grasps[side], T_world_object, (part.vertices, part.faces), grasp_params,
+    reach = {side: reachability(robot, side, grasps[side], T_world_object, (part.vertices, part.faces), grasp_params,
                                 workers, seed, ik_params, progress) for side in SIDES}
     T_plane_object, margin = rest_poses(part)
     rest_free = {side: pack_bits(rest_clearance(hands[side], grasps[side], T_plane_object, grasp_params))
