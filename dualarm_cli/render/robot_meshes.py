@@ -10,6 +10,7 @@ import pinocchio as pin
 import trimesh
 
 from ..errors import InputError
+from ..robot.model import read_urdf
 from .records import RGB, Part
 
 ROBOT_RGB: RGB = (0.47, 0.55, 0.68)   # collision geometry (URDF collision colours are placeholders)
@@ -18,7 +19,8 @@ _CYLINDER_SECTIONS = 24
 
 
 class RobotMeshes:
-    """A pinocchio model of ``urdf`` and the triangle mesh of each of its geometries.
+    """A pinocchio model of ``urdf`` (read by the robot layer's :func:`~dualarm_cli.robot.model.read_urdf`: a plan
+    names its URDF and package folders, not a robot description) and the triangle mesh of each of its geometries.
 
     ``geometry`` is "collision" (boxes, cylinders and meshes: fast) or "visual" (the
     URDF's visual meshes, e.g. Baxter's DAE files, loaded by pinocchio; ~2 s). Meshes are
@@ -26,14 +28,7 @@ class RobotMeshes:
     """
 
     def __init__(self, urdf: Path, package_dirs: tuple[Path, ...], geometry: str, what: str = "robot"):
-        kind = {"collision": pin.COLLISION, "visual": pin.VISUAL}[geometry]
-        try:
-            self.model = pin.buildModelFromUrdf(str(urdf))
-            self.geometry_model = pin.buildGeomFromUrdf(self.model, str(urdf), kind,
-                                                        package_dirs=[str(p) for p in package_dirs])
-        except (RuntimeError, ValueError) as exc:
-            raise InputError(f"{what}: cannot load URDF {urdf} and its meshes ({exc}); "
-                             "check the urdf and package_dirs paths") from None
+        self.model, self.geometry_model = read_urdf(urdf, package_dirs, geometry, what)
         self.data = self.model.createData()
         self.geometry_data = self.geometry_model.createData()
         self.meshes: list[tuple[int, str, np.ndarray, np.ndarray, RGB]] = []

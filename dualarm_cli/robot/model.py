@@ -9,6 +9,8 @@ robot; the visual meshes (slow: DAE files) are not loaded here (``dualarm show``
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -47,16 +49,29 @@ class ArmModel:
         return self.data.oMf[self.tool_frame_id].homogeneous.copy()
 
 
+def read_urdf(urdf: Path, package_dirs: Sequence[Path], kind: str, what: str) -> tuple[pin.Model, pin.GeometryModel]:
+    """pinocchio's model of ``urdf`` and its ``kind`` ("collision" or "visual") geometry model, the meshes found
+    under ``package_dirs``: the one reader of a URDF (the robot layer's and ``dualarm show``'s, which has only
+    a plan's paths). :class:`InputError` naming ``what`` when either cannot be read."""
+    try:
+        model = pin.buildModelFromUrdf(str(urdf))
+    except (RuntimeError, ValueError) as exc:
+        raise InputError(f"{what}: cannot read URDF {urdf} ({exc})") from None
+    try:
+        geometry = pin.buildGeomFromUrdf(model, str(urdf), {"collision": pin.COLLISION, "visual": pin.VISUAL}[kind],
+                                         package_dirs=[str(p) for p in package_dirs])
+    except (RuntimeError, ValueError) as exc:
+        raise InputError(f"{what}: cannot load the meshes of {urdf} ({exc}); check package_dirs") from None
+    return model, geometry
+
+
 class Robot:
     """The whole robot: pinocchio model and data, collision model, per-arm models, home posture."""
 
     def __init__(self, spec: RobotSpec):
         self.spec = spec
-        urdf = str(spec.urdf)
-        try:
-            self.model: pin.Model = pin.buildModelFromUrdf(urdf)
-        except (RuntimeError, ValueError) as exc:
-            raise InputError(f"robot description {spec.path}: cannot read URDF {urdf} ({exc})") from None
+        self.model, self.collision_model = read_urdf(spec.urdf, spec.package_dirs, "collision",
+                                                     f"robot description {spec.path}")
         self.data: pin.Data = self.model.createData()
         self.q_home = pin.neutral(self.model)
         for name, value in spec.home.items():
@@ -70,20 +85,11 @@ class Robot:
         # the hand: what the last arm joint and the fingers carry
         self.hand_joint_ids = {side: {_joint_id(self.model, spec.arms[side].joints[-1]), *self.finger_joint_ids[side]}
                                for side in SIDES}
-        self.collision_model: pin.GeometryModel = self._geometry(pin.COLLISION)
         self.collision_model.addAllCollisionPairs()
         try:
             pin.removeCollisionPairs(self.model, self.collision_model, str(spec.srdf))
         except (RuntimeError, ValueError) as exc:
             raise InputError(f"robot description {spec.path}: cannot read SRDF {spec.srdf} ({exc})") from None
-
-    def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
-        try:
-            return pin.buildGeomFromUrdf(self.model, str(self.spec.urdf), kind,
-                                         package_dirs=[str(p) for p in self.spec.package_dirs])
-        except (RuntimeError, ValueError) as exc:
-            raise InputError(f"robot description {self.spec.path}: cannot load the meshes of {self.spec.urdf} "
-                             f"({exc}); check package_dirs") from None
 
     def configuration(self, q_arm: dict[str, np.ndarray] | None = None,
                       width: dict[str, np.ndarray | float] | None = None, n: int | None = None) -> np.ndarray:
