@@ -123,3 +123,28 @@ def test_written_database_has_the_usual_file_mode(tmp_path, cube_file):
     finally:
         os.umask(mask)
     assert out.stat().st_mode & 0o777 == 0o644
+
+
+def test_a_part_derives_its_hull_once_and_shares_it(cube_file):
+    import pickle
+
+    part = load_mesh(cube_file)
+    assert part.mass == pytest.approx(0.04 ** 3 * 2700.0) and part.source.com_source == "mesh"
+    hull = part.hull
+    assert part.hull is hull and len(hull.vertices) == 8            # computed once, then kept
+    heavier = part.but(mass=1.0)
+    assert heavier.mass == 1.0 and heavier.hull is hull              # the same mesh shares its derived views
+    back = pickle.loads(pickle.dumps(heavier))                       # a worker gets the fields, not the BVH
+    assert "hull" not in back.__dict__ and back.mass == 1.0
+    np.testing.assert_array_equal(back.vertices, part.vertices)
+    with pytest.raises(AssertionError):
+        part.but(vertices=part.vertices[::-1])
+
+
+def test_a_database_records_the_friction_of_the_pads_and_of_the_supports(tmp_path, cube_file, baxter,
+                                                                          small_build_params):
+    env = read_database(write_database(tmp_path / "env.h5", build_environment_database(load_mesh(cube_file))),
+                        "environment")
+    assert env.attrs["contact.friction"] == 0.5 and "cluster.support_cone_angle" not in env.attrs
+    obj = build_object_database(load_mesh(cube_file), baxter, params=small_build_params)
+    assert obj.pad_friction == obj.attrs["grasp.pad_friction"] == 0.5
