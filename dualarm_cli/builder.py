@@ -14,14 +14,14 @@ from typing import Callable
 import numpy as np
 
 from . import __version__
-from .db.hdf5 import Database, MeshRecord
+from .db.hdf5 import Database
 from .errors import InputError
 from .geometry.clusters import cluster_mesh
 from .grasping.candidates import plan_grasps
-from .grasping.hand import HandCollider, load_hand
-from .io.meshes import MeshData
+from .grasping.hand import HandCollider
 from .io.robotfile import SIDES, RobotSpec
-from .params import ClusterParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
+from .part import Part
+from .params import ClusterParams, ContactParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
 from .planning.regrasp_set import build_regrasp_set
 
 Progress = Callable[[str, int, int], None]   # (stage, done, total)
@@ -32,6 +32,7 @@ class BuildParams:
     """Everything a build depends on besides its input files; recorded in the database."""
 
     cluster: ClusterParams = ClusterParams()
+    contact: ContactParams = ContactParams()   # its friction: the Contacting tag of an environment's supports
     mesh: MeshParams = MeshParams()
     grasp: GraspParams = GraspParams()
     regrasp: RegraspParams = RegraspParams()
@@ -45,7 +46,7 @@ class BuildParams:
 
 
 def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> BuildParams:
-    """BuildParams from a TOML file of tables ``[cluster]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
+    """BuildParams from a TOML file of tables ``[cluster]``, ``[contact]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
     (any subset of each dataclass's fields; the rest keep their defaults), or the defaults.
     """
     params = BuildParams(seed=seed, workers=workers)
@@ -63,7 +64,7 @@ def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> Bui
     for name, table in data.items():
         if name not in groups or not isinstance(table, dict):
             raise InputError(f"{where}: unknown table [{name}]; tables are {', '.join(f'[{g}]' for g in groups)}")
-        known = {f.name: f for f in fields(groups[name])}
+        known = {f.name: f for f in fields(groups[name]) if name != "contact" or f.name == "friction"}   # a build uses only that one
         values = {}
         for key, value in table.items():
             if key not in known:
@@ -94,30 +95,35 @@ def _same_kind(default, value):
     return type(default)(value)
 
 
-def _source_attrs(mesh: MeshData, kind: str, params: BuildParams) -> dict:
+def _source_attrs(mesh: Part, kind: str, params: BuildParams) -> dict:
+    source = mesh.source
     attrs = {
         "kind": kind,
         "dualarm_version": __version__,
-        "mesh_path": str(mesh.path),
-        "mesh_sha256": mesh.sha256,
-        "mesh_scale": mesh.scale,
-        "mesh_watertight": mesh.watertight,
-        "mesh_com_source": mesh.com_source,
+        "mesh_path": str(source.path),
+        "mesh_sha256": source.sha256,
+        "mesh_scale": source.scale,
+        "mesh_watertight": source.watertight,
+        "mesh_com_source": source.com_source,
         "build.seed": params.seed,
     }
     attrs.update(as_attrs(params.cluster, "cluster"))
+    attrs["contact.friction"] = params.contact.friction     # the one contact parameter a build uses
     attrs.update(as_attrs(params.mesh, "mesh"))
     return attrs
 
 
-def build_environment_database(mesh: MeshData, params: BuildParams = BuildParams()) -> Database:
-    """An environment database: the mesh and its planar clusters tagged for the environment side."""
-    clusters = cluster_mesh(mesh.vertices, mesh.faces, "environment", params.cluster)
+def build_environment_database(mesh: Part, params: BuildParams = BuildParams()) -> Database:
+    """An environment database: the mesh (of mass 0) and its planar clusters tagged for the environment side.
+
+    ``mesh`` is a part loaded from a file (:func:`dualarm_cli.io.meshes.load_mesh`: its ``source`` is recorded).
+    """
+    clusters = cluster_mesh(mesh.vertices, mesh.faces, "environment", params.cluster, params.contact.friction)
     return Database(kind="environment", attrs=_source_attrs(mesh, "environment", params),
-                    mesh=MeshRecord(mesh.vertices, mesh.faces, mass=0.0, com=mesh.com), clusters=clusters)
+                    mesh=mesh.but(mass=0.0, source=None), clusters=clusters)
 
 
-def object_attrs(mesh: MeshData, robot: RobotSpec, mass_given: bool, params: BuildParams) -> dict:
+def object_attrs(mesh: Part, robot: RobotSpec, mass_given: bool, params: BuildParams) -> dict:
     """The root attributes an object database of ``mesh`` for ``robot`` records: its sources and every parameter."""
     attrs = _source_attrs(mesh, "object", params)
     attrs.update({"robot_name": robot.name, "robot_path": str(robot.path), "robot_sha256": robot.sha256,
@@ -128,36 +134,39 @@ def object_attrs(mesh: MeshData, robot: RobotSpec, mass_given: bool, params: Bui
     return attrs
 
 
-def build_object_database(mesh: MeshData, robot: RobotSpec, mass: float | None = None,
+def build_object_database(mesh: Part, robot: RobotSpec, mass: float | None = None,
                           params: BuildParams = BuildParams(), progress: Progress | None = None) -> Database:
     """An object database for ``robot``: mesh, mass, centre of mass, planar clusters, grasps, DP.
 
-    ``mass`` (kg) defaults to the mesh's volume times ``params.mesh.default_density``.
+    ``mesh`` is a part loaded from a file (:func:`dualarm_cli.io.meshes.load_mesh`: its ``source`` is recorded);
+    ``mass`` (kg) defaults to its volume times ``params.mesh.default_density``.
     The grasp databases DG_r, DG_l (grasping/) and the regrasp set DP
     (planning/regrasp_set.py) use ``params.workers`` processes for the IK; the result
     does not depend on their number. ``progress(stage, done, total)`` is told how far it got.
     """
     mass_given = mass is not None
     if mass is None:
-        mass = mesh.volume * params.mesh.default_density
+        mass = mesh.source.volume * params.mesh.default_density
     elif not np.isfinite(mass) or mass <= 0:
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
-    clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster)
+    clusters = cluster_mesh(mesh.vertices, mesh.faces, "object", params.cluster, hull_vertices=mesh.hull.vertices)
     attrs = object_attrs(mesh, robot, mass_given, params)
-    hands = {side: load_hand(robot, side) for side in SIDES}
+    from .robot.hand import load_hand
+    from .robot.model import load_robot
+
+    robot_model = load_robot(robot)                                  # the URDF read once, for the hands and DP
+    hands = {side: load_hand(robot_model, side) for side in SIDES}
     grasps, collider = {}, None
     for k, side in enumerate(SIDES):
         if progress:
             progress("grasps", k, len(SIDES))
-        collider = (HandCollider(hands[side], mesh.vertices, mesh.faces) if collider is None
+        collider = (HandCollider(hands[side], mesh) if collider is None
                     else collider.for_hand(hands[side]))             # one BVH of the object for both hands
-        grasps[side] = plan_grasps(mesh.vertices, mesh.faces, mesh.com, clusters, hands[side], params.grasp,
-                                   seed=params.seed, collider=collider)
-    regrasp = build_regrasp_set(robot, hands, grasps, mesh.vertices, mesh.faces, mesh.com, params.regrasp,
+        grasps[side] = plan_grasps(mesh, clusters, hands[side], params.grasp, seed=params.seed, collider=collider)
+    regrasp = build_regrasp_set(robot_model, hands, grasps, mesh, params.regrasp,
                                 params.grasp, params.ik, workers=params.workers or os.cpu_count() or 1,
                                 seed=params.seed, progress=progress)
-    return Database(kind="object", attrs=attrs, mesh=MeshRecord(mesh.vertices, mesh.faces, mass=float(mass),
-                                                                com=mesh.com), clusters=clusters,
+    return Database(kind="object", attrs=attrs, mesh=mesh.but(mass=float(mass), source=None), clusters=clusters,
                     grasps=grasps, regrasp=regrasp)
 
 

@@ -71,44 +71,50 @@ def _edge_along_winding(vertices: np.ndarray, faces: np.ndarray, face: np.ndarra
 
 def contacting_tags(kind: str, vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,
                     cluster_normal: np.ndarray, cluster_area: np.ndarray, convexity: np.ndarray,
-                    params: ClusterParams) -> np.ndarray:
+                    params: ClusterParams, support_friction: float,
+                    hull_vertices: np.ndarray | None = None) -> np.ndarray:
     """The Contacting tag ``(C,)`` bool.
+
+    ``support_friction`` is the Coulomb coefficient of the part on the environment
+    (:attr:`~dualarm_cli.params.ContactParams.friction`): its cone's half-angle is ``atan`` of it.
+    ``hull_vertices`` ``(H, 3)``: the object's convex hull's vertices, when the caller has them.
 
     Every contacting cluster has at least ``params.min_contact_area``. An object's
     cluster must lie on its convex hull: no hull vertex further than
     ``hull_tolerance`` beyond the cluster's outermost vertex along its normal. An
-    environment's cluster (z up) must face up within ``support_cone_angle`` of +z
+    environment's cluster (z up) must face up within the friction cone about +z
     (a support), or be a near-vertical wall (normal within ``wall_angle`` of
     horizontal), or face up more steeply than the cone but be concave (a side of a
     hollow, like a V-groove's face, that holds an object together with the opposite side).
     """
     large = cluster_area >= params.min_contact_area
     if kind == "object":
-        return large & (_hull_gap(vertices, corners, face_cluster, cluster_normal)
+        return large & (_hull_gap(vertices, corners, face_cluster, cluster_normal, hull_vertices)
                         <= params.hull_tolerance)
     tilt = np.arccos(np.clip(cluster_normal[:, 2], -1.0, 1.0))     # angle from +z
-    support = tilt <= params.support_cone_angle
+    support = tilt <= np.arctan(support_friction)
     wall = np.abs(tilt - np.pi / 2) <= params.wall_angle
     hollow_side = (tilt < np.pi / 2) & (convexity == CONCAVE)
     return large & (support | wall | hollow_side)
 
 
 def _hull_gap(vertices: np.ndarray, corners: np.ndarray, face_cluster: np.ndarray,
-              cluster_normal: np.ndarray, chunk: int = 1 << 22, hull_above: int = 50_000_000) -> np.ndarray:
+              cluster_normal: np.ndarray, hull_vertices: np.ndarray | None, chunk: int = 1 << 22,
+              hull_above: int = 50_000_000) -> np.ndarray:
     """``(C,)`` m: how far the convex hull reaches beyond each cluster along its normal.
 
-    The hull's reach along ``n`` is the vertices' largest ``n . v``; qhull thins the
-    vertices first only when clusters times vertices exceeds ``hull_above``.
+    The hull's reach along ``n`` is the vertices' largest ``n . v``; the hull's own vertices
+    (``hull_vertices`` ``(H, 3)``, or qhull's through :func:`dualarm_cli.part.convex_hull`)
+    stand for them only when clusters times vertices exceeds ``hull_above``.
     """
-    from scipy.spatial import ConvexHull, QhullError  # imported here: a command that does not build pays nothing for it (start-up)
-
     points = vertices
     n_clusters = len(cluster_normal)
     if n_clusters * len(vertices) > hull_above:
-        try:
-            points = np.ascontiguousarray(vertices[ConvexHull(vertices).vertices])
-        except (QhullError, ValueError):   # flat point sets: keep every vertex
-            pass
+        if hull_vertices is None:
+            from ..part import convex_hull  # imported here: a command that does not build pays nothing for it
+
+            hull_vertices = convex_hull(vertices).vertices
+        points = np.ascontiguousarray(hull_vertices)
     reach = np.empty(n_clusters)
     step = max(1, chunk // len(points))
     for start in range(0, n_clusters, step):

@@ -6,7 +6,7 @@ See docs/regrasp_set.md. Poses are ``T_world_object`` (world = the robot's base 
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import trimesh
@@ -16,8 +16,12 @@ from ..db.regrasp import Reachability, RegraspSet, pack_bits
 from ..geometry.support import support_margin
 from ..grasping.candidates import GraspSet
 from ..grasping.hand import HandModel
-from ..io.robotfile import SIDES, RobotSpec
+from ..io.robotfile import SIDES
 from ..params import GraspParams, IKParams, RegraspParams
+from ..part import Part
+
+if TYPE_CHECKING:
+    from ..robot.model import Robot
 
 Progress = Callable[[str, int, int], None]
 _POSES_PER_BLOCK = 16   # handover poses per IK call: fixes the IK seeds, whatever the number of workers
@@ -56,15 +60,15 @@ def _align_z(d: np.ndarray) -> np.ndarray:
     return trimesh.geometry.align_vectors([0.0, 0.0, 1.0], d)[:3, :3]
 
 
-def rest_poses(vertices: np.ndarray, faces: np.ndarray, com: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Stable rests on a horizontal plane: ``T_plane_object`` ``(K, 4, 4)`` and margins ``(K,)`` m.
+def rest_poses(part: Part) -> tuple[np.ndarray, np.ndarray]:
+    """Stable rests of ``part`` on a horizontal plane: ``T_plane_object`` ``(K, 4, 4)`` and margins ``(K,)`` m.
 
-    A rest is a face of the convex hull (coplanar hull triangles merged) on which the
-    centre of mass ``com`` ``(3,)`` projects strictly inside; the margin is its distance
+    A rest is a face of the part's convex hull (coplanar hull triangles merged) on which its
+    centre of mass projects strictly inside; the margin is its distance
     to the nearest edge. The object touches z = 0 from above, the centre of mass above
     the origin. Sorted by margin, largest first.
     """
-    hull = trimesh.Trimesh(vertices, faces, process=False).convex_hull
+    hull, com = part.hull, part.com
     groups = [np.asarray(f) for f in hull.facets]
     grouped = np.zeros(len(hull.faces), bool)
     for g in groups:
@@ -159,7 +163,7 @@ def _boxes_overlap(c1, R1, h1, c2, R2, h2) -> np.ndarray:
     return ~sep
 
 
-def reachability(spec: RobotSpec, side: str, grasps: GraspSet, T_world_object: np.ndarray,
+def reachability(robot: Robot, side: str, grasps: GraspSet, T_world_object: np.ndarray,
                  object_mesh: tuple[np.ndarray, np.ndarray], grasp_params: GraspParams, workers: int,
                  seed: int, ik_params: IKParams,
                  progress: Progress | None = None) -> Reachability:
@@ -170,10 +174,9 @@ def reachability(spec: RobotSpec, side: str, grasps: GraspSet, T_world_object: n
     hand excepted. IK runs on ``workers`` processes; the result does not depend on it.
     """
     from ..robot.collision import CollisionChecker
-    from ..robot.model import load_robot
     from ..robot.parallel import ParallelIK
 
-    robot = load_robot(spec)
+    spec = robot.spec
     n_poses, n_grasps = len(T_world_object), grasps.count
     n_arm = len(spec.arms[side].joints)
     rows, cols, qs = [], [], []
@@ -219,16 +222,15 @@ def moving_pairs(checker, side: str) -> np.ndarray:
     return mask & (moves[pairs[:, 0]] | moves[pairs[:, 1]])
 
 
-def build_regrasp_set(spec: RobotSpec, hands: dict[str, HandModel], grasps: dict[str, GraspSet],
-                      vertices: np.ndarray, faces: np.ndarray, com: np.ndarray,
-                      regrasp_params: RegraspParams = RegraspParams(), grasp_params: GraspParams = GraspParams(),
+def build_regrasp_set(robot: Robot, hands: dict[str, HandModel], grasps: dict[str, GraspSet],
+                      part: Part, regrasp_params: RegraspParams = RegraspParams(), grasp_params: GraspParams = GraspParams(),
                       ik_params: IKParams = IKParams(), workers: int = 1, seed: int = 0,
                       progress: Progress | None = None) -> RegraspSet:
-    """DP of an object (mesh ``(V, 3)``, ``(F, 3)``, centre of mass ``(3,)``) for a robot and its grasps."""
+    """DP of a ``part`` (its mesh and centre of mass) for a robot and its grasps."""
     T_world_object = handover_poses(regrasp_params)
-    reach = {side: reachability(spec, side, grasps[side], T_world_object, (vertices, faces), grasp_params,
+    reach = {side: reachability(robot, side, grasps[side], T_world_object, (part.vertices, part.faces), grasp_params,
                                 workers, seed, ik_params, progress) for side in SIDES}
-    T_plane_object, margin = rest_poses(vertices, faces, com)
+    T_plane_object, margin = rest_poses(part)
     rest_free = {side: pack_bits(rest_clearance(hands[side], grasps[side], T_plane_object, grasp_params))
                  for side in SIDES}
     if progress:

@@ -68,5 +68,4 @@ class PostureChecks:
             normals.append(n)
         com = transform_points(T, self.postures.mesh.com[None])[0]
         return two_hand_hold(np.array(points), np.array(normals), com, self.mass, (self.payload, self.payload),
-                             self.params.hold_friction, self.params.hold_friction_edges,
-                             self.params.hold_force_cap).feasible
+                             self.postures.search.pad_friction, force_cap=self.params.hold_force_cap).feasible

@@ -26,11 +26,13 @@ import numpy as np
 
 from ...db.hdf5 import Database
 from ...errors import NoSolution
-from ...geometry.contact import Fixtures, Rest, Surface
+from ...geometry.contact import Fixtures, Surface
+from ...geometry.rest import Rest
 from ...io.robotfile import SIDES
 from ...params import ContactParams, IKParams, PickPlaceParams
 from ...poses import transform_points
-from ...robot.collision import CollisionChecker, FreeHands, Obstacle
+from ...robot.collision import CollisionChecker, Obstacle
+from ...robot.hand import FreeHands
 from ...robot.model import Robot
 from ...robot.parallel import ParallelIK
 from .query import QueryClock
@@ -90,7 +92,7 @@ class Survivors:
     """Grasps of one hand that survive IK and collision at one pose: indices ``grasp`` (K,), ascending, and ``q`` (K, 7).
 
     Of the ``tried`` grasps, ``hand_hit`` put the hand into a fixture (left out before IK:
-    :class:`~dualarm_cli.robot.collision.FreeHands`); IK converged for ``ik_ok`` of the others.
+    :class:`~dualarm_cli.robot.hand.FreeHands`); IK converged for ``ik_ok`` of the others.
     """
 
     grasp: np.ndarray
@@ -116,6 +118,7 @@ class PostureSearch:
         self.grasps = db.grasps
         self.dp = db.regrasp
         self.mesh = db.mesh
+        self.pad_friction = db.pad_friction
         self.ik = ik
         self.params = params
         self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads)
