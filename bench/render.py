@@ -33,7 +33,7 @@ from dualarm_cli.params import RenderParams  # noqa: E402
 from dualarm_cli.render import show  # noqa: E402
 from dualarm_cli.render.draw import render_png  # noqa: E402
 from dualarm_cli.render.glb import write_glb  # noqa: E402
-from dualarm_cli.planning.plan import read_plan_file  # noqa: E402
+from dualarm_cli.contract.plan import read_plan_file  # noqa: E402
 from dualarm_cli.render.robot_meshes import RobotMeshes  # noqa: E402
 from motion_plan import with_interpolated_motion  # noqa: E402
 from render_plan import hand_built_plan  # noqa: E402

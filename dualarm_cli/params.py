@@ -6,10 +6,7 @@ Every parameter a build uses is recorded in the database it produced (see
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
-
-from .errors import InputError
 
 
 @dataclass(frozen=True)
@@ -100,7 +97,8 @@ class ContactParams:
 
     A placement is judged with these everywhere (plan-place, the goal and the table placements
     of plan-pickplace); plan-place writes ``friction``, ``sink_allowance`` and ``band`` into each
-    line (``"contact_params"``) and a plan carries the ones its goal was judged with.
+    line (``"contact_params"``) and a plan carries the ones its goal was judged with; their JSON
+    form and their limits are :mod:`dualarm_cli.contract.contact`'s.
     """
 
     friction: float = 0.5              # Coulomb coefficient at every contact
@@ -108,20 +106,6 @@ class ContactParams:
     band: float = 0.0002               # the touching set: points within this of the object's smallest gap
     friction_edges: int = 8            # generators of each linearised friction cone
     force_cap: float = 4.0             # total normal force bound of the equilibrium LP, in weights
-
-    def as_json(self) -> dict:
-        """The record that travels with a placement: ``{"friction", "sink_allowance", "band"}``."""
-        return {"friction": self.friction, "sink_allowance": self.sink_allowance, "band": self.band}
-
-
-def check_contact_params(params: ContactParams, what: str) -> ContactParams:
-    """``params`` if every value is usable, else :class:`InputError` naming ``what`` (the input they came from)."""
-    for name, low, high in (("friction", 0.0, math.inf), ("sink_allowance", 0.0, 0.05), ("band", 1e-9, 0.01)):
-        value = getattr(params, name)
-        if not (isinstance(value, (int, float)) and not isinstance(value, bool) and low <= value <= high):
-            raise InputError(f"{what}: {name} {value!r} must be a number from {low:g} to {high:g}"
-                             f"{' m' if name != 'friction' else ''}")
-    return params
 
 
 @dataclass(frozen=True)

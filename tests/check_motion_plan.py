@@ -19,7 +19,8 @@ import trimesh
 
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.planning.plan import Holding, ObjectRef, Plan, RobotRef, Step
+from dualarm_cli.contract.plan import ObjectRef, Plan, RobotRef, Step
+from dualarm_cli.motion.records import Grip
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
@@ -95,8 +96,8 @@ class MotionPlan:
             ("release", {}, T_place, place_q, q(place, opened)),
             ("retreat", {}, T_place, q(place, opened), q(post_place, opened)),
         ]
-        steps = [Step("pick", T_pick, {"right": Holding(G, WIDTH)}, dict(zip(self.names, pick_q))),
-                 Step("place", T_place, {"right": Holding(G, WIDTH)}, dict(zip(self.names, place_q)))]
+        steps = [Step("pick", T_pick, {"right": Grip(G, WIDTH)}, dict(zip(self.names, pick_q))),
+                 Step("place", T_place, {"right": Grip(G, WIDTH)}, dict(zip(self.names, place_q)))]
         plan = Plan("right", RobotRef.from_spec(self.spec), ObjectRef(self.box, 1.0, 0.1, np.zeros(3)),
                     self.scene.fixtures, T_pick, T_place, tuple(steps), {"total": 0.0})
         self.json = plan.to_json()

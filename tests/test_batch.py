@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dualarm_cli.planning.goals import goals_from_lines
+from dualarm_cli.contract.placement import goals_from_lines
 from dualarm_cli.errors import InputError
 from dualarm_cli.poses import pose_to_json
 from conftest import same_pose

@@ -12,7 +12,8 @@ import trimesh
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.check import check_plan
-from dualarm_cli.planning.plan import Holding, ObjectRef, Plan, RobotRef, Step, plan_from_json
+from dualarm_cli.contract.plan import ObjectRef, Plan, RobotRef, Step, plan_from_json
+from dualarm_cli.motion.records import Grip
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
 
@@ -51,7 +52,7 @@ def step(robot, name, T_world_object, T_object_tool, side="right", extra_arm=Non
     q_arm = {side: r.q}
     q_arm.update(extra_arm or {})
     q = robot.configuration(q_arm, {side: WIDTH}, n=1)[0]
-    return Step(name, T_world_object, {side: Holding(T_object_tool, WIDTH)}, dict(zip(robot.joint_names(), q)))
+    return Step(name, T_world_object, {side: Grip(T_object_tool, WIDTH)}, dict(zip(robot.joint_names(), q)))
 
 
 def make_plan(setup, steps, start=None, goal=None):

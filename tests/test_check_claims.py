@@ -20,7 +20,8 @@ from dualarm_cli.check.contact import equilibrium, resting_contact
 from dualarm_cli.check.document import read_document
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.planning.plan import Holding, ObjectRef, Plan, RobotRef, Step
+from dualarm_cli.contract.plan import ObjectRef, Plan, RobotRef, Step
+from dualarm_cli.motion.records import Grip
 from dualarm_cli.poses import pose_from_json
 from dualarm_cli.robot.collision import CollisionChecker, scene_obstacles
 from dualarm_cli.robot.ik import solve_ik
@@ -202,7 +203,7 @@ def box_plan(box, T_goal):
         r = solve_ik(robot.arms["right"].chain, (T @ top_grasp())[None])
         assert r.ok[0]
         q = robot.configuration({"right": r.q}, {"right": 0.03}, n=1)[0]
-        steps.append(Step(name, T, {"right": Holding(top_grasp(), 0.03)}, dict(zip(robot.joint_names(), q))))
+        steps.append(Step(name, T, {"right": Grip(top_grasp(), 0.03)}, dict(zip(robot.joint_names(), q))))
     return Plan("right", RobotRef.from_spec(spec), ObjectRef(path, 1.0, 0.1, np.zeros(3)), scene.fixtures,
                 steps[0].T_world_object, T_goal, tuple(steps), {}).to_json()
 

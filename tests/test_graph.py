@@ -23,7 +23,7 @@ from dualarm_cli.io.scene import load_scene
 from dualarm_cli.planning.costs import DurationModel
 from dualarm_cli.planning.graph import plan_manipulation
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace, plan_steps
-from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef, plan_from_json
+from dualarm_cli.contract.plan import ObjectRef, Plan, RobotRef, plan_from_json
 from dualarm_cli.planning.postures import PostureSearch
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles

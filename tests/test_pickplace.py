@@ -17,7 +17,7 @@ from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace
 from conftest import same_pose
-from dualarm_cli.planning.plan import plan_from_json
+from dualarm_cli.contract.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
 
 

@@ -165,9 +165,9 @@ def read_document(obj: Any, what: str = "plan") -> Document:
         for key in DEFAULT_CONTACT:
             if key in _kind(given, dict, f"{what}: contact_params"):
                 contact[key] = _number(given[key], f"{what}: contact_params.{key}")
-        if contact["friction"] < 0 or contact["sink_allowance"] < 0 or contact["band"] <= 0:
-            raise InputError(f"{what}: contact_params {contact}: friction and sink_allowance must not be negative, "
-                             "band must be positive")
+        if not (contact["friction"] >= 0 and 0 <= contact["sink_allowance"] <= 0.05 and 1e-9 <= contact["band"] <= 0.01):
+            raise InputError(f"{what}: contact_params {contact}: friction must not be negative, sink_allowance must be "
+                             "from 0 to 0.05 m and band from 1e-09 to 0.01 m (the contract's limits)")
     initial = obj.get("initial_q", (obj.get("motion") or {}).get("initial_q"))
     initial = _joint_values(initial, f"{what}: initial_q") if initial is not None else None
     if "steps" not in obj:

@@ -151,7 +151,7 @@ class MotionPlanner:
         return self.robot.configuration(q_arm, width, n=1)[0]
 
     def _grips(self, posture) -> dict[str, Grip]:
-        return {s: Grip(a.grasp, self.grasps[s].T_object_tool[a.grasp], float(self.grasps[s].width[a.grasp]))
+        return {s: Grip(self.grasps[s].T_object_tool[a.grasp], float(self.grasps[s].width[a.grasp]), a.grasp)
                 for s, a in posture.arms.items()}
 
     def _fingers(self, side: str, width: float) -> np.ndarray:

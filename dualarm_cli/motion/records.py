@@ -3,8 +3,8 @@
 A :class:`Segment` is a stretch of motion of one kind (``transit``, ``approach``, ...; see
 CONTRACT.md, "The plan's motion") with rows ``q`` (K, nq) of full robot configurations at
 times ``t`` (K,) s; between rows the robot moves on the straight line in joint space.
-One record for both directions: the motion planner builds it, ``planning.plan.motion_json``
-writes it, ``planning.motion_json.motion_from_json`` reads it back (for ``dualarm show``).
+One record for both directions: the motion planner builds it, ``contract.motion.motion_to_json``
+writes it, ``contract.motion.motion_from_json`` reads it back (for ``dualarm show``).
 """
 
 from __future__ import annotations
@@ -19,21 +19,21 @@ from ..errors import NoSolution
 
 @dataclass(frozen=True)
 class Grip:
-    """One hand on the object: grasp index ``grasp`` of that hand's set, ``T_object_tool`` (4, 4), jaw ``width`` (m)."""
+    """One hand on the object, in a plan's step and a motion's segment: ``T_object_tool`` (4, 4), the jaw
+    ``width`` (m) between the pads and, when planned, the index ``grasp`` of the grasp in that hand's set
+    (None when read from a plan's JSON, which does not carry it)."""
 
-    grasp: int
     T_object_tool: np.ndarray
     width: float
+    grasp: int | None = None
 
 
 @dataclass(frozen=True)
 class Segment:
     """One segment of a motion.
 
-    ``kind``: what the moving ``arms`` do; ``holding``: side -> the hold of each arm that holds
-    the object throughout (the arm whose fingers close or open is not among them): a
-    :class:`Grip` when planned, a ``planning.plan.Holding`` (no grasp index) when read from
-    JSON, both with ``T_object_tool`` and ``width``;
+    ``kind``: what the moving ``arms`` do; ``holding``: side -> the :class:`Grip` of each arm that
+    holds the object throughout (the arm whose fingers close or open is not among them);
     ``T_world_object`` (4, 4): where the object rests while no arm holds it, else None;
     ``t`` (K,) s, rising strictly, starting at 0 for a segment on its own; ``q`` (K, nq).
     """

@@ -17,32 +17,14 @@ from typing import NamedTuple
 import numpy as np
 import trimesh
 
+from ..contract.contact import check_contact
+from ..contract.placement import Placement
 from ..db.hdf5 import Database
 from ..errors import InputError, NoSolution
 from ..geometry.contact import Fixtures, Surface, touches
-from ..params import PlaceParams, check_contact_params
+from ..params import PlaceParams
 from ..poses import transform_points
 from . import checks
-
-
-class Placement(NamedTuple):
-    """One stable placement (world frame, metres).
-
-    ``T_world_object`` ``(4, 4)``; ``distance`` from the query point to where the
-    centre of mass projects onto the supporting environment plane; ``object_cluster``
-    (-1: a hull facet spanning clusters) and ``env_cluster`` of the aligned pair;
-    ``contact_points`` ``(P, 3)``; ``stability_margin``: support-polygon margin of the
-    centre of mass seen along gravity (positive inside); ``robustness``: the equilibrium
-    LP's margin (see :class:`dualarm_cli.geometry.support.Equilibrium`).
-    """
-
-    T_world_object: np.ndarray
-    distance: float
-    object_cluster: int
-    env_cluster: int
-    contact_points: np.ndarray
-    stability_margin: float
-    robustness: float
 
 
 class PlaceCounts(NamedTuple):
@@ -92,7 +74,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
         raise InputError(f"--top {top}: must be at least 1")
     if not np.isfinite(radius) or radius <= 0:
         raise InputError(f"--radius {radius}: must be a positive number of metres")
-    check_contact_params(params.contact, "plan-place (--friction, --sink-allowance, --band)")
+    check_contact(params.contact, "plan-place (--friction, --sink-allowance, --band)")
     if not object_db.mesh.mass > 0:
         raise InputError("--object-db: the object's mass is not positive; rebuild it with `dualarm build-db --mass KG`")
     point_env = np.asarray(point_env, dtype=float)

@@ -7,6 +7,7 @@ from typing import Mapping
 
 import numpy as np
 
+from ..contract.plan import MotionAnswer, RobotRef
 from ..errors import InputError
 from ..io.robotfile import SIDES, load_robot_spec
 from ..io.scene import load_scene
@@ -16,7 +17,6 @@ from ..params import MotionParams
 from ..robot.collision import CollisionChecker, scene_obstacles
 from ..robot.model import load_robot
 from .pickplace import configuration_by_name
-from .plan import MotionAnswer, RobotRef
 
 ARM_CHOICES = ("right", "left", "both")
 

@@ -16,17 +16,19 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
+from ..contract.fields import is_finite_number
+from ..contract.placement import GoalCandidate
+from ..contract.plan import ObjectRef, Plan, RobotRef, Step
 from ..db.hdf5 import read_database
 from ..errors import InputError, NoSolution
 from ..io.robotfile import load_robot_spec
 from ..io.scene import load_scene
+from ..motion.records import Grip
 from ..params import ContactParams, GraphParams, MotionParams, PickPlaceParams
 from ..robot.collision import scene_obstacles
 from ..robot.model import Robot, load_robot
 from ..robot.parallel import ParallelIK
-from .goals import Goal
 from .graph import Strategy, plan_manipulation
-from .plan import Holding, ObjectRef, Plan, RobotRef, Step
 from .postures import PostureResult, PostureSearch
 
 if TYPE_CHECKING:  # the motion layer (OMPL, TOPP-RA, scipy) is imported only when a query plans motions
@@ -60,12 +62,13 @@ class PickPlaceSession:
             raise
         self.setup_s = time.perf_counter() - started
 
-    def plan(self, T_world_start: np.ndarray, goals: np.ndarray | Goal | Sequence[Goal | np.ndarray],
+    def plan(self, T_world_start: np.ndarray,
+             goals: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray],
              strategy: str = "auto", mass: float | None = None, seed: int = 0,
              initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None) -> Plan:
         """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
 
-        ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`Goal` records (their
+        ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`GoalCandidate` records (their
         ``contact`` travels with them); the plan's ``goal_index`` says which one was planned
         to. ``mass`` (kg) overrides the database's for the payload decision. Unless
         ``postures_only``, the graph plans the motion of every edge its search takes
@@ -141,20 +144,20 @@ def check_query(strategy: str, mass: float | None, max_grasp_changes: int = Grap
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
 
 
-def as_goals(goals) -> tuple[Goal, ...]:
-    """Goal candidates from one pose (4, 4), poses (K, 4, 4), or a sequence of poses and :class:`Goal` records."""
-    if isinstance(goals, Goal):
+def as_goals(goals) -> tuple[GoalCandidate, ...]:
+    """Goal candidates from one pose (4, 4), poses (K, 4, 4), or a sequence of poses and :class:`GoalCandidate` records."""
+    if isinstance(goals, GoalCandidate):
         return (goals,)
     if isinstance(goals, np.ndarray):
-        return tuple(Goal(T) for T in goals.reshape(-1, 4, 4))
-    out = tuple(g if isinstance(g, Goal) else Goal(np.asarray(g, dtype=float)) for g in goals)
+        return tuple(GoalCandidate(T) for T in goals.reshape(-1, 4, 4))
+    out = tuple(g if isinstance(g, GoalCandidate) else GoalCandidate(np.asarray(g, dtype=float)) for g in goals)
     if not out:
         raise InputError("--goal: no goal candidate; give a pose, or - to read plan-place's lines")
     return out
 
 
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
-                   T_world_goal: np.ndarray | Goal | Sequence[Goal | np.ndarray], strategy: str = "auto",
+                   T_world_goal: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray], strategy: str = "auto",
                    workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
                    mass: float | None = None, graph_params: GraphParams = GraphParams(),
                    initial_q: Mapping[str, float] | None = None, postures_only: bool = False,
@@ -192,7 +195,7 @@ def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
         q_arm = {side: arm.q for side, arm in posture.arms.items()}
         width = {side: float(grasps[side].width[arm.grasp]) for side, arm in posture.arms.items()}
         q = robot.configuration(q_arm, width, n=1)[0]
-        holding = {side: Holding(grasps[side].T_object_tool[arm.grasp], width[side])
+        holding = {side: Grip(grasps[side].T_object_tool[arm.grasp], width[side], arm.grasp)
                    for side, arm in posture.arms.items()}
         steps.append(Step(posture.name, posture.T_world_object, holding, dict(zip(names, q.tolist()))))
     return tuple(steps)
@@ -207,7 +210,7 @@ def configuration_by_name(robot: Robot, values: Mapping[str, float], what: str) 
     for name, value in values.items():
         if name not in names:
             raise InputError(f"{what}: {name!r} is not a joint of {robot.spec.name}; its joints are {', '.join(names)}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        if not is_finite_number(value):
             raise InputError(f"{what}: {name} = {value!r} is not a finite number (rad, or m for fingers)")
         k = names.index(name)
         lo, hi = robot.model.lowerPositionLimit[k], robot.model.upperPositionLimit[k]

@@ -10,12 +10,12 @@ from typing import Sequence
 
 import numpy as np
 
+from ..contract.placement import Placement
+from ..contract.plan import Plan
 from ..db.hdf5 import Database
 from ..io.robotfile import SIDES
 from ..io.scene import Fixture
 from ..params import RenderParams
-from ..planning.plan import Plan
-from .placements import PlacementRecord
 from .records import RGB, LegendEntry, Marker, Panel, Part, Picture, Polyline
 
 OBJECT_RGB: RGB = (0.95, 0.45, 0.05)
@@ -112,7 +112,7 @@ def gripper_outlines(T_object_tool: np.ndarray, width: np.ndarray, finger_length
 
 
 def placement_picture(object_db: Database, env_db: Database, T_world_env: np.ndarray,
-                      placements: Sequence[PlacementRecord], params: RenderParams = RenderParams()) -> Picture:
+                      placements: Sequence[Placement], params: RenderParams = RenderParams()) -> Picture:
     """The environment with the object at each placement, one panel per placement (best first).
 
     The view spans ``params.placement_focus`` times the region the placed objects take,

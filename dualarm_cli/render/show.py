@@ -1,23 +1,27 @@
-"""The three forms of ``dualarm show``: read the inputs, assemble the picture, write PNG and GLB."""
+"""The three forms of ``dualarm show``: read the inputs, assemble the picture, write PNG and GLB.
+
+:func:`show` is the command's one call: a :class:`ShowRequest` (the form and its inputs) in,
+the files written out.
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from ..contract.placement import Placement, placements_from_lines
+from ..contract.plan import is_motion_answer, motion_answer_from_json, plan_from_json
 from ..db.hdf5 import read_database
-from ..io.meshes import load_mesh
+from ..errors import InputError, NoSolution
+from ..io.jsonfile import read_json_file
+from ..io.meshes import check_readable_file, load_mesh
 from ..params import MeshParams, RenderParams
 from .draw import render_png
 from .glb import write_glb
-from ..errors import InputError
-from ..io.jsonfile import read_json_file
-from ..planning.motion_json import motion_from_json
-from ..planning.plan import fixtures_from_json, plan_from_json, robot_from_json
 from .motion import PosedMotion
-from .placements import read_placements
 from .records import Picture
 from .robot_meshes import RobotMeshes
 from .scene import cluster_picture, fixture_parts, placement_picture, plan_picture
@@ -39,6 +43,27 @@ def placements_picture(placements: Path, object_db: Path, env_db: Path, T_world_
                              T_world_env, read_placements(placements, top), params)
 
 
+def read_placements(path: Path, top: int) -> tuple[Placement, ...]:
+    """The first ``top`` placements of a ``dualarm plan-place`` output file (JSON Lines)."""
+    path = check_readable_file(Path(path), "--placements")
+    where, hint = f"--placements {path}", "give the output of `dualarm plan-place`"
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise InputError(f"{where}: not UTF-8 text; {hint}") from None
+    records = []
+    try:
+        for placement, _ in placements_from_lines(lines, where, hint):
+            records.append(placement)
+            if len(records) == top:
+                break
+    except NoSolution as exc:
+        raise InputError(f"{where}: holds no placement ({exc.reason}); nothing to show") from None
+    if not records:
+        raise InputError(f"{where}: is empty; {hint}")
+    return tuple(records)
+
+
 class PlanFile:
     """A plan JSON, or a ``dualarm plan-motion`` output (robot, scene and motion, no object or
     steps), read once with its robot (rebuilt from the file's own ``robot`` entry; ``geometry``
@@ -48,10 +73,10 @@ class PlanFile:
         obj = read_json_file(path, "plan file", "give the output of `dualarm plan-pickplace` or `dualarm plan-motion`")
         what = "plan" if str(path) == "-" else f"plan file {Path(path).resolve()}"
         self.name = Path(path).name
-        motion_only = isinstance(obj, dict) and obj.get("status") == "ok" and "steps" not in obj and "motion" in obj
-        self.plan = None if motion_only else plan_from_json(obj, what)
-        robot_ref = robot_from_json(obj, what) if motion_only else self.plan.robot
-        fixtures = fixtures_from_json(obj, what) if motion_only else self.plan.fixtures
+        motion_only = is_motion_answer(obj)
+        answer = motion_answer_from_json(obj, what) if motion_only else plan_from_json(obj, what)
+        self.plan = None if motion_only else answer
+        robot_ref, fixtures = answer.robot, answer.fixtures
         self.robot_name, self.what = robot_ref.name, what
         self.robot = RobotMeshes(robot_ref.urdf, robot_ref.package_dirs, geometry, f"{what}: robot")
         meshes = [load_mesh(f.mesh, f.scale, f"plan fixture {f.name!r} mesh",
@@ -63,10 +88,9 @@ class PlanFile:
             obj_mesh = load_mesh(self.plan.object.mesh, self.plan.object.scale, "plan object mesh")
             self.object_mesh = (obj_mesh.vertices, obj_mesh.faces)
         self.motion = None
-        if "motion" in obj:
-            motion = motion_from_json(obj["motion"], f"{what}: motion", needs_rest_pose=not motion_only)
-            self.motion = PosedMotion(self.robot, robot_ref.name, motion, robot_ref.tool_frames, self.object_mesh,
-                                      self.fixtures, f"{what}: motion")
+        if answer.motion is not None:
+            self.motion = PosedMotion(self.robot, robot_ref.name, answer.motion, robot_ref.tool_frames,
+                                      self.object_mesh, self.fixtures, f"{what}: motion")
 
     def still(self) -> Picture:
         """A plan's steps, one panel each; a motion-only file's segment ends (and its start)."""
@@ -114,3 +138,47 @@ def write_picture(picture: Picture, png: Path | None, glb: Path | None, width: i
                                     "nodes": len(glb_picture.animation.tracks)}
     written["panels"] = len(picture.panels)
     return written
+
+
+@dataclass(frozen=True)
+class ShowRequest:
+    """What ``dualarm show`` draws: the ``form`` (``database``, ``placements`` or ``plan``) and its inputs.
+
+    ``source``: the database or plan file; database form: the ``grasp_sides`` to outline and
+    ``max_grasps`` of each; placements form: the ``placements`` file on ``env_db`` at
+    ``T_world_env`` (4, 4) of ``object_db``, the best ``top``; plan form: the robot's
+    ``geometry`` and ``filmstrip`` frames (None: the postures).
+    """
+
+    form: str
+    source: Path | None = None
+    grasp_sides: tuple[str, ...] = ()
+    max_grasps: int = 12
+    placements: Path | None = None
+    object_db: Path | None = None
+    env_db: Path | None = None
+    T_world_env: np.ndarray | None = None
+    top: int = 4
+    geometry: str = "collision"
+    filmstrip: int | None = None
+
+
+def show(request: ShowRequest, png: Path | None, glb: Path | None, width: int, height: int,
+         params: RenderParams = RenderParams()) -> dict:
+    """Draw ``request`` into the PNG and/or GLB (``width`` x ``height`` px); what was written (:func:`write_picture`).
+
+    A plan's GLB is its animated motion when it has one; its PNG the postures or the filmstrip.
+    """
+    glb_picture = None   # the GLB's picture where it is not the PNG's (a plan's animated motion)
+    if request.form == "database":
+        picture = database_picture(request.source, request.grasp_sides, request.max_grasps, params)
+    elif request.form == "placements":
+        picture = placements_picture(request.placements, request.object_db, request.env_db, request.T_world_env,
+                                     request.top, params)
+    else:
+        plan = PlanFile(request.source, request.geometry)
+        picture = (plan.filmstrip(request.filmstrip) if request.filmstrip is not None
+                   else plan.still() if png is not None else None)
+        glb_picture = plan.animated() if glb is not None else None
+        picture = picture or glb_picture
+    return write_picture(picture, png, glb, width, height, params, glb_picture)
