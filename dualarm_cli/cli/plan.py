@@ -1,4 +1,4 @@
-"""The online planning commands: ``plan-pickplace`` (one query, goal sets, ``--queries`` batches) and ``plan-motion``."""
+"""The planning commands: ``plan-pickplace`` (one query, goal sets, ``--queries`` batches) and ``plan-motion``."""
 
 from __future__ import annotations
 

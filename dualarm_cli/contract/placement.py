@@ -79,7 +79,8 @@ def placement_from_json(obj: dict, where: str) -> tuple[Placement, ContactParams
     return placement, None if contact is None else contact_from_json(contact, where)
 
 
-def placements_from_lines(lines: Iterable[str], what: str, hint: str) -> Iterator[tuple[Placement, ContactParams | None]]:
+def placements_from_lines(lines: Iterable[str], what: str,
+                          hint: str) -> Iterator[tuple[Placement, ContactParams | None]]:
     """Each placement of ``plan-place``'s JSON Lines (blank lines skipped), with its contact parameters.
 
     :class:`NoSolution` when a line is plan-place's ``no_plan`` answer; :class:`InputError`

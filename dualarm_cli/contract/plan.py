@@ -173,7 +173,8 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                           holding=holding, q=q))
     if not steps:
         raise InputError(f"{what}: steps is empty; a plan has at least a pick and a place")
-    timing = {str(k): finite(v, f"{what}: timing_s.{k}") for k, v in table(top.get("timing_s", {}), f"{what}: timing_s").items()}
+    timing = {str(k): finite(v, f"{what}: timing_s.{k}")
+              for k, v in table(top.get("timing_s", {}), f"{what}: timing_s").items()}
     return Plan(strategy=string(get(top, "strategy", what), f"{what}: strategy"), robot=robot_ref,
                 object=object_ref, fixtures=tuple(fixtures),
                 T_world_start=pose_from_json(get(top, "start", what), f"{what}: start"),
