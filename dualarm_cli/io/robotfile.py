@@ -11,7 +11,6 @@ from typing import Any
 
 import numpy as np
 
-from ..contract.fields import is_finite_number
 from ..errors import InputError
 
 
@@ -136,7 +135,7 @@ def _acceleration_limits(table: Any, where: str) -> dict[str, float]:
         raise InputError(f"{where}: [acceleration_limits] must map joint names to numbers (rad/s^2)")
     out = {}
     for name, value in table.items():
-        if not (is_finite_number(value) and value > 0):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
             raise InputError(f"{where}: [acceleration_limits] {name} = {value!r}; give a positive number (rad/s^2)")
         out[str(name)] = float(value)
     return out

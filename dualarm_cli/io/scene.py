@@ -18,6 +18,7 @@ need not exist yet (the command that reads it reports a missing one).
 
 from __future__ import annotations
 
+import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +26,6 @@ from typing import Any
 
 import numpy as np
 
-from ..contract.fields import is_finite_number
 from ..errors import InputError
 from ..poses import pose_from_json
 from .meshes import check_readable_file
@@ -108,7 +108,7 @@ def _fixture(entry: dict, index: int, scene_path: Path) -> Fixture:
                          "give a path relative to the scene file")
     check_readable_file(mesh, f"{where}: mesh")
     scale = entry.get("scale", 1.0)
-    if not (is_finite_number(scale) and scale > 0):
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not math.isfinite(scale) or scale <= 0:
         raise InputError(f"{where}: scale = {scale!r}; give a positive number (1.0 for a mesh in metres)")
     T_world_fixture = pose_from_json(entry["pose"], f"{where}: pose")
     T_world_fixture.setflags(write=False)
