@@ -165,7 +165,8 @@ def read_document(obj: Any, what: str = "plan") -> Document:
         for key in DEFAULT_CONTACT:
             if key in _kind(given, dict, f"{what}: contact_params"):
                 contact[key] = _number(given[key], f"{what}: contact_params.{key}")
-        if not (contact["friction"] >= 0 and 0 <= contact["sink_allowance"] <= 0.05 and 1e-9 <= contact["band"] <= 0.01):
+        if not (contact["friction"] >= 0 and 0 <= contact["sink_allowance"] <= 0.05
+                and 1e-9 <= contact["band"] <= 0.01):
             raise InputError(f"{what}: contact_params {contact}: friction must not be negative, sink_allowance must be "
                              "from 0 to 0.05 m and band from 1e-09 to 0.01 m (the contract's limits)")
     initial = obj.get("initial_q", (obj.get("motion") or {}).get("initial_q"))

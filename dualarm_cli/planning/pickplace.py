@@ -145,7 +145,7 @@ def check_query(strategy: str, mass: float | None, max_grasp_changes: int = Grap
 
 
 def as_goals(goals) -> tuple[GoalCandidate, ...]:
-    """Goal candidates from one pose (4, 4), poses (K, 4, 4), or a sequence of poses and :class:`GoalCandidate` records."""
+    """Goal candidates from one pose (4, 4), poses (K, 4, 4), or a sequence of poses and GoalCandidate records."""
     if isinstance(goals, GoalCandidate):
         return (goals,)
     if isinstance(goals, np.ndarray):
@@ -157,8 +157,8 @@ def as_goals(goals) -> tuple[GoalCandidate, ...]:
 
 
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
-                   T_world_goal: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray], strategy: str = "auto",
-                   workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
+                   T_world_goal: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray],
+                   strategy: str = "auto", workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
                    mass: float | None = None, graph_params: GraphParams = GraphParams(),
                    initial_q: Mapping[str, float] | None = None, postures_only: bool = False,
                    motion_params: MotionParams = MotionParams()) -> Plan:
