@@ -158,8 +158,9 @@ def as_goals(goals) -> tuple[GoalCandidate, ...]:
 
 def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start: np.ndarray,
                    T_world_goal: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray],
-                   strategy: str = "auto", workers: int = 0, seed: int = 0, params: PickPlaceParams = PickPlaceParams(),
-                   mass: float | None = None, graph_params: GraphParams = GraphParams(),
+                   strategy: str = "auto", workers: int = 0, seed: int = 0,
+                   params: PickPlaceParams = PickPlaceParams(), mass: float | None = None,
+                   graph_params: GraphParams = GraphParams(),
                    initial_q: Mapping[str, float] | None = None, postures_only: bool = False,
                    motion_params: MotionParams = MotionParams()) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m, or the first feasible
