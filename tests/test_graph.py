@@ -20,13 +20,13 @@ from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraphParams, GraspParams, RegraspParams
 from dualarm_cli.check import check_plan
 from dualarm_cli.io.scene import load_scene
-from dualarm_cli.planning.goals import Goal
+from dualarm_cli.contract.placement import GoalCandidate
 from dualarm_cli.planning.graph.costs import DurationModel
 from dualarm_cli.planning.graph.manipulation import plan_manipulation
 from dualarm_cli.planning.graph.postures import PostureSearch
 from dualarm_cli.planning.graph.query import Query
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace, plan_steps
-from dualarm_cli.planning.plan import ObjectRef, Plan, RobotRef, plan_from_json
+from dualarm_cli.contract.plan import ObjectRef, Plan, RobotRef, plan_from_json
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
@@ -35,7 +35,7 @@ from dualarm_cli.robot.parallel import ParallelIK
 
 def query(T_world_start, T_world_goal, **kwargs):
     """The query from ``T_world_start`` to the one goal candidate ``T_world_goal`` (4, 4)."""
-    return Query(T_world_start, (Goal(T_world_goal),), **kwargs)
+    return Query(T_world_start, (GoalCandidate(T_world_goal),), **kwargs)
 
 
 def plan_pickplace(*args, **kwargs):

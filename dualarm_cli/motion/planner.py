@@ -106,8 +106,8 @@ class MotionPlanner:
         return self.robot.configuration(q_arm, width, n=1)[0]
 
     def grips(self, posture) -> dict[str, Grip]:
-        """The holds of a key posture's arms: side -> :class:`Grip` (grasp index, ``T_object_tool``, jaw width)."""
-        return {s: Grip(a.grasp, self.grasps[s].T_object_tool[a.grasp], float(self.grasps[s].width[a.grasp]))
+        """The holds of a key posture's arms: side -> :class:`Grip` (``T_object_tool``, jaw width, grasp index)."""
+        return {s: Grip(self.grasps[s].T_object_tool[a.grasp], float(self.grasps[s].width[a.grasp]), a.grasp)
                 for s, a in posture.arms.items()}
 
 

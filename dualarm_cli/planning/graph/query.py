@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...contract.placement import GoalCandidate
 from ...params import ContactParams
-from ..goals import Goal
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class Query:
     """
 
     T_world_start: np.ndarray
-    goals: tuple[Goal, ...]
+    goals: tuple[GoalCandidate, ...]
     strategy: str = "auto"
     mass: float | None = None
     seed: int = 0
