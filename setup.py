@@ -1,6 +1,6 @@
 """Packages of dualarm_cli, and the top-level ``robots/`` folder shipped inside it as ``dualarm_cli/robots``.
 
-The robot descriptions stay at ``robots/`` in the source tree (CONTRACT.md: ``--robot baxter`` means
+The robot descriptions stay at ``robots/`` in the source tree (docs/contract.md: ``--robot baxter`` means
 ``robots/baxter.toml``); an install (``pip install .``, a wheel) copies them into the package, where
 ``dualarm_cli.io.robotfile`` finds them. Everything else is in pyproject.toml.
 """

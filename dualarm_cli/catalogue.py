@@ -1,4 +1,5 @@
-"""Object databases for a catalogue of parts, one per mesh, built on Dask distributed (CONTRACT.md, "Catalogue builds").
+"""Object databases for a catalogue of parts, one per mesh, built on Dask distributed (docs/contract.md,
+"Catalogue builds").
 
 :func:`build_object_file` is what ``build-db --object`` does (load, build, write
 atomically), so a catalogue's database is byte-identical to the single build's. The unit of

@@ -24,11 +24,11 @@ from dualarm_cli.motion.records import Grip
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
+from conftest import DEMO_SCENE, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-TABLE_TOP = -0.18
-HALF = np.array([0.015, 0.015, 0.03])
-GAP = 1e-4
+TABLE_TOP = -0.18                          # scenes/demo.toml
+HALF = np.array([0.015, 0.015, 0.03])      # the test box: 3 x 3 x 6 cm, standing
+GAP = 1e-4                                 # resting 0.1 mm above the table, as plan-place leaves it
 WIDTH = 0.03
 ACCELERATION = 4.0       # rad/s^2, every joint, in the test's robot description
 PERIOD = 0.05
@@ -40,10 +40,20 @@ def resting(x, y, lift=0.0):
     return T
 
 
-def top_grasp():
+def top_grasp(angle=0.0):
+    """Tool z pointing down through the box's centre, pads closing along a horizontal axis turned by ``angle``."""
+    c, s = np.cos(angle), np.sin(angle)
     T = np.eye(4)
-    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
     return T
+
+
+def box_cell(folder: Path):
+    """Baxter at the demo table and the test box written to ``folder``: (spec, robot, scene, box path)."""
+    box = folder / "box.stl"
+    trimesh.creation.box(2 * HALF).export(box)
+    spec = load_robot_spec("baxter")
+    return spec, load_robot(spec), load_scene(DEMO_SCENE), box
 
 
 def up(T, dz):
@@ -71,7 +81,7 @@ class MotionPlan:
         trimesh.creation.box(2 * HALF).export(self.box)
         self.spec = load_robot_spec(str(description) if description else "baxter")
         self.robot = load_robot(self.spec)
-        self.scene = load_scene(ROOT / "scenes" / "demo.toml")
+        self.scene = load_scene(DEMO_SCENE)
         self.names = self.robot.joint_names()
         G = top_grasp()
         T_pick, T_place = resting(0.65, -0.45), resting(*place_xy)

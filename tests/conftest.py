@@ -1,4 +1,5 @@
-"""Shared helpers: run the CLI as a user would, in a subprocess."""
+"""What the tests share: the checkout's paths, the CLI run as a user would (in a subprocess), a small build's
+parameters, pose comparison."""
 
 import subprocess
 import sys
@@ -6,7 +7,10 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]   # the checkout
+OBJECTS = ROOT / "objects"                    # the shipped parts
+SCENES = ROOT / "scenes"
+DEMO_SCENE = SCENES / "demo.toml"             # Baxter at the demo table
 
 
 def run_cli(*args, input=None, cwd=ROOT):
@@ -20,16 +24,21 @@ def dualarm():
     return run_cli
 
 
-# A small regrasp set (12 handover poses, at most 60 grasps a hand): a full object build in
-# about a second, for tests that need a database but not a large one.
-SMALL_PARAMS_TOML = """
+def build_params_toml(max_grasps: int) -> str:
+    """A --params file's text for a fast object build: at most ``max_grasps`` grasps a hand, a regrasp set of
+    12 handover poses (one grid position, one spin)."""
+    return f"""
 [grasp]
-max_grasps = 60
+max_grasps = {max_grasps}
 
 [regrasp]
 handover_grid = [1, 1, 1]
 orientation_spins = 1
 """
+
+
+# 60 grasps a hand: a full object build in about a second, for tests that need a database but not a large one
+SMALL_PARAMS_TOML = build_params_toml(60)
 
 
 @pytest.fixture(scope="session")
@@ -46,7 +55,6 @@ def small_build_params(small_params):
     from dualarm_cli.builder import load_build_params
 
     return load_build_params(small_params)
-
 
 
 def same_pose(a: dict, b: dict, tol: float = 1e-12) -> bool:

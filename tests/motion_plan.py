@@ -1,4 +1,4 @@
-"""A ``motion`` in the CONTRACT.md format added to an existing plan by straight joint-space
+"""A ``motion`` in the docs/contract.md format added to an existing plan by straight joint-space
 interpolation between its steps (no motion planner, no collision checking).
 
 A stand-in for the motion layer's output, for tests/test_render.py and bench/render.py,

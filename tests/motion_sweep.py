@@ -1,4 +1,4 @@
-"""An independent reading of a plan's ``motion`` (CONTRACT.md, "The plan's motion") for the motion tests.
+"""An independent reading of a plan's ``motion`` (docs/contract.md, "The plan's motion") for the motion tests.
 
 It trusts nothing the motion layer computed: object poses come from pinocchio's FK of the
 holding arms' tool frames at every sample, samples lie every 0.005 rad of joint travel on

@@ -1,4 +1,4 @@
-"""A plan in the CONTRACT.md format built by hand (no planner): Baxter near home, the bar in its hands.
+"""A plan in the docs/contract.md format built by hand (no planner): Baxter near home, the bar in its hands.
 
 Used by tests/test_render.py and bench/render.py until real plans exist.
 """
@@ -14,9 +14,9 @@ import pinocchio as pin
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.poses import invert, pose_to_json
+from conftest import DEMO_SCENE, OBJECTS
 
-ROOT = Path(__file__).resolve().parents[1]
-OBJECT = ROOT / "objects" / "bar.stl"
+OBJECT = OBJECTS / "bar.stl"
 # the tool's z axis (approach) points down the object's -z, the jaws close across the bar's 4 cm (y)
 T_OBJECT_TOOL = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 WIDTH = 0.04
@@ -26,7 +26,7 @@ STEPS = (("pick", ("right",), "right", (0.0, 0.0)),
          ("place", ("left",), "left", (0.0, 0.2)))
 
 
-def hand_built_plan(path: Path, robot: str = "baxter", scene: Path = ROOT / "scenes" / "demo.toml") -> Path:
+def hand_built_plan(path: Path, robot: str = "baxter", scene: Path = DEMO_SCENE) -> Path:
     """Write a three-step plan JSON (pick, handover, place) to ``path`` and return it."""
     spec = load_robot_spec(robot)
     fixtures = load_scene(scene).fixtures

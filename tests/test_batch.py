@@ -1,9 +1,8 @@
 """Goal sets and batch queries of `plan-pickplace`, end to end as a user runs them: the first feasible goal
 candidate wins and the plan names it; a batch answers every line in order with its id, gives the one-query
-command's plan for the same seed, survives bad lines and exits 0 / 1 / 2 as CONTRACT.md says."""
+command's plan for the same seed, survives bad lines and exits 0 / 1 / 2 as docs/contract.md says."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,10 +10,8 @@ import pytest
 from dualarm_cli.contract.placement import goals_from_lines
 from dualarm_cli.errors import InputError
 from dualarm_cli.poses import pose_to_json
-from conftest import same_pose
+from conftest import DEMO_SCENE, OBJECTS, same_pose
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "scenes" / "demo.toml"
 TRAY_POSE = "0.65,0.65,-0.18,0,0,0,1"
 RIGHT_ONLY = "0.7,-0.7,-0.1499,0,0,0,1"       # on the table where only the right arm reaches
 SHARED = "0.5,-0.3,-0.1499,0,0,0,1"           # on the table where both arms reach
@@ -28,9 +25,9 @@ def cell(tmp_path_factory, dualarm_module):
     params = out / "params.toml"
     params.write_text("[grasp]\nmax_grasps = 120\n\n[regrasp]\nhandover_grid = [1, 1, 2]\n")
     part, tray = out / "l_bracket.h5", out / "tray_env.h5"
-    r = dualarm_module("build-db", "--object", ROOT / "objects" / "l_bracket.stl", "--out", part, "--params", params)
+    r = dualarm_module("build-db", "--object", OBJECTS / "l_bracket.stl", "--out", part, "--params", params)
     assert r.returncode == 0, r.stderr
-    r = dualarm_module("build-db", "--environment", ROOT / "objects" / "fixtures" / "tray.stl", "--out", tray)
+    r = dualarm_module("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray)
     assert r.returncode == 0, r.stderr
     place = dualarm_module("plan-place", "--object-db", part, "--env-db", tray, "--env-pose", TRAY_POSE,
                            "--point", "0,0,0.01", "--top", "3")
@@ -45,7 +42,7 @@ def dualarm_module():
 
 
 def pickplace(run, cell, *args, input=None):
-    return run("plan-pickplace", "--postures-only", "--object-db", cell["db"], "--scene", SCENE, *args, input=input)
+    return run("plan-pickplace", "--postures-only", "--object-db", cell["db"], "--scene", DEMO_SCENE, *args, input=input)
 
 
 def test_goal_sets_the_first_feasible_candidate_wins(cell, dualarm):

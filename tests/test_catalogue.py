@@ -7,8 +7,8 @@ import shutil
 from pathlib import Path
 
 import pytest
+from conftest import OBJECTS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 PARTS = ("bar", "peg")
 
 
@@ -16,7 +16,7 @@ PARTS = ("bar", "peg")
 def catalogue(tmp_path_factory):
     folder = tmp_path_factory.mktemp("catalogue")
     for part in PARTS:
-        shutil.copy(ROOT / "objects" / f"{part}.stl", folder / f"{part}.stl")
+        shutil.copy(OBJECTS / f"{part}.stl", folder / f"{part}.stl")
     (folder / "broken.stl").write_text("solid broken\nendsolid broken\n")
     (folder / "notes.txt").write_text("not a mesh: ignored\n")
     return folder
@@ -44,13 +44,13 @@ def test_catalogue_on_a_local_cluster_equals_single_builds(catalogue, small_para
     # unchanged inputs: kept, not rebuilt (the broken mesh still fails); a changed mesh is rebuilt
     before = (out / "bar.h5").stat().st_mtime_ns
     (catalogue / "broken.stl").unlink()
-    shutil.copy(ROOT / "objects" / "square_bar.stl", catalogue / "peg.stl")
+    shutil.copy(OBJECTS / "square_bar.stl", catalogue / "peg.stl")
     again = dualarm("build-db", "--catalogue", catalogue, "--out", out, "--params", small_params, "--workers", "1")
     assert again.returncode == 0, again.stderr
     status = {Path(a["mesh"]).stem: a["status"] for a in lines(again)}
     assert status == {"bar": "kept", "peg": "ok"}
     assert (out / "bar.h5").stat().st_mtime_ns == before
-    shutil.copy(ROOT / "objects" / "peg.stl", catalogue / "peg.stl")
+    shutil.copy(OBJECTS / "peg.stl", catalogue / "peg.stl")
 
 
 def test_catalogue_on_an_existing_scheduler(catalogue, small_params, dualarm, tmp_path):
@@ -78,6 +78,6 @@ def test_catalogue_input_errors(catalogue, dualarm, tmp_path):
                      f"{ROOT / 'objects' / 'bar.stl'}\n")
     r = dualarm("build-db", "--catalogue", twins, "--out", tmp_path / "z")
     assert r.returncode == 2 and "bar.h5" in r.stderr
-    r = dualarm("build-db", "--object", ROOT / "objects" / "bar.stl", "--out", tmp_path / "b.h5",
+    r = dualarm("build-db", "--object", OBJECTS / "bar.stl", "--out", tmp_path / "b.h5",
                 "--scheduler", "tcp://127.0.0.1:9")
     assert r.returncode == 2 and "--catalogue" in r.stderr

@@ -3,47 +3,20 @@ named by step and claim (exit 1), a malformed plan exits 2."""
 
 import json
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
-import trimesh
 
-from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.io.scene import load_scene
 from dualarm_cli.check import check_plan
 from dualarm_cli.contract.plan import ObjectRef, Plan, RobotRef, Step, plan_from_json
 from dualarm_cli.motion.records import Grip
 from dualarm_cli.robot.ik import solve_ik
-from dualarm_cli.robot.model import load_robot
-
-ROOT = Path(__file__).resolve().parents[1]
-TABLE_TOP = -0.18
-HALF = np.array([0.015, 0.015, 0.03])      # the test box: 3 x 3 x 6 cm, standing
-GAP = 1e-4                                  # resting 0.1 mm above the table, as plan-place leaves it
-WIDTH = 0.03
-
-
-def resting(x, y, lift=0.0):
-    T = np.eye(4)
-    T[:3, 3] = [x, y, TABLE_TOP + HALF[2] + GAP + lift]
-    return T
-
-
-def top_grasp(angle=0.0):
-    """Tool z pointing down through the box's centre, pads closing along a horizontal axis."""
-    c, s = np.cos(angle), np.sin(angle)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
-    return T
+from check_motion_plan import TABLE_TOP, WIDTH, box_cell, resting, top_grasp
 
 
 @pytest.fixture(scope="module")
 def setup(tmp_path_factory):
-    box = tmp_path_factory.mktemp("check") / "box.stl"
-    trimesh.creation.box(2 * HALF).export(box)
-    spec = load_robot_spec("baxter")
-    return spec, load_robot(spec), load_scene(ROOT / "scenes" / "demo.toml"), box
+    return box_cell(tmp_path_factory.mktemp("check"))
 
 
 def step(robot, name, T_world_object, T_object_tool, side="right", extra_arm=None):

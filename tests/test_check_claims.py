@@ -6,14 +6,13 @@ The real plan: the demo's part (L-bracket) from the right side of the table into
 
 import copy
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
-from check_motion_plan import HALF, TABLE_TOP, resting, top_grasp
-from conftest import run_cli
+from check_motion_plan import HALF, TABLE_TOP, box_cell, resting, top_grasp
+from conftest import DEMO_SCENE, OBJECTS, ROOT, run_cli
 from dualarm_cli.check import check_plan
 from dualarm_cli.check.cell import Cell, Tally
 from dualarm_cli.check.contact import equilibrium, resting_contact
@@ -27,22 +26,19 @@ from dualarm_cli.robot.collision import CollisionChecker, scene_obstacles
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "scenes" / "demo.toml"
-
 
 @pytest.fixture(scope="module")
 def real(tmp_path_factory, small_params):
     dualarm = run_cli
     out = tmp_path_factory.mktemp("claims")
     db, tray = out / "l_bracket.h5", out / "tray.h5"
-    assert dualarm("build-db", "--object", ROOT / "objects" / "l_bracket.stl", "--out", db,
+    assert dualarm("build-db", "--object", OBJECTS / "l_bracket.stl", "--out", db,
                    "--params", small_params).returncode == 0
-    assert dualarm("build-db", "--environment", ROOT / "objects" / "fixtures" / "tray.stl", "--out", tray).returncode == 0
+    assert dualarm("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
     place = dualarm("plan-place", "--object-db", db, "--env-db", tray, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1")
     # forced: the claims below need a put-down (regrasp_place) step
-    r = dualarm("plan-pickplace", "--object-db", db, "--scene", SCENE, "--start", "0.7,-0.7,-0.1499,0,0,0,1",
+    r = dualarm("plan-pickplace", "--object-db", db, "--scene", DEMO_SCENE, "--start", "0.7,-0.7,-0.1499,0,0,0,1",
                 "--goal", "-", "--strategy", "place-regrasp", input=place.stdout)
     assert r.returncode == 0, r.stderr
     plan = json.loads(r.stdout)
@@ -56,7 +52,7 @@ def failed(plan, **kw):
 
 def test_the_real_plan_passes(real):
     plan = real[0]
-    report = check_plan(plan, scene=SCENE)
+    report = check_plan(plan, scene=DEMO_SCENE)
     assert report.ok, report.failures
     assert {"robot_description", "scene", "start", "goal", "com", "mass", "complete_q", "joint_limits", "fingers",
             "self_collision", "robot_fixture_collision", "object_robot_collision", "object_fixture_collision",
@@ -86,12 +82,12 @@ def test_a_missing_or_moved_fixture_against_the_users_scene(real):
               key=lambda f: np.linalg.norm(where - np.array(f["pose"]["xyz"]), axis=1).min())["name"]
     plan = edited(real, lambda p: p["scene"].update(fixtures=[f for f in p["scene"]["fixtures"] if f["name"] != far]))
     assert check_plan(plan).ok                      # judged on its own fixtures, the plan holds...
-    assert failed(plan, scene=SCENE) == {(None, "scene")}     # ...but it is not the user's cell
+    assert failed(plan, scene=DEMO_SCENE) == {(None, "scene")}     # ...but it is not the user's cell
 
     def move(p):
         cup = next(f for f in p["scene"]["fixtures"] if f["name"] == "cup_holder")
         cup["pose"]["xyz"][0] += 0.01
-    report = check_plan(edited(real, move), scene=SCENE)
+    report = check_plan(edited(real, move), scene=DEMO_SCENE)
     assert {f.claim for f in report.failures} == {"scene"} and "cup_holder" in report.failures[0].detail
 
 
@@ -131,7 +127,7 @@ def _idle_arm_where(real, step_index, want, seed=0, tries=4000):
     holding = tuple(step["holding"])
     idle = next(s for s in ("right", "left") if s not in holding)
     mesh = trimesh.load(plan["object"]["mesh"], force="mesh")
-    checker = CollisionChecker(robot, scene_obstacles(load_scene(SCENE)), (mesh.vertices, mesh.faces))
+    checker = CollisionChecker(robot, scene_obstacles(load_scene(DEMO_SCENE)), (mesh.vertices, mesh.faces))
     T = pose_from_json(step["object_pose"])
     q0 = np.array([step["q"][n] for n in robot.joint_names()])
     arm = robot.arms[idle]
@@ -190,10 +186,7 @@ def test_payload_mass_and_centre_of_mass(real, tmp_path):
 
 @pytest.fixture(scope="module")
 def box(tmp_path_factory):
-    path = tmp_path_factory.mktemp("box") / "box.stl"
-    trimesh.creation.box(2 * HALF).export(path)
-    spec = load_robot_spec("baxter")
-    return spec, load_robot(spec), load_scene(SCENE), path
+    return box_cell(tmp_path_factory.mktemp("box"))
 
 
 def box_plan(box, T_goal):

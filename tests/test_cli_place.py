@@ -5,9 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import ROOT
-
-OBJECTS = ROOT / "objects"
+from conftest import OBJECTS
 
 
 @pytest.fixture(scope="module")

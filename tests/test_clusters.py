@@ -14,10 +14,10 @@ from dualarm_cli.errors import InputError
 from dualarm_cli.geometry.clusters import cluster_mesh
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.params import ClusterParams
+from conftest import OBJECTS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-PARTS = sorted((ROOT / "objects").glob("*.stl"))
-FIXTURES = sorted((ROOT / "objects" / "fixtures").glob("*.stl"))
+PARTS = sorted((OBJECTS).glob("*.stl"))
+FIXTURES = sorted((OBJECTS / "fixtures").glob("*.stl"))
 PARAMS = ClusterParams()
 
 
@@ -234,7 +234,7 @@ def test_faceted_parts_cluster_into_trimesh_facets(path):
 
 @pytest.mark.parametrize("name, expected_inside", [("l_bracket", 2), ("notched_block", 3), ("t_part", 4)])
 def test_faces_inside_the_hull_are_concave_and_not_contacting(name, expected_inside):
-    mesh = load(ROOT / "objects" / f"{name}.stl")
+    mesh = load(OBJECTS / f"{name}.stl")
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     inside = inside_clusters(mesh, c)
     assert len(inside) == expected_inside
@@ -246,7 +246,7 @@ def test_faces_inside_the_hull_are_concave_and_not_contacting(name, expected_ins
 
 
 def test_l_bracket_inner_corner_faces_are_concave():
-    mesh = load(ROOT / "objects" / "l_bracket.stl")
+    mesh = load(OBJECTS / "l_bracket.stl")
     c = cluster_mesh(mesh.vertices, mesh.faces, "object")
     inner = sorted(inside_clusters(mesh, c))
     assert len(inner) == 2
@@ -257,7 +257,7 @@ def test_l_bracket_inner_corner_faces_are_concave():
 
 
 def test_tray_floor_and_inner_walls_are_contacting_underside_is_not():
-    mesh = load(ROOT / "objects" / "fixtures" / "tray.stl")
+    mesh = load(OBJECTS / "fixtures" / "tray.stl")
     c = cluster_mesh(mesh.vertices, mesh.faces, "environment")
     cavity = inside_clusters(mesh, c)
     floor = [k for k in cavity if c.normal[k, 2] > 0.99]
@@ -271,7 +271,7 @@ def test_tray_floor_and_inner_walls_are_contacting_underside_is_not():
 
 
 def test_v_groove_faces_are_concave_contacting_sides():
-    mesh = load(ROOT / "objects" / "fixtures" / "v_groove.stl")
+    mesh = load(OBJECTS / "fixtures" / "v_groove.stl")
     c = cluster_mesh(mesh.vertices, mesh.faces, "environment")
     groove = np.flatnonzero(np.isclose(c.normal[:, 2], np.sqrt(0.5)))
     assert len(groove) == 2
@@ -292,7 +292,7 @@ def _matching_loop(loop: np.ndarray, candidates: list[np.ndarray]) -> bool:
 @pytest.mark.parametrize("name", ["l_bracket", "peg", "notched_block", "perturbed_cylinder"])
 def test_rotating_the_mesh_rotates_the_clusters(name):
     mesh = perturbed_cylinder(sections=40, subdivisions=1) if name == "perturbed_cylinder" else \
-        load(ROOT / "objects" / f"{name}.stl")
+        load(OBJECTS / f"{name}.stl")
     rng = np.random.default_rng(7)
     R = Rotation.random(random_state=rng).as_matrix()
     t = rng.uniform(-0.1, 0.1, 3)

@@ -19,8 +19,8 @@ from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import GraspParams, PlaceParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
+from conftest import OBJECTS
 
-ROOT = Path(__file__).resolve().parents[1]
 SETTLE = 1e-4                     # m: the points that carry the part lie this close to the table
 SMALL = BuildParams(grasp=GraspParams(max_grasps=20), regrasp=RegraspParams(handover_grid=(1, 1, 1), orientation_spins=1))
 
@@ -48,7 +48,7 @@ def curved_db(name: str, tmp: str):
 
 @lru_cache(maxsize=None)
 def table_db():
-    return build_environment_database(load_mesh(ROOT / "objects" / "fixtures" / "table.stl", max_extent=10.0))
+    return build_environment_database(load_mesh(OBJECTS / "fixtures" / "table.stl", max_extent=10.0))
 
 
 def settles(T_world_object, vertices, com, top):

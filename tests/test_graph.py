@@ -5,7 +5,6 @@ import json
 import re
 from contextlib import contextmanager
 from dataclasses import replace
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -31,6 +30,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
+from conftest import DEMO_SCENE, OBJECTS, SCENES
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -43,8 +43,6 @@ def plan_pickplace(*args, **kwargs):
     return _plan_pickplace(*args, postures_only=True, **kwargs)
 
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "scenes" / "demo.toml"
 TABLE_TOP = -0.18
 GAP = 1e-4
 # 500 grasps a hand as the defaults, 96 handover poses (the default has 384) to keep the build short
@@ -67,7 +65,7 @@ def dbs(tmp_path_factory):
     cube = out / "cube.stl"
     trimesh.creation.box([CUBE] * 3).export(cube)
     return {name: write_database(out / f"{name}.h5", build_object_database(load_mesh(mesh), spec, None, params))
-            for name, mesh, params in (("l_bracket", ROOT / "objects" / "l_bracket.stl", PARAMS),
+            for name, mesh, params in (("l_bracket", OBJECTS / "l_bracket.stl", PARAMS),
                                        ("cube", cube, CUBE_PARAMS))}
 
 
@@ -82,7 +80,7 @@ def holders(plan):
 
 
 def test_right_arm_only_when_it_reaches_both_poses(dbs):
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.8, -0.65, 0.03), workers=2)
+    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, on_table(0.7, -0.7, 0.03), on_table(0.8, -0.65, 0.03), workers=2)
     assert plan.strategy == "right" and [s.name for s in plan.steps] == ["pick", "place"]
     assert holders(plan) == [("right",), ("right",)]
     checked(plan)
@@ -90,11 +88,11 @@ def test_right_arm_only_when_it_reaches_both_poses(dbs):
 
 def test_handover_from_the_right_only_start_to_the_left_only_goal(dbs):
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="handover", workers=2)
+    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="handover", workers=2)
     assert plan.strategy == "handover" and holders(plan) == [("right",), ("left", "right"), ("left",)]
     checked(plan)
     # auto takes the quicker of the handover and a put-down for the left hand (their bounds are close here)
-    quickest = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, workers=2)
+    quickest = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, workers=2)
     assert quickest.strategy in ("handover", "place-regrasp") and quickest.cost_s <= plan.cost_s + 1e-9
     checked(quickest)
 
@@ -102,8 +100,8 @@ def test_handover_from_the_right_only_start_to_the_left_only_goal(dbs):
 def test_small_part_is_put_down_and_regrasped(dbs):
     start, goal = on_table(0.7, -0.7, CUBE / 2), on_table(0.5, 0.65, CUBE / 2)
     with pytest.raises(NoSolution, match="handover"):
-        plan_pickplace(dbs["cube"], SCENE, start, goal, strategy="handover", workers=2)
-    plan = plan_pickplace(dbs["cube"], SCENE, start, goal, workers=2)
+        plan_pickplace(dbs["cube"], DEMO_SCENE, start, goal, strategy="handover", workers=2)
+    plan = plan_pickplace(dbs["cube"], DEMO_SCENE, start, goal, workers=2)
     assert plan.strategy == "place-regrasp"
     assert [s.name for s in plan.steps] == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("right",), ("right",), ("left",), ("left",)]
@@ -122,8 +120,8 @@ def test_small_part_is_put_down_and_regrasped(dbs):
 def test_heavy_part_goes_with_both_hands(dbs, dualarm):
     start, goal = on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03)
     with pytest.raises(NoSolution, match="payload"):
-        plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="right", workers=2, mass=3.0)
-    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--mass", "3",
+        plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="right", workers=2, mass=3.0)
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", DEMO_SCENE, "--mass", "3",
                 "--start", json.dumps(pose_to_json(start)), "--goal", json.dumps(pose_to_json(goal)))
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
@@ -136,7 +134,7 @@ def test_heavy_part_goes_with_both_hands(dbs, dualarm):
 
 
 def test_a_goal_no_arm_reaches_names_the_failing_stage(dbs, dualarm):
-    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE,
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", DEMO_SCENE,
                 "--start", "0.7,-0.7,-0.1499,0,0,0,1", "--goal", "1.15,0.0,-0.1499,0,0,0,1")
     assert r.returncode == 1
     out = json.loads(r.stdout)
@@ -152,7 +150,7 @@ def steps_of(plan):
 
 def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="handover+place-regrasp", workers=2)
+    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="handover+place-regrasp", workers=2)
     assert plan.strategy == "handover+place-regrasp"
     assert steps_of(plan) == ["pick", "handover", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan)[:3] == [("right",), ("left", "right"), ("left",)]
@@ -162,7 +160,7 @@ def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
 
 def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
     start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
+    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4
@@ -175,8 +173,8 @@ def test_heavy_part_whose_two_handed_grasps_do_not_reach_the_goal_is_put_down_an
     # 3 kg (over one arm's 2.2 kg): turned a quarter turn from the right of the table to its left
     start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
     with pytest.raises(NoSolution, match="no both plan"):
-        plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="both", workers=2, mass=3.0)
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, goal, workers=2, mass=3.0)
+        plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="both", workers=2, mass=3.0)
+    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4
@@ -185,13 +183,13 @@ def test_heavy_part_whose_two_handed_grasps_do_not_reach_the_goal_is_put_down_an
 
 def test_forced_sequence_that_is_not_feasible_exits_1(dbs, dualarm):
     # a hand cannot leave a one-hand hold: a plan that starts with "leave" has no pick
-    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["cube"], "--scene", DEMO_SCENE, "--strategy", "handover",
                 "--start", json.dumps(pose_to_json(on_table(0.7, -0.7, CUBE / 2))),
                 "--goal", json.dumps(pose_to_json(on_table(0.5, 0.65, CUBE / 2))))
     assert r.returncode == 1, r.stderr
     out = json.loads(r.stdout)
     assert out["status"] == "no_plan" and out["reason"].startswith("no handover plan")
-    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["cube"], "--scene", SCENE, "--strategy", "handover+swap",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["cube"], "--scene", DEMO_SCENE, "--strategy", "handover+swap",
                 "--start", "0.7,-0.7,-0.1674,0,0,0,1", "--goal", "0.5,0.65,-0.1674,0,0,0,1")
     assert r.returncode == 2 and "'swap' is not a grasp change" in r.stderr
 
@@ -222,7 +220,7 @@ def bracket_search(dbs):
     spec = load_robot_spec("baxter")
     robot, db = load_robot(spec), read_database(dbs["l_bracket"], "object", spec)
     with ParallelIK(spec, 2) as ik:
-        yield spec, robot, db, PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik), \
+        yield spec, robot, db, PostureSearch(robot, scene_obstacles(load_scene(DEMO_SCENE)), db, ik), \
             DurationModel(robot, db.grasps)
 
 
@@ -244,8 +242,8 @@ def test_an_edge_whose_motion_fails_is_dropped_and_the_search_goes_on(dbs):
     assert any(same_posture(b, changed) for _, b in double.calls)          # the search took that edge, and
     assert not any(same_posture(p, changed) for p in second.postures)      # dropped it
     assert second.cost >= first.cost - 1e-9
-    plan = Plan(second.strategy, RobotRef.from_spec(spec), ObjectRef(ROOT / "objects" / "l_bracket.stl", 1.0,
-                db.mesh.mass, db.mesh.com), load_scene(SCENE).fixtures, start, goal,
+    plan = Plan(second.strategy, RobotRef.from_spec(spec), ObjectRef(OBJECTS / "l_bracket.stl", 1.0,
+                db.mesh.mass, db.mesh.com), load_scene(DEMO_SCENE).fixtures, start, goal,
                 plan_steps(robot, db.grasps, second), {})
     checked(plan)
 
@@ -292,7 +290,7 @@ def small_bracket(tmp_path_factory, small_build_params):
     """The L-bracket with 60 grasps a hand and 12 handover poses (conftest's small build): handovers are rare."""
     out = tmp_path_factory.mktemp("graph_small") / "l_bracket.h5"
     spec = load_robot_spec("baxter")
-    return write_database(out, build_object_database(load_mesh(ROOT / "objects" / "l_bracket.stl"), spec, None,
+    return write_database(out, build_object_database(load_mesh(OBJECTS / "l_bracket.stl"), spec, None,
                                                      small_build_params))
 
 
@@ -309,11 +307,11 @@ def test_a_part_is_turned_over_on_the_table_then_handed_over(small_bracket):
     start, goal = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
     for forced in ("right", "left", "handover"):
         with pytest.raises(NoSolution):
-            plan_pickplace(small_bracket, SCENE, start, goal, strategy=forced, workers=2)
+            plan_pickplace(small_bracket, DEMO_SCENE, start, goal, strategy=forced, workers=2)
     # auto may put it down and let the left hand take it from the table (one change); the chain of two changes
     # is forced here, and must give exactly its steps
-    assert plan_pickplace(small_bracket, SCENE, start, goal, workers=2).strategy.startswith("place-regrasp")
-    plan = plan_pickplace(small_bracket, SCENE, start, goal, strategy="place-regrasp+handover", workers=2)
+    assert plan_pickplace(small_bracket, DEMO_SCENE, start, goal, workers=2).strategy.startswith("place-regrasp")
+    plan = plan_pickplace(small_bracket, DEMO_SCENE, start, goal, strategy="place-regrasp+handover", workers=2)
     assert plan.strategy == "place-regrasp+handover"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "handover", "place"]
     assert holders(plan)[0] == ("right",) and holders(plan)[3] == ("left", "right") and holders(plan)[4] == ("left",)
@@ -349,7 +347,7 @@ def test_a_search_past_the_query_time_limit_stops_there_and_says_so(dbs):
     assert limited.strategy == unlimited.strategy and limited.cost == unlimited.cost
 
 
-SPLIT = ROOT / "scenes" / "split.toml"       # the demo cell's table split into a bench under each arm, a gap between
+SPLIT = SCENES / "split.toml"       # the demo cell's table split into a bench under each arm, a gap between
 
 
 def test_auto_turns_a_part_over_on_the_right_bench_then_hands_it_over(small_bracket, dualarm, tmp_path):

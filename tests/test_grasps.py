@@ -1,7 +1,6 @@
 """Grasp databases DG_r, DG_l: the hand model and the candidates, checked with python-fcl (not coal)."""
 
 import json
-from pathlib import Path
 
 import fcl
 import h5py
@@ -16,8 +15,8 @@ from dualarm_cli.robot.model import load_robot
 from dualarm_cli.io.robotfile import SIDES, load_robot_spec
 from dualarm_cli.params import ClusterParams, GraspParams
 from dualarm_cli.part import Part
+from conftest import OBJECTS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 FEW = GraspParams(max_grasps=200)
 
 
@@ -111,7 +110,7 @@ def test_cube_grasps_on_exactly_three_face_pairs_and_pads_touch(hands):
 def test_stored_grasps_are_collision_free(hands):
     parts = ["l_bracket", "notched_block", "peg", "t_part"]
     for name in parts:
-        v, f, clusters = mesh_and_clusters(trimesh.load(ROOT / "objects" / f"{name}.stl"))
+        v, f, clusters = mesh_and_clusters(trimesh.load(OBJECTS / f"{name}.stl"))
         obj = fcl_mesh(v, f)
         for side, hand in hands.items():
             g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
@@ -121,7 +120,7 @@ def test_stored_grasps_are_collision_free(hands):
 
 
 def test_peg_side_is_grasped_by_the_antipodal_sampler(hands):
-    v, f, clusters = mesh_and_clusters(trimesh.load(ROOT / "objects" / "peg.stl"))
+    v, f, clusters = mesh_and_clusters(trimesh.load(OBJECTS / "peg.stl"))
     radius = np.max(np.linalg.norm(v[:, :2], axis=1))
     for side, hand in hands.items():
         g = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hand, FEW)
@@ -152,7 +151,7 @@ def test_too_wide_cube_builds_with_zero_grasps_and_says_so(dualarm, tmp_path):
 
 
 def test_same_seed_same_grasps_other_seed_other_antipodal_samples(hands):
-    v, f, clusters = mesh_and_clusters(trimesh.load(ROOT / "objects" / "peg.stl"))
+    v, f, clusters = mesh_and_clusters(trimesh.load(OBJECTS / "peg.stl"))
     a = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hands["right"], FEW, seed=3)
     b = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hands["right"], FEW, seed=3)
     c = plan_grasps(Part(v, f, 0.0, np.zeros(3)), clusters, hands["right"], FEW, seed=4)

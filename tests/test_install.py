@@ -14,8 +14,8 @@ import sys
 import sysconfig
 import venv
 from pathlib import Path
+from conftest import OBJECTS, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 SOURCES = ("pyproject.toml", "setup.py", "README.md", "dualarm_cli", "robots")
 
 
@@ -46,7 +46,7 @@ def test_a_non_editable_install_finds_its_robots(tmp_path, small_params, dualarm
     shutil.rmtree(src)                                  # the install must not need its source
     work = tmp_path / "work"
     work.mkdir()
-    shutil.copy(ROOT / "objects" / "bar.stl", work / "bar.stl")
+    shutil.copy(OBJECTS / "bar.stl", work / "bar.stl")
     built = dualarm("build-db", "--object", work / "bar.stl", "--out", work / "bar.h5", "--params", small_params)
     assert built.returncode == 0, built.stderr           # by the source tree: the installed copy reads it
     installed = env / "bin" / "dualarm"

@@ -3,7 +3,6 @@ object in the hand and within the joints' limits; plan-motion goes around a wall
 motion stage) when the only way is blocked, and gives the same bytes for the same seed."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,9 +21,8 @@ from dualarm_cli.robot.collision import CollisionChecker, Obstacle
 from dualarm_cli.robot.model import load_robot
 
 from motion_sweep import dense, sweep
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "scenes" / "demo.toml"
 # 500 grasps a hand (as tests/test_graph.py): fewer leave no two-handed pair for the 3 kg carry
 SMALL = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
 
@@ -38,10 +36,10 @@ def on_table(x, y, half_height=0.03):
 @pytest.fixture(scope="module")
 def dbs(tmp_path_factory):
     out = tmp_path_factory.mktemp("motion")
-    part = write_database(out / "l_bracket.h5", build_object_database(load_mesh(ROOT / "objects" / "l_bracket.stl"),
+    part = write_database(out / "l_bracket.h5", build_object_database(load_mesh(OBJECTS / "l_bracket.stl"),
                                                                      load_robot_spec("baxter"), None, SMALL))
     tray = write_database(out / "tray_env.h5", build_environment_database(
-        load_mesh(ROOT / "objects" / "fixtures" / "tray.stl", max_extent=MeshParams().max_environment_extent)))
+        load_mesh(OBJECTS / "fixtures" / "tray.stl", max_extent=MeshParams().max_environment_extent)))
     return part, tray
 
 
@@ -71,7 +69,7 @@ def assert_motion_executes_plan(answer):
     rests = [answer["steps"][0]["object_pose"], answer["steps"][-1]["object_pose"]]
     from dualarm_cli.poses import pose_from_json
     counts = sweep(answer, rests=[pose_from_json(r) for r in rests])
-    report = check_plan(answer, scene=SCENE)                     # and the independent validator agrees
+    report = check_plan(answer, scene=DEMO_SCENE)                     # and the independent validator agrees
     assert report.ok, report.failures
     last = motion["segments"][-1]
     assert last["kind"] == "transit" and not last["holding"]      # ends with the hands gone home from the part
@@ -80,7 +78,7 @@ def assert_motion_executes_plan(answer):
 
 
 def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(dbs, in_tray):
-    plan = plan_pickplace(dbs[0], SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1).to_json()
+    plan = plan_pickplace(dbs[0], DEMO_SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1).to_json()
     assert plan["strategy"] == "handover"
     kinds = [s["kind"] for s in plan["motion"]["segments"]]
     for kind in ("transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"):
@@ -94,7 +92,7 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
 def test_two_handed_carry_keeps_both_hands_on_the_part(dbs):
     """3 kg is more than one arm's payload: both hands carry, the two FK object poses agree within 1 mm."""
     start, goal = on_table(0.5, -0.2), on_table(0.5, 0.2)
-    plan = json.loads(json.dumps(plan_pickplace(dbs[0], SCENE, start, goal, workers=1, mass=3.0).to_json()))
+    plan = json.loads(json.dumps(plan_pickplace(dbs[0], DEMO_SCENE, start, goal, workers=1, mass=3.0).to_json()))
     assert plan["strategy"] == "both"
     carried = [s for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
     assert {s["kind"] for s in carried} >= {"lift", "transfer", "place"}
@@ -107,12 +105,11 @@ def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
     plan passes the dense sweep and the independent validator in that scene."""
     from motion_sweep import fk_tool
 
-    scene = ROOT / "scenes" / "barrier.toml"        # the demo table, a 12 cm barrier across it at x 0.59
+    scene = SCENES / "barrier.toml"        # the demo table, a 12 cm barrier across it at x 0.59
     plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, on_table(0.45, 0.0), on_table(0.73, 0.0), workers=1,
                                                 mass=3.0).to_json()))
     assert plan["strategy"] == "both"
     robot = load_robot(load_robot_spec("baxter"))
-    names = plan["motion"]["joint_names"]
     from dualarm_cli.poses import pose_from_json
     transfer = [s for s in plan["motion"]["segments"] if s["kind"] == "transfer" and len(s["holding"]) == 2]
     assert len(transfer) == 1
@@ -132,8 +129,8 @@ def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_po
     from dualarm_cli.poses import pose_from_json
 
     db = write_database(tmp_path_factory.mktemp("panda") / "l_bracket.h5", build_object_database(
-        load_mesh(ROOT / "objects" / "l_bracket.stl"), load_robot_spec("dual_panda"), None, SMALL))
-    scene = ROOT / "scenes" / "dual_panda.toml"
+        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("dual_panda"), None, SMALL))
+    scene = SCENES / "dual_panda.toml"
     start, goal = np.eye(4), np.eye(4)
     start[:3, 3], goal[:3, 3] = [0.5, -0.2, 0.0301], [0.45, 0.0, 0.0301]      # the part's rest 0, 0.1 mm above the table
     plan = json.loads(json.dumps(plan_pickplace(db, scene, start, goal, workers=1, mass=5.0).to_json()))
@@ -148,7 +145,7 @@ def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_po
 def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     start, goal = on_table(0.55, -0.3), on_table(0.5, -0.12)
     initial = {"right_s0": -0.3, "left_s0": 0.3, "head_pan": 0.2}
-    r = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
+    r = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", DEMO_SCENE, "--start", json.dumps(pose_to_json(start)),
                 "--goal", json.dumps(pose_to_json(goal)), "--initial-q", json.dumps(initial), "--workers", "1")
     assert r.returncode == 0, r.stderr
     plan = json.loads(r.stdout)
@@ -157,10 +154,10 @@ def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     for name, value in initial.items():
         assert first[names.index(name)] == value
     sweep(plan, rests=[start, goal])
-    assert check_plan(plan, scene=SCENE, initial_q=initial).ok
-    only = plan_pickplace(dbs[0], SCENE, start, goal, workers=1, postures_only=True)
+    assert check_plan(plan, scene=DEMO_SCENE, initial_q=initial).ok
+    only = plan_pickplace(dbs[0], DEMO_SCENE, start, goal, workers=1, postures_only=True)
     assert only.motion is None and "motion" not in only.to_json()
-    bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", SCENE, "--start", json.dumps(pose_to_json(start)),
+    bad = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", DEMO_SCENE, "--start", json.dumps(pose_to_json(start)),
                   "--goal", json.dumps(pose_to_json(goal)), "--initial-q", '{"right_elbow": 1}')
     assert bad.returncode == 2 and "right_elbow" in bad.stderr and "Traceback" not in bad.stderr
 

@@ -7,9 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from conftest import OBJECTS
 
-ROOT = Path(__file__).resolve().parents[1]
-OBJECTS = ROOT / "objects"
 GRASPABLE = ["l_bracket", "t_part", "bar", "square_bar", "hex_prism", "peg", "notched_block"]
 FIXTURES = ["table", "tray", "v_groove", "slot_holder", "shelf", "cup_holder", "barrier"]
 ALL_FILES = [OBJECTS / f"{n}.stl" for n in GRASPABLE + ["wide_block"]] + \

@@ -13,19 +13,11 @@ import pinocchio as pin
 import pytest
 import trimesh
 
-from conftest import ROOT
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, build_params_toml
 
 TABLE_TOP = -0.18            # scenes/demo.toml
 GAP, GOAL_GAP = 0.0002, 0.0001
-# Enough grasps for the table-side picks (a spread of 200 per hand), a tiny regrasp set.
-PARAMS = """
-[grasp]
-max_grasps = 200
-
-[regrasp]
-handover_grid = [1, 1, 1]
-orientation_spins = 1
-"""
+PARAMS = build_params_toml(200)     # enough grasps for the table-side picks (a spread of 200 per hand)
 
 
 def assert_input_error(result, *words):
@@ -98,7 +90,7 @@ def test_lying_cylinder_and_small_cube_are_picked_by_each_hand_above_the_table(d
     z, z_goal = TABLE_TOP + half_height + GAP, TABLE_TOP + half_height + GOAL_GAP
     for side in ("right", "left"):
         assert len(np.unique(np.round(depth[side], 6))) >= 3, "contacts at several depths along the pad"
-        r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
+        r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", DEMO_SCENE,
                     "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z_goal},0,0,0,1", "--strategy", side)
         assert r.returncode == 0, r.stdout
         plan = json.loads(r.stdout)
@@ -115,7 +107,7 @@ def test_no_plan_names_what_stopped_the_grasps(dualarm, parts):
     small.write_text("[grasp]\nmax_grasps = 30\npad_depths = 1\n[regrasp]\nhandover_grid = [1, 1, 1]\norientation_spins = 1\n")
     assert dualarm("build-db", "--object", parts / "cylinder.stl", "--out", db, "--params", small).returncode == 0
     z = TABLE_TOP + 0.015 + GAP
-    r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", DEMO_SCENE,
                 "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z},0,0,0,1", "--strategy", "left")
     assert r.returncode == 1, r.stdout
     reason = json.loads(r.stdout)["reason"]
@@ -193,24 +185,24 @@ def test_hostile_meshes_that_are_handled(dualarm, tmp_path, small_params):
     assert_no_nan(tmp_path / "sheet.h5")
 
 
-SCENES = {"baxter": ("demo.toml", "0.5,0.12,-0.1498,0,0,0,1", (0.65, 0.65, -0.18)),
-          "dual_panda": ("dual_panda.toml", "0.5,-0.2,0.0302,0,0,0,1", (0.5, 0.35, 0.0))}
+CELLS = {"baxter": ("demo.toml", "0.5,0.12,-0.1498,0,0,0,1", (0.65, 0.65, -0.18)),
+         "dual_panda": ("dual_panda.toml", "0.5,-0.2,0.0302,0,0,0,1", (0.5, 0.35, 0.0))}
 
 
 @pytest.mark.parametrize("robot", sorted(p.stem for p in (ROOT / "robots").glob("*.toml")))
 def test_every_shipped_robot_end_to_end(dualarm, tmp_path, small_params, robot):
     """build-db, plan-place into the tray, plan-pickplace, check and show, on each robot in robots/."""
-    scene, start, tray = SCENES[robot]
+    scene, start, tray = CELLS[robot]
     db, env = tmp_path / "part.h5", tmp_path / "tray.h5"
-    r = dualarm("build-db", "--object", ROOT / "objects" / "l_bracket.stl", "--robot", robot, "--out", db,
+    r = dualarm("build-db", "--object", OBJECTS / "l_bracket.stl", "--robot", robot, "--out", db,
                 "--params", small_params)
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["grasps_right"] > 0 and json.loads(r.stdout)["grasps_left"] > 0
-    assert dualarm("build-db", "--environment", ROOT / "objects" / "fixtures" / "tray.stl", "--out", env).returncode == 0
+    assert dualarm("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", env).returncode == 0
     place = dualarm("plan-place", "--object-db", db, "--env-db", env, "--env-pose", f"{tray[0]},{tray[1]},{tray[2]},0,0,0,1",
                     "--point", "0,0,0.01", "--top", "3")
     assert place.returncode == 0, place.stderr
-    plan = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", ROOT / "scenes" / scene, "--start", start,
+    plan = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", SCENES / scene, "--start", start,
                    "--goal", "-", input=place.stdout)
     assert plan.returncode == 0, plan.stdout + plan.stderr
     assert json.loads(plan.stdout)["robot"]["name"] == robot

@@ -16,7 +16,7 @@ from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace
-from conftest import same_pose
+from conftest import DEMO_SCENE, OBJECTS, same_pose
 from dualarm_cli.contract.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
 
@@ -26,8 +26,6 @@ def plan_pickplace(*args, **kwargs):
     return _plan_pickplace(*args, postures_only=True, **kwargs)
 
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "scenes" / "demo.toml"
 TABLE_TOP = -0.18
 GAP = 1e-4
 # Smaller databases than the defaults, to keep the suite fast: 200 grasps a hand, 96 handover poses.
@@ -50,10 +48,10 @@ def dbs(tmp_path_factory):
     spec = load_robot_spec("baxter")
     paths = {}
     for part in ("l_bracket", "peg", "bar"):
-        paths[part] = write_database(out / f"{part}.h5", build_object_database(load_mesh(ROOT / "objects" / f"{part}.stl"),
+        paths[part] = write_database(out / f"{part}.h5", build_object_database(load_mesh(OBJECTS / f"{part}.stl"),
                                                                               spec, None, SMALL))
     for fixture in ("tray", "cup_holder", "slot_holder"):
-        mesh = load_mesh(ROOT / "objects" / "fixtures" / f"{fixture}.stl",
+        mesh = load_mesh(OBJECTS / "fixtures" / f"{fixture}.stl",
                          max_extent=MeshParams().max_environment_extent)
         paths[fixture] = write_database(out / f"{fixture}_env.h5", build_environment_database(mesh))
     return paths
@@ -83,7 +81,7 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
                     "--env-pose", "0.65,0.65,-0.18,0,0,0,1", "--point", "0,0,0.01", "--top", "2")
     assert place.returncode == 0, place.stderr
     start = json.dumps(pose_to_json(on_table(0.7, -0.7, 0.03)))
-    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE, "--start", start,
+    r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", DEMO_SCENE, "--start", start,
                 "--goal", "-", "--workers", "2", input=place.stdout)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
@@ -100,7 +98,7 @@ def test_pipeline_right_to_left_into_the_tray(dbs, dualarm):
 
 def test_left_to_right_out_of_the_tray(dbs):
     start = placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
-    plan = plan_pickplace(dbs["l_bracket"], SCENE, start, on_table(0.7, -0.7, 0.03), workers=1)
+    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, on_table(0.7, -0.7, 0.03), workers=1)
     # one change from the left hand to the right: a handover or a put-down, whichever is estimated quicker
     assert plan.strategy in ("handover", "place-regrasp")
     assert holders(plan)[0] == ("left",) and holders(plan)[-1] == ("right",)
@@ -110,12 +108,12 @@ def test_left_to_right_out_of_the_tray(dbs):
 def test_peg_into_the_cup_holder_and_forced_strategies(dbs):
     goal = placed_in(dbs, "peg", "cup_holder", 0.01).T_world_object
     start = on_table(0.50, 0.15, 0.04)
-    auto = plan_pickplace(dbs["peg"], SCENE, start, goal, workers=1)
+    auto = plan_pickplace(dbs["peg"], DEMO_SCENE, start, goal, workers=1)
     assert_valid(auto)
     found = []
     for strategy in ("right", "left", "handover"):
         try:
-            plan = plan_pickplace(dbs["peg"], SCENE, start, goal, strategy=strategy, workers=1)
+            plan = plan_pickplace(dbs["peg"], DEMO_SCENE, start, goal, strategy=strategy, workers=1)
         except NoSolution:
             continue
         found.append(strategy)
@@ -136,7 +134,7 @@ def test_bar_on_its_edge_goes_upright_into_the_slot_holder(dbs):
     assert abs(goal[2, 0]) > 1 - 1e-6              # upright: the bar's long x axis is vertical
     start = on_table(0.50, -0.30, 0.02)
     start[:3, :3] = [[1, 0, 0], [0, 0, -1], [0, 1, 0]]   # on its 10 x 2 cm edge: the 4 cm y axis vertical
-    plan = plan_pickplace(dbs["bar"], SCENE, start, goal, workers=1)
+    plan = plan_pickplace(dbs["bar"], DEMO_SCENE, start, goal, workers=1)
     assert_valid(plan)
 
 
@@ -144,11 +142,11 @@ def test_one_arm_cannot_reach_across(dbs):
     start = on_table(0.7, -0.7, 0.03)
     goal = placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
     with pytest.raises(NoSolution, match="right"):
-        plan_pickplace(dbs["l_bracket"], SCENE, start, goal, strategy="right", workers=1)
+        plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="right", workers=1)
 
 
 def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
-    base = ["plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", SCENE]
+    base = ["plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", DEMO_SCENE]
     reachable = "0.55,-0.3,-0.1499,0,0,0,1"
     far = dualarm(*base, "--start", "1.15,0.0,-0.1499,0,0,0,1", "--goal", reachable)
     assert far.returncode == 1 and json.loads(far.stdout)["status"] == "no_plan"
@@ -164,8 +162,8 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     nan = dualarm(*base, "--start", "nan,0,0,0,0,0,1", "--goal", reachable)
     assert nan.returncode == 2 and "--start" in nan.stderr and "Traceback" not in nan.stderr
     panda = tmp_path / "panda.toml"
-    panda.write_text(SCENE.read_text().replace('robot = "baxter"', 'robot = "dual_panda"')
-                     .replace("../objects/", str(ROOT / "objects") + "/"))
+    panda.write_text(DEMO_SCENE.read_text().replace('robot = "baxter"', 'robot = "dual_panda"')
+                     .replace("../objects/", str(OBJECTS) + "/"))
     other = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs["l_bracket"], "--scene", panda, "--start", reachable,
                     "--goal", reachable)
     assert other.returncode == 2 and "built for robot" in other.stderr and "Traceback" not in other.stderr
@@ -173,7 +171,7 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
 
 def test_the_same_query_gives_the_same_plan_with_any_number_of_workers(dbs):
     start, goal = on_table(0.7, -0.7, 0.03), placed_in(dbs, "l_bracket", "tray", 0.01).T_world_object
-    plans = [plan_pickplace(dbs["l_bracket"], SCENE, start, goal, workers=w).to_json() for w in (1, 2)]
+    plans = [plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, workers=w).to_json() for w in (1, 2)]
     for plan in plans:
         del plan["timing_s"]
     assert json.dumps(plans[0]) == json.dumps(plans[1])

@@ -2,7 +2,6 @@
 
 from dataclasses import replace
 from functools import lru_cache
-from pathlib import Path
 
 import fcl
 import numpy as np
@@ -18,9 +17,9 @@ from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import ContactParams, GraspParams, PlaceParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.poses import rotation_angle
+from conftest import OBJECTS
 
-ROOT = Path(__file__).resolve().parents[1]
-PARTS = sorted(p.stem for p in (ROOT / "objects").glob("*.stl"))
+PARTS = sorted(p.stem for p in (OBJECTS).glob("*.stl"))
 TOL = 1e-3
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -31,12 +30,12 @@ SMALL = BuildParams(grasp=GraspParams(max_grasps=60), regrasp=RegraspParams(hand
 
 @lru_cache(maxsize=None)
 def object_db(name):
-    return build_object_database(load_mesh(ROOT / "objects" / f"{name}.stl"), load_robot_spec("baxter"), params=SMALL)
+    return build_object_database(load_mesh(OBJECTS / f"{name}.stl"), load_robot_spec("baxter"), params=SMALL)
 
 
 @lru_cache(maxsize=None)
 def env_db(name, path=None):
-    mesh = load_mesh(path or ROOT / "objects" / "fixtures" / f"{name}.stl", max_extent=10.0)
+    mesh = load_mesh(path or OBJECTS / "fixtures" / f"{name}.stl", max_extent=10.0)
     return build_environment_database(mesh)
 
 
@@ -241,7 +240,7 @@ def test_rotating_environment_and_point_rotates_the_answers(how, tmp_path):
     if how == "env_pose":
         after = plan_place(obj, tray, T_rot, point, top=1000, params=params)
     else:
-        mesh = trimesh.load(ROOT / "objects" / "fixtures" / "tray.stl", force="mesh")
+        mesh = trimesh.load(OBJECTS / "fixtures" / "tray.stl", force="mesh")
         mesh.apply_transform(T_rot)
         mesh.export(tmp_path / "tray_rotated.stl")
         after = plan_place(obj, env_db("tray_rotated", tmp_path / "tray_rotated.stl"), np.eye(4),

@@ -1,7 +1,5 @@
 """The regrasp set DP: every stored entry re-checked by FK, a collision query or python-fcl."""
 
-from pathlib import Path
-
 import fcl
 import h5py
 import numpy as np
@@ -18,8 +16,7 @@ from dualarm_cli.params import GraspParams, RegraspParams
 from dualarm_cli.part import Part
 from dualarm_cli.robot.collision import CollisionChecker
 from dualarm_cli.robot.model import load_robot
-
-ROOT = Path(__file__).resolve().parents[1]
+from conftest import OBJECTS
 
 
 @pytest.fixture(scope="module")
@@ -134,7 +131,7 @@ def test_rest_poses_of_a_box(spec, cube_db):
 
 def test_database_identical_for_1_and_2_workers_and_same_seed(dualarm, tmp_path, small_params):
     src = tmp_path / "peg.stl"
-    src.write_bytes((ROOT / "objects" / "peg.stl").read_bytes())
+    src.write_bytes((OBJECTS / "peg.stl").read_bytes())
     outs = {}
     for name, workers, seed in (("w1", 1, 5), ("w2", 2, 5), ("again", 2, 5), ("other", 2, 6)):
         outs[name] = tmp_path / f"{name}.h5"

@@ -25,11 +25,11 @@ from dualarm_cli.render.raster import rasterize
 from dualarm_cli.render.records import Panel, Part
 from dualarm_cli.render.robot_meshes import ROBOT_RGB, RobotMeshes
 from dualarm_cli.render.scene import FIXTURE_RGB, GRASP_RGB, OBJECT_RGB, cluster_colours
+from conftest import OBJECTS
 
 sys.path.insert(0, str(Path(__file__).parent))
 from render_plan import STEPS, hand_built_plan  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
 SIZE = (800, 450)
 
 
@@ -51,7 +51,7 @@ def assert_picture(png: Path, size=SIZE):
 @pytest.fixture(scope="module")
 def bar_db(tmp_path_factory, small_build_params) -> tuple[Path, Database]:
     """An object database of the bar for Baxter (the small build of conftest.py) and its path."""
-    db = build_object_database(load_mesh(ROOT / "objects" / "bar.stl"), load_robot_spec("baxter"),
+    db = build_object_database(load_mesh(OBJECTS / "bar.stl"), load_robot_spec("baxter"),
                                params=small_build_params)
     return write_database(tmp_path_factory.mktemp("db") / "bar.h5", db), db
 
@@ -112,7 +112,7 @@ def test_fit_camera_frames_every_point_within_the_margin():
 
 
 def test_turning_the_scene_and_the_view_together_gives_the_same_picture():
-    mesh = trimesh.load(ROOT / "objects" / "l_bracket.stl")
+    mesh = trimesh.load(OBJECTS / "l_bracket.stl")
     direction = np.array([1.0, -0.8, 0.9])
     R = Rotation.from_rotvec([0.0, 0.0, 0.7]).as_matrix()
     T = np.eye(4)
@@ -173,8 +173,8 @@ def box_rest_placements(path: Path, mesh_file: Path) -> list[np.ndarray]:
 
 
 def test_placement_picture_shows_the_object_on_the_environment(dualarm, tmp_path, bar_db):
-    write_environment_db(tmp_path / "table.h5", ROOT / "objects" / "fixtures" / "table.stl")
-    poses = box_rest_placements(tmp_path / "place.jsonl", ROOT / "objects" / "bar.stl")
+    write_environment_db(tmp_path / "table.h5", OBJECTS / "fixtures" / "table.stl")
+    poses = box_rest_placements(tmp_path / "place.jsonl", OBJECTS / "bar.stl")
     args = ("show", "--placements", tmp_path / "place.jsonl", "--object-db", bar_db[0],
             "--env-db", tmp_path / "table.h5", "--width", SIZE[0], "--height", SIZE[1])
     result = dualarm(*args, "--out", tmp_path / "p.png", "--glb", tmp_path / "p.glb", "--top", 2)

@@ -6,16 +6,14 @@ into it (exit 1, the reason names the table and the depth).
 """
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
 
 from dualarm_cli.poses import pose_to_json
+from conftest import DEMO_SCENE, OBJECTS
 
-ROOT = Path(__file__).resolve().parents[1]
-SCENE = ROOT / "scenes" / "demo.toml"
 TABLE_TOP = -0.18
 PART = "l_bracket"
 
@@ -26,15 +24,15 @@ def dbs(tmp_path_factory, small_params):
 
     out = tmp_path_factory.mktemp("resting")
     obj, env = out / f"{PART}.h5", out / "tray_env.h5"
-    assert run_cli("build-db", "--object", ROOT / "objects" / f"{PART}.stl", "--out", obj, "--params", small_params,
+    assert run_cli("build-db", "--object", OBJECTS / f"{PART}.stl", "--out", obj, "--params", small_params,
                    "--workers", "1").returncode == 0
-    assert run_cli("build-db", "--environment", ROOT / "objects" / "fixtures" / "tray.stl", "--out", env).returncode == 0
+    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", env).returncode == 0
     return obj, env
 
 
 def resting_starts(count=2):
     """The most probable stable poses of the part, its centre of mass over (0.7, -0.7), touching the table."""
-    mesh = trimesh.load(ROOT / "objects" / f"{PART}.stl", force="mesh")
+    mesh = trimesh.load(OBJECTS / f"{PART}.stl", force="mesh")
     transforms, probability = trimesh.poses.compute_stable_poses(mesh)
     starts = []
     for T in transforms[np.argsort(-probability)][:count]:
@@ -50,7 +48,7 @@ def place_then_pick(dualarm, dbs, T_start, *place_flags):
     place = dualarm("plan-place", "--object-db", obj, "--env-db", env, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1", *place_flags)
     assert place.returncode == 0, place.stderr
-    plan = dualarm("plan-pickplace", "--postures-only", "--object-db", obj, "--scene", SCENE, "--start", json.dumps(pose_to_json(T_start)),
+    plan = dualarm("plan-pickplace", "--postures-only", "--object-db", obj, "--scene", DEMO_SCENE, "--start", json.dumps(pose_to_json(T_start)),
                    "--goal", "-", "--workers", "1", input=place.stdout)
     return place, plan
 
@@ -61,7 +59,7 @@ def test_exactly_resting_starts_are_picked_and_the_plan_checks(dbs, dualarm):
         assert plan.returncode == 0, plan.stdout + plan.stderr
         out = json.loads(plan.stdout)
         assert out["contact_params"] == json.loads(place.stdout)["contact_params"]
-        check = dualarm("check", "-", "--scene", SCENE, input=plan.stdout)
+        check = dualarm("check", "-", "--scene", DEMO_SCENE, input=plan.stdout)
         assert check.returncode == 0, check.stdout
 
 
@@ -85,14 +83,14 @@ def test_the_friction_a_placement_was_judged_with_travels_with_it(dbs, dualarm):
     assert line["contact_params"] == {"friction": 0.3, "sink_allowance": 0.001, "band": 0.0002}
     assert plan.returncode == 0, plan.stderr
     assert json.loads(plan.stdout)["contact_params"] == line["contact_params"]
-    bad = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs[0], "--scene", SCENE, "--start", "0.7,-0.7,-0.15,0,0,0,1",
+    bad = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs[0], "--scene", DEMO_SCENE, "--start", "0.7,-0.7,-0.15,0,0,0,1",
                   "--goal", "-", input=json.dumps({**line, "contact_params": {"friction": -1}}) + "\n")
     assert bad.returncode == 2 and "friction" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_absurd_coordinates_exit_2_naming_the_pose(dbs, dualarm):
     for start in ("1e308,0,0,0,0,0,1", "0.7,-0.7,150,0,0,0,1"):
-        r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs[0], "--scene", SCENE, "--start", start,
+        r = dualarm("plan-pickplace", "--postures-only", "--object-db", dbs[0], "--scene", DEMO_SCENE, "--start", start,
                     "--goal", "0.7,-0.7,-0.15,0,0,0,1")
         assert r.returncode == 2, r.stderr
         assert r.stderr.startswith("Error: --start") and "100 m" in r.stderr and len(r.stderr.splitlines()) == 1

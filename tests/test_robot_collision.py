@@ -1,8 +1,6 @@
 """Batched collision checks agree with direct coal queries, and detect what physically touches:
 a hand pushed into the table, an object squeezed by fingers that do not hold it, the two hands."""
 
-from pathlib import Path
-
 import coal
 import numpy as np
 import pinocchio as pin
@@ -15,8 +13,8 @@ from dualarm_cli.robot.collision import CollisionChecker, Obstacle, scene_obstac
 from dualarm_cli.robot.hand import FreeHands
 from dualarm_cli.robot.kinematics import fk
 from dualarm_cli.robot.model import load_robot
+from conftest import DEMO_SCENE
 
-ROOT = Path(__file__).resolve().parents[1]
 BOX = trimesh.creation.box((0.04, 0.04, 0.04))
 
 
@@ -62,7 +60,7 @@ def direct(checker, q_ext, mask):
 
 
 def test_batched_checks_agree_with_direct_coal_queries(robot):
-    fixtures = scene_obstacles(load_scene(ROOT / "scenes" / "demo.toml")) if robot.spec.name == "baxter" else (table_at(0.0),)
+    fixtures = scene_obstacles(load_scene(DEMO_SCENE)) if robot.spec.name == "baxter" else (table_at(0.0),)
     checker = CollisionChecker(robot, fixtures, (BOX.vertices, BOX.faces), threads=2)
     q_arm, q = random_postures(robot, 300, 0)
     T_tool_object = np.eye(4)
@@ -80,7 +78,7 @@ def test_batched_checks_agree_with_direct_coal_queries(robot):
 
 def test_a_free_hand_hits_a_fixture_exactly_where_the_robot_hand_does(robot):
     # the hand alone at the tool pose (no IK) against the whole robot at postures whose tool is there (FK)
-    fixtures = scene_obstacles(load_scene(ROOT / "scenes" / "demo.toml")) if robot.spec.name == "baxter" else (table_at(0.0),)
+    fixtures = scene_obstacles(load_scene(DEMO_SCENE)) if robot.spec.name == "baxter" else (table_at(0.0),)
     checker = CollisionChecker(robot, fixtures)
     hands = FreeHands(robot, fixtures)
     gm, labels = checker.geometry_model, checker.pair_labels

@@ -9,9 +9,8 @@ import trimesh
 from dualarm_cli.errors import InputError
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.poses import transform_points
+from conftest import DEMO_SCENE, ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
-DEMO = ROOT / "scenes" / "demo.toml"
 TABLE_LINE = 'pose = { xyz = [0.8, 0.0, -0.18], quat_xyzw = [0.0, 0.0, 0.0, 1.0] }'
 
 
@@ -104,7 +103,7 @@ def footprint(fixture) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_demo_scene_fixtures_stand_on_the_table_without_overlapping():
-    scene = load_scene(DEMO)
+    scene = load_scene(DEMO_SCENE)
     assert scene.robot == "baxter"
     fixtures = {f.name: f for f in scene.fixtures}
     assert sorted(fixtures) == ["cup_holder", "shelf", "slot_holder", "table", "tray", "v_groove"]

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import DEMO_SCENE, OBJECTS, ROOT
 from dualarm_cli.io.robotfile import load_robot_spec
 from dualarm_cli.params import IKParams
 from dualarm_cli.robot import aot, ik
@@ -64,10 +64,10 @@ def loaded(*args) -> list[str]:
 
 def test_commands_import_only_what_they_use(tmp_path, dualarm, small_params):
     db = tmp_path / "bar.h5"
-    assert dualarm("build-db", "--object", ROOT / "objects" / "bar.stl", "--out", db,
+    assert dualarm("build-db", "--object", OBJECTS / "bar.stl", "--out", db,
                    "--params", small_params).returncode == 0
     assert loaded("inspect", db) == ["h5py"]
-    pickplace = loaded("plan-pickplace", "--object-db", db, "--scene", ROOT / "scenes" / "demo.toml",
+    pickplace = loaded("plan-pickplace", "--object-db", db, "--scene", DEMO_SCENE,
                        "--start", "0.7,-0.6,-0.17,0,0,0,1", "--goal", "0.7,-0.45,-0.17,0,0,0,1", "--postures-only",
                        "--workers", "1")
     assert not {"toppra", "ompl", "matplotlib", "dask"} & set(pickplace), pickplace   # no motion layer, no Dask

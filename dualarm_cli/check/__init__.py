@@ -1,7 +1,7 @@
 """`dualarm check`: an independent validator of plans and motions (see docs/check.md).
 
 It rebuilds the cell from the document alone (or from the user's scene with ``--scene``) and
-judges every claim of CONTRACT.md with code of its own: its own JSON reader
+judges every claim of docs/contract.md with code of its own: its own JSON reader
 (:mod:`.document`), its own robot and collision world on pinocchio and python-fcl
 (:mod:`.robot`, :mod:`.world`), its own resting contact and equilibrium (:mod:`.contact`), the
 claims about the key postures (:mod:`.steps`) and about the motion (:mod:`.motion`). It imports
@@ -18,7 +18,7 @@ from .steps import check_steps
 
 
 def check_plan(document, scene=None, initial_q: dict | None = None, params: CheckParams = CheckParams()) -> Report:
-    """Check every claim of CONTRACT.md on a plan or ``plan-motion`` answer (its decoded JSON).
+    """Check every claim of docs/contract.md on a plan or ``plan-motion`` answer (its decoded JSON).
 
     ``scene`` (a scene TOML path) makes the fixtures the user's; ``initial_q`` (joint values by
     name) is the motion's expected first row when the document does not record one.

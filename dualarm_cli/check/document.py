@@ -1,6 +1,6 @@
 """The validator's own reader of the documents it judges: a plan, or a ``plan-motion`` answer.
 
-It reads the JSON of CONTRACT.md into small records, independently of the planner's plan
+It reads the JSON of docs/contract.md into small records, independently of the planner's plan
 record. Structural faults (a missing field, a string for a number, NaN, a relative path)
 raise :class:`InputError` (exit 2) naming the field; whether the values make a valid plan is
 for the claims to judge.
@@ -85,7 +85,7 @@ def _need(table: Any, key: str, where: str) -> Any:
     if not isinstance(table, dict):
         raise InputError(f"{where}: expected a JSON object, got {type(table).__name__}")
     if key not in table:
-        raise InputError(f"{where}: lacks {key!r}; see CONTRACT.md for the fields")
+        raise InputError(f"{where}: lacks {key!r}; see docs/contract.md for the fields")
     return table[key]
 
 

@@ -1,4 +1,4 @@
-"""The claims about a document's ``motion`` (CONTRACT.md, "The plan's motion"; docs/check.md).
+"""The claims about a document's ``motion`` (docs/contract.md, "The plan's motion"; docs/check.md).
 
 The rows are swept densely: between two rows the robot moves on the straight line in joint
 space, sampled so that no joint moves more than ``sweep_step`` (0.01 rad) from one swept

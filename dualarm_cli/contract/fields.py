@@ -47,7 +47,7 @@ def whole(value: Any, where: str, low: int = 0) -> int:
 def get(table: dict, key: str, where: str) -> Any:
     """``table[key]``; a missing key names the field."""
     if key not in table:
-        raise InputError(f"{where}: lacks {key!r}; see CONTRACT.md for the plan's fields")
+        raise InputError(f"{where}: lacks {key!r}; see docs/contract.md for the plan's fields")
     return table[key]
 
 

@@ -1,4 +1,4 @@
-"""The database layout: schema version, kinds and the fixed dataset names (CONTRACT.md).
+"""The database layout: schema version, kinds and the fixed dataset names (docs/contract.md).
 
 ``docs/database.md`` documents every dataset and attribute. Bump ``SCHEMA_VERSION``
 whenever a dataset's meaning, shape or presence changes; readers refuse other versions.

@@ -199,7 +199,10 @@ def equilibrium_lp(generators: np.ndarray, arms: np.ndarray, lift: np.ndarray, f
 def inside_loops(points: np.ndarray, loops: list[np.ndarray]) -> np.ndarray:
     """Even-odd rule: which of ``points`` (P, 2) lie inside the region bounded by ``loops`` [(B, 2), ...].
 
-    Outer boundaries and holes alike are loops; a point inside a hole is outside.
+    Outer boundaries and holes alike are loops; a point inside a hole is outside. Written here,
+    not as matplotlib's ``Path.contains_points``: that ORs the subpaths of a compound path (a hole
+    counts as inside; matplotlib issue 32329), and importing ``matplotlib.path`` costs 0.3 s, on
+    every ``plan-place``.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     inside = np.zeros(len(points), dtype=bool)

@@ -1,4 +1,4 @@
-"""Robot descriptions: ``robots/NAME.toml`` (see CONTRACT.md) parsed into a :class:`RobotSpec`."""
+"""Robot descriptions: ``robots/NAME.toml`` (see docs/contract.md) parsed into a :class:`RobotSpec`."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Scene files (CONTRACT.md, "Scene file"): a robot and static fixtures placed in the world.
+"""Scene files (docs/contract.md, "Scene file"): a robot and static fixtures placed in the world.
 
 ```toml
 robot = "baxter"                          # name or path, as --robot (a path is relative to this file)

@@ -1,7 +1,7 @@
 """The records of a motion: timed segments and the failure of a motion stage.
 
 A :class:`Segment` is a stretch of motion of one kind (``transit``, ``approach``, ...; see
-CONTRACT.md, "The plan's motion") with rows ``q`` (K, nq) of full robot configurations at
+docs/contract.md, "The plan's motion") with rows ``q`` (K, nq) of full robot configurations at
 times ``t`` (K,) s; between rows the robot moves on the straight line in joint space.
 One record for both directions: the motion planner builds it, ``contract.motion.motion_to_json``
 writes it, ``contract.motion.motion_from_json`` reads it back (for ``dualarm show``).

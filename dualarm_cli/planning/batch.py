@@ -1,4 +1,4 @@
-"""Batch queries of ``plan-pickplace`` (CONTRACT.md, "Batch queries"): JSON Lines in, one answer a line out.
+"""Batch queries of ``plan-pickplace`` (docs/contract.md, "Batch queries"): JSON Lines in, one answer a line out.
 
 Each line is ``{"id", "start", "goal" (a pose or a list of goal candidates), "strategy",
 "mass"}``, only ``start`` and ``goal`` required (read by :mod:`dualarm_cli.contract.query`).

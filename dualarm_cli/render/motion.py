@@ -1,7 +1,7 @@
 """A plan's motion posed in time: filmstrip frames and the keyframe tracks of an animated GLB.
 
 The robot is posed by pinocchio forward kinematics of the motion's rows (between rows:
-the straight line in joint space, as CONTRACT.md says). The object rests at its
+the straight line in joint space, as docs/contract.md says). The object rests at its
 segment's ``object_pose`` while nothing holds it and follows the holding tool while held,
 ``T_world_object = T_world_tool @ inv(T_object_tool)`` (with two holding arms: the right
 arm's, which the contract's 1 mm agreement makes as good as the left's).

@@ -116,7 +116,7 @@ class PlanFile:
 
     def _motion(self, flag: str) -> PosedMotion:
         if self.motion is None:
-            raise InputError(f"{flag}: {self.what} has no 'motion' field (the plan's motion, CONTRACT.md); "
+            raise InputError(f"{flag}: {self.what} has no 'motion' field (the plan's motion, docs/contract.md); "
                              "plan it with `dualarm plan-pickplace` without --postures-only, "
                              "or `dualarm plan-motion` for a motion between two configurations")
         return self.motion

@@ -44,7 +44,7 @@ class ObjectState:
         return self.stage
 
     def step_name(self, phase: Phase) -> str:
-        """The name of a plan step at this state (CONTRACT.md)."""
+        """The name of a plan step at this state (docs/contract.md)."""
         return self.step
 
     def key_posture(self, holding: Holding) -> bool:
@@ -191,5 +191,5 @@ class Node:
 
     @property
     def step_name(self) -> str:
-        """The step's name in the plan (CONTRACT.md)."""
+        """The step's name in the plan (docs/contract.md)."""
         return self.state.step_name(self.phase)

@@ -2,7 +2,7 @@
 
 ``auto`` lets the search choose any grasp changes up to a bound; a forced strategy names them
 in order (``handover+place-regrasp``), or names the holding of a plan without a change
-(``right``, ``left``, ``both``). The change tokens (CONTRACT.md):
+(``right``, ``left``, ``both``). The change tokens (docs/contract.md):
 
 - ``handover``: the free hand takes the object at a pose of ``DP`` and the other lets go;
 - ``join``: a second hand takes the object (in the air or at a put-down) and both carry on;
@@ -37,7 +37,7 @@ class Strategy:
 
     @classmethod
     def parse(cls, text: str, max_changes: int) -> Strategy:
-        """``auto``, ``right``, ``left``, ``both``, or grasp changes joined by ``+`` (CONTRACT.md)."""
+        """``auto``, ``right``, ``left``, ``both``, or grasp changes joined by ``+`` (docs/contract.md)."""
         if isinstance(max_changes, bool) or not isinstance(max_changes, int) or max_changes < 0:
             raise InputError(f"--max-grasp-changes {max_changes}: must be a whole number >= 0")
         text = str(text).strip()
