@@ -24,11 +24,9 @@ from dualarm_cli.motion.records import Grip
 from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.ik import solve_ik
 from dualarm_cli.robot.model import load_robot
-from conftest import DEMO_SCENE, ROOT
+from conftest import DEMO_SCENE, GAP, ROOT, TABLE_TOP
 
-TABLE_TOP = -0.18                          # scenes/demo.toml
 HALF = np.array([0.015, 0.015, 0.03])      # the test box: 3 x 3 x 6 cm, standing
-GAP = 1e-4                                 # resting 0.1 mm above the table, as plan-place leaves it
 WIDTH = 0.03
 ACCELERATION = 4.0       # rad/s^2, every joint, in the test's robot description
 PERIOD = 0.05

@@ -11,6 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]   # the checkout
 OBJECTS = ROOT / "objects"                    # the shipped parts
 SCENES = ROOT / "scenes"
 DEMO_SCENE = SCENES / "demo.toml"             # Baxter at the demo table
+TABLE_TOP = -0.18                             # the demo table's top (world z, m)
+GAP = 1e-4                                    # a part resting 0.1 mm above it, as plan-place leaves it
 
 
 def run_cli(*args, input=None, cwd=ROOT):
@@ -22,6 +24,25 @@ def run_cli(*args, input=None, cwd=ROOT):
 @pytest.fixture
 def dualarm():
     return run_cli
+
+
+def assert_input_error(result, *words):
+    """A user's mistake as the CLI reports it: exit 2, one line ``Error: ...`` naming each of ``words``, no traceback."""
+    assert result.returncode == 2, (result.stdout, result.stderr)
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("Error: ") and "Traceback" not in result.stderr, result.stderr
+    for word in words:
+        assert word in lines[0], (word, lines[0])
+
+
+def on_table(x, y, half_height=0.03):
+    """The pose (4, 4) of a part upright (object frame = world's) with its origin ``half_height`` m above a point
+    ``GAP`` above the demo table at (``x``, ``y``)."""
+    import numpy as np
+
+    T = np.eye(4)
+    T[:3, 3] = [x, y, TABLE_TOP + half_height + GAP]
+    return T
 
 
 def build_params_toml(max_grasps: int) -> str:

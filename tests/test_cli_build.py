@@ -11,16 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import ROOT, run_cli
-
-
-def assert_input_error(result, *words):
-    assert result.returncode == 2, result.stderr
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: "), result.stderr
-    assert "Traceback" not in result.stderr
-    for word in words:
-        assert word in lines[0], (word, lines[0])
+from conftest import ROOT, assert_input_error, run_cli
 
 
 @pytest.fixture

@@ -30,7 +30,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
-from conftest import DEMO_SCENE, OBJECTS, SCENES
+from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, on_table
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -43,19 +43,11 @@ def plan_pickplace(*args, **kwargs):
     return _plan_pickplace(*args, postures_only=True, **kwargs)
 
 
-TABLE_TOP = -0.18
-GAP = 1e-4
 # 500 grasps a hand as the defaults, 96 handover poses (the default has 384) to keep the build short
 PARAMS = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
 CUBE = 0.025     # a 2.5 cm cube: each hand takes it, but two hands at once find no handover posture
 # ... with the contacts at the pad centres (pad_depths 1): along the pads both hands can hold it together
 CUBE_PARAMS = replace(PARAMS, grasp=replace(PARAMS.grasp, pad_depths=1))
-
-
-def on_table(x, y, half_height):
-    T = np.eye(4)
-    T[:3, 3] = [x, y, TABLE_TOP + half_height + GAP]
-    return T
 
 
 @pytest.fixture(scope="module")

@@ -28,7 +28,8 @@ from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
 
-from test_graph import SCENE, SPLIT, dbs, in_rest, on_table, query, small_bracket  # noqa: F401  (the module fixtures)
+from conftest import DEMO_SCENE, on_table
+from test_graph import SPLIT, dbs, in_rest, query, small_bracket  # noqa: F401  (the module fixtures)
 
 
 @pytest.fixture(scope="module")
@@ -121,20 +122,20 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
     w = GraphParams().motion_suboptimality
     turned, handed = in_rest(small_bracket, 1, 0.7, -0.7), in_rest(small_bracket, 3, 0.5, 0.68)
     for db_path, scene, start, goal, changes, strategy, mass in (
-            (dbs["l_bracket"], SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1, "auto", None),
-            (small_bracket, SCENE, turned, handed, 2, "auto", None),
-            (small_bracket, SCENE, turned, handed, 2, "handover+place-regrasp", None),    # forced: the bounds of a sequence
+            (dbs["l_bracket"], DEMO_SCENE, on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03), 1, "auto", None),
+            (small_bracket, DEMO_SCENE, turned, handed, 2, "auto", None),
+            (small_bracket, DEMO_SCENE, turned, handed, 2, "handover+place-regrasp", None),    # forced: the bounds of a sequence
             # a second hand joining and both carrying on, forced (the two-hand bounds of a light part)
-            (small_bracket, SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 1, "join", None),
-            (small_bracket, SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 2, "handover+join", None),
+            (small_bracket, DEMO_SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 1, "join", None),
+            (small_bracket, DEMO_SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 2, "handover+join", None),
             # two changes in the split cell: turned over on the right bench, then handed over (test_graph.py) ...
             (small_bracket, SPLIT, turned, handed, 2, "auto", None),
             # ... and handed over, then turned over on the left bench
             (small_bracket, SPLIT, in_rest(small_bracket, 0, 0.7, -0.75), in_rest(small_bracket, 0, 0.6, 0.75), 2,
              "auto", None),
             # 3 kg, over one arm's payload: two-handed holds only, carried straight or put down with both hands
-            (dbs["l_bracket"], SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 3, "auto", 3.0),
-            (dbs["l_bracket"], SCENE, in_rest(dbs["l_bracket"], 0, 0.45, -0.3),
+            (dbs["l_bracket"], DEMO_SCENE, on_table(0.5, -0.2, 0.03), on_table(0.5, 0.2, 0.03), 3, "auto", 3.0),
+            (dbs["l_bracket"], DEMO_SCENE, in_rest(dbs["l_bracket"], 0, 0.45, -0.3),
              in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6), 3, "auto", 3.0)):
         spec, robot, db = session(db_path)
         model = DurationModel(robot, db.grasps)
@@ -161,7 +162,7 @@ def test_a_plans_cost_is_the_sum_of_its_edges_estimates_and_astar_finds_the_chea
             checked = [(u, c, v) for u, c, v in taken if u in h_of and v in h_of]
             assert checked and all(h_of[u] <= c + h_of[v] + 1e-9 for u, c, v in checked), (strategy, [
                 (str(u.node.state), h_of[u], c, h_of[v]) for u, c, v in checked if h_of[u] > c + h_of[v] + 1e-9][:3])
-            assert scene == SCENE or len(posture.strategy.split("+")) == 2
+            assert scene == DEMO_SCENE or len(posture.strategy.split("+")) == 2
             assert strategy == "auto" or posture.strategy == strategy
             assert posture.cost == pytest.approx(posture_cost(model, posture), abs=1e-9)
             first = plan_manipulation(search, asked, motion=SlowerMotion(model), max_grasp_changes=changes)
@@ -186,7 +187,7 @@ def test_every_motion_the_planner_times_lasts_at_least_its_estimate(dbs):
     model = DurationModel(robot, db.grasps)
     start, goal = on_table(0.7, -0.7, 0.03), on_table(0.45, 0.68, 0.03)
     with ParallelIK(spec, 2) as ik:
-        search = PostureSearch(robot, scene_obstacles(load_scene(SCENE)), db, ik)
+        search = PostureSearch(robot, scene_obstacles(load_scene(DEMO_SCENE)), db, ik)
         planner = MotionPlanner(robot, search.checker, db.grasps, MotionParams(), 0)
         planned = 0
         for strategy in ("handover", "place-regrasp"):

@@ -21,16 +21,10 @@ from dualarm_cli.robot.collision import CollisionChecker, Obstacle
 from dualarm_cli.robot.model import load_robot
 
 from motion_sweep import dense, sweep
-from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, on_table
 
 # 500 grasps a hand (as tests/test_graph.py): fewer leave no two-handed pair for the 3 kg carry
 SMALL = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
-
-
-def on_table(x, y, half_height=0.03):
-    T = np.eye(4)
-    T[:3, 3] = [x, y, -0.18 + half_height + 1e-4]
-    return T
 
 
 @pytest.fixture(scope="module")

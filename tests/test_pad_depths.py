@@ -13,19 +13,10 @@ import pinocchio as pin
 import pytest
 import trimesh
 
-from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, build_params_toml
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, TABLE_TOP, assert_input_error, build_params_toml
 
-TABLE_TOP = -0.18            # scenes/demo.toml
-GAP, GOAL_GAP = 0.0002, 0.0001
+GAP, GOAL_GAP = 0.0002, 0.0001      # (a wider gap than the other tests')
 PARAMS = build_params_toml(200)     # enough grasps for the table-side picks (a spread of 200 per hand)
-
-
-def assert_input_error(result, *words):
-    assert result.returncode == 2, (result.stdout, result.stderr)
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("Error: ") and "Traceback" not in result.stderr, result.stderr
-    for word in words:
-        assert word in lines[0], (word, lines[0])
 
 
 def assert_no_nan(path):

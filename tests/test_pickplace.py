@@ -16,7 +16,7 @@ from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace
-from conftest import DEMO_SCENE, OBJECTS, same_pose
+from conftest import DEMO_SCENE, OBJECTS, TABLE_TOP, on_table, same_pose
 from dualarm_cli.contract.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
 
@@ -26,16 +26,8 @@ def plan_pickplace(*args, **kwargs):
     return _plan_pickplace(*args, postures_only=True, **kwargs)
 
 
-TABLE_TOP = -0.18
-GAP = 1e-4
 # Smaller databases than the defaults, to keep the suite fast: 200 grasps a hand, 96 handover poses.
 SMALL = BuildParams(grasp=GraspParams(max_grasps=200), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
-
-
-def on_table(x, y, half_height):
-    T = np.eye(4)
-    T[:3, 3] = [x, y, TABLE_TOP + half_height + GAP]
-    return T
 
 
 def fixture_pose(name):

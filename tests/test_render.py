@@ -25,7 +25,7 @@ from dualarm_cli.render.raster import rasterize
 from dualarm_cli.render.records import Panel, Part
 from dualarm_cli.render.robot_meshes import ROBOT_RGB, RobotMeshes
 from dualarm_cli.render.scene import FIXTURE_RGB, GRASP_RGB, OBJECT_RGB, cluster_colours
-from conftest import OBJECTS
+from conftest import OBJECTS, assert_input_error
 
 sys.path.insert(0, str(Path(__file__).parent))
 from render_plan import STEPS, hand_built_plan  # noqa: E402
@@ -58,13 +58,6 @@ def bar_db(tmp_path_factory, small_build_params) -> tuple[Path, Database]:
 
 def write_environment_db(path: Path, mesh_file: Path) -> Path:
     return write_database(path, build_environment_database(load_mesh(mesh_file, max_extent=10.0)))
-
-
-def assert_input_error(result, *words):
-    assert result.returncode == 2, result.stderr
-    assert result.stderr.startswith("Error: ") and "Traceback" not in result.stderr, result.stderr
-    for word in words:
-        assert word in result.stderr, (word, result.stderr)
 
 
 # ---- the rasterizer and the camera -------------------------------------------------------

@@ -21,7 +21,8 @@ from dualarm_cli.render.show import PlanFile
 sys.path.insert(0, str(Path(__file__).parent))
 from motion_plan import with_interpolated_motion  # noqa: E402
 from render_plan import T_OBJECT_TOOL, hand_built_plan  # noqa: E402
-from test_render import assert_input_error, assert_picture, colour_pixels  # noqa: E402
+from conftest import assert_input_error  # noqa: E402
+from test_render import assert_picture, colour_pixels  # noqa: E402
 
 ROWS = 6                     # rows a segment of the test motion
 COMPONENTS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}

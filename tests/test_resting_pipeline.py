@@ -12,9 +12,8 @@ import pytest
 import trimesh
 
 from dualarm_cli.poses import pose_to_json
-from conftest import DEMO_SCENE, OBJECTS
+from conftest import DEMO_SCENE, OBJECTS, TABLE_TOP
 
-TABLE_TOP = -0.18
 PART = "l_bracket"
 
 

@@ -15,7 +15,6 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import trimesh
 
 from ..contract.contact import check_contact
 from ..contract.placement import Placement
@@ -82,7 +81,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     com = np.asarray(object_db.mesh.com, dtype=float)
     vertices = np.asarray(object_db.mesh.vertices, dtype=float)
     body_radius = float(np.max(np.linalg.norm(vertices - com, axis=1)))
-    hull = trimesh.Trimesh(vertices, object_db.mesh.faces, process=False).convex_hull
+    hull = object_db.mesh.hull
     hull_vertices = np.asarray(hull.vertices)
     near, nearby, supports = _environment_near(env_db.clusters, point_env, radius, radius + 2.0 * body_radius,
                                                gravity_env, params)
