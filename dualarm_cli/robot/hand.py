@@ -116,7 +116,7 @@ def _shape(obj, T0: np.ndarray, motion: np.ndarray, where: str) -> HandShape:
     if isinstance(g, coal.Sphere):
         return HandShape(kind="sphere", size=np.array([g.radius, 0.0, 0.0]), **common)
     if isinstance(g, coal.BVHModelBase):
-        vertices = np.array([g.vertices(i) for i in range(g.num_vertices)], dtype=float) * np.asarray(obj.meshScale)
+        vertices = np.array(g.vertices(), dtype=float) * np.asarray(obj.meshScale)    # (V, 3); vertices(i) is deprecated
         faces = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))], dtype=np.int64)
         return HandShape(kind="mesh", size=np.zeros(3), vertices=vertices, faces=faces, **common)
     raise InputError(f"{where}: collision shape {obj.name!r} of type {type(g).__name__} is not supported "
