@@ -45,6 +45,12 @@ class BuildParams:
         return IKParams(restarts=self.regrasp.ik_restarts)
 
 
+# parameters of an earlier --params file that have another home now (schema 4: one friction per contact)
+RENAMED = {("cluster", "support_cone_angle"): "now [contact] friction, the Coulomb coefficient whose cone "
+                                             "(atan friction) makes an upward face a support",
+           ("grasp", "friction"): "now [grasp] pad_friction"}
+
+
 def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> BuildParams:
     """BuildParams from a TOML file of tables ``[cluster]``, ``[contact]``, ``[mesh]``, ``[grasp]``, ``[regrasp]``
     (any subset of each dataclass's fields; the rest keep their defaults), or the defaults.
@@ -68,7 +74,8 @@ def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> Bui
         values = {}
         for key, value in table.items():
             if key not in known:
-                raise InputError(f"{where}: [{name}] has no parameter {key!r}; known: {', '.join(known)}")
+                moved = f" ({RENAMED[name, key]})" if (name, key) in RENAMED else ""
+                raise InputError(f"{where}: [{name}] has no parameter {key!r}{moved}; known: {', '.join(known)}")
             default = getattr(groups[name], key)
             try:
                 values[key] = (tuple(_same_kind(d, v) for d, v in zip(default, value, strict=True))

@@ -194,3 +194,39 @@ def test_malformed_robot_description_is_one_line(dualarm, tmp_path, box_stl, old
     robot.write_text(text.replace(old, new))
     assert_input_error(dualarm("build-db", "--object", box_stl, "--robot", robot, "--out", tmp_path / "o.h5"),
                        "robot.toml")
+
+
+@pytest.mark.parametrize("text, words", [
+    ("[fixtures]\nx = 1\n", ["unknown table [fixtures]", "[cluster]"]),
+    ("[grasp]\nmax_grasp = 10\n", ["[grasp] has no parameter 'max_grasp'", "max_grasps"]),
+    ("[grasp]\nmax_grasps = 7.9\n", ["[grasp] max_grasps = 7.9", "like 500"]),
+    ("[grasp]\nfriction = 0.4\n", ["'friction' (now [grasp] pad_friction)"]),
+    ("[cluster]\nsupport_cone_angle = 0.4\n", ["'support_cone_angle' (now [contact] friction"]),
+    ("[contact]\nband = 0.001\n", ["[contact] has no parameter 'band'", "known: friction"]),
+    ("[grasp\n", ["malformed TOML"]),
+])
+def test_a_bad_params_file_names_the_table_and_the_parameter(dualarm, tmp_path, box_stl, text, words):
+    params = tmp_path / "p.toml"
+    params.write_text(text)
+    result = dualarm("build-db", "--object", box_stl, "--out", tmp_path / "x.h5", "--params", params)
+    assert_input_error(result, str(params), *words)
+    assert not (tmp_path / "x.h5").exists()
+
+
+def test_the_contact_friction_of_a_params_file_sets_which_faces_support(dualarm, tmp_path):
+    """[contact] friction is the cone of the Contacting tag: a slab's top tilted 20 deg supports a part with
+    friction 0.5 (cone 26.6 deg), not with 0.2 (11.3 deg); recorded as contact.friction."""
+    slab = trimesh.creation.box([0.3, 0.3, 0.05])
+    slab.apply_transform(trimesh.transformations.rotation_matrix(np.radians(20.0), [1.0, 0.0, 0.0]))
+    slab.export(tmp_path / "slab.stl")
+    contacting = {}
+    for mu in (0.5, 0.2):
+        params = tmp_path / f"p{mu}.toml"
+        params.write_text(f"[contact]\nfriction = {mu}\n")
+        out = tmp_path / f"slab{mu}.h5"
+        result = dualarm("build-db", "--environment", tmp_path / "slab.stl", "--out", out, "--params", params)
+        assert result.returncode == 0, result.stderr
+        contacting[mu] = json.loads(result.stdout)["contacting"]
+        with h5py.File(out) as f:
+            assert f.attrs["contact.friction"] == mu
+    assert contacting[0.5] == contacting[0.2] + 1, contacting
