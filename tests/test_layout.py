@@ -80,3 +80,16 @@ def test_modules_and_functions_are_small():
                 if length > MAX_FUNCTION_LINES and f"{where}:{node.name}" not in LONG_FUNCTIONS:
                     too_long.append(f"{where}:{node.lineno} {node.name}: {length} lines")
     assert not too_long, "split these by concept (or say why not in LONG_FUNCTIONS): " + "; ".join(too_long)
+
+
+def test_one_class_a_name():
+    """A concept has one class: no two classes of the planner's side share a name (``check/``, the independent
+    validator, keeps its own records by design and is counted on its own)."""
+    seen: dict[tuple[bool, str], list[str]] = {}
+    for name, (path, tree) in modules().items():
+        validator = name.startswith("dualarm_cli.check")
+        for node in tree.body:
+            if isinstance(node, ast.ClassDef):
+                seen.setdefault((validator, node.name), []).append(name)
+    twice = {cls: where for (_, cls), where in seen.items() if len(where) > 1}
+    assert not twice, f"classes of one name in several modules: {twice}"

@@ -22,7 +22,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.render.camera import fit_camera
 from dualarm_cli.render.draw import shade_and_rasterize
 from dualarm_cli.render.raster import rasterize
-from dualarm_cli.render.records import Panel, Part
+from dualarm_cli.render.records import Panel, PlacedMesh
 from dualarm_cli.render.robot_meshes import ROBOT_RGB, RobotMeshes
 from dualarm_cli.render.scene import FIXTURE_RGB, GRASP_RGB, OBJECT_RGB, cluster_colours
 from conftest import OBJECTS, assert_input_error
@@ -112,7 +112,7 @@ def test_turning_the_scene_and_the_view_together_gives_the_same_picture():
     T[:3, :3] = R
     pictures = []
     for T_world_part, view in ((np.eye(4), direction), (T, R @ direction)):
-        part = Part("bracket", "bracket", mesh.vertices, mesh.faces, T_world_part, OBJECT_RGB, "object")
+        part = PlacedMesh("bracket", "bracket", mesh.vertices, mesh.faces, T_world_part, OBJECT_RGB, "object")
         panel = Panel("", (part,), view, part.world_vertices())
         camera = fit_camera(panel.focus, view, 320, 240)
         pictures.append(shade_and_rasterize(panel, camera, RenderParams()))

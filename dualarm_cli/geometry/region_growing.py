@@ -32,7 +32,7 @@ class FaceGeometry(NamedTuple):
                    corners.mean(axis=1) * area[:, None])
 
 
-class Bounds(NamedTuple):
+class PlaneFit(NamedTuple):
     """A face fits a plane when its normal is within ``acos(cos_angle)`` of the plane's and
     its vertices within ``distance`` m of it."""
 
@@ -61,9 +61,9 @@ def region_clusters(geometry: FaceGeometry, adjacency: np.ndarray, edge_length: 
     """
     neighbours = neighbour_table(adjacency, len(geometry.area))
     margin = params.grow_margin
-    growing = Bounds(np.cos(margin * params.normal_angle), margin * params.plane_distance)
+    growing = PlaneFit(np.cos(margin * params.normal_angle), margin * params.plane_distance)
     label = grow_clusters(geometry, neighbours, growing, params.seed_area_quantum)
-    full = Bounds(np.cos(params.normal_angle), params.plane_distance)
+    full = PlaneFit(np.cos(params.normal_angle), params.plane_distance)
     return merge_clusters(label, geometry, adjacency, edge_length, full)
 
 
@@ -89,7 +89,7 @@ def seed_order(area: np.ndarray, degenerate: np.ndarray, quantum: float) -> np.n
     return order[~degenerate[order]]
 
 
-def grow_clusters(geometry: FaceGeometry, neighbours: np.ndarray, bounds: Bounds,
+def grow_clusters(geometry: FaceGeometry, neighbours: np.ndarray, bounds: PlaneFit,
                   seed_area_quantum: float) -> np.ndarray:
     """Cluster id ``(F,)`` of each face by region growing from seeds in :func:`seed_order`;
     ``neighbours (F, K)`` from :func:`neighbour_table`."""
@@ -106,7 +106,7 @@ def grow_clusters(geometry: FaceGeometry, neighbours: np.ndarray, bounds: Bounds
 class _Grower:
     """Grows one cluster at a time from a seed, breadth first, with vectorised frontier rounds."""
 
-    def __init__(self, geometry: FaceGeometry, neighbours: np.ndarray, label: np.ndarray, bounds: Bounds):
+    def __init__(self, geometry: FaceGeometry, neighbours: np.ndarray, label: np.ndarray, bounds: PlaneFit):
         self.geometry, self.neighbours, self.label, self.bounds = geometry, neighbours, label, bounds
         self._scratch = np.zeros(len(label), dtype=np.int8)
         self._position = np.zeros(len(label), dtype=np.int64)
@@ -196,7 +196,7 @@ def _attach_leftovers(label: np.ndarray, neighbours: np.ndarray, n_clusters: int
 
 
 def merge_clusters(label: np.ndarray, geometry: FaceGeometry, adjacency: np.ndarray,
-                   edge_length: np.ndarray, bounds: Bounds) -> np.ndarray:
+                   edge_length: np.ndarray, bounds: PlaneFit) -> np.ndarray:
     """Merge neighbouring clusters while every face of the union fits the union's plane.
 
     Clusters are visited smallest area first (ties by id); each tries its neighbours in

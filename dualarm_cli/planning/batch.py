@@ -2,9 +2,10 @@
 
 Each line is ``{"id", "start", "goal" (a pose or a list of goal candidates), "strategy",
 "mass"}``, only ``start`` and ``goal`` required (read by :mod:`dualarm_cli.contract.query`).
-:func:`answer_queries` answers them in input order on one :class:`~dualarm_cli.planning.pickplace.PickPlaceSession` (databases, scene,
-robot and IK pool loaded once): the plan, the ``no_plan`` object, or ``{"status": "error"}``
-for a bad line, each with the line's ``id``. A bad line never stops the batch.
+:func:`answer_queries` answers them in input order on one
+:class:`~dualarm_cli.planning.pickplace.PickPlaceSession` (databases, scene, robot and IK pool
+loaded once): the plan, the ``no_plan`` object, or ``{"status": "error"}`` for a bad line, each
+with the line's ``id``. A bad line never stops the batch.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from ..errors import InputError
 from ..io.robotfile import SIDES
 from ..motion.records import Motion, Segment
 from ..poses import invert
-from .records import Animation, Panel, Part, Picture
+from .records import Animation, Panel, Picture, PlacedMesh
 from .robot_meshes import RobotMeshes
 from .scene import OBJECT_RGB, PLAN_VIEW, robot_legend
 
@@ -29,7 +29,7 @@ class PosedMotion:
     names the motion in errors."""
 
     def __init__(self, robot: RobotMeshes, robot_name: str, motion: Motion, tool_frames: Mapping[str, str],
-                 object_mesh: tuple[np.ndarray, np.ndarray] | None, fixtures: Sequence[Part], what: str):
+                 object_mesh: tuple[np.ndarray, np.ndarray] | None, fixtures: Sequence[PlacedMesh], what: str):
         self.robot, self.motion, self.tool_frames, self.fixtures = robot, motion, dict(tool_frames), tuple(fixtures)
         self.robot_name, self.object_mesh, self.what = robot_name, object_mesh, what
         for i, segment in enumerate(motion.segments):
@@ -61,7 +61,7 @@ class PosedMotion:
         T_world_tool = self.robot.frame_pose(q, self.tool_frames[side], f"{self.what}: robot.tool_frames.{side}")
         return T_world_tool @ invert(segment.holding[side].T_object_tool)
 
-    def parts_at(self, time: float) -> tuple[tuple[Part, ...], Segment]:
+    def parts_at(self, time: float) -> tuple[tuple[PlacedMesh, ...], Segment]:
         """Every part (robot, fixtures, object) at ``time`` and the segment running then."""
         index, row = self.motion.at(time)
         segment = self.motion.segments[index]
@@ -69,7 +69,7 @@ class PosedMotion:
         parts = self.robot.parts(q) + self.fixtures
         T_world_object = self.object_pose(segment, q)
         if T_world_object is not None:
-            parts += (Part("object", "object", *self.object_mesh, T_world_object, OBJECT_RGB, "object"),)
+            parts += (PlacedMesh("object", "object", *self.object_mesh, T_world_object, OBJECT_RGB, "object"),)
         return parts, segment
 
     def frames_picture(self, title: str, times: Sequence[float]) -> Picture:
@@ -100,7 +100,7 @@ class PosedMotion:
         panel = Panel(f"motion, {times[-1] - times[0]:.2f} s", parts, PLAN_VIEW, focus)
         return Picture(title, (panel,), self._legend(parts), Animation(times, tracks))
 
-    def _legend(self, parts: Sequence[Part]):
+    def _legend(self, parts: Sequence[PlacedMesh]):
         return robot_legend(self.robot_name, [p for p in parts if p.role == "robot"], self.object_mesh is not None)
 
 

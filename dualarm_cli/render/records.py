@@ -1,4 +1,5 @@
-"""What a picture is made of, as plain records: parts, outlines, markers, panels. No drawing here."""
+"""What a picture is made of, as plain records: placed meshes (its parts), outlines, markers, panels.
+No drawing here."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 RGB = tuple[float, float, float]
 
 
-class Part(NamedTuple):
+class PlacedMesh(NamedTuple):
     """A rigid triangle mesh placed in the world.
 
     ``vertices`` (V, 3) m in the part's own frame, ``faces`` (F, 3) int64, ``T_world_part``
@@ -74,7 +75,7 @@ class Panel(NamedTuple):
     towards the camera, world), framed so that ``focus`` (P, 3) world points fill it."""
 
     title: str
-    parts: tuple[Part, ...]
+    parts: tuple[PlacedMesh, ...]
     view_direction: np.ndarray
     focus: np.ndarray
     lines: tuple[Polyline, ...] = ()

@@ -11,7 +11,7 @@ import trimesh
 
 from ..errors import InputError
 from ..robot.model import read_urdf
-from .records import RGB, Part
+from .records import RGB, PlacedMesh
 
 ROBOT_RGB: RGB = (0.47, 0.55, 0.68)   # collision geometry (URDF collision colours are placeholders)
 _MIN_VISUAL_ALPHA = 0.5               # translucent visual geometry (often collision spheres) is left out
@@ -78,9 +78,9 @@ class RobotMeshes:
         pin.forwardKinematics(self.model, self.data, q)
         return pin.updateFramePlacement(self.model, self.data, frame_id).homogeneous.copy()
 
-    def parts(self, q: np.ndarray, prefix: str = "robot") -> tuple[Part, ...]:
+    def parts(self, q: np.ndarray, prefix: str = "robot") -> tuple[PlacedMesh, ...]:
         """The robot's meshes placed at configuration ``q`` (nq,), by pinocchio forward kinematics."""
-        return tuple(Part(f"{prefix}/{name}", f"{prefix}/{name}", vertices, faces, T_world_part, rgb, "robot")
+        return tuple(PlacedMesh(f"{prefix}/{name}", f"{prefix}/{name}", vertices, faces, T_world_part, rgb, "robot")
                      for (_, name, vertices, faces, rgb), T_world_part in zip(self.meshes, self.placements(q)))
 
 

@@ -16,7 +16,7 @@ from ..db.hdf5 import Database
 from ..io.robotfile import SIDES
 from ..io.scene import Fixture
 from ..params import RenderParams
-from .records import RGB, LegendEntry, Marker, Panel, Part, Picture, Polyline
+from .records import RGB, LegendEntry, Marker, Panel, Picture, PlacedMesh, Polyline
 
 OBJECT_RGB: RGB = (0.95, 0.45, 0.05)
 FIXTURE_RGB: RGB = (0.78, 0.70, 0.52)
@@ -56,8 +56,8 @@ def cluster_picture(db: Database, grasp_sides: Sequence[str] = (), max_grasps: i
     for c in range(clusters.count):
         faces = mesh.faces[clusters.face_cluster == c]
         used, local = np.unique(faces, return_inverse=True)
-        parts.append(Part(f"cluster {c}", f"cluster {c}", mesh.vertices[used], local.reshape(-1, 3).astype(np.int64),
-                          np.eye(4), tuple(colours[c]), "cluster"))
+        parts.append(PlacedMesh(f"cluster {c}", f"cluster {c}", mesh.vertices[used],
+                                local.reshape(-1, 3).astype(np.int64), np.eye(4), tuple(colours[c]), "cluster"))
     lines = [Polyline(np.vstack([loop, loop[:1]]), EDGE_RGB, "-", 0.8)
              for c in range(clusters.count) for loop in clusters.boundary_loops(c)]
     markers = [Marker(_point_on_cluster(mesh.vertices, mesh.faces[clusters.face_cluster == c], clusters.centroid[c]),
@@ -118,12 +118,12 @@ def placement_picture(object_db: Database, env_db: Database, T_world_env: np.nda
     The view spans ``params.placement_focus`` times the region the placed objects take,
     the same for every panel; black dots are the contact points.
     """
-    env = Part("environment", "environment", env_db.mesh.vertices, env_db.mesh.faces, np.asarray(T_world_env),
-               FIXTURE_RGB, "environment")
+    env = PlacedMesh("environment", "environment", env_db.mesh.vertices, env_db.mesh.faces, np.asarray(T_world_env),
+                     FIXTURE_RGB, "environment")
     panels, placed = [], []
     for rank, p in enumerate(placements):
-        obj = Part(f"object {rank + 1}", "object", object_db.mesh.vertices, object_db.mesh.faces,
-                   p.T_world_object, OBJECT_RGB, "object")
+        obj = PlacedMesh(f"object {rank + 1}", "object", object_db.mesh.vertices, object_db.mesh.faces,
+                         p.T_world_object, OBJECT_RGB, "object")
         placed.append(obj.world_vertices())
         dots = tuple(Marker(point, None, "o", CONTACT_RGB) for point in p.contact_points)
         margin = "" if np.isnan(p.stability_margin) else f", margin {1000 * p.stability_margin:.1f} mm"
@@ -141,7 +141,7 @@ def placement_picture(object_db: Database, env_db: Database, T_world_env: np.nda
                    legend)
 
 
-def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
+def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[PlacedMesh]],
                  object_mesh: tuple[np.ndarray, np.ndarray],
                  fixture_meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> Picture:
     """One panel per step of a plan: the robot posed (``robot_parts[i]`` for step i), the fixtures, the object.
@@ -153,7 +153,7 @@ def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
     fixtures = fixture_parts(plan.fixtures, fixture_meshes)
     step_parts = []
     for step, robot in zip(plan.steps, robot_parts):
-        obj = Part("object", "object", object_mesh[0], object_mesh[1], step.T_world_object, OBJECT_RGB, "object")
+        obj = PlacedMesh("object", "object", object_mesh[0], object_mesh[1], step.T_world_object, OBJECT_RGB, "object")
         step_parts.append(tuple(robot) + fixtures + (obj,))
     focus = np.vstack([p.world_box_corners() for parts in step_parts for p in parts])
     panels = []
@@ -166,13 +166,15 @@ def plan_picture(plan: Plan, name: str, robot_parts: Sequence[Sequence[Part]],
                    robot_legend(plan.robot.name, robot_parts[0] if robot_parts else ()))
 
 
-def fixture_parts(fixtures: Sequence[Fixture], meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[Part, ...]:
+def fixture_parts(fixtures: Sequence[Fixture],
+                  meshes: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[PlacedMesh, ...]:
     """The fixtures of a plan at their poses; ``meshes`` are their (vertices, faces), scaled."""
-    return tuple(Part(f.name, f"fixture {f.name}", vertices, faces, f.T_world_fixture, FIXTURE_RGB, "fixture")
+    return tuple(PlacedMesh(f.name, f"fixture {f.name}", vertices, faces, f.T_world_fixture, FIXTURE_RGB, "fixture")
                  for f, (vertices, faces) in zip(fixtures, meshes))
 
 
-def robot_legend(robot_name: str, robot_parts: Sequence[Part], with_object: bool = True) -> tuple[LegendEntry, ...]:
+def robot_legend(robot_name: str, robot_parts: Sequence[PlacedMesh],
+                 with_object: bool = True) -> tuple[LegendEntry, ...]:
     """The legend of a plan's pictures: the robot (in the colour of its largest mesh), fixtures, object."""
     robot_rgb = max(robot_parts, key=lambda p: len(p.faces)).rgb if robot_parts else FIXTURE_RGB
     return ((LegendEntry(f"robot ({robot_name})", robot_rgb, "patch"), LegendEntry("fixtures", FIXTURE_RGB, "patch"))
