@@ -108,11 +108,11 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
     samples = np.concatenate([densify(np.stack([q0[arm], e]), 0.05) for e in ends])
     started = time.perf_counter()
     for q in samples:
-        check.collides(q[None])
+        check.states(q[None])
     one = (time.perf_counter() - started) / len(samples)
     started = time.perf_counter()
     for e in ends:
-        check.collides(densify(np.stack([q0[arm], e]), 0.05))
+        check.states(densify(np.stack([q0[arm], e]), 0.05))
     batched = (time.perf_counter() - started) / len(samples)
     checker = session.search.checker
     gm = checker.geometry_model
@@ -125,7 +125,7 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
     started = time.perf_counter()
     base = [pin.computeCollisions(checker.model, data, gm, gd, x, True) for x in q_full]
     loop = (time.perf_counter() - started) / len(samples)
-    agree = np.array_equal(np.array(base, bool), check.collides(samples))
+    agree = np.array_equal(np.array(base, bool), check.states(samples))
     print(f"  validity check, object in the {side} hand, {len(samples)} configurations "
           f"({int(np.sum(base))} colliding; answers agree: {agree}):")
     print(f"    one at a time (OMPL's state validity callback): {one * 1e6:7.1f} us per configuration")
@@ -205,7 +205,7 @@ def wall_queries(robot) -> list[tuple[str, SegmentCheck, np.ndarray, np.ndarray]
         q_start[names.index("right_s0")], q_goal[names.index("right_s0")] = s0_from, s0_to
         q_start[names.index("right_e1")] = q_goal[names.index("right_e1")] = e1
         check = SegmentCheck(checker, q_start, arm)
-        if check.collides(np.stack([q_start[arm], q_goal[arm]])).any():
+        if check.states(np.stack([q_start[arm], q_goal[arm]])).any():
             continue
         out.append((f"wall, right_s0 {s0_from:+.1f} -> {s0_to:+.1f}", check, q_start[arm], q_goal[arm]))
     return out
@@ -236,14 +236,13 @@ def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: in
     ``count`` pairs whose straight joint line collides (captured as the graph planned them), and plan-motion queries
     around a wall; ``seeds`` seeds each."""
     from dualarm_cli.motion import segments as motion_segments
-    from dualarm_cli.motion.validity import sweep_free
 
     triple.ensure_databases()
     captured = []
     plain = motion_segments.plan_path
 
     def capture(check, q_start, q_goal, lower, upper, *args, **kwargs):
-        if not sweep_free(check, np.stack([q_start, q_goal]), 0.005):
+        if not check.motion(np.stack([q_start, q_goal]), 0.005).free:
             captured.append((args[-1] if args else "", check, q_start.copy(), q_goal.copy(), lower, upper))
         return plain(check, q_start, q_goal, lower, upper, *args, **kwargs)
 
@@ -278,7 +277,6 @@ def planner_row(robot, params, name: str, what: str, items, seeds: int) -> None:
     """Print one row of the planner comparison: OMPL's planner ``name`` on the queries ``items`` (label, check,
     start, goal) of the set ``what``, ``seeds`` seeds each."""
     from dualarm_cli.motion import paths
-    from dualarm_cli.motion.validity import sweep_free
 
     times, cpus, lengths, solved, clean, total = [], [], [], 0, 0, 0
     for _, check, a, b in items:
@@ -297,7 +295,7 @@ def planner_row(robot, params, name: str, what: str, items, seeds: int) -> None:
             times.append(time.perf_counter() - wall)
             cpus.append(time.process_time() - cpu)
             solved += 1
-            clean += sweep_free(check, path, params.sweep_step)
+            clean += check.motion(path, params.sweep_step).free
             lengths.append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
     print(f"  {name:<11} {what:<5} {solved:3d}/{total:<3d} {clean:8d} {np.median(times):8.3f} "
           f"{np.mean(times):7.3f} {np.mean(cpus):6.3f} {np.median(lengths) if lengths else np.nan:10.2f}",

@@ -211,6 +211,27 @@ def test_plan_motion_goes_around_a_wall_and_same_seed_same_bytes(tmp_path, duala
     assert check_plan(answer).ok
 
 
+def test_the_validator_names_the_first_contact_along_a_motion():
+    """SegmentCheck.motion, the motion validator's one interface: free when every configuration along the line is
+    free; else located at the first configuration in contact (as a per-configuration check of every sample finds)."""
+    from dualarm_cli.motion.validity import SegmentCheck, densify
+
+    robot = load_robot(load_robot_spec("baxter"))
+    T = np.eye(4)
+    T[:3, 3] = [0.625, -0.30, 0.06]
+    wall = _checker(robot, {"wall": ([0.65, 0.02, 0.48], T)})
+    arm = robot.arms["right"].q_index
+    check = SegmentCheck(wall, robot.q_home, arm, step=0.01)
+    start, goal = _q(robot, right_s0=-0.7)[arm], _q(robot, right_s0=0.5)[arm]
+    samples = densify(np.stack([start, goal]), 0.01)
+    first = int(np.flatnonzero(check.states(samples))[0])
+    verdict = check.motion(np.stack([start, goal]), locate=True)
+    assert not verdict.free and np.array_equal(verdict.q_contact, samples[first])
+    assert any("wall" in pair for pair in verdict.pairs)
+    assert not check.motion(np.stack([goal, start])).free                       # either way round
+    assert check.motion(np.stack([start, start + 0.01])).free                  # a short step away from the wall
+
+
 def test_plan_motion_exits_1_naming_the_stage_when_the_only_way_is_blocked(tmp_path, dualarm):
     """A tall plate in a half-plane from 12 cm off the right shoulder's vertical axis: turning the shoulder
     from one side of it to the other must sweep the shoulder's own links through it."""
@@ -277,7 +298,7 @@ def test_a_part_leaves_a_tilted_support_along_its_normal_and_sinks_at_most_the_a
         T[:3, 3] -= sink * normal
         check = SegmentCheck(checker, q, arm, {"right": np.linalg.inv(T_world_tool) @ T}, None, ("right",),
                              (T_rest,), support=support)
-        return bool(check.collides(q[arm][None])[0])
+        return bool(check.states(q[arm][None])[0])
 
     assert not collides(0.0) and not collides(0.001)
     assert collides(0.005)

@@ -13,7 +13,6 @@ import numpy as np
 from .cartesian import LineFailure, tool_line
 from .records import Grip, MotionFailure
 from .segments import Cursor, SegmentPlanner
-from .validity import densify
 
 
 def approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.ndarray]:
@@ -116,7 +115,7 @@ def _approach_from(seg: SegmentPlanner, cur: Cursor, side: str, q_open: np.ndarr
         pre = tool_line(seg.robot, side, q_open[arm], -distance * direction, distance, np.inf)[-1]
     except LineFailure as exc:
         return exc.why
-    if transit.first_collision(pre[None]) is not None:
+    if transit.states(pre[None])[0]:
         return f"every pre-grasp collides (last: {', '.join(transit.colliding_pairs(pre)[:3])})"
     try:
         line = tool_line(seg.robot, side, q_open[arm], -distance * direction, seg.params.cartesian_step,
@@ -124,6 +123,6 @@ def _approach_from(seg: SegmentPlanner, cur: Cursor, side: str, q_open: np.ndarr
     except LineFailure as exc:
         return exc.why
     approach = seg.check(cur, arm, q_base=q_open)     # open fingers clear of the part
-    if approach.first_collision(densify(line, seg.params.sweep_step)) is not None:
+    if not approach.motion(line).free:
         return "every approach line collides"
     return line

@@ -18,7 +18,6 @@ from .cartesian import slerp_poses
 from .paths import solve_box
 from .records import MotionFailure
 from .segments import Cursor, SegmentPlanner
-from .validity import densify
 
 
 def object_path(seg: SegmentPlanner, cur: Cursor, T_a: np.ndarray, T_b: np.ndarray, q_end: np.ndarray, stage: str,
@@ -37,7 +36,7 @@ def object_path(seg: SegmentPlanner, cur: Cursor, T_a: np.ndarray, T_b: np.ndarr
     keeps both arms on one branch. The rows are those of the checked motions along the path.
     """
     search = _ObjectPathSearch(seg, cur, T_a, T_b, q_end)
-    if search.check.collides(q_end[None, search.both])[0]:
+    if search.check.states(q_end[None, search.both])[0]:
         raise MotionFailure(stage, f"the straight line fails ({straight}) and the arms' posture where it ends collides")
     x_a, x_b = np.append(T_a[:3, 3], 0.0), np.append(T_b[:3, 3], 1.0)
     search.reached[tuple(x_a)], search.reached[tuple(x_b)] = cur.q.copy(), q_end.copy()
@@ -99,7 +98,7 @@ class _ObjectPathSearch:
         """Whether both arms reach the state ``x`` (4,) and the robot holding the object there is free."""
         for seed in (self.cur.q, self.q_end):      # from the arms' joints now, or from those they end at
             q, ok = self.solve(x[None], seed)
-            if ok[0] and not self.check.collides(q[:, self.both])[0]:
+            if ok[0] and not self.check.states(q[:, self.both])[0]:
                 return True
         return False
 
@@ -118,8 +117,7 @@ class _ObjectPathSearch:
         if q_a is None:         # a state the simplifier interpolated: not reached by a checked motion
             return False
         q = self.along(a, b, q_a)
-        if q is None or self.check.collides(densify(np.vstack([q_a, q])[:, self.both],
-                                                    self.seg.params.sweep_step)[1:]).any():
+        if q is None or not self.check.motion(np.vstack([q_a, q])[:, self.both]).free:
             return False
         known = self.reached.get(tuple(b))
         if known is not None and np.abs(q[-1] - known).max() > self.jump:

@@ -22,7 +22,7 @@ from ompl import geometric as og
 from ompl import util as ou
 
 from .records import MotionFailure
-from .validity import SegmentCheck, sweep_free
+from .validity import SegmentCheck
 
 ou.setLogLevel(ou.LogLevel.LOG_NONE)   # OMPL's own messages go to stdout; failures are raised instead
 
@@ -52,15 +52,15 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for what, q in (("start", q_start), ("goal", q_goal)):
-        if check.first_collision(q[None]) is not None:
+        if check.states(q[None])[0]:
             raise MotionFailure(stage, f"the {what} configuration of the path is in collision "
                                        f"({', '.join(check.colliding_pairs(q)[:4])})")
     line = np.stack([q_start, q_goal])
-    if sweep_free(check, line, sweep_step):
+    if check.motion(line, sweep_step).free:
         return line, False
     for step in (planner_step, planner_step / 4, sweep_step):
         path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage, planner)
-        if sweep_free(check, path, sweep_step):
+        if check.motion(path, sweep_step).free:
             return path, True
     raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")
 
@@ -69,8 +69,8 @@ def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: fl
               stage: str, planner: str = "RRTConnect") -> np.ndarray:
     """OMPL's ``planner`` (a name of :data:`PLANNERS`) from ``q_start`` to ``q_goal``, simplified; motions checked every
     ``step`` rad. :class:`MotionFailure` naming ``stage`` when it finds no exact path within ``time_limit`` s."""
-    return solve_box(lambda q: check.first_collision(q[None]) is None,
-                     lambda a, b: sweep_free(check, np.stack([a, b]), step),
+    return solve_box(lambda q: not check.states(q[None])[0],
+                     lambda a, b: check.motion(np.stack([a, b]), step).free,
                      q_start, q_goal, np.minimum(lower, np.minimum(q_start, q_goal)),
                      np.maximum(upper, np.maximum(q_start, q_goal)), time_limit, seed, stage, planner,
                      lambda: f"{check.checks} configurations checked")

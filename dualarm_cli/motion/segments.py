@@ -23,7 +23,7 @@ from .cartesian import LineFailure, tool_line
 from .paths import plan_path
 from .records import Grip, MotionFailure, Segment
 from .timing import time_polyline
-from .validity import SegmentCheck, densify, sweep_free
+from .validity import SegmentCheck
 
 _UP = np.array([0.0, 0.0, 1.0])   # the lift direction without a contact model (horizontal supports)
 
@@ -76,7 +76,7 @@ class SegmentPlanner:
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
                             tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
-                            self.support, cur.contact.sink_allowance)
+                            self.support, cur.contact.sink_allowance, self.params.sweep_step)
 
     def lift_direction(self, T_world_object: np.ndarray, contact: ContactParams) -> np.ndarray:
         """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
@@ -114,7 +114,7 @@ class SegmentPlanner:
             return
         check = self.check(cur, idx, fingers_free=(side,))
         rows = np.stack([cur.q, target])
-        if not sweep_free(check, rows[:, idx], self.params.sweep_step / 10):
+        if not check.motion(rows[:, idx], self.params.sweep_step / 10).free:
             raise MotionFailure(f"{kind} of the {side} hand, {where}", "the fingers collide while they move")
         self.emit(cur, kind, (side,), rows, grid_step=0.002)
 
@@ -140,10 +140,9 @@ class SegmentPlanner:
     def sweep_or_fail(self, cur, idx, rows, kind, side, where, carriers=(), fingers_free=(), rests=()) -> None:
         """:class:`MotionFailure` unless the rows (K, nq) of joints ``idx``, swept densely, are free."""
         check = self.check(cur, idx, carriers, fingers_free, rests)
-        dense = densify(rows[:, idx], self.params.sweep_step)
-        hit = check.first_collision(dense)
-        if hit is not None:
-            pairs = check.colliding_pairs(dense[hit])
+        verdict = check.motion(rows[:, idx], locate=True)
+        if not verdict.free:
+            pairs = verdict.pairs
             raise MotionFailure(f"{kind} of the {side} arm, {where}", "the straight segment collides"
                                 + (f" ({', '.join(pairs[:3])})" if pairs else " (the object sinks into its support)"))
 

@@ -11,6 +11,13 @@ its support: there the contact model (``support``, a
 :class:`~dualarm_cli.geometry.contact.Fixtures`) judges it instead of the collision pairs, and
 the object may sink at most ``sink_allowance`` into any fixture (the allowance a resting
 object has); without ``support`` the object is not checked against the fixtures there.
+
+The motion validator's one interface: :meth:`SegmentCheck.states` judges configurations,
+:meth:`SegmentCheck.motion` a polyline of straight joint-space pieces and answers a
+:class:`Verdict` (free, or the first configuration found in contact and the pairs there).
+Every stage of the motion layer (OMPL's motion checks, the path sweeps, the Cartesian lines,
+finger moves, the object paths) asks through these two; how a motion is judged between its
+waypoints (today: sampled every ``step`` rad, a coarse subset first) lives behind them.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ class SegmentCheck:
     rest_clearance: float = 0.01
     support: object | None = None            # the contact model's Fixtures (world frame), or None
     sink_allowance: float = 0.002
+    step: float = 0.005                      # rad: largest joint change between two checked configurations
     checks: int = 0
 
     def __post_init__(self):
@@ -66,8 +74,8 @@ class SegmentCheck:
         T_tool_object = self.carriers[self._carrier]
         return self.checker.robot.tool_pose(self._carrier, q_full) @ T_tool_object
 
-    def collides(self, q_active: np.ndarray) -> np.ndarray:
-        """``(N,)`` bool: configuration ``k`` collides (see the module doc for what is checked)."""
+    def states(self, q_active: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: configuration ``k`` (N, n_active) collides (see the module doc for what is checked)."""
         q = self.full(q_active)
         self.checks += len(q)
         T = self.object_poses(q)
@@ -98,10 +106,42 @@ class SegmentCheck:
         pairs = [gm.collisionPairs[int(k)] for k in np.flatnonzero(self._mask) if gd.collisionResults[int(k)].isCollision()]
         return [f"{gm.geometryObjects[p.first].name}/{gm.geometryObjects[p.second].name}" for p in pairs]
 
-    def first_collision(self, q_active: np.ndarray) -> int | None:
-        """Index of the first colliding configuration, or None."""
-        hit = np.flatnonzero(self.collides(q_active))
-        return int(hit[0]) if len(hit) else None
+    def motion(self, waypoints: np.ndarray, step: float | None = None, locate: bool = False,
+               coarse: int = 8) -> "Verdict":
+        """Whether the polyline ``waypoints`` (K, n_active) is free, checked every ``step`` rad (default :attr:`step`).
+
+        Every ``coarse``-th configuration is checked first, so that a colliding motion costs few
+        checks; with ``locate``, a hit is followed by the configurations before it, so that the
+        verdict's is the first in contact along the motion (and names the pairs in contact there).
+        """
+        samples = densify(waypoints, self.step if step is None else step)
+        first = np.zeros(len(samples), bool)
+        first[::coarse] = True
+        first[-1] = True
+        hit = self._first(samples, first)
+        if hit is None:
+            hit = self._first(samples, ~first)
+        elif locate:
+            hit = self._first(samples, ~first & (np.arange(len(samples)) < hit), hit)
+        if hit is None:
+            return Verdict(True)
+        return Verdict(False, samples[hit], tuple(self.colliding_pairs(samples[hit])) if locate else ())
+
+    def _first(self, samples: np.ndarray, which: np.ndarray, default: int | None = None) -> int | None:
+        """The index of the first sample of ``which`` (bool mask) that collides, else ``default``."""
+        index = np.flatnonzero(which)
+        hit = np.flatnonzero(self.states(samples[index])) if len(index) else index
+        return int(index[hit[0]]) if len(hit) else default
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """A motion's validity: ``free``, or ``q_contact`` (n_active,), a configuration in contact along it (located: the
+    first, with the ``pairs`` in contact there, ``"a/b"`` geometry names; none when the object sinks into its support)."""
+
+    free: bool
+    q_contact: np.ndarray | None = None
+    pairs: tuple[str, ...] = ()
 
 
 def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1) -> np.ndarray:
@@ -120,15 +160,3 @@ def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1) -> np.ndarr
         piece[-1] = b           # exactly: a + 1.0 * (b - a) may differ from b in the last bit
         out.append(piece)
     return np.concatenate(out)
-
-
-def sweep_free(check: SegmentCheck, waypoints: np.ndarray, step: float, coarse: int = 8) -> bool:
-    """Whether the polyline ``waypoints`` (K, n_active) is collision-free, checked every ``step`` rad.
-
-    Every ``coarse``-th sample is checked first, so that a colliding line costs few checks.
-    """
-    samples = densify(waypoints, step)
-    first = np.zeros(len(samples), bool)
-    first[::coarse] = True
-    first[-1] = True
-    return check.first_collision(samples[first]) is None and check.first_collision(samples[~first]) is None
