@@ -206,6 +206,7 @@ class MotionParams:
     rest_clearance: float = 0.01       # object vs its support not checked within 1 cm of the rest on a lift / set-down
     planner: str = "RRTConnect"        # OMPL's planner (motion.paths.PLANNERS; measured best: bench/README.md)
     planner_step: float = 0.05         # rad (largest joint change): OMPL's motion checks inside the planner
+    planner_range: float = 1.0         # rad (Euclidean): RRT-Connect's longest step (0: OMPL's, 20 % of the extent)
     sweep_step: float = 0.005          # rad: the dense sweep every path and every timed trajectory must pass
     edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan
     time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit

@@ -6,8 +6,11 @@ The state space is the box of the moving joints' limits; the validity checker is
 checks a motion between two states with :class:`_MotionValidator`, which samples the
 straight line every ``planner_step`` rad and checks all samples in one batched call. The
 simplified path is then swept every ``sweep_step`` rad (finer than the 0.01 rad of
-``dualarm check``); a path that fails the sweep is planned again with a planner step a
-quarter as long, then as fine as the sweep itself. The straight line from start to goal is swept first: when it is free, it is the path.
+``dualarm check``); each piece of it that fails the sweep is mended: planned again between its
+ends with a planner step a quarter as long, and what of that still fails as fine as the sweep
+itself (which passes by construction), all within the query's one time limit. RRT-Connect's
+range is ``planner_range`` (measured: docs/motion.md). The straight line from start to goal is
+swept first: when it is free, it is the path.
 
 OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), and the
 simplifier runs a fixed number of steps rather than for a time, so the same seed gives the
@@ -15,6 +18,8 @@ same path.
 """
 
 from __future__ import annotations
+
+import time
 
 import numpy as np
 from ompl import base as ob
@@ -43,12 +48,12 @@ PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # 
 
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str,
-              planner: str = "RRTConnect") -> tuple[np.ndarray, bool]:
+              planner: str = "RRTConnect", planner_range: float = 0.0) -> tuple[np.ndarray, bool]:
     """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
     and whether OMPL planned it (False: the straight line was free).
 
     :class:`MotionFailure` naming ``stage`` when the start or the goal collides or OMPL finds
-    no path within ``time_limit`` seconds.
+    no path within ``time_limit`` seconds (the whole query: OMPL's path and its mending).
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for what, q in (("start", q_start), ("goal", q_goal)):
@@ -58,26 +63,56 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     line = np.stack([q_start, q_goal])
     if check.motion(line, sweep_step).free:
         return line, False
-    for step in (planner_step, planner_step / 4, sweep_step):
-        path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage, planner)
-        if check.motion(path, sweep_step).free:
-            return path, True
-    raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")
+    deadline = time.monotonic() + time_limit
+    path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, planner_step, stage, planner,
+                     planner_range)
+    steps = (planner_step / 4, sweep_step) if planner_step / 4 > sweep_step else (sweep_step,)
+    return mended(check, path, steps, lower, upper, deadline, seed, sweep_step, stage, planner, planner_range), True
+
+
+def mended(check: SegmentCheck, path: np.ndarray, steps: tuple[float, ...], lower, upper, deadline: float, seed: int,
+           sweep_step: float, stage: str, planner: str, planner_range: float) -> np.ndarray:
+    """``path`` (K, n) with each piece that fails the ``sweep_step`` sweep replaced by OMPL's path between its ends,
+    its motions checked every ``steps[0]`` rad and mended in turn with ``steps[1:]`` (the last step is the
+    sweep's: a path checked at it passes). :class:`MotionFailure` when the ``deadline`` (time.monotonic) passes."""
+    out = [path[:1]]
+    for k, piece in enumerate(np.stack([path[:-1], path[1:]], axis=1)):
+        if not check.motion(piece, sweep_step).free:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise MotionFailure(stage, f"OMPL's path failed the {sweep_step} rad sweep and no time was left "
+                                           "to mend it")
+            piece = ompl_path(check, piece[0], piece[1], lower, upper, left, seed + k + 1, steps[0], stage,
+                              planner, planner_range)
+            if len(steps) > 1:
+                piece = mended(check, piece, steps[1:], lower, upper, deadline, seed + 1000 * (k + 1), sweep_step,
+                               stage, planner, planner_range)
+        out.append(piece[1:])
+    return np.concatenate(out)
 
 
 def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: float, seed: int, step: float,
-              stage: str, planner: str = "RRTConnect") -> np.ndarray:
+              stage: str, planner: str = "RRTConnect", planner_range: float = 0.0) -> np.ndarray:
     """OMPL's ``planner`` (a name of :data:`PLANNERS`) from ``q_start`` to ``q_goal``, simplified; motions checked every
     ``step`` rad. :class:`MotionFailure` naming ``stage`` when it finds no exact path within ``time_limit`` s."""
     return solve_box(lambda q: not check.states(q[None])[0],
                      lambda a, b: check.motion(np.stack([a, b]), step).free,
                      q_start, q_goal, np.minimum(lower, np.minimum(q_start, q_goal)),
                      np.maximum(upper, np.maximum(q_start, q_goal)), time_limit, seed, stage, planner,
-                     lambda: f"{check.checks} configurations checked")
+                     lambda: f"{check.checks} configurations checked", planner_range)
+
+
+def make_planner(si: ob.SpaceInformation, planner: str = "RRTConnect", planner_range: float = 0.0):
+    """OMPL's ``planner`` (a name of :data:`PLANNERS`) on ``si``; a tree planner extends at most ``planner_range``
+    (the space's distance: rad, Euclidean over the joints) per step when it is positive, else OMPL's default."""
+    out = getattr(og, planner)(si)
+    if planner_range > 0 and hasattr(out, "setRange"):
+        out.setRange(float(planner_range))
+    return out
 
 
 def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, time_limit: float, seed: int, stage: str,
-              planner: str = "RRTConnect", counted=lambda: "") -> np.ndarray:
+              planner: str = "RRTConnect", counted=lambda: "", planner_range: float = 0.0) -> np.ndarray:
     """OMPL's ``planner`` in the box ``[lo, hi]`` (n,) from ``x_start`` to ``x_goal``, simplified: a path ``(K, n)``.
 
     ``valid(x)`` judges a state (n,), ``motion_valid(a, b)`` the straight motion between two
@@ -105,7 +140,7 @@ def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, time_limit: float, s
     for i in range(n):
         start[i], goal[i] = float(x_start[i]), float(x_goal[i])
     setup.setStartAndGoalStates(start, goal)
-    setup.setPlanner(getattr(og, planner)(si))
+    setup.setPlanner(make_planner(si, planner, planner_range))
     solved = setup.solve(float(time_limit))
     if not setup.haveExactSolutionPath():
         what = counted()

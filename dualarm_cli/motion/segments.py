@@ -158,7 +158,8 @@ class SegmentPlanner:
         seed = self.next_seed()
         try:
             path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
-                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner)
+                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner,
+                                   self.params.planner_range)
         except MotionFailure:
             idle = [s for s in SIDES if s not in arms and s not in cur.holders
                     and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
@@ -169,7 +170,8 @@ class SegmentPlanner:
             check = self.check(cur, both, carriers, rests=rests)
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                                    self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
-                                   stage + f" (the {idle[0]} arm stepping aside)", self.params.planner)
+                                   stage + f" (the {idle[0]} arm stepping aside)", self.params.planner,
+                                   self.params.planner_range)
             active = both
             arms = tuple(arms) + (idle[0],)
         self.ompl_queries += used
