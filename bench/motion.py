@@ -287,7 +287,7 @@ def planner_row(robot, params, name: str, what: str, items, seeds: int) -> None:
             wall, cpu = time.perf_counter(), time.process_time()
             try:
                 path = paths.ompl_path(check, a, b, lo, hi, params.edge_time_limit, seed + 1,
-                                       params.planner_step, "bench", name)
+                                       params.planner_step, "bench", name, params.planner_range)
             except NoSolution:
                 times.append(time.perf_counter() - wall)
                 cpus.append(time.process_time() - cpu)
