@@ -16,8 +16,7 @@ a few degrees of noise) and kept where the whole robot is free (the baseline's c
 
 For each problem, in the same run, in alternating order: (a) ``dualarm plan-motion --scene S --start-q ..
 --goal-q .. --arms both --time-limit 10 --seed k`` as a subprocess (its wall time; the answer carries no timing, so
-a straight-line query of the same scene is timed once per problem as the command's start-up, and the planning is
-the difference); (b) the baseline: OMPL's RRTConnect with ``setRange(0.5)`` on the 14 arm joints within their
+a straight-line query of the first problem's scene is timed once as the command's start-up); (b) the baseline: OMPL's RRTConnect with ``setRange(0.5)`` on the 14 arm joints within their
 limits, ``SimpleSetup.setStateValidityChecker`` a Python function calling ``pinocchio.computeCollisions`` (stop at
 the first contact) on a GeometryModel of the robot (all pairs, SRDF pairs removed) and the fixture (every moving
 robot geometry against it), OMPL's default motion resolution (1 % of the space's extent), ``simplifySolution()``
@@ -25,8 +24,9 @@ robot geometry against it), OMPL's default motion resolution (1 % of the space's
 checker: the baseline's are checked only at OMPL's resolution.
 
 Run: ``nice .venv/bin/python bench/motionbench.py [--only 0,3] [--seeds 1] [--no-baseline] [--json OUT]``
-(about 10 minutes). ``--inprocess K=V,..`` plans with ``planning.motion_query.plan_motion`` in this process under
-``MotionParams(K=V, ..)`` instead of the subprocess (the parameter measurements of docs/motion.md).
+(10-15 minutes under load). ``--inprocess K=V,..`` plans with ``planning.motion_query.plan_motion`` in this process
+under ``MotionParams(K=V, ..)`` instead of the subprocess (``--inprocess ""``: the defaults; e.g. ``--inprocess
+planner_range=0.5,planner_step=0.1 --no-baseline``: the parameter measurements of docs/motion.md).
 """
 
 from __future__ import annotations
