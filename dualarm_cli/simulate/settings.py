@@ -1,0 +1,85 @@
+"""The physics replay's parameters: the robot description's ``[simulate]`` table (docs/contract.md), its defaults,
+and the perturbations of one ensemble run."""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, fields, replace
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Gains, grip and contact settings of one replay (SI units).
+
+    Arm joints: a servo ``kp (q_ref - q) + kv (qd_ref - qd) + tau_ff`` (N m/rad, N m s/rad) clamped to the URDF's
+    effort limit, ``armature`` the reflected rotor inertia (kg m^2). Fingers: a position servo of ``finger_kp``
+    (N/m), ``finger_kv`` (N s/m) clamped to ``grip_force`` (N per finger); while a hand holds, its fingers are
+    commanded ``squeeze`` (m) past the jaw width, so they press with the grip force. Contacts: Coulomb
+    ``friction`` (None: the plan's contact_params), torsional friction of a pad patch of ``patch_radius`` (m),
+    ``solref`` time constant (s), ``noslip_iterations``; ``timestep`` (s); ``settle`` (s) simulated after the last
+    row before the part's final pose is measured; ``drop_distance`` (m) of the part from the holding hand's
+    grip that counts as a drop.
+    """
+
+    kp: float = 1000.0
+    kv: float = 60.0
+    armature: float = 0.05
+    finger_kp: float = 20000.0
+    finger_kv: float = 100.0
+    finger_armature: float = 0.1
+    grip_force: float = 35.0
+    squeeze: float = 0.005
+    friction: float | None = None
+    patch_radius: float = 0.005
+    solref: float = 0.004
+    noslip_iterations: int = 5
+    timestep: float = 0.001
+    settle: float = 0.5
+    drop_distance: float = 0.02
+
+    def to_json(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def load_sim_params(robot_toml: Path) -> SimParams:
+    """The ``[simulate]`` table of a robot description (every key optional; an unknown key or a bad value exits 2)."""
+    try:
+        table = tomllib.loads(Path(robot_toml).read_text()).get("simulate", {})
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"robot description {robot_toml}: cannot be read ({exc})") from None
+    where = f"robot description {robot_toml}: [simulate]"
+    if not isinstance(table, dict):
+        raise InputError(f"{where} must be a table")
+    known = {f.name: f for f in fields(SimParams)}
+    values = {}
+    for key, value in table.items():
+        if key not in known:
+            raise InputError(f"{where} has an unknown key {key!r}; known: {', '.join(known)}")
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value) and value >= 0
+        if not ok or (key != "noslip_iterations" and key != "friction" and value == 0):
+            raise InputError(f"{where} {key} = {value!r}; give a positive number")
+        values[key] = int(value) if key == "noslip_iterations" else float(value)
+    params = SimParams(**values)
+    if params.solref < 2 * params.timestep:
+        raise InputError(f"{where} solref {params.solref} is under twice the timestep {params.timestep}; "
+                         "MuJoCo needs solref >= 2 timestep")
+    return params
+
+
+def ensemble(base: SimParams, plan_friction: float, runs: int, seed: int) -> list[tuple[str, SimParams]]:
+    """``runs`` parameter sets: run 0 nominal (the plan's friction unless the table sets one), then seeded draws of
+    friction in [0.35, 0.6], grip force in [0.7, 1.0] of the nominal, and the timestep in [0.5, 1] of the nominal."""
+    nominal = replace(base, friction=plan_friction if base.friction is None else base.friction)
+    out = [("nominal", nominal)]
+    for i in range(1, runs):
+        rng = np.random.default_rng([seed, i])
+        friction, grip, step = rng.uniform(0.35, 0.6), rng.uniform(0.7, 1.0), rng.uniform(0.5, 1.0)
+        out.append((f"seed {i}", replace(nominal, friction=round(float(friction), 4),
+                                          grip_force=round(float(grip * base.grip_force), 3),
+                                          timestep=round(float(step * base.timestep), 6))))
+    return out
