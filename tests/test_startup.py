@@ -50,7 +50,8 @@ try:
     cli.main(sys.argv[1:], prog_name="dualarm", standalone_mode=False)
 finally:
     sys.stdout.flush()
-    heavy = ("numba", "trimesh", "scipy", "pinocchio", "coal", "toppra", "ompl", "matplotlib", "dask", "h5py")
+    heavy = ("numba", "trimesh", "scipy", "pinocchio", "coal", "toppra", "ompl", "matplotlib", "dask", "h5py",
+             "mujoco", "coacd")
     print(json.dumps(sorted(m for m in heavy if m in sys.modules)), file=sys.stderr)
 """
 
@@ -70,5 +71,6 @@ def test_commands_import_only_what_they_use(tmp_path, dualarm, small_params):
     pickplace = loaded("plan-pickplace", "--object-db", db, "--scene", DEMO_SCENE,
                        "--start", "0.7,-0.6,-0.17,0,0,0,1", "--goal", "0.7,-0.45,-0.17,0,0,0,1", "--postures-only",
                        "--workers", "1")
-    assert not {"toppra", "ompl", "matplotlib", "dask"} & set(pickplace), pickplace   # no motion layer, no Dask
+    assert not {"toppra", "ompl", "matplotlib", "dask", "mujoco", "coacd"} & set(pickplace), pickplace   # no motion
+    # layer, no Dask, no physics (only `dualarm simulate` imports MuJoCo)
     assert ("numba" in pickplace) == (not aot.is_current()), pickplace

@@ -10,7 +10,6 @@ MuJoCo is imported only inside functions, so no other command pays for it. See d
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 
@@ -39,7 +38,7 @@ def simulate_plan(plan_file: Path | str, scene_file: Path | str, runs: int = 1, 
         outcomes.append(replay_once(replay, reference, part_mesh, name, sim, times if index == 0 else ()))
     world = outcomes[0].world
     info = {"mujoco_version": mujoco.__version__,
-            "params": replace(outcomes[0].params).to_json(),
+            "params": outcomes[0].params.to_json(),
             "model": {"sanitized_inertias": world.robot.sanitized, "part_pieces": len(world.part_geoms),
                       "part_hull_volume_ratio": round(world.part_volume_ratio, 6),
                       "fixture_pieces": len(world.fixture_geoms),

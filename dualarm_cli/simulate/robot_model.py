@@ -87,11 +87,13 @@ def sanitize_inertia(name: str, mass: float, com: np.ndarray, inertia: np.ndarra
     """A physical mass and rotational inertia (about the centre of mass) for one body, and a note if changed.
 
     A mass under ``min_mass`` (kg) is raised to it. No mass distribution inside a ball of radius ``R`` about
-    its centre of mass has a principal moment above ``m R^2``; a URDF inertia above that bound, ``R`` the
+    its centre of mass has a principal moment above ``m R^2``; a URDF inertia above ``m (2 R)^2``, ``R`` the
     farthest point of the body's collision geometry from its centre of mass (Baxter's fingers: 30 g with
-    0.02 kg m^2, a radius of gyration of 0.8 m on a 10 cm finger), is replaced by that of the geometry's
-    bounding box filled uniformly with the mass. Principal moments are then made positive and to satisfy the
-    triangle inequality (``I_a + I_b >= I_c``) that MuJoCo checks.
+    0.02 kg m^2, a radius of gyration of 0.8 m on a 12 cm finger), is replaced by that of the geometry's
+    bounding box filled uniformly with the mass. The factor 2 leaves alone a link whose collision shapes are
+    smaller than the link (Baxter's head: two 1 mm spheres on a 1 kg display, radius of gyration 0.11 m).
+    Principal moments are then made positive and to satisfy the triangle inequality (``I_a + I_b >= I_c``)
+    that MuJoCo checks.
     """
     notes = []
     if mass < min_mass:
@@ -101,11 +103,11 @@ def sanitize_inertia(name: str, mass: float, com: np.ndarray, inertia: np.ndarra
     if points is not None and len(points):
         radius = float(np.linalg.norm(points - com, axis=1).max())
         largest = float(np.linalg.eigvalsh(inertia).max())
-        if largest > mass * radius ** 2:
+        if largest > mass * (2.0 * radius) ** 2:
             size = points.max(axis=0) - points.min(axis=0)
             box = mass / 12.0 * np.diag([size[1] ** 2 + size[2] ** 2, size[0] ** 2 + size[2] ** 2,
                                          size[0] ** 2 + size[1] ** 2])
-            notes.append(f"inertia {largest:.3g} kg m^2 exceeds mass x (extent {radius:.3f} m)^2; "
+            notes.append(f"inertia {largest:.3g} kg m^2 exceeds mass x (2 x extent {radius:.3f} m)^2; "
                          f"the {size[0]:.3f} x {size[1]:.3f} x {size[2]:.3f} m box's used")
             inertia = box
     values, vectors = np.linalg.eigh(inertia)

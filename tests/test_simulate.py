@@ -1,0 +1,126 @@
+"""``dualarm simulate``: the reference trajectory against TOPP-RA's timing law, and the CLI end to end as a user
+calls it: a one-arm pick and place passes (and reruns give the same bytes), a taker's finger ramming the part
+the giver holds fails it, bad input exits 2 naming it."""
+
+import json
+
+import numpy as np
+import pytest
+
+from conftest import DEMO_SCENE, OBJECTS, assert_input_error, run_cli
+from dualarm_cli.simulate.reference import reconstruct
+from simulate_plans import taker_finger_into_held_part
+
+# the right arm part-way between home and the table (rad): a short first transit and last move home
+NEAR_TABLE = {"right_s0": 0.6056, "right_s1": -0.5059, "right_e0": 0.7463, "right_e1": 1.7299,
+              "right_w0": -1.1836, "right_w1": 1.3125, "right_w2": -0.0345}
+
+
+def test_the_reference_follows_toppras_constant_path_acceleration_between_rows():
+    # a straight segment timed as TOPP-RA times one: at rest at both ends, the path speed squared linear in s
+    # on each grid piece (constant path acceleration a_k), rows at irregular s; the clock built from it here
+    rng = np.random.default_rng(0)
+    s_rows = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 2.0, 40)), [2.0]])
+    sd_rows = np.sqrt(np.sin(np.pi * s_rows / 2.0).clip(0.0)) * rng.uniform(0.8, 1.2, len(s_rows))
+    sd_rows[[0, -1]] = 0.0
+    ds = np.diff(s_rows)
+    accel = (sd_rows[1:] ** 2 - sd_rows[:-1] ** 2) / (2 * ds)
+    t_rows = np.concatenate([[0.0], np.cumsum(2 * ds / (sd_rows[:-1] + sd_rows[1:]))])
+    direction = np.array([0.6, -0.8, 0.0])
+    ref = reconstruct([(t_rows, s_rows[:, None] * direction)])
+    assert ref.linear_segments == 0
+    for t in np.linspace(0.0, t_rows[-1], 997):
+        k = min(int(np.searchsorted(t_rows, t, side="right")) - 1, len(ds) - 1)
+        tau = t - t_rows[k]
+        s_true = s_rows[k] + sd_rows[k] * tau + 0.5 * accel[k] * tau ** 2
+        q, qd, qdd = ref.at(t)
+        assert np.allclose(q, s_true * direction, atol=1e-9)                        # where TOPP-RA's timing puts it
+        assert np.allclose(qd, (sd_rows[k] + accel[k] * tau) * direction, atol=1e-7)
+        assert s_rows[k] - 1e-9 <= float(q @ direction) <= s_rows[k + 1] + 1e-9      # never beyond the piece
+    for k, t in enumerate(t_rows):
+        assert np.allclose(ref.at(t)[0], s_rows[k] * direction, atol=1e-12)          # through every row
+    # rows not timed that way (a speed-up at a row no constant-acceleration piece gives) fall back to straight
+    # pieces at constant speed
+    t_odd = t_rows.copy()
+    t_odd[5:] += 0.3
+    assert reconstruct([(t_odd, s_rows[:, None] * direction)]).linear_segments == 1
+
+
+@pytest.fixture(scope="module")
+def part_db(tmp_path_factory, small_params):
+    out = tmp_path_factory.mktemp("simulate") / "l_bracket.h5"
+    r = run_cli("build-db", "--object", OBJECTS / "l_bracket.stl", "--params", small_params, "--out", out,
+                "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def _plan(part_db, path, *args):
+    r = run_cli("plan-pickplace", "--object-db", part_db, "--scene", DEMO_SCENE, "--workers", "1", *args)
+    assert r.returncode == 0, r.stderr
+    path.write_text(r.stdout)
+    return path
+
+
+@pytest.fixture(scope="module")
+def one_arm_plan(part_db, tmp_path_factory):
+    return _plan(part_db, tmp_path_factory.mktemp("one_arm") / "plan.json",
+                 "--start", "0.5,-0.4,-0.1499,0,0,0,1", "--goal", "0.45,-0.15,-0.1499,0,0,0,1",
+                 "--strategy", "right", "--initial-q", json.dumps(NEAR_TABLE))
+
+
+def test_a_one_arm_pick_and_place_passes_and_reruns_give_the_same_bytes(one_arm_plan, tmp_path):
+    first, second = tmp_path / "a.json", tmp_path / "b.json"
+    r = run_cli("simulate", one_arm_plan, "--scene", DEMO_SCENE, "--out", first)
+    assert r.returncode == 0, (r.stdout[:2000], r.stderr)
+    report = json.loads(r.stdout)
+    assert report["status"] == "pass" and report["reason"] is None and report["failures"] == []
+    (run,) = report["runs"]
+    assert run["final_error"]["mm"] < 5.0 and run["final_error"]["deg"] < 5.0
+    assert run["drops"] == [] and run["contacts"]["robot_fixture"] == [] and run["contacts"]["self"] == []
+    assert run["slip"]["right"]["held_s"] > 1.0 and run["slip"]["left"]["held_s"] == 0.0
+    assert run["tracking"]["right"]["mm"] < 5.0
+    assert report["model"]["reference"]["linear_segments"] == 0
+    # the Baxter fingers' URDF inertia (30 g, 0.02 kg m^2) is among those sanitized
+    assert any(line.startswith("r_gripper_l_finger_joint") for line in report["model"]["sanitized_inertias"])
+    again = run_cli("simulate", one_arm_plan, "--scene", DEMO_SCENE, "--out", second)
+    assert again.returncode == 0 and again.stdout == r.stdout
+    assert first.read_bytes() == second.read_bytes()
+
+
+def test_a_taker_finger_ramming_the_held_part_fails_it(part_db, tmp_path):
+    plan_path = _plan(part_db, tmp_path / "handover.json", "--start", "0.55,-0.3,-0.1499,0,0,0,1",
+                      "--goal", "0.5,0.3,-0.1499,0,0,0,1", "--strategy", "handover")
+    plan, slide = taker_finger_into_held_part(json.loads(plan_path.read_text()))
+    assert slide > 0.015
+    knocked = tmp_path / "knocked.json"
+    knocked.write_text(json.dumps(plan))
+    film = tmp_path / "film.png"
+    r = run_cli("simulate", knocked, "--scene", DEMO_SCENE, "--filmstrip", "3", "--film", film)
+    assert r.returncode == 1, (r.stdout[:2000], r.stderr)
+    report = json.loads(r.stdout)
+    assert report["status"] == "fail" and r.stderr.strip().endswith(report["reason"])
+    (run,) = report["runs"]
+    taker = next(s for s in plan["motion"]["segments"] if s["kind"] == "handover")["arms"][0]
+    prefix = {"left": "l_gripper", "right": "r_gripper"}[taker]
+    hits = [c for c in run["contacts"]["robot_object"] if any(g.startswith(prefix) for g in c["pair"])]
+    assert hits, run["contacts"]
+    assert run["failures"] and any("from the goal" in f["what"] or "dropped" in f["what"] for f in run["failures"])
+    assert report["filmstrip"]["frames"] == 3 and film.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_bad_input_exits_2_naming_it(one_arm_plan, tmp_path):
+    not_a_plan = tmp_path / "query.json"
+    not_a_plan.write_text('{"start": [0, 0, 0]}')
+    assert_input_error(run_cli("simulate", not_a_plan, "--scene", DEMO_SCENE), str(not_a_plan))
+    plan = json.loads(one_arm_plan.read_text())
+    del plan["motion"]
+    postures = tmp_path / "postures.json"
+    postures.write_text(json.dumps(plan))
+    assert_input_error(run_cli("simulate", postures, "--scene", DEMO_SCENE), "no motion", "--postures-only")
+    scene = tmp_path / "moved.toml"
+    scene.write_text(DEMO_SCENE.read_text().replace("[0.60, -0.25, -0.18]", "[0.60, -0.20, -0.18]")
+                     .replace('"../objects/', f'"{OBJECTS}/'))
+    assert_input_error(run_cli("simulate", one_arm_plan, "--scene", scene), "cup_holder", "not the plan's scene")
+    assert_input_error(run_cli("simulate", one_arm_plan, "--scene", DEMO_SCENE, "--filmstrip", "2"), "--film")
+    assert_input_error(run_cli("simulate", one_arm_plan, "--scene", DEMO_SCENE, "--seeds", "0"), "--seeds")
