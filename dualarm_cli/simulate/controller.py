@@ -6,9 +6,10 @@ implicitly. An arm joint's ``ctrl`` is ``q_ref + (kv qd_ref + tau_ff) / kp``, so
 ``kp (q_ref - q) + kv (qd_ref - qd) + tau_ff``: position and velocity servos plus the inverse-dynamics
 feed-forward ``tau_ff`` (MuJoCo's ``mj_inverse`` at the reference position, velocity and acceleration, on a copy of
 the model without contacts or constraints: mass matrix and Coriolis terms of the robot; its gravity is
-compensated by the bodies' ``gravcomp``, see :mod:`.robot_model`; not the payload, which the servo carries). Fingers are position servos only: the plan's finger values, minus ``squeeze`` of jaw
-width while the hand holds (ramped in over the segment where it closes, out over the one where it opens), so a
-holding hand presses with its grip force.
+compensated by the bodies' ``gravcomp``, see :mod:`.robot_model`; not the payload, which the servo carries).
+Fingers are position servos only: the plan's finger values, minus ``squeeze`` of jaw width while the hand holds
+(ramped in over the segment where it closes, out over the one where it opens), so a holding hand presses with
+its grip force.
 """
 
 from __future__ import annotations

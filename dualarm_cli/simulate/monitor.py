@@ -41,7 +41,6 @@ class Monitor:
     model: object
     geom_kind: np.ndarray            # (ngeom,) 0 robot, 1 fixture, 2 part
     geom_finger: np.ndarray          # (ngeom,) the side index of a finger geom, -1 otherwise
-    geom_body: np.ndarray            # (ngeom,) body ids
     tool_sites: dict
     part_body: int
     drop_distance: float

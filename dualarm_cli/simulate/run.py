@@ -63,7 +63,7 @@ def replay_once(replay: Replay, reference: Reference, part_mesh, name: str, sim:
         controller.command(data.time, data.ctrl)
         mujoco.mj_step(model, data)
         demanded = gain * data.ctrl + bias_q * data.qpos[qadr] + bias_v * data.qvel[dofadr]
-        demanded = np.stack([demanded, demanded - data.qfrc_gravcomp[dofadr]])
+        demanded = np.stack([demanded, demanded + data.qfrc_gravcomp[dofadr]])   # servo, and with the weight
         seg = segments[reference.segment_at(data.time)]
         holding = seg.holding if data.time <= reference.t[-1] else {}
         carried = bool(holding) and seg.kind not in ("lift", "place")
@@ -92,7 +92,7 @@ def _monitor(model, world: World, drop_distance: float) -> Monitor:
         kind[g] = 1 if name in fixtures else 2 if name in part else 0
         finger[g] = finger_bodies.get(int(model.geom_bodyid[g]), -1)
     sites = {side: model.site(world.robot.tool_sites[side]).id for side in SIDES}
-    return Monitor(model=model, geom_kind=kind, geom_finger=finger, geom_body=model.geom_bodyid.copy(),
+    return Monitor(model=model, geom_kind=kind, geom_finger=finger,
                    tool_sites=sites, part_body=model.body(PART).id, drop_distance=drop_distance)
 
 
