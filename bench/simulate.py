@@ -5,7 +5,7 @@ the 24 L-bracket start/goal pairs of bench/pickplace.py (seed 0), planned with m
 one :class:`PickPlaceSession`, each plan written to a temporary file and replayed by ``simulate_plan`` (as
 `dualarm simulate PLAN --scene scenes/demo.toml --seeds N` does) in this process.
 
-Run: ``nice .venv/bin/python bench/simulate.py [--queries N] [--seeds N]`` (about 40 s of wall time a plan
+Run: ``nice .venv/bin/python bench/simulate.py [--queries N] [--first K] [--seeds N]`` (about 40 s of wall time a plan
 and a run on a loaded 2-core machine).
 """
 
@@ -43,6 +43,7 @@ def demo_query() -> tuple[str, np.ndarray, np.ndarray]:
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--queries", type=int, default=25, help="how many queries (the demo's first)")
+    parser.add_argument("--first", type=int, default=0, help="skip the queries before this index")
     parser.add_argument("--seeds", type=int, default=1, help="runs per plan (dualarm simulate --seeds)")
     args = parser.parse_args()
     triple.ensure_databases()
@@ -51,6 +52,8 @@ def main() -> None:
     print(f"load average {os.getloadavg()[0]:.2f}", flush=True)
     with PickPlaceSession(triple.OBJECT_DB, triple.SCENE) as session, tempfile.TemporaryDirectory() as tmp:
         for index, (label, T_start, T_goal) in enumerate(queries):
+            if index < args.first:
+                continue
             try:
                 plan = session.plan(T_start, T_goal).to_json()
             except NoSolution as exc:
