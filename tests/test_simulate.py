@@ -124,3 +124,23 @@ def test_bad_input_exits_2_naming_it(one_arm_plan, tmp_path):
     assert_input_error(run_cli("simulate", one_arm_plan, "--scene", scene), "cup_holder", "not the plan's scene")
     assert_input_error(run_cli("simulate", one_arm_plan, "--scene", DEMO_SCENE, "--filmstrip", "2"), "--film")
     assert_input_error(run_cli("simulate", one_arm_plan, "--scene", DEMO_SCENE, "--seeds", "0"), "--seeds")
+
+
+def test_the_simulate_table_of_a_robot_description_and_the_ensemble(tmp_path):
+    from dualarm_cli.errors import InputError
+    from dualarm_cli.simulate.settings import SimParams, ensemble, load_sim_params
+
+    robot = tmp_path / "robot.toml"
+    robot.write_text('name = "x"\n[simulate]\nkp = 500\ngrip_force = 20.0\n')
+    params = load_sim_params(robot)
+    assert params.kp == 500.0 and params.grip_force == 20.0 and params.kv == SimParams().kv
+    for table, word in (("gain = 1", "gain"), ("kp = -1", "kp"), ("squeeze = 0", "squeeze"),
+                        ("timestep = 0.01", "solref")):
+        robot.write_text(f"[simulate]\n{table}\n")
+        with pytest.raises(InputError, match=word):
+            load_sim_params(robot)
+    runs = ensemble(SimParams(), 0.5, 6, seed=3)
+    assert runs == ensemble(SimParams(), 0.5, 6, seed=3) and runs[0] == ("nominal", SimParams(friction=0.5))
+    for _, p in runs[1:]:
+        assert 0.35 <= p.friction <= 0.6 and 0.7 * 35.0 <= p.grip_force <= 35.0 and 0.0005 <= p.timestep <= 0.001
+    assert len({p.friction for _, p in runs}) == 6
