@@ -191,6 +191,8 @@ class GraphParams:
     max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up
     max_edges: int = 20000             # edges the search evaluates before it gives up (a forced sequence that has no plan)
     motion_suboptimality: float = 1.5  # with motions: a plan costs at most this times the cheapest (docs/graph.md)
+    max_motions: int = 200             # motions planned per query (edges, starts, finishes) before the search gives up
+    motion_region: float = 0.2         # rad: a failed motion drops the edges into (or out of) postures this near (0: off)
 
 
 @dataclass(frozen=True)

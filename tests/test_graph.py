@@ -334,7 +334,8 @@ def test_a_search_past_the_query_time_limit_stops_there_and_says_so(dbs):
     with bracket_search(dbs) as (spec, robot, db, search, model):
         unlimited = plan_manipulation(search, query(start, goal))
         limited = plan_manipulation(search, query(start, goal, time_limit=600.0))
-        with pytest.raises(NoSolution, match=r"gave up at the time limit \(0 s\) after evaluating 0 edges"):
+        with pytest.raises(NoSolution, match=r"stage graph search: the time limit \(0 s\) ran out after evaluating "
+                                             r"0 edges"):
             plan_manipulation(search, query(start, goal, time_limit=0.0))
     assert limited.strategy == unlimited.strategy and limited.cost == unlimited.cost
 

@@ -25,11 +25,14 @@ from .common import PATH, echo_json
 @click.option("--band", default=None, type=float, metavar="M",
               help="The touching set: points within this (m) of the object's smallest gap  [default: 0.0002]")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of the positions sampled around the point.")
+@click.option("--time-limit", default=10.0, show_default=True, type=float, metavar="S",
+              help="Seconds the search may take; then the placements found so far, each marked \"complete\": "
+                   "false, or exit 1 naming the stage when there is none.")
 @click.option("--keep-symmetric", is_flag=True,
               help="List poses that differ only by a symmetry of the part (by default they count as one).")
 @click.option("--verbose", is_flag=True, help="Print how many candidates each test pruned to stderr.")
 def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, sink_allowance, band, seed,
-                   keep_symmetric, verbose) -> None:
+                   time_limit, keep_symmetric, verbose) -> None:
     """Stable poses of the object resting on the environment near a point (JSON Lines, nearest first).
 
     \b
@@ -43,15 +46,18 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, si
     from ..db.hdf5 import read_database
     from ..params import PlaceParams
     from ..placement.planner import plan_place
+    from ..contract.query import check_time_limit
     from ..poses import parse_point, parse_pose
 
+    check_time_limit(time_limit)
     given = {"friction": friction, "sink_allowance": sink_allowance, "band": band}
     contact = replace(PlaceParams().contact, **{k: v for k, v in given.items() if v is not None})
     params = replace(PlaceParams(), merge_symmetric=not keep_symmetric, contact=contact)
     T_world_env = np.eye(4) if env_pose is None else parse_pose(env_pose, "--env-pose")
     result = plan_place(read_database(object_db, "object"), read_database(env_db, "environment"), T_world_env,
-                        parse_point(point, "--point"), top=top, radius=radius, params=params, seed=seed)
+                        parse_point(point, "--point"), top=top, radius=radius, params=params, seed=seed,
+                        time_limit=time_limit)
     for p in result.placements:
-        echo_json(placement_to_json(p, contact))
+        echo_json({**placement_to_json(p, contact), **({} if result.complete else {"complete": False})})
     if verbose:
         click.echo("Counts: " + ", ".join(f"{k} {v}" for k, v in result.counts._asdict().items()), err=True)

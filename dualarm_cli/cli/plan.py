@@ -22,7 +22,8 @@ from .common import PATH, check_workers, echo_json, joint_values, scene_option
                    "feasible one is planned to and the plan gives its index as \"goal_index\".")
 @click.option("--queries", "queries_file", default=None, type=PATH, metavar="FILE|-",
               help="Answer many queries with one set-up: JSON Lines {\"id\", \"start\", \"goal\" (pose or list), "
-                   "\"strategy\", \"mass\"}, one answer a line in input order (instead of --start/--goal).")
+                   "\"strategy\", \"mass\", \"time_limit\"}, one answer a line in input order (instead of "
+                   "--start/--goal).")
 @click.option("--strategy", default="auto", show_default=True, metavar="auto|SEQUENCE",
               help="auto: the manipulation graph's cheapest plan; right, left, both: one arm or both hands, no grasp "
                    "change; or grasp changes in order joined by + (handover, place-regrasp, both-place-regrasp, join, "
@@ -35,6 +36,11 @@ from .common import PATH, check_workers, echo_json, joint_values, scene_option
 @click.option("--initial-q", default=None, metavar="JSON",
               help='Where the robot starts: JSON object of joint values by name (rad), e.g. {"right_s0": 0.3}; '
                    "joints not named are at the robot description's home  [default: home]")
+@click.option("--time-limit", default=10.0, show_default=True, type=float, metavar="S",
+              help="Seconds a query may take (graph search and motions); then the cheapest plan found so far, "
+                   "marked \"complete\": false, or exit 1 naming the stage when there is none.")
+@click.option("--progress/--no-progress", default=None,
+              help="Show the stage, edges, motions and best cost on stderr  [default: when stderr is a terminal]")
 @click.option("--postures-only", is_flag=True,
               help="Plan the key postures only, without the motion between them (faster; no \"motion\" field).")
 @click.option("--workers", default=0, show_default=True, type=int,
@@ -44,7 +50,7 @@ from .common import PATH, check_workers, echo_json, joint_values, scene_option
               help="Seed of the IK restarts, table placements and OMPL's motion planner.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan (not with --queries: one answer a line).")
 def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, strategy, max_grasp_changes, mass,
-                       initial_q, postures_only, workers, seed, pretty) -> None:
+                       initial_q, time_limit, progress, postures_only, workers, seed, pretty) -> None:
     """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
@@ -56,12 +62,16 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     """
     from ..contract.placement import goal_from_json, goals_from_lines
     from ..params import GraphParams
+    from ..contract.query import check_time_limit
     from ..planning.pickplace import check_query, plan_pickplace
     from ..poses import parse_pose
+    from .progress import QueryProgress
 
     graph_params = GraphParams(max_grasp_changes=max_grasp_changes)
+    check_time_limit(time_limit)
+    shown = sys.stderr.isatty() if progress is None else progress
     options = {"initial_q": None if initial_q is None else joint_values(initial_q, "--initial-q"),
-               "postures_only": postures_only}
+               "postures_only": postures_only, "time_limit": time_limit}
 
     check_workers(workers)
     if queries_file is not None:
@@ -69,7 +79,7 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
             raise InputError("plan-pickplace: --queries takes start and goal from its lines; drop --start, --goal "
                              "and --pretty")
         sys.exit(_answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, graph_params,
-                                 options))
+                                 {**options, "progress": QueryProgress if shown else None}))
     if start is None or not goal_args:
         raise InputError("plan-pickplace: give --start POSE and --goal POSE|- (or --queries FILE|-)")
     if sum(g.strip() == "-" for g in goal_args) > 1:
@@ -79,9 +89,14 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     goals = []
     for text in goal_args:
         goals += goals_from_lines(sys.stdin) if text.strip() == "-" else [goal_from_json(text, "--goal")]
-    plan = plan_pickplace(object_db, scene_file, T_start, goals, strategy, workers, seed, mass=mass,
-                          graph_params=graph_params, initial_q=options["initial_q"],
-                          postures_only=options["postures_only"])
+    reporter = QueryProgress() if shown else None
+    try:
+        plan = plan_pickplace(object_db, scene_file, T_start, goals, strategy, workers, seed, mass=mass,
+                              graph_params=graph_params, initial_q=options["initial_q"],
+                              postures_only=options["postures_only"], time_limit=time_limit, progress=reporter)
+    finally:
+        if reporter is not None:
+            reporter.close()
     echo_json(plan.to_json(), pretty)
 
 

@@ -65,6 +65,13 @@ def array(value: Any, where: str) -> list:
     return value
 
 
+def flag(value: Any, where: str) -> bool:
+    """``value`` if it is a JSON boolean; :class:`InputError` naming ``where`` otherwise."""
+    if not isinstance(value, bool):
+        raise InputError(f"{where}: expected true or false, got {value!r}")
+    return value
+
+
 def string(value: Any, where: str) -> str:
     """``value`` if it is a non-empty string."""
     if not isinstance(value, str) or not value:

@@ -25,7 +25,7 @@ from ..motion.records import Grip, Motion
 from ..params import ContactParams
 from ..poses import pose_from_json, pose_to_json
 from .contact import contact_from_json, contact_to_json
-from .fields import abs_path, array, finite, get, joint_map, numbers, positive, string, table, whole
+from .fields import abs_path, array, finite, flag, get, joint_map, numbers, positive, string, table, whole
 from .motion import holding_from_json, holding_to_json, motion_from_json, motion_to_json
 
 
@@ -79,6 +79,8 @@ class Plan:
     ``contact``: the contact parameters the start, the goal and the table placements were judged with;
     ``motion`` executes the steps (None with ``--postures-only``) from ``initial_q``, the
     configuration the query asked for (every joint by name: ``--initial-q``, the rest at home).
+    ``complete``: False when the search stopped at the time limit (or its motion budget) with this
+    plan the cheapest found so far, ``lower_bound_s`` then what every plan costs at least (s).
     """
 
     strategy: str
@@ -94,6 +96,8 @@ class Plan:
     motion: Motion | None = None
     initial_q: Mapping[str, float] | None = None
     contact: ContactParams = ContactParams()
+    complete: bool = True
+    lower_bound_s: float | None = None
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -117,6 +121,9 @@ class Plan:
         out["timing_s"] = {k: round(float(v), 6) for k, v in self.timing_s.items()}
         if self.cost_s is not None:
             out["cost_s"] = round(float(self.cost_s), 6)
+        out["complete"] = bool(self.complete)
+        if self.lower_bound_s is not None:
+            out["lower_bound_s"] = round(float(self.lower_bound_s), 6)
         return out
 
 
@@ -181,6 +188,9 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                 T_world_goal=pose_from_json(get(top, "goal", what), f"{what}: goal"),
                 steps=tuple(steps), timing_s=timing, goal_index=whole(top.get("goal_index", 0), f"{what}: goal_index"),
                 cost_s=None if "cost_s" not in top else finite(top["cost_s"], f"{what}: cost_s"),
+                complete=flag(top.get("complete", True), f"{what}: complete"),
+                lower_bound_s=None if "lower_bound_s" not in top else finite(top["lower_bound_s"],
+                                                                              f"{what}: lower_bound_s"),
                 motion=None if "motion" not in top else motion_from_json(top["motion"], f"{what}: motion"),
                 initial_q=None if "initial_q" not in top else joint_map(top["initial_q"], f"{what}: initial_q"),
                 contact=(ContactParams() if "contact_params" not in top

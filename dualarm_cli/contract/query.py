@@ -1,6 +1,6 @@
 """A line of ``plan-pickplace --queries`` (docs/contract.md, "Batch queries").
 
-``{"id", "start", "goal" (a pose or a list of goal candidates), "strategy", "mass"}``, only
+``{"id", "start", "goal" (a pose or a list of goal candidates), "strategy", "mass", "time_limit"}``, only
 ``start`` and ``goal`` required; poses as JSON or command-line text, goals also as
 ``plan-place`` lines.
 """
@@ -18,19 +18,26 @@ from ..poses import parse_pose, pose_from_json
 from .fields import is_finite_number
 from .placement import GoalCandidate, goal_from_json
 
-QUERY_KEYS = ("id", "start", "goal", "strategy", "mass")
+QUERY_KEYS = ("id", "start", "goal", "strategy", "mass", "time_limit")
 
 
 @dataclass(frozen=True)
 class QueryLine:
     """One line of a batch: its ``id`` (any JSON value), start pose (4, 4), goal candidates, and the
-    ``strategy`` and ``mass`` (kg) when the line gives them (None: the command's flags)."""
+    ``strategy``, ``mass`` (kg) and ``time_limit`` (s) when the line gives them (None: the command's flags)."""
 
     id: Any
     T_world_start: np.ndarray
     goals: tuple[GoalCandidate, ...]
     strategy: str | None
     mass: float | None
+    time_limit: float | None = None
+
+
+def check_time_limit(time_limit: Any, what: str = "--time-limit") -> None:
+    """:class:`InputError` naming ``what`` unless ``time_limit`` is None or a positive, finite number of seconds."""
+    if time_limit is not None and not (is_finite_number(time_limit) and time_limit > 0):
+        raise InputError(f"{what} {time_limit!r}: must be a positive number of seconds")
 
 
 def query_id(line: str) -> Any:
@@ -66,7 +73,9 @@ def parse_query(line: str, where: str) -> QueryLine:
         raise InputError(f"{where}: strategy must be a string such as \"auto\" or \"handover\", got {strategy!r}")
     if mass is not None and not is_finite_number(mass):
         raise InputError(f"{where}: mass must be a number of kilograms, got {mass!r}")
+    limit = obj.get("time_limit")
+    check_time_limit(limit, f"{where}: time_limit")
     start = obj["start"]
     T_start = parse_pose(start, f"{where}: start") if isinstance(start, str) else pose_from_json(start, f"{where}: start")
     return QueryLine(id=obj.get("id"), T_world_start=T_start, goals=goals, strategy=strategy,
-                     mass=None if mass is None else float(mass))
+                     mass=None if mass is None else float(mass), time_limit=None if limit is None else float(limit))

@@ -16,12 +16,14 @@ same path.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from .records import MotionFailure
+from .records import MotionFailure, OutOfTime
 from .validity import SegmentCheck
 
 ou.setLogLevel(ou.LogLevel.LOG_NONE)   # OMPL's own messages go to stdout; failures are raised instead
@@ -43,12 +45,13 @@ PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # 
 
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str,
-              planner: str = "RRTConnect") -> tuple[np.ndarray, bool]:
+              planner: str = "RRTConnect", deadline: float | None = None) -> tuple[np.ndarray, bool]:
     """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
     and whether OMPL planned it (False: the straight line was free).
 
     :class:`MotionFailure` naming ``stage`` when the start or the goal collides or OMPL finds
-    no path within ``time_limit`` seconds.
+    no path within ``time_limit`` seconds (each attempt, cut to what is left until
+    ``deadline``, ``time.perf_counter()`` s: :class:`OutOfTime` once nothing is).
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for what, q in (("start", q_start), ("goal", q_goal)):
@@ -59,7 +62,15 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     if check.motion(line, sweep_step).free:
         return line, False
     for step in (planner_step, planner_step / 4, sweep_step):
-        path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage, planner)
+        left = np.inf if deadline is None else deadline - time.perf_counter()
+        if left <= 0:
+            raise OutOfTime(stage, "the query's time limit ran out while its path was planned")
+        try:
+            path = ompl_path(check, q_start, q_goal, lower, upper, min(time_limit, left), seed, step, stage, planner)
+        except MotionFailure:
+            if left < time_limit:    # cut short by the deadline: no verdict on the path
+                raise OutOfTime(stage, "the query's time limit ran out while its path was planned") from None
+            raise
         if check.motion(path, sweep_step).free:
             return path, True
     raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")

@@ -84,6 +84,11 @@ class MotionFailure(NoSolution):
         self.detail = reason
 
 
+class OutOfTime(MotionFailure):
+    """A motion stage stopped at the query's deadline (``--time-limit``): not a verdict on the edge, whose motion
+    may exist; the search stops rather than drop the edge."""
+
+
 @dataclass(frozen=True)
 class Motion:
     """A whole motion: ``joint_names`` (the column order of every row) and its ``segments`` on one clock."""

@@ -11,6 +11,7 @@ in radians (metres for fingers), poses (4, 4) in metres, times in seconds.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,7 +22,7 @@ from ..robot.collision import CollisionChecker
 from ..robot.model import Robot
 from .cartesian import LineFailure, tool_line
 from .paths import plan_path
-from .records import Grip, MotionFailure, Segment
+from .records import Grip, MotionFailure, OutOfTime, Segment
 from .timing import time_polyline
 from .validity import SegmentCheck
 
@@ -47,6 +48,8 @@ class SegmentPlanner:
     contact model's ``Fixtures`` (world frame) or None; ``seed`` seeds OMPL, with
     :attr:`queries` counting the joint-space queries (each query's seed is
     ``seed * 100003 + queries``) and :attr:`ompl_queries` those the straight line did not solve.
+    :attr:`deadline` (``time.perf_counter()`` s, None: none): the query's; OMPL's budget of
+    each joint-space query is cut to what is left of it (:meth:`budget`).
     """
 
     def __init__(self, robot: Robot, checker: CollisionChecker, params: MotionParams, seed: int, support=None):
@@ -57,6 +60,7 @@ class SegmentPlanner:
         self.seed = int(seed)
         self.queries = 0          # joint-space queries (transits, transfers, object paths)
         self.ompl_queries = 0     # ... of which the straight joint line was not free
+        self.deadline: float | None = None
         model = robot.model
         self.lower, self.upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         self.v_max, self.a_max = robot.velocity_limit, robot.acceleration_limit
@@ -68,6 +72,16 @@ class SegmentPlanner:
         """The OMPL seed of the next joint-space query (counted in :attr:`queries`)."""
         self.queries += 1
         return self.seed * 100003 + self.queries
+
+    def budget(self, limit: float, stage: str) -> float:
+        """OMPL's seconds for one query: ``limit``, cut to what is left until :attr:`deadline`; :class:`OutOfTime`
+        naming ``stage`` when nothing is."""
+        if self.deadline is None:
+            return limit
+        left = self.deadline - time.perf_counter()
+        if left <= 0:
+            raise OutOfTime(stage, "the query's time limit ran out before its path was planned")
+        return min(limit, left)
 
     def check(self, cur: Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
         """The validity check of a segment moving the joints ``active`` from ``cur`` (or from ``q_base`` (nq,)):
@@ -158,7 +172,10 @@ class SegmentPlanner:
         seed = self.next_seed()
         try:
             path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
-                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner)
+                                   self.params.planner_step, self.params.sweep_step, stage, self.params.planner,
+                                   self.deadline)
+        except OutOfTime:
+            raise
         except MotionFailure:
             idle = [s for s in SIDES if s not in arms and s not in cur.holders
                     and np.allclose(cur.q[self.arm_index[s]], self.robot.q_home[self.arm_index[s]])]
@@ -167,9 +184,10 @@ class SegmentPlanner:
             extra = self.arm_index[idle[0]]
             both = np.concatenate([active, extra])
             check = self.check(cur, both, carriers, rests=rests)
+            stage += f" (the {idle[0]} arm stepping aside)"
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
-                                   self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
-                                   stage + f" (the {idle[0]} arm stepping aside)", self.params.planner)
+                                   self.upper[both], limit, seed, self.params.planner_step,
+                                   self.params.sweep_step, stage, self.params.planner, self.deadline)
             active = both
             arms = tuple(arms) + (idle[0],)
         self.ompl_queries += used

@@ -12,6 +12,7 @@ band, the friction-cone equilibrium LP on it) until ``top`` distinct placements 
 
 from __future__ import annotations
 
+import time
 from typing import NamedTuple
 
 import numpy as np
@@ -53,22 +54,26 @@ class PlaceCounts(NamedTuple):
 
 
 class PlaceResult(NamedTuple):
-    """``placements`` best (nearest) first, and the search's ``counts``."""
+    """``placements`` best (nearest) first, and the search's ``counts``; ``complete``: False when the time limit
+    stopped the search before ``top`` placements were found or every candidate was judged."""
 
     placements: tuple
     counts: PlaceCounts
+    complete: bool = True
 
 
 def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, point_env: np.ndarray,
                top: int = 5, radius: float = 0.1, params: PlaceParams = PlaceParams(),
-               seed: int = 0) -> PlaceResult:
+               seed: int = 0, time_limit: float | None = None) -> PlaceResult:
     """Up to ``top`` stable placements of the object on the environment near ``point_env``.
 
     ``point_env`` (3,) is in the environment mesh's frame and ``T_world_env`` places the
     environment in the world (gravity is world -z). ``radius`` (m) bounds the distance
     from the point to the environment clusters used. ``seed`` turns the ring of
     positions sampled around the point. Raises :class:`NoSolution` when no Contacting
-    cluster is near the point or nothing rests stably there.
+    cluster is near the point or nothing rests stably there. ``time_limit`` (s, None: none):
+    the candidates are judged until it has passed (counted from the call); the placements
+    accepted by then are the answer (``complete`` False), or NoSolution naming the stage.
 
     The stages: the environment's supports near the point (:func:`_environment_near`), the
     candidates of every (object patch, support) pair the Convexity Test lets through, in
@@ -76,6 +81,7 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     nearest first until ``top`` are accepted (:func:`_accept`).
     """
     _check_query(object_db, top, radius, params)
+    deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
     point_env = np.asarray(point_env, dtype=float)
     gravity_env = T_world_env[:3, :3].T @ np.array([0.0, 0.0, -1.0])
     com = np.asarray(object_db.mesh.com, dtype=float)
@@ -91,17 +97,23 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
                         object_db.mesh.faces)
     judge = _Judge(fixtures, com, object_db.mesh.mass, gravity_env, np.asarray(env_db.clusters.face_cluster),
                    params)
-    accepted, tally, evaluated = _accept(candidates, judge, hull_vertices, T_world_env, top)
+    accepted, tally, evaluated = _accept(candidates, judge, hull_vertices, T_world_env, top, deadline)
+    cut = len(accepted) < top and evaluated < len(candidates.order)
     pairs, pruned, count = len(candidates.pairs), candidates.pruned, len(candidates.poses)
     counts = PlaceCounts(env_clusters=near, pairs=pairs, convexity_pruned=pruned, candidates=count,
                          accepted=len(accepted), unevaluated=count - evaluated, **tally)
+    if not accepted and cut:
+        raise NoSolution(f"stage contact and stability tests: the time limit ({time_limit:g} s) ran out after "
+                         f"judging {evaluated} of {count} candidate poses ({pairs} cluster pairs), none stable yet: "
+                         f"{tally['no_contact']} not touching, {tally['penetration']} sinking in, "
+                         f"{tally['unstable']} unstable")
     if not accepted:
         raise NoSolution(f"no stable placement within --radius {radius:g} m of the point {point_env.tolist()}: "
                          f"{pairs} cluster pairs ({pruned} pruned by the Convexity Test), {count} "
                          f"poses: {tally['no_contact']} not touching, {tally['penetration']} sinking in deeper than "
                          f"{params.contact.sink_allowance * 1000:g} mm, "
                          f"{tally['unstable']} unstable")
-    return PlaceResult(tuple(accepted), counts)
+    return PlaceResult(tuple(accepted), counts, not cut)
 
 
 def _check_query(object_db: Database, top: int, radius: float, params: PlaceParams) -> None:
@@ -237,16 +249,17 @@ class _Judge(NamedTuple):
 
 
 def _accept(candidates: _Candidates, judge: _Judge, hull_vertices: np.ndarray, T_world_env: np.ndarray,
-            top: int) -> tuple[list[Placement], dict[str, int], int]:
-    """The candidates judged in order until ``top`` are accepted, duplicates skipped: the placements (world frame),
-    the tally of the rejected by reason, and how many were evaluated."""
+            top: int, deadline: float | None = None) -> tuple[list[Placement], dict[str, int], int]:
+    """The candidates judged in order until ``top`` are accepted (or ``deadline``, ``time.perf_counter()`` s, has
+    passed), duplicates skipped: the placements (world frame), the tally of the rejected by reason, and how many
+    were evaluated."""
     accepted: list[Placement] = []
     accepted_hulls: list[np.ndarray] = []
     tally = dict(duplicates=0, no_contact=0, penetration=0, unstable=0)
     evaluated = 0
     params = judge.params
     for i in candidates.order:
-        if len(accepted) == top:
+        if len(accepted) == top or (deadline is not None and time.perf_counter() > deadline):
             break
         evaluated += 1
         object_patch, env_patch = candidates.pairs[candidates.pair_of[i]]

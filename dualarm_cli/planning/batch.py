@@ -1,7 +1,7 @@
 """Batch queries of ``plan-pickplace`` (docs/contract.md, "Batch queries"): JSON Lines in, one answer a line out.
 
 Each line is ``{"id", "start", "goal" (a pose or a list of goal candidates), "strategy",
-"mass"}``, only ``start`` and ``goal`` required (read by :mod:`dualarm_cli.contract.query`).
+"mass", "time_limit"}``, only ``start`` and ``goal`` required (read by :mod:`dualarm_cli.contract.query`).
 :func:`answer_queries` answers them in input order on one
 :class:`~dualarm_cli.planning.pickplace.PickPlaceSession` (databases, scene, robot and IK pool
 loaded once): the plan, the ``no_plan`` object, or ``{"status": "error"}`` for a bad line, each
@@ -23,18 +23,29 @@ def answer_line(session, number: int, line: str, strategy: str = "auto", mass: f
 
     ``strategy`` and ``mass`` are the command's flags, used where the line gives none; the
     query is planned with ``seed``, so its answer is the one-query command's; ``options``
-    are the command's other flags of :meth:`PickPlaceSession.plan` (``initial_q``, ``postures_only``).
+    are the command's other flags of :meth:`PickPlaceSession.plan` (``initial_q``,
+    ``postures_only``, ``time_limit``: the line's ``time_limit`` overrides it), and
+    ``progress``: None, or ``progress(label)`` making the line's progress reporter (with ``close()``).
     """
     where = f"{what}: line {number}"
     qid = query_id(line)
+    flags = dict(options)
+    reporter = None
     try:
         query = parse_query(line, where)
+        if query.time_limit is not None:
+            flags["time_limit"] = query.time_limit
+        make = flags.pop("progress", None)
+        reporter = None if make is None else make(f"{where}{'' if qid is None else f' ({qid})'}: ")
         plan = session.plan(query.T_world_start, query.goals, query.strategy or strategy,
-                            mass if query.mass is None else query.mass, seed, **options)
+                            mass if query.mass is None else query.mass, seed, progress=reporter, **flags)
     except NoSolution as exc:
         return {"id": qid, "status": "no_plan", "reason": exc.reason}
     except InputError as exc:
         return {"id": qid, "status": "error", "error": str(exc) if where in str(exc) else f"{where}: {exc}"}
+    finally:
+        if reporter is not None:
+            reporter.close()
     return {"id": qid, **plan.to_json()}
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from ..contract.fields import is_finite_number
 from ..contract.placement import GoalCandidate
 from ..contract.plan import ObjectRef, Plan, RobotRef, Step
+from ..contract.query import check_time_limit
 from ..db.hdf5 import read_database
 from ..errors import InputError, NoSolution
 from ..io.robotfile import load_robot_spec
@@ -68,7 +69,7 @@ class PickPlaceSession:
              goals: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray],
              strategy: str = "auto", mass: float | None = None, seed: int = 0,
              initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None,
-             time_limit: float | None = None) -> Plan:
+             time_limit: float | None = None, progress=None) -> Plan:
         """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
 
         ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`GoalCandidate` records (their
@@ -78,22 +79,27 @@ class PickPlaceSession:
         (docs/motion.md; ``motion`` replaces the session's :class:`MotionPlanner`, for tests)
         and the plan carries the whole motion from ``initial_q`` (joint values by name, rad;
         the others at home) to the hands retreated from the placed object. ``time_limit``
-        (s, None: none): the searches stop once it has passed. :meth:`answer` answers the
-        :class:`Query` these make.
+        (s, None: none) bounds the query, graph search and motions (see :meth:`answer`);
+        ``progress`` is called with the query's ``QueryClock`` as it works (the command's
+        progress line). :meth:`answer` answers the :class:`Query` these make.
         """
         check_query(strategy, mass, self.graph_params.max_grasp_changes)
+        check_time_limit(time_limit)
         query = Query(T_world_start, as_goals(goals), strategy, mass, seed,
                       configuration_by_name(self.robot, initial_q or {}, "--initial-q"), time_limit)
-        return self.answer(query, postures_only, motion)
+        return self.answer(query, postures_only, motion, progress)
 
-    def answer(self, query: Query, postures_only: bool = False, motion=None) -> Plan:
+    def answer(self, query: Query, postures_only: bool = False, motion=None, progress=None) -> Plan:
         """The plan of ``query`` (its ``q_initial`` a full configuration (nq,)), see :meth:`plan`.
 
-        The answer depends only on the query, not on the queries answered before it.
-        :class:`NoSolution` when no candidate has a plan (the reason gives each candidate's
-        failing stage); ``timing_s.total`` is this query's time (``setup`` is the session's).
+        The answer depends only on the query, not on the queries answered before it (nor, if
+        its ``time_limit`` is not reached, on the time it took). :class:`NoSolution` when no
+        candidate has a plan (the reason gives each candidate's failing stage), or when the
+        time limit ran out before any plan had all its motions (the reason names the stage);
+        the cheapest such plan otherwise, marked incomplete. ``timing_s.total`` is this
+        query's time (``setup`` is the session's).
         """
-        clock = QueryClock(query.time_limit, {"setup": self.setup_s})
+        clock = QueryClock(query.time_limit, {"setup": self.setup_s}, progress)
         started = time.perf_counter()
         if motion is None and not postures_only:
             from ..motion.planner import MotionPlanner
@@ -102,6 +108,9 @@ class PickPlaceSession:
                                    support=self.search.fixtures)
         failures = []
         for index in range(len(query.goals)):
+            if failures and clock.expired():
+                failures.append(f"not tried: the time limit ({clock.time_limit:g} s) ran out before it")
+                break
             planning = time.perf_counter()
             # the goal (and the start, the table placements) judged with what plan-place judged it with
             contact = query.contact_of(index)
@@ -109,13 +118,14 @@ class PickPlaceSession:
                 result = plan_manipulation(self.search, query, index, self.graph_params,
                                            motion=None if postures_only else motion,
                                            motion_params=self.motion_params, clock=clock)
-                executed = None if postures_only else whole_motion(motion, query.q_initial, contact, result)
+                executed = None if postures_only else whole_motion(motion, query.q_initial, contact, result, clock)
             except NoSolution as exc:
                 failures.append(exc.reason)
                 continue
             finally:
                 clock.add("planning", planning)
             clock.add("total", started)
+            clock.timing["ik"] = sum(v for k, v in clock.timing.items() if k.endswith("_ik"))
             return self._plan(query, index, result, executed, clock.timing)
         if len(failures) == 1:
             raise NoSolution(failures[0])
@@ -134,7 +144,8 @@ class PickPlaceSession:
                     T_world_goal=query.goals[index].T_world_object, steps=plan_steps(self.robot, self.db.grasps, result),
                     timing_s=dict(timing), goal_index=index, cost_s=result.cost, contact=query.contact_of(index),
                     motion=executed, initial_q=None if executed is None else dict(zip(self.robot.joint_names(),
-                                                                                      query.q_initial.tolist())))
+                                                                                      query.q_initial.tolist())),
+                    complete=result.complete, lower_bound_s=result.lower_bound)
 
     def close(self) -> None:
         """Stop the IK pool (idempotent)."""
@@ -173,30 +184,39 @@ def plan_pickplace(object_db: Path | str, scene_file: Path | str, T_world_start:
                    params: PickPlaceParams = PickPlaceParams(), mass: float | None = None,
                    graph_params: GraphParams = GraphParams(),
                    initial_q: Mapping[str, float] | None = None, postures_only: bool = False,
-                   motion_params: MotionParams = MotionParams()) -> Plan:
+                   motion_params: MotionParams = MotionParams(), time_limit: float | None = None,
+                   progress=None) -> Plan:
     """The plan that moves the object from ``T_world_start`` to ``T_world_goal`` (4, 4), m, or the first feasible
     of several goal candidates: one query on a :class:`PickPlaceSession` of its own.
 
-    ``timing_s.total`` includes the set-up. :class:`InputError` for a bad input,
+    ``time_limit`` (s) and ``progress`` as in :meth:`PickPlaceSession.plan` (the limit counts
+    from the query's start, after the set-up). ``timing_s.total`` includes the set-up.
+    :class:`InputError` for a bad input,
     :class:`NoSolution` when the databases hold no feasible plan (a
     :class:`~dualarm_cli.motion.records.MotionFailure` names a failing motion stage).
     """
     check_query(strategy, mass, graph_params.max_grasp_changes)  # before the set-up: a mistyped flag costs no IK pool
+    check_time_limit(time_limit)
     with PickPlaceSession(object_db, scene_file, workers, params, graph_params, motion_params) as session:
-        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed, initial_q, postures_only)
+        plan = session.plan(T_world_start, T_world_goal, strategy, mass, seed, initial_q, postures_only,
+                            time_limit=time_limit, progress=progress)
     return replace(plan, timing_s={**plan.timing_s, "total": plan.timing_s["total"] + session.setup_s})
 
 
 def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: ContactParams,
-                 result: PostureResult) -> Motion:
+                 result: PostureResult, clock: QueryClock | None = None) -> Motion:
     """The motion of a plan: from ``q_initial`` (nq,) into the first posture, the motions the graph planned on its
     edges (``result.edge_motions``), the retreat from the last posture, under the goal candidate's ``contact``
-    model; MotionFailure names a failing stage."""
+    model; MotionFailure names a failing stage. ``clock`` takes the time of what is planned here as
+    ``motion_planning``."""
     from ..motion.records import Motion, join
 
     postures = result.postures
+    started = time.perf_counter()
     finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1], contact)
     start = result.start_motion if result.start_motion is not None else planner.start(q_initial, postures[0], contact)
+    if clock is not None and (result.finish_motion is None or result.start_motion is None):
+        clock.add("motion_planning", started)
     motions = [start, *result.edge_motions, finish]
     return Motion(tuple(planner.robot.joint_names()), join(motions))
 

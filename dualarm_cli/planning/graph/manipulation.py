@@ -67,6 +67,8 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
         result = graph.search(picks)
         if result is not None:
             return result
+        if graph.out_of_budget is not None:
+            break                     # the time limit or the motion budget: no other picks tried
     reason = graph.reason()
     if heavy:
         reason += f" (the object's {mass:g} kg exceed one arm's {payload:g} kg payload: only two-handed holds count)"

@@ -5,18 +5,35 @@ Between two consecutive key postures of a path the motion planner plans one moti
 the robot's initial configuration (``start(q_initial, first, contact)``) and the plan ends with
 the release and retreat from its last (``finish(last, contact)``). ``contact`` is the goal
 candidate's contact model (the sink allowance near rests). A motion that fails is remembered
-as failed and its reason kept in the notes, so the search drops that edge or posture.
+as failed and its reason kept in the notes, so the search drops that edge or posture, and the
+region of postures the failed stage condemns too (:mod:`.learning`): later edges into or out of
+it are dropped without planning. At most ``GraphParams.max_motions`` motions are planned per
+query, and none once its deadline has passed: then :class:`SearchStopped` ends the search.
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ...errors import NoSolution
-from ...params import ContactParams
+from ...motion.records import OutOfTime
+from ...params import ContactParams, GraphParams
+from .learning import FailedRegions
 from .postures import KeyPosture
+from .query import QueryClock
 from .states import Node
 from .tables import Tables
+
+
+class SearchStopped(Exception):
+    """The search must stop (the query's time limit ran out, or its motion budget): ``reason`` says which, ``stage``
+    (``graph search``, ``motion planning``) where."""
+
+    def __init__(self, stage: str, reason: str):
+        super().__init__(f"stage {stage}: {reason}")
+        self.stage, self.reason = stage, reason
 
 
 class EdgeMotions:
@@ -24,14 +41,24 @@ class EdgeMotions:
 
     ``q_initial`` (nq,) rad: the robot's configuration before the plan. The planner's ``start``
     and ``finish`` are used when it has them (the tests' doubles may plan edges only).
+    ``clock``: the query's (its deadline, the ``motion_planning`` time, the motions counted).
     """
 
-    def __init__(self, planner, tables: Tables, contact: ContactParams, q_initial: np.ndarray, notes: dict[str, str]):
+    def __init__(self, planner, tables: Tables, contact: ContactParams, q_initial: np.ndarray, notes: dict[str, str],
+                 clock: QueryClock | None = None, params: GraphParams = GraphParams()):
         self.planner = planner
         self.tables = tables
         self.contact = contact
         self.q_initial = q_initial
         self.notes = notes
+        self.clock = QueryClock() if clock is None else clock
+        self.max_motions = params.max_motions
+        self.regions = FailedRegions(self.key_posture, params.motion_region)
+        self.failed = 0           # motions that failed
+        self.spared = 0           # edge motions not planned: a failure's region condemned them
+        segments = getattr(planner, "segments", None)
+        if segments is not None:                 # the motion layer's OMPL budgets end at the query's deadline
+            segments.deadline = self.clock.deadline
         self.edges: dict[tuple[Node, Node], object] = {}    # None: failed
         self.finishes: dict[Node, object] = {}   # goal posture -> its release and retreat (False: failed)
         self.starts: dict[Node, object] = {}     # pick posture -> the motion into it from q_initial (False: failed)
@@ -46,15 +73,47 @@ class EdgeMotions:
         return self._key_postures[node]
 
     def edge(self, before: Node, after: Node):
-        """The motion between two key nodes, planned once (None: it failed, the reason kept in the notes)."""
+        """The motion between two key nodes, planned once (None: it failed, the reason kept in the notes, or it lies in
+        a region an earlier failure condemned)."""
         key = (before, after)
         if key not in self.edges:
+            if self.regions.blocks(before, after):
+                self.edges[key] = None
+                self.spared += 1
+                return None
             try:
-                self.edges[key] = self.planner.edge(self.key_posture(before), self.key_posture(after), self.contact)
+                self.edges[key] = self._plan(f"{before.step_name} -> {after.step_name}", lambda: self.planner.edge(
+                    self.key_posture(before), self.key_posture(after), self.contact))
             except NoSolution as exc:
                 self.edges[key] = None
                 self.notes["motion"] = f"motion: {exc.reason}"
+                if hasattr(exc, "stage"):
+                    self.regions.learn(before, after, exc.stage)
         return self.edges[key]
+
+    def _plan(self, what: str, plan):
+        """``plan()``, one motion of the query: timed as ``motion_planning`` and counted; :class:`SearchStopped` when
+        the query's motion budget is spent or its deadline passes (before or while it is planned)."""
+        clock = self.clock
+        if clock.motions >= self.max_motions:
+            raise SearchStopped("motion planning", f"the motion budget ran out (GraphParams.max_motions "
+                                                   f"{self.max_motions}) before the motion {what}")
+        if clock.left() <= 0:
+            raise SearchStopped("motion planning", f"the time limit ({clock.time_limit:g} s) ran out before the "
+                                                   f"motion {what}")
+        started = time.perf_counter()
+        clock.report(stage=f"motion planning ({what})", motions=1)
+        try:
+            return plan()
+        except OutOfTime as exc:
+            raise SearchStopped("motion planning", f"the time limit ({clock.time_limit:g} s) ran out while planning "
+                                                   f"the motion {what} ({exc.stage})") from None
+        except NoSolution:
+            self.failed += 1
+            raise
+        finally:
+            clock.add("motion_planning", started)
+            clock.report(stage="graph search")
 
     def start(self, node: Node):
         """The motion into the pick posture ``node`` from ``q_initial``, planned once when the planner has ``start``
@@ -72,7 +131,7 @@ class EdgeMotions:
             return None
         if node not in done:
             try:
-                done[node] = plan(self.key_posture(node))
+                done[node] = self._plan(f"{method} at {node.step_name}", lambda: plan(self.key_posture(node)))
             except NoSolution as exc:
                 done[node] = False
                 self.notes[method] = f"motion: {exc.reason}"

@@ -77,6 +77,9 @@ class PostureResult:
     ``finish_motion``: the release and retreat from the last posture when the search planned
     it (a planner with ``finish``), else None; ``start_motion``: the motion from the robot's
     initial posture into the first when the search planned it (a planner with ``start``).
+    ``complete``: False when the search stopped early (``--time-limit``, the motion budget)
+    with this plan the cheapest found so far; ``lower_bound`` (s) is then what every plan
+    costs at least by the search's last bound.
     """
 
     strategy: str
@@ -85,6 +88,8 @@ class PostureResult:
     edge_motions: tuple = ()
     finish_motion: object = None
     start_motion: object = None
+    complete: bool = True
+    lower_bound: float | None = None
 
 
 @dataclass(frozen=True)

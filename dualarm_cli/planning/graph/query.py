@@ -43,15 +43,38 @@ class Query:
 
 
 class QueryClock:
-    """The seconds one query spent per stage (``timing``, the plan's ``timing_s``) and its deadline.
+    """The seconds one query spent per stage (``timing``, the plan's ``timing_s``), its deadline and its progress.
 
-    ``time_limit`` (s, None: none) counts from the clock's creation.
+    ``time_limit`` (s, None: none) counts from the clock's creation. ``progress``: called with
+    the clock whenever :meth:`report` changes what it shows (the stage, the edges evaluated,
+    the motions planned, the best plan's cost so far); the command rate-limits what it prints.
     """
 
-    def __init__(self, time_limit: float | None = None, timing: dict[str, float] | None = None):
+    def __init__(self, time_limit: float | None = None, timing: dict[str, float] | None = None, progress=None):
         self.time_limit = time_limit
-        self.deadline = None if time_limit is None else time.perf_counter() + float(time_limit)
+        self.started = time.perf_counter()
+        self.deadline = None if time_limit is None else self.started + float(time_limit)
         self.timing: dict[str, float] = {} if timing is None else timing
+        self.progress = progress
+        self.stage = "set-up"
+        self.edges = 0              # edges the search evaluated, every search of the query
+        self.motions = 0            # motions planned (edges, starts, finishes), failed ones too
+        self.best: float | None = None    # s: the cheapest complete plan's cost found so far
+
+    def report(self, stage: str | None = None, edges: int = 0, motions: int = 0, best: float | None = None) -> None:
+        """Move to ``stage`` (None: stay), count ``edges`` and ``motions`` more, keep a cheaper ``best`` (s)."""
+        if stage is not None:
+            self.stage = stage
+        self.edges += edges
+        self.motions += motions
+        if best is not None and (self.best is None or best < self.best):
+            self.best = best
+        if self.progress is not None:
+            self.progress(self)
+
+    def left(self) -> float:
+        """Seconds until the deadline (inf without one; negative once it has passed)."""
+        return float("inf") if self.deadline is None else self.deadline - time.perf_counter()
 
     def add(self, stage: str, started: float) -> None:
         """Add the seconds since ``started`` (``time.perf_counter()``) to ``timing[stage]``."""
@@ -63,6 +86,11 @@ class QueryClock:
         for stage, size in zip(stages, sizes):
             key = f"{stage}_{what}"
             self.timing[key] = self.timing.get(key, 0.0) + elapsed * size / total
+
+    def nested(self) -> float:
+        """The seconds of the stages a search triggers that have entries of their own: every IK (``*_ik``) and the
+        motion planning."""
+        return sum(v for k, v in self.timing.items() if k.endswith("_ik") or k == "motion_planning")
 
     def expired(self) -> bool:
         """Whether the deadline has passed."""

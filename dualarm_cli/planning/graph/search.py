@@ -11,7 +11,9 @@ check of a two-handed posture, the static equilibrium of a heavy object between 
 (:mod:`.checks`) and the motion of an edge run when the search takes that edge; a failed edge
 is dropped and the search goes on. The first goal reached is the cheapest plan. Plans make at
 most ``max_grasp_changes`` grasp changes, or exactly the forced sequence (:mod:`.strategy`).
-The search stops at ``GraphParams.max_edges`` evaluated edges or at the query's deadline.
+The search stops at ``GraphParams.max_edges`` evaluated edges, at ``GraphParams.max_motions``
+planned motions or at the query's deadline: then the cheapest plan whose motions were all
+planned, if there is one, is the answer, marked incomplete with the lower bound reached.
 Joint values in radians, poses (4, 4) in metres, masses in kg, durations in s.
 """
 
@@ -31,7 +33,7 @@ from .costs import DurationModel
 from .edges import Edge, Fanout, View, Visit
 from .kinds import EDGE_KINDS
 from .kinds.pick import Pick
-from .motions import EdgeMotions
+from .motions import EdgeMotions, SearchStopped
 from .postures import PostureResult, Postures
 from .states import Goal
 from .strategy import HANDOVER, JOIN, Strategy
@@ -66,12 +68,15 @@ class ManipulationGraph:
         self.checks = PostureChecks(self.tables, params, mass, self.payload, self.notes)
         self.motion = motion
         q_initial = postures.robot.q_home if q_initial is None else q_initial
-        self.motions = EdgeMotions(motion, self.tables, postures.contact, q_initial, self.notes)
+        self.motions = EdgeMotions(motion, self.tables, postures.contact, q_initial, self.notes, postures.clock, params)
         self.view = View(strategy, self.tables, self.bounds, self.one_hand_ok, self._defer)
         self.evaluated = 0
         self.searches = 0           # A* runs after the first (their paths' motions failed or cost too much)
         self._pending: list[Fanout] = []
         self.stopped: list[tuple[float, Visit, dict]] = []
+        self.best: tuple[float, Visit, dict] | None = None   # the cheapest path with every motion planned
+        self.lower_bound = 0.0      # s: the cost every plan of this search costs at least (its last A*'s)
+        self.out_of_budget: str | None = None   # why the search stopped early (the time limit, the motion budget)
 
     def _defer(self, fanouts) -> None:
         self._pending.extend(fanouts)
@@ -86,19 +91,34 @@ class ManipulationGraph:
         ``GraphParams.motion_suboptimality`` of that search's cost (a lower bound of every
         plan's), else the search runs again with what it learned.
         """
-        started = time.perf_counter()
-        while True:
-            found = self._astar(picks)
-            if found is None or self.motion is None:
-                break
-            goal, closed = found
-            if self._path_planned(goal, closed):
-                break
-            self.searches += 1
-        self.postures.clock.add("graph_search", started)
-        if found is None:
-            return None
-        return self._result(*found)
+        clock = self.postures.clock
+        started, nested = time.perf_counter(), clock.nested()
+        self.best, self.lower_bound, self.out_of_budget = None, 0.0, None
+        clock.report(stage="graph search")
+        try:
+            while True:
+                found = self._astar(picks)
+                if found is None or self.motion is None:
+                    break
+                goal, closed = found
+                self.lower_bound = max(self.lower_bound, closed[goal][1])
+                if self._path_planned(goal, closed):
+                    break
+                self.searches += 1
+        except SearchStopped as stop:
+            self.out_of_budget = f"stage {stop.stage}: {stop.reason} after evaluating {clock.edges} edges and " \
+                f"planning {clock.motions} motions ({self.motions.failed} failed, {self.motions.spared} more dropped " \
+                f"by the regions {self.motions.regions.learned} failures condemned)"
+            found = None
+        finally:   # the search's own time: the IK and the motions it triggered have their own entries
+            clock.add("graph_search", started)
+            clock.timing["graph_search"] -= clock.nested() - nested
+        if found is not None:
+            return self._result(*found)
+        if self.best is not None:
+            cost, goal, closed = self.best
+            return self._result(goal, closed, cost, complete=False)     # stopped before it was proven
+        return None
 
     def _path_planned(self, goal: Visit, closed) -> bool:
         """Plan the motions of the path to ``goal`` in order; whether they all succeeded within the suboptimality
@@ -110,9 +130,12 @@ class ManipulationGraph:
             if motion is None:
                 return False
             cost += float(motion.duration) + closed[b][0].finish
-        if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9 \
-                and self.motions.finish(goal.node) is not False \
-                and self.motions.start(keys[0].node) is not False:
+        if self.motions.finish(goal.node) is False or self.motions.start(keys[0].node) is False:
+            return False
+        if self.best is None or cost < self.best[0]:      # the answer if the search has to stop early
+            self.best = (cost, goal, closed)
+            self.postures.clock.report(best=cost)
+        if cost <= self.params.motion_suboptimality * closed[goal][1] + 1e-9:
             closed[goal] = (closed[goal][0], cost)
             return True
         return False
@@ -150,10 +173,11 @@ class ManipulationGraph:
             if target in closed or (fanout is not None and edge.kind.superseded(self.view, edge, closed)):
                 continue
             if fanout is not None:       # first time up: the lazy checks, then the planned motion
-                if self._out_of_budget(taken):
+                if self._out_of_budget(taken, f):
                     break
                 self.evaluated += 1
                 taken += 1
+                self.postures.clock.report(edges=1)
                 if not self._feasible(edge):
                     continue
                 planned = self._planned_cost(edge, closed)
@@ -169,18 +193,18 @@ class ManipulationGraph:
             self._expand(target, g, closed, push)
         return None
 
-    def _out_of_budget(self, taken: int) -> bool:
-        """Whether this A* must stop before evaluating another edge: ``taken`` reached ``GraphParams.max_edges``, or
-        the query's deadline passed (the reason kept in the notes)."""
+    def _out_of_budget(self, taken: int, f: float) -> bool:
+        """Whether this A* must stop before evaluating another edge: ``taken`` reached ``GraphParams.max_edges`` (the
+        reason kept in the notes); :class:`SearchStopped` once the query's deadline has passed (``f``: the cheapest
+        plan still in the queue, s, a lower bound of every plan's cost)."""
         if taken >= self.params.max_edges:
             self.notes["edges"] = (f"gave up after evaluating {taken} edges (GraphParams.max_edges): "
                                    "no plan within them")
             return True
         clock = self.postures.clock
         if clock.expired():
-            self.notes["deadline"] = (f"gave up at the time limit ({clock.time_limit:g} s) after evaluating {taken} "
-                                   "edges of this search: no plan within it")
-            return True
+            self.lower_bound = max(self.lower_bound, f)
+            raise SearchStopped("graph search", f"the time limit ({clock.time_limit:g} s) ran out")
         return False
 
     def _feasible(self, edge: Edge) -> bool:
@@ -218,13 +242,15 @@ class ManipulationGraph:
         before = self._previous_key(edge.source, closed)
         key = (before.node, edge.target.node)
         if key not in self.motions.edges:
-            return None
+            return False if self.motions.regions.blocks(*key) else None
         planned = self.motions.edges[key]
         if planned is None:
             return False
         return closed[before][1] + float(planned.duration) + edge.finish
 
-    def _result(self, goal: Visit, closed) -> PostureResult:
+    def _result(self, goal: Visit, closed, cost: float | None = None, complete: bool = True) -> PostureResult:
+        """The plan of the path to ``goal`` (``cost``, s: its planned cost, default the search's); ``complete``: False
+        when the search stopped early (then it carries the lower bound reached)."""
         path = path_to(goal, closed)
         tokens: list[str] = []
         for visit in path[1:]:
@@ -241,11 +267,18 @@ class ManipulationGraph:
         strategy = "+".join(tokens) if tokens else path[0].node.holding.name
         finish = self.motions.finishes.get(goal.node) or None
         start = self.motions.starts.get(keys[0].node) or None
-        return PostureResult(strategy, float(closed[goal][1]), postures, motions, finish, start)
+        cost = float(closed[goal][1]) if cost is None else float(cost)
+        return PostureResult(strategy, cost, postures, motions, finish, start, complete,
+                             None if complete else min(self.lower_bound, cost))
 
 
     def reason(self) -> str:
-        """Why there is no plan: each grasp filter's counts, then where the cheapest partial plans stopped."""
+        """Why there is no plan: each grasp filter's counts, then where the cheapest partial plans stopped (or, when the
+        search stopped early, the stage it stopped in and what it had tried)."""
+        if self.out_of_budget is not None:
+            failed = [self.notes[k] for k in ("motion", "start", "finish") if k in self.notes]
+            return (f"no {self.budget.text} plan within the limits: {self.out_of_budget}"
+                    + (f"; the last failed motion: {failed[0]}" if failed else ""))
         tables = self.tables
         for state in (self.start, self.goal):
             for side in SIDES:
