@@ -24,7 +24,15 @@ process's CPU time beside it, with the load average, because the machine may be 
 and the edges the lazy search evaluated (took from its queue and checked) against the
 edges of the whole graph of the query (``Tables.edge_count``).
 
-Run: ``.venv/bin/python bench/graph.py [--motions N] [--cells demo,split] [--only STRATEGY]`` (a few minutes).
+``--forced-motions N`` plans instead the forced sequences (2 and 3 changes) of the demo cell's
+first N queries with motions, each under ``--time-limit`` (default 10 s, plan-pickplace's),
+once with ``GraphParams.motion_region`` 0 (a failed motion drops its edge only: before issue
+23) and once with the default (a failed transfer drops the region of its target, docs/graph.md):
+per run the answers (complete, cut by the limit with a plan, no plan), the median and worst query
+time, and the motions planned, failed and spared (dropped by a region, never planned).
+
+Run: ``.venv/bin/python bench/graph.py [--motions N] [--cells demo,split] [--only STRATEGY]`` (a few minutes),
+``.venv/bin/python bench/graph.py --forced-motions N [--time-limit S]``.
 """
 
 from __future__ import annotations
@@ -46,6 +54,7 @@ from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.planning.graph import manipulation  # noqa: E402
 from dualarm_cli.planning.graph.search import ManipulationGraph  # noqa: E402
+from dualarm_cli.params import GraphParams  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 RUNS = (("auto", None), ("place-regrasp+handover", 8), ("handover+place-regrasp", 8), ("place-regrasp+place-regrasp+handover", 8))
@@ -154,14 +163,49 @@ def with_motions(session: PickPlaceSession, queries) -> None:
         print(f"  with motions: median {np.median(times):.1f} s to the first plan")
 
 
+def forced_with_motions(count: int, time_limit: float) -> None:
+    """The forced sequences of the demo cell's first ``count`` queries with motions under ``time_limit``, with and
+    without what the search learns from failed motions (``GraphParams.motion_region``)."""
+    triple.ensure_databases()
+    queries = triple.pairs(np.random.default_rng(0))[:count]
+    print(f"forced sequences with motions, demo cell: the first {count} pairs, time limit {time_limit:g} s, "
+          f"load average {os.getloadavg()[0]:.1f}")
+    for region in (0.0, GraphParams().motion_region):
+        with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, graph_params=GraphParams(motion_region=region)) as session:
+            session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
+            for strategy, _ in RUNS[1:]:
+                outcomes, times, counts = {"complete": 0, "cut": 0, "no plan": 0}, [], []
+                for label, T_start, T_goal in queries:
+                    started = time.perf_counter()
+                    try:
+                        plan = session.plan(T_start, T_goal, strategy, time_limit=time_limit)
+                        outcomes["complete" if plan.complete else "cut"] += 1
+                    except NoSolution:
+                        outcomes["no plan"] += 1
+                    times.append(time.perf_counter() - started)
+                    motions = Counting.last.motions
+                    counts.append((motions.clock.motions, motions.failed, motions.spared))
+                planned, failed, spared = np.array(counts).T
+                print(f"  motion_region {region:g}, {strategy}: {outcomes}; time median {np.median(times):.1f} s, "
+                      f"worst {max(times):.1f} s; motions planned median {np.median(planned):.0f} (worst "
+                      f"{planned.max()}), failed median {np.median(failed):.0f}, spared median {np.median(spared):.0f}; "
+                      f"load average {os.getloadavg()[0]:.1f}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--motions", type=int, default=3, help="queries planned with motions under auto (0: none)")
     parser.add_argument("--only", default=None, help="run only this strategy of the demo cell's posture-level runs")
     parser.add_argument("--cells", default="demo,split", help="the cells to run, of demo and split")
+    parser.add_argument("--forced-motions", type=int, default=0,
+                        help="instead: the forced sequences of the first N demo queries with motions")
+    parser.add_argument("--time-limit", type=float, default=10.0, help="each --forced-motions query's (s)")
     args = parser.parse_args()
     cells = args.cells.split(",")
     manipulation.ManipulationGraph = Counting
+    if args.forced_motions:
+        forced_with_motions(args.forced_motions, args.time_limit)
+        return
     if "demo" in cells:
         triple.ensure_databases()
         queries = triple.pairs(np.random.default_rng(0))

@@ -20,8 +20,13 @@ configurations of the demo plan's transfer (object in the hand) checked (a) one 
 Python loop of ``pinocchio.computeCollisions`` on the same model, pairs and configurations
 (the issue's baseline).
 
-Run: ``nice .venv/bin/python bench/motion.py [--queries N]`` (a few minutes; builds the
-databases first if missing). ``--planners`` runs the planner comparison instead (see
+Each query with motions runs under ``--time-limit`` (default 10 s, plan-pickplace's; 0: none):
+a plan the limit cut short (``"complete": false``) is marked ``cut`` beside its check.
+``--motion-region R`` sets ``GraphParams.motion_region`` (what the search learns from a failed
+motion, docs/graph.md; 0: only the failed edge is dropped, as before issue 23).
+
+Run: ``nice .venv/bin/python bench/motion.py [--queries N] [--time-limit S] [--motion-region R]`` (a few
+minutes; builds the databases first if missing). ``--planners`` runs the planner comparison instead (see
 :func:`compare_planners`).
 """
 
@@ -45,6 +50,7 @@ from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
 from dualarm_cli.motion.validity import SegmentCheck, densify  # noqa: E402
+from dualarm_cli.params import GraphParams  # noqa: E402
 from dualarm_cli.planning.graph.manipulation import plan_manipulation  # noqa: E402
 from dualarm_cli.planning.graph.query import Query  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
@@ -134,14 +140,16 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
           f"(baseline; {loop / batched:.1f}x the batched time)")
 
 
-def plans(count: int | None) -> None:
+def plans(count: int | None, time_limit: float | None = 10.0, region: float = GraphParams().motion_region) -> None:
     triple.ensure_databases()
     queries = [demo_query(), *triple.pairs(np.random.default_rng(0))][:count]
     print(f"load average at the start: {load()} (2 cores)")
     print(f"motions, demo cell, {triple.PART}: the make-demo query and the pairs of bench/pickplace.py "
-          f"({len(queries)} queries), --strategy auto, 2 IK workers, one PickPlaceSession")
+          f"({len(queries)} queries), --strategy auto, 2 IK workers, one PickPlaceSession, "
+          f"time limit {time_limit or 'none'}, GraphParams.motion_region {region:g}")
     rows, failures = [], []
-    with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2) as session:
+    with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2,
+                          graph_params=GraphParams(motion_region=region)) as session:
         def planner() -> TimedPlanner:
             return TimedPlanner(session.robot, session.search.checker, session.db.grasps, session.motion_params, 0,
                                 support=session.search.fixtures)
@@ -160,7 +168,7 @@ def plans(count: int | None) -> None:
             timed = planner()
             wall, cpu = time.perf_counter(), time.process_time()
             try:
-                plan = session.plan(T_start, T_goal, "auto", motion=timed)
+                plan = session.plan(T_start, T_goal, "auto", motion=timed, time_limit=time_limit)
             except NoSolution as exc:
                 rows.append(dict(postures=postures_s, wall=time.perf_counter() - wall, motion=timed.wall, ok=None))
                 failures.append(f"{label}: a posture plan, no plan with motions: {exc.reason[:200]}")
@@ -174,12 +182,13 @@ def plans(count: int | None) -> None:
             counted = timed.segments
             row = dict(postures=postures_s, wall=wall, cpu=cpu, motion=timed.wall, motion_cpu=timed.cpu,
                        edges=timed.edges, in_plan=in_plan, queries=counted.queries, ompl=counted.ompl_queries,
-                       duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy)
+                       duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy, cut=not plan.complete)
             rows.append(row)
             print(f"  {label:<22} {postures_s:9.2f} {wall:9.2f} {cpu:8.2f} {timed.wall:7.2f} "
                   f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} "
                   f"{counted.ompl_queries:2d}/{counted.queries:<3d} "
-                  f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}", flush=True)
+                  f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}"
+                  f"{'  (cut: complete false)' if not plan.complete else ''}", flush=True)
         summary(rows, failures, len(queries))
         label, T_start, T_goal = queries[0]
         result = plan_manipulation(session.search, Query(T_start, (GoalCandidate(T_goal),)))
@@ -215,8 +224,9 @@ def summary(rows: list[dict], failures: list[str], queries: int) -> None:
     """Print the medians and worst cases of the plans' ``rows`` (of ``queries`` queries) and the ``failures``."""
     found = [r for r in rows if r["ok"] is not None]
     med = lambda key: float(np.median([r[key] for r in found]))  # noqa: E731
-    print(f"  posture plans {len(rows)}/{queries}; plans with motions {len(found)}/{len(rows)}; "
-          f"passing `dualarm check` {sum(bool(r['ok']) for r in found)}/{len(found)}")
+    print(f"  posture plans {len(rows)}/{queries}; plans with motions {len(found)}/{len(rows)} (cut by the time "
+          f"limit: {sum(bool(r.get('cut')) for r in found)}); passing `dualarm check` "
+          f"{sum(bool(r['ok']) for r in found)}/{len(found)}")
     print(f"  motion planning per plan: median {med('motion'):.3f} s wall ({med('motion_cpu'):.3f} s CPU), "
           f"worst {max(r['motion'] for r in rows):.3f} s; share of the plan's time: median "
           f"{float(np.median([r['motion'] / r['wall'] for r in found])):.0%}")
@@ -310,9 +320,12 @@ def main() -> None:
     parser.add_argument("--planners", nargs="*", choices=PLANNERS, default=None, metavar="PLANNER",
                         help="compare these OMPL planners instead (no name: RRTConnect KPIECE1 BKPIECE1 LBKPIECE1 "
                              "PRM) on the queries of the first --queries pairs (default 2) and around a wall")
+    parser.add_argument("--time-limit", type=float, default=10.0, help="each query's (default 10 s; 0: none)")
+    parser.add_argument("--motion-region", type=float, default=GraphParams().motion_region,
+                        help="GraphParams.motion_region (rad; 0: a failed motion drops its edge only)")
     args = parser.parse_args()
     if args.planners is None:
-        plans(args.queries)
+        plans(args.queries, args.time_limit or None, args.motion_region)
     else:
         compare_planners(args.queries or 2, args.planners or ["RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"])
 

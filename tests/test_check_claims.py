@@ -39,7 +39,7 @@ def real(tmp_path_factory, small_params):
                     "--point", "0,0,0.01", "--top", "1")
     # forced: the claims below need a put-down (regrasp_place) step
     r = dualarm("plan-pickplace", "--object-db", db, "--scene", DEMO_SCENE, "--start", "0.7,-0.7,-0.1499,0,0,0,1",
-                "--goal", "-", "--strategy", "place-regrasp", input=place.stdout)
+                "--goal", "-", "--strategy", "place-regrasp", "--time-limit", "60", input=place.stdout)
     assert r.returncode == 0, r.stderr
     plan = json.loads(r.stdout)
     spec = load_robot_spec("baxter")

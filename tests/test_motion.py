@@ -140,7 +140,8 @@ def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):
     start, goal = on_table(0.55, -0.3), on_table(0.5, -0.12)
     initial = {"right_s0": -0.3, "left_s0": 0.3, "head_pan": 0.2}
     r = dualarm("plan-pickplace", "--object-db", dbs[0], "--scene", DEMO_SCENE, "--start", json.dumps(pose_to_json(start)),
-                "--goal", json.dumps(pose_to_json(goal)), "--initial-q", json.dumps(initial), "--workers", "1")
+                "--goal", json.dumps(pose_to_json(goal)), "--initial-q", json.dumps(initial), "--workers", "1",
+                "--time-limit", "60")     # a loaded CI machine: the default 10 s could cut the plan short
     assert r.returncode == 0, r.stderr
     plan = json.loads(r.stdout)
     names = plan["motion"]["joint_names"]

@@ -40,6 +40,7 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     payload = float(postures.robot.spec.payload_kg)
     clock = QueryClock(query.time_limit) if clock is None else clock
+    clock.report(stage=f"IK at the start and the goal{f' (goal candidate {candidate})' if candidate else ''}")
     current = postures.query(query.T_world_start, query.goals[candidate].T_world_object, query.contact_of(candidate),
                           query.seed, clock)
     if mass > 2 * payload:
