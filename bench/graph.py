@@ -151,8 +151,8 @@ def with_motions(session: PickPlaceSession, queries) -> None:
     for label, T_start, T_goal in queries:
         started, cpu = time.perf_counter(), time.process_time()
         try:
-            plan = session.plan(T_start, T_goal)
-            outcome = f"{plan.strategy}, {plan.motion.duration:.2f} s of motion"
+            plan = session.plan(T_start, T_goal, time_limit=10.0)     # plan-pickplace's default limit
+            outcome = f"{plan.strategy}, {plan.motion.duration:.2f} s of motion{'' if plan.complete else ' (cut)'}"
         except NoSolution as exc:
             outcome = f"no plan: {exc.reason[-120:]}"
         times.append(time.perf_counter() - started)

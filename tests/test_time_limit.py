@@ -90,7 +90,7 @@ def test_each_line_of_a_batch_may_carry_its_own_time_limit(bracket):
     assert r.returncode == 2, r.stderr
     cut, free, bad = (json.loads(line) for line in r.stdout.splitlines())
     assert cut["status"] == "no_plan" and "the time limit (0.05 s) ran out" in cut["reason"]
-    assert free["status"] == "ok" and free["complete"] is True
+    assert free["status"] == "ok" and "complete" not in free and "lower_bound_s" not in free
     assert bad["status"] == "error" and "line 3: time_limit -3" in bad["error"]
 
 

@@ -121,9 +121,10 @@ class Plan:
         out["timing_s"] = {k: round(float(v), 6) for k, v in self.timing_s.items()}
         if self.cost_s is not None:
             out["cost_s"] = round(float(self.cost_s), 6)
-        out["complete"] = bool(self.complete)
-        if self.lower_bound_s is not None:
-            out["lower_bound_s"] = round(float(self.lower_bound_s), 6)
+        if not self.complete:      # only on a plan cut short: every other plan's bytes are as before
+            out["complete"] = False
+            if self.lower_bound_s is not None:
+                out["lower_bound_s"] = round(float(self.lower_bound_s), 6)
         return out
 
 

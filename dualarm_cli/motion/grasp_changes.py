@@ -47,6 +47,7 @@ def retreat(seg: SegmentPlanner, cur: Cursor, side: str, where: str) -> None:
     d0 = seg.params.approach_distance
     why = ""
     for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+        seg.on_time(f"retreat of the {side} arm, {where}")
         for direction in approach_directions(gripper.approach_axis, gripper.closing_axis):
             try:
                 seg.line(cur, side, -distance * (R_world_tool @ direction), "retreat", where)
@@ -93,6 +94,7 @@ def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray
     directions = [R_world_tool @ d for d in approach_directions(gripper.approach_axis, gripper.closing_axis)]
     why = ""
     for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+        seg.on_time(f"approach of the {side} arm, {where}")
         for k, direction in enumerate(directions):
             for margin in ((m0, narrow) if k == 0 else (narrow,)):
                 q_open = q_grasp.copy()

@@ -83,6 +83,11 @@ class SegmentPlanner:
             raise OutOfTime(stage, "the query's time limit ran out before its path was planned")
         return min(limit, left)
 
+    def on_time(self, stage: str) -> None:
+        """:class:`OutOfTime` naming ``stage`` once :attr:`deadline` has passed (the searches of many straight lines)."""
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise OutOfTime(stage, "the query's time limit ran out while it was searched")
+
     def check(self, cur: Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
         """The validity check of a segment moving the joints ``active`` from ``cur`` (or from ``q_base`` (nq,)):
         the object carried by ``carriers`` or resting, touching its support near ``rests``."""
