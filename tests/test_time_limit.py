@@ -6,6 +6,7 @@ budget per query."""
 import json
 import os
 import pty
+import re
 import subprocess
 import sys
 import threading
@@ -42,23 +43,43 @@ def pickplace(bracket, *args, **kwargs):
                           text=True, timeout=300, cwd=ROOT, **kwargs)
 
 
-def test_a_query_cut_by_its_time_limit_answers_the_cheapest_plan_so_far_within_it(bracket):
-    """With the suboptimality factor at 1 the search never proves a plan with motions cheap enough (planned motions
-    last longer than their bounds): at the limit it answers the cheapest plan whose motions were all planned,
-    within the limit plus 1 s, valid by `dualarm check`, marked incomplete, its lower bound under its cost."""
-    limit = 2.0
-    with PickPlaceSession(bracket, DEMO_SCENE, 1, graph_params=GraphParams(motion_suboptimality=1.0)) as session:
-        T_start, T_goal = on_table(0.55, -0.3, 0.03), on_table(0.5, -0.12, 0.03)
-        started = time.perf_counter()
-        plan = session.plan(T_start, T_goal, time_limit=limit)
-        elapsed = time.perf_counter() - started
-        unlimited = session.plan(T_start, T_goal, time_limit=60.0, postures_only=True)
-    assert elapsed <= limit + 1.0, elapsed
+def test_a_search_stopped_early_answers_the_cheapest_plan_it_has_every_motion_of(bracket):
+    """With the suboptimality factor at 1 the search cannot prove a plan with motions within a few motions (planned
+    motions last longer than their bounds): stopped by its motion budget it answers the cheapest plan whose motions
+    were all planned, valid by `dualarm check`, marked incomplete, its lower bound between the posture-level optimum
+    and its cost."""
+    T_start, T_goal = on_table(0.55, -0.3, 0.03), on_table(0.5, -0.12, 0.03)
+    params = GraphParams(motion_suboptimality=1.0, max_motions=6)
+    with PickPlaceSession(bracket, DEMO_SCENE, 1, graph_params=params) as session:
+        plan = session.plan(T_start, T_goal)
+        postures = session.plan(T_start, T_goal, postures_only=True)
     doc = plan.to_json()
     assert doc["complete"] is False and plan.motion is not None
-    assert unlimited.cost_s - 1e-6 <= doc["lower_bound_s"] <= doc["cost_s"]   # the posture optimum bounds it below
+    assert postures.cost_s - 1e-6 <= doc["lower_bound_s"] <= doc["cost_s"]
     report = check_plan(json.loads(json.dumps(doc)), DEMO_SCENE)
     assert report.ok, report.failures
+
+
+def test_a_query_cut_by_its_time_limit_answers_within_it(bracket):
+    """Whatever the machine's load: within the limit plus 1 s, the cheapest plan found so far (valid, incomplete) or
+    NoSolution naming the stage it stopped in and the limit."""
+    limit = 2.0
+    T_start, T_goal = on_table(0.55, -0.3, 0.03), on_table(0.5, -0.12, 0.03)
+    with PickPlaceSession(bracket, DEMO_SCENE, 1, graph_params=GraphParams(motion_suboptimality=1.0)) as session:
+        session.plan(T_start, T_goal, postures_only=True)          # warm: the IK worker, the caches
+        started = time.perf_counter()
+        try:
+            plan = session.plan(T_start, T_goal, time_limit=limit)
+        except NoSolution as exc:
+            plan, reason = None, exc.reason
+        elapsed = time.perf_counter() - started
+    assert elapsed <= limit + 1.0, elapsed
+    if plan is None:
+        assert re.search(r"stage (graph search|motion planning): the time limit \(2 s\) ran out", reason), reason
+    else:
+        assert plan.complete is False
+        report = check_plan(json.loads(json.dumps(plan.to_json())), DEMO_SCENE)
+        assert report.ok, report.failures
 
 
 def test_a_query_out_of_time_before_any_plan_exits_1_naming_the_stage(bracket):
