@@ -106,9 +106,11 @@ class ManipulationGraph:
                     break
                 self.searches += 1
         except SearchStopped as stop:
-            self.out_of_budget = f"stage {stop.stage}: {stop.reason} after evaluating {clock.edges} edges and " \
-                f"planning {clock.motions} motions ({self.motions.failed} failed, {self.motions.spared} more dropped " \
-                f"by the regions {self.motions.regions.learned} failures condemned)"
+            motions = self.motions
+            spared = (f", {motions.spared} more dropped unplanned in the {motions.regions.learned} regions of postures "
+                      "those failures condemned") if motions.spared else ""
+            self.out_of_budget = (f"stage {stop.stage}: {stop.reason} after evaluating {clock.edges} edges and "
+                                  f"planning {clock.motions} motions ({motions.failed} failed{spared})")
             found = None
         finally:   # the search's own time: the IK and the motions it triggered have their own entries
             clock.add("graph_search", started)
