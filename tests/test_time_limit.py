@@ -183,7 +183,8 @@ def test_a_failed_transfer_condemns_the_postures_near_its_target_and_a_transit_n
     q = {"a": np.zeros(7), "near": np.full(7, 0.15), "far": np.r_[np.zeros(6), 0.25]}
 
     def node(state, name, sides=("left",)):
-        return SimpleNamespace(state=state, q=q[name], sides=sides)
+        return SimpleNamespace(state=state, q=q[name], sides=sides,
+                               holding=SimpleNamespace(arms=lambda: {s: 0 for s in sides}))
 
     regions = FailedRegions(lambda n: SimpleNamespace(arms={s: SimpleNamespace(q=n.q) for s in n.sides}), 0.2)
     source = node(here, "a")

@@ -43,10 +43,10 @@ def plan_place_cmd(object_db, env_db, point, env_pose, top, radius, friction, si
     import numpy as np
 
     from ..contract.placement import placement_to_json
+    from ..contract.query import check_time_limit
     from ..db.hdf5 import read_database
     from ..params import PlaceParams
     from ..placement.planner import plan_place
-    from ..contract.query import check_time_limit
     from ..poses import parse_point, parse_pose
 
     check_time_limit(time_limit)

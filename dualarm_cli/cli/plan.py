@@ -61,8 +61,8 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     dualarm plan-pickplace --object-db databases/l_bracket.h5 --scene scenes/demo.toml --queries queries.jsonl
     """
     from ..contract.placement import goal_from_json, goals_from_lines
-    from ..params import GraphParams
     from ..contract.query import check_time_limit
+    from ..params import GraphParams
     from ..planning.pickplace import check_query, plan_pickplace
     from ..poses import parse_pose
     from .progress import QueryProgress

@@ -33,7 +33,8 @@ def stage_kind(stage: str) -> str:
 class FailedRegions:
     """The key-posture regions condemned by failed motions; ``tolerance`` (rad) is a region's half-width per joint.
 
-    ``postures(node)`` gives a key node's holding arms (side -> ``ArmPosture``).
+    ``postures(node)`` gives a key node's holding arms (side -> ``ArmPosture``); a node's ``state`` and
+    ``holding.arms()`` say which region table it is looked up in.
     """
 
     def __init__(self, postures, tolerance: float):
@@ -43,10 +44,13 @@ class FailedRegions:
         self._out_of: dict[tuple, list[np.ndarray]] = {}  # ... of sources that failed
         self.learned = 0          # regions marked
 
-    def _key(self, node: Node) -> tuple[tuple, np.ndarray]:
+    @staticmethod
+    def _key(node: Node) -> tuple:
+        return node.state, tuple(sorted(node.holding.arms()))
+
+    def _joints(self, node: Node) -> np.ndarray:
         arms = self.postures(node).arms
-        sides = tuple(sorted(arms))
-        return (node.state, sides), np.concatenate([np.asarray(arms[s].q, float) for s in sides])
+        return np.concatenate([np.asarray(arms[s].q, float) for s in sorted(arms)])
 
     def learn(self, before: Node, after: Node, stage: str) -> None:
         """Mark the region the failed ``stage`` of the edge ``before -> after`` condemns (if it names one)."""
@@ -55,17 +59,13 @@ class FailedRegions:
             else (None, None)
         if where is None or self.tolerance <= 0:
             return
-        key, q = self._key(node)
-        where.setdefault(key, []).append(q)
+        where.setdefault(self._key(node), []).append(self._joints(node))
         self.learned += 1
 
     def blocks(self, before: Node, after: Node) -> bool:
         """Whether ``before -> after`` leaves a condemned source region or enters a condemned target region."""
         for where, node in ((self._into, after), (self._out_of, before)):
-            if not where:
-                continue
-            key, q = self._key(node)
-            failed = where.get(key)
-            if failed and np.min(np.max(np.abs(np.asarray(failed) - q), axis=1)) <= self.tolerance:
+            failed = where.get(self._key(node)) if where else None
+            if failed and np.min(np.max(np.abs(np.asarray(failed) - self._joints(node)), axis=1)) <= self.tolerance:
                 return True
         return False

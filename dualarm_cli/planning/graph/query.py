@@ -23,8 +23,8 @@ class Query:
     ``strategy`` (docs/graph.md) and ``mass`` (kg; None: the database's) decide which plans
     count; ``seed`` draws the IK restarts, the put-down placements and the motion planner's
     samples; ``q_initial`` (nq,) rad is the robot's configuration before the plan (None: home);
-    ``time_limit`` (s, None: none) stops the search of every candidate once it has passed,
-    counted from the start of the query. ``contact`` judges the candidates that carry no
+    ``time_limit`` (s, None: none) bounds the whole query from its start, graph search and
+    motions of every candidate (docs/graph.md, "Time limit, partial answers"). ``contact`` judges the candidates that carry no
     contact parameters of their own (those plan-place judged them with).
     """
 
