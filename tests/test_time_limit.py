@@ -145,7 +145,9 @@ def test_progress_shows_on_a_terminal_not_in_a_pipe_unless_asked(bracket):
             str(DEMO_SCENE), "--workers", "1", "--start", SHARED, "--goal", NEAR, "--postures-only"]
     code, out, terminal = run_on_a_terminal(args)
     assert code == 0 and json.loads(out)["status"] == "ok"
-    assert "graph search: " in terminal and "edges evaluated" in terminal and "\r" in terminal, terminal
+    assert re.search(r"(IK at the start and the goal|graph search): \d+ edges evaluated, \d+ motions planned, "
+                     r"best plan none yet; [\d.]+ s of 10", terminal), terminal
+    assert "\r" in terminal
     assert "edges evaluated" not in out                          # never on stdout
     piped = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert piped.returncode == 0 and "edges evaluated" not in piped.stderr, piped.stderr
