@@ -200,6 +200,9 @@ def test_a_failed_transfer_condemns_the_postures_near_its_target_and_a_transit_n
     assert not regions.blocks(source, node(there, "a", ("left", "right")))  # other holding arms
     regions.learn(node(here, "a"), node(there, "far"), "lift of the left arm, regrasp_pick -> place")
     assert regions.blocks(node(here, "near"), node(there, "far"))           # out of a failed source's region
+    regions.learn_end("finish", node(there, "a"))                          # a release at a goal posture failed
+    assert regions.blocks_end("finish", node(there, "near")) and not regions.blocks_end("start", node(there, "near"))
+    assert not regions.blocks_end("finish", node(there, "far"))
 
 
 class FailingMotion:

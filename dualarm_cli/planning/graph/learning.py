@@ -10,7 +10,9 @@ the start or the goal), the same arms hold it, and each holding arm's joints are
 ``GraphParams.motion_region`` rad (the largest joint difference) of the failed posture's: the
 same arm, the same goal posture region, nearly the same grasp. A ``transit`` (an arm going
 home after it let go, or to a pre-grasp) is not attributed to either end: only its own edge is
-dropped. Joint values in radians.
+dropped. The same holds for the motion into a pick posture from the robot's initial
+configuration (``start``) and the release and retreat at a goal posture (``finish``): one that
+fails condemns the pick (or goal) postures alike. Joint values in radians.
 """
 
 from __future__ import annotations
@@ -40,8 +42,10 @@ class FailedRegions:
     def __init__(self, postures, tolerance: float):
         self.postures = postures
         self.tolerance = float(tolerance)
-        self._into: dict[tuple, list[np.ndarray]] = {}    # (state, sides) -> the joints of targets that failed
-        self._out_of: dict[tuple, list[np.ndarray]] = {}  # ... of sources that failed
+        # what failed -> (state, sides) -> the joints of the key postures it failed at: "into" (a stage ending at an
+        # edge's target), "out_of" (starting at its source), "start" (the motion from the initial configuration into
+        # a pick posture), "finish" (the release and retreat at a goal posture)
+        self._failed: dict[str, dict[tuple, list[np.ndarray]]] = {"into": {}, "out_of": {}, "start": {}, "finish": {}}
         self.learned = 0          # regions marked
 
     @staticmethod
@@ -52,20 +56,33 @@ class FailedRegions:
         arms = self.postures(node).arms
         return np.concatenate([np.asarray(arms[s].q, float) for s in sorted(arms)])
 
+    def _mark(self, what: str, node: Node) -> None:
+        if self.tolerance > 0:
+            self._failed[what].setdefault(self._key(node), []).append(self._joints(node))
+            self.learned += 1
+
+    def _inside(self, what: str, node: Node) -> bool:
+        table = self._failed[what]
+        failed = table.get(self._key(node)) if table else None
+        return bool(failed) and np.min(np.max(np.abs(np.asarray(failed) - self._joints(node)), axis=1)) <= self.tolerance
+
     def learn(self, before: Node, after: Node, stage: str) -> None:
         """Mark the region the failed ``stage`` of the edge ``before -> after`` condemns (if it names one)."""
         kind = stage_kind(stage)
-        where, node = (self._into, after) if kind in ARRIVING else (self._out_of, before) if kind in LEAVING \
-            else (None, None)
-        if where is None or self.tolerance <= 0:
-            return
-        where.setdefault(self._key(node), []).append(self._joints(node))
-        self.learned += 1
+        if kind in ARRIVING:
+            self._mark("into", after)
+        elif kind in LEAVING:
+            self._mark("out_of", before)
 
     def blocks(self, before: Node, after: Node) -> bool:
         """Whether ``before -> after`` leaves a condemned source region or enters a condemned target region."""
-        for where, node in ((self._into, after), (self._out_of, before)):
-            failed = where.get(self._key(node)) if where else None
-            if failed and np.min(np.max(np.abs(np.asarray(failed) - self._joints(node)), axis=1)) <= self.tolerance:
-                return True
-        return False
+        return self._inside("into", after) or self._inside("out_of", before)
+
+    def learn_end(self, method: str, node: Node) -> None:
+        """Mark the region of ``node`` whose ``method`` (``start``: the motion into the pick, ``finish``: the release
+        at the goal) failed."""
+        self._mark(method, node)
+
+    def blocks_end(self, method: str, node: Node) -> bool:
+        """Whether ``node``'s ``method`` lies in a region a failed one condemned."""
+        return self._inside(method, node)

@@ -129,14 +129,21 @@ class EdgeMotions:
     def _end(self, method: str, done: dict, node: Node, plan):
         if not hasattr(self.planner, method):
             return None
+        if node not in done and self.regions.blocks_end(method, node):
+            done[node] = False
+            self.spared += 1
         if node not in done:
             try:
                 done[node] = self._plan(f"{method} at {node.step_name}", lambda: plan(self.key_posture(node)))
             except NoSolution as exc:
                 done[node] = False
                 self.notes[method] = f"motion: {exc.reason}"
+                self.regions.learn_end(method, node)
         return done[node]
 
     def ends_failed(self, node: Node) -> bool:
-        """Whether ``node`` is a goal posture whose release failed or a pick posture the robot could not reach."""
-        return self.finishes.get(node, True) is False or self.starts.get(node, True) is False
+        """Whether ``node`` is a goal posture whose release failed or a pick posture the robot could not reach (or one
+        in the region of such a failure)."""
+        return self.finishes.get(node, True) is False or self.starts.get(node, True) is False \
+            or (node not in self.finishes and self.regions.blocks_end("finish", node)) \
+            or (node not in self.starts and self.regions.blocks_end("start", node))
