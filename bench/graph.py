@@ -171,7 +171,8 @@ def forced_with_motions(count: int, time_limit: float) -> None:
     print(f"forced sequences with motions, demo cell: the first {count} pairs, time limit {time_limit:g} s, "
           f"load average {os.getloadavg()[0]:.1f}")
     for region in (0.0, GraphParams().motion_region):
-        with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, graph_params=GraphParams(motion_region=region)) as session:
+        params = GraphParams(motion_region=region)
+        with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, graph_params=params) as session:
             session.plan(queries[0][1], queries[0][2], postures_only=True)      # warm-up
             for strategy, _ in RUNS[1:]:
                 outcomes, times, counts = {"complete": 0, "cut": 0, "no plan": 0}, [], []
@@ -188,7 +189,8 @@ def forced_with_motions(count: int, time_limit: float) -> None:
                 planned, failed, spared = np.array(counts).T
                 print(f"  motion_region {region:g}, {strategy}: {outcomes}; time median {np.median(times):.1f} s, "
                       f"worst {max(times):.1f} s; motions planned median {np.median(planned):.0f} (worst "
-                      f"{planned.max()}), failed median {np.median(failed):.0f}, spared median {np.median(spared):.0f}; "
+                      f"{planned.max()}), failed median {np.median(failed):.0f}, spared median "
+                      f"{np.median(spared):.0f}; "
                       f"load average {os.getloadavg()[0]:.1f}", flush=True)
 
 

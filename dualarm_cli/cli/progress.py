@@ -13,7 +13,7 @@ import click
 
 
 class QueryProgress:
-    """``progress(clock)`` for :class:`~dualarm_cli.planning.graph.query.QueryClock`: what the query is doing, rate-limited.
+    """``progress(clock)`` for the query's ``QueryClock`` (planning.graph.query): what it is doing, rate-limited.
 
     ``label`` prefixes each line (a batch's query id); ``stream`` (default stderr) is where
     it goes, rewritten in place when it is a terminal.

@@ -24,8 +24,9 @@ class Query:
     count; ``seed`` draws the IK restarts, the put-down placements and the motion planner's
     samples; ``q_initial`` (nq,) rad is the robot's configuration before the plan (None: home);
     ``time_limit`` (s, None: none) bounds the whole query from its start, graph search and
-    motions of every candidate (docs/graph.md, "Time limit, partial answers"). ``contact`` judges the candidates that carry no
-    contact parameters of their own (those plan-place judged them with).
+    motions of every candidate (docs/graph.md, "Time limit, partial answers"). ``contact``
+    judges the candidates that carry no contact parameters of their own (those plan-place
+    judged them with).
     """
 
     T_world_start: np.ndarray
