@@ -148,6 +148,8 @@ class CheckParams:
     friction_edges: int = 16           # generators of each inscribed friction pyramid
     equilibrium_tolerance: float = 1e-6  # largest residual wrench (weights) of a resting object
     sweep_step: float = 0.01           # rad (or m for fingers): largest joint change between two swept configurations
+    clearance_floor: float = 1e-5      # rad: the clearance bound halves a piece down to this largest joint step
+    clearance_reach: float = 0.02      # m: at the swept configurations, distances are measured this far past a margin
     rest_reach: float = 0.01           # a held object may touch its support only this close to a rest (lifting, setting down)
     two_hands: float = 1e-3            # two holding hands agree on the object's pose within this (and rows join within it)
     retreat_clearance: float = 0.01    # at the end (a retreat or transit), every robot link this far from the placed object

@@ -43,6 +43,7 @@ class Report:
     notes: tuple[str, ...] = ()
     used: dict = field(default_factory=dict)
     judged: tuple[str, ...] = ()        # the names of the claims judged, in the order first judged
+    clearance: dict | None = None       # per clearance class, the smallest clearance and where (a motion only)
 
     @property
     def ok(self) -> bool:
@@ -52,7 +53,8 @@ class Report:
         return {"status": "valid" if self.ok else "invalid", "checked": self.checked,
                 "failures": [{k: v for k, v in vars(f).items() if v is not None or k in ("step", "step_name")}
                              for f in self.failures],
-                "notes": list(self.notes), "claims": list(self.judged), **self.used}
+                "notes": list(self.notes), "claims": list(self.judged), **self.used,
+                **({"clearance": self.clearance} if self.clearance is not None else {})}
 
 
 class Tally:
@@ -63,6 +65,7 @@ class Tally:
         self.failures: list[Failure] = []
         self.notes: list[str] = []
         self.judged: dict[str, None] = {}
+        self.clearance: dict | None = None
 
     def claim(self, ok: bool, claim: str, detail: str, **at) -> bool:
         self.checked += 1

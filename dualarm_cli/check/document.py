@@ -42,6 +42,8 @@ class SegmentDoc:
     T_world_object: np.ndarray | None
     t: np.ndarray
     q: list            # rows as given (lists of numbers), so that a row of the wrong length is a claim, not a crash
+    margins: dict[str, float] = field(default_factory=dict)   # the segment's own tighter margins (m), by class
+    margins_why: str | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,7 @@ class Document:
     contact: dict = field(default_factory=dict)
     contact_given: bool = False
     initial_q: dict[str, float] | None = None
+    margins: dict[str, float] | None = None      # the plan's clearance margins (m) by class; None: an older plan
 
     @property
     def is_plan(self) -> bool:
@@ -123,6 +126,15 @@ def _holding(table: Any, where: str) -> dict[str, Grasp]:
     return out
 
 
+def _margins(table: Any, where: str) -> dict[str, float]:
+    """Clearance margins by class name (m, finite, >= 0); which names are known is for the claims to say."""
+    out = {str(k): _number(v, f"{where}.{k}") for k, v in _kind(table, dict, where).items()}
+    bad = [k for k, v in out.items() if v < 0]
+    if bad:
+        raise InputError(f"{where}.{bad[0]}: a margin is a distance, >= 0 m; got {out[bad[0]]!r}")
+    return out
+
+
 def _motion(table: Any, where: str) -> MotionDoc:
     names = _kind(_need(table, "joint_names", where), list, where + ".joint_names")
     segments = []
@@ -135,7 +147,11 @@ def _motion(table: Any, where: str) -> MotionDoc:
         rows = [[_number(v, f"{at}.q[{k}]") for v in _kind(row, list, f"{at}.q[{k}]")]
                 for k, row in enumerate(_kind(_need(s, "q", at), list, at + ".q"))]
         pose = pose_from_json(s["object_pose"], at + ".object_pose") if s.get("object_pose") is not None else None
-        segments.append(SegmentDoc(kind, _holding(s.get("holding", {}), at + ".holding"), pose, t, rows))
+        why = s.get("margins_why")
+        if why is not None and not isinstance(why, str):
+            raise InputError(f"{at}.margins_why: expected a string, got {why!r}")
+        segments.append(SegmentDoc(kind, _holding(s.get("holding", {}), at + ".holding"), pose, t, rows,
+                                   _margins(s.get("margins") or {}, at + ".margins"), why))
     return MotionDoc([str(n) for n in names], segments)
 
 
@@ -171,11 +187,12 @@ def read_document(obj: Any, what: str = "plan") -> Document:
                              "from 0 to 0.05 m and band from 1e-09 to 0.01 m (the contract's limits)")
     initial = obj.get("initial_q", (obj.get("motion") or {}).get("initial_q"))
     initial = _joint_values(initial, f"{what}: initial_q") if initial is not None else None
+    margins = _margins(obj["margins"], f"{what}: margins") if obj.get("margins") is not None else None
     if "steps" not in obj:
         if motion is None:
             raise InputError(f"{what}: has neither steps (a plan) nor a motion (plan-motion); nothing to check")
         return Document(robot=robot, fixtures=fixtures, motion=motion, contact=contact,
-                        contact_given=given is not None, initial_q=initial)
+                        contact_given=given is not None, initial_q=initial, margins=margins)
     part = _need(obj, "object", what)
     com = _kind(_need(part, "com", f"{what}: object"), list, f"{what}: object.com")
     if len(com) != 3:
@@ -195,4 +212,5 @@ def read_document(obj: Any, what: str = "plan") -> Document:
                     object_com=np.array([_number(v, f"{what}: object.com") for v in com]),
                     T_world_start=pose_from_json(_need(obj, "start", what), f"{what}: start"),
                     T_world_goal=pose_from_json(_need(obj, "goal", what), f"{what}: goal"),
-                    steps=steps, motion=motion, contact=contact, contact_given=given is not None, initial_q=initial)
+                    steps=steps, motion=motion, contact=contact, contact_given=given is not None, initial_q=initial,
+                    margins=margins)

@@ -15,6 +15,8 @@ import numpy as np
 from ..io.robotfile import SIDES
 from ..poses import invert
 from .cell import Cell, Tally
+from .classes import CLASSES, gripping_sides
+from .clearance import Clearances, SegmentClearance
 from .document import SegmentDoc
 from .steps import fingers_claim, joint_limits_claim
 
@@ -185,12 +187,7 @@ def _holding_claims(cell: Cell, tally: Tally, segments, rows) -> None:
 
 def _exempt_fingers(cell: Cell, segments, i: int) -> set[int]:
     """Robot shapes that may touch the object in segment ``i``: the fingers of the hands that take, hold or release it."""
-    seg = segments[i]
-    sides = set(seg.holding)
-    if seg.kind in ("grasp", "handover"):     # a handover: the taker's fingers close while the giver holds
-        sides |= next((set(s.holding) for s in segments[i + 1:] if s.holding), set())
-    if seg.kind == "release":
-        sides |= next((set(s.holding) for s in reversed(segments[:i]) if s.holding), set())
+    sides = gripping_sides(segments, i)
     return set().union(*(cell.robot.fingers[s] for s in sides)) if sides else set()
 
 
@@ -202,15 +199,21 @@ def _sweep(cell: Cell, tally: Tally, segments, rows) -> None:
         claims += ["motion.object_robot_collision", "motion.object_fixture_collision", "motion.two_hands"]
     fail = _Failures()
     samples = 0
+    clear = Clearances(cell.world)
     for i, (seg, q) in enumerate(zip(segments, rows)):
         exempt = _exempt_fingers(cell, segments, i) if doc.is_plan else set()
         resting_here = [seg.T_world_object] if not seg.holding and seg.T_world_object is not None else []
-        for qs, ts in _swept(q, seg.t, params.sweep_step):
+        swept = list(_swept(q, seg.t, params.sweep_step))
+        for qs, ts in swept:
             samples += 1
             cell.world.set_configuration(qs)
             _robot_collisions(cell, fail, i, ts)
             if doc.is_plan:
                 _object_collisions(cell, fail, seg, i, ts, exempt, resting_here)
+        place = (lambda _q, seg=seg: cell.world.place_object(_object_pose(cell, seg))) if doc.is_plan else \
+            (lambda _q: None)
+        SegmentClearance(cell, segments, i, q, seg.t, clear, place).run(np.array([s[0] for s in swept]),
+                                                                         np.array([s[1] for s in swept]))
     for claim in claims:
         if claim in fail.first:
             i, t, detail = fail.first[claim]
@@ -220,6 +223,28 @@ def _sweep(cell: Cell, tally: Tally, segments, rows) -> None:
             tally.claim(True, claim, "")
     tally.notes.append(f"the motion was swept at {samples} configurations (every {params.sweep_step:g} rad of joint "
                        "travel)")
+    _clearance_claims(cell, tally, clear)
+
+
+def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances) -> None:
+    """``motion.clearance.<class>``: every judged pair of the class at or above its margin all along the motion."""
+    for c, name in enumerate(CLASSES):
+        if clear.judged[c]:
+            segment, detail = clear.failure[c] or (None, "")
+            tally.claim(clear.failure[c] is None, f"motion.clearance.{name}", detail, segment=segment)
+    tally.clearance = clear.to_json()
+    tally.notes.append(f"the clearances were bounded between {clear.samples} configurations ({clear.added} added by "
+                       f"halving pieces) with {clear.queries} python-fcl distance queries")
+    margins = cell.doc.margins
+    if margins is None:
+        tally.notes.append("the plan records no margins (an older plan): every clearance class was judged against 0, "
+                           "contact only")
+        return
+    unknown, missing = sorted(set(margins) - set(CLASSES)), [c for c in CLASSES if c not in margins]
+    if unknown:
+        tally.notes.append(f"the plan's margins name unknown classes {unknown}: ignored")
+    if missing:
+        tally.notes.append(f"the plan's margins lack {missing}: judged against 0 (contact only)")
 
 
 class _Failures:

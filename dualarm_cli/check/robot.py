@@ -5,6 +5,13 @@ URDF's ``<collision>`` elements (boxes, cylinders, spheres, meshes loaded by tri
 by pinocchio's forward kinematics of the link frames; the pairs that are checked against each
 other are every two shapes on links that move relative to each other (different pinocchio
 joints), less the SRDF's ``<disable_collisions>`` pairs, read from the SRDF here.
+
+For the continuous guarantee (:mod:`.clearance`) each shape also gets a box in its own frame
+(the screen of the distance queries) and its *reach*: for every joint, an upper bound on the
+distance from that joint's axis of any point of the shape, in every configuration (the lengths
+of the joint placements down the chain plus the shape's farthest point from its own joint), so
+that on a straight joint-space move no point of the shape travels more than
+``reach @ |dq|``.
 """
 
 from __future__ import annotations
@@ -77,13 +84,24 @@ class CheckRobot:
         self.tool_frame = {s: self._frame(spec.arms[s].tool_frame) for s in SIDES}
         self.finger_index = {s: np.array([self.index(n) for n in spec.arms[s].gripper.finger_joints]) for s in SIDES}
         finger_joints = {s: {self.model.getJointId(n) for n in spec.arms[s].gripper.finger_joints} for s in SIDES}
-        self.shapes, self.geometries = self._collision_shapes(package_dirs)
+        self.shapes, self.geometries, points = self._collision_shapes(package_dirs)
         disabled = _srdf_disabled_pairs(spec.srdf)
         n = len(self.shapes)
         self.self_pairs = {(i, j) for i in range(n) for j in range(i + 1, n)
                            if self.shapes[i].joint_id != self.shapes[j].joint_id
                            and frozenset((self.shapes[i].link, self.shapes[j].link)) not in disabled}
         self.fingers = {s: {i for i, sh in enumerate(self.shapes) if sh.joint_id in finger_joints[s]} for s in SIDES}
+        self.side_of = [next((s for s in SIDES if sh.joint_id in self._subtree(spec.arms[s].joints[0])), None)
+                        for sh in self.shapes]
+        self.hand = {s: {i for i, sh in enumerate(self.shapes) if sh.joint_id == self.model.getJointId(
+            spec.arms[s].joints[-1])} for s in SIDES}        # the last arm link and what is fixed to it
+        self.gripper = {s: self.hand[s] | self.fingers[s] for s in SIDES}
+        self.box_center = np.array([(lo + hi) / 2 for lo, hi in (_extent(p) for p in points)]).reshape(-1, 3)
+        self.box_half = np.array([(hi - lo) / 2 for lo, hi in (_extent(p) for p in points)]).reshape(-1, 3)
+        self.reach = np.array([self.carried_reach(sh.frame_id, sh.T_link_shape, p)
+                               for sh, p in zip(self.shapes, points)]).reshape(-1, self.model.nq)
+        self._shape_frames = [sh.frame_id for sh in self.shapes]
+        self._T_link_shape = np.array([sh.T_link_shape for sh in self.shapes]).reshape(-1, 4, 4)
         self.objects = [fcl.CollisionObject(g) for g in self.geometries]
         self.manager = fcl.DynamicAABBTreeCollisionManager()
         self.manager.registerObjects(self.objects)
@@ -111,40 +129,78 @@ class CheckRobot:
             limits[self.index(name)] = float(value)
         return limits
 
-    def _collision_shapes(self, package_dirs: tuple[Path, ...]) -> tuple[list[Shape], list]:
+    def _subtree(self, joint: str) -> set[int]:
+        """The pinocchio joint ids of ``joint`` and every joint below it."""
+        top = self.model.getJointId(joint)
+        return {j for j in range(1, self.model.njoints) if top in self._ancestors(j)}
+
+    def _ancestors(self, j: int) -> list[int]:
+        """Joint ``j`` and its ancestors up to the universe (excluded), from ``j`` upwards."""
+        out = []
+        while j > 0:
+            out.append(j)
+            j = self.model.parents[j]
+        return out
+
+    def carried_reach(self, frame_id: int, T_frame_body: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """(nq,) for a rigid body at ``T_frame_body`` in frame ``frame_id`` with ``points`` (P, 3) (its vertices, or
+        corners bounding it): per joint coordinate, an upper bound on how far a point of the body moves per unit of
+        that coordinate, in any configuration: 1 for a prismatic joint carrying it, for a revolute one the distance
+        from the joint's origin to the body's farthest point (the lengths of the joint placements down to the
+        body's joint, then its points in that joint's frame), 0 for a joint that does not carry it."""
+        frame = self.model.frames[frame_id]
+        T_joint_body = frame.placement.homogeneous @ T_frame_body
+        local = np.asarray(points, dtype=float) @ T_joint_body[:3, :3].T + T_joint_body[:3, 3]
+        farthest = float(np.max(np.linalg.norm(local, axis=1))) if len(local) else 0.0
+        reach = np.zeros(self.model.nq)
+        below = 0.0                          # the lengths of the placements between a joint and the body's joint
+        for j in self._ancestors(frame.parentJoint):
+            prismatic = self.model.joints[j].shortname().startswith(("JointModelP", "JointModelPrismatic"))
+            reach[self.model.idx_qs[j]] = 1.0 if prismatic else below + farthest
+            below += float(np.linalg.norm(self.model.jointPlacements[j].translation))
+        return reach
+
+    def _collision_shapes(self, package_dirs: tuple[Path, ...]) -> tuple[list[Shape], list, list]:
         try:
             root = ET.parse(self.spec.urdf).getroot()
         except (ET.ParseError, OSError) as exc:
             raise InputError(f"robot URDF {self.spec.urdf}: cannot be parsed ({exc})") from None
-        shapes, geometries = [], []
+        shapes, geometries, points = [], [], []
         for link in root.iter("link"):
             name = link.get("name")
             for k, col in enumerate(link.findall("collision")):
-                geometry = self._geometry(col.find("geometry"), package_dirs, f"link {name!r}")
-                if geometry is None:
+                made = self._geometry(col.find("geometry"), package_dirs, f"link {name!r}")
+                if made is None:
                     continue
                 frame = self._frame(name)
                 shapes.append(Shape(f"{name}/{k}", name, frame, self.model.frames[frame].parentJoint,
                                     _origin(col.find("origin"))))
-                geometries.append(geometry)
-        return shapes, geometries
+                geometries.append(made[0])
+                points.append(made[1])
+        return shapes, geometries, points
 
     def _geometry(self, node, package_dirs: tuple[Path, ...], where: str):
+        """The fcl geometry of a URDF ``<geometry>`` and points (P, 3) whose bounding box and farthest point bound it
+        (a primitive's box corners, a mesh's vertices); None for an empty one."""
         if node is None or not len(node):
             return None
         g = node[0]
         numbers = lambda key: [float(v) for v in g.get(key, "").split()]  # noqa: E731
+        corners = lambda half: np.array(np.meshgrid(*[[-h, h] for h in half])).reshape(3, -1).T  # noqa: E731
         if g.tag == "box":
-            return fcl.Box(*numbers("size"))
+            return fcl.Box(*numbers("size")), corners(np.array(numbers("size")) / 2)
         if g.tag == "cylinder":
-            return fcl.Cylinder(float(g.get("radius")), float(g.get("length")))
+            r, length = float(g.get("radius")), float(g.get("length"))
+            return fcl.Cylinder(r, length), corners([r, r, length / 2])
         if g.tag == "sphere":
-            return fcl.Sphere(float(g.get("radius")))
+            r = float(g.get("radius"))
+            return fcl.Sphere(r), corners([r, r, r])
         if g.tag == "mesh":
             path = _resolve_uri(g.get("filename", ""), self.spec.urdf, package_dirs, where)
             mesh = trimesh.load(path, force="mesh")
             scale = numbers("scale") or [1.0, 1.0, 1.0]
-            return fcl_mesh(np.asarray(mesh.vertices) * np.asarray(scale), mesh.faces)
+            vertices = np.asarray(mesh.vertices) * np.asarray(scale)
+            return fcl_mesh(vertices, mesh.faces), vertices
         raise InputError(f"robot URDF {self.spec.urdf}: {where} has a collision <{g.tag}>, which the checker cannot read")
 
     def frames(self, q: np.ndarray) -> None:
@@ -155,6 +211,17 @@ class CheckRobot:
         """``T_world_tool`` (4, 4) of ``side`` after :meth:`frames`."""
         return self.data.oMf[self.tool_frame[side]].homogeneous.copy()
 
+    def shape_poses(self) -> np.ndarray:
+        """``T_world_shape`` (S, 4, 4) of every shape after :meth:`frames`, without moving the fcl objects (the clearance
+        places only the shapes it queries, with :meth:`place_shape`)."""
+        T_world_frame = np.array([self.data.oMf[f].homogeneous for f in self._shape_frames])
+        self.T_world_shape = np.einsum("nij,njk->nik", T_world_frame, self._T_link_shape)
+        return self.T_world_shape
+
+    def place_shape(self, i: int) -> None:
+        """Move shape ``i``'s fcl object to its pose in :attr:`T_world_shape`."""
+        self.objects[i].setTransform(fcl_transform(self.T_world_shape[i]))
+
     def place_shapes(self) -> None:
         """Move the fcl objects to the poses of the last :meth:`frames` call and refit the broad phase.
 
@@ -162,12 +229,18 @@ class CheckRobot:
         so that a broad-phase callback knows a pair before it runs the narrow phase.
         """
         self.at_translation: dict[bytes, tuple[int, ...]] = {}
+        self.T_world_shape = np.empty((len(self.shapes), 4, 4))
         for i, (shape, obj) in enumerate(zip(self.shapes, self.objects)):
-            T = self.data.oMf[shape.frame_id].homogeneous @ shape.T_link_shape
+            T = self.T_world_shape[i] = self.data.oMf[shape.frame_id].homogeneous @ shape.T_link_shape
             obj.setTransform(fcl_transform(T))
             key = obj.getTranslation().tobytes()
             self.at_translation[key] = self.at_translation.get(key, ()) + (i,)
         self.manager.update()
+
+
+def _extent(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    return (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
 
 
 def _origin(node) -> np.ndarray:

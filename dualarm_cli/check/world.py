@@ -44,9 +44,14 @@ class World:
         self.fixture_geometries = [fcl_mesh(f.mesh.vertices, f.mesh.faces) for f in fixtures]
         self.fixture_objects = [fcl.CollisionObject(g) for g in self.fixture_geometries]
         self.object = obj
+        self.fixture_box = np.array([[(f.mesh.bounds[0] + f.mesh.bounds[1]) / 2, (f.mesh.bounds[1] - f.mesh.bounds[0]) / 2]
+                                     for f in fixtures]).reshape(-1, 2, 3)
         if obj is not None:
             self.object_geometry = fcl_mesh(obj.mesh.vertices, obj.mesh.faces)
             self.object_fcl = fcl.CollisionObject(self.object_geometry)
+            self.object_box = np.array([(obj.mesh.bounds[0] + obj.mesh.bounds[1]) / 2,
+                                        (obj.mesh.bounds[1] - obj.mesh.bounds[0]) / 2])
+            self.T_world_object = np.eye(4)
 
     def set_configuration(self, q: np.ndarray) -> None:
         """Place the robot's shapes at configuration ``q`` (nq,)."""
@@ -93,7 +98,30 @@ class World:
         return sorted((i, k) for k, fx in enumerate(self.fixture_objects) for i in self._robot_hits(fx))
 
     def place_object(self, T_world_object: np.ndarray) -> None:
+        self.T_world_object = T_world_object
         self.object_fcl.setTransform(fcl_transform(T_world_object))
+
+    @property
+    def bodies(self) -> list:
+        """The fcl objects of the clearance queries, indexed as bodies: the robot's shapes, the fixtures, the object."""
+        return self.robot.objects + self.fixture_objects + ([self.object_fcl] if self.object is not None else [])
+
+    def body_names(self) -> list[str]:
+        return [s.name for s in self.robot.shapes] + [f.name for f in self.fixtures] + (
+            ["object"] if self.object is not None else [])
+
+    def boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centres and half sizes (B, 3) of axis-aligned world boxes around every body, as placed now: each robot
+        shape's box in its own frame turned into the world (``|R| @ half``), the fixtures', the object's."""
+        robot = self.robot
+        R = robot.T_world_shape[:, :3, :3]
+        centres = [np.einsum("nij,nj->ni", R, robot.box_center) + robot.T_world_shape[:, :3, 3], self.fixture_box[:, 0]]
+        halves = [np.einsum("nij,nj->ni", np.abs(R), robot.box_half), self.fixture_box[:, 1]]
+        if self.object is not None:
+            T = self.T_world_object
+            centres.append((T[:3, :3] @ self.object_box[0] + T[:3, 3])[None])
+            halves.append((np.abs(T[:3, :3]) @ self.object_box[1])[None])
+        return np.vstack(centres), np.vstack(halves)
 
     def object_robot_collisions(self) -> set[int]:
         """Robot shapes in contact with the object (after :meth:`place_object`)."""
