@@ -150,6 +150,8 @@ class CheckParams:
     sweep_step: float = 0.01           # rad (or m for fingers): largest joint change between two swept configurations
     clearance_floor: float = 1e-5      # rad: the clearance bound halves a piece down to this largest joint step
     clearance_reach: float = 0.02      # m: at the swept configurations, distances are measured this far past a margin
+    clearance_tolerance: float = 5e-5  # m: a class below its margin is searched for its smallest clearance to within this
+    clearance_search: int = 200        # ... halving at most this many pieces per segment
     rest_reach: float = 0.01           # a held object may touch its support only this close to a rest (lifting, setting down)
     two_hands: float = 1e-3            # two holding hands agree on the object's pose within this (and rows join within it)
     retreat_clearance: float = 0.01    # at the end (a retreat or transit), every robot link this far from the placed object

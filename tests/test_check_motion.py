@@ -97,6 +97,9 @@ def test_a_carried_object_dragged_through_a_fixture(tmp_path):
     report = check_plan(low.json)
     failure = next(f for f in report.failures if f.claim == "motion.object_fixture_collision")
     assert "cup_holder" in failure.detail and failure.segment == 4
+    clearance = next(f for f in report.failures if f.claim == "motion.clearance.object_fixture")   # at contact
+    assert "cup_holder and object touch" in clearance.detail and clearance.segment == 4
+    assert report.clearance["object_fixture"]["clearance"] == 0.0
 
 
 def test_a_hand_swept_through_the_resting_object(made):

@@ -22,6 +22,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import heapq
+
 import fcl
 import numpy as np
 
@@ -91,11 +93,16 @@ class SegmentClearance:
         reach = [robot.reach, np.zeros((len(world.fixtures), len(robot.names)))]
         if world.object is not None:
             reach.append(self._object_reach(seg)[None])
-        reach = np.vstack(reach)
-        # (P, nq): m per rad (or m) of each joint; a joint carrying both bodies moves them as one and is left out
-        self.reach = np.where((reach[self.a] > 0) & (reach[self.b] > 0), 0.0, reach[self.a] + reach[self.b])
+        self.static = np.vstack(reach)                                     # (B, nq), any configuration
+        # a joint carrying both bodies of a pair moves them as one: it is left out of the pair's bound
+        self.shared = (self.static[self.a] > 0) & (self.static[self.b] > 0)   # (P, nq)
+        self.reach = np.where(self.shared, 0.0, self.static[self.a] + self.static[self.b])
+        self.revolute = np.zeros(len(robot.names), bool)
+        self.revolute[robot._revolute_q] = True
+        self.moving = np.flatnonzero(self.static.any(axis=1))                  # the bodies some joint moves
         self.bodies = world.bodies
-        self.floor, self.extra = cell.params.clearance_floor, cell.params.clearance_reach
+        params = cell.params
+        self.floor, self.extra, self.tolerance = params.clearance_floor, params.clearance_reach, params.clearance_tolerance
 
     def _object_reach(self, seg) -> np.ndarray:
         if not seg.holding:
@@ -113,13 +120,16 @@ class SegmentClearance:
         travel = np.abs(np.diff(Q, axis=0)) @ self.reach.T                 # (K - 1, P)
         around = np.vstack([travel[:1], np.maximum(travel[:-1], travel[1:]), travel[-1:]]) if len(travel) else \
             np.zeros((1, len(everything)))
-        L = [self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra) for k in range(len(Q))]
+        ends = [self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra) for k in range(len(Q))]
+        self.waiting: list = []                 # (bound, tie, end a, end b, pairs): pieces for _search
         for k in range(len(Q) - 1):
-            self._piece(Q[k], Q[k + 1], T[k], T[k + 1], L[k], L[k + 1], everything)
+            self._piece(ends[k], ends[k + 1], everything)
+        self._search()
 
-    def _sample(self, q, t, idx, need) -> np.ndarray:
-        """Lower bounds (len(idx),) of the distances of pairs ``idx`` at ``q``: python-fcl's where the boxes are
-        nearer than ``need``, else the boxes' gap."""
+    def _sample(self, q, t, idx, need) -> tuple:
+        """An end of a piece: ``(q, t, L, R)`` with ``L`` lower bounds (len(idx),) of the distances of pairs ``idx`` at
+        ``q`` (python-fcl's where the boxes are nearer than ``need``, else the boxes' gap) and ``R`` (B, nq) each
+        body's farthest box corner from each revolute joint's axis there."""
         world, robot, clear = self.cell.world, self.cell.robot, self.clear
         robot.frames(q)
         robot.shape_poses()
@@ -136,7 +146,10 @@ class SegmentClearance:
         for k in near:
             gap[k] = d = self._distance(a[k], b[k])
             self._record(int(self.cls[idx[k]]), d, t, a[k], b[k])
-        return gap
+        R = np.zeros_like(self.static)
+        corners = centre[self.moving, None, :] + _SIGNS[None] * half[self.moving, None, :]
+        R[self.moving] = robot.axis_distances(corners)
+        return q, t, gap, R
 
     def _distance(self, a: int, b: int) -> float:
         """python-fcl's distance (m) of bodies ``a`` and ``b``: 0 when they touch or overlap (no depth for meshes)."""
@@ -153,32 +166,90 @@ class SegmentClearance:
             clear.fail(c, self.i, f"{clear.names[a]} and {clear.names[b]} {what} at t = {t:.4f} s, below the "
                        f"{CLASSES[c]} margin {margin * 1000:g} mm")
 
-    def _piece(self, qa, qb, ta, tb, La, Lb, idx) -> None:
-        D = self.reach[idx] @ np.abs(qb - qa)
-        lb = np.minimum(np.minimum(La, Lb), (La + Lb - D) / 2)
-        m = self.margin[idx]
-        ok = (lb >= m) & (lb > 0)
-        cls = self.cls[idx]
-        failed = np.array([f is not None for f in self.clear.failure])[cls]
-        open_ = ~ok & ~failed
-        at_floor = float(np.max(np.abs(qb - qa))) <= self.floor
+    def _bounds(self, ea, eb, idx) -> tuple[np.ndarray, np.ndarray]:
+        """The travel bounds ``D`` (len(idx),) of pairs ``idx`` over the piece between ends ``ea`` and ``eb``, and their
+        distance bounds ``lb`` all along it. A body's distance from a revolute joint's axis is at most its distance at
+        either end plus how far the joints below move it (the joint's frame carries the axis), and at most its bound
+        for any configuration."""
+        (qa, _, La, Ra), (qb, _, Lb, Rb) = ea, eb
+        dq = np.abs(qb - qa)
+        below = (self.static * dq) @ self.cell.robot.below.T                  # (B, nq): travel by joints below
+        body = np.where(self.revolute, np.minimum(self.static, np.minimum(Ra, Rb) + below), self.static)
+        body = np.where(self.static > 0, body, 0.0)
+        pair = np.where(self.shared[idx], 0.0, body[self.a[idx]] + body[self.b[idx]])
+        D = pair @ dq
+        return D, np.minimum(np.minimum(La, Lb), (La + Lb - D) / 2)
+
+    def _half(self, ea, eb, idx, need) -> tuple:
+        """The end halfway along a piece, sampled for pairs ``idx``."""
+        self.clear.added += 1
+        return self._sample((ea[0] + eb[0]) / 2, (ea[1] + eb[1]) / 2, idx, need)
+
+    def _piece(self, ea, eb, idx) -> None:
+        """Judge the straight piece between ends ``ea`` and ``eb`` (:meth:`_sample`) for pairs ``idx``: halve it while
+        a pair of a class that has not failed is below its margin; the pairs of a failed class that might be nearer
+        than its nearest so far wait for :meth:`_search`."""
+        clear = self.clear
+        D, lb = self._bounds(ea, eb, idx)
+        m, cls = self.margin[idx], self.cls[idx]
+        failed = np.array([f is not None for f in clear.failure])[cls]
+        at_floor = float(np.max(np.abs(eb[0] - ea[0]))) <= self.floor
+        nearer = failed & (lb < self._goal(cls))
+        if nearer.any() and not at_floor:
+            heapq.heappush(self.waiting, (float(lb[nearer].min()), len(self.waiting) + clear.added,
+                                          _sub(ea, nearer), _sub(eb, nearer), idx[nearer]))
+        open_ = ~failed & ((lb < m) | (lb <= 0))
         settled = ~open_ | at_floor
-        np.minimum.at(self.clear.lower, cls[settled], lb[settled])
+        np.minimum.at(clear.lower, cls[settled], lb[settled])
         if not open_.any():
             return
         if at_floor:
             k = int(np.flatnonzero(open_)[np.argmin((lb - m)[open_])])
-            c, a, b = int(cls[k]), self.clear.names[self.a[idx[k]]], self.clear.names[self.b[idx[k]]]
-            self.clear.fail(c, self.i, f"not proved: between t = {ta:.4f} and {tb:.4f} s the bound leaves "
-                            f"{lb[k] * 1000:.3f} mm between {a} and {b}, below the {CLASSES[c]} margin "
-                            f"{m[k] * 1000:g} mm, though no configuration checked is below it (pieces of "
-                            f"{self.floor:g} rad)")
+            c, a, b = int(cls[k]), clear.names[self.a[idx[k]]], clear.names[self.b[idx[k]]]
+            clear.fail(c, self.i, f"not proved: between t = {ea[1]:.4f} and {eb[1]:.4f} s the bound leaves "
+                       f"{lb[k] * 1000:.3f} mm between {a} and {b}, below the {CLASSES[c]} margin "
+                       f"{m[k] * 1000:g} mm, though no configuration checked is below it (pieces of "
+                       f"{self.floor:g} rad)")
             return
         sub = np.flatnonzero(open_)
-        qm, tm = (qa + qb) / 2, (ta + tb) / 2
-        self.clear.added += 1
-        Lm = self._sample(qm, tm, idx[sub], m[sub] + D[sub] / 2)
-        self._piece(qa, qm, ta, tm, La[sub], Lm, idx[sub])
-        self._piece(qm, qb, tm, tb, Lm, Lb[sub], idx[sub])
+        em = self._half(ea, eb, idx[sub], m[sub] + D[sub] / 2)
+        self._piece(_sub(ea, sub), em, idx[sub])
+        self._piece(em, _sub(eb, sub), idx[sub])
+
+    def _goal(self, cls: np.ndarray) -> np.ndarray:
+        """Per pair of a failed class: a distance below which a nearer pair than the class's nearest could be
+        (``clearance_tolerance`` nearer; none once the nearest touches)."""
+        nearest = np.array([-np.inf if n is None or n.distance <= self.tolerance else n.distance - self.tolerance
+                            for n in self.clear.nearest])
+        return nearest[cls]
+
+    def _search(self) -> None:
+        """The smallest clearance of each failed class, best first: the waiting piece with the smallest bound is
+        halved until no piece can hold a pair nearer than the nearest found (to ``clearance_tolerance``), or after
+        ``clearance_search`` halvings; the bounds of the pieces left are the class's ``lower_bound``."""
+        budget = self.cell.params.clearance_search
+        while self.waiting:
+            _, _, ea, eb, idx = heapq.heappop(self.waiting)
+            D, lb = self._bounds(ea, eb, idx)
+            keep = lb < self._goal(self.cls[idx])
+            np.minimum.at(self.clear.lower, self.cls[idx][~keep], lb[~keep])
+            if not keep.any():
+                continue
+            if budget <= 0 or float(np.max(np.abs(eb[0] - ea[0]))) <= self.floor:
+                np.minimum.at(self.clear.lower, self.cls[idx][keep], lb[keep])
+                continue
+            budget -= 1
+            ea, eb, idx, D = _sub(ea, keep), _sub(eb, keep), idx[keep], D[keep]
+            em = self._half(ea, eb, idx, self._goal(self.cls[idx]) + D / 2)
+            for piece in ((ea, em), (em, eb)):
+                _, lb = self._bounds(*piece, idx)
+                heapq.heappush(self.waiting, (float(lb.min()), len(self.waiting) + self.clear.added, *piece, idx))
 
 
+def _sub(end: tuple, keep) -> tuple:
+    """An end's bounds for a subset ``keep`` of its pairs."""
+    q, t, L, R = end
+    return q, t, L[keep], R
+
+
+_SIGNS = np.array(np.meshgrid([-1.0, 1.0], [-1.0, 1.0], [-1.0, 1.0])).reshape(3, -1).T      # a box's 8 corners

@@ -231,6 +231,10 @@ def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances) -> None:
     for c, name in enumerate(CLASSES):
         if clear.judged[c]:
             segment, detail = clear.failure[c] or (None, "")
+            near = clear.nearest[c]
+            if detail and near is not None:
+                detail += (f"; the smallest {name} clearance found is {near.distance * 1000:.3f} mm, between "
+                           f"{near.shapes[0]} and {near.shapes[1]} at t = {near.t:.4f} s (segment {near.segment})")
             tally.claim(clear.failure[c] is None, f"motion.clearance.{name}", detail, segment=segment)
     tally.clearance = clear.to_json()
     tally.notes.append(f"the clearances were bounded between {clear.samples} configurations ({clear.added} added by "

@@ -100,6 +100,16 @@ class CheckRobot:
         self.box_half = np.array([(hi - lo) / 2 for lo, hi in (_extent(p) for p in points)]).reshape(-1, 3)
         self.reach = np.array([self.carried_reach(sh.frame_id, sh.T_link_shape, p)
                                for sh, p in zip(self.shapes, points)]).reshape(-1, self.model.nq)
+        revolute = [j for j in range(1, self.model.njoints) if self.reach_is_revolute(j)]
+        self._revolute = [int(j) for j in revolute]
+        self._revolute_q = np.array([self.model.idx_qs[j] for j in revolute], dtype=int)
+        pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
+        self._axis = np.array([np.asarray(self.data.joints[j].S)[3:6].ravel() for j in revolute]).reshape(-1, 3)
+        # below[j, k]: joint coordinate k is strictly below coordinate j in the tree
+        self.below = np.zeros((self.model.nq, self.model.nq), bool)
+        for k in range(1, self.model.njoints):
+            for j in self._ancestors(k)[1:]:
+                self.below[self.model.idx_qs[j], self.model.idx_qs[k]] = True
         self._shape_frames = [sh.frame_id for sh in self.shapes]
         self._T_link_shape = np.array([sh.T_link_shape for sh in self.shapes]).reshape(-1, 4, 4)
         self.objects = [fcl.CollisionObject(g) for g in self.geometries]
@@ -155,10 +165,26 @@ class CheckRobot:
         reach = np.zeros(self.model.nq)
         below = 0.0                          # the lengths of the placements between a joint and the body's joint
         for j in self._ancestors(frame.parentJoint):
-            prismatic = self.model.joints[j].shortname().startswith(("JointModelP", "JointModelPrismatic"))
-            reach[self.model.idx_qs[j]] = 1.0 if prismatic else below + farthest
+            reach[self.model.idx_qs[j]] = below + farthest if self.reach_is_revolute(j) else 1.0
             below += float(np.linalg.norm(self.model.jointPlacements[j].translation))
         return reach
+
+    def reach_is_revolute(self, j: int) -> bool:
+        return not self.model.joints[j].shortname().startswith(("JointModelP", "JointModelPrismatic"))
+
+    def axis_distances(self, corners: np.ndarray) -> np.ndarray:
+        """(B, nq): for bodies given by the world corners (B, 8, 3) of their boxes, after :meth:`frames`, the largest
+        distance of a corner from each revolute joint's axis (a box's farthest point from a line is a corner); 0 in the
+        columns of prismatic joints."""
+        T_world_joint = np.array([self.data.oMi[j].homogeneous for j in self._revolute])
+        origins = T_world_joint[:, :3, 3]
+        axes = np.einsum("jik,jk->ji", T_world_joint[:, :3, :3], self._axis)
+        rel = corners[:, :, None, :] - origins[None, None]                      # (B, 8, J, 3)
+        along = np.einsum("bcjk,jk->bcj", rel, axes)
+        off = np.sqrt(np.maximum(np.einsum("bcjk,bcjk->bcj", rel, rel) - along ** 2, 0.0))
+        out = np.zeros((len(corners), self.model.nq))
+        out[:, self._revolute_q] = off.max(axis=1)
+        return out
 
     def _collision_shapes(self, package_dirs: tuple[Path, ...]) -> tuple[list[Shape], list, list]:
         try:
