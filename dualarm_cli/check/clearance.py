@@ -98,7 +98,7 @@ class SegmentClearance:
         self.shared = (self.static[self.a] > 0) & (self.static[self.b] > 0)   # (P, nq)
         self.reach = np.where(self.shared, 0.0, self.static[self.a] + self.static[self.b])
         self.revolute = np.zeros(len(robot.names), bool)
-        self.revolute[robot._revolute_q] = True
+        self.revolute[robot.revolute_q] = True
         self.moving = np.flatnonzero(self.static.any(axis=1))                  # the bodies some joint moves
         self.bodies = world.bodies
         params = cell.params

@@ -102,7 +102,7 @@ class CheckRobot:
                                for sh, p in zip(self.shapes, points)]).reshape(-1, self.model.nq)
         revolute = [j for j in range(1, self.model.njoints) if self.reach_is_revolute(j)]
         self._revolute = [int(j) for j in revolute]
-        self._revolute_q = np.array([self.model.idx_qs[j] for j in revolute], dtype=int)
+        self.revolute_q = np.array([self.model.idx_qs[j] for j in revolute], dtype=int)
         pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
         self._axis = np.array([np.asarray(self.data.joints[j].S)[3:6].ravel() for j in revolute]).reshape(-1, 3)
         # below[j, k]: joint coordinate k is strictly below coordinate j in the tree
@@ -183,7 +183,7 @@ class CheckRobot:
         along = np.einsum("bcjk,jk->bcj", rel, axes)
         off = np.sqrt(np.maximum(np.einsum("bcjk,bcjk->bcj", rel, rel) - along ** 2, 0.0))
         out = np.zeros((len(corners), self.model.nq))
-        out[:, self._revolute_q] = off.max(axis=1)
+        out[:, self.revolute_q] = off.max(axis=1)
         return out
 
     def _collision_shapes(self, package_dirs: tuple[Path, ...]) -> tuple[list[Shape], list, list]:
