@@ -21,6 +21,7 @@ from check_motion_plan import MotionPlan, description_with_accelerations
 from dualarm_cli.check import check_plan
 from dualarm_cli.check.classes import CLASSES
 from dualarm_cli.check.robot import CheckRobot
+from dualarm_cli.params import CheckParams
 from dualarm_cli.poses import pose_to_json
 
 TIP = "r_gripper_r_finger_tip"
@@ -140,6 +141,10 @@ def test_a_contact_between_two_rows_is_found(made, tmp_path):
     nearest = report.clearance["robot_fixture"]
     assert nearest["verdict"] == "proved" and nearest["shapes"] == [f"{TIP}/0", "pebble"]
     assert nearest["clearance"] == pytest.approx(2e-4, abs=1e-5) and 0 < nearest["lower_bound"] <= nearest["clearance"]
+    coarse = check_plan(far, params=CheckParams(clearance_floor=0.006))  # halved once: too coarse to prove 0.2 mm
+    bad = failure(coarse, "motion.clearance.robot_fixture")
+    assert bad is not None and bad.detail.startswith("not proved") and "pebble" in bad.detail
+    assert coarse.clearance["robot_fixture"]["verdict"] == "not proved"
 
 
 def margins(robot_fixture):

@@ -16,6 +16,9 @@ the distance, which is all the bound needs. A piece whose bound is below the mar
 sample below it, is halved and both halves judged again, until the pair is proved at or above its margin, a
 configuration below it is found (the class fails there), or the piece's largest joint step reaches
 ``clearance_floor`` (the class fails as not proved). Touching (distance 0) is below every margin, 0 included.
+On each piece the bound is tightened: a body's distance from a revolute joint's axis is at most its boxes'
+corners' distance at either end plus how far the joints below move it. A class that fails is then searched,
+best piece first, for its smallest clearance (:meth:`SegmentClearance._search`).
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ from ..poses import invert
 from .classes import CLASSES, NOT_JUDGED, body_pairs, segment_classes, segment_margins
 
 _REQUEST = fcl.DistanceRequest()
+_SIGNED = fcl.DistanceRequest(enable_signed_distance=True)      # the depth of two overlapping primitives
+_PRIMITIVES = (fcl.Box, fcl.Cylinder, fcl.Sphere)
 
 
 @dataclass
@@ -48,17 +53,18 @@ class Clearances:
     """Per class over a whole motion: the nearest pair found, the smallest proved bound, the first failure."""
 
     def __init__(self, world):
-        self.world, self.names = world, world.body_names()
+        self.names = world.body_names()
         self.a, self.b = body_pairs(world)
         self.nearest: list[Nearest | None] = [None] * len(CLASSES)
         self.lower = np.full(len(CLASSES), np.inf)
         self.judged = np.zeros(len(CLASSES), bool)
-        self.failure: list[tuple[int, str] | None] = [None] * len(CLASSES)
+        self.failure: list[tuple[int, str] | None] = [None] * len(CLASSES)     # (segment, detail)
+        self.verdict = ["proved"] * len(CLASSES)
         self.samples = self.added = self.queries = 0
 
-    def fail(self, c: int, segment: int, detail: str) -> None:
+    def fail(self, c: int, segment: int, detail: str, verdict: str = "below") -> None:
         if self.failure[c] is None:
-            self.failure[c] = (segment, detail)
+            self.failure[c], self.verdict[c] = (segment, detail), verdict
 
     def to_json(self) -> dict:
         out = {}
@@ -67,14 +73,12 @@ class Clearances:
                 out[name] = None
                 continue
             near = self.nearest[c]
-            verdict = "proved" if self.failure[c] is None else (
-                "not proved" if "not proved" in self.failure[c][1] else "below")
             out[name] = {"clearance": None if near is None else near.distance,
                          "segment": None if near is None else near.segment,
                          "t": None if near is None else near.t,
                          "shapes": None if near is None else list(near.shapes),
                          "margin": None if near is None else near.margin,
-                         "lower_bound": float(self.lower[c]), "verdict": verdict}
+                         "lower_bound": float(self.lower[c]), "verdict": self.verdict[c]}
         return out
 
 
@@ -101,6 +105,8 @@ class SegmentClearance:
         self.revolute[robot.revolute_q] = True
         self.moving = np.flatnonzero(self.static.any(axis=1))                  # the bodies some joint moves
         self.bodies = world.bodies
+        self.primitive = np.array([isinstance(g, _PRIMITIVES) for g in robot.geometries]      # fixtures, object: meshes
+                                  + [False] * (len(self.bodies) - len(robot.geometries)))
         params = cell.params
         self.floor, self.extra, self.tolerance = params.clearance_floor, params.clearance_reach, params.clearance_tolerance
 
@@ -146,23 +152,27 @@ class SegmentClearance:
         for k in near:
             gap[k] = d = self._distance(a[k], b[k])
             self._record(int(self.cls[idx[k]]), d, t, a[k], b[k])
-        R = np.zeros_like(self.static)
-        corners = centre[self.moving, None, :] + _SIGNS[None] * half[self.moving, None, :]
-        R[self.moving] = robot.axis_distances(corners)
+        R = np.zeros_like(self.static)              # only the rows of the bodies of pairs idx are read
+        used = np.intersect1d(np.concatenate([a, b]), self.moving)
+        corners = centre[used, None, :] + _SIGNS[None] * half[used, None, :]
+        R[used] = robot.axis_distances(corners)
         return q, t, gap, R
 
     def _distance(self, a: int, b: int) -> float:
-        """python-fcl's distance (m) of bodies ``a`` and ``b``: 0 when they touch or overlap (no depth for meshes)."""
+        """python-fcl's signed distance (m) of bodies ``a`` and ``b``: minus the depth when two primitives overlap, 0
+        when a mesh touches or overlaps anything (python-fcl gives meshes no depth, and -1 for some)."""
         self.clear.queries += 1
-        # python-fcl answers -1 for some overlapping pairs (a primitive and a mesh): contact, not a depth
-        return max(float(fcl.distance(self.bodies[a], self.bodies[b], _REQUEST, fcl.DistanceResult())), 0.0)
+        both = self.primitive[a] and self.primitive[b]
+        d = float(fcl.distance(self.bodies[a], self.bodies[b], _SIGNED if both else _REQUEST, fcl.DistanceResult()))
+        return d if d >= 0 or both else 0.0
 
     def _record(self, c: int, d: float, t: float, a: int, b: int) -> None:
         clear, margin = self.clear, float(self.class_margin[c])
         if clear.nearest[c] is None or d < clear.nearest[c].distance:
             clear.nearest[c] = Nearest(d, self.i, float(t), (clear.names[a], clear.names[b]), margin)
         if d < margin or d <= 0:
-            what = "touch or overlap (python-fcl gives no depth)" if d <= 0 else f"are {d * 1000:.3f} mm apart"
+            what = f"are {d * 1000:.3f} mm apart" if d > 0 else f"overlap by {-d * 1000:.3f} mm" if d < 0 else \
+                "touch or overlap (python-fcl gives a mesh no depth)"
             clear.fail(c, self.i, f"{clear.names[a]} and {clear.names[b]} {what} at t = {t:.4f} s, below the "
                        f"{CLASSES[c]} margin {margin * 1000:g} mm")
 
@@ -194,7 +204,7 @@ class SegmentClearance:
         m, cls = self.margin[idx], self.cls[idx]
         failed = np.array([f is not None for f in clear.failure])[cls]
         at_floor = float(np.max(np.abs(eb[0] - ea[0]))) <= self.floor
-        nearer = failed & (lb < self._goal(cls))
+        nearer = failed & (lb < self._goal(idx))
         if nearer.any() and not at_floor:
             heapq.heappush(self.waiting, (float(lb[nearer].min()), len(self.waiting) + clear.added,
                                           _sub(ea, nearer), _sub(eb, nearer), idx[nearer]))
@@ -209,19 +219,19 @@ class SegmentClearance:
             clear.fail(c, self.i, f"not proved: between t = {ea[1]:.4f} and {eb[1]:.4f} s the bound leaves "
                        f"{lb[k] * 1000:.3f} mm between {a} and {b}, below the {CLASSES[c]} margin "
                        f"{m[k] * 1000:g} mm, though no configuration checked is below it (pieces of "
-                       f"{self.floor:g} rad)")
+                       f"{self.floor:g} rad)", "not proved")
             return
         sub = np.flatnonzero(open_)
         em = self._half(ea, eb, idx[sub], m[sub] + D[sub] / 2)
         self._piece(_sub(ea, sub), em, idx[sub])
         self._piece(em, _sub(eb, sub), idx[sub])
 
-    def _goal(self, cls: np.ndarray) -> np.ndarray:
-        """Per pair of a failed class: a distance below which a nearer pair than the class's nearest could be
-        (``clearance_tolerance`` nearer; none once the nearest touches)."""
-        nearest = np.array([-np.inf if n is None or n.distance <= self.tolerance else n.distance - self.tolerance
-                            for n in self.clear.nearest])
-        return nearest[cls]
+    def _goal(self, idx: np.ndarray) -> np.ndarray:
+        """Per pair ``idx`` of a failed class: a distance below which a nearer pair than the class's nearest could be
+        (``clearance_tolerance`` nearer), none below 0 unless both bodies are primitives (a depth)."""
+        nearest = np.array([-np.inf if n is None else n.distance - self.tolerance for n in self.clear.nearest])
+        goal = nearest[self.cls[idx]]
+        return np.where((goal > 0) | (self.primitive[self.a[idx]] & self.primitive[self.b[idx]]), goal, -np.inf)
 
     def _search(self) -> None:
         """The smallest clearance of each failed class, best first: the waiting piece with the smallest bound is
@@ -231,7 +241,7 @@ class SegmentClearance:
         while self.waiting:
             _, _, ea, eb, idx = heapq.heappop(self.waiting)
             D, lb = self._bounds(ea, eb, idx)
-            keep = lb < self._goal(self.cls[idx])
+            keep = lb < self._goal(idx)
             np.minimum.at(self.clear.lower, self.cls[idx][~keep], lb[~keep])
             if not keep.any():
                 continue
@@ -240,7 +250,7 @@ class SegmentClearance:
                 continue
             budget -= 1
             ea, eb, idx, D = _sub(ea, keep), _sub(eb, keep), idx[keep], D[keep]
-            em = self._half(ea, eb, idx, self._goal(self.cls[idx]) + D / 2)
+            em = self._half(ea, eb, idx, self._goal(idx) + D / 2)
             for piece in ((ea, em), (em, eb)):
                 _, lb = self._bounds(*piece, idx)
                 heapq.heappush(self.waiting, (float(lb.min()), len(self.waiting) + self.clear.added, *piece, idx))
