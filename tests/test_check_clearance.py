@@ -94,7 +94,7 @@ def pebble_centre(made, clearance):
     return centre + axis * (length / 2 - 0.006) + n * (radius + PEBBLE + clearance)   # near the tip's free end
 
 
-def motion_document(made, folder, clearance, margins=None, segment_margins=None):
+def motion_document(made, folder, clearance, margins=None, segment_margins=None, kind="transit"):
     """A plan-motion answer: one transit of two rows past the pebble, with the pebble a fixture."""
     centre = pebble_centre(made, clearance)
     path = folder / f"pebble_{clearance:+.5f}.stl"
@@ -102,7 +102,7 @@ def motion_document(made, folder, clearance, margins=None, segment_margins=None)
     T = np.eye(4)
     T[:3, 3] = centre
     qa, qb = rows(made)
-    seg = {"kind": "transit", "holding": {}, "t": [0.0, 1.0], "q": [qa.tolist(), qb.tolist()]}
+    seg = {"kind": kind, "holding": {}, "t": [0.0, 1.0], "q": [qa.tolist(), qb.tolist()]}
     if segment_margins is not None:
         seg["margins"], seg["margins_why"] = segment_margins, "the test's own"
     doc = {"status": "ok", "robot": made.json["robot"],
@@ -202,6 +202,21 @@ def test_every_class_fails_above_its_clearance(made):
     sides = {"left" if n.startswith(("left", "l_")) else "right" if n.startswith(("right", "r_")) else None
              for n in names["arm_arm"]}
     assert sides == {"left", "right"}
+
+
+def test_grippers_are_hand_hand_only_at_a_handover(made, tmp_path):
+    """The same two rows as a handover segment: the grippers are judged as hand_hand (a 1 m margin fails it, naming
+    a shape of each gripper); as a transit, they are arm_arm and hand_hand is not judged."""
+    doc, _ = motion_document(made, tmp_path, 0.005, {**margins(0.003), "hand_hand": 1.0}, kind="handover")
+    report = check_plan(doc)
+    assert [f.claim for f in report.failures] == ["motion.clearance.hand_hand"]
+    shapes = report.clearance["hand_hand"]["shapes"]
+    grippers = ("l_gripper", "left_gripper", "left_hand", "left_wrist", "r_gripper", "right_gripper", "right_hand",
+                "right_wrist")
+    assert all(n.startswith(grippers) for n in shapes) and {n[0] for n in shapes} == {"l", "r"}
+    doc, _ = motion_document(made, tmp_path, 0.005, {**margins(0.003), "hand_hand": 1.0})
+    report = check_plan(doc)
+    assert report.ok and report.clearance["hand_hand"] is None and report.clearance["arm_arm"] is not None
 
 
 def test_margins_are_read_strictly(made, tmp_path, dualarm):

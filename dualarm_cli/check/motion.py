@@ -3,7 +3,8 @@
 The rows are swept densely: between two rows the robot moves on the straight line in joint
 space, sampled so that no joint moves more than ``sweep_step`` (0.01 rad) from one swept
 configuration to the next, and each configuration is checked for collisions in the context of
-its segment (who holds the object, where it rests).
+its segment (who holds the object, where it rests). Between them, :mod:`.clearance` proves each
+clearance class at or above its margin all along the straight pieces (``motion.clearance.<class>``).
 """
 
 from __future__ import annotations
@@ -240,6 +241,9 @@ def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances) -> None:
     tally.notes.append(f"the clearances were bounded between {clear.samples} configurations ({clear.added} added by "
                        f"halving pieces) with {clear.queries} python-fcl distance queries")
     margins = cell.doc.margins
+    unknown = sorted({c for s in cell.doc.motion.segments for c in s.margins} - set(CLASSES))
+    if unknown:
+        tally.notes.append(f"segment margins name unknown classes {unknown}: ignored")
     if margins is None:
         tally.notes.append("the plan records no margins (an older plan): every clearance class was judged against 0, "
                            "contact only")
