@@ -95,7 +95,7 @@ def pebble_centre(made, clearance):
 
 
 def motion_document(made, folder, clearance, margins=None, segment_margins=None, kind="transit"):
-    """A plan-motion answer: one transit of two rows past the pebble, with the pebble a fixture."""
+    """A plan-motion answer: one segment (a transit unless ``kind``) of two rows past the pebble, a fixture."""
     centre = pebble_centre(made, clearance)
     path = folder / f"pebble_{clearance:+.5f}.stl"
     trimesh.creation.icosphere(4, PEBBLE).export(path)
