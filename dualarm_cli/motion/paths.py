@@ -26,7 +26,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from .records import MotionFailure
+from .records import MotionFailure, OutOfTime
 from .validity import SegmentCheck
 
 ou.setLogLevel(ou.LogLevel.LOG_NONE)   # OMPL's own messages go to stdout; failures are raised instead
@@ -48,12 +48,15 @@ PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # 
 
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
               time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str,
-              planner: str = "RRTConnect", planner_range: float = 0.0) -> tuple[np.ndarray, bool]:
+              planner: str = "RRTConnect", deadline: float | None = None,
+              planner_range: float = 0.0) -> tuple[np.ndarray, bool]:
     """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
     and whether OMPL planned it (False: the straight line was free).
 
     :class:`MotionFailure` naming ``stage`` when the start or the goal collides or OMPL finds
-    no path within ``time_limit`` seconds (the whole query: OMPL's path and its mending).
+    no path within ``time_limit`` seconds (the whole query: OMPL's path and its mending), cut to
+    what is left until ``deadline`` (``time.perf_counter()`` s): :class:`OutOfTime` when that cut
+    it short.
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for what, q in (("start", q_start), ("goal", q_goal)):
@@ -63,22 +66,30 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     line = np.stack([q_start, q_goal])
     if check.motion(line, sweep_step).free:
         return line, False
-    deadline = time.monotonic() + time_limit
-    path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, planner_step, stage, planner,
-                     planner_range)
+    now = time.perf_counter()
+    until = now + time_limit if deadline is None else min(now + time_limit, deadline)
+    if until <= now:
+        raise OutOfTime(stage, "the query's time limit ran out while its path was planned")
     steps = (planner_step / 4, sweep_step) if planner_step / 4 > sweep_step else (sweep_step,)
-    return mended(check, path, steps, lower, upper, deadline, seed, sweep_step, stage, planner, planner_range), True
+    try:
+        path = ompl_path(check, q_start, q_goal, lower, upper, until - now, seed, planner_step, stage, planner,
+                         planner_range)
+        return mended(check, path, steps, lower, upper, until, seed, sweep_step, stage, planner, planner_range), True
+    except MotionFailure:
+        if until < now + time_limit:    # cut short by the query's deadline: no verdict on the path
+            raise OutOfTime(stage, "the query's time limit ran out while its path was planned") from None
+        raise
 
 
 def mended(check: SegmentCheck, path: np.ndarray, steps: tuple[float, ...], lower, upper, deadline: float, seed: int,
            sweep_step: float, stage: str, planner: str, planner_range: float) -> np.ndarray:
     """``path`` (K, n) with each piece that fails the ``sweep_step`` sweep replaced by OMPL's path between its ends,
     its motions checked every ``steps[0]`` rad and mended in turn with ``steps[1:]`` (the last step is the
-    sweep's: a path checked at it passes). :class:`MotionFailure` when the ``deadline`` (time.monotonic) passes."""
+    sweep's: a path checked at it passes). :class:`MotionFailure` when the ``deadline`` (time.perf_counter) passes."""
     out = [path[:1]]
     for k, piece in enumerate(np.stack([path[:-1], path[1:]], axis=1)):
         if not check.motion(piece, sweep_step).free:
-            left = deadline - time.monotonic()
+            left = deadline - time.perf_counter()
             if left <= 0:
                 raise MotionFailure(stage, f"OMPL's path failed the {sweep_step} rad sweep and no time was left "
                                            "to mend it")
