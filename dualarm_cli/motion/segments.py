@@ -178,7 +178,7 @@ class SegmentPlanner:
         try:
             path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
                                    self.params.planner_step, self.params.sweep_step, stage, self.params.planner,
-                                   self.deadline)
+                                   self.deadline, self.params.planner_range)
         except OutOfTime:
             raise
         except MotionFailure:
@@ -192,7 +192,8 @@ class SegmentPlanner:
             stage += f" (the {idle[0]} arm stepping aside)"
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                                    self.upper[both], limit, seed, self.params.planner_step,
-                                   self.params.sweep_step, stage, self.params.planner, self.deadline)
+                                   self.params.sweep_step, stage, self.params.planner, self.deadline,
+                                   self.params.planner_range)
             active = both
             arms = tuple(arms) + (idle[0],)
         self.ompl_queries += used
