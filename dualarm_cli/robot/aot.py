@@ -1,4 +1,7 @@
-"""The IK kernel compiled ahead of time: ``python -m dualarm_cli.robot.aot`` (``make install`` runs it).
+"""The numba kernels compiled ahead of time: ``python -m dualarm_cli.robot.aot`` (``make install`` runs it).
+
+Two kernels: the IK's (``_ik_kernel.solve_batch`` -> ``_ik_aot``) and the sphere screen's
+(``_sphere_kernel.screen`` -> ``_sphere_aot``, :mod:`.screen`); what follows says it of the IK's.
 
 numba's just-in-time kernel (:mod:`._ik_kernel`) costs every process about 0.5 s of CPU
 before its first IK even when it is cached: 0.2 s to import numba, 0.3 s for numba to start
@@ -16,6 +19,7 @@ multiply-add; tested). Compiling takes about 10 s of CPU and a C compiler.
 from __future__ import annotations
 
 import hashlib
+import importlib
 import os
 import sys
 import sysconfig
@@ -31,64 +35,78 @@ SIGNATURE = ("Tuple((f8[:, ::1], b1[::1], f8[::1], f8[::1], i8[::1]))("
              "f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1], f8[::1], "
              "f8[::1], f8[::1], f8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], b1[::1], "
              "u8, i8, i8, f8, f8, i8, f8, f8, f8, f8)")
+# screen's (what SphereScreen.free passes: q, T_object, object_joint, ints, floats, values, pairs, clearance)
+SCREEN_SIGNATURE = "b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8[::1], f8[::1], f4[::1], i8[:, ::1], f8[:, ::1])"
+
+# module -> (kernel source, kernel module, function, signature)
+KERNELS = {MODULE: (SOURCE, "_ik_kernel", "solve_batch", SIGNATURE),
+           "_sphere_aot": (HERE / "_sphere_kernel.py", "_sphere_kernel", "screen", SCREEN_SIGNATURE)}
 
 
-def source_hash() -> int:
-    """The first 63 bits of the SHA-256 of ``_ik_kernel.py``, as the compiled module records it."""
-    return int.from_bytes(hashlib.sha256(SOURCE.read_bytes()).digest()[:8], "big") >> 1
+def source_hash(module: str = MODULE) -> int:
+    """The first 63 bits of the SHA-256 of the kernel source of ``module``, as the compiled module records it."""
+    return int.from_bytes(hashlib.sha256(KERNELS[module][0].read_bytes()).digest()[:8], "big") >> 1
 
 
-def module_path() -> Path:
+def module_path(module: str = MODULE) -> Path:
     """Where the compiled module lives: beside this file, with this interpreter's extension suffix."""
-    return HERE / f"{MODULE}{sysconfig.get_config_var('EXT_SUFFIX')}"
+    return HERE / f"{module}{sysconfig.get_config_var('EXT_SUFFIX')}"
 
 
-def is_current() -> bool:
-    """Whether the compiled module exists and was compiled from the present ``_ik_kernel.py``."""
-    if not module_path().is_file():
-        return False
+def compiled(module: str):
+    """The compiled ``module`` when it exists and was compiled from the present kernel source, else None."""
+    if not module_path(module).is_file():
+        return None
     try:
-        from . import _ik_aot
+        loaded = importlib.import_module(f".{module}", __package__)
     except ImportError:
-        return False
-    return _ik_aot.source_hash() == source_hash()
+        return None
+    return loaded if loaded.source_hash() == source_hash(module) else None
 
 
-def compile_kernel() -> Path:
-    """Compile ``solve_batch`` (and ``source_hash``) into :func:`module_path`, written whole or not at all."""
+def is_current(module: str | None = None) -> bool:
+    """Whether the compiled ``module`` (None: every kernel's) exists and was compiled from its present source."""
+    return all(compiled(m) is not None for m in ([module] if module else KERNELS))
+
+
+def compile_kernel(module: str = MODULE) -> Path:
+    """Compile the kernel of ``module`` (and ``source_hash``) into :func:`module_path`, written whole or not at all."""
     from numba.pycc import CC
 
-    from . import _ik_kernel
-
-    digest = source_hash()
+    source, kernel, function, signature = KERNELS[module]
+    code = importlib.import_module(f".{kernel}", __package__)
+    digest = source_hash(module)
 
     def recorded_hash():
         return digest
 
     with tempfile.TemporaryDirectory(dir=HERE) as tmp:
-        cc = CC(MODULE)
+        cc = CC(module)
         cc.output_dir = tmp
         cc.verbose = False
-        cc.export("solve_batch", SIGNATURE)(_ik_kernel.solve_batch.py_func)
+        cc.export(function, signature)(getattr(code, function).py_func)
         cc.export("source_hash", "i8()")(recorded_hash)
         cc.compile()
-        built = Path(tmp) / module_path().name
-        os.replace(built, module_path())
-    return module_path()
+        built = Path(tmp) / module_path(module).name
+        os.replace(built, module_path(module))
+    return module_path(module)
 
 
 def main() -> int:
-    if is_current():
-        print(f"{module_path()}: current")
-        return 0
-    try:
-        path = compile_kernel()
-    except Exception as exc:  # no compiler, no numba.pycc: the JIT kernel serves, only start-up is slower
-        print(f"the IK kernel was not compiled ahead of time ({type(exc).__name__}: {exc}); "
-              "numba's just-in-time kernel is used instead", file=sys.stderr)
-        return 1
-    print(f"{path}: compiled from {SOURCE.name}")
-    return 0
+    status = 0
+    for module, (source, *_) in KERNELS.items():
+        if is_current(module):
+            print(f"{module_path(module)}: current")
+            continue
+        try:
+            path = compile_kernel(module)
+        except Exception as exc:  # no compiler, no numba.pycc: the JIT kernel serves, only start-up is slower
+            print(f"{source.name} was not compiled ahead of time ({type(exc).__name__}: {exc}); "
+                  "numba's just-in-time kernel is used instead", file=sys.stderr)
+            status = 1
+            continue
+        print(f"{path}: compiled from {source.name}")
+    return status
 
 
 if __name__ == "__main__":

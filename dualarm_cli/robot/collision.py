@@ -6,7 +6,10 @@ body whose world pose each query gives. Queries take ``(N, nq)`` configurations 
 ``(N,)`` bools, True where something collides; one C++ call checks the whole batch
 (``pinocchio.computeCollisionsInParallel`` over a pool of dynamic-AABB-tree broad-phase
 managers, ``threads`` threads), which skips pairs whose bounding boxes are apart; the
-narrow phase runs only on the pairs a query activates.
+narrow phase runs only on the pairs a query activates. In front of it a sphere screen
+(:class:`~dualarm_cli.robot.screen.SphereScreen`: conservative sphere models of the links and the
+object, distance fields of the fixtures, numba) proves most configurations free in about a
+microsecond each; only the others ("maybe") go to coal, so the answers are coal's (docs/collision.md).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from ..io.scene import Scene
 from ..params import MeshParams
 from ..part import coal_mesh
 from .model import Robot
+from .screen import SphereScreen
 
 OBJECT_JOINT = "dualarm_object"
 
@@ -59,7 +63,8 @@ class CollisionChecker:
     """
 
     def __init__(self, robot: Robot, fixtures: Sequence[Obstacle] = (),
-                 object_mesh: tuple[np.ndarray, np.ndarray] | None = None, threads: int = 1):
+                 object_mesh: tuple[np.ndarray, np.ndarray] | None = None, threads: int = 1,
+                 screen: bool = True):
         self.robot = robot
         self.threads = max(1, int(threads))
         self.model = pin.Model(robot.model)
@@ -78,6 +83,7 @@ class CollisionChecker:
         self.fixture_pairs = self._add_pairs(gm, [(g, f) for f in fixture_geoms for g in moving])
         self.self_pairs = np.arange(n_self)
         self.has_object = object_mesh is not None
+        obj = None
         self.object_pairs: dict[tuple[str, ...], np.ndarray] = {}
         self.object_fixture_pairs = np.zeros(0, np.int64)
         if self.has_object:
@@ -96,6 +102,13 @@ class CollisionChecker:
         self.pair_labels = self._labels(gm, set(fixture_geoms))
         self.pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(self.model, gm, self.threads)
         self._active: bytes | None = None
+        # (n_pairs,) m: the clearance each pair must keep for the sphere screen to call a configuration free
+        self.pair_margin = np.zeros(len(gm.collisionPairs))
+        self.screen = SphereScreen.build(robot, gm, fixture_geoms, fixtures, obj,
+                                         self.model.njoints - 1 if self.has_object else -1) \
+            if screen else None
+        self.screened = 0         # configurations the screen saw, and of those
+        self.screen_free = 0      # the ones it proved free (coal skipped)
 
     def _labels(self, gm: pin.GeometryModel, fixture_geoms: set[int]) -> list[str]:
         """What each collision pair is, for a person: ``fingers hit fixture table``, ``arm hit the object``,
@@ -183,13 +196,23 @@ class CollisionChecker:
         return self.collides_masked(q, self.pair_mask(hands_only=True))
 
     def collides_masked(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None) -> np.ndarray:
-        """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`)."""
+        """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`): the sphere screen first, coal for the
+        configurations it does not prove free by :attr:`pair_margin`."""
         q_full = self.full_configuration(q, T_world_object)
-        self._set_active(mask)
+        out = np.zeros(len(q_full), bool)
         if not mask.any() or not len(q_full):
-            return np.zeros(len(q_full), bool)
-        out = pin.computeCollisionsInParallel(self.threads, self.pool, np.asfortranarray(q_full.T), True)
-        return np.asarray(out, dtype=bool)
+            return out
+        maybe = np.ones(len(q_full), bool)
+        if self.screen is not None:
+            maybe = ~self.screen.free(q_full[:, :self.nq_robot], T_world_object if self.has_object else None, mask,
+                                      self.pair_margin)
+            self.screened += len(q_full)
+            self.screen_free += int(len(q_full) - maybe.sum())
+        if maybe.any():
+            self._set_active(mask)
+            out[maybe] = pin.computeCollisionsInParallel(self.threads, self.pool,
+                                                         np.asfortranarray(q_full[maybe].T), True)
+        return out
 
     def full_configuration(self, q: np.ndarray, T_world_object: np.ndarray | None = None) -> np.ndarray:
         """Robot configurations ``(N, nq)`` extended by the object's free-flyer pose (x, y, z, qx, qy, qz, qw)."""

@@ -13,6 +13,7 @@ import pinocchio as pin
 
 from ..errors import InputError
 
+REVOLUTE, PRISMATIC = 1, 2    # joint kinds of the compiled kernels' joint trees (robot/_sphere_kernel.py)
 _AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 
 

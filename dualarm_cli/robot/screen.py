@@ -1,0 +1,214 @@
+"""The sphere screen in front of coal: configurations proved free by sphere models skip the exact check.
+
+:class:`SphereScreen` holds, for the geometry model of a
+:class:`~dualarm_cli.robot.collision.CollisionChecker`, the robot's joint tree as arrays, the
+spheres of every robot geometry (:mod:`.spheres`, cached per robot), of the object (fitted from
+its mesh) and a distance field of each fixture (:mod:`.distance_field`). :meth:`SphereScreen.free`
+answers, for ``N`` configurations at once (:func:`._sphere_kernel.screen`), True where every pair of
+a mask is at least its margin apart: the spheres contain the geometry, so the geometry is then
+too, and coal need not look. False means "maybe": coal decides. A margin of ``SCREEN_EPS`` more
+than asked absorbs the round-off between this forward kinematics and pinocchio's.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from . import aot
+from .distance_field import cached_field, geometry_field
+from .kinematics import PRISMATIC, REVOLUTE
+from .spheres import Spheres, cached_spheres, pack
+
+SCREEN_EPS = 1e-6      # m added to every margin
+_REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
+_PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
+
+
+_KERNEL = []
+
+
+def kernel():
+    """:func:`._sphere_kernel.screen`: compiled ahead of time (:mod:`.aot`) when that module is current, else numba's
+    just-in-time kernel (the same code; the JIT costs ~0.5 s of start-up and its first compile several seconds)."""
+    if not _KERNEL:
+        module = aot.compiled("_sphere_aot")
+        if module is None:
+            from ._sphere_kernel import screen
+        else:
+            screen = module.screen
+        _KERNEL.append(screen)
+    return _KERNEL[0]
+
+
+def joint_tree(model: pin.Model) -> tuple[np.ndarray, ...] | None:
+    """``parent, q_index, kind, axis, R_place, p_place`` of every joint of ``model`` (joint 0 the world), or None when a
+    joint is of a kind the kernel does not know (then no screen: coal checks everything)."""
+    n = model.njoints
+    parent, q_index, kind = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    axis, R_place, p_place = np.zeros((n, 3)), np.tile(np.eye(3), (n, 1, 1)), np.zeros((n, 3))
+    for j in range(1, n):
+        name = model.joints[j].shortname()
+        if name in _REVOLUTE or name == "JointModelRevoluteUnaligned":
+            kind[j] = REVOLUTE
+            axis[j] = _REVOLUTE[name] if name in _REVOLUTE else model.joints[j].extract().axis
+        elif name in _PRISMATIC or name == "JointModelPrismaticUnaligned":
+            kind[j] = PRISMATIC
+            axis[j] = _PRISMATIC[name] if name in _PRISMATIC else model.joints[j].extract().axis
+        else:
+            return None
+        parent[j], q_index[j] = model.parents[j], model.idx_qs[j]
+        R_place[j] = model.jointPlacements[j].rotation
+        p_place[j] = model.jointPlacements[j].translation
+    return parent, q_index, kind, axis, R_place, p_place
+
+
+class SphereScreen:
+    """Spheres and fields of a checker's geometry model (see the module doc); built by :meth:`build`."""
+
+    def __init__(self, tree, joint: np.ndarray, spheres: Spheres, pairs: np.ndarray, fields, object_joint: int):
+        self.tree = tree
+        self.joint = joint                      # (G,) parent joint of each geometry
+        self.spheres = spheres
+        self.pair_a, self.pair_b, self.pair_fixture, self.pair_floor = pairs
+        self.object_joint = object_joint
+        self.fields = fields
+        self.ints, self.floats, self.values = pack_model(tree, joint, spheres, fields)
+        self._masks: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    @classmethod
+    def build(cls, robot, gm: pin.GeometryModel, fixture_geoms: list[int], fixtures, object_geom: int | None,
+              object_joint: int) -> "SphereScreen | None":
+        """The screen of geometry model ``gm`` (the robot's geometries first, then ``fixture_geoms`` of ``fixtures``
+        (:class:`~dualarm_cli.robot.collision.Obstacle`) and ``object_geom`` on joint ``object_joint``); None
+        when the robot has a joint the kernel does not know."""
+        tree = joint_tree(robot.model)
+        if tree is None:
+            return None
+        n_robot = robot.collision_model.ngeoms
+        robot_spheres = cached_spheres(list(robot.collision_model.geometryObjects), robot.spec.name)[0]
+        per = [(*robot_spheres.of(g), robot_spheres.delta[g]) if robot_spheres.fitted[g] else None
+               for g in range(n_robot)]
+        per += [None] * (gm.ngeoms - n_robot)
+        if object_geom is not None:
+            obj = cached_spheres([gm.geometryObjects[object_geom]], "object")[0]
+            per[object_geom] = (*obj.of(0), obj.delta[0]) if obj.fitted[0] else None
+        spheres = pack(per)
+        # fixtures and the robot's static geometries (torso, pedestal) as distance fields in their own frames
+        static = [g for g in range(n_robot) if gm.geometryObjects[g].parentJoint == 0]
+        found = [(g, geometry_field(gm.geometryObjects[g].geometry)) for g in static]
+        field_items = [(cached_field(fx.vertices, fx.faces), np.linalg.inv(fx.T_world_obstacle)) for fx in fixtures]
+        fixture_geoms = list(fixture_geoms) + [g for g, fd in found if fd is not None]
+        field_items += [(fd, np.linalg.inv(gm.geometryObjects[g].placement.homogeneous)) for g, fd in found
+                        if fd is not None]
+        fixture_index = {g: i for i, g in enumerate(fixture_geoms)}
+        n = len(gm.collisionPairs)
+        a, b, f = np.zeros(n, np.int64), np.zeros(n, np.int64), np.full(n, -1, np.int64)
+        for k, pair in enumerate(gm.collisionPairs):
+            first, second = pair.first, pair.second
+            if first in fixture_index:
+                first, second = second, first
+            a[k], b[k] = first, second
+            if second in fixture_index:
+                f[k] = fixture_index[second]
+        joint = np.array([obj.parentJoint for obj in gm.geometryObjects], np.int64)
+        floor = prismatic_floors(robot, gm)
+        fields = _pack_fields(field_items)
+        return cls(tree, joint, spheres, (a, b, f, floor), fields, object_joint)
+
+    def free(self, q: np.ndarray, T_world_object: np.ndarray | None, mask: np.ndarray,
+             margin: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: robot configurations ``q`` (N, nq_robot), the object at ``T_world_object`` ((4, 4), (N, 4, 4) or
+        None: the identity), proved free with ``margin`` (n_pairs,) m on every pair of ``mask`` (n_pairs,) bool."""
+        margin = np.broadcast_to(np.asarray(margin, dtype=float), mask.shape)
+        key = mask.tobytes() + margin.tobytes()
+        if key not in self._masks:            # a motion's queries share a mask: its pair arrays are kept
+            on = np.flatnonzero(mask)
+            clearance = np.empty((2, len(on)))
+            clearance[0] = self.pair_floor[on]
+            clearance[1] = margin[on] + SCREEN_EPS
+            if len(self._masks) > 64:
+                self._masks.clear()
+            self._masks[key] = (np.stack([self.pair_a[on], self.pair_b[on], self.pair_fixture[on]]), clearance)
+        pairs, clearance = self._masks[key]
+        T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(-1, 4, 4)
+        return kernel()(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(T), self.object_joint, self.ints,
+                      self.floats, self.values, pairs, clearance)
+
+
+def prismatic_floors(robot, gm: pin.GeometryModel, step: float = 0.001) -> np.ndarray:
+    """``(n_pairs,)`` m: for a pair of robot geometries that only prismatic joints move relative to each other (the
+    two fingers of a hand), a lower bound on their distance over those joints' limits; -inf for every other pair.
+
+    Such a pair's relative pose is a translation, linear in the joint values with unit axes: on a grid of ``step``
+    over the limits, a configuration is within ``step / 2`` per joint of a node, so the distance is at least the
+    node's (coal's, exact) minus ``n_joints * step / 2``.
+    """
+    import coal
+
+    model = robot.model
+    floor = np.full(len(gm.collisionPairs), -np.inf)
+
+    def chain(j: int) -> list[int]:
+        out = [j]
+        while out[-1] != 0:
+            out.append(model.parents[out[-1]])
+        return out
+
+    for k, pair in enumerate(gm.collisionPairs):
+        a, b = gm.geometryObjects[pair.first], gm.geometryObjects[pair.second]
+        if max(pair.first, pair.second) >= robot.collision_model.ngeoms:
+            continue
+        ca, cb = chain(a.parentJoint), chain(b.parentJoint)
+        moving = sorted(set(ca) ^ set(cb))
+        if not moving or any(model.nqs[j] != 1 or "Prismatic" not in model.joints[j].shortname()
+                             and model.joints[j].shortname() not in _PRISMATIC for j in moving):
+            continue
+        idx = [model.idx_qs[j] for j in moving]
+        lo, hi = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
+        if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
+            continue
+        axes = [np.linspace(l, h, max(2, int(np.ceil((h - l) / step)) + 1)) for l, h in zip(lo, hi)]
+        spacing = max((ax[1] - ax[0] for ax in axes), default=0.0)
+        data, gdata = model.createData(), pin.GeometryData(robot.collision_model)
+        q, best = pin.neutral(model), np.inf
+        for values in np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(idx)):
+            q[idx] = values
+            pin.updateGeometryPlacements(model, data, robot.collision_model, gdata, q)
+            result = coal.DistanceResult()
+            d = coal.distance(a.geometry, coal.Transform3s(gdata.oMg[pair.first]), b.geometry,
+                              coal.Transform3s(gdata.oMg[pair.second]), coal.DistanceRequest(), result)
+            best = min(best, d)
+        floor[k] = best - len(idx) * spacing / 2
+    return floor
+
+
+def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's ``ints``, ``floats`` and ``values`` (the layout :func:`._sphere_kernel.screen` documents)."""
+    parent, q_index, kind, axis, R_place, p_place = tree
+    fR, fp, origin, spacing, shape, offset, values, lo, hi = fields
+    J, G, F = len(parent), len(joint), len(spacing)
+    ints = np.concatenate([[J, G, F], parent, q_index, kind, joint, spheres.start, spheres.fitted.astype(np.int64),
+                           shape.ravel(), offset]).astype(np.int64)
+    floats = np.concatenate([axis.ravel(), R_place.ravel(), p_place.ravel(), *spheres.centre.T, spheres.radius,
+                             *spheres.bound_centre.T, spheres.bound_radius, fR.ravel(), fp.ravel(), origin.ravel(),
+                             spacing, lo.ravel(), hi.ravel()]).astype(np.float64)
+    return ints, floats, np.ascontiguousarray(values, dtype=np.float32)
+
+
+def _pack_fields(items) -> tuple[np.ndarray, ...]:
+    """The kernel's arrays of fields and their ``T_fixture_world`` (4, 4): ``fR, fp, origin, spacing, shape, offset,
+    values`` (flat float32), ``lo, hi``."""
+    F = len(items)
+    fR, fp = np.zeros((F, 3, 3)), np.zeros((F, 3))
+    origin, spacing, shape = np.zeros((F, 3)), np.ones(F), np.ones((F, 3), np.int64)
+    offset, lo, hi = np.zeros(F, np.int64), np.zeros((F, 3)), np.zeros((F, 3))
+    values, at = [], 0
+    for i, (field, T_fixture_world) in enumerate(items):
+        fR[i], fp[i] = T_fixture_world[:3, :3], T_fixture_world[:3, 3]
+        origin[i], spacing[i], shape[i] = field.origin, field.spacing, field.values.shape
+        lo[i], hi[i], offset[i] = field.lo, field.hi, at
+        values.append(field.values.ravel())
+        at += field.values.size
+    flat = np.concatenate(values) if values else np.zeros(1, np.float32)
+    return fR, fp, origin, spacing, shape, offset, flat, lo, hi
