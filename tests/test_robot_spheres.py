@@ -1,0 +1,174 @@
+"""The sphere screen in front of coal: its spheres hold every point of each link (dense samples drawn here, not the
+fit's), its forward kinematics is pinocchio's, its distance fields bound the distance from below, it never calls a
+configuration free that coal finds colliding (random configurations of both robots, with fixtures, a held and a
+resting object, with and without margins), and its cache is keyed by the geometry."""
+
+import coal
+import numpy as np
+import pinocchio as pin
+import pytest
+import trimesh
+
+from dualarm_cli.io.meshes import load_mesh
+from dualarm_cli.io.robotfile import SIDES, load_robot_spec
+from dualarm_cli.io.scene import load_scene
+from dualarm_cli.robot import spheres as sph
+from dualarm_cli.robot.collision import CollisionChecker, Obstacle, scene_obstacles
+from dualarm_cli.robot.distance_field import fit_field
+from dualarm_cli.robot.model import load_robot
+from conftest import DEMO_SCENE, OBJECTS
+
+SAMPLES = 3000       # per geometry: surface, and volume for the solids coal treats as solids
+
+
+@pytest.fixture(scope="module", params=["baxter", "dual_panda"])
+def robot(request):
+    return load_robot(load_robot_spec(request.param))
+
+
+def dense_points(obj, rng) -> np.ndarray:
+    """Random points of a geometry (its surface; also its inside for a primitive) in its parent joint's frame."""
+    g = obj.geometry
+    if isinstance(g, coal.BVHModelBase):
+        v, f = sph.mesh_arrays(g)
+        local = trimesh.sample.sample_surface(trimesh.Trimesh(v, f, process=False), SAMPLES, seed=rng)[0]
+    elif isinstance(g, coal.Box):
+        h = np.asarray(g.halfSide)
+        local = rng.uniform(-h, h, (SAMPLES, 3))
+        face = rng.integers(0, 3, SAMPLES)                 # half of them pushed onto a face
+        local[: SAMPLES // 2][np.arange(SAMPLES // 2), face[: SAMPLES // 2]] = \
+            h[face[: SAMPLES // 2]] * rng.choice([-1.0, 1.0], SAMPLES // 2)
+    elif isinstance(g, coal.Cylinder):
+        theta = rng.uniform(0, 2 * np.pi, SAMPLES)
+        rho = g.radius * np.where(np.arange(SAMPLES) % 2 == 0, 1.0, np.sqrt(rng.uniform(0, 1, SAMPLES)))
+        local = np.column_stack([rho * np.cos(theta), rho * np.sin(theta), rng.uniform(-g.halfLength, g.halfLength,
+                                                                                       SAMPLES)])
+        local[::3, 2] = g.halfLength * rng.choice([-1.0, 1.0], len(local[::3]))
+    elif isinstance(g, coal.Sphere):
+        u = rng.normal(size=(SAMPLES, 3))
+        local = g.radius * u / np.linalg.norm(u, axis=1, keepdims=True)
+    else:
+        pytest.fail(f"no sampler for {type(g).__name__}")
+    T = obj.placement.homogeneous
+    return local @ T[:3, :3].T + T[:3, 3]
+
+
+def test_every_sample_of_every_link_is_inside_its_spheres(robot):
+    objects = list(robot.collision_model.geometryObjects)
+    spheres = sph.cached_spheres(objects, robot.spec.name)[0]
+    rng = np.random.default_rng(3)
+    for g, obj in enumerate(objects):
+        assert spheres.fitted[g], obj.name
+        c, r = spheres.of(g)
+        points = dense_points(obj, rng)
+        outside = (np.linalg.norm(points[:, None] - c[None], axis=2) - r).min(axis=1)
+        assert outside.max() <= 1e-12, (obj.name, outside.max())
+        bound = np.linalg.norm(points - spheres.bound_centre[g], axis=1).max()
+        assert bound <= spheres.bound_radius[g] + 1e-12, obj.name
+
+
+def test_the_kernels_forward_kinematics_is_pinocchios(robot):
+    from dualarm_cli.robot._sphere_kernel import joint_poses
+    from dualarm_cli.robot.screen import joint_tree
+
+    tree = joint_tree(robot.model)
+    data = robot.model.createData()
+    rng = np.random.default_rng(1)
+    lo, hi = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    R, p = np.empty((robot.model.njoints, 3, 3)), np.empty((robot.model.njoints, 3))
+    for q in rng.uniform(lo, hi, (50, robot.model.nq)):
+        pin.forwardKinematics(robot.model, data, q)
+        joint_poses(q, *tree, R, p)
+        for j in range(robot.model.njoints):
+            assert np.allclose(R[j], data.oMi[j].rotation, atol=1e-12, rtol=0)
+            assert np.allclose(p[j], data.oMi[j].translation, atol=1e-12, rtol=0)
+
+
+def test_a_distance_field_bounds_the_distance_to_the_triangles_from_below():
+    mesh = trimesh.load(OBJECTS / "fixtures" / "tray.stl")
+    field = fit_field(mesh.vertices, mesh.faces)
+    rng = np.random.default_rng(2)
+    points = rng.uniform(mesh.bounds[0] - 0.15, mesh.bounds[1] + 0.15, (4000, 3))
+    exact = np.linalg.norm(points - trimesh.proximity.closest_point(mesh, points)[0], axis=1)
+    bound = field.bound(points)
+    assert (bound <= exact + 1e-7).all()
+    near = exact < 0.09     # within the cap: loose by at most the sampling's 3 mm and twice the way to the nearest node
+    assert (bound[near] >= exact[near] - (field.spacing * np.sqrt(3) + 0.003 + 1e-6)).all()
+
+
+def random_configurations(robot, n, seed):
+    rng = np.random.default_rng(seed)
+    q_arm = {s: rng.uniform(robot.arms[s].lower, robot.arms[s].upper, (n, 7)) for s in SIDES}
+    width = {s: rng.uniform(robot.spec.arms[s].gripper.min_width, robot.spec.arms[s].gripper.max_width, n)
+             for s in SIDES}
+    return robot.configuration(q_arm, width)
+
+
+def cell(robot):
+    """Fixtures near the robot's hands: the demo cell for Baxter, a table and a post for dual_panda."""
+    if robot.spec.name == "baxter":
+        return scene_obstacles(load_scene(DEMO_SCENE))
+    slab, post = trimesh.creation.box((0.8, 1.2, 0.05)), trimesh.creation.box((0.1, 0.1, 0.4))
+    T_slab, T_post = np.eye(4), np.eye(4)
+    T_slab[:3, 3] = [0.6, 0.0, 0.2]
+    T_post[:3, 3] = [0.5, 0.2, 0.4]
+    return (Obstacle("table", slab.vertices, slab.faces, T_slab), Obstacle("post", post.vertices, post.faces, T_post))
+
+
+def test_the_screen_never_calls_a_colliding_configuration_free(robot):
+    peg = load_mesh(OBJECTS / "peg.stl")
+    screened = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces))
+    coal_only = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), screen=False)
+    assert coal_only.screen is None and screened.screen is not None
+    q = random_configurations(robot, 1500, seed=7)
+    T_tool_object = np.eye(4)
+    T_tool_object[2, 3] = 0.05
+    T_held = robot.tool_pose("right", q) @ T_tool_object
+    T_rest = np.eye(4)
+    T_rest[:3, 3] = robot.tool_pose("left", robot.q_home[None])[0, :3, 3] + [0.05, -0.1, 0.0]
+    for T, holding in ((None, None), (T_held, ("right",)), (T_rest, ())):
+        mask = screened.pair_mask(holding=holding)
+        before = screened.screen_free
+        got = screened.collides_masked(q, mask, T)
+        truth = coal_only.collides_masked(q, mask, T)
+        assert 0.05 < truth.mean() < 0.95, truth.mean()
+        assert (got == truth).all(), np.flatnonzero(got != truth)
+        decided = screened.screen_free - before
+        if holding != ("right",):     # a held object sits within the hand's spheres: coal decides those (docs)
+            assert decided > 0.3 * (~truth).sum(), (decided, (~truth).sum())    # it decides most free ones
+
+
+def test_a_configuration_the_screen_calls_free_keeps_the_margin(robot):
+    checker = CollisionChecker(robot, cell(robot))
+    checker.pair_margin[checker.fixture_pairs] = 0.02          # robot vs fixtures 2 cm, the rest contact only
+    mask = checker.pair_mask()
+    q = random_configurations(robot, 600, seed=11)
+    free = checker.screen.free(q, None, mask, checker.pair_margin)
+    loose = checker.screen.free(q, None, mask, np.zeros_like(checker.pair_margin))
+    assert free.sum() >= 20 and (loose >= free).all() and loose.sum() > free.sum()
+    gm = checker.geometry_model
+    gd, data = pin.GeometryData(gm), checker.model.createData()
+    for k, on in enumerate(mask):
+        gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
+    for qk in q[free][:25]:
+        pin.computeDistances(checker.model, data, gm, gd, qk)
+        d = np.array([gd.distanceResults[k].min_distance for k in range(len(mask))])
+        assert (d[mask] >= checker.pair_margin[mask] - 1e-6).all(), d[mask].min()
+
+
+def test_the_cache_is_keyed_by_the_geometry(tmp_path, monkeypatch):
+    monkeypatch.setenv("DUALARM_CACHE", str(tmp_path))
+    hands = {}
+    for name in ("baxter", "dual_panda"):
+        r = load_robot(load_robot_spec(name))
+        hands[name] = [o for o in r.collision_model.geometryObjects if "finger" in o.name]
+    first, path = sph.cached_spheres(hands["baxter"], "hand")
+    again, same = sph.cached_spheres(hands["baxter"], "hand")
+    other, elsewhere = sph.cached_spheres(hands["dual_panda"], "hand")
+    assert path == same and path.exists() and elsewhere != path and elsewhere.exists()
+    assert all(np.array_equal(getattr(first, k), getattr(again, k)) for k in first.__dataclass_fields__)
+    assert sph.fit_geometries(hands["baxter"]).radius.tobytes() == first.radius.tobytes()     # deterministic
+    changed = hands["baxter"][0].copy()
+    changed.geometry = coal.Box(*(2 * np.asarray(changed.geometry.halfSide) + 0.001))
+    assert sph.cached_spheres([changed, *hands["baxter"][1:]], "hand")[1] != path
+    assert len(list(tmp_path.glob("spheres-hand-*.npz"))) == 3
