@@ -5,7 +5,9 @@ self-collision (SRDF pairs removed) and collision with objects/fixtures/table.st
 slot_holder.stl at their scenes/demo.toml poses. Reports checks per second for the batched
 checker with 1 and 2 threads, on all samples (a check stops at the first colliding pair) and
 on collision-free samples only (no early exit: the worst case), with a held part, next to a Python loop
-of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop.
+of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop. Then the sphere screen
+(robot/screen.py) on the same samples in the same run: its own time per configuration, the share it proves
+free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone.
 
     .venv/bin/python bench/collision.py [--samples 20000] [--seed 0]
 """
@@ -50,7 +52,7 @@ def main() -> None:
     q = robot.configuration(q_arm, width)
     print(f"Baxter, {args.samples} random configurations, fixtures: table + slot_holder; "
           f"cores {os.cpu_count()}, load average {os.getloadavg()[0]:.2f}")
-    checkers = {t: CollisionChecker(robot, fixtures, threads=t) for t in (1, 2)}
+    checkers = {t: CollisionChecker(robot, fixtures, threads=t, screen=False) for t in (1, 2)}
     hit = checkers[1].collides(q)
     free = q[~hit]
     n_pairs = int(checkers[1].pair_mask().sum())
@@ -61,13 +63,14 @@ def main() -> None:
         print(f"batched checker, {t} thread(s): {rate(lambda: checker.collides(q), len(q)):9.0f} checks/s all samples, "
               f"{rate(lambda: checker.collides(free), len(free)):9.0f} checks/s collision-free samples")
     peg = load_mesh(ROOT / "objects" / "peg.stl")
-    held = CollisionChecker(robot, fixtures, (peg.vertices, peg.faces))
+    held = CollisionChecker(robot, fixtures, (peg.vertices, peg.faces), screen=False)
     T_tool_object = np.eye(4)
     T_tool_object[2, 3] = 0.03
     T_world_object = robot.tool_pose("right", q) @ T_tool_object
     held.collides(q[:10], T_world_object[:10], holding=("right",))
     print(f"with objects/peg.stl held by the right hand ({int(held.pair_mask(holding=('right',)).sum())} pairs), "
           f"1 thread: {rate(lambda: held.collides(q, T_world_object, holding=('right',)), len(q)):9.0f} checks/s all samples")
+    sphere_screen(robot, fixtures, q, free, checkers[1], (peg.vertices, peg.faces), T_world_object)
     c = checkers[1]
     gm = c.geometry_model
     data, gd = c.model.createData(), gm.createData()
@@ -80,6 +83,30 @@ def main() -> None:
     per_call = 1.0 / rate(lambda: [fcl.collide(a, b, request, fcl.CollisionResult()) for _ in range(calls)], calls)
     print(f"python-fcl, one box-box call: {per_call * 1e6:.2f} us -> at most {1 / (per_call * n_pairs):9.0f} "
           "checks/s for the same pairs (placements not even counted)")
+
+
+def sphere_screen(robot, fixtures, q, free, coal_only, peg, T_world_object) -> None:
+    """The screen alone, the checker with it, and the batched coal checker without it, on the same samples."""
+    screened = CollisionChecker(robot, fixtures)
+    mask = screened.pair_mask()
+    screened.screen.free(q[:10], None, mask, screened.pair_margin)
+    for label, sample in (("all samples", q), ("collision-free samples", free)):
+        t_screen = 1 / rate(lambda: screened.screen.free(sample, None, mask, screened.pair_margin), len(sample))
+        decided = screened.screen.free(sample, None, mask, screened.pair_margin).mean()
+        t_with = 1 / rate(lambda: screened.collides(sample), len(sample))
+        t_coal = 1 / rate(lambda: coal_only.collides(sample), len(sample))
+        print(f"sphere screen, {label}: {t_screen * 1e6:6.2f} us per configuration alone ({t_coal / t_screen:.1f}x "
+              f"faster than batched coal's {t_coal * 1e6:.2f} us), proves {decided:.0%} free alone; "
+              f"checker with the screen {t_with * 1e6:6.2f} us ({t_coal / t_with:.1f}x)")
+    held = CollisionChecker(robot, fixtures, peg)
+    plain = CollisionChecker(robot, fixtures, peg, screen=False)
+    hold = held.pair_mask(holding=("right",))
+    held.collides_masked(q[:10], hold, T_world_object[:10])
+    t_with = 1 / rate(lambda: held.collides_masked(q, hold, T_world_object), len(q))
+    t_coal = 1 / rate(lambda: plain.collides_masked(q, hold, T_world_object), len(q))
+    decided = held.screen.free(q, T_world_object, hold, held.pair_margin).mean()
+    print(f"with the peg held: checker with the screen {t_with * 1e6:6.2f} us, coal alone {t_coal * 1e6:6.2f} us "
+          f"per configuration ({t_coal / t_with:.1f}x); the screen proves {decided:.0%} free alone")
 
 
 if __name__ == "__main__":

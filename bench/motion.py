@@ -115,6 +115,12 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
         check.states(densify(np.stack([q0[arm], e]), 0.05))
     batched = (time.perf_counter() - started) / len(samples)
     checker = session.search.checker
+    screen, checker.screen = checker.screen, None
+    started = time.perf_counter()
+    for e in ends:
+        check.states(densify(np.stack([q0[arm], e]), 0.05))
+    coal_alone = (time.perf_counter() - started) / len(samples)
+    checker.screen = screen
     gm = checker.geometry_model
     gd = pin.GeometryData(gm)
     for k in range(len(gm.collisionPairs)):
@@ -126,6 +132,17 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
     base = [pin.computeCollisions(checker.model, data, gm, gd, x, True) for x in q_full]
     loop = (time.perf_counter() - started) / len(samples)
     agree = np.array_equal(np.array(base, bool), check.states(samples))
+    T = check.object_poses(full)
+    print(f"    batched, coal alone (no sphere screen):         {coal_alone * 1e6:7.1f} us per configuration")
+    if screen is not None:
+        started = time.perf_counter()
+        for e in ends:
+            part = check.full(densify(np.stack([q0[arm], e]), 0.05))
+            screen.free(part, check.object_poses(part), check._mask, checker.pair_margin)
+        alone = (time.perf_counter() - started) / len(samples)
+        decided = screen.free(full, T, check._mask, checker.pair_margin)
+        print(f"    sphere screen alone, in the same batches: {alone * 1e6:7.1f} us per configuration, "
+              f"{decided.mean():.0%} proved free (of {1 - np.mean(base):.0%} free)")
     print(f"  validity check, object in the {side} hand, {len(samples)} configurations "
           f"({int(np.sum(base))} colliding; answers agree: {agree}):")
     print(f"    one at a time (OMPL's state validity callback): {one * 1e6:7.1f} us per configuration")
@@ -134,7 +151,7 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
           f"(baseline; {loop / batched:.1f}x the batched time)")
 
 
-def plans(count: int | None) -> None:
+def plans(count: int | None, screen: bool = True) -> None:
     triple.ensure_databases()
     queries = [demo_query(), *triple.pairs(np.random.default_rng(0))][:count]
     print(f"load average at the start: {load()} (2 cores)")
@@ -142,6 +159,10 @@ def plans(count: int | None) -> None:
           f"({len(queries)} queries), --strategy auto, 2 IK workers, one PickPlaceSession")
     rows, failures = [], []
     with PickPlaceSession(triple.OBJECT_DB, triple.SCENE, workers=2) as session:
+        if not screen:
+            session.search.checker.screen = None          # coal alone, as before the sphere screen
+        print(f"  sphere screen in front of coal: {'on' if screen else 'off (--no-screen)'}")
+
         def planner() -> TimedPlanner:
             return TimedPlanner(session.robot, session.search.checker, session.db.grasps, session.motion_params, 0,
                                 support=session.search.fixtures)
@@ -181,6 +202,10 @@ def plans(count: int | None) -> None:
                   f"{counted.ompl_queries:2d}/{counted.queries:<3d} "
                   f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}", flush=True)
         summary(rows, failures, len(queries))
+        checker = session.search.checker
+        if checker.screen is not None:
+            print(f"  sphere screen: {checker.screened} configurations screened, {checker.screen_free} "
+                  f"({checker.screen_free / max(1, checker.screened):.0%}) proved free without coal")
         label, T_start, T_goal = queries[0]
         result = plan_manipulation(session.search, Query(T_start, (GoalCandidate(T_goal),)))
         validity_cost(session, planner(), result.postures)
@@ -310,9 +335,10 @@ def main() -> None:
     parser.add_argument("--planners", nargs="*", choices=PLANNERS, default=None, metavar="PLANNER",
                         help="compare these OMPL planners instead (no name: RRTConnect KPIECE1 BKPIECE1 LBKPIECE1 "
                              "PRM) on the queries of the first --queries pairs (default 2) and around a wall")
+    parser.add_argument("--no-screen", action="store_true", help="coal alone (the sphere screen off): the figures before it")
     args = parser.parse_args()
     if args.planners is None:
-        plans(args.queries)
+        plans(args.queries, screen=not args.no_screen)
     else:
         compare_planners(args.queries or 2, args.planners or ["RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"])
 

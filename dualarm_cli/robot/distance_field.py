@@ -93,16 +93,24 @@ def geometry_field(geometry) -> DistanceField | None:
     if isinstance(geometry, coal.BVHModelBase):
         return cached_field(*mesh_arrays(geometry))
     project = _projection(geometry)
-    return None if project is None else solid_field(project, _half_extent(geometry))
+    if project is None:
+        return None
+    h = _half_extent(geometry)
+    key = f"{type(geometry).__name__} {h.tobytes().hex()} {getattr(geometry, 'radius', 0.0)!r}"
+    return _cached(key.encode(), lambda: solid_field(project, h))
 
 
 def cached_field(vertices: np.ndarray, faces: np.ndarray) -> DistanceField:
     """:func:`fit_field` of a mesh, from the cache folder when it was fitted before."""
     vertices = np.ascontiguousarray(vertices, dtype=float)
     faces = np.ascontiguousarray(faces, dtype=np.int64)
+    return _cached(vertices.tobytes() + faces.tobytes(), lambda: fit_field(vertices, faces))
+
+
+def _cached(content: bytes, fit) -> DistanceField:
+    """The field of ``content`` (bytes naming the shape) from the cache folder, else ``fit()`` stored there."""
     h = hashlib.sha256(f"field v{FIELD_VERSION} {SPACING} {PAD} {DELTA}".encode())
-    h.update(vertices.tobytes())
-    h.update(faces.tobytes())
+    h.update(content)
     path = cache_dir() / f"field-{h.hexdigest()[:20]}.npz"
     if path.exists():
         try:
@@ -111,7 +119,7 @@ def cached_field(vertices: np.ndarray, faces: np.ndarray) -> DistanceField:
                                      lo=z["lo"], hi=z["hi"])
         except (OSError, ValueError, KeyError):
             pass
-    field = fit_field(vertices, faces)
+    field = fit()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".tmp{os.getpid()}.npz")

@@ -12,6 +12,7 @@ than asked absorbs the round-off between this forward kinematics and pinocchio's
 
 from __future__ import annotations
 
+import coal
 import numpy as np
 import pinocchio as pin
 
@@ -23,6 +24,7 @@ from .spheres import Spheres, cached_spheres, pack
 SCREEN_EPS = 1e-6      # m added to every margin
 _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
+PRISMATIC_JOINTS = {*_PRISMATIC, "JointModelPrismaticUnaligned"}
 
 
 _KERNEL = []
@@ -95,7 +97,8 @@ class SphereScreen:
             per[object_geom] = (*obj.of(0), obj.delta[0]) if obj.fitted[0] else None
         spheres = pack(per)
         # fixtures and the robot's static geometries (torso, pedestal) as distance fields in their own frames
-        static = [g for g in range(n_robot) if gm.geometryObjects[g].parentJoint == 0]
+        static = [g for g in range(n_robot) if gm.geometryObjects[g].parentJoint == 0
+                  and not isinstance(gm.geometryObjects[g].geometry, coal.Sphere)]     # a sphere is its own model
         found = [(g, geometry_field(gm.geometryObjects[g].geometry)) for g in static]
         field_items = [(cached_field(fx.vertices, fx.faces), np.linalg.inv(fx.T_world_obstacle)) for fx in fixtures]
         fixture_geoms = list(fixture_geoms) + [g for g, fd in found if fd is not None]
@@ -136,7 +139,7 @@ class SphereScreen:
                       self.floats, self.values, pairs, clearance)
 
 
-def prismatic_floors(robot, gm: pin.GeometryModel, step: float = 0.001) -> np.ndarray:
+def prismatic_floors(robot, gm: pin.GeometryModel, step: float = 0.002) -> np.ndarray:
     """``(n_pairs,)`` m: for a pair of robot geometries that only prismatic joints move relative to each other (the
     two fingers of a hand), a lower bound on their distance over those joints' limits; -inf for every other pair.
 
@@ -148,39 +151,42 @@ def prismatic_floors(robot, gm: pin.GeometryModel, step: float = 0.001) -> np.nd
 
     model = robot.model
     floor = np.full(len(gm.collisionPairs), -np.inf)
-
-    def chain(j: int) -> list[int]:
-        out = [j]
-        while out[-1] != 0:
-            out.append(model.parents[out[-1]])
-        return out
-
+    groups: dict[tuple[int, ...], list[int]] = {}
     for k, pair in enumerate(gm.collisionPairs):
-        a, b = gm.geometryObjects[pair.first], gm.geometryObjects[pair.second]
         if max(pair.first, pair.second) >= robot.collision_model.ngeoms:
             continue
-        ca, cb = chain(a.parentJoint), chain(b.parentJoint)
-        moving = sorted(set(ca) ^ set(cb))
-        if not moving or any(model.nqs[j] != 1 or "Prismatic" not in model.joints[j].shortname()
-                             and model.joints[j].shortname() not in _PRISMATIC for j in moving):
-            continue
+        moving = tuple(sorted(set(_ancestry(model, gm.geometryObjects[pair.first].parentJoint))
+                              ^ set(_ancestry(model, gm.geometryObjects[pair.second].parentJoint))))
+        if moving and all(model.nqs[j] == 1 and model.joints[j].shortname() in PRISMATIC_JOINTS for j in moving):
+            groups.setdefault(moving, []).append(k)
+    data = model.createData()
+    for moving, pairs in groups.items():
         idx = [model.idx_qs[j] for j in moving]
         lo, hi = model.lowerPositionLimit[idx], model.upperPositionLimit[idx]
         if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
             continue
-        axes = [np.linspace(l, h, max(2, int(np.ceil((h - l) / step)) + 1)) for l, h in zip(lo, hi)]
-        spacing = max((ax[1] - ax[0] for ax in axes), default=0.0)
-        data, gdata = model.createData(), pin.GeometryData(robot.collision_model)
-        q, best = pin.neutral(model), np.inf
+        axes = [np.linspace(a, b, max(2, int(np.ceil((b - a) / step)) + 1)) for a, b in zip(lo, hi)]
+        spacing = max(ax[1] - ax[0] for ax in axes)
+        q, best = pin.neutral(model), np.full(len(pairs), np.inf)
         for values in np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(idx)):
             q[idx] = values
-            pin.updateGeometryPlacements(model, data, robot.collision_model, gdata, q)
-            result = coal.DistanceResult()
-            d = coal.distance(a.geometry, coal.Transform3s(gdata.oMg[pair.first]), b.geometry,
-                              coal.Transform3s(gdata.oMg[pair.second]), coal.DistanceRequest(), result)
-            best = min(best, d)
-        floor[k] = best - len(idx) * spacing / 2
+            pin.forwardKinematics(model, data, q)
+            for n, k in enumerate(pairs):
+                a, b = (gm.geometryObjects[g] for g in (gm.collisionPairs[k].first, gm.collisionPairs[k].second))
+                d = coal.distance(a.geometry, coal.Transform3s(data.oMi[a.parentJoint] * a.placement), b.geometry,
+                                  coal.Transform3s(data.oMi[b.parentJoint] * b.placement), coal.DistanceRequest(),
+                                  coal.DistanceResult())
+                best[n] = min(best[n], d)
+        floor[pairs] = best - len(idx) * spacing / 2
     return floor
+
+
+def _ancestry(model: pin.Model, j: int) -> list[int]:
+    """Joint ``j`` and its ancestors up to the world (0)."""
+    out = [j]
+    while out[-1] != 0:
+        out.append(model.parents[out[-1]])
+    return out
 
 
 def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
