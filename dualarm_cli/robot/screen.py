@@ -17,11 +17,12 @@ import numpy as np
 import pinocchio as pin
 
 from . import aot
-from .distance_field import cached_field, geometry_field
+from .distance_field import PAD, SPACING, cached_field, geometry_field
 from .kinematics import PRISMATIC, REVOLUTE
 from .spheres import Spheres, cached_spheres, pack
 
 SCREEN_EPS = 1e-6      # m added to every margin
+MERGED_NODES = 4_000_000   # largest grid of the fixtures' union (nodes; 16 MB of float32)
 _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
 PRISMATIC_JOINTS = {*_PRISMATIC, "JointModelPrismaticUnaligned"}
@@ -68,8 +69,15 @@ def joint_tree(model: pin.Model) -> tuple[np.ndarray, ...] | None:
 class SphereScreen:
     """Spheres and fields of a checker's geometry model (see the module doc); built by :meth:`build`."""
 
-    def __init__(self, tree, joint: np.ndarray, spheres: Spheres, pairs: np.ndarray, fields, object_joint: int):
+    def __init__(self, tree, joint: np.ndarray, spheres: Spheres, pairs: np.ndarray, fields, object_joint: int,
+                 merged: int = -1, n_fixtures: int = 0):
         self.tree = tree
+        # field ``merged`` (>= 0) is the union of the ``n_fixtures`` fixtures' fields (world frame): a geometry
+        # checked against every fixture with one margin is checked against it once
+        self.merged = merged
+        self.fixture_pairs_of = {}
+        for k in np.flatnonzero((pairs[2] >= 0) & (pairs[2] < n_fixtures)):
+            self.fixture_pairs_of.setdefault(int(pairs[0][k]), []).append(k)
         self.joint = joint                      # (G,) parent joint of each geometry
         self.spheres = spheres
         self.pair_a, self.pair_b, self.pair_fixture, self.pair_floor = pairs
@@ -116,8 +124,17 @@ class SphereScreen:
                 f[k] = fixture_index[second]
         joint = np.array([obj.parentJoint for obj in gm.geometryObjects], np.int64)
         floor = prismatic_floors(robot, gm)
+        merged = -1
+        if len(fixtures) > 1:                    # the fixtures' union as one field, when its grid stays small
+            world = [fx.vertices @ fx.T_world_obstacle[:3, :3].T + fx.T_world_obstacle[:3, 3] for fx in fixtures]
+            span = np.ptp(np.concatenate(world), axis=0) + 2 * PAD
+            if np.prod(np.ceil(span / SPACING) + 1) <= MERGED_NODES:
+                offsets = np.cumsum([0] + [len(v) for v in world])
+                faces = np.concatenate([fx.faces + o for fx, o in zip(fixtures, offsets)])
+                merged = len(field_items)
+                field_items.append((cached_field(np.concatenate(world), faces), np.eye(4)))
         fields = _pack_fields(field_items)
-        return cls(tree, joint, spheres, (a, b, f, floor), fields, object_joint)
+        return cls(tree, joint, spheres, (a, b, f, floor), fields, object_joint, merged, len(fixtures))
 
     def free(self, q: np.ndarray, T_world_object: np.ndarray | None, mask: np.ndarray,
              margin: np.ndarray) -> np.ndarray:
@@ -126,17 +143,32 @@ class SphereScreen:
         margin = np.broadcast_to(np.asarray(margin, dtype=float), mask.shape)
         key = mask.tobytes() + margin.tobytes()
         if key not in self._masks:            # a motion's queries share a mask: its pair arrays are kept
-            on = np.flatnonzero(mask)
-            clearance = np.empty((2, len(on)))
-            clearance[0] = self.pair_floor[on]
-            clearance[1] = margin[on] + SCREEN_EPS
             if len(self._masks) > 64:
                 self._masks.clear()
-            self._masks[key] = (np.stack([self.pair_a[on], self.pair_b[on], self.pair_fixture[on]]), clearance)
+            self._masks[key] = self._pair_list(mask, margin)
         pairs, clearance = self._masks[key]
         T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(-1, 4, 4)
         return kernel()(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(T), self.object_joint, self.ints,
                       self.floats, self.values, pairs, clearance)
+
+
+    def _pair_list(self, mask: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The kernel's ``pairs`` (3, P) and ``clearance`` (2, P) of a mask: a geometry's pairs with every fixture,
+        of one margin, become one pair with the fixtures' union (when there is one)."""
+        on = set(np.flatnonzero(mask).tolist())
+        extra = []
+        if self.merged >= 0:
+            for g, pairs in self.fixture_pairs_of.items():
+                if all(k in on for k in pairs) and np.ptp(margin[pairs]) == 0:
+                    on.difference_update(pairs)
+                    extra.append((g, -1, self.merged, -np.inf, margin[pairs[0]]))
+        on = np.array(sorted(on), dtype=np.int64)
+        pairs = np.concatenate([np.stack([self.pair_a[on], self.pair_b[on], self.pair_fixture[on]]),
+                                np.array([e[:3] for e in extra], dtype=np.int64).reshape(-1, 3).T], axis=1)
+        clearance = np.concatenate([np.stack([self.pair_floor[on], margin[on]]),
+                                    np.array([e[3:] for e in extra], dtype=float).reshape(-1, 2).T], axis=1)
+        clearance[1] += SCREEN_EPS
+        return np.ascontiguousarray(pairs), np.ascontiguousarray(clearance)
 
 
 def prismatic_floors(robot, gm: pin.GeometryModel, step: float = 0.002) -> np.ndarray:
