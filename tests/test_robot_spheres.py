@@ -138,6 +138,25 @@ def test_the_screen_never_calls_a_colliding_configuration_free(robot):
             assert decided > 0.3 * (~truth).sum(), (decided, (~truth).sum())    # it decides most free ones
 
 
+def test_a_batch_moving_one_arm_is_judged_as_coal_judges_it(robot):
+    """Pairs nothing in a batch moves are judged once for it: with the left arm parked free and parked in a
+    collision, the right arm's random moves get coal's answers."""
+    screened = CollisionChecker(robot, cell(robot))
+    coal_only = CollisionChecker(robot, cell(robot), screen=False)
+    right, left = robot.arms["right"].q_index, robot.arms["left"].q_index
+    parked = np.tile(robot.q_home, (400, 1))
+    parked[:, left] = random_configurations(robot, 400, seed=5)[:, left]      # the left arm alone collides
+    hit = coal_only.collides(parked)
+    moves = random_configurations(robot, 300, seed=6)
+    for q_left, colliding in ((robot.q_home[left], False), (parked[hit][0][left], True)):
+        q = moves.copy()
+        q[:, left] = q_left
+        got, truth = screened.collides(q), coal_only.collides(q)
+        assert (got == truth).all()
+        assert truth.mean() > 0.95 if colliding else 0.05 < truth.mean() < 0.95, truth.mean()
+        assert np.ptp(q[:, right], axis=0).all() and not np.ptp(q[:, left], axis=0).any()
+
+
 def test_a_configuration_the_screen_calls_free_keeps_the_margin(robot):
     checker = CollisionChecker(robot, cell(robot))
     checker.pair_margin[checker.fixture_pairs] = 0.02          # robot vs fixtures 2 cm, the rest contact only

@@ -22,6 +22,7 @@ from .kinematics import PRISMATIC, REVOLUTE
 from .spheres import Spheres, cached_spheres, pack
 
 SCREEN_EPS = 1e-6      # m added to every margin
+SPLIT_BATCH = 8           # batches from this size judge the pairs nothing in them moves once
 MERGED_NODES = 4_000_000   # largest grid of the fixtures' union (nodes; 16 MB of float32)
 _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
@@ -84,7 +85,14 @@ class SphereScreen:
         self.object_joint = object_joint
         self.fields = fields
         self.ints, self.floats, self.values = pack_model(tree, joint, spheres, fields)
-        self._masks: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+        self._masks: dict[bytes, tuple[np.ndarray, ...]] = {}
+        # depends[g, i]: configuration value i moves geometry g (a joint of its chain); the object's moves by T
+        parent, q_index = tree[0], tree[1]
+        self.depends = np.zeros((len(joint), int(q_index.max()) + 1 if len(q_index) else 0), bool)
+        for g, j in enumerate(joint):
+            while 0 < j < len(parent):
+                self.depends[g, q_index[j]] = True
+                j = parent[j]
 
     @classmethod
     def build(cls, robot, gm: pin.GeometryModel, fixture_geoms: list[int], fixtures, object_geom: int | None,
@@ -147,10 +155,24 @@ class SphereScreen:
                 self._masks.clear()
             self._masks[key] = self._pair_list(mask, margin)
         pairs, clearance = self._masks[key]
+        q = np.ascontiguousarray(q, dtype=float)
         T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(-1, 4, 4)
-        return kernel()(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(T), self.object_joint, self.ints,
-                      self.floats, self.values, pairs, clearance)
-
+        T = np.ascontiguousarray(T)
+        if len(q) >= SPLIT_BATCH:
+            # pairs that no joint varying in the batch moves have one answer for the whole batch: judged once
+            moving = self.depends[:, np.ptp(q, axis=0) > 0].any(axis=1)
+            if self.object_joint >= 0 and len(T) > 1 and np.ptp(T, axis=0).any():
+                moving |= self.joint == self.object_joint
+            split = key + moving.tobytes()
+            if split not in self._masks:
+                still = ~moving[pairs[0]] & ((pairs[2] >= 0) | ~moving[np.maximum(pairs[1], 0)])
+                self._masks[split] = tuple(np.ascontiguousarray(x[:, sel]) for sel in (still, ~still)
+                                           for x in (pairs, clearance))
+            still_pairs, still_clearance, pairs, clearance = self._masks[split]
+            if still_pairs.shape[1] and not kernel()(q[:1], T[:1], self.object_joint, self.ints, self.floats,
+                                                     self.values, still_pairs, still_clearance)[0]:
+                return np.zeros(len(q), bool)
+        return kernel()(q, T, self.object_joint, self.ints, self.floats, self.values, pairs, clearance)
 
     def _pair_list(self, mask: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's ``pairs`` (3, P) and ``clearance`` (2, P) of a mask: a geometry's pairs with every fixture,
