@@ -8,8 +8,8 @@ body whose world pose each query gives. Queries take ``(N, nq)`` configurations 
 managers, ``threads`` threads), which skips pairs whose bounding boxes are apart; the
 narrow phase runs only on the pairs a query activates. In front of it a sphere screen
 (:class:`~dualarm_cli.robot.screen.SphereScreen`: conservative sphere models of the links and the
-object, distance fields of the fixtures, numba) proves most configurations free in about a
-microsecond each; only the others ("maybe") go to coal, so the answers are coal's (docs/collision.md).
+object, distance fields of the fixtures, one compiled call for the batch) proves most free
+configurations free; only the others ("maybe") go to coal, so the answers are coal's (docs/collision.md).
 """
 
 from __future__ import annotations
