@@ -133,7 +133,7 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
     loop = (time.perf_counter() - started) / len(samples)
     agree = np.array_equal(np.array(base, bool), check.states(samples))
     T = check.object_poses(full)
-    print(f"    batched, coal alone (no sphere screen):         {coal_alone * 1e6:7.1f} us per configuration")
+    alone = decided = None
     if screen is not None:
         started = time.perf_counter()
         for e in ends:
@@ -141,12 +141,15 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
             screen.free(part, check.object_poses(part), check._mask, checker.pair_margin)
         alone = (time.perf_counter() - started) / len(samples)
         decided = screen.free(full, T, check._mask, checker.pair_margin)
-        print(f"    sphere screen alone, in the same batches: {alone * 1e6:7.1f} us per configuration, "
-              f"{decided.mean():.0%} proved free (of {1 - np.mean(base):.0%} free)")
     print(f"  validity check, object in the {side} hand, {len(samples)} configurations "
           f"({int(np.sum(base))} colliding; answers agree: {agree}):")
     print(f"    one at a time (OMPL's state validity callback): {one * 1e6:7.1f} us per configuration")
     print(f"    batched as OMPL's motion checks send them:       {batched * 1e6:7.1f} us per configuration")
+    print(f"    the same batches, coal alone (no sphere screen): {coal_alone * 1e6:7.1f} us per configuration")
+    if alone is not None:
+        print(f"    the sphere screen alone, the same batches:       {alone * 1e6:7.1f} us per configuration "
+              f"({coal_alone / alone:.1f}x faster than coal alone), {decided.mean():.0%} proved free "
+              f"(of {1 - np.mean(base):.0%} free)")
     print(f"    Python loop of pinocchio.computeCollisions:      {loop * 1e6:7.1f} us per configuration "
           f"(baseline; {loop / batched:.1f}x the batched time)")
 
