@@ -5,8 +5,8 @@ BIN := $(VENV)/bin
 
 .PHONY: install test demo bench objects clean
 
-# After the install: the IK kernel compiled ahead of time (about 10 s of CPU once, then only when
-# robot/_ik_kernel.py changes; without a C compiler numba's JIT serves, ~0.5 s slower per command), and
+# After the install: the IK and sphere-screen kernels compiled ahead of time (about 20 s of CPU once, then only when
+# robot/_ik_kernel.py or robot/_sphere_kernel.py changes; without a C compiler numba's JIT serves, ~0.5 s slower per command), and
 # the package's bytecode written (with PYTHONDONTWRITEBYTECODE set, every command compiled ~15k lines).
 install: $(BIN)/dualarm
 	@$(BIN)/python -m dualarm_cli.robot.aot || true
