@@ -203,7 +203,7 @@ class CollisionChecker:
         if not mask.any() or not len(q_full):
             return out
         maybe = np.ones(len(q_full), bool)
-        if self.screen is not None:
+        if self.screen is not None and len(q_full) > 1:     # one configuration: coal alone (docs/collision.md)
             maybe = ~self.screen.free(q_full[:, :self.nq_robot], T_world_object if self.has_object else None, mask,
                                       self.pair_margin)
             self.screened += len(q_full)
