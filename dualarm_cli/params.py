@@ -206,7 +206,7 @@ class MotionParams:
     rest_clearance: float = 0.01       # object vs its support not checked within 1 cm of the rest on a lift / set-down
     planner: str = "RRTConnect"        # OMPL's planner (motion.paths.PLANNERS; measured best: bench/README.md)
     planner_step: float = 0.05         # rad (largest joint change): OMPL's motion checks inside the planner
-    sweep_step: float = 0.005          # rad: the dense sweep every path and every timed trajectory must pass
+    sweep_step: float = 0.005          # rad: OMPL's finest motion-check step on a retry; the two-handed drift's samples
     edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan
     time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit
     limit_scale: float = 0.95          # TOPP-RA plans under this share of the velocity and acceleration limits
@@ -215,3 +215,42 @@ class MotionParams:
     object_path_margin: float = 0.3    # m: ... in a box this much wider than its start and goal positions
     object_path_rise: float = 0.4      # m: ... and up to this much above the higher of them
     object_path_time_limit: float = 0.5  # s: OMPL's budget for such an object path (a failing one takes all of it)
+
+
+# The clearance classes (docs/clearance.md): the JSON / TOML name of each, in the order a plan lists them.
+CLEARANCE_CLASSES = ("robot_fixture", "hand_fixture_near", "arm_arm", "hand_hand", "self", "robot_object",
+                     "fingers_object", "object_fixture")
+
+
+@dataclass(frozen=True)
+class ClearanceParams:
+    """The clearance margins the planner keeps (see docs/clearance.md), metres, one per class of collision pair.
+
+    Set by a scene's ``[clearance]`` table (class names as in :data:`CLEARANCE_CLASSES`; ``self``
+    is :attr:`self_links` here) and recorded in the plan (``"margins"``). ``sample_clearance`` is
+    the continuous guarantee's eps: every checked configuration keeps ``margin + sample_clearance``
+    and the configurations along a motion lie at most ``2 sample_clearance`` of point travel apart,
+    so every point between them keeps ``margin``.
+    """
+
+    robot_fixture: float = 0.010       # robot links vs fixtures (transit, transfer; the arm's other links always)
+    hand_fixture_near: float = 0.003   # hand and fingers vs fixtures near a rest (approach, grasp, place, release, retreat, lift)
+    arm_arm: float = 0.010             # a link of one arm vs a link of the other
+    hand_hand: float = 0.003           # gripper vs gripper at a handover
+    self_links: float = 0.0            # an arm vs the torso, head, pedestal or its own far links (measured: docs/clearance.md)
+    robot_object: float = 0.010        # the robot vs the object where it does not grasp it
+    fingers_object: float = 0.003      # the fingers of the hand taking or releasing the object, open
+    object_fixture: float = 0.010      # the carried object vs the fixtures away from its rests
+    sample_clearance: float = 0.0015   # eps of the continuous bound (not a class; docs/clearance.md "Choosing eps")
+
+    def margins(self) -> dict[str, float]:
+        """``class -> metres`` for every class of :data:`CLEARANCE_CLASSES` (the plan's ``"margins"``)."""
+        return {name: float(getattr(self, _CLASS_FIELD.get(name, name))) for name in CLEARANCE_CLASSES}
+
+    @staticmethod
+    def field_of(name: str) -> str:
+        """The attribute of clearance class ``name``."""
+        return _CLASS_FIELD.get(name, name)
+
+
+_CLASS_FIELD = {"self": "self_links"}

@@ -15,6 +15,7 @@ import numpy as np
 from ..errors import InputError
 from ..io.robotfile import SIDES
 from ..motion.records import Grip, Motion, Segment
+from ..params import CLEARANCE_CLASSES
 from ..poses import pose_from_json, pose_to_json
 from .fields import array, finite, get, string, table
 
@@ -37,6 +38,23 @@ def holding_from_json(value: Any, where: str) -> dict[str, Grip]:
     return holding
 
 
+def margins_to_json(margins: Mapping[str, float]) -> dict:
+    """``{class: metres}`` in the order of :data:`~dualarm_cli.params.CLEARANCE_CLASSES` (docs/clearance.md)."""
+    return {c: float(margins[c]) for c in CLEARANCE_CLASSES if c in margins}
+
+
+def margins_from_json(value: Any, where: str) -> dict[str, float]:
+    """A ``margins`` table (clearance class -> metres, >= 0) of a plan or a segment."""
+    out = {}
+    for name, v in table(value, where).items():
+        if name not in CLEARANCE_CLASSES:
+            raise InputError(f"{where}: unknown clearance class {name!r}; the classes are {', '.join(CLEARANCE_CLASSES)}")
+        out[name] = finite(v, f"{where}.{name}")
+        if out[name] < 0:
+            raise InputError(f"{where}.{name} = {out[name]!r}: a margin is a distance >= 0 (m)")
+    return out
+
+
 def motion_to_json(motion: Motion) -> dict:
     """The ``motion`` object: ``joint_names``, ``duration`` (s), ``segments`` (each with its moving ``arms``)."""
     return {"joint_names": list(motion.joint_names), "duration": float(motion.duration),
@@ -48,6 +66,9 @@ def _segment_json(seg: Segment) -> dict:
     if not seg.holding and seg.T_world_object is not None:
         out["object_pose"] = pose_to_json(seg.T_world_object)
     out["holding"] = holding_to_json(seg.holding)
+    if seg.margins:
+        out["margins"] = margins_to_json(seg.margins)
+        out["margins_why"] = seg.margins_why
     out["t"] = [float(v) for v in seg.t]
     out["q"] = [[float(v) for v in row] for row in seg.q]
     return out
@@ -99,5 +120,7 @@ def _segment_from_json(item: Any, names: tuple[str, ...], where: str, needs_rest
     arms = tuple(string(a, f"{where}.arms[{k}]") for k, a in enumerate(array(item.get("arms", []), where + ".arms")))
     if set(arms) - set(SIDES):
         raise InputError(f"{where}.arms: {list(arms)!r}; the arms are {', '.join(SIDES)}")
+    margins = margins_from_json(item["margins"], where + ".margins") if "margins" in item else {}
+    why = string(item.get("margins_why", ""), where + ".margins_why") if margins else ""
     return Segment(string(get(item, "kind", where), where + ".kind"), arms, holding,
-                   None if holding else T_world_object, t, q)
+                   None if holding else T_world_object, t, q, margins, why)

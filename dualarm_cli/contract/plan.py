@@ -26,7 +26,8 @@ from ..params import ContactParams
 from ..poses import pose_from_json, pose_to_json
 from .contact import contact_from_json, contact_to_json
 from .fields import abs_path, array, finite, get, joint_map, numbers, positive, string, table, whole
-from .motion import holding_from_json, holding_to_json, motion_from_json, motion_to_json
+from .motion import (holding_from_json, holding_to_json, margins_from_json, margins_to_json, motion_from_json,
+                     motion_to_json)
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,7 @@ class Plan:
     motion: Motion | None = None
     initial_q: Mapping[str, float] | None = None
     contact: ContactParams = ContactParams()
+    margins: Mapping[str, float] | None = None
 
     def to_json(self) -> dict:
         """The contract's JSON object (``status`` ``ok``), floats as plain Python numbers."""
@@ -110,6 +112,8 @@ class Plan:
             "steps": [_step_json(step) for step in self.steps],
             "contact_params": contact_to_json(self.contact),
         }
+        if self.margins is not None:
+            out["margins"] = margins_to_json(self.margins)
         if self.motion is not None:
             out["motion"] = motion_to_json(self.motion)
         if self.initial_q is not None:
@@ -127,10 +131,14 @@ class MotionAnswer:
     robot: RobotRef
     fixtures: tuple[Fixture, ...]
     motion: Motion
+    margins: Mapping[str, float] | None = None
 
     def to_json(self) -> dict:
-        return {"status": "ok", "robot": _robot_json(self.robot), "scene": _scene_json(self.fixtures),
-                "motion": motion_to_json(self.motion)}
+        out = {"status": "ok", "robot": _robot_json(self.robot), "scene": _scene_json(self.fixtures)}
+        if self.margins is not None:
+            out["margins"] = margins_to_json(self.margins)
+        out["motion"] = motion_to_json(self.motion)
+        return out
 
 
 def _robot_json(robot: RobotRef) -> dict:
@@ -184,7 +192,8 @@ def plan_from_json(obj: Any, what: str = "plan") -> Plan:
                 motion=None if "motion" not in top else motion_from_json(top["motion"], f"{what}: motion"),
                 initial_q=None if "initial_q" not in top else joint_map(top["initial_q"], f"{what}: initial_q"),
                 contact=(ContactParams() if "contact_params" not in top
-                         else contact_from_json(top["contact_params"], f"{what}: contact_params")))
+                         else contact_from_json(top["contact_params"], f"{what}: contact_params")),
+                margins=None if "margins" not in top else margins_from_json(top["margins"], f"{what}: margins"))
 
 
 def motion_answer_from_json(obj: Any, what: str = "plan-motion answer") -> MotionAnswer:
@@ -193,7 +202,8 @@ def motion_answer_from_json(obj: Any, what: str = "plan-motion answer") -> Motio
     if top.get("status") != "ok":
         raise InputError(f"{what}: status is {top.get('status')!r}, not 'ok'; a no_plan answer holds no motion")
     return MotionAnswer(robot_from_json(top, what), fixtures_from_json(top, what),
-                        motion_from_json(get(top, "motion", what), f"{what}: motion", needs_rest_pose=False))
+                        motion_from_json(get(top, "motion", what), f"{what}: motion", needs_rest_pose=False),
+                        None if "margins" not in top else margins_from_json(top["margins"], f"{what}: margins"))
 
 
 def is_motion_answer(obj: Any) -> bool:

@@ -9,6 +9,10 @@ mesh = "../objects/fixtures/table.stl"    # relative to this scene file
 scale = 1.0                               # optional, multiplies the mesh's coordinates
 pose = { xyz = [0.8, 0.0, -0.18], quat_xyzw = [0.0, 0.0, 0.0, 1.0] }
 db = "../databases/table_env.h5"          # optional prebuilt environment database
+
+[clearance]                               # optional: the planner's margins (m) by class, docs/clearance.md
+robot_fixture = 0.010
+hand_hand = 0.003
 ```
 
 Only the file's own structure is checked here: the meshes must exist (they are loaded
@@ -27,12 +31,13 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from ..params import CLEARANCE_CLASSES, ClearanceParams
 from ..poses import pose_from_json
 from .meshes import check_readable_file
 from .robotfile import ROBOTS_DIR, robot_file_path
 
 DEFAULT_ROBOT = "baxter"
-_SCENE_KEYS = {"robot", "fixture"}
+_SCENE_KEYS = {"robot", "fixture", "clearance"}
 _FIXTURE_KEYS = {"name", "mesh", "scale", "pose", "db"}
 
 
@@ -49,11 +54,13 @@ class Fixture:
 
 @dataclass(frozen=True)
 class Scene:
-    """A parsed scene file: its absolute ``path``, the robot (a name or an absolute path) and its fixtures in order."""
+    """A parsed scene file: its absolute ``path``, the robot (a name or an absolute path), its fixtures in order and
+    the planner's clearance margins (its ``[clearance]`` table over the defaults)."""
 
     path: Path
     robot: str
     fixtures: tuple[Fixture, ...]
+    clearance: ClearanceParams = ClearanceParams()
 
 
 def load_scene(path: Path | str) -> Scene:
@@ -74,7 +81,23 @@ def load_scene(path: Path | str) -> Scene:
     for name in names:
         if names.count(name) > 1:
             raise InputError(f"{where}: fixture name {name!r} is used {names.count(name)} times; give each fixture a unique name")
-    return Scene(path=path, robot=robot, fixtures=fixtures)
+    return Scene(path=path, robot=robot, fixtures=fixtures, clearance=_clearance(data.get("clearance", {}), where))
+
+
+def _clearance(table: Any, where: str) -> ClearanceParams:
+    """The ``[clearance]`` table: margins (m, finite, >= 0) by class name; the others keep their defaults."""
+    where = f"{where}: [clearance]"
+    if not isinstance(table, dict):
+        raise InputError(f"{where} must be a table of margins in metres, e.g. [clearance] robot_fixture = 0.01")
+    _reject_unknown(table, set(CLEARANCE_CLASSES), where)
+    values = {}
+    for name, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+            raise InputError(f"{where}: {name} = {value!r}; give a margin in metres, a number >= 0 (0: contact only)")
+        if value > 0.1:
+            raise InputError(f"{where}: {name} = {value!r} m is over 0.1 m; margins are in metres (0.01 is 10 mm)")
+        values[ClearanceParams.field_of(name)] = float(value)
+    return ClearanceParams(**values)
 
 
 def _robot(value: Any, scene_path: Path, where: str) -> str:

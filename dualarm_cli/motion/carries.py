@@ -42,8 +42,8 @@ def carry(seg: SegmentPlanner, cur: Cursor, carriers: list[str], before, after, 
     if after.resting:
         rows = np.tile(cur.q, (len(top_arm), 1))
         rows[:, arm] = top_arm[::-1]
-        seg.sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,), rests=(after.T_world_object,))
-        seg.emit(cur, "place", (side,), rows, grid_step=seg.params.sweep_step * 4)
+        check = seg.sweep_or_fail(cur, arm, rows, "place", side, where, carriers=(side,), rests=(after.T_world_object,))
+        seg.emit(cur, "place", (side,), rows, grid_step=seg.params.sweep_step * 4, check=check)
 
 
 def carry_closed_chain(seg: SegmentPlanner, cur: Cursor, before, after, q_after: np.ndarray, where: str) -> None:
@@ -116,8 +116,9 @@ def carry_leg(seg: SegmentPlanner, cur: Cursor, kind: str, rows: np.ndarray, res
     drift = hands_drift(seg, rows, cur.holders)
     if drift > seg.params.closed_chain_drift:
         raise MotionFailure(stage, f"the hands disagree on the object by {drift * 1000:.2f} mm")
-    seg.sweep_or_fail(cur, both, rows, kind, "right and left", where, carriers=SIDES, rests=rests)
-    seg.emit(cur, kind, SIDES, rows, grid_step=seg.params.sweep_step * 4)
+    check = seg.sweep_or_fail(cur, both, rows, kind, "right and left", where, carriers=SIDES, rests=rests,
+                              near=kind != "transfer")
+    seg.emit(cur, kind, SIDES, rows, grid_step=seg.params.sweep_step * 4, check=check)
 
 
 def hands_drift(seg: SegmentPlanner, q_rows: np.ndarray, holders: Mapping[str, Grip]) -> float:

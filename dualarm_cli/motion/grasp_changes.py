@@ -49,7 +49,7 @@ def retreat(seg: SegmentPlanner, cur: Cursor, side: str, where: str) -> None:
     for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
         for direction in approach_directions(gripper.approach_axis, gripper.closing_axis):
             try:
-                seg.line(cur, side, -distance * (R_world_tool @ direction), "retreat", where)
+                seg.line(cur, side, -distance * (R_world_tool @ direction), "retreat", where, taking=(side,))
                 return
             except MotionFailure as exc:
                 why = exc.detail
@@ -60,29 +60,31 @@ def take(seg: SegmentPlanner, cur: Cursor, side: str, grip: Grip, q_arm: np.ndar
     """Transit to the pre-grasp, approach along the approach axis, close the fingers on the object at ``grip`` with
     the ``side`` arm's joints ``q_arm`` (7,)."""
     arm = seg.arm_index[side]
-    line, q_open = approach_line(seg, cur, side, q_arm, grip, where)
+    line, q_open, check = approach_line(seg, cur, side, q_arm, grip, where)
     idx = seg.hand_index[side]
     target = q_open.copy()
     target[arm] = line[0]
     seg.transit(cur, idx, target[idx], "transit", (side,), where)
     rows = np.tile(cur.q, (len(line), 1))
     rows[:, arm] = line
-    seg.emit(cur, "approach", (side,), rows, grid_step=seg.params.sweep_step * 4)
+    seg.emit(cur, "approach", (side,), rows, grid_step=seg.params.sweep_step * 4, check=check)
     # at a handover the other hand holds the object while this one closes on it: the contract's `handover`
     seg.fingers_move(cur, side, grip.width, "handover" if cur.holders else "grasp", where)
     cur.holders[side] = grip
 
 
 def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray, grip: Grip,
-                  where: str) -> tuple[np.ndarray, np.ndarray]:
-    """The approach's arm rows (K, 7) (pre-grasp first) and the grasp configuration (nq,) with open fingers.
+                  where: str) -> tuple[np.ndarray, np.ndarray, object]:
+    """The approach's arm rows (K, 7) (pre-grasp first), the grasp configuration (nq,) with open fingers and the
+    :class:`~.validity.SegmentCheck` it keeps (its tighter margins, if any).
 
     The hand approaches along its approach axis by ``approach_distance`` with the fingers
     ``finger_margin`` wider than the jaw width. Where that pre-grasp or line collides (a
     hand close by at a handover, a tray wall, a leg of the part in the way), the narrower
     opening ``narrow_finger_margin``, then 25 other directions (the tool frame's axes, their
     diagonals, off the part's side first: see :func:`approach_directions`), then half the
-    distance, a quarter, a sixth, in that order.
+    distance, a quarter, a sixth, in that order; then the approach axis at each distance again, allowing
+    the approach tighter margins than its classes' where it cannot keep them (recorded on the segment).
     """
     arm, fingers = seg.arm_index[side], seg.robot.finger_index[side]
     gripper = seg.robot.spec.arms[side].gripper
@@ -92,37 +94,42 @@ def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray
     R_world_tool = seg.robot.tool_pose(side, q_grasp[None])[0][:3, :3]
     directions = [R_world_tool @ d for d in approach_directions(gripper.approach_axis, gripper.closing_axis)]
     why = ""
-    for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
-        for k, direction in enumerate(directions):
-            for margin in ((m0, narrow) if k == 0 else (narrow,)):
-                q_open = q_grasp.copy()
-                q_open[fingers] = seg.fingers(side, min(grip.width + margin, gripper.max_width))
-                found = _approach_from(seg, cur, side, q_open, distance, direction)
-                if isinstance(found, str):
-                    why = found
-                    continue
-                return found, q_open
-    raise MotionFailure(f"approach of the {side} arm, {where}", why)
+    for tighten in (False, True):
+        for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
+            for k, direction in enumerate(directions[:1] if tighten else directions):
+                for margin in ((m0, narrow) if k == 0 else (narrow,)):
+                    q_open = q_grasp.copy()
+                    q_open[fingers] = seg.fingers(side, min(grip.width + margin, gripper.max_width))
+                    found = _approach_from(seg, cur, side, q_open, distance, direction, tighten)
+                    if not isinstance(found, tuple):
+                        why = found
+                        continue
+                    return found[0], q_open, found[1]
+    raise MotionFailure(f"approach of the {side} arm, {where}", why() if callable(why) else why)
 
 
 def _approach_from(seg: SegmentPlanner, cur: Cursor, side: str, q_open: np.ndarray, distance: float,
-                   direction: np.ndarray) -> np.ndarray | str:
+                   direction: np.ndarray, tighten: bool):
     """The approach's arm rows (K, 7) into ``q_open`` (nq,) from the pre-grasp ``distance`` m back along the unit
-    ``direction`` (3,, world), or why not (the pre-grasp alone is solved and checked first: it is cheap)."""
+    ``direction`` (3,, world) and its check as a tuple, or why not (a string, or a function giving it; the
+    pre-grasp alone is solved and checked first: it is cheap); ``tighten``: tighter margins than the classes'
+    where the approach cannot keep them."""
     arm = seg.arm_index[side]
     transit = seg.check(cur, arm, q_base=q_open)          # the pre-grasp: no finger on the part
     try:
         pre = tool_line(seg.robot, side, q_open[arm], -distance * direction, distance, np.inf)[-1]
     except LineFailure as exc:
         return exc.why
-    if transit.states(pre[None])[0]:
-        return f"every pre-grasp collides (last: {', '.join(transit.colliding_pairs(pre)[:3])})"
+    if transit.states(pre[None])[0]:     # named only if it is the last failure (the pairs cost a query)
+        return lambda: f"every pre-grasp collides (last: {', '.join(transit.colliding_pairs(pre)[:3])})"
     try:
         line = tool_line(seg.robot, side, q_open[arm], -distance * direction, seg.params.cartesian_step,
                          seg.params.max_joint_jump)[::-1]
     except LineFailure as exc:
         return exc.why
-    approach = seg.check(cur, arm, q_base=q_open)     # open fingers clear of the part
-    if not approach.motion(line).free:
-        return "every approach line collides"
-    return line
+    approach = seg.check(cur, arm, q_base=q_open, near=True, taking=(side,))   # open fingers clear of the part
+    approach, verdict = seg.keep_or_relax(approach, lambda c: c.motion(line, locate=tighten),
+                                          approach.samples(line), may_tighten=tighten)
+    if not verdict.free:
+        return "every approach line collides" + (f" ({', '.join(verdict.pairs[:3])})" if verdict.pairs else "")
+    return line, approach

@@ -5,9 +5,10 @@ The state space is the box of the moving joints' limits; the validity checker is
 :class:`~.validity.SegmentCheck` (the robot layer's collision checker). OMPL's planner
 checks a motion between two states with :class:`_MotionValidator`, which samples the
 straight line every ``planner_step`` rad and checks all samples in one batched call. The
-simplified path is then swept every ``sweep_step`` rad (finer than the 0.01 rad of
-``dualarm check``); a path that fails the sweep is planned again with a planner step a
-quarter as long, then as fine as the sweep itself. The straight line from start to goal is swept first: when it is free, it is the path.
+simplified path is then checked by :meth:`~.validity.SegmentCheck.motion` without a step
+(every point of it keeps the margins: docs/clearance.md); a path that fails is planned again
+with a planner step a quarter as long, then ``sweep_step``. The straight line from start to
+goal is checked first: when it is free, it is the path.
 
 OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), and the
 simplifier runs a fixed number of steps rather than for a time, so the same seed gives the
@@ -56,13 +57,13 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
             raise MotionFailure(stage, f"the {what} configuration of the path is in collision "
                                        f"({', '.join(check.colliding_pairs(q)[:4])})")
     line = np.stack([q_start, q_goal])
-    if check.motion(line, sweep_step).free:
+    if check.motion(line).free:
         return line, False
     for step in (planner_step, planner_step / 4, sweep_step):
         path = ompl_path(check, q_start, q_goal, lower, upper, time_limit, seed, step, stage, planner)
-        if check.motion(path, sweep_step).free:
+        if check.motion(path).free:
             return path, True
-    raise MotionFailure(stage, f"OMPL's paths kept failing the {sweep_step} rad sweep")
+    raise MotionFailure(stage, "OMPL's paths kept failing the continuous check (docs/clearance.md)")
 
 
 def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: float, seed: int, step: float,

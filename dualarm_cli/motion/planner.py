@@ -16,6 +16,7 @@ radians (metres for fingers), poses (4, 4) in metres, times in seconds.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Mapping
 
 import numpy as np
@@ -26,7 +27,7 @@ from ..robot.collision import CollisionChecker
 from ..robot.model import Robot
 from .carries import carry
 from .grasp_changes import release, take
-from .records import EdgeMotion, Grip, Segment
+from .records import EdgeMotion, Grip
 from .segments import Cursor, SegmentPlanner
 
 
@@ -120,5 +121,5 @@ def _close(cur: Cursor, q_target: np.ndarray, where: str) -> EdgeMotion:
         last = cur.segments[-1]
         q = last.q.copy()
         q[-1] = q_target
-        cur.segments[-1] = Segment(last.kind, last.arms, last.holding, last.T_world_object, last.t, q)
+        cur.segments[-1] = replace(last, q=q)
     return EdgeMotion(tuple(cur.segments))

@@ -9,7 +9,7 @@ writes it, ``contract.motion.motion_from_json`` reads it back (for ``dualarm sho
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import numpy as np
@@ -35,7 +35,9 @@ class Segment:
     ``kind``: what the moving ``arms`` do; ``holding``: side -> the :class:`Grip` of each arm that
     holds the object throughout (the arm whose fingers close or open is not among them);
     ``T_world_object`` (4, 4): where the object rests while no arm holds it, else None;
-    ``t`` (K,) s, rising strictly, starting at 0 for a segment on its own; ``q`` (K, nq).
+    ``t`` (K,) s, rising strictly, starting at 0 for a segment on its own; ``q`` (K, nq);
+    ``margins``: class -> m, the tighter clearance margins this segment kept instead of the plan's (docs/clearance.md),
+    ``margins_why`` says why (empty: the plan's margins).
     """
 
     kind: str
@@ -44,12 +46,14 @@ class Segment:
     T_world_object: np.ndarray | None
     t: np.ndarray
     q: np.ndarray
+    margins: Mapping[str, float] = field(default_factory=dict)
+    margins_why: str = ""
 
     def starting_at(self, t0: float) -> Segment:
         """The same segment on a clock where it starts at ``t0`` (exactly) s."""
         t = t0 + (self.t - self.t[0])
         t[0] = t0
-        return Segment(self.kind, self.arms, self.holding, self.T_world_object, t, self.q)
+        return replace(self, t=t)
 
 
 @dataclass(frozen=True)

@@ -17,13 +17,14 @@ import numpy as np
 
 from ..io.robotfile import SIDES
 from ..params import ContactParams, MotionParams
+from ..robot.clearance import GRASP
 from ..robot.collision import CollisionChecker
 from ..robot.model import Robot
 from .cartesian import LineFailure, tool_line
 from .paths import plan_path
 from .records import Grip, MotionFailure, Segment
 from .timing import time_polyline
-from .validity import SegmentCheck
+from .validity import SegmentCheck, Verdict
 
 _UP = np.array([0.0, 0.0, 1.0])   # the lift direction without a contact model (horizontal supports)
 
@@ -69,14 +70,54 @@ class SegmentPlanner:
         self.queries += 1
         return self.seed * 100003 + self.queries
 
-    def check(self, cur: Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None) -> SegmentCheck:
+    def check(self, cur: Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None, near=False,
+              taking=()) -> SegmentCheck:
         """The validity check of a segment moving the joints ``active`` from ``cur`` (or from ``q_base`` (nq,)):
-        the object carried by ``carriers`` or resting, touching its support near ``rests``."""
+        the object carried by ``carriers`` or resting, touching its support near ``rests``; ``near`` a rest (the
+        hands keep ``hand_fixture_near`` from the fixtures), the sides ``taking`` (or leaving) it with open fingers."""
         return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
                             tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
-                            self.support, cur.contact.sink_allowance, self.params.sweep_step)
+                            self.support, cur.contact.sink_allowance, self.params.sweep_step,
+                            holding=tuple(cur.holders), taking=tuple(taking), near=near)
+
+    def keep_or_relax(self, check: SegmentCheck, judge, samples: np.ndarray,
+                      may_tighten: bool | None = None) -> tuple[SegmentCheck, Verdict]:
+        """``check`` and ``judge(check)``'s :class:`Verdict` or, where that fails within the margins of some classes,
+        the check with those classes' margins tightened to what the segment keeps, and the verdict then.
+
+        First the failing classes keep 0 (contact-free along the whole line by the continuous
+        bound); the margin recorded is the smallest distance over ``samples`` (M, n_active) less
+        the bound's eps (floored to 0.1 mm). Where even that fails (open fingers that start
+        within eps of the part: the jaw opens no wider), those classes are checked for contact
+        at the samples only, recorded as 0 and said so. Only a segment near a rest
+        (``check.near``: a tray wall, a groove, the hand at the part) or a transit's end next to
+        one may tighten (``may_tighten``, default ``check.near``).
+        """
+        verdict = judge(check)
+        relaxed, tried, sampled = check, set(), set()
+        eps = self.checker.eps
+        while not verdict.free and (check.near if may_tighten is None else may_tighten):
+            new = set(verdict.classes) - {GRASP} - tried
+            stuck = (set(verdict.classes) & tried) - sampled
+            if not new and not stuck:
+                break
+            tried |= new
+            sampled |= stuck if not new else set()
+            relaxed = relaxed.relaxed({**{c: 0.0 for c in new}, **({c: -eps for c in stuck} if not new else {})}, "")
+            verdict = judge(relaxed)
+        if relaxed is check or not verdict.free:
+            return check, judge(check) if relaxed is not check else verdict
+        kept = {c: max(0.0, np.floor((d - eps) * 1e4) / 1e4)
+                for c, d in relaxed.smallest(samples, sorted(tried - sampled)).items()}
+        margins = self.checker.clearance.margins()
+        where = "near the rest" if check.near else "at an end next to a rest"
+        why = [f"{c} kept {kept[c] * 1000:.1f} mm (not {margins[c] * 1000:.0f} mm) {where}" for c in sorted(kept)]
+        why += [f"{c}: contact checked at the samples only (it starts within {eps * 1000:.1f} mm, the jaw open as far as "
+                f"it goes)" for c in sorted(sampled)]
+        final = check.relaxed({**kept, **{c: -eps for c in sampled}}, "; ".join(why))
+        return final, judge(final)
 
     def lift_direction(self, T_world_object: np.ndarray, contact: ContactParams) -> np.ndarray:
         """The unit direction (3,) a resting object leaves its support along: the mean of the directions the fixtures
@@ -93,12 +134,16 @@ class SegmentPlanner:
             self._normals[key] = d
         return self._normals[key]
 
-    def emit(self, cur: Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None) -> None:
-        """Time the polyline of full configurations ``rows_full`` (K, nq) and append it as a segment."""
+    def emit(self, cur: Cursor, kind: str, arms, rows_full: np.ndarray, grid_step: float | None = None,
+             check: SegmentCheck | None = None) -> None:
+        """Time the polyline of full configurations ``rows_full`` (K, nq) and append it as a segment (with the tighter
+        margins of ``check`` when it kept some)."""
         t, q = time_polyline(rows_full, self.v_max, self.a_max, grid_step or self.params.planner_step / 2,
                              self.params.limit_scale)
         holding = dict(cur.holders)
-        cur.segments.append(Segment(kind, tuple(arms), holding, None if holding else cur.T_world_object, t, q))
+        margins = {c: max(0.0, m) for c, m in check.margins.items()} if check is not None else {}
+        cur.segments.append(Segment(kind, tuple(arms), holding, None if holding else cur.T_world_object, t, q,
+                                    margins, check.margins_why if margins else ""))
         cur.q = q[-1].copy()
 
     def fingers(self, side: str, width: float) -> np.ndarray:
@@ -112,14 +157,17 @@ class SegmentPlanner:
         target[idx] = self.fingers(side, width)
         if np.allclose(target, cur.q, atol=1e-12, rtol=0):
             return
-        check = self.check(cur, idx, fingers_free=(side,))
+        check = self.check(cur, idx, fingers_free=(side,), near=True)
         rows = np.stack([cur.q, target])
-        if not check.motion(rows[:, idx], self.params.sweep_step / 10).free:
-            raise MotionFailure(f"{kind} of the {side} hand, {where}", "the fingers collide while they move")
-        self.emit(cur, kind, (side,), rows, grid_step=0.002)
+        check, verdict = self.keep_or_relax(check, lambda c: c.motion(rows[:, idx], locate=True),
+                                            check.samples(rows[:, idx]))
+        if not verdict.free:
+            raise MotionFailure(f"{kind} of the {side} hand, {where}", "the fingers collide while they move"
+                                + (f" ({', '.join(verdict.pairs[:3])})" if verdict.pairs else ""))
+        self.emit(cur, kind, (side,), rows, grid_step=0.002, check=check)
 
     def line(self, cur: Cursor, side: str, displacement: np.ndarray, kind: str, where: str, carriers=(),
-             fingers_free=(), rests=(), reverse_from: np.ndarray | None = None) -> np.ndarray:
+             fingers_free=(), rests=(), reverse_from: np.ndarray | None = None, taking=()) -> np.ndarray:
         """Arm rows of a straight tool line by ``displacement`` (3,) m; emitted from ``cur`` unless ``reverse_from``
         (nq,) (then solved from there and returned, not emitted)."""
         q_from = cur.q if reverse_from is None else reverse_from
@@ -133,18 +181,22 @@ class SegmentPlanner:
             return arm_rows
         rows = np.tile(cur.q, (len(arm_rows), 1))
         rows[:, idx] = arm_rows
-        self.sweep_or_fail(cur, idx, rows, kind, side, where, carriers, fingers_free, rests)
-        self.emit(cur, kind, (side,), rows, grid_step=self.params.sweep_step * 4)
+        check = self.sweep_or_fail(cur, idx, rows, kind, side, where, carriers, fingers_free, rests, taking)
+        self.emit(cur, kind, (side,), rows, grid_step=self.params.sweep_step * 4, check=check)
         return arm_rows
 
-    def sweep_or_fail(self, cur, idx, rows, kind, side, where, carriers=(), fingers_free=(), rests=()) -> None:
-        """:class:`MotionFailure` unless the rows (K, nq) of joints ``idx``, swept densely, are free."""
-        check = self.check(cur, idx, carriers, fingers_free, rests)
-        verdict = check.motion(rows[:, idx], locate=True)
+    def sweep_or_fail(self, cur, idx, rows, kind, side, where, carriers=(), fingers_free=(), rests=(),
+                      taking=(), near=True) -> SegmentCheck:
+        """The check (``near`` a rest: tighter margins where needed, :meth:`keep_or_relax`) under which the rows (K, nq)
+        of joints ``idx`` are free along their whole lines; :class:`MotionFailure` where none is."""
+        check = self.check(cur, idx, carriers, fingers_free, rests, near=near, taking=taking)
+        check, verdict = self.keep_or_relax(check, lambda c: c.motion(rows[:, idx], locate=True),
+                                            check.samples(rows[:, idx]))
         if not verdict.free:
             pairs = verdict.pairs
             raise MotionFailure(f"{kind} of the {side} arm, {where}", "the straight segment collides"
                                 + (f" ({', '.join(pairs[:3])})" if pairs else " (the object sinks into its support)"))
+        return check
 
     def transit(self, cur: Cursor, active: np.ndarray, goal: np.ndarray, kind: str, arms, where: str,
                 carriers=(), rests=(), time_limit: float | None = None, out_of_the_way: bool = True) -> None:
@@ -155,6 +207,8 @@ class SegmentPlanner:
         stage = f"{kind} of the {' and '.join(arms) or 'other'} joints, {where}"
         limit = self.params.edge_time_limit if time_limit is None else time_limit
         check = self.check(cur, active, carriers, rests=rests)
+        ends = np.stack([cur.q[active], goal])
+        check, _ = self.keep_or_relax(check, lambda c: _ends_verdict(c, ends), ends, may_tighten=True)
         seed = self.next_seed()
         try:
             path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
@@ -166,7 +220,7 @@ class SegmentPlanner:
                 raise
             extra = self.arm_index[idle[0]]
             both = np.concatenate([active, extra])
-            check = self.check(cur, both, carriers, rests=rests)
+            check = self.check(cur, both, carriers, rests=rests).relaxed(check.margins, check.margins_why)
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                                    self.upper[both], limit, seed, self.params.planner_step, self.params.sweep_step,
                                    stage + f" (the {idle[0]} arm stepping aside)", self.params.planner)
@@ -175,4 +229,13 @@ class SegmentPlanner:
         self.ompl_queries += used
         rows = np.tile(cur.q, (len(path), 1))
         rows[:, active] = path
-        self.emit(cur, kind, arms, rows)
+        self.emit(cur, kind, arms, rows, check=check)
+
+
+def _ends_verdict(check: SegmentCheck, ends: np.ndarray) -> Verdict:
+    """Whether both ends (2, n_active) of a path keep the margins of ``check`` (the classes in contact where not)."""
+    hit = check.states(ends)
+    if not hit.any():
+        return Verdict(True)
+    q = ends[int(np.argmax(hit))]
+    return Verdict(False, q, tuple(check.colliding_pairs(q)), check.classes_at(q))

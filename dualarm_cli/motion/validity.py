@@ -17,18 +17,30 @@ The motion validator's one interface: :meth:`SegmentCheck.states` judges configu
 :class:`Verdict` (free, or the first configuration found in contact and the pairs there).
 Every stage of the motion layer (OMPL's motion checks, the path sweeps, the Cartesian lines,
 finger moves, the object paths) asks through these two; how a motion is judged between its
-waypoints (today: sampled every ``step`` rad, a coarse subset first) lives behind them.
+waypoints lives behind them.
+
+Clearance (docs/clearance.md): every pair keeps its class's margin in the segment's
+:class:`~dualarm_cli.robot.clearance.MarginContext` (``near`` a rest, the sides ``holding``,
+``taking`` or closing, both hands on the object), or the segment's own tighter ``margins``.
+Between samples: with the checker's ``eps`` > 0, :meth:`SegmentCheck.motion` samples each
+straight piece so that no point of any link (or of the carried object) moves more than
+``2 eps`` between consecutive samples (the bound ``sum_j |dq_j| r_j`` with the checker's
+reach ``r_j``) and checks each sample at ``margin + eps``: every point of the line then keeps
+``margin``. A ``step`` override samples every ``step`` rad instead (OMPL's coarse checks inside
+the planner; the answer is always checked without one).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
 from typing import Mapping
 
 import numpy as np
 import pinocchio as pin
 
 from ..io.robotfile import SIDES
+from ..robot.clearance import MarginContext
 from ..robot.collision import CollisionChecker
 
 
@@ -46,7 +58,12 @@ class SegmentCheck:
     rest_clearance: float = 0.01
     support: object | None = None            # the contact model's Fixtures (world frame), or None
     sink_allowance: float = 0.002
-    step: float = 0.005                      # rad: largest joint change between two checked configurations
+    step: float = 0.005                      # rad: the sampling without the continuous bound (a checker without eps)
+    holding: tuple[str, ...] = ()            # sides holding the object throughout (their hands on it: the grasp)
+    taking: tuple[str, ...] = ()             # sides approaching or leaving it with open fingers (fingers_object)
+    near: bool = False                       # near a rest: hand and fingers vs fixtures keep hand_fixture_near
+    margins: Mapping[str, float] = field(default_factory=dict)   # class -> m: this segment's tighter margins
+    margins_why: str = ""
     checks: int = 0
 
     def __post_init__(self):
@@ -57,6 +74,21 @@ class SegmentCheck:
         self._mask = self.checker.pair_mask(holding=holding, object_fixtures=moves)
         self._mask_at_rest = self.checker.pair_mask(holding=holding, object_fixtures=False)
         self._carrier = next((s for s in SIDES if s in self.carriers), None)
+        holders = tuple(s for s in SIDES if s in set(self.holding) | set(self.carriers))
+        closing = tuple(s for s in sides if s not in holders)
+        on_object = set(holders) | set(closing) | set(self.taking)
+        self.context = MarginContext(holders, closing, tuple(self.taking), bool(self.near),
+                                     has_object and len(on_object) == 2, tuple(sorted(self.margins.items())))
+        pair_margin = self.checker.margins(self.context)
+        carried = self.carriers[self._carrier] if self._carrier else None
+        self.reach = self.checker.reach(self._carrier, carried)[self.active]
+        # the object vs its support is the contact model's within this of the rest (beyond it: object_fixture)
+        of = self.checker.pair_classes.classes(self.context) == "object_fixture"
+        self._near_zone = max(self.rest_clearance, float(pair_margin[of].max()) if of.any() else 0.0)
+
+    def relaxed(self, margins: Mapping[str, float], why: str) -> "SegmentCheck":
+        """This check with the tighter ``margins`` (class -> m) of a segment that cannot keep its classes' (``why``)."""
+        return replace(self, margins={**self.margins, **margins}, margins_why=why, checks=0)
 
     def full(self, q_active: np.ndarray) -> np.ndarray:
         """Full configurations ``(N, nq)`` of active joint values ``(N, n_active)``."""
@@ -80,41 +112,81 @@ class SegmentCheck:
         self.checks += len(q)
         T = self.object_poses(q)
         if T is None or not self.rests or T.ndim == 2:
-            return self.checker.collides_masked(q, self._mask, T)
+            return self.checker.collides_masked(q, self._mask, T, self.context)
         near = np.zeros(len(q), bool)
         for T_rest in self.rests:
-            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self.rest_clearance
+            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self._near_zone
         out = np.zeros(len(q), bool)
         for sel, mask in ((near, self._mask_at_rest), (~near, self._mask)):
             if sel.any():
-                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel])
+                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel], self.context)
         if self.support is not None:
             for k in np.flatnonzero(near & ~out):
                 out[k] = self.support.contact(T[k], exact_depth=False).gap < -self.sink_allowance
         return out
 
     def colliding_pairs(self, q_active: np.ndarray) -> list[str]:
-        """Names ``"a/b"`` of the geometry pairs in collision at one configuration ``(n_active,)``."""
+        """Names ``"a/b"`` of the geometry pairs in collision (within their margins) at one configuration ``(n_active,)``."""
+        gm = self.checker.geometry_model
+        pairs = [gm.collisionPairs[k] for k in self._colliding(q_active)]
+        return [f"{gm.geometryObjects[p.first].name}/{gm.geometryObjects[p.second].name}" for p in pairs]
+
+    def _geometry_data(self, mask: np.ndarray) -> pin.GeometryData:
+        """A geometry data checking the pairs of ``mask`` at this segment's margins (one per mask and context)."""
+        return self.checker.geometry_data(mask, self.context)
+
+    def _colliding(self, q_active: np.ndarray) -> list[int]:
+        """Indices of the pairs of this segment's mask within their margins at one configuration ``(n_active,)``."""
         q = self.full(q_active)
         T = self.object_poses(q)
-        gm = self.checker.geometry_model
-        gd = pin.GeometryData(gm)
-        for k, on in enumerate(self._mask):
-            gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
+        gd = self._geometry_data(self._mask)
         q_full = self.checker.full_configuration(q, None if T is None else T.reshape(-1, 4, 4)[:1])[0]
-        pin.computeCollisions(self.checker.model, self.checker.model.createData(), gm, gd, q_full, False)
-        pairs = [gm.collisionPairs[int(k)] for k in np.flatnonzero(self._mask) if gd.collisionResults[int(k)].isCollision()]
-        return [f"{gm.geometryObjects[p.first].name}/{gm.geometryObjects[p.second].name}" for p in pairs]
+        pin.computeCollisions(self.checker.model, self.checker.model.createData(), self.checker.geometry_model, gd,
+                              q_full, False)
+        return [int(k) for k in np.flatnonzero(self._mask) if gd.collisionResults[int(k)].isCollision()]
+
+    def classes_at(self, q_active: np.ndarray) -> tuple[str, ...]:
+        """The clearance classes of the pairs within their margins at one configuration ``(n_active,)``, sorted."""
+        classes = self.checker.pair_classes.classes(self.context)
+        return tuple(sorted({str(classes[k]) for k in self._colliding(q_active)}))
+
+    def smallest(self, q_active: np.ndarray, classes) -> dict[str, float]:
+        """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (the object at
+        rest excepted: near a rest its support is the contact model's)."""
+        of_class = self.checker.pair_classes.classes(self.context)
+        out = {}
+        model, gm = self.checker.model, self.checker.geometry_model
+        data = model.createData()
+        for c in classes:
+            mask = self._mask & (of_class == c)
+            gd = self._geometry_data(mask)
+            best = math.inf
+            for q in self.full(q_active):
+                T = self.object_poses(q[None])
+                q_full = self.checker.full_configuration(q[None], None if T is None else T.reshape(-1, 4, 4)[:1])[0]
+                pin.computeDistances(model, data, gm, gd, q_full)
+                best = min([best] + [gd.distanceResults[int(k)].min_distance for k in np.flatnonzero(mask)])
+            out[c] = best
+        return out
+
+    def samples(self, waypoints: np.ndarray, step: float | None = None) -> np.ndarray:
+        """The configurations (M, n_active) :meth:`motion` checks along the polyline ``waypoints`` (K, n_active): every
+        ``2 eps`` of the bound's point travel (see the module doc), or every ``step`` rad when given (or without eps)."""
+        eps = self.checker.eps
+        if step is None and eps > 0:
+            return densify(waypoints, 2 * eps, weights=self.reach)
+        return densify(waypoints, self.step if step is None else step)
 
     def motion(self, waypoints: np.ndarray, step: float | None = None, locate: bool = False,
                coarse: int = 8) -> "Verdict":
-        """Whether the polyline ``waypoints`` (K, n_active) is free, checked every ``step`` rad (default :attr:`step`).
+        """Whether the polyline ``waypoints`` (K, n_active) is free: every point of it keeps the margins (the samples of
+        :meth:`samples`; with ``step``, at those samples only).
 
         Every ``coarse``-th configuration is checked first, so that a colliding motion costs few
         checks; with ``locate``, a hit is followed by the configurations before it, so that the
-        verdict's is the first in contact along the motion (and names the pairs in contact there).
+        verdict's is the first in contact along the motion (and names the pairs and classes there).
         """
-        samples = densify(waypoints, self.step if step is None else step)
+        samples = self.samples(waypoints, step)
         first = np.zeros(len(samples), bool)
         first[::coarse] = True
         first[-1] = True
@@ -125,7 +197,9 @@ class SegmentCheck:
             hit = self._first(samples, ~first & (np.arange(len(samples)) < hit), hit)
         if hit is None:
             return Verdict(True)
-        return Verdict(False, samples[hit], tuple(self.colliding_pairs(samples[hit])) if locate else ())
+        if not locate:
+            return Verdict(False, samples[hit])
+        return Verdict(False, samples[hit], tuple(self.colliding_pairs(samples[hit])), self.classes_at(samples[hit]))
 
     def _first(self, samples: np.ndarray, which: np.ndarray, default: int | None = None) -> int | None:
         """The index of the first sample of ``which`` (bool mask) that collides, else ``default``."""
@@ -137,22 +211,26 @@ class SegmentCheck:
 @dataclass(frozen=True)
 class Verdict:
     """A motion's validity: ``free``, or ``q_contact`` (n_active,), a configuration in contact along it (located: the
-    first, with the ``pairs`` in contact there, ``"a/b"`` geometry names; none when the object sinks into its support)."""
+    first, with the ``pairs`` in contact there, ``"a/b"`` geometry names, and their clearance ``classes``; none when the
+    object sinks into its support)."""
 
     free: bool
     q_contact: np.ndarray | None = None
     pairs: tuple[str, ...] = ()
+    classes: tuple[str, ...] = ()
 
 
-def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1) -> np.ndarray:
-    """The polyline ``waypoints`` (K, n) resampled so that no joint moves more than ``step`` between rows.
+def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1, weights: np.ndarray | None = None) -> np.ndarray:
+    """The polyline ``waypoints`` (K, n) resampled so that no joint moves more than ``step`` between rows (with
+    ``weights`` (n,): so that ``sum_j weights_j |dq_j|`` is at most ``step`` between rows).
 
     Every waypoint is kept; each piece gets at least ``min_pieces`` pieces.
     """
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
     out = [waypoints[:1]]
     for a, b in zip(waypoints[:-1], waypoints[1:]):
-        n = max(min_pieces, int(np.ceil(np.abs(b - a).max() / step)) if np.any(b != a) else 0)
+        travel = np.abs(b - a).max() if weights is None else float(np.abs(b - a) @ weights)
+        n = max(min_pieces, int(np.ceil(travel / step)) if np.any(b != a) else 0)
         if n == 0:
             continue
         u = np.arange(1, n + 1)[:, None] / n

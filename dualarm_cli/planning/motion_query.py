@@ -56,13 +56,16 @@ def plan_motion(scene_file: Path | str, start_q: Mapping[str, float], goal_q: Ma
     in_arms = np.concatenate([hands[s] for s in SIDES])
     active = np.union1d(np.concatenate([hands[s] for s in allowed] or [np.zeros(0, int)]),
                         np.setdiff1d(np.flatnonzero(differs), in_arms)).astype(int)
-    checker = CollisionChecker(robot, scene_obstacles(scene))
+    obstacles = scene_obstacles(scene)
+    contact = CollisionChecker(robot, obstacles)           # contact only: an end within a margin is planned from
+    checker = CollisionChecker(robot, obstacles, clearance=scene.clearance)
     for what, q in (("--start-q", q_start), ("--goal-q", q_goal)):
-        if checker.collides(q[None])[0]:
+        if contact.collides(q[None])[0]:
             raise InputError(f"{what}: the configuration is in collision (with itself or a fixture); "
                              "give a collision-free one")
     planner = MotionPlanner(robot, checker, None, params, seed)
     if not differs.any():
         raise InputError("--goal-q equals --start-q: there is no motion to plan")
     motion = planner.transit(q_start, q_goal, active, time_limit, tuple(allowed))
-    return MotionAnswer(RobotRef.from_spec(spec), scene.fixtures, Motion(tuple(names), motion.segments))
+    return MotionAnswer(RobotRef.from_spec(spec), scene.fixtures, Motion(tuple(names), motion.segments),
+                        scene.clearance.margins())

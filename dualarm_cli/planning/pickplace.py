@@ -58,7 +58,8 @@ class PickPlaceSession:
         self.robot = load_robot(self.spec)  # once: the IK pool's workers inherit its arm chains
         self.ik = ParallelIK(self.spec, int(workers) or None, self.robot)
         try:
-            self.search = PostureSearch(self.robot, scene_obstacles(self.scene), self.db, self.ik, params)
+            self.search = PostureSearch(self.robot, scene_obstacles(self.scene), self.db, self.ik, params,
+                                        clearance=self.scene.clearance)
         except BaseException:
             self.ik.close()
             raise
@@ -133,6 +134,7 @@ class PickPlaceSession:
                     fixtures=self.scene.fixtures, T_world_start=query.T_world_start,
                     T_world_goal=query.goals[index].T_world_object, steps=plan_steps(self.robot, self.db.grasps, result),
                     timing_s=dict(timing), goal_index=index, cost_s=result.cost, contact=query.contact_of(index),
+                    margins=self.scene.clearance.margins(),
                     motion=executed, initial_q=None if executed is None else dict(zip(self.robot.joint_names(),
                                                                                       query.q_initial.tolist())))
 

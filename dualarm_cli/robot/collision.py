@@ -7,6 +7,13 @@ body whose world pose each query gives. Queries take ``(N, nq)`` configurations 
 (``pinocchio.computeCollisionsInParallel`` over a pool of dynamic-AABB-tree broad-phase
 managers, ``threads`` threads), which skips pairs whose bounding boxes are apart; the
 narrow phase runs only on the pairs a query activates.
+
+Clearance margins (docs/clearance.md): built with a
+:class:`~dualarm_cli.params.ClearanceParams`, a query reports a collision wherever a checked
+pair comes closer than its class's margin plus the continuous bound's ``sample_clearance``
+(coal's ``security_margin``, set per pair in every geometry data of the pool); the class of
+each pair follows the query's :class:`~.clearance.MarginContext`. Built without one, a query
+reports contact only (the regrasp set's offline build).
 """
 
 from __future__ import annotations
@@ -21,8 +28,9 @@ from ..errors import InputError
 from ..io.meshes import load_mesh
 from ..io.robotfile import SIDES
 from ..io.scene import Scene
-from ..params import MeshParams
+from ..params import ClearanceParams, MeshParams
 from ..part import coal_mesh
+from .clearance import MarginContext, PairClasses, joint_reach
 from .model import Robot
 
 OBJECT_JOINT = "dualarm_object"
@@ -59,8 +67,14 @@ class CollisionChecker:
     """
 
     def __init__(self, robot: Robot, fixtures: Sequence[Obstacle] = (),
-                 object_mesh: tuple[np.ndarray, np.ndarray] | None = None, threads: int = 1):
+                 object_mesh: tuple[np.ndarray, np.ndarray] | None = None, threads: int = 1,
+                 clearance: ClearanceParams | None = None):
         self.robot = robot
+        self.keeps_margins = clearance is not None
+        self.clearance = clearance if clearance is not None else ClearanceParams(**{
+            ClearanceParams.field_of(c): 0.0 for c in ClearanceParams().margins()})
+        self.eps = self.clearance.sample_clearance if clearance is not None else 0.0
+        self.object_vertices = None if object_mesh is None else np.asarray(object_mesh[0], dtype=float)
         self.threads = max(1, int(threads))
         self.model = pin.Model(robot.model)
         self.nq_robot = robot.model.nq
@@ -94,8 +108,49 @@ class CollisionChecker:
         self.hand_pairs = self._add_pairs(gm, [(a, b) for a in hands["right"] for b in hands["left"]])
         self.geometry_model = gm
         self.pair_labels = self._labels(gm, set(fixture_geoms))
+        self.pair_classes = PairClasses(robot, gm, set(fixture_geoms))
         self.pool = pin.BroadPhaseManagerPool_DynamicAABBTreeCollisionManager(self.model, gm, self.threads)
-        self._active: bytes | None = None
+        self._active: np.ndarray | None = None
+        self._margin_now = np.zeros(len(gm.collisionPairs))
+        self._margins: dict[MarginContext, np.ndarray] = {}
+        self._single: dict = {}
+        self._reach = joint_reach(self.model, gm)[:self.nq_robot]
+
+    def margins(self, context: MarginContext = MarginContext()) -> np.ndarray:
+        """``(n_pairs,)`` the coal security margin of each pair in ``context`` (its class's margin + ``eps``)."""
+        if context not in self._margins:
+            self._margins[context] = self.pair_classes.margins(context, self.clearance, self.eps)
+        return self._margins[context]
+
+    def geometry_data(self, mask: np.ndarray, context: MarginContext = MarginContext()) -> pin.GeometryData:
+        """A geometry data (for single queries: the pairs in contact, distances) checking the pairs of ``mask`` at the
+        margins of ``context``; kept, one per mask and context (do not change it)."""
+        key = (mask.tobytes(), context)
+        if key not in self._single:
+            gd = pin.GeometryData(self.geometry_model)
+            margins = self.margins(context)
+            for k, on in enumerate(mask):
+                gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
+                gd.collisionRequests[k].security_margin = float(margins[k])
+            if len(self._single) > 64:
+                self._single.clear()
+            self._single[key] = gd
+        return self._single[key]
+
+    def reach(self, side: str | None = None, T_tool_object: np.ndarray | None = None) -> np.ndarray:
+        """``(nq,)`` the continuous bound's reach of each coordinate (:func:`~.clearance.joint_reach`), with the object
+        held at ``T_tool_object`` (4, 4) by the ``side`` tool counted as geometry of that arm's last joint."""
+        if side is None or T_tool_object is None or self.object_vertices is None:
+            return self._reach
+        last = self.robot.model.getJointId(self.robot.spec.arms[side].joints[-1])
+        data = self.robot.model.createData()
+        q = self.robot.q_home.copy()
+        pin.forwardKinematics(self.robot.model, data, q)
+        T_world_tool = self.robot.tool_pose(side, q[None])[0]
+        T_joint_object = data.oMi[last].inverse().homogeneous @ T_world_tool @ T_tool_object   # fixed by the grasp
+        points = self.object_vertices @ T_joint_object[:3, :3].T + T_joint_object[:3, 3]
+        extra = {last: float(np.linalg.norm(points, axis=1).max())}
+        return joint_reach(self.robot.model, self.robot.collision_model, extra)
 
     def _labels(self, gm: pin.GeometryModel, fixture_geoms: set[int]) -> list[str]:
         """What each collision pair is, for a person: ``fingers hit fixture table``, ``arm hit the object``,
@@ -121,7 +176,8 @@ class CollisionChecker:
                 labels.append("self collision")
         return labels
 
-    def stopped_by(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None) -> list[str]:
+    def stopped_by(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None,
+                   context: MarginContext = MarginContext()) -> list[str]:
         """For each configuration ``q[k]`` (N, nq), the label (:attr:`pair_labels`) of the first pair group of
         ``mask`` it collides in, or "" where it collides in none; one batched query per group."""
         out = [""] * len(q)
@@ -131,7 +187,7 @@ class CollisionChecker:
         for label in dict.fromkeys(labels[mask]):
             if not len(todo):
                 break
-            hit = self.collides_masked(q[todo], mask & (labels == label), None if T is None else T[todo])
+            hit = self.collides_masked(q[todo], mask & (labels == label), None if T is None else T[todo], context)
             for k in todo[hit]:
                 out[k] = label
             todo = todo[~hit]
@@ -169,23 +225,28 @@ class CollisionChecker:
         return mask
 
     def collides(self, q: np.ndarray, T_world_object: np.ndarray | None = None,
-                 holding: Sequence[str] | None = None, **groups) -> np.ndarray:
-        """``(N,)`` bool, True where configuration ``q[k]`` (N, nq) collides.
+                 holding: Sequence[str] | None = None, context: MarginContext | None = None, **groups) -> np.ndarray:
+        """``(N,)`` bool, True where configuration ``q[k]`` (N, nq) collides (closer than the margins of ``context``;
+        default: the ``holding`` sides hold, nothing near a rest).
 
         ``T_world_object`` (N, 4, 4) or (4, 4) places the object (needed when ``holding`` is not
         None); keyword ``groups`` as in :meth:`pair_mask`.
         """
         mask = self.pair_mask(holding=holding, **groups)
-        return self.collides_masked(q, mask, T_world_object)
+        if context is None:
+            context = MarginContext(holding=tuple(s for s in SIDES if s in (holding or ())))
+        return self.collides_masked(q, mask, T_world_object, context)
 
     def hands_collide(self, q: np.ndarray) -> np.ndarray:
         """``(N,)`` bool: the right hand touches the left hand in configuration ``q[k]`` (N, nq)."""
         return self.collides_masked(q, self.pair_mask(hands_only=True))
 
-    def collides_masked(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None) -> np.ndarray:
-        """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`)."""
+    def collides_masked(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None,
+                        context: MarginContext = MarginContext()) -> np.ndarray:
+        """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`), at the margins of ``context``."""
         q_full = self.full_configuration(q, T_world_object)
         self._set_active(mask)
+        self._set_margins(self.margins(context))
         if not mask.any() or not len(q_full):
             return np.zeros(len(q_full), bool)
         out = pin.computeCollisionsInParallel(self.threads, self.pool, np.asfortranarray(q_full.T), True)
@@ -209,21 +270,30 @@ class CollisionChecker:
         return np.hstack([q, pose])
 
     def _set_active(self, mask: np.ndarray) -> None:
-        key = mask.tobytes()
-        if key != self._active:
-            activate(self.pool, mask)
-            self._active = key
+        if self._active is None or not np.array_equal(mask, self._active):
+            activate(self.pool, mask, None if self._active is None else mask != self._active)
+            self._active = mask.copy()
+
+    def _set_margins(self, margins: np.ndarray) -> None:
+        changed = np.flatnonzero(margins != self._margin_now)
+        for i in range(self.pool.size()):
+            requests = self.pool.getGeometryData(i).collisionRequests
+            for k in changed:
+                requests[int(k)].security_margin = float(margins[k])
+        self._margin_now = margins.copy()
 
 
-def activate(pool, mask: np.ndarray) -> None:
-    """Check only the collision pairs of ``mask`` (bool, one per pair) in every geometry data of ``pool``."""
+def activate(pool, mask: np.ndarray, changed: np.ndarray | None = None) -> None:
+    """Check only the collision pairs of ``mask`` (bool, one per pair) in every geometry data of ``pool``
+    (``changed``: only those pairs differ from the pool's state)."""
+    which = range(len(mask)) if changed is None else np.flatnonzero(changed)
     for i in range(pool.size()):
         gd = pool.getGeometryData(i)
-        for k, on in enumerate(mask):
-            if on:
-                gd.activateCollisionPair(k)
+        for k in which:
+            if mask[k]:
+                gd.activateCollisionPair(int(k))
             else:
-                gd.deactivateCollisionPair(k)
+                gd.deactivateCollisionPair(int(k))
 
 
 def quaternions_xyzw(R: np.ndarray) -> np.ndarray:

@@ -29,14 +29,19 @@ from ...errors import NoSolution
 from ...geometry.contact import Fixtures, Surface
 from ...geometry.rest import Rest
 from ...io.robotfile import SIDES
-from ...params import ContactParams, IKParams, PickPlaceParams
+from ...params import ClearanceParams, ContactParams, IKParams, PickPlaceParams
 from ...poses import transform_points
+from ...robot.clearance import MarginContext
 from ...robot.collision import CollisionChecker, Obstacle
 from ...robot.hand import FreeHands
 from ...robot.model import Robot
 from ...robot.parallel import ParallelIK
 from .query import QueryClock
 from .states import Goal, ObjectState, Start
+
+
+# a hand holding the object where it rests (the start, the goal, a table placement): its hand near the fixtures
+_AT_REST = {side: MarginContext(holding=(side,), near=True) for side in SIDES}
 
 
 @dataclass(frozen=True)
@@ -110,7 +115,8 @@ class PostureSearch:
     """
 
     def __init__(self, robot: Robot, obstacles: tuple[Obstacle, ...], db: Database, ik: ParallelIK,
-                 params: PickPlaceParams = PickPlaceParams(), threads: int = 1):
+                 params: PickPlaceParams = PickPlaceParams(), threads: int = 1,
+                 clearance: ClearanceParams = ClearanceParams()):
         self.robot = robot
         self.obstacles = obstacles
         self.fixtures = Fixtures([Surface(o.name, transform_points(o.T_world_obstacle, o.vertices), o.faces)
@@ -121,7 +127,8 @@ class PostureSearch:
         self.pad_friction = db.pad_friction
         self.ik = ik
         self.params = params
-        self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads)
+        self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads,
+                                        clearance=clearance)   # the scene's margins: every posture keeps them
         self.free_hands = FreeHands(robot, obstacles, threads=threads)
         self.cache: dict = {}
         self.families = {side: g.families() for side, g in self.grasps.items()}
@@ -243,7 +250,7 @@ class Postures:
         q_ok = result.q[result.ok]
         q = self.robot.configuration({side: q_ok}, {side: grasps.width[grasp_of[ok]]}, n=len(ok))
         T_world = np.array(T_object).reshape(-1, 4, 4)[pose_of[ok]]
-        free = ~search.checker.collides(q, T_world, holding=(side,), object_fixtures=False)
+        free = ~search.checker.collides(q, T_world, holding=(side,), object_fixtures=False, context=_AT_REST[side])
         self.clock.share(stages, "collision", started, sizes)
         for n, where in enumerate(wheres):
             mine = pose_of[ok] == n
@@ -282,8 +289,10 @@ class Postures:
         started = time.perf_counter()
         q = self.robot.configuration({s: a.q for s, a in arms.items()},
                                      {s: self.grasps[s].width[a.grasp] for s, a in arms.items()}, n=1)
-        hit = bool(self.search.checker.collides(q, T_world_object, holding=tuple(arms),
-                                                object_fixtures=object_fixtures)[0])
+        holding = tuple(s for s in SIDES if s in arms)
+        context = MarginContext(holding=holding, near=not object_fixtures, both_hands=len(holding) == 2)
+        hit = bool(self.search.checker.collides(q, T_world_object, holding=holding, object_fixtures=object_fixtures,
+                                                context=context)[0])
         self.clock.add("posture_collision", started)
         return hit
 
@@ -304,7 +313,7 @@ class Postures:
         checker, free_hands = self.search.checker, self.search.free_hands
         if len(q):
             mask = checker.pair_mask(holding=(side,), object_fixtures=False)
-            stopped += checker.stopped_by(q, mask, T)
+            stopped += checker.stopped_by(q, mask, T, _AT_REST[side])
         T_tool, width = self._hand_hit[(side, where)]
         if len(T_tool):
             stopped += [f"hand hit fixture {free_hands.names[k]}" for k in free_hands.first_hit(side, T_tool, width)]
