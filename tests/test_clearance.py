@@ -1,9 +1,9 @@
 """Clearance margins (docs/clearance.md): coal's security margins per pair, the continuous bound inside
-SegmentCheck.motion, the scene's [clearance] table, and the margins a planned plan keeps, measured densely."""
+SegmentCheck.motion, the scene's [clearance] table. The margins a planned plan keeps, measured densely with coal:
+tests/test_motion.py (assert_margins_kept)."""
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 
@@ -177,30 +177,3 @@ def test_plan_motion_exits_2_naming_a_bad_clearance_key(tmp_path):
     result = subprocess.run([sys.executable, "-m", "dualarm_cli", "plan-motion", "--scene", str(path),
                              "--start-q", "{}", "--goal-q", '{"right_s0": 0.1}'], capture_output=True, text=True)
     assert_input_error(result, "finger_object")
-
-
-def test_a_demo_plan_keeps_every_class_margin_measured_densely_with_coal(tmp_path):
-    """The make-demo query's plan: its margins recorded, and, measured by an independent dense sweep of coal
-    distances (tests/clearance_sweep.py), every class at or above the margin the plan records for it there."""
-    import clearance_sweep
-    from motion_sweep import cell
-
-    place = subprocess.run([sys.executable, "-m", "dualarm_cli", "plan-place", "--object-db",
-                            str(ROOT / "databases/l_bracket.h5"), "--env-db", str(ROOT / "databases/tray_env.h5"),
-                            "--env-pose", "0.65,0.65,-0.18,0,0,0,1", "--point", "0,0,0.01", "--top", "1"],
-                           capture_output=True, text=True, check=True)
-    result = subprocess.run([sys.executable, "-m", "dualarm_cli", "plan-pickplace", "--object-db",
-                             str(ROOT / "databases/l_bracket.h5"), "--scene", str(DEMO_SCENE),
-                             "--start", "0.7,-0.7,-0.1499,0,0,0,1", "--goal", "-"], input=place.stdout,
-                            capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-    plan = json.loads(result.stdout)
-    assert plan["margins"] == ClearanceParams().margins()
-    for seg in plan["motion"]["segments"]:
-        assert ("margins" in seg) == ("margins_why" in seg)
-    spec, robot, checker, _ = cell(plan)
-    clearance_sweep.STEP = 0.004
-    measured = clearance_sweep.smallest(plan, checker, robot)
-    assert {"hand_hand", "robot_object", "fingers_object", "object_fixture"} <= set(measured)
-    for c, (d, margin, where) in measured.items():
-        assert d >= margin, f"{c}: {d * 1000:.3f} mm < {margin * 1000:.1f} mm at {where}"

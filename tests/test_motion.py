@@ -13,7 +13,7 @@ from dualarm_cli.builder import BuildParams, build_environment_database, build_o
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import ContactParams, GraspParams, MeshParams, RegraspParams
+from dualarm_cli.params import ClearanceParams, ContactParams, GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.poses import pose_to_json
@@ -81,6 +81,24 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
     assert closing == [("grasp", []), ("handover", ["right"])]     # the left hand closes while the right holds
     counts = assert_motion_executes_plan(json.loads(json.dumps(plan)))
     assert counts["samples"] > 1000
+    assert_margins_kept(plan)
+
+
+def assert_margins_kept(plan):
+    """The plan records its margins, and, measured by an independent dense sweep of coal distances
+    (tests/clearance_sweep.py, every 0.004 rad), every class keeps at least the margin recorded for it there."""
+    import clearance_sweep
+    from motion_sweep import cell
+
+    assert plan["margins"] == ClearanceParams().margins()
+    for seg in plan["motion"]["segments"]:
+        assert ("margins" in seg) == ("margins_why" in seg)
+    spec, robot, checker, _ = cell(plan)
+    clearance_sweep.STEP = 0.004
+    measured = clearance_sweep.smallest(plan, checker, robot)
+    assert {"hand_hand", "fingers_object", "object_fixture", "hand_fixture_near"} <= set(measured), measured
+    for c, (d, margin, where) in measured.items():
+        assert d >= margin, f"{c}: {d * 1000:.3f} mm < {margin * 1000:.1f} mm at {where}"
 
 
 def test_two_handed_carry_keeps_both_hands_on_the_part(dbs):

@@ -163,11 +163,21 @@ class SegmentCheck:
             best = math.inf
             for q in self.full(q_active):
                 T = self.object_poses(q[None])
+                if c == "object_fixture" and self._near_rest(T):
+                    continue
                 q_full = self.checker.full_configuration(q[None], None if T is None else T.reshape(-1, 4, 4)[:1])[0]
                 pin.computeDistances(model, data, gm, gd, q_full)
                 best = min([best] + [gd.distanceResults[int(k)].min_distance for k in np.flatnonzero(mask)])
             out[c] = best
         return out
+
+    def _near_rest(self, T: np.ndarray | None) -> bool:
+        """Whether the object at ``T`` (4, 4) or (1, 4, 4) is within the near zone of a rest (its support the contact
+        model's there)."""
+        if T is None:
+            return False
+        p = np.asarray(T).reshape(-1, 4, 4)[0, :3, 3]
+        return any(np.linalg.norm(p - R[:3, 3]) < self._near_zone for R in self.rests)
 
     def samples(self, waypoints: np.ndarray, step: float | None = None) -> np.ndarray:
         """The configurations (M, n_active) :meth:`motion` checks along the polyline ``waypoints`` (K, n_active): every

@@ -14,7 +14,7 @@ joint on the way. Metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
@@ -30,7 +30,8 @@ class MarginContext:
     """What decides a pair's class: the sides that ``hold`` the object (their hand on it is the grasp), the side whose
     fingers ``close`` on it or open off it (also the grasp), the sides that ``take`` or release it with open fingers
     (``fingers_object``), ``near`` a rest (``hand_fixture_near``), ``both_hands`` on the object (``hand_hand``), and
-    ``overrides`` (class, metres) pairs: a segment's tighter margins."""
+    ``overrides`` (class, metres) pairs: a segment's tighter margins; ``motion``: the configurations are samples of a
+    motion (each pair then keeps margin + eps, the continuous bound's) rather than postures of their own (margin)."""
 
     holding: tuple[str, ...] = ()
     closing: tuple[str, ...] = ()
@@ -38,6 +39,7 @@ class MarginContext:
     near: bool = False
     both_hands: bool = False
     overrides: tuple[tuple[str, float], ...] = ()
+    motion: bool = True
 
 
 class PairClasses:
@@ -69,7 +71,8 @@ class PairClasses:
         self._cache: dict[MarginContext, np.ndarray] = {}
 
     def classes(self, context: MarginContext) -> np.ndarray:
-        """``(n_pairs,)`` class names in ``context`` (cached)."""
+        """``(n_pairs,)`` class names in ``context`` (cached; its overrides and ``motion`` do not change them)."""
+        context = replace(context, overrides=(), motion=True)
         if context not in self._cache:
             self._cache[context] = np.array([_class_of(a, b, context) for a, b in self.parts])
         return self._cache[context]
@@ -78,9 +81,9 @@ class PairClasses:
         """``(n_pairs,)`` coal security margins: each class's margin (or the context's override) plus ``eps``; 0 for
         :data:`GRASP` pairs."""
         values = {**clearance.margins(), **dict(context.overrides)}
-        classes = self.classes(context)
-        out = np.array([0.0 if c == GRASP else values[c] + eps for c in classes])
-        return out
+        classes = self.classes(replace(context, overrides=(), motion=True))
+        extra = eps if context.motion else 0.0
+        return np.array([0.0 if c == GRASP else max(0.0, values[c] + extra) for c in classes])
 
 
 def _class_of(a: tuple[str, str | None], b: tuple[str, str | None], ctx: MarginContext) -> str:

@@ -234,7 +234,7 @@ class CollisionChecker:
         """
         mask = self.pair_mask(holding=holding, **groups)
         if context is None:
-            context = MarginContext(holding=tuple(s for s in SIDES if s in (holding or ())))
+            context = MarginContext(holding=tuple(s for s in SIDES if s in (holding or ())), motion=False)
         return self.collides_masked(q, mask, T_world_object, context)
 
     def hands_collide(self, q: np.ndarray) -> np.ndarray:
