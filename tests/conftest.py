@@ -15,6 +15,21 @@ TABLE_TOP = -0.18                             # the demo table's top (world z, m
 GAP = 1e-4                                    # a part resting 0.1 mm above it, as plan-place leaves it
 
 
+def contact_only(scene: Path) -> Path:
+    """A copy of ``scene`` (in a temporary folder, mesh paths made absolute) with every clearance margin 0: contact
+    only, as plans were judged before issue 21. For tests about something else (the graph's costs, a two-handed put-down)
+    whose parts the default margins leave without the plan they are about: bench/README.md, "Clearance margins",
+    measures what the margins cost."""
+    import tempfile
+
+    from dualarm_cli.params import CLEARANCE_CLASSES
+
+    text = scene.read_text().replace('"../', f'"{scene.parent.parent}/')
+    out = Path(tempfile.mkdtemp(prefix="contact_only_")) / scene.name
+    out.write_text(text + "\n[clearance]\n" + "".join(f"{c} = 0.0\n" for c in CLEARANCE_CLASSES))
+    return out
+
+
 def run_cli(*args, input=None, cwd=ROOT):
     """Run ``dualarm ARGS`` and return the CompletedProcess (text mode)."""
     return subprocess.run([sys.executable, "-m", "dualarm_cli", *map(str, args)], capture_output=True,

@@ -30,7 +30,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
-from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, on_table
+from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, contact_only, on_table
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -152,7 +152,9 @@ def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
 
 def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
     start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
-    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
+    # contact only: with the default margins no two-handed hold of the 3 kg bracket survives at both rests
+    plan = plan_pickplace(dbs["l_bracket"], contact_only(DEMO_SCENE), start, goal, strategy="both-place-regrasp",
+                          workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4
@@ -164,9 +166,10 @@ def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
 def test_heavy_part_whose_two_handed_grasps_do_not_reach_the_goal_is_put_down_and_taken_again(dbs):
     # 3 kg (over one arm's 2.2 kg): turned a quarter turn from the right of the table to its left
     start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
+    scene = contact_only(DEMO_SCENE)    # with the default margins no two-handed plan at all (bench/README.md)
     with pytest.raises(NoSolution, match="no both plan"):
-        plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="both", workers=2, mass=3.0)
-    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, workers=2, mass=3.0)
+        plan_pickplace(dbs["l_bracket"], scene, start, goal, strategy="both", workers=2, mass=3.0)
+    plan = plan_pickplace(dbs["l_bracket"], scene, start, goal, workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4

@@ -21,7 +21,7 @@ from dualarm_cli.robot.collision import CollisionChecker, Obstacle
 from dualarm_cli.robot.model import load_robot
 
 from motion_sweep import dense, sweep
-from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, on_table
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, contact_only, on_table
 
 # 500 grasps a hand (as tests/test_graph.py): fewer leave no two-handed pair for the 3 kg carry
 SMALL = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
@@ -117,7 +117,9 @@ def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
     plan passes the dense sweep and the independent validator in that scene."""
     from motion_sweep import fk_tool
 
-    scene = SCENES / "barrier.toml"        # the demo table, a 12 cm barrier across it at x 0.59
+    # the demo table, a 12 cm barrier across it at x 0.59; contact only: with the default margins no two-handed plan
+    # (the pre-grasps' fingers within 3 mm of the table, the object path within 10 mm of the barrier)
+    scene = contact_only(SCENES / "barrier.toml")
     plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, on_table(0.45, 0.0), on_table(0.73, 0.0), workers=1,
                                                 mass=3.0).to_json()))
     assert plan["strategy"] == "both"

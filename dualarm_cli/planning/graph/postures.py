@@ -112,12 +112,13 @@ class PostureSearch:
     """What the queries of one object database in one scene share; :meth:`query` starts one start/goal query.
 
     ``cache``: what depends on the database and the robot only (per-row estimates of DP), kept
-    across queries. Nothing of one query is kept here.
+    across queries. Nothing of one query is kept here. ``clearance``: the margins every posture
+    and motion keeps (docs/clearance.md; `plan-pickplace` passes the scene's), None: contact only.
     """
 
     def __init__(self, robot: Robot, obstacles: tuple[Obstacle, ...], db: Database, ik: ParallelIK,
                  params: PickPlaceParams = PickPlaceParams(), threads: int = 1,
-                 clearance: ClearanceParams = ClearanceParams()):
+                 clearance: ClearanceParams | None = None):
         self.robot = robot
         self.obstacles = obstacles
         self.fixtures = Fixtures([Surface(o.name, transform_points(o.T_world_obstacle, o.vertices), o.faces)
@@ -129,7 +130,7 @@ class PostureSearch:
         self.ik = ik
         self.params = params
         self.checker = CollisionChecker(robot, obstacles, (db.mesh.vertices, db.mesh.faces), threads=threads,
-                                        clearance=clearance)   # the scene's margins: every posture keeps them
+                                        clearance=clearance)   # the scene's margins (None: contact only)
         self.free_hands = FreeHands(robot, obstacles, threads=threads)
         self.cache: dict = {}
         self.families = {side: g.families() for side, g in self.grasps.items()}
