@@ -91,9 +91,12 @@ def test_handover_from_the_right_only_start_to_the_left_only_goal(dbs):
 
 def test_small_part_is_put_down_and_regrasped(dbs):
     start, goal = on_table(0.7, -0.7, CUBE / 2), on_table(0.5, 0.65, CUBE / 2)
+    # contact only: with the default margins no grasp of the 2.5 cm cube keeps its fingertips 3 mm off the table at
+    # the goal (hand_fixture_near), so there is no plan at all
+    scene = contact_only(DEMO_SCENE)
     with pytest.raises(NoSolution, match="handover"):
-        plan_pickplace(dbs["cube"], DEMO_SCENE, start, goal, strategy="handover", workers=2)
-    plan = plan_pickplace(dbs["cube"], DEMO_SCENE, start, goal, workers=2)
+        plan_pickplace(dbs["cube"], scene, start, goal, strategy="handover", workers=2)
+    plan = plan_pickplace(dbs["cube"], scene, start, goal, workers=2)
     assert plan.strategy == "place-regrasp"
     assert [s.name for s in plan.steps] == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("right",), ("right",), ("left",), ("left",)]
