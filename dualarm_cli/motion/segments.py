@@ -96,9 +96,10 @@ class SegmentPlanner:
         one may tighten (``may_tighten``, default ``check.near``).
         """
         verdict = judge(check)
-        relaxed, tried, sampled = check, set(), set()
+        relaxed, tried, sampled, pairs = check, set(), set(), []
         eps = self.checker.eps
         while not verdict.free and (check.near if may_tighten is None else may_tighten):
+            pairs += [p for p in verdict.pairs if p not in pairs]
             new = set(verdict.classes) - {GRASP} - tried
             stuck = (set(verdict.classes) & tried) - sampled
             if not new and not stuck:
@@ -114,9 +115,9 @@ class SegmentPlanner:
         margins = self.checker.clearance.margins()
         where = "near the rest" if check.near else "at an end next to a rest"
         why = [f"{c} kept {kept[c] * 1000:.1f} mm (not {margins[c] * 1000:.0f} mm) {where}" for c in sorted(kept)]
-        why += [f"{c}: contact checked at the samples only (it starts within {eps * 1000:.1f} mm, the jaw open as far as "
-                f"it goes)" for c in sorted(sampled)]
-        final = check.relaxed({**kept, **{c: -eps for c in sampled}}, "; ".join(why))
+        why += [f"{c} closer than the bound's {eps * 1000:.1f} mm along it: contact checked at the samples only"
+                for c in sorted(sampled)]
+        final = check.relaxed({**kept, **{c: -eps for c in sampled}}, "; ".join(why) + f" ({', '.join(pairs[:3])})")
         return final, judge(final)
 
     def lift_direction(self, T_world_object: np.ndarray, contact: ContactParams) -> np.ndarray:

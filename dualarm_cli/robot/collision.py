@@ -70,7 +70,6 @@ class CollisionChecker:
                  object_mesh: tuple[np.ndarray, np.ndarray] | None = None, threads: int = 1,
                  clearance: ClearanceParams | None = None):
         self.robot = robot
-        self.keeps_margins = clearance is not None
         self.clearance = clearance if clearance is not None else ClearanceParams(**{
             ClearanceParams.field_of(c): 0.0 for c in ClearanceParams().margins()})
         self.eps = self.clearance.sample_clearance if clearance is not None else 0.0
@@ -227,7 +226,7 @@ class CollisionChecker:
     def collides(self, q: np.ndarray, T_world_object: np.ndarray | None = None,
                  holding: Sequence[str] | None = None, context: MarginContext | None = None, **groups) -> np.ndarray:
         """``(N,)`` bool, True where configuration ``q[k]`` (N, nq) collides (closer than the margins of ``context``;
-        default: the ``holding`` sides hold, nothing near a rest).
+        default: the ``holding`` sides hold, nothing near a rest, a posture of its own: no eps).
 
         ``T_world_object`` (N, 4, 4) or (4, 4) places the object (needed when ``holding`` is not
         None); keyword ``groups`` as in :meth:`pair_mask`.
