@@ -97,6 +97,7 @@ def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray
     for tighten in (False, True):
         for distance in (d0, d0 / 2, d0 / 4, d0 / 6):
             for k, direction in enumerate(directions[:1] if tighten else directions):
+                found_any = []
                 for margin in ((m0, narrow) if k == 0 else (narrow,)):
                     q_open = q_grasp.copy()
                     q_open[fingers] = seg.fingers(side, min(grip.width + margin, gripper.max_width))
@@ -104,8 +105,19 @@ def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray
                     if not isinstance(found, tuple):
                         why = found
                         continue
-                    return found[0], q_open, found[1]
+                    if not tighten:
+                        return found[0], q_open, found[1]
+                    found_any.append((_shortfall(found[1].margins), found[0], q_open, found[1]))
+                if found_any:        # tighter margins: the opening that keeps the most
+                    best = min(found_any, key=lambda f: f[0])
+                    return best[1], best[2], best[3]
     raise MotionFailure(f"approach of the {side} arm, {where}", why() if callable(why) else why)
+
+
+def _shortfall(margins) -> tuple[int, float]:
+    """How much a segment's tighter ``margins`` (class -> m; below 0: contact at the samples only) give up: the
+    classes checked at the samples only, then the margins kept (more is better)."""
+    return sum(m < 0 for m in margins.values()), -sum(max(0.0, m) for m in margins.values())
 
 
 def _approach_from(seg: SegmentPlanner, cur: Cursor, side: str, q_open: np.ndarray, distance: float,
