@@ -148,6 +148,10 @@ class CheckParams:
     friction_edges: int = 16           # generators of each inscribed friction pyramid
     equilibrium_tolerance: float = 1e-6  # largest residual wrench (weights) of a resting object
     sweep_step: float = 0.01           # rad (or m for fingers): largest joint change between two swept configurations
+    clearance_floor: float = 1e-5      # rad: the clearance bound halves a piece down to this largest joint step
+    clearance_reach: float = 0.02      # m: at the swept configurations, distances are measured this far past a margin
+    clearance_tolerance: float = 5e-5  # m: a class below its margin is searched for its smallest clearance to within this
+    clearance_search: int = 200        # ... halving at most this many pieces per segment
     rest_reach: float = 0.01           # a held object may touch its support only this close to a rest (lifting, setting down)
     two_hands: float = 1e-3            # two holding hands agree on the object's pose within this (and rows join within it)
     retreat_clearance: float = 0.01    # at the end (a retreat or transit), every robot link this far from the placed object
@@ -191,6 +195,8 @@ class GraphParams:
     max_posture_checks: int = 1024     # failed checks of two-handed postures (collision, hold) before giving up
     max_edges: int = 20000             # edges the search evaluates before it gives up (a forced sequence that has no plan)
     motion_suboptimality: float = 1.5  # with motions: a plan costs at most this times the cheapest (docs/graph.md)
+    max_motions: int = 200             # motions planned per query (edges, starts, finishes) before the search gives up
+    motion_region: float = 0.2         # rad: a failed motion drops the edges into (or out of) postures this near (0: off)
 
 
 @dataclass(frozen=True)

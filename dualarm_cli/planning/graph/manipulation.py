@@ -40,6 +40,7 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
     payload = float(postures.robot.spec.payload_kg)
     clock = QueryClock(query.time_limit) if clock is None else clock
+    clock.report(stage=f"IK at the start and the goal{f' (goal candidate {candidate})' if candidate else ''}")
     current = postures.query(query.T_world_start, query.goals[candidate].T_world_object, query.contact_of(candidate),
                           query.seed, clock)
     if mass > 2 * payload:
@@ -67,6 +68,8 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
         result = graph.search(picks)
         if result is not None:
             return result
+        if graph.out_of_budget is not None:
+            break                     # the time limit or the motion budget: no other picks tried
     reason = graph.reason()
     if heavy:
         reason += f" (the object's {mass:g} kg exceed one arm's {payload:g} kg payload: only two-handed holds count)"
