@@ -21,7 +21,7 @@ from dualarm_cli.robot.clearance import GRASP, MarginContext
 
 STEP = 0.002          # rad (m for fingers) between samples
 NEAR = 0.03           # m: pairs farther apart than this are not measured
-NEAR_KINDS = {"approach", "grasp", "handover", "release", "retreat", "lift", "place"}
+NEAR_KINDS = {"approach", "grasp", "release", "retreat"}
 GRASP_CHANGES = {"grasp", "handover", "release"}
 
 
@@ -39,8 +39,11 @@ def context_of(seg: dict) -> MarginContext:
     others = tuple(s for s in seg["arms"] if s not in holding)
     closing = others if seg["kind"] in GRASP_CHANGES else ()
     taking = others if seg["kind"] in ("approach", "retreat") else ()
-    on = set(holding) | set(closing) | set(taking)
-    return MarginContext(holding, closing, taking, seg["kind"] in NEAR_KINDS, len(on) == 2)
+    # hand_fixture_near: the moving grippers in a place, and in an approach, grasp, release or retreat while the
+    # object rests; hand_hand: one hand holds while the other takes, closes, opens or leaves (a handover)
+    near = tuple(seg["arms"]) if seg["kind"] == "place" else others if seg["kind"] in NEAR_KINDS and not holding else ()
+    handover = len(holding) == 1 and len(set(closing) | set(taking)) == 1
+    return MarginContext(holding, closing, taking, near, handover)
 
 
 def smallest(answer: dict, checker, robot) -> dict[str, tuple[float, float, str]]:

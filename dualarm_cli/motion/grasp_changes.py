@@ -141,7 +141,8 @@ def _approach_from(seg: SegmentPlanner, cur: Cursor, side: str, q_open: np.ndarr
                          seg.params.max_joint_jump)[::-1]
     except LineFailure as exc:
         return exc.why
-    approach = seg.check(cur, arm, q_base=q_open, near=True, taking=(side,))   # open fingers clear of the part
+    approach = seg.check(cur, arm, q_base=q_open, near=True, taking=(side,),     # open fingers clear of the part
+                         near_sides=() if cur.holders else (side,))               # near the part's rest
     approach, verdict = seg.keep_or_relax(approach, lambda c: c.motion(line, locate=tighten),
                                           approach.samples(line), may_tighten=tighten)
     if not verdict.free:

@@ -90,16 +90,18 @@ class SegmentPlanner:
             raise OutOfTime(stage, "the query's time limit ran out while it was searched")
 
     def check(self, cur: Cursor, active, carriers=(), fingers_free=(), rests=(), q_base=None, near=False,
-              taking=()) -> SegmentCheck:
+              taking=(), near_sides=()) -> SegmentCheck:
         """The validity check of a segment moving the joints ``active`` from ``cur`` (or from ``q_base`` (nq,)):
         the object carried by ``carriers`` or resting, touching its support near ``rests``; ``near`` a rest (the
-        hands keep ``hand_fixture_near`` from the fixtures), the sides ``taking`` (or leaving) it with open fingers."""
+        segment may keep tighter margins), the sides ``near_sides`` whose grippers keep ``hand_fixture_near`` from the
+        fixtures, the sides ``taking`` (or leaving) it with open fingers."""
         return SegmentCheck(self.checker, (cur.q if q_base is None else q_base).copy(), np.asarray(active),
                             {s: np.linalg.inv(cur.holders[s].T_object_tool) for s in carriers},
                             cur.T_world_object if not carriers else None,
                             tuple(fingers_free) + tuple(cur.holders), tuple(rests), self.params.rest_clearance,
                             self.support, cur.contact.sink_allowance, self.params.sweep_step,
-                            holding=tuple(cur.holders), taking=tuple(taking), near=near)
+                            holding=tuple(cur.holders), taking=tuple(taking), near=near,
+                            near_sides=tuple(near_sides))
 
     def keep_or_relax(self, check: SegmentCheck, judge, samples: np.ndarray,
                       may_tighten: bool | None = None) -> tuple[SegmentCheck, Verdict]:
@@ -162,9 +164,30 @@ class SegmentPlanner:
                              self.params.limit_scale)
         holding = dict(cur.holders)
         margins = {c: max(0.0, m) for c, m in check.margins.items()} if check is not None else {}
+        why = check.margins_why if margins else ""
+        resting = self._held_at_rest(cur, q)
+        if resting is not None:
+            margins["object_fixture"] = min(margins.get("object_fixture", np.inf), resting)
+            why = "; ".join(w for w in (why, f"object_fixture {resting * 1000:.1f} mm: the held object rests on the "
+                                             "fixtures here (a hand holds it still while the other moves)") if w)
         cur.segments.append(Segment(kind, tuple(arms), holding, None if holding else cur.T_world_object, t, q,
-                                    margins, check.margins_why if margins else ""))
+                                    margins, why))
         cur.q = q[-1].copy()
+
+    def _held_at_rest(self, cur: Cursor, q: np.ndarray) -> float | None:
+        """Where a hand holds the object still on the fixtures during rows ``q`` (K, nq) (a second hand taking or
+        leaving it at a rest): its clearance to them (m, floored to 0.1 mm, at least 0) when below ``object_fixture``'s
+        margin, else None."""
+        if not cur.holders or self.support is None:
+            return None
+        side = next(s for s in SIDES if s in cur.holders)
+        T = self.robot.tool_pose(side, q[[0, -1]]) @ np.linalg.inv(cur.holders[side].T_object_tool)
+        if np.abs(T[0] - T[1]).max() > 1e-9:
+            return None                       # carried: the motion's own check keeps object_fixture
+        gap = float(self.support.contact(T[0], exact_depth=False).gap)
+        if gap >= self.checker.clearance.object_fixture:
+            return None
+        return max(0.0, float(np.floor((gap - 1e-5) * 1e4) / 1e4))
 
     def fingers(self, side: str, width: float) -> np.ndarray:
         """The ``side`` finger joint values at jaw ``width`` (m)."""
@@ -177,7 +200,8 @@ class SegmentPlanner:
         target[idx] = self.fingers(side, width)
         if np.allclose(target, cur.q, atol=1e-12, rtol=0):
             return
-        check = self.check(cur, idx, fingers_free=(side,), near=True)
+        # the gripper keeps hand_fixture_near while the object rests (not at a handover)
+        check = self.check(cur, idx, fingers_free=(side,), near=True, near_sides=() if cur.holders else (side,))
         rows = np.stack([cur.q, target])
         check, verdict = self.keep_or_relax(check, lambda c: c.motion(rows[:, idx], locate=True),
                                             check.samples(rows[:, idx]))
@@ -209,7 +233,10 @@ class SegmentPlanner:
                       taking=(), near=True) -> SegmentCheck:
         """The check (``near`` a rest: tighter margins where needed, :meth:`keep_or_relax`) under which the rows (K, nq)
         of joints ``idx`` are free along their whole lines; :class:`MotionFailure` where none is."""
-        check = self.check(cur, idx, carriers, fingers_free, rests, near=near, taking=taking)
+        # hand_fixture_near: the moving gripper in a place, and in a retreat while the object rests (not in a lift)
+        near_sides = (SIDES if side not in SIDES else (side,)) if kind == "place" or (
+            kind == "retreat" and not cur.holders) else ()
+        check = self.check(cur, idx, carriers, fingers_free, rests, near=near, taking=taking, near_sides=near_sides)
         check, verdict = self.keep_or_relax(check, lambda c: c.motion(rows[:, idx], locate=True),
                                             check.samples(rows[:, idx]))
         if not verdict.free:

@@ -61,7 +61,8 @@ class SegmentCheck:
     step: float = 0.005                      # rad: the sampling without the continuous bound (a checker without eps)
     holding: tuple[str, ...] = ()            # sides holding the object throughout (their hands on it: the grasp)
     taking: tuple[str, ...] = ()             # sides approaching or leaving it with open fingers (fingers_object)
-    near: bool = False                       # near a rest: hand and fingers vs fixtures keep hand_fixture_near
+    near: bool = False                       # a segment near a rest: it may keep tighter margins (the planner's)
+    near_sides: tuple[str, ...] = ()         # sides whose gripper keeps hand_fixture_near (not robot_fixture)
     margins: Mapping[str, float] = field(default_factory=dict)   # class -> m: this segment's tighter margins
     margins_why: str = ""
     checks: int = 0
@@ -77,8 +78,10 @@ class SegmentCheck:
         holders = tuple(s for s in SIDES if s in set(self.holding) | set(self.carriers))
         closing = tuple(s for s in sides if s not in holders)
         on_object = set(holders) | set(closing) | set(self.taking)
-        self.context = MarginContext(holders, closing, tuple(self.taking), bool(self.near),
-                                     has_object and len(on_object) == 2, tuple(sorted(self.margins.items())))
+        # hand_hand at a handover only: one hand holds, the other takes, closes, opens or leaves
+        handover = has_object and len(holders) == 1 and len(on_object - set(holders)) == 1
+        self.context = MarginContext(holders, closing, tuple(self.taking), tuple(self.near_sides), handover,
+                                     tuple(sorted(self.margins.items())))
         pair_margin = self.checker.margins(self.context)
         carried = self.carriers[self._carrier] if self._carrier else None
         self.reach = self.checker.reach(self._carrier, carried)[self.active]

@@ -29,14 +29,15 @@ GRASP = "grasp"     # a hand on the object it holds or closes on: contact allowe
 class MarginContext:
     """What decides a pair's class: the sides that ``hold`` the object (their hand on it is the grasp), the side whose
     fingers ``close`` on it or open off it (also the grasp), the sides that ``take`` or release it with open fingers
-    (``fingers_object``), ``near`` a rest (``hand_fixture_near``), ``both_hands`` on the object (``hand_hand``), and
+    (``fingers_object``), the sides ``near`` a rest (their gripper: ``hand_fixture_near``), ``both_hands`` on the
+    object at a handover (``hand_hand``), and
     ``overrides`` (class, metres) pairs: a segment's tighter margins; ``motion``: the configurations are samples of a
     motion (each pair then keeps margin + eps, the continuous bound's) rather than postures of their own (margin)."""
 
     holding: tuple[str, ...] = ()
     closing: tuple[str, ...] = ()
     taking: tuple[str, ...] = ()
-    near: bool = False
+    near: tuple[str, ...] = ()
     both_hands: bool = False
     overrides: tuple[tuple[str, float], ...] = ()
     motion: bool = True
@@ -93,7 +94,7 @@ def _class_of(a: tuple[str, str | None], b: tuple[str, str | None], ctx: MarginC
     if kb == "fixture":
         if ka == "object":
             return "object_fixture"
-        return "hand_fixture_near" if gripper and ctx.near else "robot_fixture"
+        return "hand_fixture_near" if gripper and sa in ctx.near else "robot_fixture"
     if kb == "object":
         if gripper and (sa in ctx.holding or sa in ctx.closing):
             return GRASP

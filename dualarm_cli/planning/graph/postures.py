@@ -42,7 +42,7 @@ from .states import Goal, ObjectState, Start
 
 # a hand holding the object where it rests (the start, the goal, a table placement): its hand near the fixtures
 # (postures of their own: each pair keeps its margin; a motion's samples keep margin + eps, docs/clearance.md)
-_AT_REST = {side: MarginContext(holding=(side,), near=True, motion=False) for side in SIDES}
+_AT_REST = {side: MarginContext(holding=(side,), near=(side,), motion=False) for side in SIDES}
 
 
 @dataclass(frozen=True)
@@ -297,7 +297,9 @@ class Postures:
         q = self.robot.configuration({s: a.q for s, a in arms.items()},
                                      {s: self.grasps[s].width[a.grasp] for s, a in arms.items()}, n=1)
         holding = tuple(s for s in SIDES if s in arms)
-        context = MarginContext(holding=holding, near=not object_fixtures, both_hands=len(holding) == 2, motion=False)
+        resting = not object_fixtures     # a two-handed hold at a rest; else a handover posture in the air
+        context = MarginContext(holding=holding, near=holding if resting else (),
+                                both_hands=len(holding) == 2 and not resting, motion=False)
         hit = bool(self.search.checker.collides(q, T_world_object, holding=holding, object_fixtures=object_fixtures,
                                                 context=context)[0])
         self.clock.add("posture_collision", started)
