@@ -104,7 +104,10 @@ def assert_margins_kept(plan):
 def test_two_handed_carry_keeps_both_hands_on_the_part(dbs):
     """3 kg is more than one arm's payload: both hands carry, the two FK object poses agree within 1 mm."""
     start, goal = on_table(0.5, -0.2), on_table(0.5, 0.2)
-    plan = json.loads(json.dumps(plan_pickplace(dbs[0], DEMO_SCENE, start, goal, workers=1, mass=3.0).to_json()))
+    # contact only: with the default margins the two grippers on the bracket keep no arm_arm 10 mm, so no straight
+    # two-handed carry (the put-down the graph tries instead finds no object path within 0.5 s)
+    scene = contact_only(DEMO_SCENE)
+    plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, start, goal, workers=1, mass=3.0).to_json()))
     assert plan["strategy"] == "both"
     carried = [s for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
     assert {s["kind"] for s in carried} >= {"lift", "transfer", "place"}

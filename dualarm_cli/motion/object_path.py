@@ -121,7 +121,9 @@ class _ObjectPathSearch:
         if q_a is None:         # a state the simplifier interpolated: not reached by a checked motion
             return False
         q = self.along(a, b, q_a)
-        if q is None or not self.check.motion(np.vstack([q_a, q])[:, self.both]).free:
+        # inside OMPL: sampled every sweep_step (as OMPL's joint-space checks); the rows it answers are then checked
+        # continuously as the carry's leg (carries.carry_leg)
+        if q is None or not self.check.motion(np.vstack([q_a, q])[:, self.both], self.seg.params.sweep_step).free:
             return False
         known = self.reached.get(tuple(b))
         if known is not None and np.abs(q[-1] - known).max() > self.jump:
