@@ -89,10 +89,10 @@ def sphere_screen(robot, fixtures, q, free, coal_only, peg, T_world_object) -> N
     """The screen alone, the checker with it, and the batched coal checker without it, on the same samples."""
     screened = CollisionChecker(robot, fixtures)
     mask = screened.pair_mask()
-    screened.screen.free(q[:10], None, mask, screened.pair_margin)
+    screened.screen.free(q[:10], None, mask, screened.margins())
     for label, sample in (("all samples", q), ("collision-free samples", free)):
-        t_screen = 1 / rate(lambda: screened.screen.free(sample, None, mask, screened.pair_margin), len(sample))
-        decided = screened.screen.free(sample, None, mask, screened.pair_margin).mean()
+        t_screen = 1 / rate(lambda: screened.screen.free(sample, None, mask, screened.margins()), len(sample))
+        decided = screened.screen.free(sample, None, mask, screened.margins()).mean()
         t_with = 1 / rate(lambda: screened.collides(sample), len(sample))
         t_coal = 1 / rate(lambda: coal_only.collides(sample), len(sample))
         print(f"sphere screen, {label}: {t_screen * 1e6:6.2f} us per configuration alone ({t_coal / t_screen:.1f}x "
@@ -104,7 +104,7 @@ def sphere_screen(robot, fixtures, q, free, coal_only, peg, T_world_object) -> N
     held.collides_masked(q[:10], hold, T_world_object[:10])
     t_with = 1 / rate(lambda: held.collides_masked(q, hold, T_world_object), len(q))
     t_coal = 1 / rate(lambda: plain.collides_masked(q, hold, T_world_object), len(q))
-    decided = held.screen.free(q, T_world_object, hold, held.pair_margin).mean()
+    decided = held.screen.free(q, T_world_object, hold, held.margins()).mean()
     print(f"with the peg held: checker with the screen {t_with * 1e6:6.2f} us, coal alone {t_coal * 1e6:6.2f} us "
           f"per configuration ({t_coal / t_with:.1f}x); the screen proves {decided:.0%} free alone")
 

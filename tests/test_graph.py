@@ -30,7 +30,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
-from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, on_table
+from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, contact_only, on_table
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -91,9 +91,12 @@ def test_handover_from_the_right_only_start_to_the_left_only_goal(dbs):
 
 def test_small_part_is_put_down_and_regrasped(dbs):
     start, goal = on_table(0.7, -0.7, CUBE / 2), on_table(0.5, 0.65, CUBE / 2)
+    # contact only: with the default margins no grasp of the 2.5 cm cube keeps its fingertips 3 mm off the table at
+    # the goal (hand_fixture_near), so there is no plan at all
+    scene = contact_only(DEMO_SCENE)
     with pytest.raises(NoSolution, match="handover"):
-        plan_pickplace(dbs["cube"], DEMO_SCENE, start, goal, strategy="handover", workers=2)
-    plan = plan_pickplace(dbs["cube"], DEMO_SCENE, start, goal, workers=2)
+        plan_pickplace(dbs["cube"], scene, start, goal, strategy="handover", workers=2)
+    plan = plan_pickplace(dbs["cube"], scene, start, goal, workers=2)
     assert plan.strategy == "place-regrasp"
     assert [s.name for s in plan.steps] == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("right",), ("right",), ("left",), ("left",)]
@@ -152,7 +155,9 @@ def test_forced_handover_then_put_down_gives_exactly_those_steps(dbs):
 
 def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
     start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
-    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="both-place-regrasp", workers=2, mass=3.0)
+    # contact only: with the default margins no two-handed hold of the 3 kg bracket survives at both rests
+    plan = plan_pickplace(dbs["l_bracket"], contact_only(DEMO_SCENE), start, goal, strategy="both-place-regrasp",
+                          workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4
@@ -164,9 +169,10 @@ def test_forced_both_hands_put_down_gives_exactly_those_steps(dbs):
 def test_heavy_part_whose_two_handed_grasps_do_not_reach_the_goal_is_put_down_and_taken_again(dbs):
     # 3 kg (over one arm's 2.2 kg): turned a quarter turn from the right of the table to its left
     start, goal = in_rest(dbs["l_bracket"], 0, 0.45, -0.3), in_rest(dbs["l_bracket"], 0, 0.45, 0.3, yaw=1.6)
+    scene = contact_only(DEMO_SCENE)    # with the default margins no two-handed plan at all (bench/README.md)
     with pytest.raises(NoSolution, match="no both plan"):
-        plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, strategy="both", workers=2, mass=3.0)
-    plan = plan_pickplace(dbs["l_bracket"], DEMO_SCENE, start, goal, workers=2, mass=3.0)
+        plan_pickplace(dbs["l_bracket"], scene, start, goal, strategy="both", workers=2, mass=3.0)
+    plan = plan_pickplace(dbs["l_bracket"], scene, start, goal, workers=2, mass=3.0)
     assert plan.strategy == "both-place-regrasp"
     assert steps_of(plan) == ["pick", "regrasp_place", "regrasp_pick", "place"]
     assert holders(plan) == [("left", "right")] * 4

@@ -13,7 +13,7 @@ from dualarm_cli.builder import BuildParams, build_environment_database, build_o
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import ContactParams, GraspParams, MeshParams, RegraspParams
+from dualarm_cli.params import ClearanceParams, ContactParams, GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.poses import pose_to_json
@@ -21,7 +21,7 @@ from dualarm_cli.robot.collision import CollisionChecker, Obstacle
 from dualarm_cli.robot.model import load_robot
 
 from motion_sweep import dense, sweep
-from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, on_table
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, contact_only, on_table
 
 # 500 grasps a hand (as tests/test_graph.py): fewer leave no two-handed pair for the 3 kg carry
 SMALL = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
@@ -81,12 +81,33 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
     assert closing == [("grasp", []), ("handover", ["right"])]     # the left hand closes while the right holds
     counts = assert_motion_executes_plan(json.loads(json.dumps(plan)))
     assert counts["samples"] > 1000
+    assert_margins_kept(plan)
+
+
+def assert_margins_kept(plan):
+    """The plan records its margins, and, measured by an independent dense sweep of coal distances
+    (tests/clearance_sweep.py, every 0.004 rad), every class keeps at least the margin recorded for it there."""
+    import clearance_sweep
+    from motion_sweep import cell
+
+    assert plan["margins"] == ClearanceParams().margins()
+    for seg in plan["motion"]["segments"]:
+        assert ("margins" in seg) == ("margins_why" in seg)
+    spec, robot, checker, _ = cell(plan)
+    clearance_sweep.STEP = 0.004
+    measured = clearance_sweep.smallest(plan, checker, robot)
+    assert {"hand_hand", "fingers_object", "object_fixture", "hand_fixture_near"} <= set(measured), measured
+    for c, (d, margin, where) in measured.items():
+        assert d >= margin, f"{c}: {d * 1000:.3f} mm < {margin * 1000:.1f} mm at {where}"
 
 
 def test_two_handed_carry_keeps_both_hands_on_the_part(dbs):
     """3 kg is more than one arm's payload: both hands carry, the two FK object poses agree within 1 mm."""
     start, goal = on_table(0.5, -0.2), on_table(0.5, 0.2)
-    plan = json.loads(json.dumps(plan_pickplace(dbs[0], DEMO_SCENE, start, goal, workers=1, mass=3.0).to_json()))
+    # contact only: with the default margins the two grippers on the bracket keep no arm_arm 10 mm, so no straight
+    # two-handed carry (the put-down the graph tries instead finds no object path within 0.5 s)
+    scene = contact_only(DEMO_SCENE)
+    plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, start, goal, workers=1, mass=3.0).to_json()))
     assert plan["strategy"] == "both"
     carried = [s for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
     assert {s["kind"] for s in carried} >= {"lift", "transfer", "place"}
@@ -99,7 +120,9 @@ def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
     plan passes the dense sweep and the independent validator in that scene."""
     from motion_sweep import fk_tool
 
-    scene = SCENES / "barrier.toml"        # the demo table, a 12 cm barrier across it at x 0.59
+    # the demo table, a 12 cm barrier across it at x 0.59; contact only: with the default margins no two-handed plan
+    # (the pre-grasps' fingers within 3 mm of the table, the object path within 10 mm of the barrier)
+    scene = contact_only(SCENES / "barrier.toml")
     plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, on_table(0.45, 0.0), on_table(0.73, 0.0), workers=1,
                                                 mass=3.0).to_json()))
     assert plan["strategy"] == "both"

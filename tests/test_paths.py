@@ -52,6 +52,7 @@ class ThinWall:
         return self.hit(q)
 
     def motion(self, waypoints, step=None):
+        step = step or 0.001          # None: the check's own "continuous" resolution
         samples = [a + u * (b - a) for a, b in zip(waypoints[:-1], waypoints[1:])
                    for u in np.linspace(0, 1, int(np.ceil(np.abs(b - a).max() / step)) + 1)]
         return type("V", (), {"free": not self.hit(np.array(samples)).any()})
@@ -64,7 +65,7 @@ def test_a_path_across_a_wall_thinner_than_the_planner_step_comes_back_mended_wi
     check = ThinWall()
     t0 = time.monotonic()
     path, planned = plan_path(check, np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([-0.5, -0.5]),
-                              np.array([1.5, 1.5]), 2.0, 7, 0.25, 0.001, "test", planner_range=0.3)
+                              np.array([1.5, 1.5]), 2.0, 7, 0.25, "test", planner_range=0.3)
     assert time.monotonic() - t0 < 2.5
     assert planned and np.allclose(path[0], [0, 0]) and np.allclose(path[-1], [1, 0])
     dense = np.concatenate([a + np.linspace(0, 1, 2000)[:, None] * (b - a) for a, b in zip(path[:-1], path[1:])])

@@ -159,11 +159,12 @@ def test_a_batch_moving_one_arm_is_judged_as_coal_judges_it(robot):
 
 def test_a_configuration_the_screen_calls_free_keeps_the_margin(robot):
     checker = CollisionChecker(robot, cell(robot))
-    checker.pair_margin[checker.fixture_pairs] = 0.02          # robot vs fixtures 2 cm, the rest contact only
+    margin = np.zeros(len(checker.geometry_model.collisionPairs))
+    margin[checker.fixture_pairs] = 0.02                         # robot vs fixtures 2 cm, the rest contact only
     mask = checker.pair_mask()
     q = random_configurations(robot, 600, seed=11)
-    free = checker.screen.free(q, None, mask, checker.pair_margin)
-    loose = checker.screen.free(q, None, mask, np.zeros_like(checker.pair_margin))
+    free = checker.screen.free(q, None, mask, margin)
+    loose = checker.screen.free(q, None, mask, np.zeros_like(margin))
     assert free.sum() >= 20 and (loose >= free).all() and loose.sum() > free.sum()
     gm = checker.geometry_model
     gd, data = pin.GeometryData(gm), checker.model.createData()
@@ -172,7 +173,7 @@ def test_a_configuration_the_screen_calls_free_keeps_the_margin(robot):
     for qk in q[free][:25]:
         pin.computeDistances(checker.model, data, gm, gd, qk)
         d = np.array([gd.distanceResults[k].min_distance for k in range(len(mask))])
-        assert (d[mask] >= checker.pair_margin[mask] - 1e-6).all(), d[mask].min()
+        assert (d[mask] >= margin[mask] - 1e-6).all(), d[mask].min()
 
 
 def test_the_cache_is_keyed_by_the_geometry(tmp_path, monkeypatch):

@@ -5,12 +5,13 @@ The state space is the box of the moving joints' limits; the validity checker is
 :class:`~.validity.SegmentCheck` (the robot layer's collision checker). OMPL's planner
 checks a motion between two states with :class:`_MotionValidator`, which samples the
 straight line every ``planner_step`` rad and checks all samples in one batched call. The
-simplified path is then swept every ``sweep_step`` rad (finer than the 0.01 rad of
-``dualarm check``); each piece of it that fails the sweep is mended: planned again between its
-ends with a planner step a quarter as long, and what of that still fails as fine as the sweep
-itself (which passes by construction), all within the query's one time limit. RRT-Connect's
-range is ``planner_range`` (measured: docs/motion.md). The straight line from start to goal is
-swept first: when it is free, it is the path.
+simplified path is then checked by :meth:`~.validity.SegmentCheck.motion` without a step
+(every point of it keeps the margins: docs/clearance.md); each piece of it that fails is
+mended: planned again between its ends with a planner step a quarter as long, and what of
+that still fails with OMPL's motions checked continuously too (which passes by construction),
+all within the query's one time limit. RRT-Connect's range is ``planner_range`` (measured:
+docs/motion.md). The straight line from start to goal is checked first: when it is free, it
+is the path.
 
 OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), and the
 simplifier runs a fixed number of steps rather than for a time, so the same seed gives the
@@ -47,7 +48,7 @@ PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # 
 
 
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-              time_limit: float, seed: int, planner_step: float, sweep_step: float, stage: str,
+              time_limit: float, seed: int, planner_step: float, stage: str,
               planner: str = "RRTConnect", deadline: float | None = None,
               planner_range: float = 0.0) -> tuple[np.ndarray, bool]:
     """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
@@ -64,48 +65,49 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
             raise MotionFailure(stage, f"the {what} configuration of the path is in collision "
                                        f"({', '.join(check.colliding_pairs(q)[:4])})")
     line = np.stack([q_start, q_goal])
-    if check.motion(line, sweep_step).free:
+    if check.motion(line).free:
         return line, False
     now = time.perf_counter()
     until = now + time_limit if deadline is None else min(now + time_limit, deadline)
     if until <= now:
         raise OutOfTime(stage, "the query's time limit ran out while its path was planned")
-    steps = (planner_step / 4, sweep_step) if planner_step / 4 > sweep_step else (sweep_step,)
+    steps = (planner_step / 4, None)      # None: OMPL's motions checked continuously, as the path is
     try:
         path = ompl_path(check, q_start, q_goal, lower, upper, until - now, seed, planner_step, stage, planner,
                          planner_range)
-        return mended(check, path, steps, lower, upper, until, seed, sweep_step, stage, planner, planner_range), True
+        return mended(check, path, steps, lower, upper, until, seed, stage, planner, planner_range), True
     except MotionFailure:
         if until < now + time_limit:    # cut short by the query's deadline: no verdict on the path
             raise OutOfTime(stage, "the query's time limit ran out while its path was planned") from None
         raise
 
 
-def mended(check: SegmentCheck, path: np.ndarray, steps: tuple[float, ...], lower, upper, deadline: float, seed: int,
-           sweep_step: float, stage: str, planner: str, planner_range: float) -> np.ndarray:
-    """``path`` (K, n) with each piece that fails the ``sweep_step`` sweep replaced by OMPL's path between its ends,
-    its motions checked every ``steps[0]`` rad and mended in turn with ``steps[1:]`` (the last step is the
-    sweep's: a path checked at it passes). :class:`MotionFailure` when the ``deadline`` (time.perf_counter) passes."""
+def mended(check: SegmentCheck, path: np.ndarray, steps: tuple[float | None, ...], lower, upper, deadline: float,
+           seed: int, stage: str, planner: str, planner_range: float) -> np.ndarray:
+    """``path`` (K, n) with each piece that fails the continuous check replaced by OMPL's path between its ends, its
+    motions checked every ``steps[0]`` rad (None: continuously) and mended in turn with ``steps[1:]`` (the last is
+    None: a path checked so passes). :class:`MotionFailure` when the ``deadline`` (time.perf_counter) passes."""
     out = [path[:1]]
     for k, piece in enumerate(np.stack([path[:-1], path[1:]], axis=1)):
-        if not check.motion(piece, sweep_step).free:
+        if not check.motion(piece).free:
             left = deadline - time.perf_counter()
             if left <= 0:
-                raise MotionFailure(stage, f"OMPL's path failed the {sweep_step} rad sweep and no time was left "
-                                           "to mend it")
+                raise MotionFailure(stage, "OMPL's path failed the continuous check (docs/clearance.md) and no "
+                                           "time was left to mend it")
             piece = ompl_path(check, piece[0], piece[1], lower, upper, left, seed + k + 1, steps[0], stage,
                               planner, planner_range)
             if len(steps) > 1:
-                piece = mended(check, piece, steps[1:], lower, upper, deadline, seed + 1000 * (k + 1), sweep_step,
-                               stage, planner, planner_range)
+                piece = mended(check, piece, steps[1:], lower, upper, deadline, seed + 1000 * (k + 1), stage,
+                               planner, planner_range)
         out.append(piece[1:])
     return np.concatenate(out)
 
 
-def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: float, seed: int, step: float,
+def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: float, seed: int, step: float | None,
               stage: str, planner: str = "RRTConnect", planner_range: float = 0.0) -> np.ndarray:
     """OMPL's ``planner`` (a name of :data:`PLANNERS`) from ``q_start`` to ``q_goal``, simplified; motions checked every
-    ``step`` rad. :class:`MotionFailure` naming ``stage`` when it finds no exact path within ``time_limit`` s."""
+    ``step`` rad (None: continuously, :meth:`~.validity.SegmentCheck.motion`). :class:`MotionFailure` naming
+    ``stage`` when it finds no exact path within ``time_limit`` s."""
     return solve_box(lambda q: not check.states(q[None])[0],
                      lambda a, b: check.motion(np.stack([a, b]), step).free,
                      q_start, q_goal, np.minimum(lower, np.minimum(q_start, q_goal)),
