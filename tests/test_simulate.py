@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from conftest import DEMO_SCENE, OBJECTS, assert_input_error, run_cli
+from conftest import DEMO_SCENE, OBJECTS, assert_input_error, contact_only, run_cli
 from dualarm_cli.simulate.reference import reconstruct
 from simulate_plans import taker_finger_into_held_part
 
@@ -55,8 +55,9 @@ def part_db(tmp_path_factory, small_params):
     return out
 
 
-def _plan(part_db, path, *args):
-    r = run_cli("plan-pickplace", "--object-db", part_db, "--scene", DEMO_SCENE, "--workers", "1", *args)
+def _plan(part_db, path, *args, scene=DEMO_SCENE):
+    r = run_cli("plan-pickplace", "--object-db", part_db, "--scene", scene, "--workers", "1",
+                "--time-limit", "60", *args)     # the default 10 s can cut a handover's motions on a loaded machine
     assert r.returncode == 0, r.stderr
     path.write_text(r.stdout)
     return path
@@ -89,14 +90,17 @@ def test_a_one_arm_pick_and_place_passes_and_reruns_give_the_same_bytes(one_arm_
 
 
 def test_a_taker_finger_ramming_the_held_part_fails_it(part_db, tmp_path):
+    # contact only: with small_params' 60 grasps a hand the default margins leave this handover no plan (the test is
+    # about the physics of a knocked part, not the margins)
+    scene = contact_only(DEMO_SCENE)
     plan_path = _plan(part_db, tmp_path / "handover.json", "--start", "0.55,-0.3,-0.1499,0,0,0,1",
-                      "--goal", "0.5,0.3,-0.1499,0,0,0,1", "--strategy", "handover")
+                      "--goal", "0.5,0.3,-0.1499,0,0,0,1", "--strategy", "handover", scene=scene)
     plan, slide = taker_finger_into_held_part(json.loads(plan_path.read_text()))
     assert slide > 0.015
     knocked = tmp_path / "knocked.json"
     knocked.write_text(json.dumps(plan))
     film = tmp_path / "film.png"
-    r = run_cli("simulate", knocked, "--scene", DEMO_SCENE, "--filmstrip", "3", "--film", film)
+    r = run_cli("simulate", knocked, "--scene", scene, "--filmstrip", "3", "--film", film)
     assert r.returncode == 1, (r.stdout[:2000], r.stderr)
     report = json.loads(r.stdout)
     assert report["status"] == "fail" and r.stderr.strip().endswith(report["reason"])
