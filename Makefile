@@ -22,7 +22,9 @@ test: install
 
 # The demo: an L-bracket lying where only the right arm reaches (table, y = -0.7) goes into the
 # tray, which only the left arm reaches, by a handover. Databases are rebuilt only when their
-# mesh, the robot description or the database schema is newer than they are.
+# mesh, the robot description or the database schema is newer than they are. The plan takes about
+# 8.3 s on 2 idle cores with the clearance margins (6.3 s of it motions), close to the default
+# 10 s limit: the demo gives it 30 s so that a slower or busier machine still gets the whole plan.
 DEMO_PART := l_bracket
 DEMO_START := 0.7,-0.7,-0.1499,0,0,0,1
 DEMO_TRAY := 0.65,0.65,-0.18,0,0,0,1
@@ -39,7 +41,7 @@ demo: install databases/$(DEMO_PART).h5 databases/tray_env.h5
 		--env-pose $(DEMO_TRAY) --point 0,0,0.01 --top 1 \
 	| tee databases/demo_place.jsonl \
 	| $(BIN)/dualarm plan-pickplace --object-db databases/$(DEMO_PART).h5 --scene scenes/demo.toml \
-		--start $(DEMO_START) --goal - --pretty > databases/demo_plan.json
+		--start $(DEMO_START) --goal - --time-limit 30 --pretty > databases/demo_plan.json
 	@cat databases/demo_plan.json
 	$(BIN)/dualarm check databases/demo_plan.json --scene scenes/demo.toml
 	$(BIN)/dualarm show databases/demo_plan.json --out databases/demo_plan.png --glb databases/demo_plan.glb
