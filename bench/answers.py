@@ -58,7 +58,6 @@ def line(k, T_start, T_goal, **fields) -> str:
 def batches() -> dict[str, list[tuple[list[str], list[str]]]]:
     """Each set's batches: (query lines, extra flags of the ``plan-pickplace --queries`` command)."""
     import graph as graph_bench
-    import motion as motion_bench
 
     demo = demo_queries(100)
     pairs24 = demo[:24]
@@ -67,7 +66,7 @@ def batches() -> dict[str, list[tuple[list[str], list[str]]]]:
              for s in graph_bench.HEAVY_RUNS for k in range(18, 24)]
     graph_bench.ensure_coarse_database()
     split = [line(k, T_s, T_g) for k, (_, T_s, T_g) in enumerate(graph_bench.split_queries(np.random.default_rng(0)))]
-    _, T_s, T_g = motion_bench.demo_query()
+    _, T_s, T_g = triple.demo_query()
     motion = [line("make demo", T_s, T_g)] + [line(k, *q) for k, q in enumerate(pairs24)]
     demo_db = ["--object-db", str(triple.OBJECT_DB), "--scene", str(triple.SCENE)]
     return {

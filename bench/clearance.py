@@ -28,7 +28,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import clearance_sweep  # noqa: E402
-import motion as bench_motion  # noqa: E402
 import pickplace as triple  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.params import ClearanceParams  # noqa: E402
@@ -102,7 +101,7 @@ def main() -> None:
     clearance_sweep.STEP = args.step
     CollisionChecker.collides_masked = _counted
     triple.ensure_databases()
-    queries = [bench_motion.demo_query(), *triple.pairs(np.random.default_rng(0))][:args.queries]
+    queries = [triple.demo_query(), *triple.pairs(np.random.default_rng(0))][:args.queries]
     print(f"load average at the start: {', '.join(f'{x:.1f}' for x in os.getloadavg())} (2 cores); "
           f"{len(queries)} queries; clearance sweep every {args.step} rad")
     for name in args.variants.split(","):

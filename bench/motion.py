@@ -46,7 +46,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pickplace as triple  # noqa: E402  (the same queries and scene)
 from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.contract.placement import GoalCandidate  # noqa: E402
-from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.motion.planner import MotionPlanner  # noqa: E402
 from dualarm_cli.motion.validity import SegmentCheck, densify  # noqa: E402
@@ -81,16 +80,6 @@ class TimedPlanner(MotionPlanner):
 
     def finish(self, last, contact):
         return self._timed(super().finish, last, contact)
-
-
-def demo_query() -> tuple[str, np.ndarray, np.ndarray]:
-    obj, tray = read_database(triple.OBJECT_DB, "object"), read_database(triple.TRAY_DB, "environment")
-    from dualarm_cli.placement.planner import plan_place
-
-    goal = plan_place(obj, tray, triple.T_WORLD_TRAY, np.array([0.0, 0.0, 0.01]), top=1).placements[0].T_world_object
-    start = np.eye(4)
-    start[:3, 3] = [0.7, -0.7, -0.1499]
-    return "make demo", start, goal
 
 
 def load() -> str:
@@ -163,7 +152,7 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
 def plans(count: int | None, time_limit: float | None = 10.0, region: float = GraphParams().motion_region,
           screen: bool = True) -> None:
     triple.ensure_databases()
-    queries = [demo_query(), *triple.pairs(np.random.default_rng(0))][:count]
+    queries = [triple.demo_query(), *triple.pairs(np.random.default_rng(0))][:count]
     print(f"load average at the start: {load()} (2 cores)")
     print(f"motions, demo cell, {triple.PART}: the make-demo query and the pairs of bench/pickplace.py "
           f"({len(queries)} queries), --strategy auto, 2 IK workers, one PickPlaceSession, "

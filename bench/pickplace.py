@@ -71,6 +71,15 @@ def pairs(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:
     return out
 
 
+def demo_query() -> tuple[str, np.ndarray, np.ndarray]:
+    """make demo's query: the part at (0.7, -0.7) into the tray at plan-place's first placement."""
+    obj, tray = read_database(OBJECT_DB, "object"), read_database(TRAY_DB, "environment")
+    goal = plan_place(obj, tray, T_WORLD_TRAY, np.array([0.0, 0.0, 0.01]), top=1).placements[0].T_world_object
+    start = np.eye(4)
+    start[:3, 3] = [0.7, -0.7, -0.1499]
+    return "make demo", start, goal
+
+
 def solve_and_check(session: PickPlaceSession, T_start, T_goal, strategy="auto", mass=None):
     """One query on a loaded session, postures only: (seconds, plan or None, no-plan reason, check report or None)."""
     started = time.perf_counter()

@@ -25,19 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import pickplace as triple  # noqa: E402  (the same queries and scene)
 from dualarm_cli.errors import NoSolution  # noqa: E402
-from dualarm_cli.placement.planner import plan_place  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
-from dualarm_cli.db.hdf5 import read_database  # noqa: E402
 from dualarm_cli.simulate import simulate_plan  # noqa: E402
-
-
-def demo_query() -> tuple[str, np.ndarray, np.ndarray]:
-    """make demo's query: the part at (0.7, -0.7) into the tray at plan-place's first placement."""
-    obj, tray = read_database(triple.OBJECT_DB, "object"), read_database(triple.TRAY_DB, "environment")
-    goal = plan_place(obj, tray, triple.T_WORLD_TRAY, np.array([0.0, 0.0, 0.01]), top=1).placements[0].T_world_object
-    start = np.eye(4)
-    start[:3, 3] = [0.7, -0.7, -0.1499]
-    return "make demo", start, goal
 
 
 def main() -> None:
@@ -47,7 +36,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=1, help="runs per plan (dualarm simulate --seeds)")
     args = parser.parse_args()
     triple.ensure_databases()
-    queries = ([demo_query()] + triple.pairs(np.random.default_rng(0)))[:args.queries]
+    queries = ([triple.demo_query()] + triple.pairs(np.random.default_rng(0)))[:args.queries]
     rows = []
     print(f"load average {os.getloadavg()[0]:.2f}", flush=True)
     with PickPlaceSession(triple.OBJECT_DB, triple.SCENE) as session, tempfile.TemporaryDirectory() as tmp:

@@ -19,18 +19,12 @@ from dualarm_cli.io.robotfile import SIDES
 from dualarm_cli.poses import pose_from_json
 from dualarm_cli.robot.clearance import GRASP, MarginContext
 
+from motion_sweep import dense
+
 STEP = 0.002          # rad (m for fingers) between samples
 NEAR = 0.03           # m: pairs farther apart than this are not measured
 NEAR_KINDS = {"approach", "grasp", "release", "retreat"}
 GRASP_CHANGES = {"grasp", "handover", "release"}
-
-
-def dense(q: np.ndarray) -> np.ndarray:
-    out = [q[:1]]
-    for a, b in zip(q[:-1], q[1:]):
-        n = max(1, int(np.ceil(np.abs(b - a).max() / STEP)))
-        out.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
-    return np.concatenate(out)
 
 
 def context_of(seg: dict) -> MarginContext:
@@ -66,7 +60,7 @@ def smallest(answer: dict, checker, robot) -> dict[str, tuple[float, float, str]
             gd.activateCollisionPair(n) if mask[n] else gd.deactivateCollisionPair(n)
             gd.collisionRequests[n].security_margin = NEAR
         margins = {**plan_margins, **seg.get("margins", {})}
-        for x in dense(np.array(seg["q"])):
+        for x in dense(np.array(seg["q"]), STEP):
             T = None
             if checker.has_object:
                 if holding:

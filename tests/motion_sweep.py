@@ -29,10 +29,11 @@ def fk_tool(robot, side, q):
     return data.oMf[model.getFrameId(robot.spec.arms[side].tool_frame)].homogeneous.copy()
 
 
-def dense(q: np.ndarray) -> np.ndarray:
+def dense(q: np.ndarray, step: float = STEP) -> np.ndarray:
+    """The rows ``q`` (K, n) with the straight lines between them sampled every ``step`` (rad, m for fingers)."""
     out = [q[:1]]
     for a, b in zip(q[:-1], q[1:]):
-        n = max(1, int(np.ceil(np.abs(b - a).max() / STEP)))
+        n = max(1, int(np.ceil(np.abs(b - a).max() / step)))
         out.append(a + (np.arange(1, n + 1)[:, None] / n) * (b - a))
     return np.concatenate(out)
 
