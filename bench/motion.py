@@ -133,9 +133,9 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
         started = time.perf_counter()
         for e in ends:
             part = check.full(densify(np.stack([q0[arm], e]), 0.05))
-            screen.free(part, check.object_poses(part), check._mask, checker.pair_margin)
+            screen.free(part, check.object_poses(part), check._mask, checker.margins(check.context))
         alone = (time.perf_counter() - started) / len(samples)
-        decided = screen.free(full, T, check._mask, checker.pair_margin)
+        decided = screen.free(full, T, check._mask, checker.margins(check.context))
     print(f"  validity check, object in the {side} hand, {len(samples)} configurations "
           f"({int(np.sum(base))} colliding; answers agree: {agree}):")
     print(f"    one at a time (OMPL's state validity callback): {one * 1e6:7.1f} us per configuration")
