@@ -118,8 +118,10 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
     checker.screen = screen
     gm = checker.geometry_model
     gd = pin.GeometryData(gm)
+    margins = checker.margins(check.context)
     for k in range(len(gm.collisionPairs)):
         gd.activateCollisionPair(k) if check._mask[k] else gd.deactivateCollisionPair(k)
+        gd.collisionRequests[k].security_margin = float(margins[k])     # the same clearance margins as the checker
     data = checker.model.createData()
     full = check.full(samples)
     q_full = checker.full_configuration(full, check.object_poses(full))
