@@ -327,3 +327,13 @@ def test_a_part_leaves_a_tilted_support_along_its_normal_and_sinks_at_most_the_a
     assert not collides(0.0) and not collides(0.001)
     assert collides(0.005)
     assert not collides(0.005, support=None)                      # without the contact model it went unjudged
+
+
+def test_plan_motion_names_what_a_colliding_end_configuration_hits(dualarm):
+    """dual_panda's two shoulders turned towards each other: exit 2 naming the flag and the kind of contact."""
+    from conftest import assert_input_error
+
+    r = dualarm("plan-motion", "--scene", SCENES / "dual_panda.toml",
+                "--start-q", json.dumps({"right_panda_joint1": -0.8}), "--goal-q", json.dumps({"right_panda_joint1": 0.8, "left_panda_joint1": -0.6}), "--arms", "both")
+    assert_input_error(r, "--goal-q")
+    assert "self collision" in r.stderr, r.stderr

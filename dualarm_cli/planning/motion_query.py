@@ -61,8 +61,8 @@ def plan_motion(scene_file: Path | str, start_q: Mapping[str, float], goal_q: Ma
     checker = CollisionChecker(robot, obstacles, clearance=scene.clearance)
     for what, q in (("--start-q", q_start), ("--goal-q", q_goal)):
         if contact.collides(q[None])[0]:
-            raise InputError(f"{what}: the configuration is in collision (with itself or a fixture); "
-                             "give a collision-free one")
+            label = contact.stopped_by(q[None], contact.pair_mask())[0]
+            raise InputError(f"{what}: the configuration is in collision ({label}); give a collision-free one")
     planner = MotionPlanner(robot, checker, None, params, seed)
     if not differs.any():
         raise InputError("--goal-q equals --start-q: there is no motion to plan")
