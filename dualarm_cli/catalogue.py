@@ -105,7 +105,7 @@ def is_current(db_path: Path, mesh_path: Path, robot: str, scale: float, mass: f
             stored_mass = float(f["/mesh"].attrs["mass"])
     except (DualarmError, OSError, KeyError, ValueError):
         return False
-    return (stored.get("schema_version") == schema.SCHEMA_VERSION and "mesh_data_sha256" in stored
+    return (stored.get("schema_version") == schema.SCHEMA_VERSION and schema.DIGEST_ATTR in stored
             and all(stored.get(k) == v for k, v in expected.items())
             and (mass is None or stored_mass == float(mass)))
 

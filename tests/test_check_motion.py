@@ -178,7 +178,10 @@ def test_the_first_row_is_the_initial_configuration(made):
     assert claims(made.json, initial_q={"right_s0": 0.3}) == {"motion.initial"}
     plan = copy.deepcopy(made.json)
     plan["initial_q"] = {"right_s0": 0.08}        # the home value: recorded and right
-    assert check_plan(plan, initial_q={"right_s0": 0.3}).ok
+    assert check_plan(plan).ok and check_plan(plan, initial_q={"right_s0": 0.08}).ok
+    report = check_plan(plan, initial_q={"right_s0": 0.3})   # the user's --initial-q wins, and a note says so
+    assert {f.claim for f in report.failures} == {"motion.initial"}
+    assert any("--initial-q differs" in n and "right_s0" in n for n in report.notes)
 
 
 def test_the_motion_ends_retreated(made):

@@ -17,24 +17,34 @@ from .motion import check_motion
 from .steps import check_steps
 
 
-def check_plan(document, scene=None, initial_q: dict | None = None, params: CheckParams = CheckParams()) -> Report:
+def check_plan(document, scene=None, initial_q: dict | None = None, params: CheckParams = CheckParams(),
+               limits: dict | None = None) -> Report:
     """Check every claim of docs/contract.md on a plan or ``plan-motion`` answer (its decoded JSON).
 
     ``scene`` (a scene TOML path) makes the fixtures the user's; ``initial_q`` (joint values by
-    name) is the motion's expected first row when the document does not record one.
+    name) is the motion's expected first row (it wins over the one the document records, with a note
+    when they differ; without it the document's, else the robot's home).
+    ``limits`` (any of ``friction``, ``sink_allowance``, ``band``) are the user's contact limits
+    (the defaults for the others); a document's own ``contact_params`` count only where tighter.
     :class:`InputError` if the document is malformed or its files cannot be loaded.
     """
     doc = read_document(document)
     tally = Tally()
-    cell = Cell(doc, tally, scene, params)
+    cell = Cell(doc, tally, scene, params, limits)
     description_claim(cell, tally)
     if doc.is_plan:
         check_steps(cell, tally)
     if doc.motion is None:
         tally.notes.append("the plan has no motion: only its key postures were checked")
     else:
-        if doc.initial_q is None and initial_q is not None:
-            doc = Document(**{**vars(doc), "initial_q": _joint_values(initial_q, "--initial-q")})
+        if initial_q is not None:
+            given = _joint_values(initial_q, "--initial-q")
+            if doc.initial_q is not None and doc.initial_q != given:
+                tally.notes.append("--initial-q differs from the initial_q the document records (at "
+                                   + ", ".join(sorted(k for k in set(given) | set(doc.initial_q)
+                                                      if given.get(k) != doc.initial_q.get(k))[:3])
+                                   + "): the motion is judged to start at --initial-q")
+            doc = Document(**{**vars(doc), "initial_q": given})
             cell.doc = doc
         if not doc.is_plan:
             tally.notes.append("a motion without a plan: the claims about steps and the object do not apply")

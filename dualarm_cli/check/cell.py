@@ -18,7 +18,7 @@ from ..io.scene import load_scene
 from ..params import CheckParams, MeshParams
 from ..poses import rotation_angle
 from .contact import Rest, resting_contact
-from .document import Document
+from .document import DEFAULT_CONTACT, Document
 from .robot import CheckRobot
 from .world import Body, World
 
@@ -83,14 +83,12 @@ def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
 class Cell:
     """Everything a check needs, built from the document: robot, world, object, contact parameters."""
 
-    def __init__(self, doc: Document, tally: Tally, scene_file=None, params: CheckParams = CheckParams()):
+    def __init__(self, doc: Document, tally: Tally, scene_file=None, params: CheckParams = CheckParams(),
+                 limits: dict | None = None):
         self.doc, self.params, self.tally = doc, params, tally
         self.spec = load_robot_spec(doc.robot["description"])
         self.robot = CheckRobot(self.spec, tuple(Path(p) for p in doc.robot.get("package_dirs", [])))
-        self.contact = doc.contact
-        if not doc.contact_given:
-            tally.notes.append("the document has no contact_params; the defaults friction 0.5, sink allowance "
-                               "2 mm, band 0.2 mm were used")
+        self.contact = judged_contact(doc, limits, tally)
         fixtures = doc.fixtures
         if scene_file is not None:
             fixtures = _scene_claim(doc, self.spec, scene_file, tally, params)
@@ -125,6 +123,25 @@ class Cell:
     def displacement(self, T_a: np.ndarray, T_b: np.ndarray) -> float:
         """The largest distance (m) a corner of the object's bounding box moves between two object poses."""
         return float(np.max(np.linalg.norm((T_a @ self.corners.T - T_b @ self.corners.T)[:3], axis=0)))
+
+
+def judged_contact(doc: Document, limits: dict | None, tally: Tally) -> dict:
+    """The contact parameters a document is judged with: the user's (``limits``: check's --friction,
+    --sink-allowance, --band; the defaults for those not given), or the document's own where they are tighter
+    (smaller). A plan does not vouch for itself: a note names each of its claims looser than the user's."""
+    user = {**DEFAULT_CONTACT, **(limits or {})}
+    given = ", ".join(f"--{k.replace('_', '-')} {v:g}" for k, v in (limits or {}).items())
+    if not doc.contact_given:
+        tally.notes.append("the document has no contact_params; judged with friction {friction:g}, sink allowance "
+                           "{sink_allowance:g} m, band {band:g} m".format(**user)
+                           + (f" ({given})" if given else " (the defaults)"))
+        return user
+    for key in DEFAULT_CONTACT:
+        if doc.contact[key] > user[key]:
+            tally.notes.append(f"the document claims {key} {doc.contact[key]:g}, looser than the {user[key]:g} "
+                               f"it is judged with ({'--' + key.replace('_', '-') if key in (limits or {}) else 'the default'}"
+                               f"; give --{key.replace('_', '-')} {doc.contact[key]:g} to accept its claim)")
+    return {key: min(user[key], doc.contact[key]) for key in DEFAULT_CONTACT}
 
 
 def _mass_properties(mesh: trimesh.Trimesh) -> tuple[np.ndarray, float]:

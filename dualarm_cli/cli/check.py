@@ -2,11 +2,25 @@
 
 from __future__ import annotations
 
+import math
 import sys
 
 import click
 
 from .common import PATH, echo_json, joint_values
+
+
+def contact_limits(given: dict) -> dict:
+    """The contact flags given (None: not given), each within the contract's limits, else an InputError naming the flag."""
+    from ..contract.contact import LIMITS
+    from ..errors import InputError
+
+    for key, value in given.items():
+        low, high = LIMITS[key]
+        if value is not None and not (math.isfinite(value) and low <= value <= high):
+            raise InputError(f"--{key.replace('_', '-')} {value!r}: must be a number from {low:g} to {high:g}"
+                             f"{' m' if key != 'friction' else ''}")
+    return {key: value for key, value in given.items() if value is not None}
 
 
 @click.command("check")
@@ -15,14 +29,22 @@ from .common import PATH, echo_json, joint_values
               help="Judge the plan against this scene's fixtures (and robot) instead of the ones the plan names; "
                    "a plan whose scene differs fails the claim 'scene'.")
 @click.option("--initial-q", "initial_q", metavar="JSON",
-              help="Joint values by name the motion must start from, when the plan does not record them "
-                   "(default: the robot description's home).")
+              help="Joint values by name the motion must start from; they win over the initial_q the plan records "
+                   "(a note in the report says when the two differ). Default: the plan's, else the robot's home.")
+@click.option("--friction", type=float, metavar="MU",
+              help="Your friction limit (default 0.5): stability is judged with it, or the plan's own if smaller.")
+@click.option("--sink-allowance", "sink_allowance", type=float, metavar="M",
+              help="How deep (m) a resting object may sink (default 0.002), or the plan's own if smaller.")
+@click.option("--band", type=float, metavar="M",
+              help="The touching set's band (m, default 0.0002), or the plan's own if smaller.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON report.")
-def check_cmd(plan_file, scene_file, initial_q, pretty) -> None:
+def check_cmd(plan_file, scene_file, initial_q, friction, sink_allowance, band, pretty) -> None:
     """Check a plan (or a plan-motion answer) against every claim of the contract, independently of the planner.
 
     Prints a JSON report; exit 0 when every claim holds, 1 when one fails (the report
     names the claim and the step or segment), 2 when the plan is malformed. PLAN.json may be - (stdin).
+    Contact is judged with your limits (the flags, else the defaults), not with looser ones the plan
+    claims: a note names each such claim.
 
     \b
     dualarm plan-pickplace ... > plan.json && dualarm check plan.json --scene scenes/demo.toml
@@ -31,8 +53,9 @@ def check_cmd(plan_file, scene_file, initial_q, pretty) -> None:
     from ..io.jsonfile import read_json_file
 
     initial = None if initial_q is None else joint_values(initial_q, "--initial-q")
+    limits = contact_limits({"friction": friction, "sink_allowance": sink_allowance, "band": band})
     document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
-    report = check_plan(document, scene_file, initial)
+    report = check_plan(document, scene_file, initial, limits=limits)
     echo_json(report.to_json(), pretty)
     if not report.ok:
         sys.exit(1)

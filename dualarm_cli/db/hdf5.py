@@ -5,7 +5,6 @@ A database opens with plain ``h5py``; the layout is in ``docs/database.md``.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -22,6 +21,7 @@ from ..io.robotfile import SIDES, RobotSpec
 from ..part import Part
 from . import schema
 from .regrasp import Reachability, RegraspSet
+from .validate import data_digest, read_checked
 
 
 @dataclass(frozen=True)
@@ -50,14 +50,6 @@ class Database:
         return float(self.attrs["grasp.pad_friction"])
 
 
-def mesh_digest(vertices: np.ndarray, faces: np.ndarray) -> str:
-    """SHA-256 over the stored mesh arrays, to detect a database whose mesh was altered."""
-    digest = hashlib.sha256()
-    digest.update(np.ascontiguousarray(vertices, dtype="<f8").tobytes())
-    digest.update(np.ascontiguousarray(faces, dtype="<i8").tobytes())
-    return digest.hexdigest()
-
-
 def write_database(path: Path | str, db: Database) -> Path:
     """Write ``db`` to ``path`` atomically: a temporary file in the same folder, then a rename.
 
@@ -66,6 +58,7 @@ def write_database(path: Path | str, db: Database) -> Path:
     with atomic_output(path, "--out") as tmp:
         with h5py.File(tmp, "w") as f:
             _write(f, db)
+            f.attrs[schema.DIGEST_ATTR] = data_digest(f)
     return Path(path).resolve()
 
 
@@ -92,7 +85,6 @@ def _write(f: h5py.File, db: Database) -> None:
         f.attrs[key] = value
     f.attrs["schema_version"] = schema.SCHEMA_VERSION
     f.attrs["kind"] = db.kind
-    f.attrs["mesh_data_sha256"] = mesh_digest(db.mesh.vertices, db.mesh.faces)
     f.create_dataset(schema.MESH_VERTICES, data=np.asarray(db.mesh.vertices, dtype=np.float64))
     f.create_dataset(schema.MESH_FACES, data=np.asarray(db.mesh.faces, dtype=np.int64))
     f["/mesh"].attrs["mass"] = float(db.mesh.mass)
@@ -123,15 +115,13 @@ def _write_regrasp(f: h5py.File, dp: RegraspSet) -> None:
     f.create_dataset(schema.REST_MARGIN, data=np.asarray(dp.rest_margin, dtype=np.float64))
 
 
-def _read_regrasp(f: h5py.File) -> RegraspSet:
-    reach = {}
-    for side in SIDES:
-        group = f[schema.HANDOVER_REACH.format(side=side)]
-        reach[side] = Reachability(indptr=group["indptr"][()], grasp=group["grasp"][()], q=group["q"][()])
-    return RegraspSet(T_world_object=f[schema.HANDOVER_POSES][()], reach=reach,
-                      hands_free=f[schema.HANDS_FREE][()], n_left=int(f[schema.HANDS_FREE].attrs["n_left"]),
-                      T_plane_object=f[schema.REST_POSES][()], rest_margin=f[schema.REST_MARGIN][()],
-                      rest_free={side: f[schema.REST_FREE.format(side=side)][()] for side in SIDES})
+def _regrasp(a: dict[str, np.ndarray]) -> RegraspSet:
+    reach = {side: Reachability(**{k: a[f"{schema.HANDOVER_REACH.format(side=side)}/{k}"] for k in ("indptr", "grasp", "q")})
+             for side in SIDES}
+    return RegraspSet(T_world_object=a[schema.HANDOVER_POSES], reach=reach, hands_free=a[schema.HANDS_FREE],
+                      n_left=int(a[f"{schema.HANDS_FREE}@n_left"]), T_plane_object=a[schema.REST_POSES],
+                      rest_margin=a[schema.REST_MARGIN],
+                      rest_free={side: a[schema.REST_FREE.format(side=side)] for side in SIDES})
 
 
 def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = None,
@@ -162,21 +152,18 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
             flag = "--object" if kind == "object" else "--environment"
             raise InputError(f"{what} {path}: is an {found_kind} database, but an {kind} database is needed "
                              f"here; build one with `dualarm build-db {flag} MESH ...`")
-        try:
-            mesh = Part(vertices=f[schema.MESH_VERTICES][()], faces=f[schema.MESH_FACES][()],
-                        mass=float(f["/mesh"].attrs["mass"]), com=np.asarray(f["/mesh"].attrs["com"]))
-            group = f[schema.CLUSTERS_GROUP]
-            clusters = Clusters(*(group[name][()] for name in Clusters._fields))
-            grasps = regrasp = None
-            if found_kind == "object":
-                grasps = {side: GraspSet(*(f[f"{schema.GRASPS_GROUP}/{side}/{name}"][()] for name in GraspSet._fields))
-                          for side in SIDES}
-                regrasp = _read_regrasp(f)
-        except (KeyError, ValueError, TypeError, OSError) as exc:
-            raise InputError(f"{what} {path}: incomplete or corrupt database ({exc}); rebuild it with `dualarm build-db`") from None
-    if mesh_digest(mesh.vertices, mesh.faces) != attrs.get("mesh_data_sha256"):
-        raise InputError(f"{what} {path}: its mesh does not match its recorded hash (altered or corrupt); "
-                         "rebuild it with `dualarm build-db`")
+        arrays = read_checked(f, found_kind, f"{what} {path}")
+        if data_digest(f) != attrs.get(schema.DIGEST_ATTR):
+            raise InputError(f"{what} {path}: its data do not match its recorded hash {schema.DIGEST_ATTR} "
+                             "(altered or corrupt); rebuild it with `dualarm build-db`")
+    mesh = Part(vertices=arrays[schema.MESH_VERTICES], faces=arrays[schema.MESH_FACES],
+                mass=float(arrays["/mesh@mass"]), com=arrays["/mesh@com"])
+    clusters = Clusters(*(arrays[f"{schema.CLUSTERS_GROUP}/{name}"] for name in Clusters._fields))
+    grasps = regrasp = None
+    if found_kind == "object":
+        grasps = {side: GraspSet(*(arrays[f"{schema.GRASPS_GROUP}/{side}/{name}"] for name in GraspSet._fields))
+                  for side in SIDES}
+        regrasp = _regrasp(arrays)
     _check_current(path, attrs, robot, what)
     return Database(kind=found_kind, attrs=attrs, mesh=mesh, clusters=clusters, grasps=grasps, regrasp=regrasp,
                     path=path)

@@ -6,8 +6,10 @@ whenever a dataset's meaning, shape or presence changes; readers refuse other ve
 
 from __future__ import annotations
 
-SCHEMA_VERSION = 4   # 4: the pads' friction recorded as grasp.pad_friction (read by two-handed holds)
+SCHEMA_VERSION = 5   # 4: the pads' friction recorded as grasp.pad_friction (read by two-handed holds);
+                     # 5: data_sha256 over every dataset and attribute (4 hashed only /mesh)
 KINDS = ("object", "environment")
+DIGEST_ATTR = "data_sha256"   # root attribute: db/validate.py's data_digest of everything else in the file
 
 MESH_VERTICES = "/mesh/vertices"
 MESH_FACES = "/mesh/faces"
