@@ -23,12 +23,18 @@ class InputError(DualarmError):
 class NoSolution(DualarmError):
     """Valid input, but the databases hold no feasible answer.
 
-    ``reason`` is the human-readable why, reported as the ``"reason"`` field of the
-    ``{"status": "no_plan"}`` JSON object.
+    ``reason`` is the human-readable why, short, reported as the ``"reason"`` field of the
+    ``{"status": "no_plan"}`` JSON object; ``details`` (a JSON-ready dict, or None) is the
+    structured account behind it, reported as its ``"details"`` field (docs/contract.md).
     """
 
     exit_code = 1
 
-    def __init__(self, reason: str):
+    def __init__(self, reason: str, details: dict | None = None):
         super().__init__(reason)
         self.reason = reason
+        self.details = details
+
+    def to_json(self) -> dict:
+        """The ``{"status": "no_plan", "reason": ..., "details": ...}`` answer (``details`` only when known)."""
+        return {"status": "no_plan", "reason": self.reason, **({"details": self.details} if self.details else {})}

@@ -50,6 +50,15 @@ def assert_input_error(result, *words):
         assert word in lines[0], (word, lines[0])
 
 
+def no_plan_text(answer: dict) -> str:
+    """A ``no_plan`` answer's short reason and every stage of its ``details`` (common and per candidate), one text."""
+    details = answer.get("details") or {}
+    stages = list(details.get("common", []))
+    for candidate in details.get("candidates", []):
+        stages += [candidate["reason"], *candidate["stages"]]
+    return "; ".join([answer["reason"], *stages])
+
+
 def on_table(x, y, half_height=0.03):
     """The pose (4, 4) of a part upright (object frame = world's) with its origin ``half_height`` m above a point
     ``GAP`` above the demo table at (``x``, ``y``)."""

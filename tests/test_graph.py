@@ -30,7 +30,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
-from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, contact_only, on_table
+from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, contact_only, no_plan_text, on_table
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -136,7 +136,7 @@ def test_a_goal_no_arm_reaches_names_the_failing_stage(dbs, dualarm):
     assert out["status"] == "no_plan" and "stage goal grasps" in out["reason"]
     # most grasps put the hand into the table or the shelf and are not solved; none of the others reaches
     assert re.search(r"right hand at the goal: \d+ of 500 grasps put the hand into a fixture \(not solved\), "
-                     r"0 of the other \d+ reach by IK", out["reason"]), out["reason"]
+                     r"0 of the other \d+ reach by IK", no_plan_text(out)), no_plan_text(out)
 
 
 def steps_of(plan):

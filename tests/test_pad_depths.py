@@ -13,7 +13,7 @@ import pinocchio as pin
 import pytest
 import trimesh
 
-from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, TABLE_TOP, assert_input_error, build_params_toml
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, TABLE_TOP, assert_input_error, build_params_toml, no_plan_text
 
 GAP, GOAL_GAP = 0.0002, 0.0001      # (a wider gap than the other tests')
 PARAMS = build_params_toml(200)     # enough grasps for the table-side picks (a spread of 200 per hand)
@@ -101,7 +101,7 @@ def test_no_plan_names_what_stopped_the_grasps(dualarm, parts):
     r = dualarm("plan-pickplace", "--postures-only", "--object-db", db, "--scene", DEMO_SCENE,
                 "--start", f"0.5,0.12,{z},0,0,0,1", "--goal", f"0.5,-0.12,{z},0,0,0,1", "--strategy", "left")
     assert r.returncode == 1, r.stdout
-    reason = json.loads(r.stdout)["reason"]
+    reason = no_plan_text(json.loads(r.stdout))
     assert "stopped by" in reason and "hit fixture table: " in reason, reason
 
 

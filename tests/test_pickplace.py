@@ -16,7 +16,7 @@ from dualarm_cli.params import GraspParams, MeshParams, RegraspParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.check import check_plan
 from dualarm_cli.planning.pickplace import plan_pickplace as _plan_pickplace
-from conftest import DEMO_SCENE, OBJECTS, TABLE_TOP, on_table, same_pose
+from conftest import DEMO_SCENE, OBJECTS, TABLE_TOP, no_plan_text, on_table, same_pose
 from dualarm_cli.contract.plan import plan_from_json
 from dualarm_cli.poses import pose_to_json
 
@@ -142,9 +142,9 @@ def test_no_plan_and_bad_input_exit_codes(dbs, dualarm, tmp_path):
     reachable = "0.55,-0.3,-0.1499,0,0,0,1"
     far = dualarm(*base, "--start", "1.15,0.0,-0.1499,0,0,0,1", "--goal", reachable)
     assert far.returncode == 1 and json.loads(far.stdout)["status"] == "no_plan"
-    assert "0 collision-free" in json.loads(far.stdout)["reason"]
+    assert "0 collision-free" in no_plan_text(json.loads(far.stdout))
     wall = dualarm(*base, "--start", reachable, "--goal", "0.755,0.65,-0.1499,0,0,0,1")   # across the tray's +x wall
-    assert wall.returncode == 1 and "tray" in json.loads(wall.stdout)["reason"]
+    assert wall.returncode == 1 and "tray" in no_plan_text(json.loads(wall.stdout))
     air = dualarm(*base, "--start", reachable, "--goal", "0.55,-0.3,-0.10,0,0,0,1")       # 5 cm above the table
     assert air.returncode == 1 and "does not touch the fixtures (it hovers" in json.loads(air.stdout)["reason"]
     heavy = dualarm(*base, "--start", reachable, "--goal", reachable, "--mass", "5")     # over 2 x 2.2 kg

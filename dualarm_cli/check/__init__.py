@@ -15,10 +15,11 @@ from .cell import Cell, Document, Failure, Report, Tally, description_claim
 from .document import _joint_values, read_document
 from .motion import check_motion
 from .steps import check_steps
+from .summary import summary_text
 
 
 def check_plan(document, scene=None, initial_q: dict | None = None, params: CheckParams = CheckParams(),
-               limits: dict | None = None) -> Report:
+               limits: dict | None = None, summary: str | None = None) -> Report | tuple[Report, str]:
     """Check every claim of docs/contract.md on a plan or ``plan-motion`` answer (its decoded JSON).
 
     ``scene`` (a scene TOML path) makes the fixtures the user's; ``initial_q`` (joint values by
@@ -26,6 +27,7 @@ def check_plan(document, scene=None, initial_q: dict | None = None, params: Chec
     when they differ; without it the document's, else the robot's home).
     ``limits`` (any of ``friction``, ``sink_allowance``, ``band``) are the user's contact limits
     (the defaults for the others); a document's own ``contact_params`` count only where tighter.
+    ``summary`` (the document's name): also return a few lines for a person (:func:`.summary.summary_text`).
     :class:`InputError` if the document is malformed or its files cannot be loaded.
     """
     doc = read_document(document)
@@ -51,7 +53,8 @@ def check_plan(document, scene=None, initial_q: dict | None = None, params: Chec
         check_motion(cell, tally)
     used = {"contact_params": dict(cell.contact),
             "acceleration_limits": cell.robot.acceleration is not None}
-    return Report(tally.checked, tuple(tally.failures), tuple(tally.notes), used, tuple(tally.judged), tally.clearance)
+    report = Report(tally.checked, tuple(tally.failures), tuple(tally.notes), used, tuple(tally.judged), tally.clearance)
+    return report if summary is None else (report, summary_text(doc, report, summary))
 
 
 __all__ = ["Failure", "Report", "check_plan"]

@@ -44,7 +44,7 @@ def main() -> None:
     try:
         cli.main(standalone_mode=False)
     except NoSolution as exc:
-        click.echo(json.dumps({"status": "no_plan", "reason": exc.reason}))
+        click.echo(json.dumps(exc.to_json()))
         click.echo(f"No plan: {exc.reason}", err=True)
         sys.exit(exc.exit_code)
     except DualarmError as exc:

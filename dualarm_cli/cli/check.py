@@ -37,8 +37,11 @@ def contact_limits(given: dict) -> dict:
               help="How deep (m) a resting object may sink (default 0.002), or the plan's own if smaller.")
 @click.option("--band", type=float, metavar="M",
               help="The touching set's band (m, default 0.0002), or the plan's own if smaller.")
+@click.option("--summary", is_flag=True,
+              help="Print a few lines instead of the JSON report: the plan's steps and arms, its motion's duration "
+                   "and the verdict with the first failures (the exit code is the same).")
 @click.option("--pretty", is_flag=True, help="Indent the JSON report.")
-def check_cmd(plan_file, scene_file, initial_q, friction, sink_allowance, band, pretty) -> None:
+def check_cmd(plan_file, scene_file, initial_q, friction, sink_allowance, band, summary, pretty) -> None:
     """Check a plan (or a plan-motion answer) against every claim of the contract, independently of the planner.
 
     Prints a JSON report; exit 0 when every claim holds, 1 when one fails (the report
@@ -55,7 +58,11 @@ def check_cmd(plan_file, scene_file, initial_q, friction, sink_allowance, band, 
     initial = None if initial_q is None else joint_values(initial_q, "--initial-q")
     limits = contact_limits({"friction": friction, "sink_allowance": sink_allowance, "band": band})
     document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
-    report = check_plan(document, scene_file, initial, limits=limits)
-    echo_json(report.to_json(), pretty)
+    if summary:
+        report, text = check_plan(document, scene_file, initial, limits=limits, summary=str(plan_file))
+        click.echo(text)
+    else:
+        report = check_plan(document, scene_file, initial, limits=limits)
+        echo_json(report.to_json(), pretty)
     if not report.ok:
         sys.exit(1)

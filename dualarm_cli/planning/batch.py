@@ -40,7 +40,7 @@ def answer_line(session, number: int, line: str, strategy: str = "auto", mass: f
         plan = session.plan(query.T_world_start, query.goals, query.strategy or strategy,
                             mass if query.mass is None else query.mass, seed, progress=reporter, **flags)
     except NoSolution as exc:
-        return {"id": qid, "status": "no_plan", "reason": exc.reason}
+        return {"id": qid, **exc.to_json()}
     except InputError as exc:
         return {"id": qid, "status": "error", "error": str(exc) if where in str(exc) else f"{where}: {exc}"}
     finally:

@@ -39,6 +39,35 @@ if TYPE_CHECKING:  # the motion layer (OMPL, TOPP-RA, scipy) is imported only wh
     from ..motion.records import Motion
 
 
+def no_plan(failures: list[NoSolution]) -> NoSolution:
+    """The one answer for goal candidates that each failed: a short reason (the candidates grouped by their own short
+    reason), and ``details``: ``{"candidates": [{"goal", "reason", "stages"}], "common": [...]}``, the stages every
+    candidate shares said once in ``common`` (the start's grasp filters, for instance)."""
+    stages = [list((exc.details or {}).get("stages", [])) for exc in failures]
+    common = [s for s in stages[0] if all(s in other for other in stages[1:])] if len(failures) > 1 else []
+    candidates = [{"goal": k, "reason": exc.reason, "stages": [s for s in own if s not in common]}
+                  for k, (exc, own) in enumerate(zip(failures, stages))]
+    if len(failures) == 1:
+        return NoSolution(failures[0].reason, {"candidates": candidates, "common": common})
+    groups: dict[str, list[int]] = {}
+    for k, exc in enumerate(failures):
+        groups.setdefault(exc.reason, []).append(k)
+    return NoSolution(f"none of the {len(failures)} goal candidates has a plan: "
+                      + "; ".join(f"{_goals(ks)}: {reason}" for reason, ks in groups.items())
+                      + " (details.candidates has each candidate's stages)",
+                      {"candidates": candidates, "common": common})
+
+
+def _goals(indices: list[int]) -> str:
+    """``goal 3`` or ``goals 0-4, 7``."""
+    runs, start = [], indices[0]
+    for a, b in zip(indices, indices[1:] + [None]):
+        if b != a + 1:
+            runs.append(f"{start}" if start == a else f"{start}-{a}")
+            start = b
+    return ("goal " if len(indices) == 1 else "goals ") + ", ".join(runs)
+
+
 class PickPlaceSession:
     """The scene, robot, object database, IK pool and posture search, loaded once for many queries.
 
@@ -115,7 +144,7 @@ class PickPlaceSession:
         failures = []
         for index in range(len(query.goals)):
             if failures and clock.expired():
-                failures.append(f"not tried: the time limit ({clock.time_limit:g} s) ran out before it")
+                failures.append(NoSolution(f"not tried: the time limit ({clock.time_limit:g} s) ran out before it"))
                 break
             planning = time.perf_counter()
             # the goal (and the start, the table placements) judged with what plan-place judged it with
@@ -126,17 +155,14 @@ class PickPlaceSession:
                                            motion_params=self.motion_params, clock=clock)
                 executed = None if postures_only else whole_motion(motion, query.q_initial, contact, result, clock)
             except NoSolution as exc:
-                failures.append(exc.reason)
+                failures.append(exc)
                 continue
             finally:
                 clock.add("planning", planning)
             clock.add("total", started)
             clock.timing["ik"] = sum(v for k, v in clock.timing.items() if k.endswith("_ik"))
             return self._plan(query, index, result, executed, clock.timing)
-        if len(failures) == 1:
-            raise NoSolution(failures[0])
-        raise NoSolution(f"none of the {len(failures)} goal candidates has a plan: "
-                         + "; ".join(f"goal {k}: {reason}" for k, reason in enumerate(failures)))
+        raise no_plan(failures)
 
     def _plan(self, query: Query, index: int, result: PostureResult, executed: Motion | None,
               timing: dict[str, float]) -> Plan:

@@ -63,14 +63,20 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
         attempts = [SIDES, ("both",)]
     graph = ManipulationGraph(current, plan, mass, params, query.seed, motion, motion_params, query.q_initial)
     if not all(any(len(graph.tables.reach(side, state).grasp) for side in SIDES) for state in (current.start, current.goal)):
-        raise NoSolution(graph.reason())   # no hand holds the object at one end: no path, whatever the edges
+        raise NoSolution(*_why(graph))     # no hand holds the object at one end: no path, whatever the edges
     for picks in attempts:
         result = graph.search(picks)
         if result is not None:
             return result
         if graph.out_of_budget is not None:
             break                     # the time limit or the motion budget: no other picks tried
-    reason = graph.reason()
+    reason, details = _why(graph)
     if heavy:
         reason += f" (the object's {mass:g} kg exceed one arm's {payload:g} kg payload: only two-handed holds count)"
-    raise NoSolution(reason)
+    raise NoSolution(reason, details)
+
+
+def _why(graph: ManipulationGraph) -> tuple[str, dict]:
+    """The short reason of a failed search and its ``details`` (``{"stages": [...]}``)."""
+    short, stages = graph.reason()
+    return short, {"stages": stages}

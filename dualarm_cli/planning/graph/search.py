@@ -274,22 +274,23 @@ class ManipulationGraph:
                              None if complete else min(self.lower_bound, cost))
 
 
-    def reason(self) -> str:
-        """Why there is no plan: each grasp filter's counts, then where the cheapest partial plans stopped (or, when the
-        search stopped early, the stage it stopped in and what it had tried)."""
+    def reason(self) -> tuple[str, list[str]]:
+        """Why there is no plan: a short reason (what ended the search) and the stages behind it, each grasp filter's
+        counts, then where the cheapest partial plans stopped (or, when the search stopped early, the stage it stopped
+        in and what it had tried)."""
         if self.out_of_budget is not None:
             failed = [self.notes[k] for k in ("motion", "start", "finish") if k in self.notes]
-            return (f"no {self.budget.text} plan within the limits: {self.out_of_budget}"
-                    + (f"; the last failed motion: {failed[0]}" if failed else ""))
+            return (f"no {self.budget.text} plan within the limits: {self.out_of_budget}",
+                    [f"the last failed motion: {failed[0]}"] if failed else [])
         tables = self.tables
         for state in (self.start, self.goal):
             for side in SIDES:
                 tables.reach(side, state)
         stages = self.postures.describe_filters((self.start, self.goal))
+        short = None
         for state in (self.goal, self.start):
             if not any(len(tables.reach(s, state).grasp) for s in SIDES):
-                stages.insert(0, f"stage {state} grasps: no grasp of either hand is reachable and collision-free "
-                                 f"at the {state}")
+                short = f"stage {state} grasps: no grasp of either hand is reachable and collision-free at the {state}"
                 break
         for side in SIDES:
             common = np.intersect1d(tables.reach(side, self.start).grasp, tables.reach(side, self.goal).grasp)
@@ -304,7 +305,9 @@ class ManipulationGraph:
             stages.append("cheapest partial plans stopped at: " + "; ".join(
                 f"{describe_path(v, closed)} ({g:.2f} s, no edge out within the strategy)" for g, v, closed in stops))
         stages += list(self.notes.values())
-        return f"no {self.budget.text} plan: " + "; ".join(stages)
+        ended = "; ".join(self.notes.values()) or "no path through the manipulation graph within the strategy"
+        return f"no {self.budget.text} plan: {short or ended}", stages
+
 
 def path_to(goal: Visit, closed) -> list[Visit]:
     """The visits from the pick to ``goal``, in order, as the search ``closed`` them."""
