@@ -24,7 +24,8 @@ test: install
 # tray, which only the left arm reaches, by a handover. Databases are rebuilt only when their
 # mesh, the robot description or the database schema is newer than they are. The plan takes about
 # 8.3 s on 2 idle cores with the clearance margins (6.3 s of it motions), close to the default
-# 10 s limit: the demo gives it 30 s so that a slower or busier machine still gets the whole plan.
+# 10 s limit: the demo gives it 30 s so that a slower or busier machine still gets the whole plan. The plan (about
+# 11,000 lines of JSON) goes to databases/demo_plan.json; the terminal gets check's summary of it.
 DEMO_PART := l_bracket
 DEMO_START := 0.7,-0.7,-0.1499,0,0,0,1
 DEMO_TRAY := 0.65,0.65,-0.18,0,0,0,1
@@ -42,8 +43,7 @@ demo: install databases/$(DEMO_PART).h5 databases/tray_env.h5
 	| tee databases/demo_place.jsonl \
 	| $(BIN)/dualarm plan-pickplace --object-db databases/$(DEMO_PART).h5 --scene scenes/demo.toml \
 		--start $(DEMO_START) --goal - --time-limit 30 --pretty > databases/demo_plan.json
-	@cat databases/demo_plan.json
-	$(BIN)/dualarm check databases/demo_plan.json --scene scenes/demo.toml
+	$(BIN)/dualarm check databases/demo_plan.json --scene scenes/demo.toml --summary
 	$(BIN)/dualarm show databases/demo_plan.json --out databases/demo_plan.png --glb databases/demo_plan.glb
 	$(BIN)/dualarm show databases/$(DEMO_PART).h5 --grasps both --out databases/$(DEMO_PART)_clusters.png
 	$(BIN)/dualarm show --placements databases/demo_place.jsonl --object-db databases/$(DEMO_PART).h5 \
