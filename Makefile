@@ -28,7 +28,7 @@ test: install
 # 11,000 lines of JSON) goes to databases/demo_plan.json; the terminal gets check's summary of it.
 DEMO_PART := l_bracket
 DEMO_START := 0.7,-0.7,-0.1499,0,0,0,1
-DEMO_TRAY := 0.65,0.65,-0.18,0,0,0,1
+DEMO_TRAY := 0.65,0.65,-0.18,0,0,0,1   # the tray's pose in scenes/demo.toml (plan-place takes it by --fixture tray)
 DB_DEPS := robots/baxter.toml dualarm_cli/db/schema.py
 
 databases/%_env.h5: objects/fixtures/%.stl dualarm_cli/db/schema.py | install
@@ -39,7 +39,7 @@ databases/%.h5: objects/%.stl $(DB_DEPS) | install
 
 demo: install databases/$(DEMO_PART).h5 databases/tray_env.h5
 	$(BIN)/dualarm plan-place --object-db databases/$(DEMO_PART).h5 --env-db databases/tray_env.h5 \
-		--env-pose $(DEMO_TRAY) --point 0,0,0.01 --top 1 \
+		--scene scenes/demo.toml --fixture tray --point 0,0,0.01 --top 1 \
 	| tee databases/demo_place.jsonl \
 	| $(BIN)/dualarm plan-pickplace --object-db databases/$(DEMO_PART).h5 --scene scenes/demo.toml \
 		--start $(DEMO_START) --goal - --time-limit 30 --pretty > databases/demo_plan.json
