@@ -61,3 +61,18 @@ def test_a_goal_that_fails_before_the_search_has_no_stages(bar):
     assert answer["reason"].startswith("none of the 2 goal candidates has a plan: goal 0: the object at the goal pose "
                                        "does not touch") and "; goal 1: no auto plan: stage start grasps" in answer["reason"]
     assert len(answer["reason"]) < 500 and second["stages"]
+
+
+def test_a_goal_line_with_a_looser_allowance_gets_a_note(bar):
+    line = json.dumps({"pose": {"xyz": [0.7, -0.5, -0.1699], "quat_xyzw": [0, 0, 0, 1]},
+                       "contact_params": {"friction": 0.5, "sink_allowance": 0.03, "band": 0.0002}})
+    r = run_cli("plan-pickplace", "--postures-only", "--object-db", bar, "--scene", DEMO_SCENE,
+                "--start", UNREACHABLE_START, "--goal", "-", input=line + "\n")
+    assert r.returncode == 1
+    assert r.stderr.splitlines()[0] == ("Note: goal 0 is judged with its line's looser sink_allowance 0.03 (default "
+                                        "0.002); `dualarm check` judges the plan with the defaults unless given the "
+                                        "same flags")
+    absurd = line.replace("0.03", "10")                     # the contract's limit bounds what a line may claim
+    r = run_cli("plan-pickplace", "--postures-only", "--object-db", bar, "--scene", DEMO_SCENE,
+                "--start", UNREACHABLE_START, "--goal", "-", input=absurd + "\n")
+    assert r.returncode == 2 and "sink_allowance 10.0 must be a number from 0 to 0.05 m" in r.stderr

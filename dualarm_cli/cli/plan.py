@@ -8,7 +8,7 @@ import sys
 import click
 
 from ..errors import InputError
-from .common import PATH, check_workers, echo_json, joint_values, scene_option
+from .common import PATH, check_workers, echo_json, joint_values, note, scene_option
 
 
 @click.command("plan-pickplace")
@@ -89,6 +89,7 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     goals = []
     for text in goal_args:
         goals += goals_from_lines(sys.stdin) if text.strip() == "-" else [goal_from_json(text, "--goal")]
+    note(_looser_than_defaults(goals))
     reporter = QueryProgress() if shown else None
     try:
         plan = plan_pickplace(object_db, scene_file, T_start, goals, strategy, workers, seed, mass=mass,
@@ -151,3 +152,19 @@ def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers
         except UnicodeDecodeError:
             raise InputError(f"--queries {queries_file}: not UTF-8 text; give JSON Lines") from None
     return 2 if "error" in statuses else 1 if "no_plan" in statuses else 0
+
+
+def _looser_than_defaults(goals) -> list[str]:
+    """A note for each goal line whose contact parameters are looser than the defaults (a larger sink allowance,
+    friction or band): the goal is planned with them, but `dualarm check` judges with the user's limits."""
+    from ..params import ContactParams
+
+    defaults, notes = ContactParams(), []
+    for k, goal in enumerate(goals):
+        looser = [f"{key} {getattr(goal.contact, key):g} (default {getattr(defaults, key):g})"
+                  for key in ("sink_allowance", "friction", "band")
+                  if goal.contact is not None and getattr(goal.contact, key) > getattr(defaults, key)]
+        if looser:
+            notes.append(f"goal {k} is judged with its line's looser {', '.join(looser)}; `dualarm check` judges "
+                         "the plan with the defaults unless given the same flags")
+    return notes

@@ -153,7 +153,7 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
             raise InputError(f"{what} {path}: is an {found_kind} database, but an {kind} database is needed "
                              f"here; build one with `dualarm build-db {flag} MESH ...`")
         arrays = read_checked(f, found_kind, f"{what} {path}")
-        if data_digest(f) != attrs.get(schema.DIGEST_ATTR):
+        if data_digest(f, arrays) != attrs.get(schema.DIGEST_ATTR):
             raise InputError(f"{what} {path}: its data do not match its recorded hash {schema.DIGEST_ATTR} "
                              "(altered or corrupt); rebuild it with `dualarm build-db`")
     mesh = Part(vertices=arrays[schema.MESH_VERTICES], faces=arrays[schema.MESH_FACES],

@@ -25,6 +25,7 @@ from ..io.robotfile import SIDES
 from . import schema
 
 FLOAT, INT, BOOL, BITS = "f", "iu", "b", "u"   # the dtype kinds numpy reports
+KIND_NAMES = {FLOAT: "floats", INT: "integers", BOOL: "bools", BITS: "uint8 bits"}
 POSE_TOL = 1e-6                                  # a stored pose's rotation is orthonormal to this, its last row exact
 
 
@@ -88,8 +89,7 @@ def read_checked(f: h5py.File, kind: str, where: str) -> dict[str, np.ndarray]:
     for name, spec in _layout(kind).items():
         value = _read(f, name, where)
         if value.dtype.kind not in spec.kinds:
-            raise _fault(where, name, f"holds {value.dtype} values, expected "
-                                      f"{ {FLOAT: 'floats', INT: 'integers', BOOL: 'bools', BITS: 'uint8 bits'}[spec.kinds]}")
+            raise _fault(where, name, f"holds {value.dtype} values, expected {KIND_NAMES[spec.kinds]}")
         _check_shape(value.shape, spec.shape, sizes, where, name)
         _check_values(value, spec, sizes, where, name)
         arrays[name] = value
@@ -121,7 +121,8 @@ def _check_shape(shape: tuple, expected: tuple, sizes: dict[str, int], where: st
         size = _size(dim, sizes)
         if size is None:
             size_name, _, plus = str(dim).partition("+")
-            sizes[size_name] = size = max(found - int(plus or 0), 0) + int(plus or 0)
+            sizes[size_name] = max(found - int(plus or 0), 0)
+            size = sizes[size_name] + int(plus or 0)
         ok = ok and found == size
     if not ok:
         known = tuple(d if isinstance(d, int) or _size(d, sizes) is None else f"{d}={_size(d, sizes)}" for d in expected)
@@ -176,9 +177,11 @@ def _fault(where: str, name: str, what: str) -> InputError:
                       "`dualarm build-db`")
 
 
-def data_digest(f: h5py.File) -> str:
+def data_digest(f: h5py.File, read: dict[str, np.ndarray] | None = None) -> str:
     """SHA-256 over every dataset (name, dtype, shape, bytes) and every attribute of the file, in name order,
-    but the root attribute that records it (:data:`schema.DIGEST_ATTR`)."""
+    but the root attribute that records it (:data:`schema.DIGEST_ATTR`). ``read``: datasets already read (by their
+    absolute names, as :func:`read_checked` returns them), not read again."""
+    read = read or {}
     digest = hashlib.sha256()
     names = [""]
     f.visit(names.append)
@@ -189,7 +192,7 @@ def data_digest(f: h5py.File) -> str:
             if not (name == "" and key == schema.DIGEST_ATTR):
                 digest.update(f"{key}={_canonical(obj.attrs[key])}\0".encode())
         if isinstance(obj, h5py.Dataset):
-            data = np.asarray(obj[()])
+            data = read["/" + name] if "/" + name in read else np.asarray(obj[()])
             digest.update(f"{data.dtype.str}{data.shape}".encode())
             digest.update(np.ascontiguousarray(data).tobytes() if data.dtype.kind in "biuf" else
                           _canonical(data).encode())
