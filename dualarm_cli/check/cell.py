@@ -14,7 +14,7 @@ import trimesh
 
 from ..io.meshes import load_mesh
 from ..io.robotfile import SIDES, load_robot_spec
-from ..io.scene import load_scene
+from ..io.scene import fixture_differences, load_scene
 from ..params import CheckParams, MeshParams
 from ..poses import rotation_angle
 from .contact import Rest, resting_contact
@@ -140,19 +140,7 @@ def _scene_claim(doc: Document, spec, scene_file, tally: Tally, params: CheckPar
     scene_robot = load_robot_spec(scene.robot)
     if scene_robot.path != spec.path:
         problems.append(f"the scene's robot is {scene_robot.path}, the document's {spec.path}")
-    mine = {f.name: f for f in doc.fixtures}
-    for fx in scene.fixtures:
-        other = mine.pop(fx.name, None)
-        if other is None:
-            problems.append(f"fixture {fx.name!r} of the scene is missing from the document")
-            continue
-        dp, dr = pose_error(fx.T_world_fixture, other.T_world_fixture)
-        if dp > params.same_pose or dr > params.same_pose:
-            problems.append(f"fixture {fx.name!r} is {dp * 1000:.3f} mm and {dr:.4f} rad from where the scene has it")
-        if other.mesh.resolve() != fx.mesh.resolve() or abs(other.scale - fx.scale) > 1e-12:
-            problems.append(f"fixture {fx.name!r} is {other.mesh} x {other.scale:g} in the document, "
-                            f"{fx.mesh} x {fx.scale:g} in the scene")
-    problems += [f"fixture {name!r} of the document is not in the scene" for name in mine]
+    problems += fixture_differences(doc.fixtures, scene, params.same_pose, "document")
     tally.claim(not problems, "scene", f"the document's cell differs from {scene.path}: " + "; ".join(problems))
     return list(scene.fixtures)
 

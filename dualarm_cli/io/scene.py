@@ -32,7 +32,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..params import CLEARANCE_CLASSES, ClearanceParams
-from ..poses import pose_from_json
+from ..poses import pose_from_json, rotation_angle
 from .meshes import check_readable_file
 from .robotfile import ROBOTS_DIR, robot_file_path
 
@@ -150,3 +150,24 @@ def _reject_unknown(table: dict, allowed: set[str], where: str) -> None:
     if unknown:
         raise InputError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
                          f"allowed: {', '.join(sorted(allowed))}")
+
+
+def fixture_differences(theirs, scene: Scene, same_pose: float, whose: str) -> list[str]:
+    """What differs between the fixtures ``theirs`` (of a plan or a document, called ``whose``) and ``scene``'s:
+    a fixture missing on either side, one more than ``same_pose`` (m and rad) from the scene's pose, another
+    mesh or scale. One comparison for every command that replays or judges a plan in a user's scene."""
+    problems = []
+    mine = {f.name: f for f in theirs}
+    for fx in scene.fixtures:
+        other = mine.pop(fx.name, None)
+        if other is None:
+            problems.append(f"fixture {fx.name!r} of the scene is not in the {whose}")
+            continue
+        dp = float(np.linalg.norm(fx.T_world_fixture[:3, 3] - other.T_world_fixture[:3, 3]))
+        dr = float(rotation_angle(fx.T_world_fixture[:3, :3].T @ other.T_world_fixture[:3, :3]))
+        if dp > same_pose or dr > same_pose:
+            problems.append(f"fixture {fx.name!r} is {dp * 1000:.3f} mm and {dr:.4f} rad from where the scene has it")
+        if Path(other.mesh).resolve() != Path(fx.mesh).resolve() or abs(other.scale - fx.scale) > 1e-12:
+            problems.append(f"fixture {fx.name!r} is {other.mesh} x {other.scale:g} in the {whose}, "
+                            f"{fx.mesh} x {fx.scale:g} in the scene")
+    return problems + [f"fixture {name!r} of the {whose} is not in the scene" for name in mine]

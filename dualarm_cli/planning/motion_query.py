@@ -57,7 +57,7 @@ def plan_motion(scene_file: Path | str, start_q: Mapping[str, float], goal_q: Ma
     active = np.union1d(np.concatenate([hands[s] for s in allowed] or [np.zeros(0, int)]),
                         np.setdiff1d(np.flatnonzero(differs), in_arms)).astype(int)
     obstacles = scene_obstacles(scene)
-    contact = CollisionChecker(robot, obstacles)           # contact only: an end within a margin is planned from
+    contact = CollisionChecker(robot, obstacles, screen=False)   # contact only, ends alone: no sphere screen to set up
     checker = CollisionChecker(robot, obstacles, clearance=scene.clearance)
     for what, q in (("--start-q", q_start), ("--goal-q", q_goal)):
         if contact.collides(q[None])[0]:

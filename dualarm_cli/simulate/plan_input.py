@@ -11,8 +11,7 @@ import numpy as np
 from ..contract.plan import Plan, read_plan_file
 from ..errors import InputError
 from ..io.robotfile import load_robot_spec
-from ..io.scene import load_scene
-from ..poses import rotation_angle
+from ..io.scene import fixture_differences, load_scene
 from ..robot.model import Robot, load_robot
 
 SAME_POSE = 1e-6   # m and rad: a fixture where the scene has it
@@ -53,18 +52,5 @@ def scene_differences(plan: Plan, scene) -> list[str]:
     scene_robot = load_robot_spec(scene.robot)
     if scene_robot.path != Path(plan.robot.description).resolve():
         problems.append(f"its robot is {scene_robot.path}, the plan's {plan.robot.description}")
-    mine = {f.name: f for f in plan.fixtures}
-    for fx in scene.fixtures:
-        other = mine.pop(fx.name, None)
-        if other is None:
-            problems.append(f"fixture {fx.name!r} is not in the plan")
-            continue
-        dp = float(np.linalg.norm(fx.T_world_fixture[:3, 3] - other.T_world_fixture[:3, 3]))
-        dr = float(rotation_angle(fx.T_world_fixture[:3, :3].T @ other.T_world_fixture[:3, :3]))
-        if dp > SAME_POSE or dr > SAME_POSE:
-            problems.append(f"fixture {fx.name!r} is {dp * 1000:.3f} mm and {dr:.4f} rad from the plan's")
-        if Path(other.mesh).resolve() != Path(fx.mesh).resolve() or abs(other.scale - fx.scale) > 1e-12:
-            problems.append(f"fixture {fx.name!r} is {other.mesh} x {other.scale:g} in the plan, "
-                            f"{fx.mesh} x {fx.scale:g} in the scene")
-    problems += [f"the plan's fixture {name!r} is not in the scene" for name in mine]
+    problems += fixture_differences(plan.fixtures, scene, SAME_POSE, "plan")
     return problems
