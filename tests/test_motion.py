@@ -82,6 +82,12 @@ def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(
     counts = assert_motion_executes_plan(json.loads(json.dumps(plan)))
     assert counts["samples"] > 1000
     assert_margins_kept(plan)
+    # the taker comes in, closes, and the giver lets go and backs off keeping the full hand_hand and fingers_object
+    # margins (no tighter ones recorded there), so the dense sweep above held them at 3 mm: a graze knocks the part
+    at_handover = [s for s in plan["motion"]["segments"] if len(s["holding"]) == 1 and set(s["arms"]) - set(s["holding"])
+                   and s["kind"] in ("approach", "handover", "release", "retreat")]
+    assert {s["kind"] for s in at_handover} == {"approach", "handover", "release", "retreat"}
+    assert not [s["kind"] for s in at_handover if {"hand_hand", "fingers_object"} & set(s.get("margins", {}))]
 
 
 def assert_margins_kept(plan):

@@ -28,6 +28,9 @@ from .timing import time_polyline
 from .validity import SegmentCheck, Verdict
 
 _UP = np.array([0.0, 0.0, 1.0])   # the lift direction without a contact model (horizontal supports)
+# At a handover these keep their margins along the whole motion, never tighter: a taker's finger or hand that grazes
+# the held part or the giving hand knocks the part in the giver's grip (docs/clearance.md, "Handovers").
+FIRM_AT_HANDOVER = frozenset({"hand_hand", "fingers_object"})
 
 
 @dataclass
@@ -114,15 +117,17 @@ class SegmentPlanner:
         within eps of the part: the jaw opens no wider), those classes are checked for contact
         at the samples only, recorded as 0 and said so. Only a segment near a rest
         (``check.near``: a tray wall, a groove, the hand at the part) or a transit's end next to
-        one may tighten (``may_tighten``, default ``check.near``).
+        one may tighten (``may_tighten``, default ``check.near``); at a handover the classes of
+        :data:`FIRM_AT_HANDOVER` never do (the segment fails instead, and the search tries another handover).
         """
         verdict = judge(check)
         relaxed, tried, sampled, pairs = check, set(), set(), []
         eps = self.checker.eps
+        firm = {GRASP} | (FIRM_AT_HANDOVER if check.context.both_hands else set())
         while not verdict.free and (check.near if may_tighten is None else may_tighten):
             pairs += [p for p in verdict.pairs if p not in pairs]
-            new = set(verdict.classes) - {GRASP} - tried
-            stuck = (set(verdict.classes) & tried) - sampled
+            new = set(verdict.classes) - firm - tried
+            stuck = (set(verdict.classes) & tried) - sampled - firm
             if not new and not stuck:
                 break
             tried |= new

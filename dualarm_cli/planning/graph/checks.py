@@ -20,16 +20,19 @@ from .tables import Tables
 class PostureChecks:
     """The two-handed postures of one query, each checked once; ``notes`` takes why checks gave up or failed.
 
-    ``mass`` (kg) of the object, ``payload`` (kg) of each arm; ``heavy``: over one arm's payload.
+    ``mass`` (kg) of the object, ``payload`` (kg) of each arm; ``heavy``: over one arm's payload; ``opening``
+    (m): how much wider than its grasp a hand opens to take or leave the object (the motion layer's finger margin).
     """
 
-    def __init__(self, tables: Tables, params: GraphParams, mass: float, payload: float, notes: dict[str, str]):
+    def __init__(self, tables: Tables, params: GraphParams, mass: float, payload: float, notes: dict[str, str],
+                 opening: float = 0.0):
         self.tables = tables
         self.postures = tables.postures
         self.params = params
         self.mass, self.payload = mass, payload
         self.heavy = mass > payload
         self.notes = notes
+        self.opening = opening
         self.failed = 0
         self._ok: dict[tuple[ObjectState, TwoHands], bool] = {}
 
@@ -46,7 +49,8 @@ class PostureChecks:
             self.notes["checks"] = f"gave up after {self.failed} colliding or unbalanced two-handed postures"
             return False
         arms = self.tables.arm_postures(H, state)
-        ok = not self.postures.posture_collides(arms, state.T_world_object, object_fixtures=not state.resting)
+        ok = not self.postures.posture_collides(arms, state.T_world_object, object_fixtures=not state.resting,
+                                                opening=self.opening)
         if ok and self.heavy:
             ok = self.holds(H, state)
             if not ok:

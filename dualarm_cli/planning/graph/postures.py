@@ -287,21 +287,36 @@ class Postures:
         return replace(raw, grasp=raw.grasp[keep], q=raw.q[keep])
 
     def posture_collides(self, arms: Mapping[str, ArmPosture], T_world_object: np.ndarray,
-                         object_fixtures: bool) -> bool:
+                         object_fixtures: bool, opening: float = 0.0) -> bool:
         """Whether the robot with these holding arms (the others at home) collides, the object at ``T_world_object``.
 
         Everything is checked: the robot with itself and the fixtures, the object with every
-        link but the holding fingers, and (``object_fixtures``) the object with the fixtures.
+        link but the holding fingers, and (``object_fixtures``) the object with the fixtures. A
+        handover in the air (two arms, ``object_fixtures``) with an ``opening`` (m) is checked
+        also with each hand's fingers that much wider than its grasp, the other hand holding: the
+        taker's last approach configuration and the giver's once it has let go, each keeping
+        ``fingers_object`` from the part and ``hand_hand`` from the other hand along a motion (margin + eps).
         """
         started = time.perf_counter()
-        q = self.robot.configuration({s: a.q for s, a in arms.items()},
-                                     {s: self.grasps[s].width[a.grasp] for s, a in arms.items()}, n=1)
+        widths = {s: self.grasps[s].width[a.grasp] for s, a in arms.items()}
+        q = self.robot.configuration({s: a.q for s, a in arms.items()}, widths, n=1)
         holding = tuple(s for s in SIDES if s in arms)
         resting = not object_fixtures     # a two-handed hold at a rest; else a handover posture in the air
-        context = MarginContext(holding=holding, near=holding if resting else (),
-                                both_hands=len(holding) == 2 and not resting, motion=False)
-        hit = bool(self.search.checker.collides(q, T_world_object, holding=holding, object_fixtures=object_fixtures,
-                                                context=context)[0])
+        handover = len(holding) == 2 and not resting
+        context = MarginContext(holding=holding, near=holding if resting else (), both_hands=handover, motion=False)
+        checker = self.search.checker
+        hit = bool(checker.collides(q, T_world_object, holding=holding, object_fixtures=object_fixtures,
+                                    context=context)[0])
+        for side in holding if handover and opening > 0 and not hit else ():
+            other = tuple(s for s in holding if s != side)
+            q_open = q.copy()
+            width = min(widths[side] + opening, self.robot.spec.arms[side].gripper.max_width)
+            q_open[:, self.robot.finger_index[side]] = self.robot.finger_values(side, width)
+            context = MarginContext(holding=other, taking=(side,), both_hands=True)
+            hit = bool(checker.collides(q_open, T_world_object, holding=other, object_fixtures=True,
+                                        context=context)[0])
+            if hit:
+                break
         self.clock.add("posture_collision", started)
         return hit
 

@@ -65,7 +65,7 @@ class ManipulationGraph:
         costs = DurationModel(postures.robot, postures.grasps, motion_params)   # the motion layer's openings
         self.tables = Tables(postures, costs, params, seed)
         self.bounds = Bounds(self.tables, strategy, self.heavy, sequential)
-        self.checks = PostureChecks(self.tables, params, mass, self.payload, self.notes)
+        self.checks = PostureChecks(self.tables, params, mass, self.payload, self.notes, motion_params.finger_margin)
         self.motion = motion
         q_initial = postures.robot.q_home if q_initial is None else q_initial
         self.motions = EdgeMotions(motion, self.tables, postures.contact, q_initial, self.notes, postures.clock, params)
