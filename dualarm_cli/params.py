@@ -15,6 +15,12 @@ from dataclasses import asdict, dataclass
 # placement's equilibrium; the build's Contacting tag of an environment's upward faces).
 FRICTION_CONE_EDGES = 8   # generators of each linearised (inscribed) friction cone; `dualarm check` uses its own
 
+# The band rule (docs/contract.md, "Contact parameters"), one for the planners and `dualarm check`: an
+# object touches the fixtures when its smallest gap is at most band + BAND_TOLERANCE (inclusive). The
+# tolerance absorbs a pose written from a fixture's nominal height when its STL stores that height in
+# float32 (half an ulp: <= 3e-8 m below 1 m) and float64 round-off; 1e-7 m past the band is outside.
+BAND_TOLERANCE = 5e-8     # m
+
 
 @dataclass(frozen=True)
 class MeshParams:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..io.robotfile import SIDES
+from ..params import BAND_TOLERANCE
 from .cell import Cell, Tally, pose_error
 from .contact import equilibrium
 from .document import Grasp, StepDoc
@@ -154,9 +155,9 @@ def stability_claim(cell: Cell, tally: Tally, T_world_object: np.ndarray, where:
     touching set holds it in static equilibrium under gravity with the plan's friction."""
     rest, contact, params = cell.rest(T_world_object), cell.contact, cell.params
     com = T_world_object[:3, :3] @ cell.com + T_world_object[:3, 3]
-    if rest.gap > contact["band"]:
+    if not rest.gap <= contact["band"] + BAND_TOLERANCE:   # the contract's band rule (inclusive)
         detail = (f"{where} the object does not touch the fixtures (smallest gap "
-                  f"{rest.gap * 1000:.3f} mm, band {contact['band'] * 1000:g} mm)")
+                  f"{rest.gap * 1000:.4f} mm, band {contact['band'] * 1000:g} mm)")
         tally.claim(False, "stable", detail, **at)
         return
     residual = equilibrium(rest.points, rest.normals, com, contact["friction"], cell.size, params.friction_edges)

@@ -13,7 +13,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from ..params import FRICTION_CONE_EDGES, ContactParams
+from ..params import BAND_TOLERANCE, FRICTION_CONE_EDGES, ContactParams
 from .pieces import ROUND_OFF
 from .support import STANDARD_GRAVITY, Equilibrium, static_equilibrium, support_margin
 
@@ -51,9 +51,9 @@ class Rest(NamedTuple):
 
 
 def touches(contact: Contact, params: ContactParams) -> bool:
-    """Does the object touch the fixtures: its smallest gap at most ``params.band`` (to float round-off:
-    a pose written as "0.1 mm above the table" touches with a band of 0.1 mm)?"""
-    return contact.gap <= params.band + ROUND_OFF
+    """Does the object touch the fixtures: its smallest gap at most ``params.band`` + BAND_TOLERANCE, the
+    contract's band rule (a pose written as "0.1 mm above the table" touches with a band of 0.1 mm)?"""
+    return contact.gap <= params.band + BAND_TOLERANCE
 
 
 def rest_verdict(contact: Contact, names: Sequence[str], T_frame_object: np.ndarray, com_object: np.ndarray,
