@@ -112,9 +112,6 @@ HOSTILE = {
     "two_parts": (trimesh.util.concatenate([trimesh.creation.box([0.03] * 3),
                                             trimesh.creation.box([0.03] * 3).apply_translation([0.06, 0, 0])]),
                   "separate parts"),
-    "crossing": (trimesh.util.concatenate([trimesh.creation.box([0.03] * 3),
-                                           trimesh.creation.box([0.03] * 3).apply_translation([0.01, 0.005, 0.008])]),
-                 "cross each other"),
 }
 
 

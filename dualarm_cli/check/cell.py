@@ -105,7 +105,7 @@ class Cell:
             bodies.append(Body(fx.name, world_mesh))
         self.object = None
         if doc.is_plan:
-            mesh = load_mesh(doc.object_mesh, doc.object_scale, "plan: object.mesh")
+            mesh = load_mesh(doc.object_mesh, doc.object_scale, "plan: object.mesh", solid=True)   # its shells joined as the build did
             self.object = Body("object", trimesh.Trimesh(mesh.vertices, mesh.faces, process=False))
             self.com, self.volume = _mass_properties(self.object.mesh)
             corners = trimesh.bounds.corners(self.object.mesh.bounds)

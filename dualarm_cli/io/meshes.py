@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..params import MeshParams
 from ..part import MeshSource, Part
+from .solids import one_solid
 
 if TYPE_CHECKING:
     import trimesh
@@ -52,8 +53,9 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
     ``--scale``). ``max_extent`` defaults to ``params.max_object_extent``. Duplicate faces
     are dropped and inverted or inconsistent windings turned outwards (with a note).
     ``solid`` (an object to pick): also an InputError for a mesh that encloses no volume
-    (flat, a single triangle) and for one of several separate parts or of parts that cross
-    each other (see :func:`check_one_solid`); a closed shell inside another is a cavity.
+    (flat, a single triangle) and for one of several separate parts (shells apart); shells that
+    overlap or touch are joined by a boolean union (with a note), a closed shell inside another
+    is a cavity (see :func:`dualarm_cli.io.solids.one_solid`).
     The part's centre of mass is the uniform solid's, from the mesh when it is watertight,
     else from its convex hull; its mass the volume times ``params.default_density``. A flat
     mesh that need not be solid (a fixture) gets volume 0 and the area centroid as its
@@ -77,7 +79,8 @@ def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",
             f"pass --scale (for example --scale 0.001 for a mesh in millimetres)")
     watertight = _orient_outwards(mesh, where, notes)
     if solid:
-        check_one_solid(mesh, where)
+        mesh, joined = one_solid(mesh, where)
+        notes += [joined] if joined else []
     vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
     part = Part(vertices, np.ascontiguousarray(mesh.faces, dtype=np.int64), 0.0, np.zeros(3))
     com, volume, com_source = _mass_properties(mesh, part, flat, watertight)
@@ -158,48 +161,3 @@ def _is_flat(points: np.ndarray) -> bool:
         return True
     singular = np.linalg.svd(centred, compute_uv=False)
     return bool(singular[2] <= 1e-9 * singular[0])
-
-
-def check_one_solid(mesh: trimesh.Trimesh, what: str, max_parts: int = 16) -> None:
-    """InputError unless the closed mesh is one solid: one outer shell, plus shells wholly inside it (cavities).
-
-    Parts are the edge-connected pieces of the surface. A part partly inside another one
-    crosses it (a union of overlapping solids that was never merged: its volume and centre
-    of mass would count the overlap twice); a part inside none but the first are separate
-    bodies that cannot be picked as one. A mesh that is not closed is judged by its hull
-    and passes. A cavity's shell is turned to face into the cavity.
-    """
-    import trimesh
-
-    labels = trimesh.graph.connected_component_labels(mesh.face_adjacency, node_count=len(mesh.faces))
-    count = int(labels.max()) + 1 if len(labels) else 0
-    if count <= 1 or not mesh.is_watertight:
-        return
-    if count > max_parts:
-        raise InputError(f"{what}: consists of {count} separate pieces, not one solid; give one part per file "
-                         "(remove the loose pieces)")
-    parts = [mesh.submesh([np.flatnonzero(labels == k)], append=True) for k in range(count)]
-    for part in parts:
-        if part.volume < 0:
-            part.invert()
-    inside = np.zeros(count, bool)
-    for a in range(count):
-        for b in range(count):
-            if a == b:
-                continue
-            within = parts[b].contains(parts[a].vertices)
-            if within.all():
-                inside[a] = True
-            elif within.any():
-                raise InputError(f"{what}: two of its {count} parts cross each other (overlapping solids "
-                                 "that were never merged into one surface), so its volume and centre of mass are "
-                                 "unknown; join them with a boolean union")
-    if (~inside).sum() > 1:
-        raise InputError(f"{what}: consists of {int((~inside).sum())} separate parts, not one solid; give one part "
-                         "per file")
-    faces = mesh.faces.copy()
-    for k in np.flatnonzero(inside):
-        mine = labels == k
-        if trimesh.Trimesh(mesh.vertices, faces[mine], process=False).volume > 0:
-            faces[mine] = faces[mine][:, ::-1]
-    mesh.faces = faces
