@@ -36,8 +36,8 @@ import numpy as np
 
 from ..params import ContactParams
 from ..part import coal_mesh
-from .pieces import (ROUND_OFF, Pieces, corners_behind, is_corner_of, pieces_over, triangle_normals,
-                     vertex_faces)
+from .pieces import (ROUND_OFF, Pieces, corners_behind, crease_edges, is_corner_of, on_walls, pieces_over,
+                     triangle_normals, vertex_faces)
 from .rest import Contact, Rest, rest_verdict
 from .support import hull_indices_2d, plane_basis
 
@@ -94,6 +94,7 @@ class Fixtures:
         self._normal = [triangle_normals(t) for t in self._tri]
         self._faces = [np.asarray(s.faces) for s in surfaces]
         self._vertex_faces = [vertex_faces(s.faces, len(s.vertices)) for s in surfaces]
+        self._crease = [crease_edges(f, n) for f, n in zip(self._faces, self._normal)]
         self._box = np.array([[np.min(s.vertices, axis=0), np.max(s.vertices, axis=0)] for s in surfaces]).reshape(-1, 2, 3)
         self._vertices = np.asarray(object_vertices, dtype=float)
         self._object_tri = self._vertices[np.asarray(object_faces)]
@@ -101,6 +102,7 @@ class Fixtures:
         self._object_bvh = coal_mesh(object_vertices, object_faces)
         self._object_faces = np.asarray(object_faces)
         self._object_vertex_faces = vertex_faces(object_faces, len(object_vertices))
+        self._object_crease = crease_edges(self._object_faces, self._object_normal)
 
     def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams(),
                 exact_depth: bool = True) -> Contact:
@@ -223,8 +225,9 @@ class Fixtures:
             deep = corners_behind(object_tri[facing], fixture_tri[facing], fixture_normal[facing], depth_limit)
             if len(deep):
                 return None, True, 2.0 * depth_limit
+        creases = (self._crease[k][b[facing]], self._object_crease[a[facing]])
         piece = self._facing_pieces(k, object_tri[facing], object_normal[facing], fixture_tri[facing],
-                                    fixture_normal[facing], b[facing]) if np.any(facing) else None
+                                    fixture_normal[facing], b[facing], creases) if np.any(facing) else None
         crossing = meets & ~facing
         depth = 0.0
         if np.any(crossing) and (piece is None or piece.gap > -margin):
@@ -242,13 +245,15 @@ class Fixtures:
 
     @staticmethod
     def _facing_pieces(k: int, object_tri: np.ndarray, object_normal: np.ndarray, fixture_tri: np.ndarray,
-                       fixture_normal: np.ndarray, b: np.ndarray) -> Pieces | None:
-        """The pieces of facing triangle pairs (world triangles and unit normals, fixture face indices ``b``)."""
+                       fixture_normal: np.ndarray, b: np.ndarray, creases: tuple[np.ndarray, np.ndarray]) -> Pieces | None:
+        """The pieces of facing triangle pairs (world triangles and unit normals, fixture face indices ``b``;
+        ``creases`` (N, 3) bool each: which edges of the fixture's and of the object's triangles are creases)."""
         # the object's faces over the fixture's (pushed along the fixture's normal), and the fixture's
         # faces under the object's (a rim, an edge: pushed against the object face's normal), in one batch
         n = len(object_tri)
         tri, base = np.concatenate([object_tri, fixture_tri]), np.concatenate([fixture_tri, object_tri])
-        poly, count, s = pieces_over(tri, base, np.concatenate([fixture_normal, object_normal]))
+        base_normal = np.concatenate([fixture_normal, object_normal])
+        poly, count, s = pieces_over(tri, base, base_normal)
         valid = np.arange(poly.shape[1])[None, :] < count[:, None]
         if not valid.any():
             return None
@@ -258,8 +263,9 @@ class Fixtures:
         # (a knife edge, a rim's corner), as inside the object they measure to one face, maybe not the nearest
         up = (np.arange(len(poly)) < n)[:, None] & valid
         gap = float(np.min(s[up] if np.any(up) else s[valid]))
-        return Pieces(poly[keep], count[keep], s[keep], is_corner_of(poly, tri)[keep],
-                       np.concatenate([fixture_normal, -object_normal])[keep], k, np.concatenate([b, b])[keep], gap)
+        push = _pushes(poly, tri, base, base_normal, n, np.concatenate(creases), np.concatenate(creases[::-1]))
+        return Pieces(poly[keep], count[keep], s[keep], is_corner_of(poly, tri)[keep], push[keep], k,
+                      np.concatenate([b, b])[keep], gap)
 
     @staticmethod
     def _inside_depth(points: np.ndarray, bvh, tf: coal.Transform3s, triangles: np.ndarray, normals: np.ndarray,
@@ -298,6 +304,47 @@ class Fixtures:
         return out
 
 
+def _pushes(poly: np.ndarray, tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray, n: int,
+            base_crease: np.ndarray, tri_crease: np.ndarray) -> np.ndarray:
+    """``(N, K, 3)`` the unit direction a fixture pushes the object along at each corner of the pieces ``poly``
+    (N, K, 3) of ``tri`` over ``base`` (N, 3, 3) (the first ``n`` rows an object face over a fixture face, the rest
+    a fixture face under an object face; ``*_crease`` (N, 3) which of each triangle's edges are creases).
+
+    A corner on no crease of the fixture (a face on a face, an object edge or vertex on a fixture face) is pushed
+    along the fixture face's normal; one on a fixture crease (a rim, an edge) but on no object crease along the
+    object face's normal (a rim pushes along the face it touches, not along its own faces'); one on creases of
+    both (an edge across an edge) perpendicular to both edges."""
+    tri_normal = triangle_normals(tri)
+    first = (np.arange(len(poly)) < n)[:, None, None]
+    on_base = on_walls(poly, base, base_normal) & base_crease[:, None, :]
+    on_tri = on_walls(poly, tri, tri_normal) & tri_crease[:, None, :]
+    on_fixture, on_object = np.where(first, on_base, on_tri), np.where(first, on_tri, on_base)
+    fixture_normal = np.where(first[:, 0], base_normal, tri_normal)[:, None, :]
+    object_normal = np.where(first[:, 0], tri_normal, base_normal)[:, None, :]
+    push = np.where(on_fixture.any(axis=2)[..., None], -object_normal, fixture_normal)
+    both = on_fixture.any(axis=2) & on_object.any(axis=2)
+    if np.any(both):
+        rows, slots = np.nonzero(both)
+        fixture_tri, object_tri = np.where(first[:, 0, :, None], base, tri), np.where(first[:, 0, :, None], tri, base)
+        edge_f = _edge_direction(fixture_tri[rows], np.argmax(on_fixture[rows, slots], axis=1))
+        edge_o = _edge_direction(object_tri[rows], np.argmax(on_object[rows, slots], axis=1))
+        across = np.cross(edge_f, edge_o)
+        outward = fixture_normal[rows, 0] - object_normal[rows, 0]
+        across *= np.sign(np.einsum("nj,nj->n", across, outward))[:, None]
+        size = np.linalg.norm(across, axis=1)
+        parallel = size < 1e-6   # edge along edge: between the two faces' directions
+        across[parallel] = outward[parallel]
+        push[rows, slots] = across / np.linalg.norm(across, axis=1, keepdims=True)
+    return push
+
+
+def _edge_direction(triangles: np.ndarray, edge: np.ndarray) -> np.ndarray:
+    """``(P, 3)`` unit direction of edge ``edge`` (P,) (vertex ``i`` to ``i + 1``) of each triangle (P, 3, 3)."""
+    rows = np.arange(len(triangles))
+    d = triangles[rows, (edge + 1) % 3] - triangles[rows, edge]
+    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+
+
 def _touching_set(pieces: list[Pieces], gap: float, fixture_gap: np.ndarray, params: ContactParams) -> Contact:
     """The :class:`Contact` of the facing ``pieces`` (the object's smallest ``gap``, its ``fixture_gap`` (K,)):
     the pieces' corners within ``params.band`` of the gap, reduced to those equilibrium needs."""
@@ -309,7 +356,7 @@ def _touching_set(pieces: list[Pieces], gap: float, fixture_gap: np.ndarray, par
         near = np.where(piece.vertex, piece.s <= gap + params.band + ROUND_OFF, piece.s <= gap + _CROSSING_TOUCH)
         rows, slots = np.nonzero((np.arange(piece.poly.shape[1])[None, :] < piece.count[:, None]) & near)
         points.append(piece.poly[rows, slots])
-        normals.append(piece.push[rows])
+        normals.append(piece.push[rows, slots])
         fixture.append(np.full(len(rows), piece.fixture))
         face.append(piece.face[rows])
     points, normals, fixture, face = reduce_contacts(np.vstack(points), np.vstack(normals),

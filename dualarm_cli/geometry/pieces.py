@@ -60,6 +60,37 @@ def pieces_over(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray) -> t
     return poly, count, s
 
 
+def on_walls(poly: np.ndarray, base: np.ndarray, base_normal: np.ndarray) -> np.ndarray:
+    """``(N, K, 3)`` bool: which corners of the pieces ``poly`` (N, K, 3) lie on the prism wall over edge ``i``
+    (from vertex ``i`` to ``i + 1``) of their base triangle ``base`` (N, 3, 3) of unit normal ``base_normal``
+    (N, 3): over that edge, to the prism's slack."""
+    out = np.zeros(poly.shape[:2] + (3,), bool)
+    for i in range(3):
+        edge = base[:, (i + 1) % 3] - base[:, i]
+        inward = cross_rows(base_normal, edge)
+        inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
+        out[..., i] = np.abs(np.einsum("nkj,nj->nk", poly - base[:, None, i], inward)) <= 2.0 * _PRISM_SLACK
+    return out
+
+
+def crease_edges(faces: np.ndarray, normals: np.ndarray, angle: float = 0.01) -> np.ndarray:
+    """``(F, 3)`` bool: whether edge ``i`` (vertex ``i`` to ``i + 1``) of each face of a mesh (``faces`` (F, 3),
+    unit ``normals`` (F, 3)) is a crease: its faces' normals differ by more than ``angle`` (rad), or it is not
+    shared by exactly two faces (a rim, a fold, a polyhedral edge of a tessellated curve; not a flat diagonal)."""
+    faces = np.asarray(faces, dtype=np.int64)
+    edges = np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]], axis=2).reshape(-1, 2)
+    _, edge, count = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
+    edge = edge.reshape(-1)
+    order = np.argsort(edge, kind="stable")
+    crease = count[edge] != 2
+    two = order[count[edge[order]] == 2].reshape(-1, 2)   # the two occurrences of each edge of two faces
+    dot = np.einsum("nj,nj->n", normals[two[:, 0] // 3], normals[two[:, 1] // 3])
+    bent = dot < np.cos(angle)
+    crease[two[:, 0]] |= bent
+    crease[two[:, 1]] |= bent
+    return crease.reshape(-1, 3)
+
+
 def cross_rows(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Row-wise cross products of ``(N, 3)`` arrays (np.cross without its axis handling, which costs here)."""
     return np.stack([u[:, 1] * v[:, 2] - u[:, 2] * v[:, 1], u[:, 2] * v[:, 0] - u[:, 0] * v[:, 2],
@@ -105,7 +136,9 @@ def corners_behind(tri: np.ndarray, base: np.ndarray, base_normal: np.ndarray, m
 
 class Pieces(NamedTuple):
     """Clipped pieces of one fixture's triangle pairs: ``poly`` (N, 6, 3) with ``count`` (N,) corners and their
-    signed gaps ``s`` (N, 6), ``vertex`` (N, 6) where a corner is a vertex of its triangle; ``push`` (N, 3) the force direction on the object; ``fixture`` index, fixture
+    signed gaps ``s`` (N, 6), ``vertex`` (N, 6) where a corner is a vertex of its triangle; ``push`` (N, 6, 3)
+    the force direction on the object at each corner (the base face's normal, or the clipped face's where the
+    corner lies on a crease of the base: a rim pushes along the face it touches); ``fixture`` index, fixture
     triangle ``face`` (N,), smallest ``gap``."""
 
     poly: np.ndarray

@@ -259,8 +259,10 @@ def _accept(candidates: _Candidates, judge: _Judge, hull_vertices: np.ndarray, T
     evaluated = 0
     params = judge.params
     for i in candidates.order:
-        if len(accepted) == top or (deadline is not None and time.perf_counter() > deadline):
+        if deadline is not None and time.perf_counter() > deadline:
             break
+        if len(accepted) >= top and _rank_distance(candidates.distances[i]) > _rank_distance(accepted[-1].distance):
+            break   # the last tie at the cut is judged whole: ties are ranked below, not by the order judged
         evaluated += 1
         object_patch, env_patch = candidates.pairs[candidates.pair_of[i]]
         placed_hull = transform_points(candidates.poses[i], hull_vertices)
@@ -275,7 +277,20 @@ def _accept(candidates: _Candidates, judge: _Judge, hull_vertices: np.ndarray, T
         accepted.append(Placement(T_world_env @ T, float(candidates.distances[i]), object_patch.cluster,
                                   env_patch.cluster, transform_points(T_world_env, rest.contact.points),
                                   rest.margin, rest.equilibrium.robustness))
-    return accepted, tally, evaluated
+    return sorted(accepted, key=lambda placement: _rank(placement, judge.com))[:top], tally, evaluated
+
+
+def _rank_distance(distance: float) -> float:
+    """The distance (m) placements are ranked by: to the micrometre printed, so that equal ones tie."""
+    return round(float(distance), 6)
+
+
+def _rank(placement: Placement, com_object: np.ndarray) -> tuple[float, float, float]:
+    """Nearest first; ties by the stability margin (the larger first: the centre of mass farthest inside the
+    support), then by the height (world z) of the centre of mass ``com_object`` (3,) (the lower first)."""
+    T = placement.T_world_object
+    return (_rank_distance(placement.distance), -round(float(placement.stability_margin), 6),
+            round(float(T[2, :3] @ com_object + T[2, 3]), 6))
 
 
 def _clusters_within(clusters, point: np.ndarray, reach: float) -> np.ndarray:
