@@ -262,3 +262,12 @@ class ClearanceParams:
 
 
 _CLASS_FIELD = {"self": "self_links"}
+
+
+@dataclass(frozen=True)
+class ViewParams:
+    """The page of ``dualarm view`` (see docs/view.md). Seconds, metres."""
+
+    tick_s: float = 1.0 / 30.0         # the timeline advances this often while playing (wall time)
+    record_fps: float = 30.0           # --record: frames per second of motion time in the .viser file
+    max_grasps: int = 40               # database form: grasps of each hand drawn at most (best first)

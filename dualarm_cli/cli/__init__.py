@@ -3,7 +3,7 @@ through the contract's writers (docs/contract.md). ``main`` is the console scrip
 
 One module per command group: :mod:`.databases` (``build-db``, ``inspect``), :mod:`.place`
 (``plan-place``), :mod:`.plan` (``plan-pickplace``, ``plan-motion``), :mod:`.check`
-(``check``), :mod:`.show` (``show``), :mod:`.simulate` (``simulate``); :mod:`.common` holds what they share.
+(``check``), :mod:`.show` (``show``), :mod:`.simulate` (``simulate``), :mod:`.view` (``view``); :mod:`.common` holds what they share.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from .place import plan_place_cmd
 from .plan import plan_motion_cmd, plan_pickplace_cmd
 from .show import show
 from .simulate import simulate_cmd
+from .view import view_cmd
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
@@ -35,7 +36,7 @@ def cli() -> None:
 
 
 for command in (build_db, inspect_db, plan_place_cmd, plan_pickplace_cmd, plan_motion_cmd, check_cmd, show,
-                simulate_cmd):
+                simulate_cmd, view_cmd):
     cli.add_command(command)
 
 

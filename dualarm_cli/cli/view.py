@@ -1,0 +1,59 @@
+"""``view``: a plan or an object database as an interactive 3-D page in the browser, on viser (optional extra)."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import click
+
+from ..errors import InputError
+from .common import PATH, echo_json
+from .show import _is_hdf5
+
+
+@click.command("view")
+@click.argument("source", type=PATH, metavar="PLAN.json|DB.h5")
+@click.option("--scene", "scene_file", type=PATH, metavar="SCENE.toml",
+              help="Plan: judge the clearances against this scene's fixtures (as `dualarm check --scene`); "
+                   "database: draw this scene's robot and fixtures around the handover poses.")
+@click.option("--host", default="127.0.0.1", show_default=True,
+              help="Address the page is served on; only this machine can open it unless you give another "
+                   "(0.0.0.0: every interface).")
+@click.option("--port", default=8080, show_default=True, type=click.IntRange(0, 65535),
+              help="Port of the page (the next free one when taken; 0: any free port).")
+@click.option("--geometry", type=click.Choice(["collision", "visual"]), default="collision", show_default=True,
+              help="The robot geometry drawn first (the page switches between them).")
+@click.option("--record", type=PATH, metavar="OUT.viser",
+              help="Plan: write the motion into a .viser file that viser's client replays without a server, "
+                   "and exit instead of serving.")
+def view_cmd(source, scene_file, host, port, geometry, record) -> None:
+    """Open a plan or an object database as a 3-D page in the browser (viser); Ctrl-C ends it.
+
+    A plan: the cell along the motion, a timeline with the steps marked, play/pause and
+    speed, the segment's kind, moving arms and holding hands, the grasp frames, the
+    clearance of the configuration shown and buttons to each class's closest approach
+    (from `dualarm check`). An object database: clusters coloured by tag, each hand's
+    grasps, the handover poses DP. Prints one JSON line with the page's address.
+
+    \b
+    dualarm view databases/demo_plan.json --scene scenes/demo.toml
+    dualarm view databases/l_bracket.h5
+    dualarm view databases/demo_plan.json --record plan.viser
+    """
+    if importlib.util.find_spec("viser") is None:
+        raise InputError("dualarm view needs viser, which is not installed; install the view extra: "
+                         "pip install 'dualarm_cli[view]' (or `make install`)")
+    from ..io.files import check_writable
+    from ..io.meshes import check_readable_file
+
+    source = check_readable_file(source, "PLAN.json|DB.h5")
+    form = "database" if _is_hdf5(source) else "plan"
+    if record is not None and form != "plan":
+        raise InputError("--record records a plan's motion; give a PLAN.json (a database has no motion)")
+    from ..view import record as record_motion
+    from ..view import serve
+
+    if record is not None:
+        echo_json(record_motion(source, scene_file, check_writable(record, "--record"), geometry))
+        return
+    echo_json(serve(source, form, scene_file, host, port, geometry, lambda line: echo_json(line)))
