@@ -14,7 +14,7 @@ install: $(BIN)/dualarm
 
 $(BIN)/dualarm: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/pip install --quiet -e '.[test]'
+	$(BIN)/pip install --quiet -e '.[test,view]'
 	@touch $@
 
 test: install

@@ -10,8 +10,9 @@ import click
 from ..errors import InputError
 from .common import PATH, echo_json
 
-FLAG_FORMS = {"--grasps": "database", "--object-db": "placements", "--env-db": "placements",
-              "--env-pose": "placements", "--robot-geometry": "plan", "--filmstrip": "plan"}
+FLAG_FORMS = {"--grasps": ("database",), "--object-db": ("placements", "graph"), "--env-db": ("placements",),
+              "--env-pose": ("placements",), "--robot-geometry": ("plan",), "--filmstrip": ("plan",),
+              "--scene": ("graph",), "--seed": ("graph",), "--time-limit": ("graph",)}
 
 
 @click.command("show")
@@ -26,7 +27,15 @@ FLAG_FORMS = {"--grasps": "database", "--object-db": "placements", "--env-db": "
               help="Database form: how many grasps of each hand to draw, best first.")
 @click.option("--placements", type=PATH, metavar="FILE.jsonl",
               help="Placements form: the JSON Lines output of `dualarm plan-place` (needs --object-db and --env-db).")
-@click.option("--object-db", type=PATH, metavar="DB.h5", help="Placements form: the object database the placements are of.")
+@click.option("--graph", "graph", type=PATH, metavar="QUERY.json",
+              help="Graph form: plan this query (one line of plan-pickplace's --queries format) and draw what the "
+                   "manipulation graph's search evaluated (needs --object-db and --scene).")
+@click.option("--object-db", type=PATH, metavar="DB.h5",
+              help="Placements form: the object database the placements are of; graph form: the query's.")
+@click.option("--scene", "scene_file", type=PATH, metavar="SCENE.toml", help="Graph form: the query's scene.")
+@click.option("--seed", type=int, default=None, help="Graph form: the planner's seed  [default: 0]")
+@click.option("--time-limit", type=float, default=None, metavar="S",
+              help="Graph form: the query's time limit, unless its line gives one  [default: 10]")
 @click.option("--env-db", type=PATH, metavar="ENV.h5", help="Placements form: the environment database they rest on.")
 @click.option("--env-pose", default=None, metavar="POSE",
               help="Placements form: pose of the environment in the world, as given to plan-place  [default: identity]")
@@ -37,9 +46,9 @@ FLAG_FORMS = {"--grasps": "database", "--object-db": "placements", "--env-db": "
               help="Plan form: draw N frames of the plan's motion, evenly spaced in time (first and last row "
                    "included), as panels of one --out PNG, each titled with its time and segment kind. "
                    "Needs a plan with a `motion`. (A --glb of a plan with a motion is always animated.)")
-def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, object_db, env_db, env_pose, top,
-         robot_geometry, filmstrip) -> None:
-    """Draw a database's clusters, placements or a plan's postures as a PNG (and a GLB).
+def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, graph, object_db, scene_file, seed,
+         time_limit, env_db, env_pose, top, robot_geometry, filmstrip) -> None:
+    """Draw a database's clusters, placements, a plan's postures or a query's graph search as a PNG (and a GLB).
 
     A plan with a `motion` (or a `dualarm plan-motion` output) gets an animated GLB: every
     robot link and the object move along the motion in any glTF viewer.
@@ -49,19 +58,32 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
     dualarm show --placements placements.jsonl --object-db databases/bar.h5 --env-db databases/tray.h5 --out place.png
     dualarm show plan.json --out plan.png --glb plan.glb
     dualarm show plan.json --filmstrip 8 --out film.png
+    dualarm show --graph query.json --object-db databases/bar.h5 --scene scenes/demo.toml --out graph.png
     """
     from ..params import RenderParams
 
     params = RenderParams()
     started = time.perf_counter()
-    if (source is None) == (placements is None):
-        raise InputError("show: give one of a database (DB.h5), a plan (PLAN.json) or --placements FILE "
-                         f"(with --object-db and --env-db){'' if source is None else ', not both'}")
-    form = "placements" if placements is not None else "database" if _is_hdf5(source) else "plan"
+    if (source is not None) + (placements is not None) + (graph is not None) != 1:
+        raise InputError("show: give one of a database (DB.h5), a plan (PLAN.json), --placements FILE "
+                         "(with --object-db and --env-db) or --graph QUERY.json (with --object-db and --scene)")
+    form = ("placements" if placements is not None else "graph" if graph is not None
+            else "database" if _is_hdf5(source) else "plan")
     given = {"--grasps": grasp_hands, "--object-db": object_db, "--env-db": env_db, "--env-pose": env_pose,
-             "--robot-geometry": robot_geometry, "--filmstrip": filmstrip}
+             "--robot-geometry": robot_geometry, "--filmstrip": filmstrip, "--scene": scene_file, "--seed": seed,
+             "--time-limit": time_limit}
     _check_flags(form, given, out, glb, {"--width": width, "--height": height},
                  {"--top": top, "--max-grasps": max_grasps}, params)
+    if form == "graph":
+        from ..contract.query import check_time_limit
+        from ..io.files import check_writable
+        from ..render.graph import search_graph
+
+        check_time_limit(time_limit)
+        written = search_graph(object_db, scene_file, graph, check_writable(out, "--out"), width, height,
+                               seed or 0, 10.0 if time_limit is None else time_limit)
+        echo_json({**written, "seconds": round(time.perf_counter() - started, 3)})
+        return
     import numpy as np
 
     from ..io.files import check_writable
@@ -81,11 +103,14 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, o
 def _check_flags(form: str, given: dict, out, glb, sizes: dict, counts: dict, params) -> None:
     """:class:`InputError` for a flag of another form, a missing input or output, or a size or count out of range."""
     for flag, value in given.items():
-        if value is not None and form != FLAG_FORMS[flag]:
-            raise InputError(f"show: {flag} applies to the {FLAG_FORMS[flag]} form only (this is the {form} form); "
-                             "drop it")
+        if value is not None and form not in FLAG_FORMS[flag]:
+            raise InputError(f"show: {flag} applies to the {' and '.join(FLAG_FORMS[flag])} form only (this is the "
+                             f"{form} form); drop it")
     if form == "placements" and (given["--object-db"] is None or given["--env-db"] is None):
         raise InputError("show: --placements needs both --object-db DB.h5 and --env-db ENV.h5")
+    if form == "graph" and (given["--object-db"] is None or given["--scene"] is None or out is None or glb):
+        raise InputError("show: --graph QUERY.json needs --object-db DB.h5, --scene SCENE.toml and --out PNG "
+                         "(no --glb)")
     if out is None and glb is None:
         raise InputError("show: give --out PNG, --glb GLB or both")
     for name, value in sizes.items():

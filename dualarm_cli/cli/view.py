@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import sys
 
 import click
 
@@ -40,9 +40,11 @@ def view_cmd(source, scene_file, host, port, geometry, record) -> None:
     dualarm view databases/l_bracket.h5
     dualarm view databases/demo_plan.json --record plan.viser
     """
-    if importlib.util.find_spec("viser") is None:
+    try:
+        import viser  # noqa: F401  (the optional extra: only this command needs it)
+    except ImportError:
         raise InputError("dualarm view needs viser, which is not installed; install the view extra: "
-                         "pip install 'dualarm_cli[view]' (or `make install`)")
+                         "pip install 'dualarm_cli[view]' (or `make install`)") from None
     from ..io.files import check_writable
     from ..io.meshes import check_readable_file
 
@@ -56,4 +58,11 @@ def view_cmd(source, scene_file, host, port, geometry, record) -> None:
     if record is not None:
         echo_json(record_motion(source, scene_file, check_writable(record, "--record"), geometry))
         return
-    echo_json(serve(source, form, scene_file, host, port, geometry, lambda line: echo_json(line)))
+    echo_json(serve(source, form, scene_file, host, port, geometry, _announce))
+
+
+def _announce(line: dict) -> None:
+    """The page's address: the JSON line on stdout (flushed: a script waits for it), a hint on stderr."""
+    echo_json(line)
+    sys.stdout.flush()
+    click.echo(f"Open {line['url']} in a browser; Ctrl-C ends the server.", err=True)

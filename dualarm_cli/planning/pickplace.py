@@ -71,7 +71,7 @@ class PickPlaceSession:
              goals: np.ndarray | GoalCandidate | Sequence[GoalCandidate | np.ndarray],
              strategy: str = "auto", mass: float | None = None, seed: int = 0,
              initial_q: Mapping[str, float] | None = None, postures_only: bool = False, motion=None,
-             time_limit: float | None = None, progress=None) -> Plan:
+             time_limit: float | None = None, progress=None, trace=None) -> Plan:
         """The plan from ``T_world_start`` (4, 4) to the first feasible goal candidate of ``goals``, in order.
 
         ``goals``: one pose (4, 4), poses (K, 4, 4) or :class:`GoalCandidate` records (their
@@ -83,15 +83,16 @@ class PickPlaceSession:
         the others at home) to the hands retreated from the placed object. ``time_limit``
         (s, None: none) bounds the query, graph search and motions (see :meth:`answer`);
         ``progress`` is called with the query's ``QueryClock`` as it works (the command's
-        progress line). :meth:`answer` answers the :class:`Query` these make.
+        progress line); ``trace``: a :class:`~.graph.trace.SearchTrace` the graph search records into.
+        :meth:`answer` answers the :class:`Query` these make.
         """
         check_query(strategy, mass, self.graph_params.max_grasp_changes)
         check_time_limit(time_limit)
         query = Query(T_world_start, as_goals(goals), strategy, mass, seed,
                       configuration_by_name(self.robot, initial_q or {}, "--initial-q"), time_limit)
-        return self.answer(query, postures_only, motion, progress)
+        return self.answer(query, postures_only, motion, progress, trace)
 
-    def answer(self, query: Query, postures_only: bool = False, motion=None, progress=None) -> Plan:
+    def answer(self, query: Query, postures_only: bool = False, motion=None, progress=None, trace=None) -> Plan:
         """The plan of ``query`` (its ``q_initial`` a full configuration (nq,)), see :meth:`plan`.
 
         The answer depends only on the query, not on the queries answered before it (nor, if
@@ -123,7 +124,7 @@ class PickPlaceSession:
             try:
                 result = plan_manipulation(self.search, query, index, self.graph_params,
                                            motion=None if postures_only else motion,
-                                           motion_params=self.motion_params, clock=clock)
+                                           motion_params=self.motion_params, clock=clock, trace=trace)
                 executed = None if postures_only else whole_motion(motion, query.q_initial, contact, result, clock)
             except NoSolution as exc:
                 failures.append(exc.reason)

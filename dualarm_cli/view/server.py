@@ -5,7 +5,7 @@ plays back without a server)."""
 from __future__ import annotations
 
 import contextlib
-import sys
+import os
 import time
 from pathlib import Path
 from typing import Callable
@@ -17,8 +17,9 @@ from ..params import ViewParams
 
 
 def _quiet():
-    """viser prints its banner and "Server stopped" on stdout, which holds the command's JSON: they go to stderr."""
-    return contextlib.redirect_stdout(sys.stderr)
+    """viser prints its banner and "Server stopped" on stdout, which holds the command's JSON: they are dropped (the
+    command prints the page's address itself)."""
+    return contextlib.redirect_stdout(open(os.devnull, "w"))
 
 
 def _server(host: str, port: int) -> viser.ViserServer:

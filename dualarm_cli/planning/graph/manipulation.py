@@ -21,7 +21,7 @@ from .strategy import JOIN, Strategy
 
 def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0, params: GraphParams = GraphParams(),
                       motion=None, max_grasp_changes: int | None = None, motion_params: MotionParams = MotionParams(),
-                      clock: QueryClock | None = None) -> PostureResult:
+                      clock: QueryClock | None = None, trace=None) -> PostureResult:
     """The cheapest plan of ``query.strategy`` from its start to goal candidate ``candidate``; :class:`NoSolution` if none.
 
     ``strategy``: ``auto`` (any grasp changes, at most ``max_grasp_changes``, default
@@ -32,7 +32,8 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
     one-hand picks first and two-handed picks when they find no plan (or the object is too
     heavy for one arm). ``motion``: a motion planner (``edge(before, after, contact)``) and
     ``motion_params`` its parameters, see :class:`~.search.ManipulationGraph`. ``clock``: the
-    query's timing and deadline (default: a new one with ``query.time_limit``).
+    query's timing and deadline (default: a new one with ``query.time_limit``). ``trace``: a
+    :class:`~.trace.SearchTrace` the search records what it evaluates into (``dualarm show --graph``).
     """
     plan = Strategy.parse(query.strategy, params.max_grasp_changes if max_grasp_changes is None else max_grasp_changes)
     mass = float(postures.mesh.mass if query.mass is None else query.mass)
@@ -61,7 +62,8 @@ def plan_manipulation(postures: PostureSearch, query: Query, candidate: int = 0,
         attempts = [("both",)]
     else:
         attempts = [SIDES, ("both",)]
-    graph = ManipulationGraph(current, plan, mass, params, query.seed, motion, motion_params, query.q_initial)
+    graph = ManipulationGraph(current, plan, mass, params, query.seed, motion, motion_params, query.q_initial,
+                              trace)
     if not all(any(len(graph.tables.reach(side, state).grasp) for side in SIDES) for state in (current.start, current.goal)):
         raise NoSolution(graph.reason())   # no hand holds the object at one end: no path, whatever the edges
     for picks in attempts:

@@ -38,6 +38,7 @@ from .postures import PostureResult, Postures
 from .states import Goal
 from .strategy import HANDOVER, JOIN, Strategy
 from .tables import Tables
+from .trace import CLOSED, MOTION_FAILED, POSTURE_FAILED, REQUEUED, SearchTrace
 
 
 class ManipulationGraph:
@@ -47,10 +48,12 @@ class ManipulationGraph:
     raising :class:`NoSolution` when it fails (docs/motion.md); None: estimated durations only.
     ``motion_params``: the motion layer's parameters, which the duration bounds follow.
     ``q_initial`` (nq,) rad: the robot's configuration before the plan (None: home).
+    ``trace``: a :class:`~.trace.SearchTrace` that records what the search evaluates (None: nothing is recorded).
     """
 
     def __init__(self, postures: Postures, strategy: Strategy, mass: float, params: GraphParams = GraphParams(),
-                 seed: int = 0, motion=None, motion_params: MotionParams = MotionParams(), q_initial=None):
+                 seed: int = 0, motion=None, motion_params: MotionParams = MotionParams(), q_initial=None,
+                 trace: SearchTrace | None = None):
         self.postures = postures
         self.start, self.goal = postures.start, postures.goal
         self.budget = strategy
@@ -77,6 +80,7 @@ class ManipulationGraph:
         self.best: tuple[float, Visit, dict] | None = None   # the cheapest path with every motion planned
         self.lower_bound = 0.0      # s: the cost every plan of this search costs at least (its last A*'s)
         self.out_of_budget: str | None = None   # why the search stopped early (the time limit, the motion budget)
+        self.trace = trace
 
     def _defer(self, fanouts) -> None:
         self._pending.extend(fanouts)
@@ -97,6 +101,8 @@ class ManipulationGraph:
         clock.report(stage="graph search")
         try:
             while True:
+                if self.trace is not None:
+                    self.trace.search_started()
                 found = self._astar(picks)
                 if found is None or self.motion is None:
                     break
@@ -129,6 +135,8 @@ class ManipulationGraph:
         cost = closed[keys[0]][1]     # the path's cost with its motions' durations
         for a, b in zip(keys, keys[1:]):
             motion = self.motions.edge(a.node, b.node)
+            if self.trace is not None:
+                self.trace.motion(a.node, b.node, motion)
             if motion is None:
                 return False
             cost += float(motion.duration) + closed[b][0].finish
@@ -181,19 +189,27 @@ class ManipulationGraph:
                 taken += 1
                 self.postures.clock.report(edges=1)
                 if not self._feasible(edge):
+                    self._traced(edge, POSTURE_FAILED)
                     continue
                 planned = self._planned_cost(edge, closed)
                 if planned is False:
+                    self._traced(edge, MOTION_FAILED)
                     continue
                 if planned is not None and planned > g + 1e-9:
+                    self._traced(edge, REQUEUED)
                     heapq.heappush(heap, (planned, next(counter), None, (edge, planned)))
                     continue
                 g = g if planned is None else planned
+            self._traced(edge, CLOSED)
             closed[target] = (edge, g)
             if isinstance(target.node.state, Goal):
                 return target, closed
             self._expand(target, g, closed, push)
         return None
+
+    def _traced(self, edge: Edge, outcome: str) -> None:
+        if self.trace is not None:
+            self.trace.edge(edge, outcome)
 
     def _out_of_budget(self, taken: int, f: float) -> bool:
         """Whether this A* must stop before evaluating another edge: ``taken`` reached ``GraphParams.max_edges`` (the
@@ -254,6 +270,8 @@ class ManipulationGraph:
         """The plan of the path to ``goal`` (``cost``, s: its planned cost, default the search's); ``complete``: False
         when the search stopped early (then it carries the lower bound reached)."""
         path = path_to(goal, closed)
+        if self.trace is not None:
+            self.trace.found(path)
         tokens: list[str] = []
         for visit in path[1:]:
             edge = closed[visit][0]
