@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
@@ -41,7 +42,7 @@ def view_cmd(source, scene_file, host, port, geometry, record) -> None:
     dualarm view databases/demo_plan.json --record plan.viser
     """
     try:
-        import viser  # noqa: F401  (the optional extra: only this command needs it)
+        importlib.import_module("viser")    # the optional extra: only this command needs it
     except ImportError:
         raise InputError("dualarm view needs viser, which is not installed; install the view extra: "
                          "pip install 'dualarm_cli[view]' (or `make install`)") from None

@@ -18,7 +18,6 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-import numpy as np  # noqa: E402
 
 from ..planning.graph.trace import (CLOSED, MOTION_FAILED, POSTURE_FAILED, REQUEUED, SearchTrace,  # noqa: E402
                                     TraceNode)

@@ -15,7 +15,7 @@ from ..check.classes import CLASSES
 from ..io.jsonfile import read_json_file
 from ..io.robotfile import SIDES
 from ..render.robot_meshes import RobotMeshes
-from ..render.scene import GRASP_RGB, OBJECT_RGB
+from ..render.scene import OBJECT_RGB
 from ..render.show import PlanFile
 from ..errors import InputError
 from .clearance import LiveClearance, checked_approaches
