@@ -13,7 +13,7 @@ import viser
 
 from ..check.classes import CLASSES
 from ..io.jsonfile import read_json_file
-from ..io.robotfile import SIDES
+from ..io.robotfile import SIDES, load_robot_spec
 from ..render.robot_meshes import RobotMeshes
 from ..render.scene import OBJECT_RGB
 from ..render.show import PlanFile
@@ -47,6 +47,8 @@ class PlanView:
         robots = {geometry: self.file.robot,
                   other: RobotMeshes(ref.urdf, ref.package_dirs, other, f"{self.file.what}: robot")}
         self.robot = RobotNodes(server, robots, geometry)
+        spec = load_robot_spec(str(ref.description))
+        self.first_joints = {side: spec.arms[side].joints[0] for side in SIDES}
         add_fixtures(server, self.file.fixtures)
         vertices, faces = self.file.object_mesh
         self.object = server.scene.add_mesh_simple("/object", np.asarray(vertices, np.float32),
@@ -147,6 +149,7 @@ class PlanView:
             q = self.robot.model.configurations(self.motion.joint_names, row[None, :], self.posed.what)[0]
             with self.server.atomic():
                 self.robot.pose(q)
+                self.robot.tint(self.first_joints, segment.arms)
                 place(self.object, self.posed.object_pose(segment, q))
                 for side in SIDES:
                     T_world_tool = self.robot.model.frame_pose(q, self.plan.robot.tool_frames[side], "tool frame")

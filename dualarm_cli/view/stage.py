@@ -17,6 +17,7 @@ from ..render.records import RGB, PlacedMesh
 from ..render.robot_meshes import RobotMeshes
 
 GEOMETRIES = ("collision", "visual")
+ARM_RGB = {"right": (0.90, 0.45, 0.45), "left": (0.45, 0.55, 0.95)}   # the links of an arm that moves
 
 
 def rgb255(rgb: RGB) -> tuple[int, int, int]:
@@ -56,6 +57,7 @@ class RobotNodes:
                       for g, robot in robots.items()}
         self.shown = shown
         self.q: np.ndarray | None = None
+        self.tinted: frozenset[str] = frozenset()
         for g, root in self.roots.items():
             root.visible = g == shown
 
@@ -71,6 +73,21 @@ class RobotNodes:
             root.visible = g == geometry
         if self.q is not None:
             self.pose(self.q)
+
+    def tint(self, first_joints: dict[str, str], sides: Sequence[str]) -> None:
+        """Draw the links of the arms in ``sides`` (each arm: the subtree of its first joint, ``first_joints[side]``)
+        in their side's colour ``ARM_RGB``, the other links in their own."""
+        sides = frozenset(sides)
+        if sides == self.tinted:
+            return
+        self.tinted = sides
+        for g, robot in self.robots.items():
+            model = robot.model
+            below = {s: set(model.subtrees[model.getJointId(first_joints[s])]) for s in sides}
+            for handle, (index, _, _, _, rgb) in zip(self.nodes[g], robot.meshes):
+                joint = robot.geometry_model.geometryObjects[index].parentJoint
+                side = next((s for s in sides if joint in below[s]), None)
+                handle.color = rgb255(rgb if side is None else ARM_RGB[side])
 
     def pose(self, q: np.ndarray) -> None:
         """Place the drawn geometry at configuration ``q`` (nq,) (pinocchio forward kinematics)."""
