@@ -51,6 +51,22 @@ def test_the_trace_is_the_search_and_costs_it_nothing(part):
     assert all(set(dict(n.grasps)) <= set(SIDES) for n in closed)
 
 
+def test_a_search_without_a_plan_shows_where_it_stopped(part, tmp_path):
+    """60 grasps a hand and 12 handover poses hold no handover for the demo's question (tests/test_view.py needs
+    200): the trace's dead ends are nodes the search closed and left by no edge."""
+    from dualarm_cli.errors import NoSolution
+
+    trace = SearchTrace()
+    with PickPlaceSession(part, DEMO_SCENE, workers=1) as session:
+        with pytest.raises(NoSolution):
+            session.plan(parse_pose(START, "start"), parse_pose("0.65,0.65,-0.155,0,0,0,1", "goal"), "handover",
+                         time_limit=60, trace=trace)
+    assert trace.plan == [] and trace.stopped
+    left_by = {e.source for e in trace.edges}
+    closed = {e.target for e in trace.edges if e.outcome == CLOSED}
+    assert all(n in closed and n not in left_by for n in trace.stopped)
+
+
 def test_show_graph_draws_the_query(part, tmp_path):
     query = tmp_path / "query.json"
     query.write_text(json.dumps({"id": "right", "start": START, "goal": GOAL, "strategy": "right"}) + "\n")

@@ -4,7 +4,7 @@ Columns are the object's states (the start, the table placements, DP's handover 
 marker coloured by the hands holding (right, left, both) and shaped by its phase (ready, arrived, joined); key
 postures (a plan's steps) are large. Edges: every edge the search evaluated (grey), those whose two-handed posture
 failed its lazy check (orange), the motions planned between key postures (green) and those that failed (red,
-dashed), and the plan found (black, thick).
+dashed), the nodes with no edge out where partial plans stopped (x), and the plan found (black, thick).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after choosing the backend)
 from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
+import numpy as np  # noqa: E402
 
 from ..planning.graph.trace import (CLOSED, MOTION_FAILED, POSTURE_FAILED, REQUEUED, SearchTrace,  # noqa: E402
                                     TraceNode)
@@ -62,7 +63,7 @@ def trace_words(trace: SearchTrace) -> str:
 def draw_trace(trace: SearchTrace, title: str, out: Path, width: int, height: int) -> Path:
     """Draw ``trace`` into a ``width`` x ``height`` px PNG at ``out`` under ``title`` (written atomically)."""
     nodes = [e.target for e in trace.edges] + [e.source for e in trace.edges if e.source is not None]
-    nodes += [m.source for m in trace.motions] + [m.target for m in trace.motions] + trace.path
+    nodes += [m.source for m in trace.motions] + [m.target for m in trace.motions] + trace.path + trace.stopped
     xy = node_positions(nodes)
     font = max(6.0, min(width, height) / 60.0)
     fig = plt.figure(figsize=(width / _DPI, height / _DPI), dpi=_DPI)
@@ -77,6 +78,9 @@ def draw_trace(trace: SearchTrace, title: str, out: Path, width: int, height: in
         _lines(ax, [(m.source, m.target) for m in trace.motions if not m.ok], xy, MOTION_BAD, 1.6, "--", 3)
         _lines(ax, list(zip(trace.path, trace.path[1:])), xy, PLAN_RGB, 3.0, "-", 4)
         _nodes(ax, xy, set(trace.path), font)
+        if trace.stopped:
+            ends = np.array([xy[n] for n in set(trace.stopped)])
+            ax.scatter(ends[:, 0], ends[:, 1], s=60, marker="x", color="black", linewidths=1.0, zorder=6)
         ax.set_xlim(-0.6, len(COLUMNS) - 0.4)
         ax.set_ylim(-0.08, 1.08)
         ax.set_xticks(range(len(COLUMNS)), [COLUMN_WORDS[c] for c in COLUMNS], fontsize=font)
@@ -143,6 +147,8 @@ def _legend() -> list:
     marker += [Line2D([], [], ls="", marker=m, color="grey", label=p) for p, m in PHASE_MARKER.items()]
     return marker + [Line2D([], [], color=EDGE_STYLE[CLOSED][0], label="edge evaluated"),
                      Line2D([], [], color=EDGE_STYLE[POSTURE_FAILED][0], label="posture check failed"),
+                     Line2D([], [], color=EDGE_STYLE[MOTION_FAILED][0], ls=":", label="edge into a failed motion"),
                      Line2D([], [], color=MOTION_OK, label="motion planned"),
                      Line2D([], [], color=MOTION_BAD, ls="--", label="motion failed"),
-                     Line2D([], [], color=PLAN_RGB, lw=3, label="plan found")]
+                     Line2D([], [], color=PLAN_RGB, lw=3, label="plan found"),
+                     Line2D([], [], ls="", marker="x", color="black", label="no edge out (a partial plan stopped)")]

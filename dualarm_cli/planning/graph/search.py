@@ -38,7 +38,7 @@ from .postures import PostureResult, Postures
 from .states import Goal
 from .strategy import HANDOVER, JOIN, Strategy
 from .tables import Tables
-from .trace import CLOSED, MOTION_FAILED, POSTURE_FAILED, REQUEUED, SearchTrace
+from .trace import CLOSED, MOTION_FAILED, POSTURE_FAILED, REQUEUED, SearchTrace, trace_node
 
 
 class ManipulationGraph:
@@ -242,6 +242,8 @@ class ManipulationGraph:
                 push(out)
         if not grew:
             self.stopped.append((g, visit, closed))
+            if self.trace is not None:
+                self.trace.stopped.append(trace_node(visit.node))
 
     def _previous_key(self, visit: Visit, closed) -> Visit:
         while not visit.node.is_key:

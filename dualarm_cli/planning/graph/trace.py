@@ -67,13 +67,15 @@ def trace_node(node: Node) -> TraceNode:
 
 
 class SearchTrace:
-    """What a search evaluated, in order: ``edges``, ``motions``, the ``plan`` (key nodes, in order; empty: none)."""
+    """What a search evaluated, in order: ``edges``, ``motions``, the nodes with no edge out within the strategy
+    (``stopped``: where partial plans ended), the plan's ``path`` and its key nodes ``plan`` (empty: none)."""
 
     def __init__(self):
         self.edges: list[TraceEdge] = []
         self.motions: list[TraceMotion] = []
         self.plan: list[TraceNode] = []
         self.path: list[TraceNode] = []
+        self.stopped: list[TraceNode] = []
         self.runs = 0
 
     def search_started(self) -> None:
