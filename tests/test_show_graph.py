@@ -15,6 +15,7 @@ from dualarm_cli.poses import parse_pose
 
 START = "0.7,-0.7,-0.1499,0,0,0,1"       # the demo's start, on the right of the table
 GOAL = "0.7,-0.45,-0.1499,0,0,0,1"       # 25 cm further left: the right arm carries it alone
+TRAY_GOAL = "0.64,0.64,-0.155,0,0.7071067811865475,-0.7071067811865476,0"   # the demo's rest in the tray
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +60,7 @@ def test_a_search_without_a_plan_shows_where_it_stopped(part, tmp_path):
     trace = SearchTrace()
     with PickPlaceSession(part, DEMO_SCENE, workers=1) as session:
         with pytest.raises(NoSolution):
-            session.plan(parse_pose(START, "start"), parse_pose("0.65,0.65,-0.155,0,0,0,1", "goal"), "handover",
+            session.plan(parse_pose(START, "start"), parse_pose(TRAY_GOAL, "goal"), "handover",
                          time_limit=60, trace=trace)
     assert trace.plan == [] and trace.stopped
     left_by = {e.source for e in trace.edges}

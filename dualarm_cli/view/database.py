@@ -53,6 +53,9 @@ class DatabaseView:
             meshes = [load_mesh(f.mesh, f.scale, f"scene fixture {f.name!r} mesh",
                                 max_extent=MeshParams().max_environment_extent) for f in fixtures]
             add_fixtures(server, fixture_parts(fixtures, [(m.vertices, m.faces) for m in meshes]))
+        centre = db.regrasp.T_world_object[:, :3, 3].mean(axis=0)       # the camera on the handover poses
+        server.initial_camera.look_at = tuple(centre)
+        server.initial_camera.position = tuple(centre + np.array([0.55, -0.45, 0.3]))
         self.part = server.scene.add_frame("/part", show_axes=False)
         self._clusters()
         self._gui()

@@ -27,8 +27,8 @@ def _server(host: str, port: int) -> viser.ViserServer:
         server = viser.ViserServer(host=host, port=port, label="dualarm view", verbose=False)
     server.scene.set_up_direction("+z")
     server.scene.add_grid("/grid", width=3.0, height=3.0, cell_size=0.1, position=(0.5, 0.0, -0.2))
-    server.initial_camera.position = (2.3, -1.4, 1.1)      # in front of the robot (it faces +x), to its right, above
-    server.initial_camera.look_at = (0.6, 0.0, 0.0)
+    server.initial_camera.position = (2.0, -1.2, 0.9)      # in front of the robot (it faces +x), to its right, above
+    server.initial_camera.look_at = (0.6, 0.0, 0.05)
     return server
 
 
