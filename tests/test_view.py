@@ -174,3 +174,39 @@ def test_view_names_a_bad_input(tmp_path):
     (tmp_path / "plan.json").write_text("{}")
     r = run_cli("view", tmp_path / "plan.json", "--port", "0")
     assert_input_error(r, "plan")
+
+
+def test_the_database_page_poses_both_arms_at_a_handover(tmp_path, small_params):
+    """The database form on a viser server (no browser): at each handover pose shown, both tools are where DP's
+    grasps put them (forward kinematics of the posed robot against T_world_object @ T_object_tool), and the
+    clusters take the colours of the tag chosen."""
+    from dualarm_cli.view.database import CONVEXITY_RGB, DatabaseView
+    from dualarm_cli.view.server import _quiet, _server
+    from dualarm_cli.view.stage import rgb255
+
+    db = tmp_path / "l_bracket.h5"
+    assert run_cli("build-db", "--object", OBJECTS / "l_bracket.stl", "--out", db,
+                   "--params", small_params).returncode == 0
+    server = _server("127.0.0.1", 0)
+    try:
+        view = DatabaseView(server, db)
+        dp, shown = view.db.regrasp, 0
+        for m in range(len(dp.T_world_object)):
+            view.pose.value = m                                   # as the slider does
+            pair = view._free_pair(m)
+            if pair is None:
+                continue
+            shown += 1
+            for side, (grasp, _) in pair.items():
+                T_expected = dp.T_world_object[m] @ view.db.grasps[side].T_object_tool[grasp]
+                T_tool = view.robot.model.frame_pose(view.robot.q, view.spec.arms[side].tool_frame, side)
+                assert np.allclose(T_tool[:3, 3], T_expected[:3, 3], atol=2e-3), (m, side)
+                assert np.allclose(T_tool[:3, :3], T_expected[:3, :3], atol=2e-2), (m, side)
+            assert f"right grasp #{pair['right'][0]}" in view.pose_md.content
+        assert shown > 0
+        view.tag.value = "Convexity"
+        convexity = view.db.clusters.convexity
+        assert [tuple(node.color) for node in view.cluster_nodes] == [rgb255(CONVEXITY_RGB[int(c)]) for c in convexity]
+    finally:
+        with _quiet():
+            server.stop()
