@@ -130,6 +130,40 @@ def test_a_recording_replays_the_motion(demo, tmp_path):
     last = [m["position"] for _, m in recording["messages"] if m.get("name") == "/object"
             and m["type"] == "SetPositionMessage"][-1]
     assert np.allclose(last, plan["goal"]["xyz"], atol=1e-3)            # replayed, the part ends at the goal
+    replayed_without_a_server(out, tmp_path / "site")
+
+
+def replayed_without_a_server(recording, site):
+    """viser's client (the index.html its wheel ships), served with the recording by a plain static HTTP server,
+    plays it in the browser: the player's clock advances and the canvas is not blank."""
+    from pathlib import Path
+
+    import viser
+    from playwright.sync_api import sync_playwright
+
+    site.mkdir()
+    shutil.copy(Path(viser.__file__).parent / "client" / "build" / "index.html", site / "index.html")
+    shutil.copy(recording, site / "plan.viser")
+    static = subprocess.Popen([sys.executable, "-m", "http.server", "0", "--bind", "127.0.0.1", "--directory",
+                               str(site)], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        port = int(static.stdout.readline().split(" port ")[1].split()[0])
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=chromium(), args=CHROMIUM_ARGS)
+            page = browser.new_page(viewport={"width": 800, "height": 500})
+            page.goto(f"http://127.0.0.1:{port}/index.html?playbackPath=plan.viser")
+            page.locator("canvas").first.wait_for(timeout=120_000)
+            clock = page.locator(".mantine-NumberInput-input").first       # the player's time (s)
+            clock.wait_for(timeout=120_000)
+            before = float(clock.input_value())
+            shot = page.locator("canvas").first.screenshot(timeout=240_000)
+            after = float(clock.input_value())
+            browser.close()
+        assert after > before, "the player's clock does not advance"
+        assert blank_share(pixels(shot)) < 0.97, "the replayed scene is blank"
+    finally:
+        static.terminate()
+        static.wait(timeout=30)
 
 
 PLANNER_ONLY = textwrap.dedent("""
