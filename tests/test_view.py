@@ -208,6 +208,7 @@ def test_view_names_a_bad_input(tmp_path):
     (tmp_path / "plan.json").write_text("{}")
     r = run_cli("view", tmp_path / "plan.json", "--port", "0")
     assert_input_error(r, "plan")
+    assert_input_error(run_cli("view", tmp_path / "plan.json", "--host", "192.0.2.77"), "--host 192.0.2.77")
 
 
 def test_the_database_page_poses_both_arms_at_a_handover(tmp_path, small_params):

@@ -53,6 +53,8 @@ def view_cmd(source, scene_file, host, port, geometry, record) -> None:
     form = "database" if _is_hdf5(source) else "plan"
     if record is not None and form != "plan":
         raise InputError("--record records a plan's motion; give a PLAN.json (a database has no motion)")
+    if record is None:
+        _check_host(host)
     from ..view import record as record_motion
     from ..view import serve
 
@@ -67,3 +69,16 @@ def _announce(line: dict) -> None:
     echo_json(line)
     sys.stdout.flush()
     click.echo(f"Open {line['url']} in a browser; Ctrl-C ends the server.", err=True)
+
+
+def _check_host(host: str) -> None:
+    """:class:`InputError` unless this machine can serve on ``host`` (viser would try port after port forever)."""
+    import socket
+
+    try:
+        family = socket.getaddrinfo(host, 0, type=socket.SOCK_STREAM)[0][0]
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.bind((host, 0))
+    except (OSError, UnicodeError) as exc:
+        raise InputError(f"--host {host}: this machine cannot serve on it ({exc}); give one of its addresses, "
+                         "127.0.0.1 (this machine only) or 0.0.0.0 (every interface)") from None
