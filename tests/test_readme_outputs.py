@@ -14,11 +14,13 @@ def example_blocks():
 
 def test_every_example_writes_under_databases_or_tmp():
     """Relative paths an example writes start with databases/ (an absolute one, /tmp/... or a cluster's shared
-    folder, is the user's to choose); a synopsis line (``[--flag ...]``) names placeholders, not files."""
+    folder, is the user's to choose); a synopsis line (``[--flag ...]``) or an upper-case name (``PLAN.json``) is a
+    placeholder, not a file."""
     written = [path for block in example_blocks() for line in block.splitlines() if " [--" not in line
                for path in WRITES.findall(line.split(" #")[0])]
     assert len(written) >= 20, written
-    elsewhere = [p for p in written if not p.startswith(("databases/", "/", '"$'))]
+    elsewhere = [p for p in written if not p.startswith(("databases/", "/", '"$'))
+                 and not re.fullmatch(r"[A-Z_]+\.\w+", p)]
     assert not elsewhere, elsewhere
 
 
