@@ -223,6 +223,9 @@ class MotionParams:
     object_path_margin: float = 0.3    # m: ... in a box this much wider than its start and goal positions
     object_path_rise: float = 0.4      # m: ... and up to this much above the higher of them
     object_path_time_limit: float = 0.5  # s: OMPL's budget for such an object path (a failing one takes all of it)
+    control_period: float = 0.01       # s: the plan's rows, resampled from TOPP-RA's parameterization (--control-period)
+    blend_radius: float = 0.1         # rad: a blended corner's spline leaves out the rows this near the boundary
+    sequential: bool = False           # one arm at a time, at rest at every segment boundary (--sequential)
 
 
 # The clearance classes (docs/clearance.md): the JSON / TOML name of each, in the order a plan lists them.

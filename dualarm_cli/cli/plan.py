@@ -48,9 +48,16 @@ from .common import PATH, check_workers, echo_json, joint_values, scene_option
                    "side, each solving its own IK. Answers do not depend on it.")
 @click.option("--seed", default=0, show_default=True, type=int,
               help="Seed of the IK restarts, table placements and OMPL's motion planner.")
+@click.option("--control-period", default=0.01, show_default=True, type=float, metavar="S",
+              help="Seconds between the motion's rows (each with velocities qd and accelerations qdd), resampled "
+                   "from TOPP-RA's timing: a controller's period (0.001 to 0.1).")
+@click.option("--sequential", is_flag=True,
+              help="One arm at a time, at rest at every segment boundary (the timing before both arms moved at "
+                   "once), to compare with the default.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan (not with --queries: one answer a line).")
 def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, strategy, max_grasp_changes, mass,
-                       initial_q, time_limit, progress, postures_only, workers, seed, pretty) -> None:
+                       initial_q, time_limit, progress, postures_only, workers, seed, control_period, sequential,
+                       pretty) -> None:
     """Postures that pick the object at --start and place it at --goal (the manipulation graph).
 
     \b
@@ -63,12 +70,13 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     from ..contract.placement import goal_from_json, goals_from_lines
     from ..contract.query import check_time_limit
     from ..params import GraphParams
-    from ..planning.pickplace import check_query, plan_pickplace
+    from ..planning.pickplace import check_query, execution_params, plan_pickplace
     from ..poses import parse_pose
     from .progress import QueryProgress
 
     graph_params = GraphParams(max_grasp_changes=max_grasp_changes)
     check_time_limit(time_limit)
+    motion_params = execution_params(control_period, sequential)
     shown = sys.stderr.isatty() if progress is None else progress
     options = {"initial_q": None if initial_q is None else joint_values(initial_q, "--initial-q"),
                "postures_only": postures_only, "time_limit": time_limit}
@@ -78,8 +86,8 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
         if start is not None or goal_args or pretty:
             raise InputError("plan-pickplace: --queries takes start and goal from its lines; drop --start, --goal "
                              "and --pretty")
-        sys.exit(_answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, graph_params,
-                                 {**options, "progress": QueryProgress if shown else None}))
+        sys.exit(_answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed,
+                                 (graph_params, motion_params), {**options, "progress": QueryProgress if shown else None}))
     if start is None or not goal_args:
         raise InputError("plan-pickplace: give --start POSE and --goal POSE|- (or --queries FILE|-)")
     if sum(g.strip() == "-" for g in goal_args) > 1:
@@ -93,7 +101,8 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     try:
         plan = plan_pickplace(object_db, scene_file, T_start, goals, strategy, workers, seed, mass=mass,
                               graph_params=graph_params, initial_q=options["initial_q"],
-                              postures_only=options["postures_only"], time_limit=time_limit, progress=reporter)
+                              postures_only=options["postures_only"], motion_params=motion_params,
+                              time_limit=time_limit, progress=reporter)
     finally:
         if reporter is not None:
             reporter.close()
@@ -111,8 +120,11 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
 @click.option("--time-limit", default=5.0, show_default=True, type=float, metavar="S",
               help="Seconds OMPL may search for a path before the command gives up (exit 1).")
 @click.option("--seed", default=0, show_default=True, type=int, help="Seed of OMPL's planner (same seed, same motion).")
+@click.option("--control-period", default=0.01, show_default=True, type=float, metavar="S",
+              help="Seconds between the motion's rows (each with velocities qd and accelerations qdd): a "
+                   "controller's period (0.001 to 0.1).")
 @click.option("--pretty", is_flag=True, help="Indent the JSON answer.")
-def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, pretty) -> None:
+def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, control_period, pretty) -> None:
     """A collision-free, timed motion between two whole configurations (OMPL, then TOPP-RA).
 
     \b
@@ -120,17 +132,20 @@ def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, pretty)
         --goal-q '{"right_s0": -0.6, "right_s1": -0.3, "right_e1": 1.2}'
     """
     from ..planning.motion_query import plan_motion
+    from ..planning.pickplace import execution_params
 
     answer = plan_motion(scene_file, joint_values(start_q, "--start-q"), joint_values(goal_q, "--goal-q"),
-                         arms, time_limit, seed)
+                         arms, time_limit, seed, execution_params(control_period))
     echo_json(answer.to_json(), pretty)
 
 
-def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, graph_params, options) -> int:
-    """Run a --queries batch, one answer a line as it is found; the exit code: 2 a bad line, 1 a query without a plan."""
+def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, params, options) -> int:
+    """Run a --queries batch, one answer a line as it is found; the exit code: 2 a bad line, 1 a query without a plan.
+    ``params``: the graph's and the motion layer's parameters."""
     from ..planning.batch import answer_queries
     from ..planning.pickplace import PickPlaceSession, check_query
 
+    graph_params, motion_params = params
     check_query(strategy, mass, graph_params.max_grasp_changes)
     if str(queries_file) == "-":
         lines = sys.stdin
@@ -143,7 +158,7 @@ def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers
     processes = workers or os.cpu_count() or 1
     # queries side by side in forked processes, each with its own IK: no IK pool in the session
     with lines, PickPlaceSession(object_db, scene_file, 1 if processes > 1 else workers,
-                                 graph_params=graph_params) as session:
+                                 graph_params=graph_params, motion_params=motion_params) as session:
         try:
             for answer in answer_queries(session, lines, strategy, mass, seed, processes, options=options):
                 statuses.add(answer["status"])

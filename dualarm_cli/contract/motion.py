@@ -57,12 +57,17 @@ def margins_from_json(value: Any, where: str) -> dict[str, float]:
 
 def motion_to_json(motion: Motion) -> dict:
     """The ``motion`` object: ``joint_names``, ``duration`` (s), ``segments`` (each with its moving ``arms``)."""
-    return {"joint_names": list(motion.joint_names), "duration": float(motion.duration),
-            "segments": [_segment_json(seg) for seg in motion.segments]}
+    out = {"joint_names": list(motion.joint_names), "duration": float(motion.duration)}
+    if motion.control_period is not None:
+        out["control_period"] = float(motion.control_period)
+    out["segments"] = [_segment_json(seg) for seg in motion.segments]
+    return out
 
 
 def _segment_json(seg: Segment) -> dict:
     out = {"kind": seg.kind, "arms": list(seg.arms)}
+    if seg.tasks:
+        out["tasks"] = {s: seg.tasks[s] for s in SIDES if s in seg.tasks}
     if not seg.holding and seg.T_world_object is not None:
         out["object_pose"] = pose_to_json(seg.T_world_object)
     out["holding"] = holding_to_json(seg.holding)
@@ -71,6 +76,9 @@ def _segment_json(seg: Segment) -> dict:
         out["margins_why"] = seg.margins_why
     out["t"] = [float(v) for v in seg.t]
     out["q"] = [[float(v) for v in row] for row in seg.q]
+    for name, rows in (("qd", seg.qd), ("qdd", seg.qdd)):
+        if rows is not None:
+            out[name] = [[float(v) for v in row] for row in rows]
     return out
 
 
@@ -85,6 +93,11 @@ def motion_from_json(value: Any, what: str, needs_rest_pose: bool = True) -> Mot
     items = array(get(top, "segments", what), f"{what}.segments")
     if not items:
         raise InputError(f"{what}.segments: empty; a motion has at least one segment")
+    period = None
+    if "control_period" in top:
+        period = finite(top["control_period"], f"{what}.control_period")
+        if period <= 0:
+            raise InputError(f"{what}.control_period = {period!r}: the rows' spacing is a positive number of seconds")
     segments, previous_end = [], -np.inf
     for i, item in enumerate(items):
         segment = _segment_from_json(item, names, f"{what}.segments[{i}]", needs_rest_pose)
@@ -93,7 +106,7 @@ def motion_from_json(value: Any, what: str, needs_rest_pose: bool = True) -> Mot
                              f"({previous_end} s)")
         segments.append(segment)
         previous_end = segment.t[-1]
-    return Motion(names, tuple(segments))
+    return Motion(names, tuple(segments), period)
 
 
 def _segment_from_json(item: Any, names: tuple[str, ...], where: str, needs_rest_pose: bool) -> Segment:
@@ -111,16 +124,31 @@ def _segment_from_json(item: Any, names: tuple[str, ...], where: str, needs_rest
         raise InputError(f"{where}: t has {len(t)} times and q {len(rows)} rows; they must be as many, at least one")
     if np.any(np.diff(t) <= 0):
         raise InputError(f"{where}.t: times must rise strictly within a segment")
-    q = np.empty((len(rows), len(names)))
-    for k, row in enumerate(rows):
-        row = array(row, f"{where}.q[{k}]")
-        if len(row) != len(names):
-            raise InputError(f"{where}.q[{k}]: {len(row)} values for {len(names)} joint_names")
-        q[k] = [finite(v, f"{where}.q[{k}]") for v in row]
+    q = _table(rows, len(names), f"{where}.q")
+    qd, qdd = (_table(array(item[name], f"{where}.{name}"), len(names), f"{where}.{name}", len(t))
+               if name in item else None for name in ("qd", "qdd"))
+    tasks = {}
+    for side, task in table(item.get("tasks", {}), where + ".tasks").items():
+        if side not in SIDES:
+            raise InputError(f"{where}.tasks: unknown arm {side!r}; the arms are {', '.join(SIDES)}")
+        tasks[side] = string(task, f"{where}.tasks.{side}")
     arms = tuple(string(a, f"{where}.arms[{k}]") for k, a in enumerate(array(item.get("arms", []), where + ".arms")))
     if set(arms) - set(SIDES):
         raise InputError(f"{where}.arms: {list(arms)!r}; the arms are {', '.join(SIDES)}")
     margins = margins_from_json(item["margins"], where + ".margins") if "margins" in item else {}
     why = string(item.get("margins_why", ""), where + ".margins_why") if margins else ""
     return Segment(string(get(item, "kind", where), where + ".kind"), arms, holding,
-                   None if holding else T_world_object, t, q, margins, why)
+                   None if holding else T_world_object, t, q, margins, why, qd, qdd, tasks)
+
+
+def _table(rows: list, width: int, where: str, count: int | None = None) -> np.ndarray:
+    """Rows (K, ``width``) of finite numbers (``count`` of them when given, the segment's times)."""
+    if count is not None and len(rows) != count:
+        raise InputError(f"{where}: {len(rows)} rows for {count} times; give one row a time")
+    out = np.empty((len(rows), width))
+    for k, row in enumerate(rows):
+        row = array(row, f"{where}[{k}]")
+        if len(row) != width:
+            raise InputError(f"{where}[{k}]: {len(row)} values for {width} joint_names")
+        out[k] = [finite(v, f"{where}[{k}]") for v in row]
+    return out

@@ -37,7 +37,10 @@ class Segment:
     ``T_world_object`` (4, 4): where the object rests while no arm holds it, else None;
     ``t`` (K,) s, rising strictly, starting at 0 for a segment on its own; ``q`` (K, nq);
     ``margins``: class -> m, the tighter clearance margins this segment kept instead of the plan's (docs/clearance.md),
-    ``margins_why`` says why (empty: the plan's margins).
+    ``margins_why`` says why (empty: the plan's margins). ``qd``, ``qdd`` (K, nq): the velocities (rad/s, m/s) and
+    accelerations of the rows where the scheduler (:mod:`.schedule`) timed them, else None; ``tasks``: side -> what that
+    arm does where both arms move at once (empty otherwise); ``check``: the validity check the segment was planned
+    under (:class:`~.validity.SegmentCheck`, not written; the scheduler re-validates the rows it emits with it).
     """
 
     kind: str
@@ -48,6 +51,10 @@ class Segment:
     q: np.ndarray
     margins: Mapping[str, float] = field(default_factory=dict)
     margins_why: str = ""
+    qd: np.ndarray | None = None
+    qdd: np.ndarray | None = None
+    tasks: Mapping[str, str] = field(default_factory=dict)
+    check: object = field(default=None, compare=False, repr=False)
 
     def starting_at(self, t0: float) -> Segment:
         """The same segment on a clock where it starts at ``t0`` (exactly) s."""
@@ -95,10 +102,12 @@ class OutOfTime(MotionFailure):
 
 @dataclass(frozen=True)
 class Motion:
-    """A whole motion: ``joint_names`` (the column order of every row) and its ``segments`` on one clock."""
+    """A whole motion: ``joint_names`` (the column order of every row) and its ``segments`` on one clock;
+    ``control_period`` (s): the rows' fixed spacing where the scheduler resampled them, else None."""
 
     joint_names: tuple[str, ...]
     segments: tuple[Segment, ...]
+    control_period: float | None = None
 
     @property
     def duration(self) -> float:

@@ -165,23 +165,24 @@ class SegmentPlanner:
         holding = dict(cur.holders)
         margins = {c: max(0.0, m) for c, m in check.margins.items()} if check is not None else {}
         why = check.margins_why if margins else ""
-        resting = self._held_at_rest(cur, q)
+        resting = self.held_at_rest(cur.holders, q)
         if resting is not None:
             margins["object_fixture"] = min(margins.get("object_fixture", np.inf), resting)
             why = "; ".join(w for w in (why, f"object_fixture {resting * 1000:.1f} mm: the held object rests on the "
                                              "fixtures here (a hand holds it still while the other moves)") if w)
+            check = check.relaxed({"object_fixture": margins["object_fixture"]}, why) if check is not None else None
         cur.segments.append(Segment(kind, tuple(arms), holding, None if holding else cur.T_world_object, t, q,
-                                    margins, why))
+                                    margins, why, check=check))
         cur.q = q[-1].copy()
 
-    def _held_at_rest(self, cur: Cursor, q: np.ndarray) -> float | None:
-        """Where a hand holds the object still on the fixtures during rows ``q`` (K, nq) (a second hand taking or
-        leaving it at a rest): its clearance to them (m, floored to 0.1 mm, at least 0) when below ``object_fixture``'s
-        margin, else None."""
-        if not cur.holders or self.support is None:
+    def held_at_rest(self, holders, q: np.ndarray) -> float | None:
+        """Where a hand of ``holders`` (side -> :class:`Grip`) holds the object still on the fixtures during rows ``q``
+        (K, nq) (a second hand taking or leaving it at a rest, or moving elsewhere): its clearance to them (m, floored
+        to 0.1 mm, at least 0) when below ``object_fixture``'s margin, else None."""
+        if not holders or self.support is None:
             return None
-        side = next(s for s in SIDES if s in cur.holders)
-        T = self.robot.tool_pose(side, q[[0, -1]]) @ np.linalg.inv(cur.holders[side].T_object_tool)
+        side = next(s for s in SIDES if s in holders)
+        T = self.robot.tool_pose(side, q[[0, -1]]) @ np.linalg.inv(holders[side].T_object_tool)
         if np.abs(T[0] - T[1]).max() > 1e-9:
             return None                       # carried: the motion's own check keeps object_fixture
         gap = float(self.support.contact(T[0], exact_depth=False).gap)

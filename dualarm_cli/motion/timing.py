@@ -14,11 +14,13 @@ the ratio, which scales velocities by 1/r and accelerations by 1/r^2.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 import toppra
 import toppra.algorithm as algo
 import toppra.constraint as constraint
+from toppra.parametrizer import ParametrizeConstAccel
 
 from .validity import densify
 
@@ -35,6 +37,77 @@ def row_rates(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v, a
 
 
+@dataclass(frozen=True)
+class Parameterization:
+    """TOPP-RA's time-optimal parameterization of a polyline's spline: ``trajectory(t, order)`` gives the moving
+    columns' positions, velocities (order 1) or accelerations (order 2) at times ``t`` (M,) s from 0 to ``duration``;
+    ``q0`` (n,) the configuration (the columns that do not move keep it), ``moving`` (n,) bool, ``knots`` (K,) the
+    times the spline passes the polyline's vertices (the rows given, duplicates dropped), ``rows`` (K, n) them."""
+
+    trajectory: ParametrizeConstAccel
+    q0: np.ndarray
+    moving: np.ndarray
+    knots: np.ndarray
+    rows: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.knots[-1])
+
+
+def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_scale: float = 0.95,
+                 subdivide: int = 1) -> Parameterization:
+    """TOPP-RA over the natural cubic spline through ``rows`` (K, n) against their cumulative joint distance, at rest
+    at both ends, under ``limit_scale`` of the velocity and acceleration limits; its grid the rows, each interval
+    cut into ``subdivide`` (TOPP-RA holds the limits at its grid points only)."""
+    q = np.asarray(rows, float)
+    q = q[np.concatenate([[True], np.abs(np.diff(q, axis=0)).max(axis=1) > 1e-12])]
+    if len(q) < 2:
+        raise ValueError("a motion segment needs two distinct configurations")
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+    moving = np.abs(q - q[0]).max(axis=0) > 0
+    a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT) * limit_scale
+    path = toppra.SplineInterpolator(s, q[:, moving], bc_type="natural")
+    grid = np.interp(np.arange((len(s) - 1) * subdivide + 1) / subdivide, np.arange(len(s)), s)
+    problem = algo.TOPPRA([constraint.JointVelocityConstraint(v_max[moving] * limit_scale),
+                           constraint.JointAccelerationConstraint(a_lim[moving])],
+                          path, gridpoints=grid, solver_wrapper="seidel")
+    _, sd, _ = problem.compute_parameterization(0.0, 0.0)
+    if sd is None or not np.all(np.isfinite(sd)):
+        raise ValueError("TOPP-RA found no parameterization")
+    sd = np.maximum(sd, 0.0)
+    mean = 0.5 * (sd[:-1] + sd[1:])
+    at_grid = np.concatenate([[0.0], np.cumsum(np.diff(grid) / np.maximum(mean, 1e-9))])
+    return Parameterization(ParametrizeConstAccel(path, grid, sd), q[0].copy(), moving, at_grid[::subdivide], q)
+
+
+def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.ndarray,
+           ticks: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+    """Rows of ``timed`` every ``period`` s, its clock stretched to a whole number of periods (at least ``ticks``):
+    ``q``, ``qd``, ``qdd`` (N + 1, n), the number of periods ``N`` and the stretch ``r`` >= 1 (time t of the rows is
+    time t / r of the parameterization: velocities scale by 1 / r, accelerations by 1 / r^2). The last row is the
+    polyline's last vertex exactly. Where the rows' own finite differences or the sampled rates exceed the limits
+    (the constant path acceleration of TOPP-RA holds them at its grid only), the clock is stretched further."""
+    a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT)
+    n = max(1, int(np.ceil(timed.duration / period - 1e-9)), ticks or 1)
+    for _ in range(4):
+        r = n * period / timed.duration
+        tau = np.minimum(np.arange(n + 1) * (period / r), timed.duration)
+        q, qd, qdd = (np.tile(timed.q0, (n + 1, 1)) for _ in range(3))
+        qd[:], qdd[:] = 0.0, 0.0
+        for order, out, scale in ((0, q, 1.0), (1, qd, 1.0 / r), (2, qdd, 1.0 / r ** 2)):
+            out[:, timed.moving] = timed.trajectory(tau, order) * scale
+        q[-1] = timed.rows[-1]
+        qd[[0, -1]] = 0.0
+        v, a = row_rates(np.arange(n + 1) * period, q)
+        ratio = max(float(np.max(np.abs(qd) / v_max)), float(np.max(np.abs(v) / v_max, initial=0.0)),
+                    float(np.sqrt(np.max(np.abs(qdd) / a_lim))), float(np.sqrt(np.max(np.abs(a) / a_lim, initial=0.0))))
+        if ratio <= 1.0:
+            return q, qd, qdd, n, r
+        n = int(np.ceil(n * ratio * 1.01))
+    raise ValueError("the sampled rows exceed the limits however slowly they are timed")
+
+
 def time_polyline(waypoints: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, grid_step: float,
                   limit_scale: float = 0.95, min_rows: int = 12) -> tuple[np.ndarray, np.ndarray]:
     """Rows ``t`` (K,) s from 0 and ``q`` (K, n) of the polyline ``waypoints`` (M, n), at rest at both ends."""
@@ -45,18 +118,9 @@ def time_polyline(waypoints: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, g
         raise ValueError("a motion segment needs two distinct configurations")
     if len(q) < min_rows:
         q = densify(q, np.inf, min_pieces=int(np.ceil((min_rows - 1) / (len(q) - 1))))
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
-    moving = np.abs(q - q[0]).max(axis=0) > 0
+    timed = parameterize(q, v_max, a_max, limit_scale)
+    t = timed.knots
     a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT) * limit_scale
-    path = toppra.SplineInterpolator(s, q[:, moving], bc_type="clamped")
-    problem = algo.TOPPRA([constraint.JointVelocityConstraint(v_max[moving] * limit_scale),
-                           constraint.JointAccelerationConstraint(a_lim[moving])],
-                          path, gridpoints=s, solver_wrapper="seidel")
-    _, sd, _ = problem.compute_parameterization(0.0, 0.0)
-    if sd is None or not np.all(np.isfinite(sd)):
-        raise ValueError("TOPP-RA found no parameterization")
-    mean = 0.5 * (sd[:-1] + sd[1:])
-    t = np.concatenate([[0.0], np.cumsum(np.diff(s) / np.maximum(mean, 1e-9))])
     v, a = row_rates(t, q)
     ratio = max(1.0, float(np.max(np.abs(v) / v_max)) / limit_scale,
                 float(np.sqrt(np.max(np.abs(a) / a_lim, initial=0.0))))

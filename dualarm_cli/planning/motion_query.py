@@ -12,11 +12,10 @@ from ..errors import InputError
 from ..io.robotfile import SIDES, load_robot_spec
 from ..io.scene import load_scene
 from ..motion.planner import MotionPlanner
-from ..motion.records import Motion
 from ..params import MotionParams
 from ..robot.collision import CollisionChecker, scene_obstacles
 from ..robot.model import load_robot
-from .pickplace import configuration_by_name
+from .pickplace import configuration_by_name, executed
 
 ARM_CHOICES = ("right", "left", "both")
 
@@ -67,5 +66,5 @@ def plan_motion(scene_file: Path | str, start_q: Mapping[str, float], goal_q: Ma
     if not differs.any():
         raise InputError("--goal-q equals --start-q: there is no motion to plan")
     motion = planner.transit(q_start, q_goal, active, time_limit, tuple(allowed))
-    return MotionAnswer(RobotRef.from_spec(spec), scene.fixtures, Motion(tuple(names), motion.segments),
+    return MotionAnswer(RobotRef.from_spec(spec), scene.fixtures, executed(planner, [motion]),
                         scene.clearance.margins())

@@ -173,6 +173,16 @@ def check_query(strategy: str, mass: float | None, max_grasp_changes: int = Grap
         raise InputError(f"--mass {mass}: must be a positive number of kilograms")
 
 
+def execution_params(control_period: float = MotionParams().control_period, sequential: bool = False,
+                     base: MotionParams = MotionParams()) -> MotionParams:
+    """``base`` with the rows' ``control_period`` (s, from 0.001 to 0.1) and the ``sequential`` timing;
+    :class:`InputError` naming ``--control-period`` when it is out of range."""
+    if not (is_finite_number(control_period) and 0.001 <= control_period <= 0.1):
+        raise InputError(f"--control-period {control_period}: must be a number of seconds from 0.001 to 0.1 "
+                         "(a controller's period, e.g. 0.01 for 100 Hz)")
+    return replace(base, control_period=float(control_period), sequential=bool(sequential))
+
+
 def as_goals(goals) -> tuple[GoalCandidate, ...]:
     """Goal candidates from one pose (4, 4), poses (K, 4, 4), or a sequence of poses and GoalCandidate records."""
     if isinstance(goals, GoalCandidate):
@@ -216,8 +226,6 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: Contact
     edges (``result.edge_motions``), the retreat from the last posture, under the goal candidate's ``contact``
     model; MotionFailure names a failing stage. ``clock`` takes the time of what is planned here as
     ``motion_planning``."""
-    from ..motion.records import Motion, join
-
     postures = result.postures
     started = time.perf_counter()
     finish = result.finish_motion if result.finish_motion is not None else planner.finish(postures[-1], contact)
@@ -225,7 +233,22 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: Contact
     if clock is not None and (result.finish_motion is None or result.start_motion is None):
         clock.add("motion_planning", started)
     motions = [start, *result.edge_motions, finish]
-    return Motion(tuple(planner.robot.joint_names()), join(motions))
+    return executed(planner, motions, clock)
+
+
+def executed(planner: MotionPlanner, motions, clock: QueryClock | None = None) -> Motion:
+    """The motion a controller executes from the planned ``motions`` (EdgeMotion records in order): rows every
+    ``control_period`` s with velocities and accelerations, blended and both arms at once unless ``sequential``
+    (:mod:`dualarm_cli.motion.schedule`); ``clock`` takes its time as ``motion_scheduling``."""
+    from ..motion.records import Motion
+    from ..motion.schedule import schedule
+
+    started = time.perf_counter()
+    params = planner.segments.params
+    segments = schedule(planner.segments, motions, params.control_period, params.sequential)
+    if clock is not None:
+        clock.add("motion_scheduling", started)
+    return Motion(tuple(planner.robot.joint_names()), segments, params.control_period)
 
 
 def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
