@@ -52,7 +52,23 @@ from dualarm_cli.motion.validity import SegmentCheck, densify  # noqa: E402
 from dualarm_cli.params import GraphParams  # noqa: E402
 from dualarm_cli.planning.graph.manipulation import plan_manipulation  # noqa: E402
 from dualarm_cli.planning.graph.query import Query  # noqa: E402
+from dualarm_cli.planning import pickplace as pickplace_module  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
+
+
+CAPTURED: list = []          # the planned motions of each plan, as PickPlaceSession handed them to the scheduler
+
+
+def capture(executed):
+    """``pickplace.scheduled_motion`` keeping the planned motions it schedules (so that the bench can schedule them again
+    --sequential, the same paths)."""
+    def wrapped(planner, motions, clock=None):
+        CAPTURED.append(list(motions))
+        return executed(planner, motions, clock)
+    return wrapped
+
+
+pickplace_module.scheduled_motion = capture(pickplace_module.scheduled_motion)
 
 
 class TimedPlanner(MotionPlanner):
@@ -75,11 +91,32 @@ class TimedPlanner(MotionPlanner):
         self.edges += 1
         return self._timed(super().edge, before, after, contact)
 
+    @property
+    def planned(self):
+        """The EdgeMotion records of the last plan as the session scheduled them (captured by :func:`capture`)."""
+        return CAPTURED[-1]
+
     def start(self, q_initial, first, contact):
         return self._timed(super().start, q_initial, first, contact)
 
     def finish(self, last, contact):
         return self._timed(super().finish, last, contact)
+
+
+def execution(planner: TimedPlanner, plan) -> tuple[float, bool, float]:
+    """The plan's planned motions scheduled ``--sequential`` (one arm at a time, at rest at every boundary, at the same
+    control period): its duration, whether it passes `dualarm check`, and the seconds the plan's own (concurrent,
+    blended) scheduling took."""
+    from dataclasses import replace
+
+    from dualarm_cli.motion.records import Motion
+    from dualarm_cli.motion.schedule import schedule
+
+    period = planner.segments.params.control_period
+    segments = schedule(planner.segments, planner.planned, period, sequential=True)
+    sequential = replace(plan, motion=Motion(plan.motion.joint_names, segments, period))
+    report = check_plan(sequential.to_json(), scene=triple.SCENE)
+    return float(sequential.motion.duration), report.ok, float(plan.timing_s.get("motion_scheduling", 0.0))
 
 
 def load() -> str:
@@ -172,7 +209,7 @@ def plans(count: int | None, time_limit: float | None = 10.0, region: float = Gr
 
         session.plan(queries[0][1], queries[0][2], "auto", postures_only=True)     # warm-up (IK workers, caches)
         print(f"  {'query':<22} {'posture s':>9} {'plan wall':>9} {'plan CPU':>8} {'motion':>7} {'share':>5} "
-              f"{'edges':>7} {'OMPL':>6} {'dur s':>6}  check  strategy")
+              f"{'edges':>7} {'OMPL':>6} {'dur s':>6} {'seq s':>6} {'short':>6} {'sched':>5}  check      strategy")
         for label, T_start, T_goal in queries:
             wall = time.perf_counter()
             try:
@@ -191,6 +228,7 @@ def plans(count: int | None, time_limit: float | None = 10.0, region: float = Gr
                 continue
             wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
             report = check_plan(plan.to_json(), scene=triple.SCENE)
+            sequential, seq_ok, scheduling = execution(timed, plan)
             if not report.ok:
                 failures.append(f"{label}: fails `dualarm check`: "
                                 + "; ".join(f"{f.claim} ({f.detail[:80]})" for f in report.failures[:3]))
@@ -198,13 +236,15 @@ def plans(count: int | None, time_limit: float | None = 10.0, region: float = Gr
             counted = timed.segments
             row = dict(postures=postures_s, wall=wall, cpu=cpu, motion=timed.wall, motion_cpu=timed.cpu,
                        edges=timed.edges, in_plan=in_plan, queries=counted.queries, ompl=counted.ompl_queries,
-                       duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy, cut=not plan.complete)
+                       duration=plan.motion.duration, ok=report.ok, strategy=plan.strategy, cut=not plan.complete,
+                       sequential=sequential, seq_ok=seq_ok, scheduling=scheduling)
             rows.append(row)
             print(f"  {label:<22} {postures_s:9.2f} {wall:9.2f} {cpu:8.2f} {timed.wall:7.2f} "
                   f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} "
                   f"{counted.ompl_queries:2d}/{counted.queries:<3d} "
-                  f"{plan.motion.duration:6.1f}  {'pass' if report.ok else 'FAIL'}   {plan.strategy}"
-                  f"{'  (cut: complete false)' if not plan.complete else ''}", flush=True)
+                  f"{plan.motion.duration:6.1f} {sequential:6.1f} {1 - plan.motion.duration / sequential:6.0%} "
+                  f"{scheduling:5.2f}  {'pass' if report.ok else 'FAIL'}/{'pass' if seq_ok else 'FAIL'}  "
+                  f"{plan.strategy}{'  (cut: complete false)' if not plan.complete else ''}", flush=True)
         summary(rows, failures, len(queries))
         checker = session.search.checker
         if checker.screen is not None:
@@ -257,6 +297,12 @@ def summary(rows: list[dict], failures: list[str], queries: int) -> None:
           f"worst {max(r['ompl'] for r in found)}")
     print(f"  trajectory duration: median {med('duration'):.1f} s, range "
           f"{min(r['duration'] for r in found):.1f}..{max(r['duration'] for r in found):.1f} s")
+    shorter = [1 - r["duration"] / r["sequential"] for r in found]
+    print(f"  executed duration, both arms at once and blended against --sequential on the same paths: median "
+          f"{med('duration'):.2f} s against {med('sequential'):.2f} s; shorter by median {np.median(shorter):.0%} "
+          f"(range {min(shorter):.0%}..{max(shorter):.0%}); --sequential passing `dualarm check` "
+          f"{sum(bool(r['seq_ok']) for r in found)}/{len(found)}; scheduling (TOPP-RA, resampling, re-validation) "
+          f"median {med('scheduling'):.3f} s a plan, worst {max(r['scheduling'] for r in found):.3f} s")
     for line in failures:
         print(f"  {line}")
 

@@ -9,7 +9,7 @@ writes it, ``contract.motion.motion_from_json`` reads it back (for ``dualarm sho
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import numpy as np
@@ -56,34 +56,17 @@ class Segment:
     tasks: Mapping[str, str] = field(default_factory=dict)
     check: object = field(default=None, compare=False, repr=False)
 
-    def starting_at(self, t0: float) -> Segment:
-        """The same segment on a clock where it starts at ``t0`` (exactly) s."""
-        t = t0 + (self.t - self.t[0])
-        t[0] = t0
-        return replace(self, t=t)
-
 
 @dataclass(frozen=True)
 class EdgeMotion:
-    """The segments of one edge (or of the start or the finish), each timed from 0 (:func:`join` puts them on one
-    clock); ``duration`` (s): all of them, one after another."""
+    """The segments of one edge (or of the start or the finish), each timed from 0 (:func:`.schedule.schedule` puts
+    them on one clock); ``duration`` (s): all of them, one after another."""
 
     segments: tuple[Segment, ...]
 
     @property
     def duration(self) -> float:
         return float(sum(s.t[-1] - s.t[0] for s in self.segments))
-
-
-def join(motions) -> tuple[Segment, ...]:
-    """The segments of consecutive :class:`EdgeMotion` records on one clock (each starts where the last ended)."""
-    out, clock = [], 0.0
-    for motion in motions:
-        for seg in motion.segments:
-            shifted = seg.starting_at(clock)
-            out.append(shifted)
-            clock = float(shifted.t[-1])
-    return tuple(out)
 
 
 class MotionFailure(NoSolution):

@@ -224,7 +224,7 @@ def _piece(planner, running: list[Segment], t, q, qd, qdd) -> Segment:
         why.append(f"object_fixture {resting * 1000:.1f} mm: the held object rests on the fixtures here (a hand "
                    "holds it still while the other moves)")
     why = "; ".join(dict.fromkeys(why))
-    kind = next((seg.kind for seg in running if seg.kind in OBJECT_KINDS), first.kind)
+    kind = next((seg.kind for seg in running if seg.kind in AT_OBJECT), first.kind)   # a transit's arm: in tasks
     check = _combined_check(planner, running, q, margins)
     return Segment(kind, arms, first.holding, None if first.holding else first.T_world_object, t, q, margins,
                    why if margins else "", qd, qdd, tasks, check)

@@ -1,14 +1,14 @@
-"""Time-optimal timing of a joint-space polyline with TOPP-RA (``toppra``), rows at TOPP-RA's grid.
+"""Time-optimal timing of a joint-space polyline with TOPP-RA (``toppra``).
 
-The polyline (already collision-checked) is resampled so that no joint moves more than
-``grid_step`` between rows; a cubic spline through those rows (zero velocity at both ends)
-is the path TOPP-RA parameterizes under the joints' velocity limits (URDF) and
-acceleration limits (robot description), both scaled by ``limit_scale``, with the rows'
-path positions as its grid. Each row gets the time TOPP-RA reaches it, so the rows lie
-exactly on the checked polyline and the robot moves straight between them. Velocities and
-accelerations are then measured on the rows themselves (finite differences, as a
-controller replaying them sees them); if any exceeds its limit the clock is stretched by
-the ratio, which scales velocities by 1/r and accelerations by 1/r^2.
+:func:`parameterize`: a natural cubic spline through the rows (against their cumulative joint
+distance) that TOPP-RA parameterizes under the joints' velocity limits (URDF) and acceleration
+limits (robot description), both scaled by ``limit_scale``, at rest at both ends.
+:func:`sample`: that parameterization's positions, velocities and accelerations every control
+period, its clock stretched to a whole number of periods (the rows a controller takes; the
+scheduler, :mod:`.schedule`, re-validates them). :func:`time_polyline`: a segment's own timing,
+its rows at TOPP-RA's grid on the checked polyline (the planned durations the graph weighs edges
+with); velocities and accelerations measured on the rows by finite differences, the clock
+stretched by the ratio where one exceeds its limit.
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ from ..motion.planner import MotionPlanner
 from ..params import MotionParams
 from ..robot.collision import CollisionChecker, scene_obstacles
 from ..robot.model import load_robot
-from .pickplace import configuration_by_name, executed
+from .pickplace import configuration_by_name, scheduled_motion
 
 ARM_CHOICES = ("right", "left", "both")
 
@@ -66,5 +66,5 @@ def plan_motion(scene_file: Path | str, start_q: Mapping[str, float], goal_q: Ma
     if not differs.any():
         raise InputError("--goal-q equals --start-q: there is no motion to plan")
     motion = planner.transit(q_start, q_goal, active, time_limit, tuple(allowed))
-    return MotionAnswer(RobotRef.from_spec(spec), scene.fixtures, executed(planner, [motion]),
+    return MotionAnswer(RobotRef.from_spec(spec), scene.fixtures, scheduled_motion(planner, [motion]),
                         scene.clearance.margins())

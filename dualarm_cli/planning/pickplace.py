@@ -233,10 +233,10 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: Contact
     if clock is not None and (result.finish_motion is None or result.start_motion is None):
         clock.add("motion_planning", started)
     motions = [start, *result.edge_motions, finish]
-    return executed(planner, motions, clock)
+    return scheduled_motion(planner, motions, clock)
 
 
-def executed(planner: MotionPlanner, motions, clock: QueryClock | None = None) -> Motion:
+def scheduled_motion(planner: MotionPlanner, motions, clock: QueryClock | None = None) -> Motion:
     """The motion a controller executes from the planned ``motions`` (EdgeMotion records in order): rows every
     ``control_period`` s with velocities and accelerations, blended and both arms at once unless ``sequential``
     (:mod:`dualarm_cli.motion.schedule`); ``clock`` takes its time as ``motion_scheduling``."""

@@ -1,0 +1,130 @@
+"""Execution timing (issue 22, docs/motion.md "Execution"): rows at the control period with velocities and
+accelerations a controller takes, blended where nothing happens, both arms at once where they do not need each
+other; judged from the rows alone (finite differences, FK, coal distances, `dualarm check`), not from the scheduler's
+bookkeeping."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dualarm_cli.io.robotfile import SIDES, load_robot_spec
+from dualarm_cli.params import MotionParams
+from dualarm_cli.planning import pickplace
+from dualarm_cli.planning.pickplace import execution_params, plan_pickplace
+from dualarm_cli.robot.model import load_robot
+
+from conftest import DEMO_SCENE, assert_input_error, on_table
+from test_motion import assert_margins_kept, assert_motion_executes_plan, dbs, in_tray  # noqa: F401 (fixtures)
+
+PERIOD = 0.01
+
+
+@pytest.fixture(scope="module")
+def plans(dbs, in_tray):  # noqa: F811
+    """The demo handover planned twice with the same seed (both arms at once, blended) and once --sequential, with the
+    segments the motion planner handed to the scheduler."""
+    planned = []
+    plain = pickplace.scheduled_motion
+
+    def keep(planner, motions, clock=None):
+        planned.append([s.kind for m in motions for s in m.segments])
+        return plain(planner, motions, clock)
+
+    out = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(pickplace, "scheduled_motion", keep)
+        for name, sequential in (("concurrent", False), ("again", False), ("sequential", True)):
+            plan = plan_pickplace(dbs[0], DEMO_SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1,
+                                  motion_params=execution_params(PERIOD, sequential), time_limit=120)
+            out[name] = json.loads(json.dumps(plan.to_json()))
+    out["planned"] = planned
+    return out
+
+
+def limits():
+    spec = load_robot_spec("baxter")
+    robot = load_robot(spec)
+    a_max = np.array([spec.acceleration_limits.get(n, np.inf) for n in robot.joint_names()])
+    return robot, robot.model.velocityLimit, a_max
+
+
+def test_a_concurrent_handover_moves_both_arms_and_keeps_every_margin(plans):
+    plan = plans["concurrent"]
+    both = [s for s in plan["motion"]["segments"] if len(s["arms"]) == 2]
+    assert both, "no segment moves both arms"
+    for seg in both:
+        assert set(seg["tasks"]) == set(SIDES) and seg["kind"] in seg["tasks"].values()
+        robot = limits()[0]
+        for side in SIDES:          # each arm listed moves in it
+            q = np.array(seg["q"])[:, robot.arms[side].q_index]
+            assert np.abs(q - q[0]).max() > 0, (seg["kind"], side)
+    tasks = {tuple(sorted(s["tasks"].values())) for s in both}
+    assert ("transfer", "transit") in tasks          # the taker travels while the giver carries (or the reverse)
+    # FK and coal distances swept every 0.004 rad between the emitted rows: every class (arm_arm, hand_hand, ...)
+    # keeps its margin; the dense sweep and `dualarm check` (python-fcl) agree that the plan holds
+    assert_margins_kept(plan)
+    assert_motion_executes_plan(plan)
+    assert plan["motion"]["duration"] <= 0.8 * plans["sequential"]["motion"]["duration"]
+
+
+@pytest.mark.parametrize("name", ["concurrent", "sequential"])
+def test_rows_at_the_control_period_within_the_limits(plans, name):
+    motion = plans[name]["motion"]
+    robot, v_max, a_max = limits()
+    assert motion["control_period"] == PERIOD
+    t = np.concatenate([s["t"] if k == 0 else s["t"][1:] for k, s in enumerate(motion["segments"])])
+    q, qd, qdd = (np.concatenate([np.array(s[f]) if k == 0 else np.array(s[f])[1:]
+                                  for k, s in enumerate(motion["segments"])]) for f in ("q", "qd", "qdd"))
+    for s in motion["segments"]:
+        assert np.array(s["qd"]).shape == np.array(s["qdd"]).shape == np.array(s["q"]).shape
+        assert len(s["t"]) >= 2
+    assert np.allclose(np.diff(t), PERIOD, atol=1e-9, rtol=0)       # no dt = 0, no uneven rows
+    assert np.allclose(t / PERIOD, np.rint(t / PERIOD), atol=1e-6)
+    assert np.all(np.abs(qd) <= v_max * (1 + 1e-9)) and np.all(np.abs(qdd) <= a_max * (1 + 1e-9))
+    v = np.diff(q, axis=0) / PERIOD                                 # recomputed from the rows
+    a = np.diff(v, axis=0) / PERIOD
+    assert np.all(np.abs(v) <= v_max * (1 + 1e-6)) and np.all(np.abs(a) <= a_max * (1 + 1e-6))
+    central = (q[2:] - q[:-2]) / (2 * PERIOD)                       # qd is the rows' derivative, not a label
+    assert np.all(np.abs(qd[1:-1] - central) <= a_max * PERIOD + 1e-9)
+    assert np.all(qd[[0, -1]] == 0)
+
+
+def test_sequential_keeps_the_planned_segments_one_arm_at_a_time_at_rest_at_every_boundary(plans):
+    motion = plans["sequential"]["motion"]
+    assert [s["kind"] for s in motion["segments"]] == plans["planned"][2]
+    for s in motion["segments"]:
+        assert "tasks" not in s and len(s["arms"]) <= 1
+        assert np.all(np.array(s["qd"])[[0, -1]] == 0), s["kind"]
+    assert_motion_executes_plan(plans["sequential"])
+
+
+def test_grasp_changes_stop_and_other_boundaries_pass_at_speed(plans):
+    segments = plans["concurrent"]["motion"]["segments"]
+    for k, s in enumerate(segments):
+        if s["kind"] in ("grasp", "handover", "release"):
+            assert np.all(np.array(s["qd"])[[0, -1]] == 0), (k, s["kind"])
+    moving = [k for k in range(1, len(segments)) if np.abs(segments[k]["qd"][0]).max() > 1e-3]
+    assert any(segments[k - 1]["kind"] == "transit" and segments[k]["kind"] == "approach" for k in moving)
+
+
+def test_the_same_seed_gives_the_same_motion_bytes(plans):
+    assert json.dumps(plans["concurrent"]["motion"]) == json.dumps(plans["again"]["motion"])
+
+
+def test_a_bad_control_period_is_an_input_error(dualarm):
+    for value in ("0", "-0.01", "0.5", "nan"):
+        result = dualarm("plan-pickplace", "--object-db", "missing.h5", "--scene", str(DEMO_SCENE),
+                         "--start", "0,0,0,0,0,0,1", "--goal", "0,0,0,0,0,0,1", "--control-period", value)
+        assert_input_error(result, "--control-period")
+    assert execution_params(0.004).control_period == 0.004 and not MotionParams().sequential
+
+
+def test_plan_motion_rows_at_its_control_period(dualarm):
+    result = dualarm("plan-motion", "--scene", str(DEMO_SCENE), "--start-q", "{}",
+                     "--goal-q", '{"right_s0": -0.6, "right_s1": -0.3, "right_e1": 1.2}', "--control-period", "0.004")
+    assert result.returncode == 0, result.stderr
+    motion = json.loads(result.stdout)["motion"]
+    t = np.concatenate([s["t"] for s in motion["segments"]])
+    assert motion["control_period"] == 0.004 and np.allclose(np.diff(np.unique(t)), 0.004, atol=1e-9)
+    assert np.all(np.array(motion["segments"][-1]["qd"])[-1] == 0)
