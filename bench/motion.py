@@ -56,6 +56,7 @@ from dualarm_cli.planning import pickplace as pickplace_module  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
 
 
+CHECK_SEQUENTIAL = False     # --check-sequential: `dualarm check` the --sequential schedule too (doubles the checks)
 CAPTURED: list = []          # the planned motions of each plan, as PickPlaceSession handed them to the scheduler
 
 
@@ -105,7 +106,7 @@ class TimedPlanner(MotionPlanner):
 
 def execution(planner: TimedPlanner, plan) -> tuple[float, bool, float]:
     """The plan's planned motions scheduled ``--sequential`` (one arm at a time, at rest at every boundary, at the same
-    control period): its duration, whether it passes `dualarm check`, and the seconds the plan's own (concurrent,
+    control period): its duration, whether it passes `dualarm check` (None unless ``--check-sequential``), and the seconds the plan's own (concurrent,
     blended) scheduling took."""
     from dataclasses import replace
 
@@ -115,8 +116,8 @@ def execution(planner: TimedPlanner, plan) -> tuple[float, bool, float]:
     period = planner.segments.params.control_period
     segments = schedule(planner.segments, planner.planned, period, sequential=True)
     sequential = replace(plan, motion=Motion(plan.motion.joint_names, segments, period))
-    report = check_plan(sequential.to_json(), scene=triple.SCENE)
-    return float(sequential.motion.duration), report.ok, float(plan.timing_s.get("motion_scheduling", 0.0))
+    ok = check_plan(sequential.to_json(), scene=triple.SCENE).ok if CHECK_SEQUENTIAL else None
+    return float(sequential.motion.duration), ok, float(plan.timing_s.get("motion_scheduling", 0.0))
 
 
 def load() -> str:
@@ -243,7 +244,7 @@ def plans(count: int | None, time_limit: float | None = 10.0, region: float = Gr
                   f"{timed.wall / wall:5.0%} {timed.edges:3d}/{in_plan:<3d} "
                   f"{counted.ompl_queries:2d}/{counted.queries:<3d} "
                   f"{plan.motion.duration:6.1f} {sequential:6.1f} {1 - plan.motion.duration / sequential:6.0%} "
-                  f"{scheduling:5.2f}  {'pass' if report.ok else 'FAIL'}/{'pass' if seq_ok else 'FAIL'}  "
+                  f"{scheduling:5.2f}  {'pass' if report.ok else 'FAIL'}/{ {True: 'pass', False: 'FAIL'}.get(seq_ok, '-'):4}  "
                   f"{plan.strategy}{'  (cut: complete false)' if not plan.complete else ''}", flush=True)
         summary(rows, failures, len(queries))
         checker = session.search.checker
@@ -301,7 +302,7 @@ def summary(rows: list[dict], failures: list[str], queries: int) -> None:
     print(f"  executed duration, both arms at once and blended against --sequential on the same paths: median "
           f"{med('duration'):.2f} s against {med('sequential'):.2f} s; shorter by median {np.median(shorter):.0%} "
           f"(range {min(shorter):.0%}..{max(shorter):.0%}); --sequential passing `dualarm check` "
-          f"{sum(bool(r['seq_ok']) for r in found)}/{len(found)}; scheduling (TOPP-RA, resampling, re-validation) "
+          f"{sum(bool(r['seq_ok']) for r in found) if CHECK_SEQUENTIAL else 'not checked'}/{len(found)}; scheduling (TOPP-RA, resampling, re-validation) "
           f"median {med('scheduling'):.3f} s a plan, worst {max(r['scheduling'] for r in found):.3f} s")
     for line in failures:
         print(f"  {line}")
@@ -390,7 +391,11 @@ def main() -> None:
     parser.add_argument("--motion-region", type=float, default=GraphParams().motion_region,
                         help="GraphParams.motion_region (rad; 0: a failed motion drops its edge only)")
     parser.add_argument("--no-screen", action="store_true", help="coal alone (the sphere screen off): the figures before it")
+    parser.add_argument("--check-sequential", action="store_true",
+                        help="also `dualarm check` the --sequential schedule of every plan")
     args = parser.parse_args()
+    global CHECK_SEQUENTIAL
+    CHECK_SEQUENTIAL = args.check_sequential
     if args.planners is None:
         plans(args.queries, args.time_limit or None, args.motion_region, screen=not args.no_screen)
     else:

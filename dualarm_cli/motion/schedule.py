@@ -21,14 +21,16 @@ own and carrying the :class:`~.validity.SegmentCheck` it was planned under. Per 
    earlier segment runs, by (c)), and it is validated over its emitted rows with the union of the running segments'
    checks (joints, carriers, free fingers, rests, the tighter margins), the idle joints where they are.
 
-An edge whose pieces fail that check is scheduled again with corners blended 4 times tighter, then without overlap,
-then neither blended nor overlapped (at rest at every boundary); ``sequential`` asks for that last one everywhere.
-:class:`MotionFailure` when even it fails.
+Where a piece fails that check the edge is scheduled again, repaired (:class:`Repair`): two stretches running in
+it are put one after the other; a stretch with a failing corner is split into its segments (each at rest at its
+ends; blending through the boundary row instead was slower than stopping there); a segment alone that fails (the other arm, done
+early, in its way) makes the whole edge sequential. ``sequential`` asks for every segment alone, one
+after another. :class:`MotionFailure` when a segment alone, after every earlier one, fails.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -79,25 +81,56 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
 
 
 def schedule_edge(planner, segments: Sequence[Segment], period: float, sequential: bool) -> tuple[list[Segment], int]:
-    """The pieces of one edge (their ``t`` from 0) and its length in ticks: the first schedule (overlapped and blended
-    within ``blend_radius``, then 4 times tighter, then not overlapped, then neither; only the last when
-    ``sequential``) whose pieces keep their checks along their emitted rows."""
+    """The pieces of one edge (their ``t`` from 0) and its length in ticks, repaired where a piece fails its check
+    along its emitted rows: two stretches that fail together are put one after the other, a corner that fails is
+    blended through its boundary, then not at all; ``sequential``: every segment alone, one after another."""
     groups = joint_groups(planner, segments[0].q.shape[1])
     moved = [_moved_groups(groups, seg) for seg in segments]
-    why = ""
-    radius = planner.params.blend_radius
-    modes = [(True, radius), (True, radius / 4), (False, radius / 4), (False, None)]
-    for overlap, blend in modes[-1:] if sequential else modes:
-        stretches = _stretches(segments, moved, groups, blend=blend is not None)
+    repair = Repair(blend=planner.params.blend_radius, split=set(range(len(segments))) if sequential else set(),
+                    size=len(segments), overlap=not sequential)
+    while True:
+        stretches = _stretches(segments, moved, groups, repair.split)
         for stretch in stretches:
-            _time(planner, segments, stretch, period, blend or 0.0)
-        _place(segments, stretches, overlap)
-        pieces, ticks = _pieces(planner, segments, stretches, period)
-        failed = next((p for p in pieces if not _valid(p)), None)
+            _time(planner, segments, stretch, period, repair.blend)
+        _place(segments, stretches, repair)
+        pieces, running, ticks = _pieces(planner, segments, stretches, period)
+        failed = next((k for k, p in enumerate(pieces) if not _valid(p)), None)
         if failed is None:
             return pieces, ticks
-        why = f"the rows of {failed.kind} resampled at {failed.t[0]:.2f} s collide"
-    raise MotionFailure("timing at the control period", why)
+        if not repair.fix(stretches, running[failed]):
+            raise MotionFailure("timing at the control period", f"the rows of {pieces[failed].kind} resampled at "
+                                f"{pieces[failed].t[0]:.2f} s collide however they are scheduled")
+
+
+@dataclass
+class Repair:
+    """What an edge's schedule keeps from failing pieces: ``after`` (stretch members -> the members of the stretches
+    it waits for), the corners' ``blend`` radius (rad), the segments that start a stretch of their own (``split``),
+    ``overlap`` at all."""
+
+    blend: float
+    split: set
+    size: int                      # the edge's segments
+    overlap: bool = True
+    after: dict = field(default_factory=dict)
+
+    def fix(self, stretches: list[Stretch], running: list[int]) -> bool:
+        """Change the schedule so that the failing piece (its ``running`` segments) runs otherwise; False when nothing
+        is left to change (every segment alone, one after another)."""
+        owners = [s for s in stretches if set(s.members) & set(running)]
+        if len(owners) > 1:
+            later = max(owners, key=lambda s: s.members[0])
+            self.after.setdefault(tuple(later.members), set()).update(
+                tuple(s.members) for s in owners if s is not later)
+            return True
+        members = tuple(owners[0].members)
+        if len(members) > 1:
+            self.split.update(members)
+            return True
+        if self.overlap or len(self.split) < self.size:     # the other arm, done early, is in the way: sequential
+            self.overlap, self.split = False, set(range(self.size))
+            return True
+        return False
 
 
 def joint_groups(planner, nq: int) -> dict[str, np.ndarray]:
@@ -115,13 +148,13 @@ def _moved_groups(groups: dict[str, np.ndarray], seg: Segment) -> frozenset[str]
     return frozenset(g for g, cols in groups.items() if len(cols) and changed[cols].any())
 
 
-def _stretches(segments, moved, groups, blend: bool) -> list[Stretch]:
-    """Runs of consecutive segments with the same moved groups and no grasp change among them (each segment alone
-    unless ``blend``)."""
+def _stretches(segments, moved, groups, split: set) -> list[Stretch]:
+    """Runs of consecutive segments with the same moved groups and no grasp change among them (a segment of
+    ``split`` starts its own)."""
     out: list[Stretch] = []
     for k, seg in enumerate(segments):
         prev = segments[k - 1] if k else None
-        if (blend and out and moved[k] == moved[k - 1] and seg.kind not in GRASP_CHANGES
+        if (out and k not in split and moved[k] == moved[k - 1] and seg.kind not in GRASP_CHANGES
                 and prev.kind not in GRASP_CHANGES):
             out[-1].members.append(k)
             continue
@@ -145,7 +178,8 @@ def _time(planner, segments, stretch: Stretch, period: float, blend: float) -> N
     keep[[0, -1]] = True
     timed = parameterize(rows[keep], planner.v_max[cols], planner.a_max[cols], planner.params.limit_scale,
                          subdivide=4)
-    q, qd, qdd, n, _ = sample(timed, period, planner.v_max[cols], planner.a_max[cols], ticks=len(stretch.members))
+    q, qd, qdd, n, _ = sample(timed, period, planner.v_max[cols], planner.a_max[cols], ticks=len(stretch.members),
+                              bounds=(planner.lower[cols], planner.upper[cols]))
     ends, last = [], 0
     for j, c in enumerate(corners):
         tick = last + 1 + int(np.argmin(np.linalg.norm(q[last + 1:] - rows[c], axis=1)))
@@ -154,21 +188,23 @@ def _time(planner, segments, stretch: Stretch, period: float, blend: float) -> N
     stretch.q, stretch.qd, stretch.qdd, stretch.ends = q, qd, qdd, ends + [n]
 
 
-def _place(segments, stretches: list[Stretch], overlap: bool) -> None:
-    """Each stretch's start tick: after every earlier one, or (``overlap``) as soon as the rules of the module doc
-    allow."""
+def _place(segments, stretches: list[Stretch], repair: Repair) -> None:
+    """Each stretch's start tick: as soon as the rules of the module doc and the ``repair`` allow (after every earlier
+    one without overlap)."""
     end_of: dict[int, int] = {}          # segment index -> its end tick
     for j, stretch in enumerate(stretches):
         offsets = [0] + stretch.ends[:-1]
-        if not overlap:
-            stretch.start = max((s.start + s.ticks for s in stretches[:j]), default=0)
-        else:
-            start = 0
-            for k, offset in zip(stretch.members, offsets):
-                for i in _needs(segments, stretches[:j], stretch, k):
-                    start = max(start, end_of[i] - offset)
-            stretch.start = start
-        for k, offset, end in zip(stretch.members, offsets, stretch.ends):
+        waits = repair.after.get(tuple(stretch.members), set())
+        start = 0
+        for k, offset in zip(stretch.members, offsets):
+            needs = _needs(segments, stretches[:j], stretch, k) if repair.overlap else list(end_of)
+            for i in needs:
+                start = max(start, end_of[i] - offset)
+        for s in stretches[:j]:
+            if tuple(s.members) in waits:
+                start = max(start, end_of[s.members[-1]])
+        stretch.start = start
+        for k, end in zip(stretch.members, stretch.ends):
             end_of[k] = stretch.start + end
 
 
@@ -184,8 +220,9 @@ def _needs(segments, earlier: list[Stretch], stretch: Stretch, k: int) -> list[i
     return out
 
 
-def _pieces(planner, segments, stretches: list[Stretch], period: float) -> tuple[list[Segment], int]:
-    """The edge's rows cut at every segment boundary into pieces (``t`` in s from 0), and the edge's ticks."""
+def _pieces(planner, segments, stretches: list[Stretch], period: float) -> tuple[list[Segment], list, int]:
+    """The edge's rows cut at every segment boundary into pieces (``t`` in s from 0), the segments running in each,
+    and the edge's ticks."""
     total = max(s.start + s.ticks for s in stretches)
     q = np.tile(segments[0].q[0], (total + 1, 1))
     qd, qdd = np.zeros_like(q), np.zeros_like(q)
@@ -198,12 +235,13 @@ def _pieces(planner, segments, stretches: list[Stretch], period: float) -> tuple
         for k, s0, s1 in zip(stretch.members, [0] + stretch.ends[:-1], stretch.ends):
             span[k] = (a + s0, a + s1)
     cuts = sorted({0, total} | {v for ab in span.values() for v in ab})
-    pieces = []
+    pieces, runs = [], []
     for a, b in zip(cuts[:-1], cuts[1:]):
         running = [k for k in range(len(segments)) if span[k][0] <= a and span[k][1] >= b]
         pieces.append(_piece(planner, [segments[k] for k in running], np.arange(a, b + 1) * period,
                              q[a:b + 1], qd[a:b + 1], qdd[a:b + 1]))
-    return pieces, total
+        runs.append(running)
+    return pieces, runs, total
 
 
 def _piece(planner, running: list[Segment], t, q, qd, qdd) -> Segment:

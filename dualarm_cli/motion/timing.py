@@ -82,11 +82,13 @@ def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_s
 
 
 def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.ndarray,
-           ticks: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+           ticks: int | None = None, bounds: tuple[np.ndarray, np.ndarray] | None = None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
     """Rows of ``timed`` every ``period`` s, its clock stretched to a whole number of periods (at least ``ticks``):
     ``q``, ``qd``, ``qdd`` (N + 1, n), the number of periods ``N`` and the stretch ``r`` >= 1 (time t of the rows is
     time t / r of the parameterization: velocities scale by 1 / r, accelerations by 1 / r^2). The last row is the
-    polyline's last vertex exactly. Where the rows' own finite differences or the sampled rates exceed the limits
+    polyline's last vertex exactly; with ``bounds`` (lower, upper (n,)) the rows are clipped into them (the spline
+    rings past a position limit the rows reach, by less than 1 mrad). Where the rows' own finite differences or the sampled rates exceed the limits
     (the constant path acceleration of TOPP-RA holds them at its grid only), the clock is stretched further."""
     a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT)
     n = max(1, int(np.ceil(timed.duration / period - 1e-9)), ticks or 1)
@@ -98,6 +100,8 @@ def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.
         for order, out, scale in ((0, q, 1.0), (1, qd, 1.0 / r), (2, qdd, 1.0 / r ** 2)):
             out[:, timed.moving] = timed.trajectory(tau, order) * scale
         q[-1] = timed.rows[-1]
+        if bounds is not None:        # the spline may ring past a limit the rows reach (a finger opened fully)
+            q = np.clip(q, *bounds)
         qd[[0, -1]] = 0.0
         v, a = row_rates(np.arange(n + 1) * period, q)
         ratio = max(float(np.max(np.abs(qd) / v_max)), float(np.max(np.abs(v) / v_max, initial=0.0)),
