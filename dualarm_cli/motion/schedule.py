@@ -176,10 +176,13 @@ def _time(planner, segments, stretch: Stretch, period: float, blend: float) -> N
     for c in corners:
         keep &= np.linalg.norm(rows - rows[c], axis=1) >= blend
     keep[[0, -1]] = True
-    timed = parameterize(rows[keep], planner.v_max[cols], planner.a_max[cols], planner.params.limit_scale,
-                         subdivide=4)
-    q, qd, qdd, n, _ = sample(timed, period, planner.v_max[cols], planner.a_max[cols], ticks=len(stretch.members),
-                              bounds=(planner.lower[cols], planner.upper[cols]))
+    try:
+        timed = parameterize(rows[keep], planner.v_max[cols], planner.a_max[cols], planner.params.limit_scale,
+                             subdivide=4)
+        q, qd, qdd, n, _ = sample(timed, period, planner.v_max[cols], planner.a_max[cols], ticks=len(stretch.members),
+                                  bounds=(planner.lower[cols], planner.upper[cols]))
+    except ValueError as exc:
+        raise MotionFailure(f"timing at the control period ({segments[stretch.members[0]].kind})", str(exc)) from None
     ends, last = [], 0
     for j, c in enumerate(corners):
         tick = last + 1 + int(np.argmin(np.linalg.norm(q[last + 1:] - rows[c], axis=1)))

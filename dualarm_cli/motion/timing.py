@@ -92,7 +92,7 @@ def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.
     (the constant path acceleration of TOPP-RA holds them at its grid only), the clock is stretched further."""
     a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT)
     n = max(1, int(np.ceil(timed.duration / period - 1e-9)), ticks or 1)
-    for _ in range(4):
+    for _ in range(8):
         r = n * period / timed.duration
         tau = np.minimum(np.arange(n + 1) * (period / r), timed.duration)
         q, qd, qdd = (np.tile(timed.q0, (n + 1, 1)) for _ in range(3))
@@ -104,8 +104,10 @@ def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.
             q = np.clip(q, *bounds)
         qd[[0, -1]] = 0.0
         v, a = row_rates(np.arange(n + 1) * period, q)
+        # accelerations over the limit stretch the clock by their ratio, not its square root: where the rows were
+        # clipped into a position limit their finite differences shrink only as 1 / r
         ratio = max(float(np.max(np.abs(qd) / v_max)), float(np.max(np.abs(v) / v_max, initial=0.0)),
-                    float(np.sqrt(np.max(np.abs(qdd) / a_lim))), float(np.sqrt(np.max(np.abs(a) / a_lim, initial=0.0))))
+                    float(np.max(np.abs(qdd) / a_lim)), float(np.max(np.abs(a) / a_lim, initial=0.0)))
         if ratio <= 1.0:
             return q, qd, qdd, n, r
         n = int(np.ceil(n * ratio * 1.01))
