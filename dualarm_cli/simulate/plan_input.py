@@ -24,7 +24,7 @@ class Replay:
 
     plan: Plan
     robot: Robot
-    rows: list[tuple[np.ndarray, np.ndarray]]   # per segment: t (K,), q (K, nq) in robot.joint_names() order
+    rows: list[tuple]   # per segment: t (K,), q (K, nq) in robot.joint_names() order, and qd, qdd (K, nq) if recorded
 
 
 def read_replay(plan_file: Path | str, scene_file: Path | str) -> Replay:
@@ -43,7 +43,9 @@ def read_replay(plan_file: Path | str, scene_file: Path | str) -> Replay:
     if sorted(plan.motion.joint_names) != sorted(names):
         raise InputError(f"{where}: motion.joint_names are not the joints of {plan.robot.description}")
     order = np.array([plan.motion.joint_names.index(n) for n in names])
-    rows = [(np.asarray(s.t, float), np.asarray(s.q, float)[:, order]) for s in plan.motion.segments]
+    rows = [(np.asarray(s.t, float), np.asarray(s.q, float)[:, order])
+            + (() if s.qd is None or s.qdd is None else (np.asarray(s.qd)[:, order], np.asarray(s.qdd)[:, order]))
+            for s in plan.motion.segments]
     return Replay(plan=plan, robot=robot, rows=rows)
 
 

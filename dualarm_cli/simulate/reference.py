@@ -7,6 +7,10 @@ row (``sd_0 = 0``) that recursion gives the path speed at every row; between row
 straight line with ``s`` quadratic in time. Nothing overshoots: every position lies on the piece between two
 rows. A segment whose recursion does not come back to rest within tolerance (a plan not timed that way) falls
 back to constant speed between rows (piecewise linear in time) and is counted as such.
+
+A motion whose rows carry their velocities and accelerations (``qd``, ``qdd``: rows at a control period,
+sampled from TOPP-RA's parameterization) is followed as recorded: positions on the straight line between rows
+(the contract's), velocities and accelerations interpolated linearly between the rows' own.
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ class Reference:
     sdd: np.ndarray
     segment: np.ndarray   # (K - 1,) the plan segment of each piece
     linear_segments: int
+    qd: np.ndarray | None = None     # (K, n): the rows' recorded velocities and accelerations, when every segment
+    qdd: np.ndarray | None = None    # carries them (then they are what the reference follows)
 
     def at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``q``, ``qd``, ``qdd`` at ``time`` (clamped to the motion's span: at rest before and after it)."""
@@ -37,6 +43,10 @@ class Reference:
             return self.q[-1].copy(), np.zeros(self.q.shape[1]), np.zeros(self.q.shape[1])
         k = int(np.searchsorted(self.t, time, side="right")) - 1
         tau = time - self.t[k]
+        if self.qd is not None:
+            u = tau / (self.t[k + 1] - self.t[k])
+            return ((1 - u) * self.q[k] + u * self.q[k + 1], (1 - u) * self.qd[k] + u * self.qd[k + 1],
+                    (1 - u) * self.qdd[k] + u * self.qdd[k + 1])
         s = self.sd[k] * tau + 0.5 * self.sdd[k] * tau * tau
         speed = self.sd[k] + self.sdd[k] * tau
         return self.q[k] + self.dq[k] * s, self.dq[k] * speed, self.dq[k] * self.sdd[k]
@@ -60,9 +70,11 @@ def path_speeds(t: np.ndarray, q: np.ndarray, tol: float = 1e-3) -> tuple[np.nda
     return np.maximum(sd, 0.0), ok
 
 
-def reconstruct(segments: list[tuple[np.ndarray, np.ndarray]]) -> Reference:
-    """The :class:`Reference` of a motion's segments, each ``(t (K,), q (K, n))``; consecutive segments share
-    their boundary row."""
+def reconstruct(segments: list[tuple]) -> Reference:
+    """The :class:`Reference` of a motion's segments, each ``(t (K,), q (K, n))`` or ``(t, q, qd, qdd)``;
+    consecutive segments share their boundary row."""
+    if segments and all(len(seg) == 4 for seg in segments):
+        return _recorded(segments)
     ts, qs, dqs, sds, sdds, segs = [], [], [], [], [], []
     linear = 0
     for index, (t, q) in enumerate(segments):
@@ -91,3 +103,18 @@ def reconstruct(segments: list[tuple[np.ndarray, np.ndarray]]) -> Reference:
     return Reference(t=np.concatenate(ts + [[float(last_t[-1])]]), q=np.vstack(qs + [np.asarray(last_q, float)[-1:]]),
                      dq=np.vstack(dqs), sd=np.concatenate(sds), sdd=np.concatenate(sdds),
                      segment=np.concatenate(segs), linear_segments=linear)
+
+
+def _recorded(segments: list[tuple]) -> Reference:
+    """The :class:`Reference` of segments that carry their rows' velocities and accelerations."""
+    t, q, qd, qdd, seg = [], [], [], [], []
+    for index, (ts, qs, qds, qdds) in enumerate(segments):
+        first = 0 if not t else 1                       # the boundary row the previous segment ended with
+        t.append(np.asarray(ts, float)[first:])
+        for out, rows in ((q, qs), (qd, qds), (qdd, qdds)):
+            out.append(np.asarray(rows, float)[first:])
+        seg.append(np.full(len(ts) - 1, index))
+    q_all = np.vstack(q)
+    zero = np.zeros((len(q_all) - 1, q_all.shape[1]))
+    return Reference(t=np.concatenate(t), q=q_all, dq=zero, sd=zero[:, 0], sdd=zero[:, 0], segment=np.concatenate(seg),
+                     linear_segments=0, qd=np.vstack(qd), qdd=np.vstack(qdd))
