@@ -101,9 +101,12 @@ def test_sequential_keeps_the_planned_segments_one_arm_at_a_time_at_rest_at_ever
 
 def test_grasp_changes_stop_and_other_boundaries_pass_at_speed(plans):
     segments = plans["concurrent"]["motion"]["segments"]
+    robot = limits()[0]
     for k, s in enumerate(segments):
-        if s["kind"] in ("grasp", "handover", "release"):
-            assert np.all(np.array(s["qd"])[[0, -1]] == 0), (k, s["kind"])
+        if s["kind"] in ("grasp", "handover", "release"):      # the closing (opening) and the holding arm are still
+            sides = [a for a in SIDES if s.get("tasks", {}).get(a, s["kind"]) == s["kind"] and a in s["arms"]]
+            cols = np.concatenate([np.r_[robot.arms[a].q_index, robot.finger_index[a]] for a in sides + list(s["holding"])])
+            assert np.all(np.array(s["qd"])[[0, -1]][:, cols] == 0), (k, s["kind"])
     moving = [k for k in range(1, len(segments)) if np.abs(segments[k]["qd"][0]).max() > 1e-3]
     assert any(segments[k - 1]["kind"] == "transit" and segments[k]["kind"] == "approach" for k in moving)
 
