@@ -3,7 +3,7 @@ through the contract's writers (docs/contract.md). ``main`` is the console scrip
 
 One module per command group: :mod:`.databases` (``build-db``, ``inspect``), :mod:`.place`
 (``plan-place``), :mod:`.plan` (``plan-pickplace``, ``plan-motion``), :mod:`.check`
-(``check``), :mod:`.show` (``show``), :mod:`.simulate` (``simulate``); :mod:`.common` holds what they share.
+(``check``), :mod:`.show` (``show``), :mod:`.simulate` (``simulate``), :mod:`.export` (``export``); :mod:`.common` holds what they share.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from .. import __version__
 from ..errors import DualarmError, NoSolution
 from .check import check_cmd
 from .databases import build_db, inspect_db
+from .export import export_cmd
 from .place import plan_place_cmd
 from .plan import plan_motion_cmd, plan_pickplace_cmd
 from .show import show
@@ -35,7 +36,7 @@ def cli() -> None:
 
 
 for command in (build_db, inspect_db, plan_place_cmd, plan_pickplace_cmd, plan_motion_cmd, check_cmd, show,
-                simulate_cmd):
+                simulate_cmd, export_cmd):
     cli.add_command(command)
 
 

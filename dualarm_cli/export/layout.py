@@ -1,0 +1,110 @@
+"""What goes where in an export: the arms' joint groups, the grippers' widths and commands, renamed joints.
+
+Everything here is on the plan's records and the robot description; no file is written.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ..io.robotfile import SIDES, RobotSpec
+
+
+@dataclass(frozen=True)
+class Group:
+    """The joints of one trajectory message: ``side`` (None: every joint but the fingers), plan column indices."""
+
+    side: str | None
+    columns: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class GripperEvent:
+    """A grasp-state change: at ``t`` (s) the ``side`` hand starts to close on (``grasp``) or open off
+    (``release``) the object, towards jaw width ``width`` (m), its finger joints (``columns``) towards ``values``."""
+
+    t: float
+    side: str
+    action: str
+    width: float
+    columns: tuple[int, ...]
+    values: tuple[float, ...]
+
+
+def groups(spec: RobotSpec, joint_names: tuple[str, ...], per_arm: bool, q: np.ndarray) -> list[Group]:
+    """One group per arm (its joints in the description's order) with ``per_arm``, else one of every joint but the
+    fingers (plan order). With ``per_arm`` a joint of neither arm that moves in ``q`` (N, nq) is an error."""
+    fingers = {j for s in SIDES for j in spec.arms[s].gripper.finger_joints}
+    if not per_arm:
+        return [Group(None, tuple(k for k, n in enumerate(joint_names) if n not in fingers))]
+    arm_joints = {j for s in SIDES for j in spec.arms[s].joints} | fingers
+    moving = [n for k, n in enumerate(joint_names) if n not in arm_joints and np.ptp(q[:, k]) > 1e-9]
+    if moving:
+        raise InputError(f"--per-arm: the plan moves {moving}, which belong to neither arm; export without "
+                         "--per-arm (one trajectory of every joint)")
+    return [Group(s, tuple(joint_names.index(j) for j in spec.arms[s].joints)) for s in SIDES]
+
+
+def widths(spec: RobotSpec, joint_names: tuple[str, ...], q: np.ndarray) -> dict[str, np.ndarray]:
+    """Each side's jaw width (m) at every row of ``q`` (N, nq): the mean over its fingers of the width their
+    joint values stand for (finger = offset + per_width * width)."""
+    out = {}
+    for side in SIDES:
+        g = spec.arms[side].gripper
+        cols = [joint_names.index(j) for j in g.finger_joints]
+        out[side] = np.mean((q[:, cols] - g.finger_offset) / g.finger_per_width, axis=1)
+    return out
+
+
+def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
+    """The grasp-state changes of a motion, in time order: a hand that holds in segment i + 1 and not in i closes
+    during i (``grasp``, to the held width); a hand that held in i - 1 and not in i opens during i (``release``,
+    to the width of i's last row)."""
+    names = tuple(motion.joint_names)
+    events = []
+    for i, seg in enumerate(motion.segments):
+        for side in SIDES:
+            cols = tuple(names.index(j) for j in spec.arms[side].gripper.finger_joints)
+            after = motion.segments[i + 1].holding if i + 1 < len(motion.segments) else {}
+            before = motion.segments[i - 1].holding if i else {}
+            if side in after and side not in seg.holding:
+                action, width = "grasp", after[side].width
+            elif side in before and side not in seg.holding:
+                action, width = "release", float(widths(spec, names, seg.q[-1:])[side][0])
+            else:
+                continue
+            values = spec.arms[side].gripper.finger_values(width)
+            events.append(GripperEvent(float(seg.t[0]), side, action, float(width), cols,
+                                       tuple(float(v) for v in values)))
+    return events
+
+
+def read_joint_map(path: Path | None, joint_names: tuple[str, ...]) -> tuple[str, ...]:
+    """The exported joint names: ``joint_names`` renamed by the TOML table ``old = "new"`` at ``path`` (None: as
+    they are). A name the plan lacks, a value that is not a string, or two joints given one name is an error."""
+    if path is None:
+        return joint_names
+    where = f"--joint-map {path}"
+    try:
+        table = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{where}: no such file; give a TOML file of old = \"new\" joint names") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(f"{where}: not a readable TOML file ({exc}); give old = \"new\" joint names") from None
+    unknown = sorted(k for k in table if k not in joint_names)
+    if unknown:
+        raise InputError(f"{where}: names joints the plan does not have: {unknown}; the plan's joints are "
+                         f"{list(joint_names)}")
+    bad = sorted(k for k, v in table.items() if not isinstance(v, str) or not v)
+    if bad:
+        raise InputError(f"{where}: {bad} must map to non-empty strings (the controller's joint names)")
+    renamed = tuple(table.get(n, n) for n in joint_names)
+    twice = sorted({n for n in renamed if renamed.count(n) > 1})
+    if twice:
+        raise InputError(f"{where}: two joints would both be called {twice}; give each joint its own name")
+    return renamed
