@@ -41,7 +41,8 @@ def check_plan(document, scene=None, initial_q: dict | None = None, params: Chec
         check_motion(cell, tally)
     used = {"contact_params": dict(cell.contact),
             "acceleration_limits": cell.robot.acceleration is not None}
-    return Report(tally.checked, tuple(tally.failures), tuple(tally.notes), used, tuple(tally.judged), tally.clearance)
+    return Report(tally.checked, tuple(tally.failures), tuple(tally.notes), used, tuple(tally.judged), tally.clearance,
+                  tally.controller_clearance)
 
 
 __all__ = ["Failure", "Report", "check_plan"]

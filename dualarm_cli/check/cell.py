@@ -44,6 +44,7 @@ class Report:
     used: dict = field(default_factory=dict)
     judged: tuple[str, ...] = ()        # the names of the claims judged, in the order first judged
     clearance: dict | None = None       # per clearance class, the smallest clearance and where (a motion only)
+    controller_clearance: dict | None = None    # the same along the controller's interpolation
 
     @property
     def ok(self) -> bool:
@@ -54,7 +55,9 @@ class Report:
                 "failures": [{k: v for k, v in vars(f).items() if v is not None or k in ("step", "step_name")}
                              for f in self.failures],
                 "notes": list(self.notes), "claims": list(self.judged), **self.used,
-                **({"clearance": self.clearance} if self.clearance is not None else {})}
+                **({"clearance": self.clearance} if self.clearance is not None else {}),
+                **({"controller_clearance": self.controller_clearance} if self.controller_clearance is not None
+                   else {})}
 
 
 class Tally:
@@ -66,6 +69,7 @@ class Tally:
         self.notes: list[str] = []
         self.judged: dict[str, None] = {}
         self.clearance: dict | None = None
+        self.controller_clearance: dict | None = None
 
     def claim(self, ok: bool, claim: str, detail: str, **at) -> bool:
         self.checked += 1

@@ -123,7 +123,8 @@ class SegmentClearance:
         everything = np.arange(len(self.a))
         if not len(everything):
             return
-        travel = np.abs(np.diff(Q, axis=0)) @ self.reach.T                 # (K - 1, P)
+        steps = [self._step((Q[k], T[k]), (Q[k + 1], T[k + 1])) for k in range(len(Q) - 1)]
+        travel = np.array(steps).reshape(-1, Q.shape[1]) @ self.reach.T       # (K - 1, P)
         around = np.vstack([travel[:1], np.maximum(travel[:-1], travel[1:]), travel[-1:]]) if len(travel) else \
             np.zeros((1, len(everything)))
         ends = [self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra) for k in range(len(Q))]
@@ -182,7 +183,7 @@ class SegmentClearance:
         either end plus how far the joints below move it (the joint's frame carries the axis), and at most its bound
         for any configuration."""
         (qa, _, La, Ra), (qb, _, Lb, Rb) = ea, eb
-        dq = np.abs(qb - qa)
+        dq = self._step(ea, eb)
         below = (self.static * dq) @ self.cell.robot.below.T                  # (B, nq): travel by joints below
         body = np.where(self.revolute, np.minimum(self.static, np.minimum(Ra, Rb) + below), self.static)
         body = np.where(self.static > 0, body, 0.0)
@@ -190,10 +191,18 @@ class SegmentClearance:
         D = pair @ dq
         return D, np.minimum(np.minimum(La, Lb), (La + Lb - D) / 2)
 
+    def _step(self, ea, eb) -> np.ndarray:
+        """How far each joint moves (nq,) over the piece between ends ``ea`` and ``eb``: on a straight line, |dq|."""
+        return np.abs(eb[0] - ea[0])
+
+    def _middle(self, ea, eb) -> tuple[np.ndarray, float]:
+        """The configuration and time halfway along a piece: the straight line's midpoint."""
+        return (ea[0] + eb[0]) / 2, (ea[1] + eb[1]) / 2
+
     def _half(self, ea, eb, idx, need) -> tuple:
         """The end halfway along a piece, sampled for pairs ``idx``."""
         self.clear.added += 1
-        return self._sample((ea[0] + eb[0]) / 2, (ea[1] + eb[1]) / 2, idx, need)
+        return self._sample(*self._middle(ea, eb), idx, need)
 
     def _piece(self, ea, eb, idx) -> None:
         """Judge the straight piece between ends ``ea`` and ``eb`` (:meth:`_sample`) for pairs ``idx``: halve it while

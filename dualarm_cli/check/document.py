@@ -44,6 +44,8 @@ class SegmentDoc:
     q: list            # rows as given (lists of numbers), so that a row of the wrong length is a claim, not a crash
     margins: dict[str, float] = field(default_factory=dict)   # the segment's own tighter margins (m), by class
     margins_why: str | None = None
+    qd: np.ndarray | None = None     # (K, nq) rad/s by joint_names, when the plan records velocities with its rows
+    qdd: np.ndarray | None = None    # (K, nq) rad/s^2, when it records accelerations
 
 
 @dataclass(frozen=True)
@@ -135,6 +137,17 @@ def _margins(table: Any, where: str) -> dict[str, float]:
     return out
 
 
+def _rates(value: Any, k: int, n: int, where: str) -> np.ndarray | None:
+    """A segment's ``qd`` or ``qdd``: ``k`` rows of ``n`` finite numbers (the shape of its ``q``), or None."""
+    if value is None:
+        return None
+    rows = [[_number(v, f"{where}[{i}]") for v in _kind(row, list, f"{where}[{i}]")]
+            for i, row in enumerate(_kind(value, list, where))]
+    if len(rows) != k or any(len(row) != n for row in rows):
+        raise InputError(f"{where}: expected {k} rows of {n} numbers, one per row of q and joint name")
+    return np.array(rows, dtype=float).reshape(k, n)
+
+
 def _motion(table: Any, where: str) -> MotionDoc:
     names = _kind(_need(table, "joint_names", where), list, where + ".joint_names")
     segments = []
@@ -150,8 +163,9 @@ def _motion(table: Any, where: str) -> MotionDoc:
         why = s.get("margins_why")
         if why is not None and not isinstance(why, str):
             raise InputError(f"{at}.margins_why: expected a string, got {why!r}")
+        rates = [_rates(s.get(key), len(rows), len(names), f"{at}.{key}") for key in ("qd", "qdd")]
         segments.append(SegmentDoc(kind, _holding(s.get("holding", {}), at + ".holding"), pose, t, rows,
-                                   _margins(s.get("margins") or {}, at + ".margins"), why))
+                                   _margins(s.get("margins") or {}, at + ".margins"), why, *rates))
     return MotionDoc([str(n) for n in names], segments)
 
 

@@ -25,6 +25,7 @@ KINDS = {"transit", "approach", "grasp", "lift", "transfer", "handover", "releas
 
 
 def check_motion(cell: Cell, tally: Tally) -> None:
+    """Every ``motion.*`` claim, then the ``controller.*`` ones (:mod:`.controller`) on the same rows."""
     motion, robot, params = cell.doc.motion, cell.robot, cell.params
     segments = motion.segments
     if not _form_claim(cell, tally):
@@ -45,6 +46,8 @@ def check_motion(cell: Cell, tally: Tally) -> None:
     _sweep(cell, tally, segments, rows)
     if cell.doc.is_plan:
         _retreat_claim(cell, tally, segments, rows)
+    from .controller import check_controller
+    check_controller(cell, tally, rows, column)
 
 
 def _form_claim(cell: Cell, tally: Tally) -> bool:
@@ -192,43 +195,48 @@ def _exempt_fingers(cell: Cell, segments, i: int) -> set[int]:
     return set().union(*(cell.robot.fingers[s] for s in sides)) if sides else set()
 
 
-def _sweep(cell: Cell, tally: Tally, segments, rows) -> None:
-    """Collisions along the straight lines between rows, every ``sweep_step`` of joint travel."""
+def _sweep(cell: Cell, tally: Tally, segments, rows, curve=None, prefix: str = "motion") -> None:
+    """Collisions along the motion, every ``sweep_step`` of joint travel: along the straight lines between rows, or
+    along ``curve`` (:class:`~.controller.Curve`, the controller's interpolation) with claims named ``prefix``."""
     params, doc = cell.params, cell.doc
-    claims = ["motion.self_collision", "motion.robot_fixture_collision"]
+    claims = ["self_collision", "robot_fixture_collision"]
     if doc.is_plan:
-        claims += ["motion.object_robot_collision", "motion.object_fixture_collision", "motion.two_hands"]
+        claims += ["object_robot_collision", "object_fixture_collision", "two_hands"]
     fail = _Failures()
     samples = 0
     clear = Clearances(cell.world)
     for i, (seg, q) in enumerate(zip(segments, rows)):
         exempt = _exempt_fingers(cell, segments, i) if doc.is_plan else set()
         resting_here = [seg.T_world_object] if not seg.holding and seg.T_world_object is not None else []
-        swept = list(_swept(q, seg.t, params.sweep_step))
+        swept = list(_swept(q, seg.t, params.sweep_step)) if curve is None else curve.swept(i, params.sweep_step)
         for qs, ts in swept:
             samples += 1
             cell.world.set_configuration(qs)
             _robot_collisions(cell, fail, i, ts)
             if doc.is_plan:
                 _object_collisions(cell, fail, seg, i, ts, exempt, resting_here)
+        if curve is not None:
+            curve.visit(cell, tally, i, swept)
         place = (lambda _q, seg=seg: cell.world.place_object(_object_pose(cell, seg))) if doc.is_plan else \
             (lambda _q: None)
-        SegmentClearance(cell, segments, i, q, seg.t, clear, place).run(np.array([s[0] for s in swept]),
-                                                                         np.array([s[1] for s in swept]))
+        pieces = SegmentClearance if curve is None else curve.clearance
+        pieces(cell, segments, i, q, seg.t, clear, place).run(np.array([s[0] for s in swept]),
+                                                              np.array([s[1] for s in swept]))
     for claim in claims:
-        if claim in fail.first:
-            i, t, detail = fail.first[claim]
-            tally.claim(False, claim, f"{fail.counts[claim]} of {samples} swept configurations; first at "
-                        f"t = {t:.4f} s: {detail}", segment=i)
+        if f"motion.{claim}" in fail.first:
+            i, t, detail = fail.first[f"motion.{claim}"]
+            tally.claim(False, f"{prefix}.{claim}", f"{fail.counts[f'motion.{claim}']} of {samples} swept "
+                        f"configurations; first at t = {t:.4f} s: {detail}", segment=i)
         else:
-            tally.claim(True, claim, "")
-    tally.notes.append(f"the motion was swept at {samples} configurations (every {params.sweep_step:g} rad of joint "
-                       "travel)")
-    _clearance_claims(cell, tally, clear)
+            tally.claim(True, f"{prefix}.{claim}", "")
+    along = "joint travel" if curve is None else "joint travel along the controller's interpolation"
+    tally.notes.append(f"the {'motion' if curve is None else 'controller trajectory'} was swept at {samples} "
+                       f"configurations (every {params.sweep_step:g} rad of {along})")
+    _clearance_claims(cell, tally, clear, prefix)
 
 
-def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances) -> None:
-    """``motion.clearance.<class>``: every judged pair of the class at or above its margin all along the motion."""
+def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances, prefix: str = "motion") -> None:
+    """``<prefix>.clearance.<class>``: every judged pair of the class at or above its margin all along the motion."""
     for c, name in enumerate(CLASSES):
         if clear.judged[c]:
             segment, detail = clear.failure[c] or (None, "")
@@ -236,10 +244,13 @@ def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances) -> None:
             if detail and near is not None:
                 detail += (f"; the smallest {name} clearance found is {near.distance * 1000:.3f} mm, between "
                            f"{near.shapes[0]} and {near.shapes[1]} at t = {near.t:.4f} s (segment {near.segment})")
-            tally.claim(clear.failure[c] is None, f"motion.clearance.{name}", detail, segment=segment)
+            tally.claim(clear.failure[c] is None, f"{prefix}.clearance.{name}", detail, segment=segment)
+    tally.notes.append(f"the {prefix} clearances were bounded between {clear.samples} configurations ({clear.added} "
+                       f"added by halving pieces) with {clear.queries} python-fcl distance queries")
+    if prefix != "motion":
+        tally.controller_clearance = clear.to_json()
+        return
     tally.clearance = clear.to_json()
-    tally.notes.append(f"the clearances were bounded between {clear.samples} configurations ({clear.added} added by "
-                       f"halving pieces) with {clear.queries} python-fcl distance queries")
     margins = cell.doc.margins
     unknown = sorted({c for s in cell.doc.motion.segments for c in s.margins} - set(CLASSES))
     if unknown:

@@ -59,9 +59,9 @@ def build_export(document, rate: float | None = None, per_arm: bool = False, joi
     traj = trajectory_from_motion(motion, top["segments"])
     notes = []
     if traj.derived:
-        notes.append("the plan records no velocities (qd): they were derived from its rows (the three-point "
-                     "derivative of the straight lines between rows, 0 where each segment starts and ends), and "
-                     "the accelerations from them (docs/export.md)")
+        notes.append("the plan records no velocities (qd): they and the accelerations were derived from its rows "
+                     "(the clamped cubic spline through each segment's rows, at rest where each segment starts and "
+                     "ends; docs/export.md)")
     recorded = top.get("control_period")
     if recorded is not None:
         recorded = positive(recorded, "plan: motion.control_period")

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BPoly
+from scipy.interpolate import BPoly, CubicSpline
 
 from ..errors import InputError
 
@@ -42,19 +42,17 @@ class Trajectory:
 
 
 def derive_rates(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and accelerations ``(K, nq)`` of one segment recorded as positions only, ``t`` (K,) s.
+    """Velocities and accelerations ``(K, nq)`` at the rows of one segment recorded as positions only, ``t`` (K,) s.
 
-    Between rows the contract's robot moves on straight lines; at a row the velocity is the three-point
-    derivative (numpy's ``gradient``: the slopes of the two lines around the row, weighted by the other
-    line's duration), 0 at the segment's first and last row, where a positions-only plan stops (every segment
-    of such a plan starts and ends at rest, docs/motion.md); the accelerations are the same derivative of
-    those velocities.
+    Such a plan starts and ends every segment at rest (docs/motion.md) and says nothing of its velocities between;
+    they are those of the clamped cubic spline through the segment's rows (``scipy.interpolate.CubicSpline``, zero
+    velocity at both ends): the one curve through the rows whose accelerations are continuous, so the cubic
+    Hermite a controller makes of these points is that spline itself. The accelerations are the spline's.
     """
     if len(t) < 2:
         return np.zeros_like(q), np.zeros_like(q)
-    qd = np.gradient(q, t, axis=0)
-    qd[0] = qd[-1] = 0.0
-    return qd, np.gradient(qd, t, axis=0)
+    spline = CubicSpline(t, q, axis=0, bc_type="clamped")
+    return spline(t, 1), spline(t, 2)
 
 
 def _rates(item: dict, key: str, shape: tuple, where: str) -> np.ndarray | None:
