@@ -13,6 +13,7 @@ from __future__ import annotations
 from ..params import CheckParams
 from .cell import Cell, Document, Failure, Report, Tally, description_claim
 from .document import _joint_values, read_document
+from .controller import check_controller
 from .motion import check_motion
 from .steps import check_steps
 
@@ -38,7 +39,9 @@ def check_plan(document, scene=None, initial_q: dict | None = None, params: Chec
             cell.doc = doc
         if not doc.is_plan:
             tally.notes.append("a motion without a plan: the claims about steps and the object do not apply")
-        check_motion(cell, tally)
+        swept = check_motion(cell, tally)
+        if swept is not None:
+            check_controller(cell, tally, *swept)
     used = {"contact_params": dict(cell.contact),
             "acceleration_limits": cell.robot.acceleration is not None}
     return Report(tally.checked, tuple(tally.failures), tuple(tally.notes), used, tuple(tally.judged), tally.clearance,

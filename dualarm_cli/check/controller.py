@@ -5,7 +5,7 @@ Hermite polynomial of those (quintic with accelerations too), not on the straigh
 module builds that trajectory from the motion's rows, with the ``qd`` (and ``qdd``) the plan records or, for a
 plan that records none, with the velocities ``dualarm export`` derives (its own formula here), and judges it with
 the claims of the rows: positions, velocities and accelerations within their limits, the fingers of a holding hand
-at its jaw width, and the sweep's collisions and clearance classes (:func:`.motion._sweep` along the curve).
+at its jaw width, and the sweep's collisions and clearance classes (:func:`.motion.sweep` along the curve).
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from scipy.interpolate import BPoly, CubicSpline
 
 from .cell import Cell, Tally
 from .clearance import SegmentClearance
+from .motion import sweep
 
 RATE_POINTS = 16              # velocities and accelerations are evaluated at this many + 1 points of each interval
 
@@ -55,8 +56,8 @@ class Curve:
         self.spline = BPoly.from_derivatives(self.t, np.stack(orders, axis=1))
         self.speed = np.max(np.abs(self.spline.derivative().c), axis=0)
         self.clearance = functools.partial(CurveClearance, self)
-        self.fingers: list = []           # (segment, t, side) where a holding hand's fingers leave the jaw width
-        self.limits: list = []            # (segment, t, joint) outside its position limits
+        self.fingers: list = []           # (segment, t, side, mm) where a holding hand's fingers leave the jaw width
+        self.limits: list = []            # (segment, t, joint, value) outside its position limits
 
     def knots(self, i: int) -> np.ndarray:
         """The rows that bound segment ``i``'s intervals: the row before its first own row, then its own rows."""
@@ -93,7 +94,7 @@ class Curve:
             g = robot.spec.arms[side].gripper
             off = np.abs(Q[:, robot.finger_index[side]] - (g.finger_offset + g.finger_per_width * grasp.width))
             for k in np.flatnonzero(np.any(off > params.finger_slack, axis=1)):
-                self.fingers.append((i, float(swept[k][1]), side, float(np.max(off[k]))))
+                self.fingers.append((i, float(swept[k][1]), side, float(np.max(off[k])) * 1000))
 
 
 class CurveClearance(SegmentClearance):
@@ -143,8 +144,6 @@ def _rate_claims(cell: Cell, tally: Tally, curve: Curve) -> None:
 def check_controller(cell: Cell, tally: Tally, rows: list, column: list) -> None:
     """Every ``controller.*`` claim on the motion's rows ``rows`` (per segment, (K, nq) in the check robot's joint
     order; ``column`` maps it to the document's columns)."""
-    from .motion import _sweep
-
     segments = cell.doc.motion.segments
     curve = Curve(segments, rows, column)
     how = "quintic (positions, velocities, accelerations)" if curve.quintic else "cubic (positions and velocities)"
@@ -154,10 +153,10 @@ def check_controller(cell: Cell, tally: Tally, rows: list, column: list) -> None
         tally.notes.append("the plan records no velocities (qd): the controller's points were given the velocities "
                            "`dualarm export` derives from the rows (docs/export.md)")
     _rate_claims(cell, tally, curve)
-    _sweep(cell, tally, segments, rows, curve, "controller")
+    sweep(cell, tally, segments, rows, curve, "controller")
     for claim, found, what in (("controller.joint_limits", curve.limits, "{2} is {3:.6g}, outside its URDF limits"),
                                ("controller.fingers", curve.fingers,
-                                "the {2} fingers are {3 * 1000:.3f} mm (or mrad) from the jaw width it holds")):
+                                "the {2} fingers are {3:.3f} mm from the jaw width they hold")):
         detail = (f"{len(found)} swept configurations; first at t = {found[0][1]:.4f} s: " + what.format(*found[0])) \
             if found else ""
         tally.claim(not found, claim, detail, segment=found[0][0] if found else None)

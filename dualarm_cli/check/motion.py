@@ -24,12 +24,13 @@ from .steps import fingers_claim, joint_limits_claim
 KINDS = {"transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"}
 
 
-def check_motion(cell: Cell, tally: Tally) -> None:
-    """Every ``motion.*`` claim, then the ``controller.*`` ones (:mod:`.controller`) on the same rows."""
+def check_motion(cell: Cell, tally: Tally) -> tuple[list, list] | None:
+    """Every ``motion.*`` claim; the rows (per segment, (K, nq) in the check robot's joint order) and the document's
+    column of each joint, for :mod:`.controller`; None when the motion's form is broken."""
     motion, robot, params = cell.doc.motion, cell.robot, cell.params
     segments = motion.segments
     if not _form_claim(cell, tally):
-        return
+        return None
     column = [motion.joint_names.index(n) for n in robot.names]
     rows = [np.asarray(s.q, dtype=float)[:, column] for s in segments]
     _time_and_continuity(tally, segments, rows, params)
@@ -43,11 +44,10 @@ def check_motion(cell: Cell, tally: Tally) -> None:
     _rate_claims(cell, tally, segments, rows)
     if cell.doc.is_plan:
         _holding_claims(cell, tally, segments, rows)
-    _sweep(cell, tally, segments, rows)
+    sweep(cell, tally, segments, rows)
     if cell.doc.is_plan:
         _retreat_claim(cell, tally, segments, rows)
-    from .controller import check_controller
-    check_controller(cell, tally, rows, column)
+    return rows, column
 
 
 def _form_claim(cell: Cell, tally: Tally) -> bool:
@@ -195,7 +195,7 @@ def _exempt_fingers(cell: Cell, segments, i: int) -> set[int]:
     return set().union(*(cell.robot.fingers[s] for s in sides)) if sides else set()
 
 
-def _sweep(cell: Cell, tally: Tally, segments, rows, curve=None, prefix: str = "motion") -> None:
+def sweep(cell: Cell, tally: Tally, segments, rows, curve=None, prefix: str = "motion") -> None:
     """Collisions along the motion, every ``sweep_step`` of joint travel: along the straight lines between rows, or
     along ``curve`` (:class:`~.controller.Curve`, the controller's interpolation) with claims named ``prefix``."""
     params, doc = cell.params, cell.doc

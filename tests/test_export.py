@@ -1,0 +1,229 @@
+"""`dualarm export`: the plan's motion for a controller. Bags are read back with rosbags and compared with the
+plan's own rows; every sample is judged against the robot's limits; the same plan gives the same bytes; a user's
+mistake exits 2 with one Error: line (tests/check_motion_plan.py and tests/controller_plan.py make the plans)."""
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from check_motion_plan import ACCELERATION, PERIOD, MotionPlan, description_with_accelerations
+from conftest import DEMO_SCENE, assert_input_error, run_cli
+from controller_plan import joined_rows, with_rates
+from dualarm_cli.params import CheckParams
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("export")
+    return MotionPlan(folder, description_with_accelerations(folder))
+
+
+@pytest.fixture(scope="module")
+def files(made, tmp_path_factory):
+    """The plan as written by hand (rows only) and with its smoothstep rates, as files."""
+    folder = tmp_path_factory.mktemp("plans")
+    (folder / "rows.json").write_text(json.dumps(made.json))
+    (folder / "rates.json").write_text(json.dumps(with_rates(made.json)))
+    return folder
+
+
+def export(plan, fmt, out, *flags):
+    result = run_cli("export", plan, "--format", fmt, "--out", out, *flags)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout), result.stderr
+
+
+def read_bag(path):
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([path]) as reader:
+        return [(c.topic, c.msgtype, stamp, reader.deserialize(raw, c.msgtype))
+                for c, stamp, raw in reader.messages()]
+
+
+def seconds(duration):
+    return duration.sec + duration.nanosec * 1e-9
+
+
+@pytest.mark.parametrize("name", ["bag", "bag.mcap"])
+def test_a_bag_read_back_gives_the_plans_rows(made, files, tmp_path, name):
+    plan = with_rates(made.json)
+    answer, _ = export(files / "rates.json", "ros2-bag", tmp_path / name, "--per-arm", "--start-time", "12.5")
+    assert answer["period"] == PERIOD and answer["trajectories"] == 2
+    storage = list((tmp_path / name).iterdir())
+    assert any(p.suffix == (".mcap" if name.endswith(".mcap") else ".db3") for p in storage)
+    messages = read_bag(tmp_path / name)
+    names = plan["motion"]["joint_names"]
+    q, qd, qdd = joined_rows(plan, "q"), joined_rows(plan, "qd"), joined_rows(plan, "qdd")
+    t = np.concatenate([[0.0], np.cumsum(np.full(len(q) - 1, PERIOD))])
+    trajectories = {m[0]: m[3] for m in messages if m[1] == "trajectory_msgs/msg/JointTrajectory"}
+    assert set(trajectories) == {f"/robot/limb/{s}/follow_joint_trajectory" for s in ("right", "left")}
+    for side, msg in ((s, trajectories[f"/robot/limb/{s}/follow_joint_trajectory"]) for s in ("right", "left")):
+        assert list(msg.joint_names) == list(made.spec.arms[side].joints)
+        cols = [names.index(j) for j in msg.joint_names]
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 500_000_000)
+        assert len(msg.points) == len(q)
+        assert np.array_equal(np.array([p.positions for p in msg.points]), q[:, cols])
+        assert np.array_equal(np.array([p.velocities for p in msg.points]), qd[:, cols])
+        assert np.array_equal(np.array([p.accelerations for p in msg.points]), qdd[:, cols])
+        assert np.allclose([seconds(p.time_from_start) for p in msg.points], t, atol=1e-9)
+    grippers = [m for m in messages if m[1] == "sensor_msgs/msg/JointState"]
+    assert [m[0] for m in grippers] == ["/robot/end_effector/right_gripper/command"] * 2
+    kinds = [s["kind"] for s in plan["motion"]["segments"]]
+    for (_, _, stamp, msg), kind in zip(grippers, ("grasp", "release")):
+        start = plan["motion"]["segments"][kinds.index(kind)]["t"][0]
+        assert stamp == round((12.5 + start) * 1e9) and msg.header.stamp.sec == int(12.5 + start)
+        last = plan["motion"]["segments"][kinds.index(kind)]["q"][-1]
+        assert np.allclose(msg.position, [last[names.index(j)] for j in msg.name], atol=1e-12)
+
+
+def test_per_arm_trajectories_share_their_start_and_one_trajectory_without(files, tmp_path):
+    export(files / "rates.json", "ros2-bag", tmp_path / "per_arm", "--per-arm")
+    stamps = {(m[2], m[3].header.stamp.sec, m[3].header.stamp.nanosec) for m in read_bag(tmp_path / "per_arm")
+              if m[1].startswith("trajectory")}
+    assert len(stamps) == 1
+    export(files / "rates.json", "ros2-bag", tmp_path / "both")
+    both = [m for m in read_bag(tmp_path / "both") if m[1].startswith("trajectory")]
+    assert [m[0] for m in both] == ["/robot/limbs/follow_joint_trajectory"]
+    assert "r_gripper_l_finger_joint" not in both[0][3].joint_names and "head_pan" in both[0][3].joint_names
+
+
+def test_every_sample_within_the_limits(made, files, tmp_path):
+    """At 100 Hz (between the 20 Hz rows: the controller's spline), rows only and with rates: positions within
+    the URDF limits, velocities within them (+1 %), accelerations within the description's (+1 %)."""
+    model = made.robot.model
+    for plan in ("rows.json", "rates.json"):
+        _, notes = export(files / plan, "npz", tmp_path / f"{plan}.npz", "--rate", "100")
+        assert ("records no velocities" in notes) == (plan == "rows.json")
+        table = np.load(tmp_path / f"{plan}.npz")
+        idx = [model.joints[model.getJointId(n)].idx_q for n in table["joint_names"]]
+        lower, upper, speed = (model.lowerPositionLimit[idx], model.upperPositionLimit[idx],
+                               model.velocityLimit[idx])
+        assert np.allclose(np.diff(table["t"]), 0.01)
+        assert np.all(table["positions"] >= lower - 1e-6) and np.all(table["positions"] <= upper + 1e-6)
+        assert np.all(np.abs(table["velocities"]) <= 1.01 * speed)
+        assert np.max(np.abs(table["accelerations"])) <= 1.01 * ACCELERATION
+
+
+def test_csv_and_npz_hold_the_same_table(made, files, tmp_path):
+    export(files / "rates.json", "csv", tmp_path / "m.csv", "--rate", "50")
+    export(files / "rates.json", "npz", tmp_path / "m.npz", "--rate", "50")
+    lines = (tmp_path / "m.csv").read_text().splitlines()
+    header, rows = lines[0].split(","), [line.split(",") for line in lines[1:]]
+    table = np.load(tmp_path / "m.npz")
+    n = len(table["joint_names"])
+    assert header[0] == "t" and header[-1] == "event" and header[1:1 + n] == [f"pos.{j}" for j in table["joint_names"]]
+    numbers = np.array([[float(v) for v in r[:-1]] for r in rows])
+    assert np.array_equal(numbers[:, 0], table["t"])
+    assert np.array_equal(numbers[:, 1:1 + n], table["positions"])
+    assert np.array_equal(numbers[:, 1 + n:1 + 2 * n], table["velocities"])
+    assert np.array_equal(numbers[:, -2:], table["widths"])
+    assert [r[-1] for r in rows if r[-1]] == ["grasp:right", "release:right"] == list(table["event"][table["event"] != ""])
+    grasp = int(np.flatnonzero(table["event"] == "grasp:right")[0])
+    assert table["t"][grasp] >= table["event_t"][0] > table["t"][grasp] - 0.02
+    width = table["widths"][:, 0]
+    assert np.allclose(width[grasp + 10], 0.03)                                 # holding: the box's width
+    assert width[0] == pytest.approx(made.spec.arms["right"].gripper.min_width)  # home: fingers at 0, closed
+
+
+def test_the_same_plan_gives_the_same_bytes(files, tmp_path):
+    def digest(path):
+        paths = sorted(path.rglob("*")) if path.is_dir() else [path]
+        return hashlib.sha256(b"".join(p.name.encode() + p.read_bytes() for p in paths if p.is_file())).hexdigest()
+    (tmp_path / "one").mkdir()
+    (tmp_path / "two").mkdir()
+    for fmt, name in (("ros2-bag", "b"), ("ros2-bag", "b.mcap"), ("ros2-yaml", "m.yaml"), ("csv", "m.csv"),
+                      ("npz", "m.npz")):
+        for run in ("one", "two"):        # a bag's storage file is named after its folder: same name, two folders
+            export(files / "rows.json", fmt, tmp_path / run / name, "--per-arm")
+        assert digest(tmp_path / "one" / name) == digest(tmp_path / "two" / name), fmt
+
+
+def test_yaml_holds_the_messages_ros2_topic_pub_takes(files, tmp_path):
+    import yaml
+
+    export(files / "rates.json", "ros2-yaml", tmp_path / "m.yaml", "--per-arm")
+    docs = list(yaml.safe_load_all((tmp_path / "m.yaml").read_text()))
+    assert [d["type"] for d in docs[:2]] == ["trajectory_msgs/msg/JointTrajectory"] * 2
+    point = docs[0]["message"]["points"][3]
+    assert set(point) == {"positions", "velocities", "accelerations", "effort", "time_from_start"}
+    assert docs[0]["message"]["header"]["stamp"] == docs[1]["message"]["header"]["stamp"] == {"sec": 0, "nanosec": 0}
+    assert docs[2]["type"] == "sensor_msgs/msg/JointState" and docs[2]["message"]["name"][0].startswith("r_gripper")
+
+
+def test_a_joint_map_renames_and_names_what_it_does_not_know(files, tmp_path):
+    good = tmp_path / "map.toml"
+    good.write_text('right_s0 = "arm_r_joint1"\nr_gripper_l_finger_joint = "r_finger"\n')
+    export(files / "rates.json", "ros2-bag", tmp_path / "renamed", "--per-arm", "--joint-map", good)
+    messages = read_bag(tmp_path / "renamed")
+    right = next(m[3] for m in messages if m[0] == "/robot/limb/right/follow_joint_trajectory")
+    assert right.joint_names[0] == "arm_r_joint1"
+    assert "r_finger" in next(m[3] for m in messages if m[1] == "sensor_msgs/msg/JointState").name
+    bad = tmp_path / "bad.toml"
+    bad.write_text('right_s0 = "a"\nrigth_s1 = "b"\n')
+    result = run_cli("export", files / "rates.json", "--format", "csv", "--out", tmp_path / "x.csv", "--joint-map", bad)
+    assert_input_error(result, "rigth_s1", "--joint-map")
+    assert not (tmp_path / "x.csv").exists()
+    twice = tmp_path / "twice.toml"
+    twice.write_text('right_s0 = "j"\nright_s1 = "j"\n')
+    assert_input_error(run_cli("export", files / "rates.json", "--format", "csv", "--out", tmp_path / "x.csv",
+                               "--joint-map", twice), "'j'")
+
+
+def test_bad_input_exits_2(files, tmp_path, made):
+    plan = files / "rates.json"
+    assert_input_error(run_cli("export", plan, "--format", "rosbag", "--out", tmp_path / "x"), "--format")
+    assert_input_error(run_cli("export", tmp_path / "none.json", "--format", "csv", "--out", tmp_path / "x.csv"),
+                       "none.json")
+    assert_input_error(run_cli("export", plan, "--format", "csv", "--out", tmp_path / "x.csv", "--rate", "0"), "--rate")
+    assert_input_error(run_cli("export", plan, "--format", "csv", "--out", tmp_path / "no" / "x.csv"), "does not exist")
+    assert_input_error(run_cli("export", plan, "--format", "csv", "--out", tmp_path / "x.csv", "--storage", "mcap"),
+                       "--storage")
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "folder" / "keep.txt").write_text("mine")
+    assert_input_error(run_cli("export", plan, "--format", "ros2-bag", "--out", tmp_path / "folder"), "rosbag2")
+    assert (tmp_path / "folder" / "keep.txt").read_text() == "mine"
+    postures = json.loads(plan.read_text())
+    del postures["motion"]
+    (tmp_path / "postures.json").write_text(json.dumps(postures))
+    assert_input_error(run_cli("export", tmp_path / "postures.json", "--format", "csv", "--out", tmp_path / "x.csv"),
+                       "no motion")
+    short = json.loads(plan.read_text())
+    short["motion"]["segments"][2]["qdd"] = short["motion"]["segments"][2]["qdd"][:-1]
+    (tmp_path / "short.json").write_text(json.dumps(short))
+    assert_input_error(run_cli("export", tmp_path / "short.json", "--format", "csv", "--out", tmp_path / "x.csv"),
+                       "segments[2].qdd")
+    assert not list(tmp_path.glob("x*"))
+
+
+def test_a_bag_is_replaced_only_by_a_complete_one(files, tmp_path):
+    export(files / "rows.json", "ros2-bag", tmp_path / "bag", "--per-arm")
+    export(files / "rates.json", "ros2-bag", tmp_path / "bag")
+    assert {m[0] for m in read_bag(tmp_path / "bag") if m[1].startswith("trajectory")} == \
+        {"/robot/limbs/follow_joint_trajectory"}
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_motion_planned_by_the_planner_exports_and_passes_the_controller_check(tmp_path):
+    """plan-motion's rows (TOPP-RA, no velocities): exported at 100 Hz within the velocity limits, and its
+    controller trajectory (the clamped spline) passes `dualarm check`, accelerations within the allowed peak."""
+    goal = {"right_s0": -0.3, "right_e1": 1.2}
+    result = run_cli("plan-motion", "--scene", DEMO_SCENE, "--start-q", "{}", "--goal-q", json.dumps(goal))
+    assert result.returncode == 0, result.stderr
+    (tmp_path / "motion.json").write_text(result.stdout)
+    answer, notes = export(tmp_path / "motion.json", "npz", tmp_path / "m.npz")
+    assert "records no velocities" in notes and answer["period"] == 0.01
+    table = np.load(tmp_path / "m.npz")
+    from dualarm_cli.io.robotfile import load_robot_spec
+    from dualarm_cli.robot.model import load_robot
+    spec = load_robot_spec("baxter")
+    model = load_robot(spec).model
+    idx = [model.joints[model.getJointId(n)].idx_q for n in table["joint_names"]]
+    assert np.all(np.abs(table["velocities"]) <= 1.01 * model.velocityLimit[idx])
+    limits = np.array([spec.acceleration_limits.get(n, np.inf) for n in table["joint_names"]])
+    assert np.max(np.abs(table["accelerations"]) / limits) <= CheckParams().controller_peak
+    report = run_cli("check", tmp_path / "motion.json")
+    assert report.returncode == 0, report.stdout
+    assert "controller.acceleration" in json.loads(report.stdout)["claims"]
