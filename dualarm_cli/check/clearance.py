@@ -182,7 +182,7 @@ class SegmentClearance:
         distance bounds ``lb`` all along it. A body's distance from a revolute joint's axis is at most its distance at
         either end plus how far the joints below move it (the joint's frame carries the axis), and at most its bound
         for any configuration."""
-        (qa, _, La, Ra), (qb, _, Lb, Rb) = ea, eb
+        (_, _, La, Ra), (_, _, Lb, Rb) = ea, eb
         dq = self._step(ea, eb)
         below = (self.static * dq) @ self.cell.robot.below.T                  # (B, nq): travel by joints below
         body = np.where(self.revolute, np.minimum(self.static, np.minimum(Ra, Rb) + below), self.static)

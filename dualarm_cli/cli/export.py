@@ -47,6 +47,6 @@ def export_cmd(plan_file, fmt, out, rate, per_arm, joint_map, storage, start_tim
     note(export.notes)
     path = write_export(export, fmt, out, storage)
     s = export.samples
-    echo_json({"status": "ok", "format": fmt, "out": str(path), "samples": len(s.t), "period": s.period,
-               "duration": float(s.t[-1] - s.t[0]), "trajectories": len(export.groups),
+    echo_json({"status": "ok", "format": fmt, "out": str(path), "samples": len(s.t), "period": round(s.period, 9),
+               "duration": round(float(s.t[-1] - s.t[0]), 9), "trajectories": len(export.groups),
                "gripper_commands": len(export.events)})
