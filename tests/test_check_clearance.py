@@ -163,7 +163,8 @@ def test_a_clearance_of_5_mm_passes_a_3_mm_margin_and_fails_a_10_mm_one(made, tm
     doc["margins"] = margins(0.010)
     report = check_plan(doc)
     bad = failure(report, "motion.clearance.robot_fixture")
-    assert [f.claim for f in report.failures] == ["motion.clearance.robot_fixture"]
+    # the controller moves on the same line here (two rows at rest): its clearance fails the same way
+    assert [f.claim for f in report.failures] == ["motion.clearance.robot_fixture", "controller.clearance.robot_fixture"]
     assert bad.segment == 0 and "pebble" in bad.detail and "robot_fixture margin 10 mm" in bad.detail
     assert report.clearance["robot_fixture"]["verdict"] == "below"
     # the segment's own tighter margin wins over the plan's
@@ -193,7 +194,8 @@ def test_every_class_fails_above_its_clearance(made):
     assert report.ok, report.failures
     plan["margins"].update({c: 1.1 * v["clearance"] for c, v in base.items() if v["clearance"]}, arm_arm=1.0)
     report = check_plan(plan)
-    assert {f.claim for f in report.failures} == {f"motion.clearance.{c}" for c in set(base) - {"object_fixture"}}
+    assert {f.claim for f in report.failures} == {f"{judge}.clearance.{c}" for c in set(base) - {"object_fixture"}
+                                                  for judge in ("motion", "controller")}   # smoothstep rows: one path
     names = {c: v["shapes"] for c, v in report.clearance.items() if v is not None}
     fixtures = {f["name"] for f in made.json["scene"]["fixtures"]}
     assert names["robot_fixture"][1] in fixtures and names["hand_fixture_near"][1] in fixtures
@@ -209,7 +211,7 @@ def test_grippers_are_hand_hand_only_at_a_handover(made, tmp_path):
     a shape of each gripper); as a transit, they are arm_arm and hand_hand is not judged."""
     doc, _ = motion_document(made, tmp_path, 0.005, {**margins(0.003), "hand_hand": 1.0}, kind="handover")
     report = check_plan(doc)
-    assert [f.claim for f in report.failures] == ["motion.clearance.hand_hand"]
+    assert [f.claim for f in report.failures] == ["motion.clearance.hand_hand", "controller.clearance.hand_hand"]
     shapes = report.clearance["hand_hand"]["shapes"]
     grippers = ("l_gripper", "left_gripper", "left_hand", "left_wrist", "r_gripper", "right_gripper", "right_hand",
                 "right_wrist")

@@ -52,6 +52,7 @@ class Curve:
                 out.append(values[start:])
             owner.append(np.full(len(seg.t) - start, i))
         self.t, self.owner = np.concatenate(t), np.concatenate(owner)
+        self.starts = [float(seg.t[0]) for seg in segments]
         orders = (np.vstack(q), np.vstack(qd), np.vstack(qdd)) if self.quintic else (np.vstack(q), np.vstack(qd))
         self.spline = BPoly.from_derivatives(self.t, np.stack(orders, axis=1))
         self.speed = np.max(np.abs(self.spline.derivative().c), axis=0)
@@ -62,8 +63,8 @@ class Curve:
     def knots(self, i: int) -> np.ndarray:
         """The rows that bound segment ``i``'s intervals: the row before its first own row, then its own rows."""
         own = np.flatnonzero(self.owner == i)
-        if not len(own):
-            return np.searchsorted(self.t, [self.t[-1]])[:1]
+        if not len(own):                  # one row, shared with the segment before: the row at its start
+            return np.array([min(int(np.searchsorted(self.t, self.starts[i] - 1e-9)), len(self.t) - 1)])
         return np.concatenate([[own[0] - 1], own]) if own[0] > 0 else own
 
     def swept(self, i: int, step: float) -> list:
@@ -145,6 +146,13 @@ def check_controller(cell: Cell, tally: Tally, rows: list, column: list) -> None
     """Every ``controller.*`` claim on the motion's rows ``rows`` (per segment, (K, nq) in the check robot's joint
     order; ``column`` maps it to the document's columns)."""
     segments = cell.doc.motion.segments
+    times = np.unique(np.concatenate([np.asarray(s.t, float) for s in segments]))
+    rising = all(np.all(np.diff(s.t) > 0) for s in segments) and \
+        all(b.t[0] >= a.t[-1] for a, b in zip(segments[:-1], segments[1:]))
+    if len(times) < 2 or not rising:
+        tally.notes.append("the controller's claims were not judged: they need at least two rows at rising times "
+                           "(motion.time)")
+        return
     curve = Curve(segments, rows, column)
     how = "quintic (positions, velocities, accelerations)" if curve.quintic else "cubic (positions and velocities)"
     tally.notes.append(f"the controller's trajectory: {how} Hermite interpolation between the rows, as a ROS "

@@ -23,6 +23,7 @@ from .trajectory import Samples, Trajectory, resample, trajectory_from_motion
 
 FORMATS = ("ros2-bag", "ros2-yaml", "csv", "npz")
 DEFAULT_RATE = 100.0       # Hz, for a plan that records no control period
+MAX_RATE = 10_000.0        # Hz: a controller's update rate is at most a few kHz; more would only fill the disk
 
 
 @dataclass(frozen=True)
@@ -45,8 +46,10 @@ def build_export(document, rate: float | None = None, per_arm: bool = False, joi
                  start_time: float = 0.0) -> Export:
     """The :class:`Export` of a decoded plan or ``plan-motion`` answer. ``rate`` (Hz) defaults to the plan's
     control period, else 100 Hz; ``start_time`` (s) is the messages' header stamp."""
-    if rate is not None and not (np.isfinite(rate) and rate > 0):
-        raise InputError(f"--rate {rate}: expected a positive number of samples per second (Hz)")
+    if rate is not None and not (np.isfinite(rate) and 0 < rate <= MAX_RATE):
+        raise InputError(f"--rate {rate}: expected a positive number of samples per second (Hz), at most {MAX_RATE:g}")
+    if not (np.isfinite(start_time) and 0 <= start_time < 2 ** 31):
+        raise InputError(f"--start-time {start_time}: expected seconds from 0 to 2^31 (a ROS time)")
     if is_motion_answer(document):
         answer = motion_answer_from_json(document)
         motion, robot = answer.motion, answer.robot

@@ -90,6 +90,8 @@ def trajectory_from_motion(motion, items: list) -> Trajectory:
         for out, values in ((q, seg.q), (qd, v), (qdd, a)):
             out.append(values[start:])
         owner.append(np.full(len(seg.t) - start, i))
+    if sum(len(x) for x in t) < 2:
+        raise InputError("plan: the motion is one row; there is nothing for a controller to execute")
     return Trajectory(tuple(motion.joint_names), np.concatenate(t), np.vstack(q), np.vstack(qd), np.vstack(qdd),
                       np.concatenate(owner), quintic, not all(given))
 
