@@ -33,8 +33,9 @@ def derived_rates(t: np.ndarray, q: np.ndarray) -> np.ndarray:
 
 class Curve:
     """The controller's trajectory through every row of the motion (a boundary row two segments share counted once):
-    ``t`` (N,) s, ``owner`` (N,) the segment of each row, ``spline`` the Hermite interpolation, ``speed`` (N - 1, nq)
-    a bound on each joint's |velocity| over each interval (the largest Bernstein coefficient of the derivative)."""
+    ``t`` (N,) s, ``owner`` (N,) the segment of each row, ``spline`` the Hermite interpolation, ``speed`` and
+    ``accel`` (N - 1, nq) bounds on each joint's |velocity| and |acceleration| over each interval (the largest
+    Bernstein coefficient of the derivative: a Bernstein polynomial lies in the hull of its coefficients)."""
 
     def __init__(self, segments, rows, column):
         t, q, qd, qdd, owner = [], [], [], [], []
@@ -55,7 +56,9 @@ class Curve:
         self.starts = [float(seg.t[0]) for seg in segments]
         orders = (np.vstack(q), np.vstack(qd), np.vstack(qdd)) if self.quintic else (np.vstack(q), np.vstack(qd))
         self.spline = BPoly.from_derivatives(self.t, np.stack(orders, axis=1))
-        self.speed = np.max(np.abs(self.spline.derivative().c), axis=0)
+        self.velocity = self.spline.derivative()
+        self.speed = np.max(np.abs(self.velocity.c), axis=0)
+        self.accel = np.max(np.abs(self.spline.derivative(2).c), axis=0)
         self.clearance = functools.partial(CurveClearance, self)
         self.fingers: list = []           # (segment, t, side, mm) where a holding hand's fingers leave the jaw width
         self.limits: list = []            # (segment, t, joint, value) outside its position limits
@@ -80,9 +83,14 @@ class Curve:
         return list(zip(self.spline(times), times))
 
     def travel(self, ta: float, tb: float) -> np.ndarray:
-        """A bound on how far each joint moves (nq,) between ``ta`` and ``tb`` within one interval."""
+        """A bound on how far each joint moves (nq,) between ``ta`` and ``tb`` within one interval: the integral of
+        its speed, which is at most the interval's speed bound, and at most the larger speed at the two ends plus
+        the interval's acceleration bound times half the time (so the bound shrinks with the piece where the
+        curve comes to rest)."""
         k = int(np.clip(np.searchsorted(self.t, (ta + tb) / 2) - 1, 0, len(self.speed) - 1))
-        return self.speed[k] * abs(tb - ta)
+        dt = abs(tb - ta)
+        ends = np.maximum(np.abs(self.velocity(ta)), np.abs(self.velocity(tb)))
+        return np.minimum(self.speed[k], ends + self.accel[k] * dt / 2) * dt
 
     def visit(self, cell: Cell, tally: Tally, i: int, swept: list) -> None:
         """Positions within their limits and a holding hand's fingers at its jaw width at the swept configurations."""
