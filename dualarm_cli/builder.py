@@ -6,7 +6,6 @@ The CLI loads the inputs (io), calls one of these, and writes the result (db).
 from __future__ import annotations
 
 import os
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Callable
@@ -20,8 +19,10 @@ from .geometry.clusters import cluster_mesh
 from .grasping.candidates import plan_grasps
 from .grasping.hand import HandCollider
 from .io.robotfile import SIDES, RobotSpec
+from .io.tomlfile import read_toml_file
 from .part import Part
-from .params import ClusterParams, ContactParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs
+from .params import (ClusterParams, ContactParams, GraspParams, IKParams, MeshParams, RegraspParams, as_attrs,
+                     check_handover_size, check_ranges)
 from .planning.regrasp_set import build_regrasp_set
 
 Progress = Callable[[str, int, int], None]   # (stage, done, total)
@@ -59,12 +60,7 @@ def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> Bui
     if path is None:
         return params
     where = f"--params {path}"
-    try:
-        data = tomllib.loads(Path(path).read_text())
-    except OSError as exc:
-        raise InputError(f"{where}: cannot be read ({exc.strerror or exc}); check the path") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{where}: malformed TOML ({exc})") from None
+    data, _ = read_toml_file(path, "--params")
     groups = {f.name: getattr(params, f.name) for f in fields(BuildParams) if f.name not in ("seed", "workers")}
     changes = {}
     for name, table in data.items():
@@ -83,7 +79,10 @@ def load_build_params(path: Path | None, seed: int = 0, workers: int = 0) -> Bui
             except (TypeError, ValueError):
                 raise InputError(f"{where}: [{name}] {key} = {value!r}: expected a value like {default!r}") from None
         changes[name] = replace(groups[name], **values)
-    return replace(params, **changes)
+        check_ranges(changes[name], f"{where}: [{name}]")
+    params = replace(params, **changes)
+    check_handover_size(params.regrasp, params.grasp, where)
+    return params
 
 
 def _same_kind(default, value):

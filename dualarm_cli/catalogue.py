@@ -43,7 +43,7 @@ def catalogue_meshes(source: Path | str) -> list[Path]:
             raise InputError(f"--catalogue {source}: lists no mesh; give one mesh path a line")
     else:
         raise InputError(f"--catalogue {source}: no such folder or list file; check the path")
-    meshes = [m.resolve() for m in meshes]
+    meshes = [Path(os.path.abspath(m)) for m in meshes]   # links not followed: a broken one is that mesh's error
     stems: dict[str, Path] = {}
     for mesh in meshes:
         if mesh.stem in stems:
@@ -173,7 +173,10 @@ def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float 
     todo, answers = [], {}
     for mesh in meshes:
         out = database_path(out_dir, mesh)
-        if is_current(out, mesh, robot, scale, mass, params):
+        problem = _unreadable(mesh)
+        if problem:
+            answers[mesh] = {"mesh": str(mesh), "status": "error", "error": problem}
+        elif is_current(out, mesh, robot, scale, mass, params):
             answers[mesh] = {"mesh": str(mesh), "status": "kept", "out": str(out.resolve())}
         else:
             todo.append((mesh, out))
@@ -190,6 +193,17 @@ def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float 
                 cluster.close()
     for mesh in meshes:
         yield answers[mesh]
+
+
+def _unreadable(mesh: Path) -> str | None:
+    """Why ``mesh`` cannot be read (missing, not a regular file...), or None: such a mesh is not submitted."""
+    from .io.files import check_readable_file
+
+    try:
+        check_readable_file(mesh, "--catalogue mesh")
+    except InputError as exc:
+        return str(exc)
+    return None
 
 
 def _run(client, todo: list[tuple[Path, Path]], robot, scale, mass, params, progress) -> dict:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from .errors import InputError
+
 
 # Friction: one Coulomb coefficient per physical contact, one discretization of every cone.
 # The finger pads on the part: GraspParams.pad_friction (the antipodal test of a build, and the
@@ -262,3 +264,80 @@ class ClearanceParams:
 
 
 _CLASS_FIELD = {"self": "self_links"}
+
+
+# The range of every parameter a --params file sets (checked on reading, the range in the message).
+
+@dataclass(frozen=True)
+class Range:
+    """``low <= value <= high`` (``low < value`` with ``above``); a tuple parameter: each of its elements."""
+
+    low: float
+    high: float
+    above: bool = False
+
+    def holds(self, value: float) -> bool:
+        return (value > self.low if self.above else value >= self.low) and value <= self.high
+
+    def __str__(self) -> str:
+        return f"{'>' if self.above else '>='} {self.low:g} and <= {self.high:g}"
+
+
+_ANGLE = Range(0.0, 1.5708, above=True)     # rad, up to 90 deg
+_SHARE = Range(0.0, 1.0)
+RANGES: dict[type, dict[str, Range]] = {
+    MeshParams: {"min_extent": Range(0.0, 1.0, above=True), "max_object_extent": Range(0.0, 100.0, above=True),
+                 "max_environment_extent": Range(0.0, 1000.0, above=True),
+                 "default_density": Range(0.0, 23000.0, above=True)},      # kg/m^3: osmium is 22,590
+    ClusterParams: {"normal_angle": _ANGLE, "plane_distance": Range(0.0, 0.1, above=True),
+                    "degenerate_area": Range(0.0, 1e-6), "seed_area_quantum": Range(0.0, 1e-3),
+                    "grow_margin": Range(0.0, 1.0, above=True), "flat_angle": _ANGLE, "concave_fraction": _SHARE,
+                    "convex_fraction": _SHARE, "min_contact_area": Range(0.0, 1.0), "hull_tolerance": Range(0.0, 0.1),
+                    "wall_angle": Range(0.0, 1.5708)},
+    ContactParams: {"friction": Range(0.0, 10.0, above=True), "sink_allowance": Range(0.0, 0.05),
+                    "band": Range(1e-9, 0.01), "force_cap": Range(0.0, 100.0, above=True)},
+    GraspParams: {"pad_friction": Range(0.0, 10.0, above=True), "opposite_angle_deg": Range(0.0, 90.0, above=True),
+                  "clearance": Range(0.0, 0.01), "min_patch_width": Range(0.0, 0.1), "contacts_per_pair": Range(1, 10000),
+                  "rotations": Range(1, 360), "pad_depths": Range(1, 50), "tip_margin": Range(0.0, 0.05),
+                  "antipodal_samples": Range(0, 20000), "antipodal_rotations": Range(1, 360),
+                  "quality_length": Range(0.0, 1.0, above=True), "max_grasps": Range(1, 20000),
+                  "max_candidates": Range(1, 200000)},
+    RegraspParams: {"handover_center": Range(-5.0, 5.0), "handover_half_extent": Range(0.0, 1.0),
+                    "handover_grid": Range(1, 10**9), "orientation_subdivisions": Range(0, 8),
+                    "orientation_spins": Range(1, 360), "ik_restarts": Range(0, 100)},
+}
+MAX_HANDOVER_POSES = 20000        # 52 times the default 384 (8 positions x 12 directions x 4 spins)
+MAX_HANDOVER_TARGETS = 20_000_000  # handover poses x max_grasps: IK targets a hand, 100 times the default 192,000
+
+
+def check_ranges(params: object, where: str) -> None:
+    """:class:`InputError` (naming the key and its range) unless every field of ``params`` lies in :data:`RANGES`."""
+    for name, limits in RANGES[type(params)].items():
+        value = getattr(params, name)
+        for item in value if isinstance(value, tuple) else (value,):
+            if not limits.holds(item):
+                shown = list(value) if isinstance(value, tuple) else value
+                raise InputError(f"{where} {name} = {shown!r}: must be {limits}"
+                                 f"{' (each element)' if isinstance(value, tuple) else ''}")
+
+
+def handover_pose_count(params: RegraspParams) -> int:
+    """Handover poses of the regrasp set: grid positions x icosphere directions (10 4^n + 2) x spins."""
+    positions = params.handover_grid[0] * params.handover_grid[1] * params.handover_grid[2]
+    return positions * (10 * 4 ** params.orientation_subdivisions + 2) * params.orientation_spins
+
+
+def check_handover_size(regrasp: RegraspParams, grasp: GraspParams, where: str) -> None:
+    """:class:`InputError` saying what the regrasp set would take unless it stays within :data:`MAX_HANDOVER_POSES`
+    poses and :data:`MAX_HANDOVER_TARGETS` IK targets a hand."""
+    poses = handover_pose_count(regrasp)
+    size = (f"handover_grid {list(regrasp.handover_grid)} x {10 * 4 ** regrasp.orientation_subdivisions + 2} "
+            f"directions (orientation_subdivisions {regrasp.orientation_subdivisions}) x "
+            f"{regrasp.orientation_spins} spins = {poses:,} handover poses, {poses * 128 / 2**30:.3g} GiB for their "
+            "poses alone")
+    if poses > MAX_HANDOVER_POSES:
+        raise InputError(f"{where}: {size}; at most {MAX_HANDOVER_POSES:,} poses (the default is 384): "
+                         "give a smaller grid, subdivision level or spin count")
+    if poses * grasp.max_grasps > MAX_HANDOVER_TARGETS:
+        raise InputError(f"{where}: {size} x max_grasps {grasp.max_grasps} = {poses * grasp.max_grasps:,} IK targets "
+                         f"a hand; at most {MAX_HANDOVER_TARGETS:,} (the default is 192,000): give fewer poses or grasps")

@@ -8,12 +8,12 @@ in frame a.
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
 
 from .errors import InputError
+from .io.jsonfile import loads_json
 
 _QUAT_NORM_TOL = 1e-3
 MAX_COORDINATE = 100.0   # m: a pose or point farther from the origin along an axis is not in any robot cell
@@ -58,11 +58,7 @@ def parse_pose(text: str, what: str = "pose") -> np.ndarray:
     """A ``(4, 4)`` pose from command-line text: pose JSON or ``x,y,z,qx,qy,qz,qw``."""
     text = text.strip()
     if text.startswith("{"):
-        try:
-            obj = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{what}: malformed JSON ({exc.msg}); give a pose as JSON or x,y,z,qx,qy,qz,qw") from None
-        return pose_from_json(obj, what)
+        return pose_from_json(loads_json(text, what, "give a pose as JSON or x,y,z,qx,qy,qz,qw"), what)
     values = _numbers(text.split(","), 7, what)
     return _checked_pose(values[:3], values[3:], what)
 

@@ -19,6 +19,7 @@ from ..errors import InputError
 from ..poses import pose_from_json
 
 DEFAULT_CONTACT = {"friction": 0.5, "sink_allowance": 0.002, "band": 0.0002}
+MAX_MOTION_ROWS = 20000   # a plan's motion samples ~22 rows a second (databases/demo_plan.json: 500 in 22.6 s)
 
 
 @dataclass(frozen=True)
@@ -137,8 +138,13 @@ def _margins(table: Any, where: str) -> dict[str, float]:
 
 def _motion(table: Any, where: str) -> MotionDoc:
     names = _kind(_need(table, "joint_names", where), list, where + ".joint_names")
+    items = _kind(_need(table, "segments", where), list, where + ".segments")
+    rows = sum(len(s["q"]) for s in items if isinstance(s, dict) and isinstance(s.get("q"), list))
+    if rows > MAX_MOTION_ROWS:
+        raise InputError(f"{where}: {rows} rows of q, more than the {MAX_MOTION_ROWS} (15 min of motion) a plan of "
+                         "dualarm's can have; give the planner's output")
     segments = []
-    for i, s in enumerate(_kind(_need(table, "segments", where), list, where + ".segments")):
+    for i, s in enumerate(items):
         at = f"{where}.segments[{i}]"
         kind = _need(s, "kind", at)
         if not isinstance(kind, str):

@@ -16,7 +16,6 @@ that on a straight joint-space move no point of the shape travels more than
 
 from __future__ import annotations
 
-import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +27,7 @@ import trimesh
 
 from ..errors import InputError
 from ..io.robotfile import SIDES, RobotSpec
+from ..io.tomlfile import read_toml_file
 
 
 @dataclass(frozen=True)
@@ -128,7 +128,7 @@ class CheckRobot:
         return self.model.getFrameId(name)
 
     def _acceleration_limits(self) -> np.ndarray | None:
-        table = tomllib.loads(self.spec.path.read_text()).get("acceleration_limits")
+        table = read_toml_file(self.spec.path, "robot description")[0].get("acceleration_limits")
         if table is None:
             return None
         limits = np.full(len(self.names), np.inf)

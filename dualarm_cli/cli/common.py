@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
+from ..io.jsonfile import loads_json
 
 PATH = click.Path(path_type=Path, dir_okay=True)
 scene_option = click.option("--scene", "scene_file", required=True, type=PATH, metavar="SCENE.toml",
@@ -28,11 +29,7 @@ def note(lines) -> None:
 
 def joint_values(text: str, flag: str) -> dict:
     """A JSON object of joint values by name, from the command line (the values are checked by the robot)."""
-    try:
-        values = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{flag}: not JSON ({exc.msg}); give an object of joint values by name, "
-                         'e.g. \'{"right_s0": 0.1}\'') from None
+    values = loads_json(text, flag, 'give an object of joint values by name, e.g. \'{"right_s0": 0.1}\'')
     if not isinstance(values, dict):
         raise InputError(f"{flag}: expected a JSON object of joint values by name, got {type(values).__name__}")
     return values

@@ -8,6 +8,7 @@ import sys
 import click
 
 from ..errors import InputError
+from ..io.files import check_readable_file
 from .common import PATH, check_workers, echo_json, joint_values, scene_option
 
 
@@ -136,7 +137,7 @@ def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers
         lines = sys.stdin
     else:
         try:
-            lines = open(queries_file, encoding="utf-8")
+            lines = open(check_readable_file(queries_file, "--queries"), encoding="utf-8")
         except OSError as exc:
             raise InputError(f"--queries {queries_file}: cannot be read ({exc.strerror or exc})") from None
     statuses = set()

@@ -12,13 +12,13 @@ so that the planner judges the goal with the same friction, sink allowance and b
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Any, Iterable, Iterator, NamedTuple
 
 import numpy as np
 
 from ..errors import InputError, NoSolution
+from ..io.jsonfile import loads_json
 from ..params import ContactParams
 from ..poses import parse_pose, pose_from_json, pose_to_json
 from .contact import contact_from_json, contact_to_json
@@ -90,10 +90,7 @@ def placements_from_lines(lines: Iterable[str], what: str,
         if not line.strip():
             continue
         where = f"{what}: line {number}"
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise InputError(f"{where} is not JSON ({exc.msg}); {hint}") from None
+        obj = loads_json(line, where, hint)
         if isinstance(obj, dict) and obj.get("status") == "no_plan":
             raise NoSolution(f"plan-place found no placement ({obj.get('reason', 'no reason given')})")
         if not isinstance(obj, dict) or "pose" not in obj:

@@ -7,13 +7,13 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from ..errors import InputError
+from ..io.jsonfile import loads_json
 from ..poses import parse_pose, pose_from_json
 from .fields import is_finite_number
 from .placement import GoalCandidate, goal_from_json
@@ -43,18 +43,15 @@ def check_time_limit(time_limit: Any, what: str = "--time-limit") -> None:
 def query_id(line: str) -> Any:
     """The ``id`` of a line if it is a JSON object with one (to label an error), else None."""
     try:
-        obj = json.loads(line)
-    except json.JSONDecodeError:
+        obj = loads_json(line, "", "")
+    except InputError:
         return None
     return obj.get("id") if isinstance(obj, dict) else None
 
 
 def parse_query(line: str, where: str) -> QueryLine:
     """A :class:`QueryLine` of one JSON line (only ``start`` and ``goal`` required); :class:`InputError` if malformed."""
-    try:
-        obj = json.loads(line)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{where}: malformed JSON ({exc.msg}); each line is one query object") from None
+    obj = loads_json(line, where, "each line is one query object")
     if not isinstance(obj, dict):
         raise InputError(f"{where}: expected a JSON object with start and goal, got {type(obj).__name__}")
     unknown = sorted(set(obj) - set(QUERY_KEYS))

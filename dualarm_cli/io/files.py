@@ -1,9 +1,12 @@
-"""Output files: checked before the work starts, written atomically when it is done."""
+"""Output files: checked before the work starts, written atomically when it is done; input files: checked to be
+regular files before anything opens them."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Iterator
@@ -13,7 +16,8 @@ from ..errors import InputError
 
 def check_writable(path: Path | str, what: str = "--out") -> Path:
     """``path`` resolved, or an InputError naming ``what`` if it is a folder, its folder is missing, or not writable."""
-    path = Path(path)
+    path = check_utf8_path(path, what)
+    check_not_pseudo_filesystem(path, what)
     if path.is_dir():
         raise InputError(f"{what} {path}: is a directory; give a file name such as {path / 'part.h5'}")
     folder = path.parent if str(path.parent) else Path(".")
@@ -52,3 +56,80 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+# Reading side: every input path is checked here before anything opens it.
+
+_PSEUDO_FILESYSTEMS = (Path("/proc"), Path("/sys"))   # kernel interfaces, not places for a user's files
+
+
+def path_text(path: Path | str) -> str:
+    """``path`` as text that can always be printed: bytes that are not UTF-8 as ``\\xNN`` escapes."""
+    return os.fsencode(path).decode("utf-8", "backslashreplace")
+
+
+def check_utf8_path(path: Path | str, what: str) -> Path:
+    """``path``, or an InputError naming ``what`` if its bytes are not UTF-8 (no JSON answer or message could name it)."""
+    try:
+        os.fsencode(path).decode("utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{what} {path_text(path)}: its name is not UTF-8 text; rename the file "
+                         "(or its folder) with UTF-8 characters") from None
+    return Path(path)
+
+
+def check_readable_file(path: Path | str, what: str, max_bytes: int | None = None) -> Path:
+    """``path`` resolved if it is a regular file that can be read (and is at most ``max_bytes`` long), else an
+    InputError naming ``what`` and the fix: missing, a symbolic link loop, a directory, a FIFO, a device or a
+    socket (they would block or never end), a name that is not UTF-8, or unreadable. Nothing is opened before
+    ``os.stat`` says it is a regular file, so a FIFO without a writer cannot hang the command."""
+    path = check_utf8_path(path, what)
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise InputError(f"{what} {path}: {_stat_problem(exc)}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise InputError(f"{what} {path}: is a directory; give a file")
+    if not stat.S_ISREG(info.st_mode):
+        raise InputError(f"{what} {path}: not a regular file (a {_file_kind(info.st_mode)}); give a file on disk"
+                         " (copy a stream to a file first)")
+    if max_bytes is not None and info.st_size > max_bytes:
+        raise InputError(f"{what} {path}: {info.st_size / 2**20:.1f} MiB, larger than the {max_bytes / 2**20:g} MiB "
+                         "such a file can be; give the file the command wrote")
+    try:
+        with open(path, "rb"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{what} {path}: cannot be read ({exc.strerror}); check its permissions") from None
+    return path.resolve()
+
+
+def check_not_pseudo_filesystem(path: Path | str, what: str = "--out") -> None:
+    """An InputError naming ``what`` if ``path`` lies under /proc or /sys (kernel interfaces, not files)."""
+    resolved = Path(os.path.realpath(path))
+    for root in _PSEUDO_FILESYSTEMS:
+        if resolved == root or root in resolved.parents:
+            raise InputError(f"{what} {path}: lies under /proc or /sys, the kernel's interfaces, not a place for "
+                             "files; choose a path on a disk")
+
+
+def _stat_problem(exc: OSError) -> str:
+    if exc.errno == errno.ELOOP:
+        return "a loop of symbolic links; point the link at a real file"
+    if exc.errno in (errno.ENOENT, errno.ENOTDIR):
+        return "no such file; check the path"
+    return f"cannot be read ({exc.strerror}); check the path and its permissions"
+
+
+def _file_kind(mode: int) -> str:
+    kinds = ((stat.S_ISFIFO, "FIFO or pipe"), (stat.S_ISCHR, "character device"), (stat.S_ISBLK, "block device"),
+             (stat.S_ISSOCK, "socket"))
+    return next((name for test, name in kinds if test(mode)), "special file")
+
+
+def resolved(path: Path | str, what: str) -> Path:
+    """``path`` made absolute with its symbolic links followed, or an InputError naming ``what`` on a link loop."""
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError):   # Python 3.11 raises RuntimeError on a loop
+        raise InputError(f"{what} {path_text(path)}: a loop of symbolic links; point the link at a real file") from None

@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..params import MeshParams
 from ..part import MeshSource, Part
+from .files import check_readable_file
 
 if TYPE_CHECKING:
     import trimesh
@@ -25,21 +26,6 @@ def file_sha256(path: Path) -> str:
         for block in iter(lambda: fh.read(1 << 20), b""):
             digest.update(block)
     return digest.hexdigest()
-
-
-def check_readable_file(path: Path, what: str) -> Path:
-    """``path`` resolved, or an InputError naming ``what`` if it is missing, a directory or unreadable."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError(f"{what} {path}: no such file; check the path")
-    if path.is_dir():
-        raise InputError(f"{what} {path}: is a directory; give a file")
-    try:
-        with open(path, "rb"):
-            pass
-    except OSError as exc:
-        raise InputError(f"{what} {path}: cannot be read ({exc.strerror}); check its permissions") from None
-    return path.resolve()
 
 
 def load_mesh(path: Path | str, scale: float = 1.0, what: str = "mesh",

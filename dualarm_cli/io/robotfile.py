@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InputError
+from .tomlfile import read_toml_file
 
 
 
@@ -98,13 +98,7 @@ def load_robot_spec(name_or_path: str) -> RobotSpec:
         known = sorted(p.stem for p in ROBOTS_DIR.glob("*.toml"))
         raise InputError(f"--robot {name_or_path}: no robot description at {path}; "
                          f"give a path to a TOML file or one of: {', '.join(known)}")
-    path = path.resolve()
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"robot description {path}: malformed TOML ({exc})") from None
-    except OSError as exc:
-        raise InputError(f"robot description {path}: cannot be read ({exc.strerror or exc})") from None
+    data, path = read_toml_file(path, "robot description")
     where = f"robot description {path}"
     urdf = _resolve(data, "urdf", path, where)
     srdf = _resolve(data, "srdf", path, where)

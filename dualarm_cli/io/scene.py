@@ -23,7 +23,6 @@ need not exist yet (the command that reads it reports a missing one).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,8 @@ import numpy as np
 from ..errors import InputError
 from ..params import CLEARANCE_CLASSES, ClearanceParams
 from ..poses import pose_from_json
-from .meshes import check_readable_file
+from .files import check_readable_file, resolved
+from .tomlfile import read_toml_file
 from .robotfile import ROBOTS_DIR, robot_file_path
 
 DEFAULT_ROBOT = "baxter"
@@ -65,12 +65,8 @@ class Scene:
 
 def load_scene(path: Path | str) -> Scene:
     """Read a scene TOML; every malformed entry raises :class:`InputError` naming the file, the fixture and the fix."""
-    path = check_readable_file(Path(path), "scene file")
+    data, path = read_toml_file(path, "scene file")
     where = f"scene file {path}"
-    try:
-        data = tomllib.loads(path.read_text())
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{where}: malformed TOML ({exc}); fix the syntax") from None
     _reject_unknown(data, _SCENE_KEYS, where)
     robot = _robot(data.get("robot", DEFAULT_ROBOT), path, where)
     entries = data.get("fixture", [])
@@ -142,7 +138,7 @@ def _fixture(entry: dict, index: int, scene_path: Path) -> Fixture:
 def _relative_file(value: Any, scene_path: Path, where: str) -> Path:
     if not isinstance(value, str) or not value:
         raise InputError(f"{where} = {value!r}; give a file path (relative to the scene file) as a string")
-    return (scene_path.parent / value).resolve()
+    return resolved(scene_path.parent / value, where)
 
 
 def _reject_unknown(table: dict, allowed: set[str], where: str) -> None:

@@ -3,13 +3,13 @@ and the perturbations of one ensemble run."""
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..io.tomlfile import read_toml_file
 
 
 @dataclass(frozen=True)
@@ -48,10 +48,7 @@ class SimParams:
 
 def load_sim_params(robot_toml: Path) -> SimParams:
     """The ``[simulate]`` table of a robot description (every key optional; an unknown key or a bad value exits 2)."""
-    try:
-        table = tomllib.loads(Path(robot_toml).read_text()).get("simulate", {})
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise InputError(f"robot description {robot_toml}: cannot be read ({exc})") from None
+    table = read_toml_file(robot_toml, "robot description")[0].get("simulate", {})
     where = f"robot description {robot_toml}: [simulate]"
     if not isinstance(table, dict):
         raise InputError(f"{where} must be a table")
