@@ -15,6 +15,9 @@ from __future__ import annotations
 
 import logging
 import os
+import re
+import socket
+import struct
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -141,20 +144,72 @@ def connect(scheduler: str | None, workers: int):
     from dask.distributed import Client, LocalCluster
 
     if scheduler is not None:
+        address = probe_scheduler(scheduler)
         try:
-            return Client(scheduler, timeout="5s", set_as_default=False)
+            return Client(address, timeout="5s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(f"--scheduler {scheduler}: cannot be reached ({exc}); start one with `dask scheduler` "
-                             "(and workers with `dask worker ADDRESS`) or drop --scheduler for a local cluster") from None
+            raise InputError(f"--scheduler {scheduler}: cannot be reached ({exc}); {_START_ONE}") from None
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     with dask.config.set({"distributed.worker.multiprocessing-method": method}):
         if method == "forkserver":
             from distributed.utils import get_mp_context
 
             get_mp_context().set_forkserver_preload(list(BUILD_MODULES))   # after Dask's own (it sets it once)
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
-                               host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
-    return Client(cluster, set_as_default=False)
+        # no dashboard: Dask's HTTP routes off, on a free loopback port rather than 8787, and stopped once up
+        with dask.config.set({"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}):
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                                   host="127.0.0.1", dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+    client = Client(cluster, set_as_default=False)
+    client.run_on_scheduler(_stop_http)
+    client.run(_stop_http)
+    return client
+
+
+def _stop_http(dask_scheduler=None, dask_worker=None) -> None:
+    """Close the HTTP server a Dask scheduler or worker always starts (no HTTP port stays open)."""
+    server = (dask_scheduler or dask_worker).http_server
+    server.stop()
+
+
+_START_ONE = ("start one with `dask scheduler` (and workers with `dask worker ADDRESS`) or drop --scheduler "
+              "for a local cluster")
+_ADDRESS = re.compile(r"^(?:tcp://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})$")
+
+
+def probe_scheduler(scheduler: str, timeout: float = 5.0) -> str:
+    """``tcp://HOST:PORT`` of ``scheduler`` if a Dask scheduler answers there, else an InputError naming it.
+
+    Only TCP is supported (tls:// needs certificates, ucx:// a UCX build; both refused). A Dask
+    scheduler writes its handshake as soon as it accepts a connection, its first 8 bytes the
+    message's length: a peer that is silent for ``timeout`` seconds (an HTTP server waits for a
+    request) or whose first bytes are no such length is not one, and is named before Dask reads it.
+    """
+    scheme = scheduler.split("://", 1)[0] if "://" in scheduler else "tcp"
+    if scheme != "tcp":
+        raise InputError(f"--scheduler {scheduler}: {scheme}:// is not supported (only tcp://HOST:PORT); "
+                         "run the scheduler on TCP, e.g. `dask scheduler --protocol tcp`")
+    match = _ADDRESS.match(scheduler)
+    if not match or not 0 < int(match["port"]) < 65536:
+        raise InputError(f"--scheduler {scheduler}: not an address; give tcp://HOST:PORT (a port 1-65535), as "
+                         "`dask scheduler` prints it")
+    host, port = match["host"].strip("[]"), int(match["port"])
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            head = b""
+            while len(head) < 8:
+                chunk = sock.recv(8 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    except TimeoutError:
+        raise InputError(f"--scheduler {scheduler}: connected, but no Dask handshake came within {timeout:g} s; "
+                         f"is it a Dask scheduler? {_START_ONE}") from None
+    except OSError as exc:
+        raise InputError(f"--scheduler {scheduler}: cannot be reached ({exc.strerror or exc}); {_START_ONE}") from None
+    if len(head) < 8 or not 0 < struct.unpack("<Q", head)[0] < 2**20:
+        raise InputError(f"--scheduler {scheduler}: answered {head!r}, not a Dask handshake; is it a Dask "
+                         f"scheduler? {_START_ONE}")
+    return f"tcp://{match['host']}:{port}"
 
 
 def build_catalogue(meshes: list[Path], out_dir: Path, robot: str, scale: float = 1.0, mass: float | None = None,

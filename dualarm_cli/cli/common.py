@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -35,10 +36,18 @@ def joint_values(text: str, flag: str) -> dict:
     return values
 
 
-def check_workers(workers: int) -> None:
-    """``--workers`` is 0 (one per core) or positive."""
+SEED = click.IntRange(0, 2**64 - 1)   # --seed: numpy's and OMPL's seeds are unsigned, at most 64 bits
+
+
+def check_workers(workers: int) -> int:
+    """``--workers``: 0 (one per core) or positive; more than the machine's cores is capped at them, with a note."""
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    cores = os.cpu_count() or 1
+    if workers > cores:
+        note([f"--workers {workers}: this machine has {cores} cores; using {cores} worker processes"])
+        return cores
+    return workers
 
 
 class Progress:

@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from .common import PATH, Progress, check_workers, echo_json, note
+from .common import PATH, SEED, Progress, check_workers, echo_json, note
 
 
 @click.command("build-db")
@@ -29,7 +29,7 @@ from .common import PATH, Progress, check_workers, echo_json, note
               help="Multiply vertex coordinates by this (e.g. 0.001 for a mesh in millimetres).")
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="Object mass in kg  [default: volume x 2700 kg/m^3, aluminium]")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of every random choice of the build.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of every random choice of the build.")
 @click.option("--workers", default=0, show_default=True, type=int,
               help="Worker processes for the IK of the build (0: one per core); with --catalogue, the local "
                    "cluster's worker processes, one mesh at a time each.")
@@ -57,7 +57,7 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
         raise InputError("build-db: --robot and --mass apply to object databases only; drop them with --environment")
     if scheduler is not None and catalogue is None:
         raise InputError("build-db: --scheduler applies to --catalogue builds only; drop it")
-    check_workers(workers)
+    workers = check_workers(workers)
     if catalogue is not None:
         if scheduler is not None and workers:
             raise InputError("build-db: --workers sizes the local cluster; the cluster of --scheduler has its own "

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .common import PATH, echo_json
+from .common import PATH, SEED, echo_json
 
 
 @click.command("plan-place")
@@ -24,7 +24,7 @@ from .common import PATH, echo_json
               help="How deep (m) a resting object may sink into its support  [default: 0.002]")
 @click.option("--band", default=None, type=float, metavar="M",
               help="The touching set: points within this (m) of the object's smallest gap  [default: 0.0002]")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the positions sampled around the point.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of the positions sampled around the point.")
 @click.option("--time-limit", default=10.0, show_default=True, type=float, metavar="S",
               help="Seconds the search may take; then the placements found so far, each marked \"complete\": "
                    "false, or exit 1 naming the stage when there is none.")

@@ -9,7 +9,7 @@ import click
 
 from ..errors import InputError
 from ..io.files import check_readable_file
-from .common import PATH, check_workers, echo_json, joint_values, scene_option
+from .common import PATH, SEED, check_workers, echo_json, joint_values, scene_option
 
 
 @click.command("plan-pickplace")
@@ -47,7 +47,7 @@ from .common import PATH, check_workers, echo_json, joint_values, scene_option
 @click.option("--workers", default=0, show_default=True, type=int,
               help="IK worker processes (0: one per core); with --queries, processes that answer queries side by "
                    "side, each solving its own IK. Answers do not depend on it.")
-@click.option("--seed", default=0, show_default=True, type=int,
+@click.option("--seed", default=0, show_default=True, type=SEED,
               help="Seed of the IK restarts, table placements and OMPL's motion planner.")
 @click.option("--pretty", is_flag=True, help="Indent the JSON plan (not with --queries: one answer a line).")
 def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, strategy, max_grasp_changes, mass,
@@ -74,7 +74,7 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
     options = {"initial_q": None if initial_q is None else joint_values(initial_q, "--initial-q"),
                "postures_only": postures_only, "time_limit": time_limit}
 
-    check_workers(workers)
+    workers = check_workers(workers)
     if queries_file is not None:
         if start is not None or goal_args or pretty:
             raise InputError("plan-pickplace: --queries takes start and goal from its lines; drop --start, --goal "
@@ -111,7 +111,7 @@ def plan_pickplace_cmd(object_db, scene_file, start, goal_args, queries_file, st
               help="The arms that may move  [default: those whose joints differ between start and goal]")
 @click.option("--time-limit", default=5.0, show_default=True, type=float, metavar="S",
               help="Seconds OMPL may search for a path before the command gives up (exit 1).")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of OMPL's planner (same seed, same motion).")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of OMPL's planner (same seed, same motion).")
 @click.option("--pretty", is_flag=True, help="Indent the JSON answer.")
 def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, pretty) -> None:
     """A collision-free, timed motion between two whole configurations (OMPL, then TOPP-RA).
@@ -128,7 +128,8 @@ def plan_motion_cmd(scene_file, start_q, goal_q, arms, time_limit, seed, pretty)
 
 
 def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers, seed, graph_params, options) -> int:
-    """Run a --queries batch, one answer a line as it is found; the exit code: 2 a bad line, 1 a query without a plan."""
+    """Run a --queries batch, one answer a line as it is found; the exit code: 1 a query without a plan, 0 else.
+    A bad line is an InputError (exit 2, one line on stderr) once every line is answered."""
     from ..planning.batch import answer_queries
     from ..planning.pickplace import PickPlaceSession, check_query
 
@@ -140,15 +141,19 @@ def _answer_queries(object_db, scene_file, queries_file, strategy, mass, workers
             lines = open(check_readable_file(queries_file, "--queries"), encoding="utf-8")
         except OSError as exc:
             raise InputError(f"--queries {queries_file}: cannot be read ({exc.strerror or exc})") from None
-    statuses = set()
+    statuses = []
     processes = workers or os.cpu_count() or 1
     # queries side by side in forked processes, each with its own IK: no IK pool in the session
     with lines, PickPlaceSession(object_db, scene_file, 1 if processes > 1 else workers,
                                  graph_params=graph_params) as session:
         try:
             for answer in answer_queries(session, lines, strategy, mass, seed, processes, options=options):
-                statuses.add(answer["status"])
+                statuses.append(answer["status"])
                 echo_json(answer)
         except UnicodeDecodeError:
             raise InputError(f"--queries {queries_file}: not UTF-8 text; give JSON Lines") from None
-    return 2 if "error" in statuses else 1 if "no_plan" in statuses else 0
+    bad = statuses.count("error")
+    if bad:
+        raise InputError(f"--queries {queries_file}: {bad} of {len(statuses)} queries were bad lines; their answers "
+                         "on stdout (\"status\": \"error\") say what to fix in each")
+    return 1 if "no_plan" in statuses else 0

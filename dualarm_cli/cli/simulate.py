@@ -11,7 +11,7 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from .common import PATH, echo_json
+from .common import PATH, SEED, echo_json
 
 
 @click.command("simulate")
@@ -23,7 +23,7 @@ from .common import PATH, echo_json
 @click.option("--seeds", type=click.IntRange(1, 64), default=1, show_default=True, metavar="N",
               help="Runs: the nominal one, then N-1 seeded draws of friction (0.35-0.6), grip force and time step; "
                    "the report names the worst.")
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the ensemble's draws.")
+@click.option("--seed", type=SEED, default=0, show_default=True, help="Seed of the ensemble's draws.")
 @click.option("--out", type=PATH, metavar="REPORT.json", help="Also write the report to this file.")
 @click.option("--filmstrip", type=click.IntRange(1, 64), default=None, metavar="N",
               help="Render N frames of the nominal run offscreen, evenly spaced in time, into --film.")
