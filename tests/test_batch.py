@@ -67,7 +67,7 @@ def test_goal_lines_are_validated(cell):
     assert len(goals) == 2 and goals[0].contact.friction == 0.5 and goals[1].contact.friction == 0.3
     np.testing.assert_allclose(goals[0].T_world_object, goals[1].T_world_object)
     bad_contact = json.dumps({**json.loads(good), "contact_params": {"friction": -1, "sink_allowance": 0, "band": 0}})
-    for lines, match in (([good, "nope"], "line 2 is not JSON"), (['{"distance": 1}'], 'line 1 has no "pose"'),
+    for lines, match in (([good, "nope"], "line 2: malformed JSON"), (['{"distance": 1}'], 'line 1 has no "pose"'),
                          ([bad_contact], "friction"), ([], "no placement")):
         with pytest.raises(InputError, match=match):
             goals_from_lines(lines)

@@ -48,7 +48,7 @@ def _check_values(value: Any, key: str, where: str) -> None:
         for k, item in enumerate(value):
             _check_values(item, f"{key}[{k}]", where)
     elif isinstance(value, float) and not math.isfinite(value):
-        raise InputError(f"{where}: {key} = {value}; give a finite number")
+        raise InputError(f"{where}: {key} = {value}; give a finite number (not NaN or an infinity)")
     elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_INT:
         raise InputError(f"{where}: {key} = an integer of about {int(value.bit_length() * 0.30103) + 1} digits; it must be at most "
                          f"2^63 - 1 (and within the range the parameter's message gives)")
