@@ -17,6 +17,12 @@ from .errors import InputError
 # placement's equilibrium; the build's Contacting tag of an environment's upward faces).
 FRICTION_CONE_EDGES = 8   # generators of each linearised (inscribed) friction cone; `dualarm check` uses its own
 
+# The band rule (docs/contract.md, "Contact parameters"), one for the planners and `dualarm check`: an
+# object touches the fixtures when its smallest gap is at most band + BAND_TOLERANCE (inclusive). The
+# tolerance absorbs a pose written from a fixture's nominal height when its STL stores that height in
+# float32 (half an ulp: <= 3e-8 m below 1 m) and float64 round-off; 1e-7 m past the band is outside.
+BAND_TOLERANCE = 5e-8     # m
+
 
 @dataclass(frozen=True)
 class MeshParams:
@@ -264,6 +270,15 @@ class ClearanceParams:
 
 
 _CLASS_FIELD = {"self": "self_links"}
+
+
+@dataclass(frozen=True)
+class ViewParams:
+    """The page of ``dualarm view`` (see docs/view.md). Seconds, metres."""
+
+    tick_s: float = 1.0 / 30.0         # the timeline advances this often while playing (wall time)
+    record_fps: float = 30.0           # --record: frames per second of motion time in the .viser file
+    max_grasps: int = 40               # database form: grasps of each hand drawn at most (best first)
 
 
 # The range of every parameter a --params file sets (checked on reading, the range in the message).
