@@ -27,11 +27,12 @@ def check_cmd(plan_file, scene_file, initial_q, pretty) -> None:
     \b
     dualarm plan-pickplace ... > plan.json && dualarm check plan.json --scene scenes/demo.toml
     """
-    from ..check import check_plan
     from ..io.jsonfile import read_json_file
 
     initial = None if initial_q is None else joint_values(initial_q, "--initial-q")
     document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
+    from ..check import check_plan   # after the plan is read: a bad file is refused before the checker loads
+
     report = check_plan(document, scene_file, initial)
     echo_json(report.to_json(), pretty)
     if not report.ok:

@@ -47,9 +47,7 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
     dualarm build-db --catalogue objects --robot baxter --out databases/catalogue
     """
-    from ..builder import load_build_params
-    from ..catalogue import build_object_file
-    from ..io.files import check_writable
+    from ..io.files import check_readable_file, check_writable
 
     if sum(x is not None for x in (object_mesh, env_mesh, catalogue)) != 1:
         raise InputError("build-db: give exactly one of --object MESH, --environment MESH or --catalogue DIR_OR_LIST")
@@ -65,6 +63,10 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
         sys.exit(_build_catalogue(catalogue, robot or "baxter", out, scale, mass, seed, workers, scheduler,
                                   params_file))
     check_writable(out)
+    check_readable_file(object_mesh or env_mesh, "--object" if object_mesh is not None else "--environment")
+    from ..builder import load_build_params   # after the paths are checked: a bad one is refused at once
+    from ..catalogue import build_object_file
+
     params = load_build_params(params_file, seed=seed, workers=workers)
     if object_mesh is None:
         summary, notes = _build_environment(env_mesh, out, scale, params)
