@@ -134,6 +134,7 @@ def test_cli_exit_codes(setup, tmp_path, dualarm):
     bad.write_text(json.dumps(plan))
     r = dualarm("check", bad)
     assert r.returncode == 2 and "right_w1" in r.stderr and "Traceback" not in r.stderr
+    plan["steps"][1]["q"]["right_w1"] = 0.0      # a finite number again: NaN is refused before any field is read
     del plan["robot"]
     r = dualarm("check", "-", input=json.dumps(plan))
     assert r.returncode == 2 and "robot" in r.stderr

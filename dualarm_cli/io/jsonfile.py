@@ -26,30 +26,60 @@ MAX_INT_DIGITS = 19       # integers beyond 2^63 - 1 fit no index, seed or id of
 
 
 def loads_json(text: str, where: str, hint: str) -> Any:
-    """The JSON value of ``text``, or :class:`InputError` naming ``where`` (the input) and ``hint`` (the fix)."""
-    def integer(digits: str) -> int:
+    """The JSON value of ``text``, or :class:`InputError` naming ``where`` (the input), the key of a refused
+    number (``steps[1].q.right_w1``) and ``hint`` (the fix)."""
+    refused: list[_Refused] = []
+
+    def integer(digits: str) -> Any:
         count = len(digits.lstrip("-"))
         if count > MAX_INT_DIGITS:
-            raise InputError(f"{where}: a number of {count} digits ({digits[:12]}...) is too large; numbers must "
-                             f"fit a 64-bit float (integers at most {MAX_INT_DIGITS} digits); {hint}")
+            return _refuse(refused, f"a number of {count} digits ({digits[:12]}...) is too large; numbers must fit "
+                                    f"a 64-bit float (integers at most {MAX_INT_DIGITS} digits)")
         return int(digits)
 
-    def number(digits: str) -> float:
+    def number(digits: str) -> Any:
         value = float(digits)
-        if not math.isfinite(value):
-            raise InputError(f"{where}: the number {digits[:24]} is too large for a 64-bit float; {hint}")
-        return value
-
-    def constant(name: str) -> None:
-        raise InputError(f"{where}: {name} is not a JSON number; give finite numbers; {hint}")
+        return value if math.isfinite(value) else \
+            _refuse(refused, f"the number {digits[:24]} is too large for a 64-bit float")
 
     _check_depth(text, where, hint)
     try:
-        return json.loads(text, parse_int=integer, parse_float=number, parse_constant=constant)
+        value = json.loads(text, parse_int=integer, parse_float=number,
+                           parse_constant=lambda name: _refuse(refused, f"{name} is not a JSON number; give finite "
+                                                                        "numbers"))
     except json.JSONDecodeError as exc:
         raise InputError(f"{where}: malformed JSON ({exc.msg} at line {exc.lineno}); {hint}") from None
     except RecursionError:   # _check_depth bounds the nesting; a deep stack of the caller could still get here
         raise InputError(f"{where}: nested too deeply to read; {hint}") from None
+    if refused:
+        key = _key_of(value, refused[0])
+        raise InputError(f"{where}: {f'{key}: ' if key else ''}{refused[0].why}; {hint}")
+    return value
+
+
+class _Refused:
+    """A number the reader refuses, left in the decoded value to find its key."""
+
+    def __init__(self, why: str):
+        self.why = why
+
+
+def _refuse(refused: list, why: str) -> _Refused:
+    refused.append(_Refused(why))
+    return refused[-1]
+
+
+def _key_of(value: Any, target: _Refused, key: str = "") -> str | None:
+    """The path (``a.b[2]``) of ``target`` in ``value``, or None."""
+    if value is target:
+        return key
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
+    for name, item in items:
+        found = _key_of(item, target, f"{key}[{name}]" if isinstance(value, list) else
+                        f"{key}.{name}" if key else str(name))
+        if found is not None:
+            return found
+    return None
 
 
 def read_json_file(path: Path | str, what: str, hint: str) -> Any:
