@@ -19,6 +19,7 @@ from ..errors import InputError
 from ..poses import pose_from_json
 
 DEFAULT_CONTACT = {"friction": 0.5, "sink_allowance": 0.002, "band": 0.0002}
+MAX_MOTION_ROWS = 100_000   # the planner writes a row every --control-period (0.01 s default): 16 min of motion
 
 
 @dataclass(frozen=True)
@@ -150,8 +151,13 @@ def _rates(value: Any, k: int, n: int, where: str) -> np.ndarray | None:
 
 def _motion(table: Any, where: str) -> MotionDoc:
     names = _kind(_need(table, "joint_names", where), list, where + ".joint_names")
+    items = _kind(_need(table, "segments", where), list, where + ".segments")
+    rows = sum(len(s["q"]) for s in items if isinstance(s, dict) and isinstance(s.get("q"), list))
+    if rows > MAX_MOTION_ROWS:
+        raise InputError(f"{where}: {rows} rows of q, more than the {MAX_MOTION_ROWS} (16 min at 0.01 s a row) a plan of "
+                         "dualarm's can have; give the planner's output")
     segments = []
-    for i, s in enumerate(_kind(_need(table, "segments", where), list, where + ".segments")):
+    for i, s in enumerate(items):
         at = f"{where}.segments[{i}]"
         kind = _need(s, "kind", at)
         if not isinstance(kind, str):

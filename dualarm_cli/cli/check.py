@@ -52,12 +52,13 @@ def check_cmd(plan_file, scene_file, initial_q, friction, sink_allowance, band, 
     \b
     dualarm plan-pickplace ... > plan.json && dualarm check plan.json --scene scenes/demo.toml
     """
-    from ..check import check_plan
     from ..io.jsonfile import read_json_file
 
     initial = None if initial_q is None else joint_values(initial_q, "--initial-q")
     limits = contact_limits({"friction": friction, "sink_allowance": sink_allowance, "band": band})
     document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
+    from ..check import check_plan   # after the plan is read: a bad file is refused before the checker loads
+
     if summary:
         report, text = check_plan(document, scene_file, initial, limits=limits, summary=str(plan_file))
         click.echo(text)

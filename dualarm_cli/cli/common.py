@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import json
+import os
 import sys
 from pathlib import Path
 
 import click
 
 from ..errors import InputError
+from ..io.jsonfile import loads_json
 
 PATH = click.Path(path_type=Path, dir_okay=True)
 scene_option = click.option("--scene", "scene_file", required=True, type=PATH, metavar="SCENE.toml",
@@ -28,20 +30,24 @@ def note(lines) -> None:
 
 def joint_values(text: str, flag: str) -> dict:
     """A JSON object of joint values by name, from the command line (the values are checked by the robot)."""
-    try:
-        values = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{flag}: not JSON ({exc.msg}); give an object of joint values by name, "
-                         'e.g. \'{"right_s0": 0.1}\'') from None
+    values = loads_json(text, flag, 'give an object of joint values by name, e.g. \'{"right_s0": 0.1}\'')
     if not isinstance(values, dict):
         raise InputError(f"{flag}: expected a JSON object of joint values by name, got {type(values).__name__}")
     return values
 
 
-def check_workers(workers: int) -> None:
-    """``--workers`` is 0 (one per core) or positive."""
+SEED = click.IntRange(0, 2**64 - 1)   # --seed: numpy's and OMPL's seeds are unsigned, at most 64 bits
+
+
+def check_workers(workers: int) -> int:
+    """``--workers``: 0 (one per core) or positive; more than the machine's cores is capped at them, with a note."""
     if workers < 0:
         raise InputError(f"--workers {workers}: must be 0 (one per core) or a positive number")
+    cores = os.cpu_count() or 1
+    if workers > cores:
+        note([f"--workers {workers}: this machine has {cores} cores; using {cores} worker processes"])
+        return cores
+    return workers
 
 
 class Progress:

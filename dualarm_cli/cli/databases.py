@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from ..errors import InputError
-from .common import PATH, Progress, check_workers, echo_json, note
+from .common import PATH, SEED, Progress, check_workers, echo_json, note
 
 
 @click.command("build-db")
@@ -29,7 +29,7 @@ from .common import PATH, Progress, check_workers, echo_json, note
               help="Multiply vertex coordinates by this (e.g. 0.001 for a mesh in millimetres).")
 @click.option("--mass", default=None, type=float, metavar="KG",
               help="Object mass in kg  [default: volume x 2700 kg/m^3, aluminium]")
-@click.option("--seed", default=0, show_default=True, type=int, help="Seed of every random choice of the build.")
+@click.option("--seed", default=0, show_default=True, type=SEED, help="Seed of every random choice of the build.")
 @click.option("--workers", default=0, show_default=True, type=int,
               help="Worker processes for the IK of the build (0: one per core); with --catalogue, the local "
                    "cluster's worker processes, one mesh at a time each.")
@@ -47,9 +47,7 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
     dualarm build-db --environment objects/fixtures/tray.stl --out databases/tray.h5
     dualarm build-db --catalogue objects --robot baxter --out databases/catalogue
     """
-    from ..builder import load_build_params
-    from ..catalogue import build_object_file
-    from ..io.files import check_writable
+    from ..io.files import check_readable_file, check_writable
 
     if sum(x is not None for x in (object_mesh, env_mesh, catalogue)) != 1:
         raise InputError("build-db: give exactly one of --object MESH, --environment MESH or --catalogue DIR_OR_LIST")
@@ -57,7 +55,7 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
         raise InputError("build-db: --robot and --mass apply to object databases only; drop them with --environment")
     if scheduler is not None and catalogue is None:
         raise InputError("build-db: --scheduler applies to --catalogue builds only; drop it")
-    check_workers(workers)
+    workers = check_workers(workers)
     if catalogue is not None:
         if scheduler is not None and workers:
             raise InputError("build-db: --workers sizes the local cluster; the cluster of --scheduler has its own "
@@ -65,6 +63,10 @@ def build_db(object_mesh, env_mesh, catalogue, robot, out, scale, mass, seed, wo
         sys.exit(_build_catalogue(catalogue, robot or "baxter", out, scale, mass, seed, workers, scheduler,
                                   params_file))
     check_writable(out)
+    check_readable_file(object_mesh or env_mesh, "--object" if object_mesh is not None else "--environment")
+    from ..builder import load_build_params   # after the paths are checked: a bad one is refused at once
+    from ..catalogue import build_object_file
+
     params = load_build_params(params_file, seed=seed, workers=workers)
     if object_mesh is None:
         summary, notes = _build_environment(env_mesh, out, scale, params)
