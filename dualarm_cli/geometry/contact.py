@@ -94,7 +94,7 @@ class Fixtures:
         self._normal = [triangle_normals(t) for t in self._tri]
         self._faces = [np.asarray(s.faces) for s in surfaces]
         self._vertex_faces = [vertex_faces(s.faces, len(s.vertices)) for s in surfaces]
-        self._crease = [crease_edges(f, n) for f, n in zip(self._faces, self._normal)]
+        self._crease = [crease_edges(s.vertices, f, n) for s, f, n in zip(surfaces, self._faces, self._normal)]
         self._box = np.array([[np.min(s.vertices, axis=0), np.max(s.vertices, axis=0)] for s in surfaces]).reshape(-1, 2, 3)
         self._vertices = np.asarray(object_vertices, dtype=float)
         self._object_tri = self._vertices[np.asarray(object_faces)]
@@ -102,7 +102,7 @@ class Fixtures:
         self._object_bvh = coal_mesh(object_vertices, object_faces)
         self._object_faces = np.asarray(object_faces)
         self._object_vertex_faces = vertex_faces(object_faces, len(object_vertices))
-        self._object_crease = crease_edges(self._object_faces, self._object_normal)
+        self._object_crease = crease_edges(self._vertices, self._object_faces, self._object_normal)
 
     def contact(self, T_frame_object: np.ndarray, params: ContactParams = ContactParams(),
                 exact_depth: bool = True) -> Contact:

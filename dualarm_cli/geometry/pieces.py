@@ -73,10 +73,12 @@ def on_walls(poly: np.ndarray, base: np.ndarray, base_normal: np.ndarray) -> np.
     return out
 
 
-def crease_edges(faces: np.ndarray, normals: np.ndarray, angle: float = 0.01) -> np.ndarray:
-    """``(F, 3)`` bool: whether edge ``i`` (vertex ``i`` to ``i + 1``) of each face of a mesh (``faces`` (F, 3),
-    unit ``normals`` (F, 3)) is a crease: its faces' normals differ by more than ``angle`` (rad), or it is not
-    shared by exactly two faces (a rim, a fold, a polyhedral edge of a tessellated curve; not a flat diagonal)."""
+def crease_edges(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray, angle: float = 0.01) -> np.ndarray:
+    """``(F, 3)`` bool: whether edge ``i`` (vertex ``i`` to ``i + 1``) of each face of a mesh (``vertices`` (V, 3),
+    ``faces`` (F, 3), unit ``normals`` (F, 3)) is a convex crease: its faces' normals differ by more than ``angle``
+    (rad) and each face's third vertex lies behind the other's plane (a rim, a box's edge, a polyhedral edge of a
+    tessellated curve; not a flat diagonal, nor a valley: the bottom of a V-groove, an L's inner corner, where
+    each face pushes along its own normal), or it is not shared by exactly two faces (an open mesh's border)."""
     faces = np.asarray(faces, dtype=np.int64)
     edges = np.sort(faces[:, [[0, 1], [1, 2], [2, 0]]], axis=2).reshape(-1, 2)
     _, edge, count = np.unique(edges, axis=0, return_inverse=True, return_counts=True)
@@ -84,8 +86,13 @@ def crease_edges(faces: np.ndarray, normals: np.ndarray, angle: float = 0.01) ->
     order = np.argsort(edge, kind="stable")
     crease = count[edge] != 2
     two = order[count[edge[order]] == 2].reshape(-1, 2)   # the two occurrences of each edge of two faces
-    dot = np.einsum("nj,nj->n", normals[two[:, 0] // 3], normals[two[:, 1] // 3])
-    bent = dot < np.cos(angle)
+    face_a, face_b = two[:, 0] // 3, two[:, 1] // 3
+    dot = np.einsum("nj,nj->n", normals[face_a], normals[face_b])
+    vertices = np.asarray(vertices, dtype=float)
+    third_b = vertices[faces[face_b, (two[:, 1] % 3 + 2) % 3]]          # face b's vertex off the shared edge
+    on_edge = vertices[faces[face_a, two[:, 0] % 3]]
+    convex = np.einsum("nj,nj->n", normals[face_a], third_b - on_edge) < 0.0
+    bent = (dot < np.cos(angle)) & convex
     crease[two[:, 0]] |= bent
     crease[two[:, 1]] |= bent
     return crease.reshape(-1, 3)

@@ -31,7 +31,7 @@ class World:
     """The compiled model and what the replay needs to read it: the robot's parts, the fixture and part geoms."""
 
     model: object
-    robot: RobotParts
+    robot: RobotParts | None   # None: a cell without a robot (build_rest_world)
     fixture_geoms: list[str]
     part_geoms: list[str]
     part_volume_ratio: float   # the convex pieces' total volume over the part mesh's
@@ -46,6 +46,26 @@ def load_part_mesh(path, scale: float) -> trimesh.Trimesh:
 def build_world(robot: Robot, fixtures, part_mesh: trimesh.Trimesh, mass: float, com: np.ndarray,
                 sim: SimParams) -> World:
     """Compile the cell for one run's parameters; ``fixtures`` are the plan's (name, mesh, scale, pose)."""
+    spec = _spec(sim)
+    parts = add_robot(spec, robot, sim, decompose_meshes=True)
+    add_servos(spec, robot, sim)
+    meshes = []
+    for fx in fixtures:
+        mesh = trimesh.load(check_readable_file(fx.mesh, f"fixture {fx.name!r} mesh"), force="mesh", process=True)
+        mesh.apply_scale(fx.scale)
+        meshes.append((fx.name, mesh, fx.T_world_fixture))
+    return _finish(spec, parts, meshes, part_mesh, mass, com, sim)
+
+
+def build_rest_world(fixtures, part_mesh: trimesh.Trimesh, mass: float, com: np.ndarray,
+                     sim: SimParams) -> World:
+    """The cell without a robot: ``fixtures`` (name, trimesh in its frame, ``T_world_fixture`` (4, 4)) as static
+    convex pieces and the part as a free body, with the contacts and solver of :func:`build_world` (a placement
+    released at rest, tests/test_place_settle.py)."""
+    return _finish(_spec(sim), None, fixtures, part_mesh, mass, com, sim)
+
+
+def _spec(sim: SimParams):
     import mujoco
 
     spec = mujoco.MjSpec()
@@ -54,14 +74,16 @@ def build_world(robot: Robot, fixtures, part_mesh: trimesh.Trimesh, mass: float,
     spec.compiler.degree = False   # joint ranges in radians, as the URDF gives them
     _options(spec, sim)
     spec.worldbody.add_light(pos=[0.6, 0.0, 2.5], dir=[0.0, 0.0, -1.0], diffuse=[0.7, 0.7, 0.7])
-    parts = add_robot(spec, robot, sim, decompose_meshes=True)
-    add_servos(spec, robot, sim)
+    return spec
+
+
+def _finish(spec, parts: RobotParts | None, fixtures, part_mesh: trimesh.Trimesh, mass: float, com: np.ndarray,
+            sim: SimParams) -> World:
+    """Add the fixtures ((name, mesh, T_world_fixture)) and the part to ``spec``, set every geom's contact, compile."""
     fixture_geoms = []
-    for fx in fixtures:
-        mesh = trimesh.load(check_readable_file(fx.mesh, f"fixture {fx.name!r} mesh"), force="mesh", process=True)
-        mesh.apply_scale(fx.scale)
+    for name, mesh, T_world_fixture in fixtures:
         pieces = convex_pieces(mesh.vertices, mesh.faces)
-        fixture_geoms += add_pieces(spec, spec.worldbody, f"fixture:{fx.name}", pieces, fx.T_world_fixture,
+        fixture_geoms += add_pieces(spec, spec.worldbody, f"fixture:{name}", pieces, T_world_fixture,
                                     rgba=[0.72, 0.6, 0.45, 1.0])
     body = spec.worldbody.add_body(name=PART)
     body.add_freejoint(name=PART)
