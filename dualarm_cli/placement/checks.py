@@ -212,6 +212,18 @@ def standing_margin(patch: Patch, com_object: np.ndarray) -> float:
     return gap if inside_loops(uv, list(patch.loops))[0] else -gap
 
 
+def hull_margin(patch: Patch, com_object: np.ndarray) -> float:
+    """How far (m) the centre of mass ``com_object`` (3,), projected along the patch's normal, lies inside the
+    convex hull of the patch's region (negative outside): a bound on the stability margin of the object touching
+    a level plane with this patch alone, whose contacts lie in the patch."""
+    from scipy.spatial import ConvexHull
+
+    points = np.vstack(patch.loops)
+    uv = patch.to_2d(np.asarray(com_object, dtype=float)[None])[0]
+    hull = ConvexHull(points)
+    return float(-np.max(hull.equations[:, :2] @ uv + hull.equations[:, 2]))
+
+
 def patch_distance(patch: Patch, point: np.ndarray) -> float:
     """Distance (m) from ``point`` (3,) to the patch's region of its plane."""
     height = float(patch.normal @ point - patch.offset)

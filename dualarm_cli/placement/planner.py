@@ -92,7 +92,8 @@ def plan_place(object_db: Database, env_db: Database, T_world_env: np.ndarray, p
     near, nearby, supports = _environment_near(env_db.clusters, point_env, radius, radius + 2.0 * body_radius,
                                                gravity_env, params)
     object_supports = checks.object_supports(hull, object_db.clusters, params)
-    candidates = _candidates(supports, nearby, object_supports, hull_vertices, com, point_env, radius, params, seed)
+    candidates = _candidates(supports, nearby, object_supports, hull_vertices, com, point_env, radius, params, seed,
+                             gravity_env)
     fixtures = Fixtures([Surface("environment", env_db.mesh.vertices, env_db.mesh.faces)], vertices,
                         object_db.mesh.faces)
     judge = _Judge(fixtures, com, object_db.mesh.mass, gravity_env, np.asarray(env_db.clusters.face_cluster),
@@ -160,7 +161,8 @@ class _Candidates(NamedTuple):
     centre of mass projects onto the support plane; ``pair_of`` (N,) the index in ``pairs``
     ((object patch, environment support) of every pair tried, the pruned ones included);
     ``away`` (N, 3): the directions off the planes each was put against; ``pruned``: pairs
-    the Convexity Test dropped; ``order`` (N,): the order they are judged in.
+    the Convexity Test dropped; ``order`` (N,): the order they are judged in; ``bound`` (N,) m: an upper bound on
+    each one's stability margin (inf: none known), so a tie at the ``--top`` cut skips those that cannot rank in it.
     """
 
     poses: np.ndarray
@@ -170,11 +172,12 @@ class _Candidates(NamedTuple):
     pairs: list
     pruned: int
     order: np.ndarray
+    bound: np.ndarray
 
 
 def _candidates(supports: list[checks.Patch], nearby: list[checks.Patch], object_supports: list[checks.Patch],
                 hull_vertices: np.ndarray, com: np.ndarray, point_env: np.ndarray, radius: float,
-                params: PlaceParams, seed: int) -> _Candidates:
+                params: PlaceParams, seed: int, gravity_env: np.ndarray) -> _Candidates:
     """The poses of every (object patch, support) pair the Convexity Test lets through: aligned, turned about the
     normal, placed around the point, and slid against the second contacts (``nearby``, within ``radius`` m)."""
     poses, distances, pair_of, pairs, pruned, away = [], [], [], [], 0, []
@@ -206,7 +209,14 @@ def _candidates(supports: list[checks.Patch], nearby: list[checks.Patch], object
     # plane first (a curved part has thousands of hull facets, most of them on its sides)
     standing = np.array([checks.standing_margin(object_patch, com) for object_patch, _ in pairs], dtype=float)
     order = np.lexsort((np.arange(len(distances)), -standing[pair_of], np.round(distances, 9)))
-    return _Candidates(poses, distances, pair_of, away, pairs, pruned, order)
+    # a bound on the stability margin of a candidate on a level support with no second contact: the margin of
+    # the centre of mass in its patch's convex hull (its contacts lie in the patch); none (inf) otherwise
+    level = np.array([env_patch.normal @ -gravity_env > 1.0 - 1e-9 for _, env_patch in pairs], dtype=bool)
+    bound = np.array([checks.hull_margin(object_patch, com) if level[k] else np.inf
+                      for k, (object_patch, _) in enumerate(pairs)], dtype=float)
+    alone = np.all(np.abs(away - np.array([pairs[k][1].normal for k in pair_of]).reshape(-1, 3)) < 1e-12, axis=1)
+    bound = np.where(alone, bound[pair_of] if len(pair_of) else np.zeros(0), np.inf)
+    return _Candidates(poses, distances, pair_of, away, pairs, pruned, order, bound)
 
 
 class _Judge(NamedTuple):
@@ -261,8 +271,12 @@ def _accept(candidates: _Candidates, judge: _Judge, hull_vertices: np.ndarray, T
     for i in candidates.order:
         if deadline is not None and time.perf_counter() > deadline:
             break
-        if len(accepted) >= top and _rank_distance(candidates.distances[i]) > _rank_distance(accepted[-1].distance):
-            break   # the last tie at the cut is judged whole: ties are ranked below, not by the order judged
+        if len(accepted) >= top:
+            cut = _rank_distance(accepted[-1].distance)
+            if _rank_distance(candidates.distances[i]) > cut:
+                break   # the last tie at the cut is judged whole: ties are ranked below, not by the order judged
+            if candidates.bound[i] < _tie_threshold(accepted, cut, top) - 1e-6:
+                continue   # its margin cannot reach the tie's places in the top: not judged (unevaluated)
         evaluated += 1
         object_patch, env_patch = candidates.pairs[candidates.pair_of[i]]
         placed_hull = transform_points(candidates.poses[i], hull_vertices)
@@ -278,6 +292,13 @@ def _accept(candidates: _Candidates, judge: _Judge, hull_vertices: np.ndarray, T
                                   env_patch.cluster, transform_points(T_world_env, rest.contact.points),
                                   rest.margin, rest.equilibrium.robustness))
     return sorted(accepted, key=lambda placement: _rank(placement, judge.com))[:top], tally, evaluated
+
+
+def _tie_threshold(accepted: list[Placement], cut: float, top: int) -> float:
+    """The stability margin a candidate of the tie at distance ``cut`` must reach to rank among the ``top``."""
+    tie = sorted((p.stability_margin for p in accepted if _rank_distance(p.distance) == cut), reverse=True)
+    slots = top - (len(accepted) - len(tie))
+    return tie[slots - 1] if 0 < slots <= len(tie) else -np.inf
 
 
 def _rank_distance(distance: float) -> float:
