@@ -12,6 +12,7 @@ import numpy as np
 from ..geometry.clusters import Clusters
 from ..geometry.support import plane_basis
 from ..params import GraspParams
+from .jaw import measure_widths
 
 if TYPE_CHECKING:
     import trimesh
@@ -118,7 +119,11 @@ def plan_grasps(part: Part, clusters: Clusters, hand: HandModel, params: GraspPa
         spread = _spread(grasps.contacts.mean(axis=1), approach, grasps.depth, params.max_grasps,
                          params.quality_length)
         grasps = grasps.take(np.sort(spread))
-    return grasps
+    # the planar widths measured on the mesh (not the clusters' planes); a hand then touching when open is dropped
+    T, width, contacts = measure_widths(part.vertices, part.faces, hand, grasps.T_object_tool, grasps.width,
+                                        grasps.contacts, grasps.source == PLANAR)
+    grasps = grasps._replace(T_object_tool=T, width=width, contacts=contacts)
+    return grasps.take(~collider.collides(grasps.T_object_tool, grasps.width + 2 * params.clearance))
 
 
 def _spread(centre: np.ndarray, approach: np.ndarray, depth: np.ndarray, k: int, length: float) -> np.ndarray:
