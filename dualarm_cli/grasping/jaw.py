@@ -2,11 +2,11 @@
 
 A planar grasp's contacts lie on its two clusters' fitted planes, up to ``plane_distance`` inside the surface of a
 curved part, so the width between those planes can be short of where the closing pads stop. Here each pad's face is
-laid over its cluster's triangles (the pads' span along the approach axis, their width across it): at a grid of
-points of the pad face and at the cluster's vertices under it, the surface's height along the closing axis, less the
-pad's own stand-off there (a cylinder pad's face curves away from its contact line), gives where that pad stops.
-The width is the distance between the two stops; the hand is moved along the closing axis to sit midway.
-See docs/grasping.md ("Jaw width").
+laid over the mesh's faces that look at it (the pads' span along the approach axis, their width across it): at a
+grid of points of the pad face and at those faces' vertices under it, the surface's height along the closing axis,
+less the pad's own stand-off there (a cylinder pad's face curves away from its contact line), gives where that pad
+stops. The width is the distance between the two stops; the hand is moved along the closing axis to sit midway.
+See docs/grasping.md (Candidates, step 7).
 """
 
 from __future__ import annotations
