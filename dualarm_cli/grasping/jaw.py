@@ -21,6 +21,7 @@ if TYPE_CHECKING:
     from .hand import HandModel
 
 _ALONG, _ACROSS = 15, 33   # grid of the pad face: points along the approach axis, across it (0.5 mm on Baxter's pads)
+_DENSE = 4000             # faces of a mesh beyond which its vertices alone sample the surface under a pad
 
 
 class PadFace(NamedTuple):
@@ -62,30 +63,18 @@ def measure_widths(vertices: np.ndarray, faces: np.ndarray, hand: HandModel, T_o
     """The grasps' tool poses ``(N, 4, 4)``, widths ``(N,)`` and contacts ``(N, 2, 3)`` (``+closing`` pad first) with
     those where ``which`` (N,) bool moved to where their pads stop on the mesh (vertices (V, 3), faces (F, 3),
     object frame); new arrays, the others' rows unchanged."""
-    from scipy.spatial import cKDTree
-
     T, width, contacts = T_object_tool.copy(), np.array(width, dtype=float), contacts.copy()
     face = pad_face(hand)
     grid = face.grid()
     lateral_tool = np.cross(hand.closing_axis, hand.approach_axis)
     triangles = np.asarray(vertices, float)[np.asarray(faces)]
-    normals = np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0])
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
-    centroids = triangles.mean(axis=1)
-    tree = cKDTree(centroids)
-    reach = float(np.max(np.linalg.norm(triangles - centroids[:, None], axis=2)))    # a triangle's own size
+    if len(triangles) > _DENSE:
+        triangles = np.asarray(vertices, float)[:, None, :]   # a fine mesh: its vertices sample the surface
     for k in np.flatnonzero(which):
         R, origin = T[k, :3, :3], T[k, :3, 3]
         closing, approach, lateral = R @ hand.closing_axis, R @ hand.approach_axis, R @ lateral_tool
         middle = float(contacts[k].mean(axis=0) @ closing)
-        stops = []
-        for side, contact in ((1.0, contacts[k, 0]), (-1.0, contacts[k, 1])):
-            pad = origin + grid[:, :1] * approach + grid[:, 1:] * lateral
-            pad += ((contact - pad) @ closing)[:, None] * closing                  # on the contact's plane
-            radius = float(np.max(np.linalg.norm(pad - contact, axis=1))) + reach + 0.5 * width[k]
-            near = np.asarray(tree.query_ball_point(contact, radius), dtype=np.int64)
-            near = near[normals[near] @ (side * closing) > 0.0]                    # faces the pad looks at
-            stops.append(_stop(triangles[near], face, grid, origin, closing, approach, lateral, side, middle))
+        stops = [_stop(triangles, face, grid, origin, closing, approach, lateral, side, middle) for side in (1.0, -1.0)]
         hi, lo = stops
         if not (np.isfinite(hi) and np.isfinite(lo)):
             continue
@@ -101,22 +90,26 @@ def _stop(triangles: np.ndarray, face: PadFace, grid: np.ndarray, origin: np.nda
     """Where (closing coordinate, m) the pad on ``side`` (+1: the +closing one) stops on ``triangles`` (T, 3, 3), the
     faces it looks at: the farthest surface height along ``side * closing`` on its side of ``middle``, under the pad
     face (its ``grid`` (P, 2) placed by the tool's ``origin`` and axes, and the triangles' vertices under it), each
-    less the face's stand-off there; NaN when the pad is over none of them."""
+    less the face's stand-off there; NaN when the pad is over none of them. ``triangles`` (V, 1, 3) are a fine
+    mesh's vertices alone (more than ``_DENSE`` faces: they lie closer together than the grid's points)."""
     if not len(triangles):
         return float("nan")
-    corners = triangles.reshape(-1, 3)
-    a, l = (corners - origin) @ approach, (corners - origin) @ lateral
-    under = (a >= face.along[0]) & (a <= face.along[1]) & (np.abs(l - face.centre) <= face.half)
-    coords = np.concatenate([grid, np.stack([a[under], l[under]], axis=1)])
-    points = origin + coords[:, :1] * approach + coords[:, 1:] * lateral
-    basis = np.stack(plane_basis(closing), axis=1)                                 # (3, 2)
-    height = _heights(points @ basis, triangles @ basis, triangles @ closing)     # (Q, T), NaN off a triangle
-    height = np.where(side * (height - middle) > 0.0, height, np.nan)             # on the pad's side only
-    over = np.isfinite(height).any(axis=1)
-    if not over.any():
-        return float("nan")
-    top = side * np.nanmax(side * height[over], axis=1)                          # the surface the pad meets first
-    return float(side * np.max(side * top - face.stand_off(coords[over, 1])))
+    a = np.einsum("tkj,j->tk", triangles - origin, approach)
+    l = np.einsum("tkj,j->tk", triangles - origin, lateral) - face.centre
+    h = triangles @ closing                                                        # (T, 3)
+    overlaps = ((a.max(axis=1) >= face.along[0]) & (a.min(axis=1) <= face.along[1])
+                & (l.max(axis=1) >= -face.half) & (l.min(axis=1) <= face.half))
+    under = (a >= face.along[0]) & (a <= face.along[1]) & (np.abs(l) <= face.half) & (side * (h - middle) > 0.0)
+    stops = [side * h[under] - face.stand_off(l[under] + face.centre)]             # the vertices under the pad
+    if triangles.shape[1] == 3 and overlaps.any():
+        points = origin + grid[:, :1] * approach + grid[:, 1:] * lateral
+        basis = np.stack(plane_basis(closing), axis=1)                             # (3, 2)
+        height = _heights(points @ basis, triangles[overlaps] @ basis, h[overlaps])  # (P, T), NaN off a triangle
+        height = np.where(side * (height - middle) > 0.0, side * height, np.nan)    # on the pad's side only
+        over = np.isfinite(height).any(axis=1)
+        stops.append(np.nanmax(height[over], axis=1) - face.stand_off(grid[over, 1]))  # the surface met first
+    stops = np.concatenate(stops)
+    return float(side * np.max(stops)) if len(stops) else float("nan")
 
 
 def _heights(query: np.ndarray, flat: np.ndarray, h: np.ndarray) -> np.ndarray:
