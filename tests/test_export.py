@@ -207,14 +207,15 @@ def test_a_bag_is_replaced_only_by_a_complete_one(files, tmp_path):
 
 
 def test_a_motion_planned_by_the_planner_exports_and_passes_the_controller_check(tmp_path):
-    """plan-motion's rows (TOPP-RA, no velocities): exported at 100 Hz within the velocity limits, and its
-    controller trajectory (the clamped spline) passes `dualarm check`, accelerations within the allowed peak."""
+    """plan-motion's rows (TOPP-RA sampled every control period, with their velocities and accelerations): exported
+    at 100 Hz as recorded (no derived rates), within the velocity limits, and its controller trajectory (the quintic
+    through the recorded rates) passes `dualarm check`, accelerations within the allowed peak."""
     goal = {"right_s0": -0.3, "right_e1": 1.2}
     result = run_cli("plan-motion", "--scene", DEMO_SCENE, "--start-q", "{}", "--goal-q", json.dumps(goal))
     assert result.returncode == 0, result.stderr
     (tmp_path / "motion.json").write_text(result.stdout)
     answer, notes = export(tmp_path / "motion.json", "npz", tmp_path / "m.npz")
-    assert "records no velocities" in notes and answer["period"] == 0.01
+    assert "records no velocities" not in notes and answer["period"] == 0.01
     table = np.load(tmp_path / "m.npz")
     from dualarm_cli.io.robotfile import load_robot_spec
     from dualarm_cli.robot.model import load_robot

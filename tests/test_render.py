@@ -231,7 +231,7 @@ def test_bad_plans_and_bad_combinations_are_input_errors(dualarm, tmp_path, plan
     assert_input_error(dualarm("show", *out), "give one of a database")
     assert_input_error(dualarm("show", plan_file), "--out")
     assert_input_error(dualarm("show", plan_file, *out, "--width", 10), "--width")
-    assert_input_error(dualarm("show", plan_file, *out, "--top", 3, "--placements", plan_file), "not both")
+    assert_input_error(dualarm("show", plan_file, *out, "--top", 3, "--placements", plan_file), "not two of them")
     assert_input_error(dualarm("show", plan_file, *out, "--env-db", plan_file), "--env-db applies to the placements")
     plan = json.loads(plan_file.read_text())
     del plan["steps"][1]["q"]["left_e0"]

@@ -64,9 +64,11 @@ def show(source, out, glb, width, height, grasp_hands, max_grasps, placements, g
 
     params = RenderParams()
     started = time.perf_counter()
-    if (source is not None) + (placements is not None) + (graph is not None) != 1:
+    given_forms = (source is not None) + (placements is not None) + (graph is not None)
+    if given_forms != 1:
         raise InputError("show: give one of a database (DB.h5), a plan (PLAN.json), --placements FILE "
-                         "(with --object-db and --env-db) or --graph QUERY.json (with --object-db and --scene)")
+                         "(with --object-db and --env-db) or --graph QUERY.json (with --object-db and --scene)"
+                         + (", not two of them" if given_forms > 1 else ""))
     form = ("placements" if placements is not None else "graph" if graph is not None
             else "database" if _is_hdf5(source) else "plan")
     given = {"--grasps": grasp_hands, "--object-db": object_db, "--env-db": env_db, "--env-pose": env_pose,

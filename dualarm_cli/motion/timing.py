@@ -26,6 +26,7 @@ from .validity import densify
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 
+_LIMIT_WINDOW = 3  # rows either side of a row clipped into a position limit whose rates are the rows' own
 _NO_LIMIT = 1e6   # joints without an acceleration limit (none moves here)
 
 
@@ -101,7 +102,10 @@ def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.
             out[:, timed.moving] = timed.trajectory(tau, order) * scale
         q[-1] = timed.rows[-1]
         if bounds is not None:        # the spline may ring past a limit the rows reach (a finger opened fully)
-            q = np.clip(q, *bounds)
+            held = (q < bounds[0]) | (q > bounds[1])
+            if held.any():
+                q = np.clip(q, *bounds)
+                _rest_at_limits(q, qd, qdd, held, period)
         qd[[0, -1]] = 0.0
         v, a = row_rates(np.arange(n + 1) * period, q)
         # accelerations over the limit stretch the clock by their ratio, not its square root: where the rows were
@@ -112,6 +116,24 @@ def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.
             return q, qd, qdd, n, r
         n = int(np.ceil(n * ratio * 1.01))
     raise ValueError("the sampled rows exceed the limits however slowly they are timed")
+
+
+def _rest_at_limits(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, held: np.ndarray, period: float) -> None:
+    """Rates (in place) that agree with rows ``q`` (N, n) clipped into a position limit where ``held``: at those rows
+    and ``_LIMIT_WINDOW`` rows either side the rows' central differences, the clipped rows at rest. With the spline's rates there a
+    controller's Hermite curve through the rows swings past the limit and accelerates at up to 2.6 times its limit;
+    with a velocity at a clipped row it dips past the limit between two of them."""
+    near = held.copy()
+    for _ in range(_LIMIT_WINDOW):
+        grown = near.copy()
+        grown[1:] |= near[:-1]
+        grown[:-1] |= near[1:]
+        near = grown
+    v = np.gradient(q, period, axis=0)
+    a = np.zeros_like(q)
+    a[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / period ** 2
+    qd[near], qdd[near] = v[near], a[near]
+    qd[held] = 0.0
 
 
 def time_polyline(waypoints: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, grid_step: float,
