@@ -110,3 +110,11 @@ def same_pose(a: dict, b: dict, tol: float = 1e-12) -> bool:
     qa, qb = np.array(a["quat_xyzw"]), np.array(b["quat_xyzw"])
     return bool(np.allclose(a["xyz"], b["xyz"], rtol=0, atol=tol)
                 and min(np.abs(qa - qb).max(), np.abs(qa + qb).max()) <= tol)
+
+
+def bar_and_tray(folder: Path, params: Path) -> tuple[Path, Path]:
+    """The bar's database (built with ``params``) and the tray's environment database, in ``folder``."""
+    bar, tray = folder / "bar.h5", folder / "tray.h5"
+    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", params).returncode == 0
+    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
+    return bar, tray

@@ -5,17 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from conftest import OBJECTS
+from conftest import bar_and_tray
 
 
 @pytest.fixture(scope="module")
 def dbs(tmp_path_factory, small_params):
-    from conftest import run_cli
-    folder = tmp_path_factory.mktemp("place")
-    bar, tray = folder / "bar.h5", folder / "tray.h5"
-    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", small_params).returncode == 0
-    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
-    return bar, tray
+    return bar_and_tray(tmp_path_factory.mktemp("place"), small_params)
 
 
 def test_placements_are_json_lines_nearest_first(dualarm, dbs):

@@ -8,16 +8,12 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import DEMO_SCENE, OBJECTS, assert_input_error, run_cli
+from conftest import DEMO_SCENE, assert_input_error, bar_and_tray, run_cli
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory, small_params):
-    folder = tmp_path_factory.mktemp("edits")
-    bar, tray = folder / "bar.h5", folder / "tray.h5"
-    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", small_params).returncode == 0
-    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
-    return bar, tray
+    return bar_and_tray(tmp_path_factory.mktemp("edits"), small_params)
 
 
 def replace(f, name, data):
