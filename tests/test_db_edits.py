@@ -178,3 +178,47 @@ def test_any_edit_of_any_dataset_or_attribute_is_caught(built, tmp_path):
 def test_an_unedited_database_still_reads(built):
     result = run_cli("inspect", built[0])
     assert result.returncode == 0 and "schema 5" in result.stdout, result.stderr
+
+
+def stored_bytes(path):
+    """Every dataset of the file with its bytes' offset and length in the file (contiguous storage), by name."""
+    spans = {}
+    with h5py.File(path, "r") as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset) and obj.id.get_offset() is not None and obj.id.get_storage_size():
+                spans["/" + name] = (obj.id.get_offset(), obj.id.get_storage_size())
+        f.visititems(visit)
+    return spans
+
+
+def test_one_flipped_byte_in_any_dataset_is_refused(built, tmp_path):
+    """Corruption below h5py: one bit of one byte flipped in the file, in the middle of each dataset's stored bytes
+    in turn (the first, middle and last byte of the largest). Every copy is refused before its data are used."""
+    from dualarm_cli.db.hdf5 import read_database
+    from dualarm_cli.errors import InputError
+
+    spans = stored_bytes(built[0])
+    assert len(spans) >= 30, sorted(spans)     # the bar's datasets (a few empty ones have no storage)
+    largest = max(spans, key=lambda name: spans[name][1])
+    offsets = [(name, start + size // 2) for name, (start, size) in spans.items()]
+    offsets += [(largest, spans[largest][0]), (largest, sum(spans[largest]) - 1)]
+    original = built[0].read_bytes()
+    for name, offset in offsets:
+        data = bytearray(original)
+        data[offset] ^= 0x10
+        bar = tmp_path / "bar.h5"
+        bar.write_bytes(bytes(data))
+        with pytest.raises(InputError) as error:
+            read_database(bar, None)
+        assert "recorded hash" in str(error.value) or name in str(error.value), (name, str(error.value))
+    bar.write_bytes(original)
+    assert read_database(bar, None).kind == "object"
+
+
+def test_inspect_refuses_a_flipped_byte_in_the_grasps(built, tmp_path):
+    start, size = stored_bytes(built[0])["/grasps/right/T_object_tool"]
+    data = bytearray(built[0].read_bytes())
+    data[start + size // 3] ^= 0x01
+    bar = tmp_path / "bar.h5"
+    bar.write_bytes(bytes(data))
+    assert_input_error(run_cli("inspect", bar), str(bar), "recorded hash", "rebuild")

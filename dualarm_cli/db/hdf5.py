@@ -21,7 +21,7 @@ from ..io.robotfile import SIDES, RobotSpec
 from ..part import Part
 from . import schema
 from .regrasp import Reachability, RegraspSet
-from .validate import data_digest, read_checked
+from .validate import data_digest, read_attrs, read_checked, read_contents
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ def write_database(path: Path | str, db: Database) -> Path:
     with atomic_output(path, "--out") as tmp:
         with h5py.File(tmp, "w") as f:
             _write(f, db)
-            f.attrs[schema.DIGEST_ATTR] = data_digest(f)
+            f.attrs[schema.DIGEST_ATTR] = data_digest(read_contents(f, "--out"))
     return Path(path).resolve()
 
 
@@ -141,7 +141,8 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
     except OSError as exc:
         raise InputError(f"{what} {path}: unreadable HDF5 file ({exc}); rebuild it with `dualarm build-db`") from None
     with f:
-        attrs = plain_attrs(f.attrs)
+        root = read_attrs(f, "/", f"{what} {path}")
+        attrs = plain_attrs(root)
         found_kind = attrs.get("kind")
         if "schema_version" not in attrs or found_kind not in schema.KINDS:
             raise InputError(f"{what} {path}: not a dualarm database; build one with `dualarm build-db`")
@@ -152,10 +153,11 @@ def read_database(path: Path | str, kind: str | None, robot: RobotSpec | None = 
             flag = "--object" if kind == "object" else "--environment"
             raise InputError(f"{what} {path}: is an {found_kind} database, but an {kind} database is needed "
                              f"here; build one with `dualarm build-db {flag} MESH ...`")
-        arrays = read_checked(f, found_kind, f"{what} {path}")
-        if data_digest(f, arrays) != attrs.get(schema.DIGEST_ATTR):
-            raise InputError(f"{what} {path}: its data do not match its recorded hash {schema.DIGEST_ATTR} "
-                             "(altered or corrupt); rebuild it with `dualarm build-db`")
+        contents = read_contents(f, f"{what} {path}", root)
+    arrays = read_checked(contents, found_kind, f"{what} {path}")
+    if data_digest(contents) != attrs.get(schema.DIGEST_ATTR):
+        raise InputError(f"{what} {path}: its data do not match its recorded hash {schema.DIGEST_ATTR} "
+                         "(altered or corrupt); rebuild it with `dualarm build-db`")
     mesh = Part(vertices=arrays[schema.MESH_VERTICES], faces=arrays[schema.MESH_FACES],
                 mass=float(arrays["/mesh@mass"]), com=arrays["/mesh@com"])
     clusters = Clusters(*(arrays[f"{schema.CLUSTERS_GROUP}/{name}"] for name in Clusters._fields))

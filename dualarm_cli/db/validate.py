@@ -81,13 +81,51 @@ def _layout(kind: str) -> dict[str, Spec]:
     return layout
 
 
-def read_checked(f: h5py.File, kind: str, where: str) -> dict[str, np.ndarray]:
+class Contents(NamedTuple):
+    """Everything an HDF5 file holds, read in one pass: ``datasets`` by absolute name (``/mesh/vertices``),
+    ``attrs`` by the absolute name of their group or dataset (the root's under ``/``), and the ``groups``."""
+
+    datasets: dict[str, np.ndarray]
+    attrs: dict[str, dict[str, Any]]
+    groups: set[str]
+
+
+def read_contents(f: h5py.File, where: str, root: dict[str, Any] | None = None) -> Contents:
+    """Every dataset and attribute of ``f``, each read once (the layout check and the digest share them; ``root``:
+    the root's attributes if already read); a dataset or attribute that cannot be read: an InputError beginning
+    with ``where`` and naming it."""
+    contents = Contents({}, {"/": read_attrs(f, "/", where) if root is None else root}, {"/"})
+
+    def visit(name: str, obj: h5py.HLObject) -> None:
+        name = "/" + name
+        contents.attrs[name] = read_attrs(obj, name, where)
+        if isinstance(obj, h5py.Dataset):
+            try:
+                contents.datasets[name] = np.asarray(obj[()])
+            except (ValueError, TypeError, OSError) as exc:
+                raise _fault(where, name, f"is unreadable ({exc})") from None
+        else:
+            contents.groups.add(name)
+
+    f.visititems(visit)
+    return contents
+
+
+def read_attrs(obj: h5py.HLObject, name: str, where: str) -> dict[str, Any]:
+    """The attributes of the group or dataset ``obj`` (``name`` in messages), as h5py reads them."""
+    try:
+        return dict(obj.attrs.items()) if h5py.h5a.get_num_attrs(obj.id) else {}   # most have none: skip h5py
+    except (ValueError, TypeError, OSError) as exc:
+        raise _fault(where, name, f"has unreadable attributes ({exc})") from None
+
+
+def read_checked(contents: Contents, kind: str, where: str) -> dict[str, np.ndarray]:
     """Every array of the layout of ``kind``, by name (an attribute as ``GROUP@NAME``), each checked; else an
     InputError beginning with ``where`` (the database as the user named it) and naming the dataset."""
     sizes: dict[str, int] = {}
     arrays = {}
     for name, spec in _layout(kind).items():
-        value = _read(f, name, where)
+        value = _array(contents, name, where)
         if value.dtype.kind not in spec.kinds:
             raise _fault(where, name, f"holds {value.dtype} values, expected {KIND_NAMES[spec.kinds]}")
         _check_shape(value.shape, spec.shape, sizes, where, name)
@@ -99,15 +137,15 @@ def read_checked(f: h5py.File, kind: str, where: str) -> dict[str, np.ndarray]:
     return arrays
 
 
-def _read(f: h5py.File, name: str, where: str) -> np.ndarray:
+def _array(contents: Contents, name: str, where: str) -> np.ndarray:
     group, _, attribute = name.partition("@")
-    try:
-        value = f[group].attrs[attribute] if attribute else f[group]
-        if isinstance(value, h5py.Group):
-            raise _fault(where, name, "is a group, not a dataset")
-        return np.asarray(value[()] if isinstance(value, h5py.Dataset) else value)
-    except (KeyError, ValueError, TypeError, OSError) as exc:
-        raise _fault(where, name, f"is missing or unreadable ({exc})") from None
+    if attribute and attribute in contents.attrs.get(group, {}):
+        return np.asarray(contents.attrs[group][attribute])
+    if not attribute and group in contents.datasets:
+        return contents.datasets[group]
+    if not attribute and group in contents.groups:
+        raise _fault(where, name, "is a group, not a dataset")
+    raise _fault(where, name, "is missing")
 
 
 def _check_shape(shape: tuple, expected: tuple, sizes: dict[str, int], where: str, name: str) -> None:
@@ -177,24 +215,21 @@ def _fault(where: str, name: str, what: str) -> InputError:
                       "`dualarm build-db`")
 
 
-def data_digest(f: h5py.File, read: dict[str, np.ndarray] | None = None) -> str:
+def data_digest(contents: Contents) -> str:
     """SHA-256 over every dataset (name, dtype, shape, bytes) and every attribute of the file, in name order,
-    but the root attribute that records it (:data:`schema.DIGEST_ATTR`). ``read``: datasets already read (by their
-    absolute names, as :func:`read_checked` returns them), not read again."""
-    read = read or {}
+    but the root attribute that records it (:data:`schema.DIGEST_ATTR`). A dataset's bytes go to hashlib as
+    they are in memory, not copied."""
     digest = hashlib.sha256()
-    names = [""]
-    f.visit(names.append)
-    for name in sorted(names):
-        obj = f[name] if name else f
-        digest.update(f"\0{name}\0".encode())
-        for key in sorted(obj.attrs):
-            if not (name == "" and key == schema.DIGEST_ATTR):
-                digest.update(f"{key}={_canonical(obj.attrs[key])}\0".encode())
-        if isinstance(obj, h5py.Dataset):
-            data = read["/" + name] if "/" + name in read else np.asarray(obj[()])
+    for name in sorted(contents.attrs):
+        digest.update(f"\0{name[1:]}\0".encode())
+        attrs = contents.attrs[name]
+        for key in sorted(attrs):
+            if not (name == "/" and key == schema.DIGEST_ATTR):
+                digest.update(f"{key}={_canonical(attrs[key])}\0".encode())
+        if name in contents.datasets:
+            data = contents.datasets[name]
             digest.update(f"{data.dtype.str}{data.shape}".encode())
-            digest.update(np.ascontiguousarray(data).tobytes() if data.dtype.kind in "biuf" else
+            digest.update(np.ascontiguousarray(data).data if data.dtype.kind in "biuf" else
                           _canonical(data).encode())
     return digest.hexdigest()
 
