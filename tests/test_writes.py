@@ -76,3 +76,25 @@ def test_an_out_that_is_a_fifo_or_a_device_is_refused(tmp_path):
     assert_input_error(run_cli("show", db, "--out", fifo), "--out", "FIFO")
     assert_input_error(run_cli("show", db, "--out", tmp_path / "p.png", "--glb", "/dev/null"), "--glb", "a device")
     assert not (tmp_path / "p.png").exists()
+
+
+def test_an_old_style_temporary_file_goes_only_when_no_writer_can_own_it(tmp_path):
+    """Writers before schema 5 named their temporary file ``.NAME.XXXXXXXX.tmp`` (no pid): one untouched for more
+    than OLD_TEMPORARY_AGE is removed by the next write; a fresh one (an old writer may still be filling it), another
+    output's and a name of another pattern stay."""
+    from dualarm_cli.io.files import OLD_TEMPORARY_AGE
+
+    out = tmp_path / "tray.h5"
+    stale, fresh = tmp_path / ".tray.h5.k3x_9q2a.tmp", tmp_path / ".tray.h5.m0v7zz1b.tmp"
+    other, stranger = tmp_path / ".shelf.h5.k3x_9q2a.tmp", tmp_path / ".tray.h5.k3x9q2.tmp"   # 6 characters
+    for path in (stale, fresh, other, stranger):
+        path.write_bytes(b"half a database")
+    old = os.stat(stale).st_mtime - OLD_TEMPORARY_AGE - 60
+    for path in (stale, other, stranger):
+        os.utime(path, (old, old))
+    result = run_cli("build-db", "--environment", TRAY, "--out", out)
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(p.name for p in (out, fresh, other, stranger))
+    os.utime(fresh, (old, old))                                   # an hour later, nothing has written to it
+    assert run_cli("build-db", "--environment", TRAY, "--out", out).returncode == 0
+    assert not fresh.exists() and other.exists() and stranger.exists()

@@ -9,6 +9,7 @@ import os
 import re
 import stat
 import tempfile
+import time
 from pathlib import Path
 from typing import Iterator
 
@@ -68,17 +69,27 @@ def atomic_output(path: Path | str, what: str = "--out") -> Iterator[Path]:
         raise
 
 
+OLD_TEMPORARY_AGE = 3600.0   # s: an old-style temporary file (no pid) untouched this long has no live writer
+
+
 def remove_stale_temporaries(path: Path) -> list[Path]:
     """Remove the temporary files beside ``path`` that a killed writer of it left (``kill -9`` or a power cut:
     no ``finally`` ran), and return them. Ours are named ``.NAME.PID.XXXXXXXX.tmp``; one is stale when it is
-    the user's own and process PID is gone. A live writer's (a build running now) is left alone."""
-    pattern = re.compile(rf"\.{re.escape(path.name)}\.(\d+)\.[A-Za-z0-9_]+\.tmp")
+    the user's own and process PID is gone. A live writer's (a build running now) is left alone. Writers before
+    schema 5 named theirs ``.NAME.XXXXXXXX.tmp`` (mkstemp's 8 characters, no pid): such a file is stale when it is
+    the user's own and nothing has written to it for :data:`OLD_TEMPORARY_AGE` (a writer fills its temporary file
+    in seconds, at the end of a build, so a live one is never that old)."""
+    name = re.escape(path.name)
+    ours, old = re.compile(rf"\.{name}\.(\d+)\.[A-Za-z0-9_]+\.tmp"), re.compile(rf"\.{name}\.[a-z0-9_]{{8}}\.tmp")
     removed = []
     with contextlib.suppress(OSError), os.scandir(path.parent) as entries:
         for entry in entries:
-            match = pattern.fullmatch(entry.name)
-            if match and entry.is_file(follow_symlinks=False) and entry.stat().st_uid == os.getuid() \
-                    and not _alive(int(match.group(1))):
+            match = ours.fullmatch(entry.name)
+            if not (match or old.fullmatch(entry.name)) or not entry.is_file(follow_symlinks=False):
+                continue
+            info = entry.stat(follow_symlinks=False)
+            stale = not _alive(int(match.group(1))) if match else time.time() - info.st_mtime > OLD_TEMPORARY_AGE
+            if stale and info.st_uid == os.getuid():
                 with contextlib.suppress(OSError):
                     os.unlink(entry.path)
                     removed.append(Path(entry.path))
