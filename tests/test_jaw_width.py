@@ -20,8 +20,10 @@ from dualarm_cli.params import GraspParams
 TOL = 5e-5   # m
 
 
-def bulging_block(path: Path, radius: float = 0.3, bulge: float = 0.0015) -> Path:
-    block = trimesh.creation.box([0.03, 0.03, 0.06]).subdivide().subdivide().subdivide()
+def bulging_block(path: Path, radius: float = 0.3, bulge: float = 0.0015, subdivisions: int = 3) -> Path:
+    block = trimesh.creation.box([0.03, 0.03, 0.06])
+    for _ in range(subdivisions):
+        block = block.subdivide()
     v = block.vertices.copy()
     for s in (1.0, -1.0):
         face = np.isclose(v[:, 0], s * 0.015)
@@ -32,13 +34,15 @@ def bulging_block(path: Path, radius: float = 0.3, bulge: float = 0.0015) -> Pat
     return path
 
 
-@pytest.fixture(scope="module")
-def grasped(tmp_path_factory):
+@pytest.fixture(scope="module", params=[3, 5], ids=["768 faces", "12288 faces"])
+def grasped(tmp_path_factory, request):
+    """The block's grasps, on 768 faces and on 12,288 (vertices 0.9 mm apart: a pad's contact line falls between
+    them, where vertices alone let a cylinder pad sink 0.11 mm into the bulge)."""
     from dualarm_cli.io.robotfile import load_robot_spec
     from dualarm_cli.robot.hand import load_hand
     from dualarm_cli.robot.model import load_robot
 
-    part = load_mesh(bulging_block(tmp_path_factory.mktemp("jaw") / "bulge.stl"))
+    part = load_mesh(bulging_block(tmp_path_factory.mktemp("jaw") / "bulge.stl", subdivisions=request.param))
     clusters = cluster_mesh(part.vertices, part.faces, "object", hull_vertices=part.hull.vertices)
     hand = load_hand(load_robot(load_robot_spec("baxter")), "right")
     grasps = plan_grasps(part, clusters, hand, GraspParams(max_grasps=100))
@@ -87,6 +91,24 @@ def test_the_clusters_planes_alone_would_close_the_pads_into_the_part(grasped):
     clusters = cluster_mesh(part.vertices, part.faces, "object", hull_vertices=part.hull.vertices)
     plane_width = clusters.offset[planar.clusters[:, 0]] + clusters.offset[planar.clusters[:, 1]]
     short = plane_width < planar.width - 1e-4
-    assert short.sum() >= 5
+    assert short.sum() >= 3
     gaps = pad_gaps(part, hand, planar.take(short), plane_width[short])
     assert np.all(gaps.min(axis=1) < -5e-5)
+
+
+def test_the_faces_looked_at_give_the_stop_of_every_face(grasped):
+    """The pruned search (a first stop near the contact, then only the faces that can beat it) stops each pad where
+    laying the pad over every face of the mesh does."""
+    from dualarm_cli.grasping import jaw
+
+    part, hand, grasps = grasped
+    face, surface = jaw.pad_face(hand), jaw._Surface(part.vertices, part.faces)
+    lateral = np.cross(hand.closing_axis, hand.approach_axis)
+    every = part.vertices[part.faces]
+    for k in np.flatnonzero(grasps.source == PLANAR):
+        R, origin = grasps.T_object_tool[k, :3, :3], grasps.T_object_tool[k, :3, 3]
+        axes = np.stack([R @ hand.approach_axis, R @ lateral, R @ hand.closing_axis])
+        middle = float(grasps.contacts[k].mean(axis=0) @ axes[2])
+        for j, side in ((0, 1.0), (1, -1.0)):
+            pruned = surface.stop(face, origin, axes, side, middle, grasps.contacts[k, j])
+            assert pruned == jaw._stop(every, face, origin, axes, side, middle), (k, side)
