@@ -64,4 +64,4 @@ def test_a_plan_that_claims_more_friction(box, tmp_path):
 def test_contact_flags_out_of_the_contracts_limits(box, tmp_path, flag, value):
     path = tmp_path / "plan.json"
     path.write_text(json.dumps(box_plan(box, on_table(np.eye(3), 0.55, -0.15, 0.0))))
-    assert_input_error(run_cli("check", path, flag, value), flag, "must be a number from")
+    assert_input_error(run_cli("check", path, flag, value), flag, "must be a number", "<=")

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from dualarm_cli.contract.contact import LIMITS, check_contact, contact_from_json, contact_to_json
+from dualarm_cli.contract.contact import CONTACT_KEYS, check_contact, contact_from_json, contact_to_json
 from dualarm_cli.contract.fields import finite, is_finite_number, joint_map, whole
 from dualarm_cli.contract.motion import motion_from_json, motion_to_json
 from dualarm_cli.contract.placement import Placement, goal_from_json, placement_from_json, placement_to_json
@@ -42,8 +42,11 @@ def test_whole_numbers_and_joint_maps_name_the_field():
 
 def test_contact_parameters_have_one_rule_for_flags_and_json():
     assert contact_from_json(contact_to_json(ContactParams()), "line") == ContactParams()
-    for name, (low, high) in LIMITS.items():
-        for bad in (low - 1e-3, high * 2 if high < np.inf else np.inf):
+    from dualarm_cli.params import RANGES
+
+    for name in CONTACT_KEYS:
+        limits = RANGES[ContactParams][name]
+        for bad in (limits.low if limits.above else limits.low - 1e-3, limits.high * 2, np.inf):
             given = {**contact_to_json(ContactParams()), name: bad}
             with pytest.raises(InputError, match=name):
                 contact_from_json(given, "line")

@@ -75,4 +75,4 @@ def test_a_goal_line_with_a_looser_allowance_gets_a_note(bar):
     absurd = line.replace("0.03", "10")                     # the contract's limit bounds what a line may claim
     r = run_cli("plan-pickplace", "--postures-only", "--object-db", bar, "--scene", DEMO_SCENE,
                 "--start", UNREACHABLE_START, "--goal", "-", input=absurd + "\n")
-    assert r.returncode == 2 and "sink_allowance 10.0 must be a number from 0 to 0.05 m" in r.stderr
+    assert r.returncode == 2 and "sink_allowance 10.0 must be a number >= 0 and <= 0.05 (m)" in r.stderr

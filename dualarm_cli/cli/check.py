@@ -2,25 +2,11 @@
 
 from __future__ import annotations
 
-import math
 import sys
 
 import click
 
-from .common import PATH, echo_json, joint_values
-
-
-def contact_limits(given: dict) -> dict:
-    """The contact flags given (None: not given), each within the contract's limits, else an InputError naming the flag."""
-    from ..contract.contact import LIMITS
-    from ..errors import InputError
-
-    for key, value in given.items():
-        low, high = LIMITS[key]
-        if value is not None and not (math.isfinite(value) and low <= value <= high):
-            raise InputError(f"--{key.replace('_', '-')} {value!r}: must be a number from {low:g} to {high:g}"
-                             f"{' m' if key != 'friction' else ''}")
-    return {key: value for key, value in given.items() if value is not None}
+from .common import PATH, contact_flags, echo_json, joint_values
 
 
 @click.command("check")
@@ -32,7 +18,8 @@ def contact_limits(given: dict) -> dict:
               help="Joint values by name the motion must start from; they win over the initial_q the plan records "
                    "(a note in the report says when the two differ). Default: the plan's, else the robot's home.")
 @click.option("--friction", type=float, metavar="MU",
-              help="Your friction limit (default 0.5): stability is judged with it, or the plan's own if smaller.")
+              help="Your friction limit (> 0 and <= 10, default 0.5): stability is judged with it, or the plan's own "
+                   "if smaller.")
 @click.option("--sink-allowance", "sink_allowance", type=float, metavar="M",
               help="How deep (m) a resting object may sink (default 0.002), or the plan's own if smaller.")
 @click.option("--band", type=float, metavar="M",
@@ -55,7 +42,7 @@ def check_cmd(plan_file, scene_file, initial_q, friction, sink_allowance, band, 
     from ..io.jsonfile import read_json_file
 
     initial = None if initial_q is None else joint_values(initial_q, "--initial-q")
-    limits = contact_limits({"friction": friction, "sink_allowance": sink_allowance, "band": band})
+    limits = contact_flags({"friction": friction, "sink_allowance": sink_allowance, "band": band})
     document = read_json_file(plan_file, "plan file", "give the output of `dualarm plan-pickplace` or `plan-motion`")
     from ..check import check_plan   # after the plan is read: a bad file is refused before the checker loads
 

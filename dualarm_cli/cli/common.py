@@ -36,6 +36,22 @@ def joint_values(text: str, flag: str) -> dict:
     return values
 
 
+def contact_flags(given: dict) -> dict:
+    """The contact flags given (``--friction``, ``--sink-allowance``, ``--band`` by their ContactParams name; None: not
+    given), each a finite number within its one range (:data:`~dualarm_cli.params.RANGES`, as in ``--params``), else an
+    InputError naming the flag and the range."""
+    import math
+
+    from ..params import RANGES, ContactParams
+
+    for key, value in given.items():
+        limits = RANGES[ContactParams][key]
+        if value is not None and not (math.isfinite(value) and limits.holds(value)):
+            raise InputError(f"--{key.replace('_', '-')} {value!r}: must be a number {limits}"
+                             f"{' (m)' if key != 'friction' else ''}")
+    return {key: value for key, value in given.items() if value is not None}
+
+
 SEED = click.IntRange(0, 2**64 - 1)   # --seed: numpy's and OMPL's seeds are unsigned, at most 64 bits
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from .common import PATH, SEED, echo_json
+from .common import PATH, SEED, contact_flags, echo_json
 
 
 @click.command("plan-place")
@@ -24,7 +24,7 @@ from .common import PATH, SEED, echo_json
 @click.option("--radius", default=0.1, show_default=True, type=float,
               help="Use environment clusters within this distance (m) of the point.")
 @click.option("--friction", default=None, type=float, metavar="MU",
-              help="Coulomb friction coefficient at the contacts  [default: 0.5]")
+              help="Coulomb friction coefficient at the contacts, > 0 and <= 10  [default: 0.5]")
 @click.option("--sink-allowance", default=None, type=float, metavar="M",
               help="How deep (m) a resting object may sink into its support  [default: 0.002]")
 @click.option("--band", default=None, type=float, metavar="M",
@@ -57,8 +57,8 @@ def plan_place_cmd(object_db, env_db, scene_file, fixture, point, env_pose, top,
     from ..poses import parse_point, parse_pose
 
     check_time_limit(time_limit)
-    given = {"friction": friction, "sink_allowance": sink_allowance, "band": band}
-    contact = replace(PlaceParams().contact, **{k: v for k, v in given.items() if v is not None})
+    given = contact_flags({"friction": friction, "sink_allowance": sink_allowance, "band": band})
+    contact = replace(PlaceParams().contact, **given)
     params = replace(PlaceParams(), merge_symmetric=not keep_symmetric, contact=contact)
     if scene_file is not None or fixture is not None:
         if env_pose is not None:

@@ -2,32 +2,30 @@
 
 ``{"friction": MU, "sink_allowance": M, "band": M}``: the Coulomb coefficient at the
 contacts, how deep (m) a resting object may sink into its support, and the touching set's
-band (m). One rule, :data:`LIMITS`, for every input that carries them: plan-place's flags,
-a placement line's and a plan's ``"contact_params"`` (``dualarm check`` states the same
-limits in its own reader).
+band (m). One rule, their ranges in :data:`~dualarm_cli.params.RANGES` (the ones ``--params``
+is checked with), for every input that carries them: plan-place's and check's flags, a
+placement line's and a plan's ``"contact_params"`` (``dualarm check`` states the same limits
+in its own reader).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 from ..errors import InputError
-from ..params import ContactParams
+from ..params import RANGES, ContactParams
 from .fields import is_finite_number
 
 CONTACT_KEYS = ("friction", "sink_allowance", "band")
-LIMITS = {"friction": (0.0, math.inf), "sink_allowance": (0.0, 0.05), "band": (1e-9, 0.01)}  # inclusive; m but friction
 
 
 def check_contact(params: ContactParams, what: str) -> ContactParams:
-    """``params`` if each of friction, sink_allowance and band is a finite number within :data:`LIMITS`,
-    else :class:`InputError` naming ``what`` (the input they came from)."""
+    """``params`` if each of friction, sink_allowance and band is a finite number within its range
+    (:data:`~dualarm_cli.params.RANGES`), else :class:`InputError` naming ``what`` (the input they came from)."""
     for name in CONTACT_KEYS:
-        value, (low, high) = getattr(params, name), LIMITS[name]
-        if not (is_finite_number(value) and low <= value <= high):
-            raise InputError(f"{what}: {name} {value!r} must be a number from {low:g} to {high:g}"
-                             f"{' m' if name != 'friction' else ''}")
+        value, limits = getattr(params, name), RANGES[ContactParams][name]
+        if not (is_finite_number(value) and limits.holds(value)):
+            raise InputError(f"{what}: {name} {value!r} must be a number {limits}{' (m)' if name != 'friction' else ''}")
     return params
 
 
@@ -38,7 +36,7 @@ def contact_to_json(params: ContactParams) -> dict:
 
 def contact_from_json(obj: Any, where: str) -> ContactParams:
     """The :class:`~dualarm_cli.params.ContactParams` of a ``"contact_params"`` object: exactly the three keys,
-    each within :data:`LIMITS` (:func:`check_contact`); the other fields keep their defaults."""
+    each within its range (:func:`check_contact`); the other fields keep their defaults."""
     if not isinstance(obj, dict):
         raise InputError(f"{where}: contact_params must be a JSON object with {', '.join(CONTACT_KEYS)}")
     unknown = sorted(set(obj) - set(CONTACT_KEYS))
