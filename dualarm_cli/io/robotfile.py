@@ -50,6 +50,11 @@ class GripperSpec:
         width = float(np.clip(width, self.min_width, self.max_width))
         return self.finger_offset + self.finger_per_width * width
 
+    def opened(self, width: float | np.ndarray, margin: float) -> float | np.ndarray:
+        """The jaw width (m) ``margin`` wider than a grasp's ``width`` (or widths), at most ``max_width``: the fingers'
+        opening to approach the grasp, to let go of it, at a handover's open-hand check and in the graph's costs."""
+        return np.minimum(width + margin, self.max_width)
+
 
 @dataclass(frozen=True)
 class ArmSpec:

@@ -32,7 +32,7 @@ def approach_directions(approach: np.ndarray, closing: np.ndarray) -> list[np.nd
 def release(seg: SegmentPlanner, cur: Cursor, side: str, home: bool, where: str) -> None:
     """The ``side`` hand lets go: its fingers open by ``finger_margin``, it retreats, and (if ``home``) goes home."""
     grip = cur.holders.pop(side)
-    open_width = min(grip.width + seg.params.finger_margin, seg.robot.spec.arms[side].gripper.max_width)
+    open_width = seg.robot.spec.arms[side].gripper.opened(grip.width, seg.params.finger_margin)
     seg.fingers_move(cur, side, open_width, "release", where)
     retreat(seg, cur, side, where)
     if home:
@@ -102,7 +102,7 @@ def approach_line(seg: SegmentPlanner, cur: Cursor, side: str, q_arm: np.ndarray
                 found_any = []
                 for margin in ((m0, narrow) if k == 0 else (narrow,)):
                     q_open = q_grasp.copy()
-                    q_open[fingers] = seg.fingers(side, min(grip.width + margin, gripper.max_width))
+                    q_open[fingers] = seg.fingers(side, gripper.opened(grip.width, margin))
                     found = _approach_from(seg, cur, side, q_open, distance, direction, tighten)
                     if not isinstance(found, tuple):
                         why = found

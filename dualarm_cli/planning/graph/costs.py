@@ -81,7 +81,7 @@ class DurationModel:
         for side in robot.arms:
             gripper = robot.spec.arms[side].gripper
             width = np.asarray(grasps[side].width, dtype=float)
-            opened = np.minimum(width + min(motion.finger_margin, motion.narrow_finger_margin), gripper.max_width)
+            opened = gripper.opened(width, min(motion.finger_margin, motion.narrow_finger_margin))
             fi = robot.finger_index[side]
             travel = robot.finger_values(side, opened) - robot.finger_values(side, width)     # (G, n_fingers)
             self._fingers[side] = np.max(rest_to_rest(travel, v[fi], a[fi]), axis=-1) if len(width) else np.zeros(0)

@@ -310,7 +310,7 @@ class Postures:
         for side in holding if handover and opening > 0 and not hit else ():
             other = tuple(s for s in holding if s != side)
             q_open = q.copy()
-            width = min(widths[side] + opening, self.robot.spec.arms[side].gripper.max_width)
+            width = self.robot.spec.arms[side].gripper.opened(widths[side], opening)
             q_open[:, self.robot.finger_index[side]] = self.robot.finger_values(side, width)
             context = MarginContext(holding=other, taking=(side,), both_hands=True)
             hit = bool(checker.collides(q_open, T_world_object, holding=other, object_fixtures=True,
