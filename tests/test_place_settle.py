@@ -76,9 +76,16 @@ def released(obj: Database, env: Database, placements) -> list[tuple[float, floa
     return out
 
 
-# a hex prism standing on its end on one groove face, a long edge along the other: the LP's friction cones hold it
-# (robustness 0.73), MuJoCo lets it creep about that edge, its end face spinning on the face (1.0 mm, 3.3 deg in
-# 1 s, 7.6 deg in 2 s; still at friction 1.0): MuJoCo's soft contacts against the planner's rigid model, not settled
+# a hex prism standing on its end on one groove face, a long edge along the other (answer 4 of 5, stability margin
+# 2.1 mm): the LP's friction cones hold it (robustness 0.73), MuJoCo lets it creep about that edge, its end face
+# spinning on the face (1.0 mm, 3.3 deg in 1 s, 2.3 mm and 7.6 deg in 2 s; still at friction 1.0). Why the two
+# disagree (measured with dualarm_cli/simulate/rest.py's settle, friction 0.5, 1 s): the creep is a spin about the
+# face's normal. The planner's model resists it with a Coulomb cone at each corner of the end face's contact polygon,
+# lever arms up to the face's radius; MuJoCo resists it with a few contact points between convex pieces, each with
+# the torsional friction of a 5 mm pad patch (SimParams.patch_radius). With that patch at 20 mm (about the end face's
+# size) the prism stays (0.013 mm, 0.035 deg); stiffer contacts do not help (solref and time step halved: 4.5 mm,
+# 15 deg), nor do more noslip iterations (50: unchanged). So it is MuJoCo's contact model for a face on a face, not a
+# fault of the ranking; fixing it belongs to the simulation's contacts (the patch of a part's face), not to plan-place.
 CREEPS = {("v_groove", "hex_prism")}
 
 
