@@ -14,8 +14,9 @@ import functools
 import math
 
 import numpy as np
-from scipy.interpolate import BPoly, CubicSpline
+from scipy.interpolate import CubicSpline
 
+from ..interpolation import controller_spline
 from .cell import Cell, Tally
 from .clearance import SegmentClearance
 from .motion import sweep
@@ -54,8 +55,7 @@ class Curve:
             owner.append(np.full(len(seg.t) - start, i))
         self.t, self.owner = np.concatenate(t), np.concatenate(owner)
         self.starts = [float(seg.t[0]) for seg in segments]
-        orders = (np.vstack(q), np.vstack(qd), np.vstack(qdd)) if self.quintic else (np.vstack(q), np.vstack(qd))
-        self.spline = BPoly.from_derivatives(self.t, np.stack(orders, axis=1))
+        self.spline = controller_spline(self.t, np.vstack(q), np.vstack(qd), np.vstack(qdd) if self.quintic else None)
         self.velocity = self.spline.derivative()
         self.speed = np.max(np.abs(self.velocity.c), axis=0)
         self.accel = np.max(np.abs(self.spline.derivative(2).c), axis=0)

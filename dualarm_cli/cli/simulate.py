@@ -29,27 +29,40 @@ from .common import PATH, SEED, echo_json
               help="Render N frames of the nominal run offscreen, evenly spaced in time, into --film.")
 @click.option("--film", type=PATH, metavar="FILM.png",
               help="The --filmstrip picture (default: --out with the suffix .png).")
+@click.option("--trajectory", type=PATH, metavar="EXPORT",
+              help="Replay this export of the plan (a rosbag2 folder, .csv, .npz or .yaml from `dualarm export`) as a "
+                   "ROS 2 joint_trajectory_controller follows it, grippers by its commands, instead of the plan's rows.")
+@click.option("--joint-map", "joint_map", type=PATH, metavar="MAP.toml",
+              help="With --trajectory: the --joint-map the export was written with (old = \"new\" joint names).")
 @click.option("--pretty", is_flag=True, help="Indent the JSON report.")
-def simulate_cmd(plan_file, scene_file, engine, seeds, seed, out, filmstrip, film, pretty) -> None:
+def simulate_cmd(plan_file, scene_file, engine, seeds, seed, out, filmstrip, film, trajectory, joint_map,
+                 pretty) -> None:
     """Replay a plan's motion in MuJoCo and report where the part ends up, slips, drops and contacts.
 
     Exit 0 when every run places the part within 5 mm and 5 deg of the goal, without a drop,
     a robot-fixture or a self contact; 1 otherwise (the report's "reason" names the first
     failure and its time); 2 on bad input. PLAN.json may be - (stdin).
 
+    With --trajectory, the robot follows an export of the plan instead (an export that is not
+    the plan's, with a joint missing or another duration, exits 2 naming the difference).
+
     \b
     dualarm simulate plan.json --scene scenes/demo.toml --seeds 5 --out report.json
+    dualarm simulate plan.json --scene scenes/demo.toml --trajectory plan.csv
     """
     from ..simulate import simulate_plan
     from ..simulate.filmstrip import use_headless_gl, write_filmstrip
 
+    if joint_map is not None and trajectory is None:
+        raise InputError("--joint-map: only with --trajectory (the export whose joints it renamed)")
     if filmstrip is not None and film is None:
         if out is None:
             raise InputError("--filmstrip: give --film FILM.png (or --out REPORT.json, whose .png is used)")
         film = Path(out).with_suffix(".png")
     use_headless_gl()
     started = time.perf_counter()
-    report, frames = simulate_plan(plan_file, scene_file, runs=seeds, seed=seed, filmstrip=filmstrip or 0)
+    report, frames = simulate_plan(plan_file, scene_file, runs=seeds, seed=seed, filmstrip=filmstrip or 0,
+                                   trajectory=trajectory, joint_map=joint_map)
     wall = time.perf_counter() - started
     if filmstrip:
         report["filmstrip"] = write_filmstrip(frames, film)

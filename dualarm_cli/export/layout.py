@@ -23,10 +23,15 @@ class Group:
     columns: tuple[int, ...]
 
 
+WIDTH_CHANGE = 5e-4      # m: a hand whose jaw width changes more over a segment is sent a command for it
+ACTIONS = ("grasp", "release", "open", "close")     # what a gripper command does (GripperEvent.action)
+
+
 @dataclass(frozen=True)
 class GripperEvent:
-    """A grasp-state change: at ``t`` (s) the ``side`` hand starts to close on (``grasp``) or open off
-    (``release``) the object, towards jaw width ``width`` (m), its finger joints (``columns``) towards ``values``."""
+    """A gripper command: at ``t`` (s) the ``side`` hand starts to close on (``grasp``) or open off (``release``)
+    the object, or to ``open`` or ``close`` without it, towards jaw width ``width`` (m), its finger joints
+    (``columns``) towards ``values``."""
 
     t: float
     side: str
@@ -62,20 +67,26 @@ def widths(spec: RobotSpec, joint_names: tuple[str, ...], q: np.ndarray) -> dict
 
 
 def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
-    """The grasp-state changes of a motion, in time order: a hand that holds in segment i + 1 and not in i closes
-    during i (``grasp``, to the held width); a hand that held in i - 1 and not in i opens during i (``release``,
-    to the width of i's last row)."""
+    """The gripper commands of a motion, in time order, each at the start of its segment i: a hand that holds in
+    i + 1 and not in i closes during i (``grasp``, to the held width); a hand that held in i - 1 and not in i opens
+    during i (``release``, to the width of i's last row); a hand that holds in none of them and whose jaw width
+    changes by more than :data:`WIDTH_CHANGE` over i (opening before an approach, closing after a retreat) is sent
+    ``open`` or ``close`` to the width of i's last row."""
     names = tuple(motion.joint_names)
     events = []
     for i, seg in enumerate(motion.segments):
+        ends = widths(spec, names, seg.q[[0, -1]])
         for side in SIDES:
             cols = tuple(names.index(j) for j in spec.arms[side].gripper.finger_joints)
             after = motion.segments[i + 1].holding if i + 1 < len(motion.segments) else {}
             before = motion.segments[i - 1].holding if i else {}
+            first, last = (float(w) for w in ends[side])
             if side in after and side not in seg.holding:
                 action, width = "grasp", after[side].width
             elif side in before and side not in seg.holding:
-                action, width = "release", float(widths(spec, names, seg.q[-1:])[side][0])
+                action, width = "release", last
+            elif side not in seg.holding and abs(last - first) > WIDTH_CHANGE:
+                action, width = ("open" if last > first else "close"), last
             else:
                 continue
             values = spec.arms[side].gripper.finger_values(width)

@@ -15,6 +15,7 @@ import numpy as np
 from scipy.interpolate import BPoly, CubicSpline
 
 from ..errors import InputError
+from ..interpolation import controller_spline
 
 SAME_TIME = 1e-9          # s: two times this close are one instant (a shared boundary row, a row on the grid)
 
@@ -37,8 +38,7 @@ class Trajectory:
 
     def spline(self) -> BPoly:
         """The controller's interpolation between rows: Hermite of (q, qd) or (q, qd, qdd) at every row."""
-        orders = (self.q, self.qd, self.qdd) if self.quintic else (self.q, self.qd)
-        return BPoly.from_derivatives(self.t, np.stack(orders, axis=1))
+        return controller_spline(self.t, self.q, self.qd, self.qdd if self.quintic else None)
 
 
 def derive_rates(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

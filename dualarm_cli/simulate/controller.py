@@ -7,14 +7,16 @@ implicitly. An arm joint's ``ctrl`` is ``q_ref + (kv qd_ref + tau_ff) / kp``, so
 feed-forward ``tau_ff`` (MuJoCo's ``mj_inverse`` at the reference position, velocity and acceleration, on a copy of
 the model without contacts or constraints: mass matrix and Coriolis terms of the robot; its gravity is
 compensated by the bodies' ``gravcomp``, see :mod:`.robot_model`; not the payload, which the servo carries).
-Fingers are position servos only: the plan's finger values, minus ``squeeze`` of jaw width while the hand holds
-(ramped in over the segment where it closes, out over the one where it opens), so a holding hand presses with
-its grip force.
+Fingers are position servos only: the reference's finger values, minus ``squeeze`` of jaw width times each hand's
+grip level, so a holding hand presses with its grip force. Replaying the plan, the level is the plan's
+(:func:`plan_grip_levels`: ramped in over the segment where a hand closes, out over the one where it opens);
+replaying an export, the export's gripper commands' (:meth:`.exported.ExportReference.grip_levels`).
 """
 
 from __future__ import annotations
 
 import copy
+from typing import Callable
 
 import numpy as np
 
@@ -53,13 +55,23 @@ def grip_level(kind: str, arms, holding, side: str, fraction: float) -> float:
     return 0.0
 
 
-class Controller:
-    """Computes ``ctrl`` from the reference at a time; keeps the reference model's data for the tool targets."""
+def plan_grip_levels(reference: Reference, segments, t: float) -> dict[str, float]:
+    """Each hand's squeeze level at ``t`` as the plan's ``segments`` move the grippers (:func:`grip_level`)."""
+    seg = segments[reference.segment_at(t)]
+    span = max(float(seg.t[-1] - seg.t[0]), 1e-9)
+    fraction = float(np.clip((t - seg.t[0]) / span, 0.0, 1.0)) if t <= reference.t[-1] else 1.0
+    return {side: grip_level(seg.kind, seg.arms, seg.holding, side, fraction) for side in SIDES}
 
-    def __init__(self, model, robot: Robot, reference: Reference, segments, qadr, dofadr, sim: SimParams):
+
+class Controller:
+    """Computes ``ctrl`` from the reference at a time (``reference.at``) and the hands' squeeze (``levels(t)``);
+    keeps the reference model's data for the tool targets."""
+
+    def __init__(self, model, robot: Robot, reference, levels: Callable[[float], dict], qadr, dofadr,
+                 sim: SimParams):
         import mujoco
 
-        self.model, self.reference, self.segments, self.sim = model, reference, segments, sim
+        self.model, self.reference, self.levels, self.sim = model, reference, levels, sim
         self.ref_model = copy.copy(model)
         self.ref_model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         self.ref_data = mujoco.MjData(self.ref_model)
@@ -85,12 +97,7 @@ class Controller:
         mujoco.mj_inverse(self.ref_model, d)
         tau_ff = d.qfrc_inverse[self.dofadr]
         target = q_ref.copy()
-        seg_index = self.reference.segment_at(t)
-        seg = self.segments[seg_index]
-        span = max(float(seg.t[-1] - seg.t[0]), 1e-9)
-        fraction = float(np.clip((t - seg.t[0]) / span, 0.0, 1.0)) if t <= self.reference.t[-1] else 1.0
-        for side in SIDES:
-            level = grip_level(seg.kind, seg.arms, seg.holding, side, fraction)
+        for side, level in self.levels(t).items():
             self.grip[side] = level
             target[self.fingers[side]] -= self.per_width[side] * self.sim.squeeze * level
         ff = np.where(self.is_arm, (self.kv * qd_ref + tau_ff) / self.kp, 0.0)

@@ -13,7 +13,6 @@ from ..poses import rotation_angle
 from .controller import Controller
 from .monitor import Monitor
 from .plan_input import Replay
-from .reference import Reference
 from .settings import SimParams
 from .shapes import quat_wxyz
 from .world import PART, World, build_world, robot_dofs
@@ -33,9 +32,11 @@ class Outcome:
     frames: list
 
 
-def replay_once(replay: Replay, reference: Reference, part_mesh, name: str, sim: SimParams,
+def replay_once(replay: Replay, reference, levels, part_mesh, name: str, sim: SimParams,
                 frame_times: tuple[float, ...] = ()) -> Outcome:
-    """Simulate one run; ``frame_times`` (s) get an offscreen picture each (see :mod:`.filmstrip`)."""
+    """Simulate one run along ``reference`` (the plan's :class:`~.reference.Reference` or an export's
+    :class:`~.exported.ExportReference`) with the hands' squeeze ``levels(t)``; ``frame_times`` (s) get an offscreen
+    picture each (see :mod:`.filmstrip`)."""
     import mujoco
 
     plan = replay.plan
@@ -43,14 +44,14 @@ def replay_once(replay: Replay, reference: Reference, part_mesh, name: str, sim:
     model = world.model
     data = mujoco.MjData(model)
     qadr, dofadr = robot_dofs(model, replay.robot.joint_names())
-    data.qpos[qadr] = reference.q[0]
+    data.qpos[qadr] = reference.at(reference.t[0])[0]
     part_joint = model.joint(PART)
     adr = model.jnt_qposadr[part_joint.id]
     data.qpos[adr:adr + 3] = plan.T_world_start[:3, 3]
     data.qpos[adr + 3:adr + 7] = quat_wxyz(plan.T_world_start[:3, :3])
     mujoco.mj_forward(model, data)
     segments = plan.motion.segments
-    controller = Controller(model, replay.robot, reference, segments, qadr, dofadr, sim)
+    controller = Controller(model, replay.robot, reference, levels, qadr, dofadr, sim)
     monitor = _monitor(model, world, sim.drop_distance)
     limits = np.abs(model.actuator_forcerange[:, 1])
     gain, bias_q, bias_v = model.actuator_gainprm[:, 0], model.actuator_biasprm[:, 1], model.actuator_biasprm[:, 2]

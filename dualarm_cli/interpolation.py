@@ -1,0 +1,32 @@
+"""The interpolation a ROS 2 ``joint_trajectory_controller`` makes of trajectory points (pure numpy/scipy).
+
+Between two consecutive points the controller moves on the lowest-order polynomial that matches what the points
+carry at both ends: a straight line of positions only, the cubic Hermite polynomial of positions and velocities,
+the quintic one of positions, velocities and accelerations. ``dualarm export`` samples this curve, ``dualarm
+check`` judges it (``controller.*``) and ``dualarm simulate --trajectory`` servos the robot along it: one
+implementation for the three (docs/export.md, "Between rows").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.interpolate import BPoly
+
+
+def controller_spline(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None,
+                      qdd: np.ndarray | None = None) -> BPoly:
+    """The controller's curve through points at times ``t`` (N,) s, rising strictly, with positions ``q`` (N, n):
+    linear without ``qd``, cubic Hermite with velocities ``qd`` (N, n), quintic with accelerations ``qdd`` (N, n)
+    too (``qdd`` without ``qd`` is ignored, as the controller ignores accelerations without velocities). A
+    ``scipy.interpolate.BPoly`` of ``(n,)`` values; ``.derivative(k)`` gives its rates."""
+    orders = [np.asarray(q, float)]
+    if qd is not None:
+        orders.append(np.asarray(qd, float))
+        if qdd is not None:
+            orders.append(np.asarray(qdd, float))
+    return BPoly.from_derivatives(np.asarray(t, float), np.stack(orders, axis=1))
+
+
+def interpolation_name(velocities: bool, accelerations: bool) -> str:
+    """``linear``, ``cubic`` or ``quintic``: what :func:`controller_spline` makes of points with these fields."""
+    return "quintic" if velocities and accelerations else "cubic" if velocities else "linear"
