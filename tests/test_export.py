@@ -70,9 +70,10 @@ def test_a_bag_read_back_gives_the_plans_rows(made, files, tmp_path, name):
         assert np.array_equal(np.array([p.accelerations for p in msg.points]), qdd[:, cols])
         assert np.allclose([seconds(p.time_from_start) for p in msg.points], t, atol=1e-9)
     grippers = [m for m in messages if m[1] == "sensor_msgs/msg/JointState"]
-    assert [m[0] for m in grippers] == ["/robot/end_effector/right_gripper/command"] * 2
+    # the hand opens during the transit from home (closed), closes on the box, opens off it: three commands
+    assert [m[0] for m in grippers] == ["/robot/end_effector/right_gripper/command"] * 3
     kinds = [s["kind"] for s in plan["motion"]["segments"]]
-    for (_, _, stamp, msg), kind in zip(grippers, ("grasp", "release")):
+    for (_, _, stamp, msg), kind in zip(grippers, ("transit", "grasp", "release"), strict=True):
         start = plan["motion"]["segments"][kinds.index(kind)]["t"][0]
         assert stamp == round((12.5 + start) * 1e9) and msg.header.stamp.sec == int(12.5 + start)
         last = plan["motion"]["segments"][kinds.index(kind)]["q"][-1]
@@ -120,9 +121,11 @@ def test_csv_and_npz_hold_the_same_table(made, files, tmp_path):
     assert np.array_equal(numbers[:, 1:1 + n], table["positions"])
     assert np.array_equal(numbers[:, 1 + n:1 + 2 * n], table["velocities"])
     assert np.array_equal(numbers[:, -2:], table["widths"])
-    assert [r[-1] for r in rows if r[-1]] == ["grasp:right", "release:right"] == list(table["event"][table["event"] != ""])
+    assert [r[-1] for r in rows if r[-1]] == ["open:right", "grasp:right", "release:right"] \
+        == list(table["event"][table["event"] != ""])
+    assert list(table["event_action"]) == ["open", "grasp", "release"]
     grasp = int(np.flatnonzero(table["event"] == "grasp:right")[0])
-    assert table["t"][grasp] >= table["event_t"][0] > table["t"][grasp] - 0.02
+    assert table["t"][grasp] >= table["event_t"][1] > table["t"][grasp] - 0.02
     width = table["widths"][:, 0]
     assert np.allclose(width[grasp + 10], 0.03)                                 # holding: the box's width
     assert width[0] == pytest.approx(made.spec.arms["right"].gripper.min_width)  # home: fingers at 0, closed

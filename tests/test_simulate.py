@@ -89,12 +89,20 @@ def test_a_one_arm_pick_and_place_passes_and_reruns_give_the_same_bytes(one_arm_
     assert first.read_bytes() == second.read_bytes()
 
 
-def test_a_taker_finger_ramming_the_held_part_fails_it(part_db, tmp_path):
-    # contact only: with small_params' 60 grasps a hand the default margins leave this handover no plan (the test is
-    # about the physics of a knocked part, not the margins)
+@pytest.fixture(scope="module")
+def handover(part_db, tmp_path_factory):
+    """A handover plan like the demo's (right arm picks, hands over to the left, which places) and its scene.
+    Contact only: with small_params' 60 grasps a hand the default margins leave this handover no plan (the tests
+    are about the physics of the replay, not the margins)."""
     scene = contact_only(DEMO_SCENE)
-    plan_path = _plan(part_db, tmp_path / "handover.json", "--start", "0.55,-0.3,-0.1499,0,0,0,1",
-                      "--goal", "0.5,0.3,-0.1499,0,0,0,1", "--strategy", "handover", scene=scene)
+    plan_path = _plan(part_db, tmp_path_factory.mktemp("handover") / "handover.json", "--start",
+                      "0.55,-0.3,-0.1499,0,0,0,1", "--goal", "0.5,0.3,-0.1499,0,0,0,1", "--strategy", "handover",
+                      scene=scene)
+    return plan_path, scene
+
+
+def test_a_taker_finger_ramming_the_held_part_fails_it(handover, tmp_path):
+    plan_path, scene = handover
     plan, slide = taker_finger_into_held_part(json.loads(plan_path.read_text()))
     assert slide > 0.015
     knocked = tmp_path / "knocked.json"
@@ -148,3 +156,80 @@ def test_the_simulate_table_of_a_robot_description_and_the_ensemble(tmp_path):
     for _, p in runs[1:]:
         assert 0.35 <= p.friction <= 0.6 and 0.7 * 35.0 <= p.grip_force <= 35.0 and 0.0005 <= p.timestep <= 0.001
     assert len({p.friction for _, p in runs}) == 6
+
+
+def _joined_rows(plan: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The motion's times and rows (plan columns), a boundary row two segments share once."""
+    t, q = [], []
+    for seg in plan["motion"]["segments"]:
+        first = 1 if t and abs(seg["t"][0] - t[-1]) <= 1e-9 else 0
+        t += seg["t"][first:]
+        q += seg["q"][first:]
+    return np.array(t), np.array(q)
+
+
+@pytest.mark.parametrize("fmt, out, flags", [("csv", "plan.csv", ("--rate", "100")),
+                                             ("ros2-bag", "bag", ("--per-arm",))])
+def test_an_export_of_a_handover_replays_as_its_plan(handover, tmp_path, fmt, out, flags):
+    from dualarm_cli.simulate.exported import export_reference
+    from dualarm_cli.simulate.plan_input import read_replay
+
+    plan_path, scene = handover
+    r = run_cli("export", plan_path, "--format", fmt, "--out", tmp_path / out, *flags)
+    assert r.returncode == 0, r.stderr
+    samples = json.loads(r.stdout)
+    plan = json.loads(plan_path.read_text())
+    assert plan["motion"]["control_period"] == samples["period"] == 0.01
+    # at the export's sample times (every 10 ms: the plan's rows) the reference the robot is servoed along is the
+    # plan's rows, every arm joint, to float precision; the fingers go where the gripper commands send them
+    t_rows, q_rows = _joined_rows(plan)
+    assert len(t_rows) == samples["samples"] and np.allclose(np.diff(t_rows), 0.01, atol=1e-9)
+    replay = read_replay(plan_path, scene)
+    reference, info = export_reference(tmp_path / out, None, replay)
+    names = replay.robot.joint_names()
+    fingers = [n for side in ("right", "left") for n in replay.robot.spec.arms[side].gripper.finger_joints]
+    arm = [k for k, n in enumerate(names) if n not in fingers]
+    columns = [plan["motion"]["joint_names"].index(names[k]) for k in arm]
+    replayed = np.array([reference.at(t)[0] for t in t_rows])
+    assert np.allclose(replayed[:, arm], q_rows[:, columns], rtol=0, atol=1e-12)
+    assert info["interpolation"] == ["quintic"] and info["trajectories"] == (2 if fmt == "ros2-bag" else 1)
+    assert info["rest_joints"] == (["head_pan"] if fmt == "ros2-bag" else [])
+    # the physics replay of the export: the part ends on the goal, no drop, tools tracked
+    r = run_cli("simulate", plan_path, "--scene", scene, "--trajectory", tmp_path / out)
+    assert r.returncode == 0, (r.stdout[:2000], r.stderr)
+    report = json.loads(r.stdout)
+    (run,) = report["runs"]
+    assert report["status"] == "pass" and report["model"]["reference"]["export"]["format"] == fmt
+    assert run["final_error"]["mm"] < 5.0 and run["final_error"]["deg"] < 5.0 and run["drops"] == []
+    assert run["slip"]["right"]["held_s"] > 1.0 and run["slip"]["left"]["held_s"] > 1.0   # a handover: both held
+    assert max(run["tracking"][s]["mm"] for s in ("right", "left")) < 10.0
+
+
+def test_an_export_that_is_not_the_plans_exits_2(handover, tmp_path):
+    plan_path, scene = handover
+    renames = tmp_path / "map.toml"
+    renames.write_text('left_s0 = "arm_l_joint1"\n')
+    r = run_cli("export", plan_path, "--format", "csv", "--out", tmp_path / "renamed.csv", "--joint-map", renames)
+    assert r.returncode == 0, r.stderr
+    assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--trajectory", tmp_path / "renamed.csv"),
+                       "arm_l_joint1", "--joint-map")
+    from dualarm_cli.simulate.exported import export_reference
+    from dualarm_cli.simulate.plan_input import read_replay
+
+    replay = read_replay(plan_path, scene)
+    _, info = export_reference(tmp_path / "renamed.csv", renames, replay)     # with its map it is the plan's
+    assert info["format"] == "csv"
+    lines = (tmp_path / "renamed.csv").read_text().splitlines()
+    short = tmp_path / "short.csv"
+    short.write_text("\n".join(lines[:-50]) + "\n")                          # half a second cut off its end
+    assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--trajectory", short, "--joint-map", renames),
+                       "lasts", "the plan")
+    header = lines[0].split(",")
+    dropped = tmp_path / "dropped.csv"
+    keep = [k for k, h in enumerate(header) if not h.endswith(".right_e1")]
+    dropped.write_text("\n".join(",".join(line.split(",")[k] for k in keep) for line in lines) + "\n")
+    assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--trajectory", dropped, "--joint-map",
+                               renames), "right_e1", "leaves out")
+    assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--joint-map", renames), "--trajectory")
+    assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--trajectory", tmp_path / "nothing.csv"),
+                       "nothing.csv", "no such file")
