@@ -231,3 +231,58 @@ def test_a_motion_planned_by_the_planner_exports_and_passes_the_controller_check
     report = run_cli("check", tmp_path / "motion.json")
     assert report.returncode == 0, report.stdout
     assert "controller.acceleration" in json.loads(report.stdout)["claims"]
+
+
+@pytest.mark.parametrize("plan_name", ["rates.json", "rows.json"])
+def test_every_format_reads_back_as_a_controller_is_given_it(made, files, tmp_path, plan_name):
+    """`export/reader.py` on all five outputs: the samples numpy reads from the npz (for the plan with rates, its
+    rows), velocities on every point, accelerations only where the plan records them (else a controller
+    interpolates cubically; the tables carry them always), and the three gripper commands at their segments'
+    starts, to the jaw widths the rows reach."""
+    from dualarm_cli.export.reader import JointCommand, read_export
+
+    plan = json.loads((files / plan_name).read_text())
+    export(files / plan_name, "npz", tmp_path / "table.npz")
+    table = np.load(tmp_path / "table.npz")
+    names = [str(n) for n in table["joint_names"]]
+    q = table["positions"]
+    if plan_name == "rates.json":
+        assert np.array_equal(q, joined_rows(plan, "q"))
+    segments = plan["motion"]["segments"]
+    starts = [segments[[s["kind"] for s in segments].index(k)]["t"][0] for k in ("transit", "grasp", "release")]
+    gripper = made.spec.arms["right"].gripper
+    for fmt, name in (("ros2-bag", "b"), ("ros2-bag", "b.mcap"), ("ros2-yaml", "m.yaml"), ("csv", "m.csv"),
+                      ("npz", "m.npz")):
+        export(files / plan_name, fmt, tmp_path / name, "--per-arm", "--start-time", "3")
+        back = read_export(tmp_path / name)
+        assert back.fmt == fmt and len(back.trajectories) == (2 if fmt.startswith("ros2") else 1)
+        for points in back.trajectories:
+            cols = [names.index(n) for n in points.names]
+            assert np.array_equal(points.q, q[:, cols]) and points.t[0] == 0.0
+            assert np.allclose(points.t, table["t"] - table["t"][0], rtol=0, atol=1e-9) and points.qd is not None
+            assert (points.qdd is not None) == (plan_name == "rates.json" or not fmt.startswith("ros2"))
+        spacing = float(table["t"][1] - table["t"][0])
+        assert np.allclose([c.t for c in back.commands], starts, atol=1e-9 if fmt.startswith("ros2") else spacing)
+        for command, kind in zip(back.commands, ("transit", "grasp", "release"), strict=True):
+            last = segments[[s["kind"] for s in segments].index(kind)]["q"][-1]
+            width = np.mean([(last[names.index(j)] - o) / p for j, o, p in
+                             zip(gripper.finger_joints, gripper.finger_offset, gripper.finger_per_width)])
+            if isinstance(command, JointCommand):
+                assert np.allclose(command.values, [last[names.index(j)] for j in command.names], atol=1e-12)
+            else:
+                assert command.side == "right" and command.width == pytest.approx(width, abs=1e-9)
+
+
+def test_a_malformed_export_is_named(files, tmp_path):
+    from dualarm_cli.errors import InputError
+    from dualarm_cli.export.reader import read_export
+
+    export(files / "rates.json", "csv", tmp_path / "m.csv")
+    text = (tmp_path / "m.csv").read_text()
+    (tmp_path / "event.csv").write_text(text.replace("grasp:right", "squeeze:right"))
+    (tmp_path / "number.csv").write_text(text.replace("\n0.0,", "\nzero,", 1))
+    (tmp_path / "m.txt").write_text(text)
+    for path, words in (("event.csv", "squeeze:right"), ("number.csv", "not a readable csv"),
+                        ("m.txt", "unknown kind"), ("none.npz", "no such file")):
+        with pytest.raises(InputError, match=words):
+            read_export(tmp_path / path)
