@@ -128,8 +128,7 @@ def export_reference(path: Path, joint_map: Path | None, replay) -> tuple[Export
         def pick(values):
             return None if values is None else values[:, keep]
 
-        spline = controller_spline(points.t, points.q[:, keep], pick(points.qd),
-                                   pick(points.qdd) if points.qd is not None else None)
+        spline = controller_spline(points.t, points.q[:, keep], pick(points.qd), pick(points.qdd))
         kinds.add(interpolation_name(points.qd is not None, points.qdd is not None))
         groups.append((columns, spline, spline.derivative(1), spline.derivative(2), float(points.t[-1])))
     _check_covered(where, names, fingers, covered, rows, robot)
