@@ -286,3 +286,26 @@ def test_a_malformed_export_is_named(files, tmp_path):
                         ("m.txt", "unknown kind"), ("none.npz", "no such file")):
         with pytest.raises(InputError, match=words):
             read_export(tmp_path / path)
+
+
+def test_the_controllers_interpolation_is_linear_cubic_or_quintic_by_what_the_points_carry():
+    """dualarm_cli/interpolation.py against the polynomials themselves: through points of a line it is np.interp;
+    given a cubic's values and slopes it is that cubic; given a quintic's values, slopes and curvatures it is that
+    quintic (and not with slopes alone); everywhere between the points, not only at them."""
+    from dualarm_cli.interpolation import controller_spline, interpolation_name
+
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.05, 0.3, 9)) - 0.05
+    dense = np.linspace(t[0], t[-1], 501)
+    q = rng.normal(size=(len(t), 2))
+    assert np.allclose(controller_spline(t, q)(dense), np.column_stack([np.interp(dense, t, q[:, j]) for j in (0, 1)]))
+    for degree in (3, 5):
+        c = rng.normal(size=degree + 1)
+        p = np.polynomial.Polynomial(c)
+        values = [p(t)[:, None], p.deriv(1)(t)[:, None], p.deriv(2)(t)[:, None]]
+        spline = controller_spline(t, *values[:2], values[2] if degree == 5 else None)
+        assert np.allclose(spline(dense)[:, 0], p(dense), atol=1e-9)
+        assert np.allclose(spline.derivative(1)(dense)[:, 0], p.deriv(1)(dense), atol=1e-8)
+    assert not np.allclose(controller_spline(t, *values[:2])(dense)[:, 0], p(dense), atol=1e-6)   # cubic != quintic
+    assert [interpolation_name(v, a) for v, a in ((False, False), (True, False), (True, True), (False, True))] == \
+        ["linear", "cubic", "quintic", "linear"]
