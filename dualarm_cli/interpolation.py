@@ -10,7 +10,7 @@ implementation for the three (docs/export.md, "Between rows").
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import BPoly
+from scipy.interpolate import BPoly, PPoly
 
 
 def controller_spline(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None,
@@ -30,3 +30,24 @@ def controller_spline(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None
 def interpolation_name(velocities: bool, accelerations: bool) -> str:
     """``linear``, ``cubic`` or ``quintic``: what :func:`controller_spline` makes of points with these fields."""
     return "quintic" if velocities and accelerations else "cubic" if velocities else "linear"
+
+
+class PointEvaluator:
+    """Positions, velocities and accelerations of a :func:`controller_spline` at one time at a time, fast: the pieces
+    of the curve and of its two derivatives in the power basis (``scipy.interpolate.PPoly``), stacked, so that one
+    time costs one dot product, where scipy's own calls cost tens of microseconds each (a physics step asks every
+    1 ms)."""
+
+    def __init__(self, spline: BPoly):
+        self.x = spline.x
+        pieces = [PPoly.from_bernstein_basis(spline.derivative(k) if k else spline).c for k in range(3)]
+        order = pieces[0].shape[0]
+        self.n = pieces[0].shape[2]
+        # (order, pieces, 3 n): each derivative's coefficients, highest power first, zero-padded to the curve's order
+        self.c = np.concatenate([np.pad(c, ((order - len(c), 0), (0, 0), (0, 0))) for c in pieces], axis=2)
+        self.powers = np.arange(order - 1, -1, -1)
+
+    def __call__(self, u: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        i = min(max(int(np.searchsorted(self.x, u, side="right")) - 1, 0), len(self.x) - 2)
+        values = (u - self.x[i]) ** self.powers @ self.c[:, i, :]
+        return values[:self.n], values[self.n:2 * self.n], values[2 * self.n:]

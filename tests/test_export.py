@@ -292,7 +292,7 @@ def test_the_controllers_interpolation_is_linear_cubic_or_quintic_by_what_the_po
     """dualarm_cli/interpolation.py against the polynomials themselves: through points of a line it is np.interp;
     given a cubic's values and slopes it is that cubic; given a quintic's values, slopes and curvatures it is that
     quintic (and not with slopes alone); everywhere between the points, not only at them."""
-    from dualarm_cli.interpolation import controller_spline, interpolation_name
+    from dualarm_cli.interpolation import PointEvaluator, controller_spline, interpolation_name
 
     rng = np.random.default_rng(4)
     t = np.cumsum(rng.uniform(0.05, 0.3, 9)) - 0.05
@@ -309,3 +309,10 @@ def test_the_controllers_interpolation_is_linear_cubic_or_quintic_by_what_the_po
     assert not np.allclose(controller_spline(t, *values[:2])(dense)[:, 0], p(dense), atol=1e-6)   # cubic != quintic
     assert [interpolation_name(v, a) for v, a in ((False, False), (True, False), (True, True), (False, True))] == \
         ["linear", "cubic", "quintic", "linear"]
+    # the replay's one-time evaluator gives scipy's values and derivatives, at the points and between them
+    for fields in ((q,), (q, q[::-1]), (q, q[::-1], q * 2)):
+        spline = controller_spline(t, *fields)
+        evaluate = PointEvaluator(spline)
+        for u in np.concatenate([t, rng.uniform(t[0], t[-1], 50)]):
+            for k, value in enumerate(evaluate(u)):
+                assert np.allclose(value, spline.derivative(k)(u) if k else spline(u), rtol=1e-12, atol=1e-9)

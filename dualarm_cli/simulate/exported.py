@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import InputError
 from ..export.layout import read_joint_map
 from ..export.reader import ExportedTrajectory, JointCommand, read_export
-from ..interpolation import controller_spline, interpolation_name
+from ..interpolation import PointEvaluator, controller_spline, interpolation_name
 from ..io.robotfile import SIDES
 from ..robot.model import Robot
 
@@ -53,23 +53,23 @@ class ExportReference:
 
     def __init__(self, robot: Robot, groups: list, rest: np.ndarray, moves: list[GripMove], start: float,
                  segment_starts: np.ndarray):
-        self.groups = groups                  # (robot columns, spline, derivative 1, derivative 2, end time)
+        self.groups = groups                  # (robot columns, PointEvaluator of its spline, end time)
         self.rest = rest                      # (nq,): the robot at the plan's first row
         self.moves = moves
         self.start = start
         self.segment_starts = segment_starts
         self.fingers = {side: robot.finger_index[side] for side in SIDES}
-        self.t = np.array([start, start + max(g[4] for g in groups)])
+        self.t = np.array([start, start + max(g[2] for g in groups)])
         self.linear_segments = 0
 
     def at(self, time: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         tau = time - self.start
         q, qd, qdd = self.rest.copy(), np.zeros_like(self.rest), np.zeros_like(self.rest)
-        for columns, spline, rate, accel, end in self.groups:
-            u = min(max(tau, 0.0), end)
-            q[columns] = spline(u)
+        for columns, evaluate, end in self.groups:
+            values = evaluate(min(max(tau, 0.0), end))
+            q[columns] = values[0]
             if 0.0 < tau < end:
-                qd[columns], qdd[columns] = rate(u), accel(u)
+                qd[columns], qdd[columns] = values[1], values[2]
         for side in SIDES:
             move, progress = self._move(side, time)
             if move is not None:
@@ -130,7 +130,7 @@ def export_reference(path: Path, joint_map: Path | None, replay) -> tuple[Export
 
         spline = controller_spline(points.t, points.q[:, keep], pick(points.qd), pick(points.qdd))
         kinds.add(interpolation_name(points.qd is not None, points.qdd is not None))
-        groups.append((columns, spline, spline.derivative(1), spline.derivative(2), float(points.t[-1])))
+        groups.append((columns, PointEvaluator(spline), float(points.t[-1])))
     _check_covered(where, names, fingers, covered, rows, robot)
     t0 = float(rows[0][0][0])
     reference = ExportReference(robot, groups, np.asarray(first, float).copy(),
