@@ -70,9 +70,10 @@ def test_a_bag_read_back_gives_the_plans_rows(made, files, tmp_path, name):
         assert np.array_equal(np.array([p.accelerations for p in msg.points]), qdd[:, cols])
         assert np.allclose([seconds(p.time_from_start) for p in msg.points], t, atol=1e-9)
     grippers = [m for m in messages if m[1] == "sensor_msgs/msg/JointState"]
-    assert [m[0] for m in grippers] == ["/robot/end_effector/right_gripper/command"] * 2
+    # the hand opens during the transit from home (closed), closes on the box, opens off it: three commands
+    assert [m[0] for m in grippers] == ["/robot/end_effector/right_gripper/command"] * 3
     kinds = [s["kind"] for s in plan["motion"]["segments"]]
-    for (_, _, stamp, msg), kind in zip(grippers, ("grasp", "release")):
+    for (_, _, stamp, msg), kind in zip(grippers, ("transit", "grasp", "release"), strict=True):
         start = plan["motion"]["segments"][kinds.index(kind)]["t"][0]
         assert stamp == round((12.5 + start) * 1e9) and msg.header.stamp.sec == int(12.5 + start)
         last = plan["motion"]["segments"][kinds.index(kind)]["q"][-1]
@@ -120,9 +121,11 @@ def test_csv_and_npz_hold_the_same_table(made, files, tmp_path):
     assert np.array_equal(numbers[:, 1:1 + n], table["positions"])
     assert np.array_equal(numbers[:, 1 + n:1 + 2 * n], table["velocities"])
     assert np.array_equal(numbers[:, -2:], table["widths"])
-    assert [r[-1] for r in rows if r[-1]] == ["grasp:right", "release:right"] == list(table["event"][table["event"] != ""])
+    assert [r[-1] for r in rows if r[-1]] == ["open:right", "grasp:right", "release:right"] \
+        == list(table["event"][table["event"] != ""])
+    assert list(table["event_action"]) == ["open", "grasp", "release"]
     grasp = int(np.flatnonzero(table["event"] == "grasp:right")[0])
-    assert table["t"][grasp] >= table["event_t"][0] > table["t"][grasp] - 0.02
+    assert table["t"][grasp] >= table["event_t"][1] > table["t"][grasp] - 0.02
     width = table["widths"][:, 0]
     assert np.allclose(width[grasp + 10], 0.03)                                 # holding: the box's width
     assert width[0] == pytest.approx(made.spec.arms["right"].gripper.min_width)  # home: fingers at 0, closed
@@ -228,3 +231,88 @@ def test_a_motion_planned_by_the_planner_exports_and_passes_the_controller_check
     report = run_cli("check", tmp_path / "motion.json")
     assert report.returncode == 0, report.stdout
     assert "controller.acceleration" in json.loads(report.stdout)["claims"]
+
+
+@pytest.mark.parametrize("plan_name", ["rates.json", "rows.json"])
+def test_every_format_reads_back_as_a_controller_is_given_it(made, files, tmp_path, plan_name):
+    """`export/reader.py` on all five outputs: the samples numpy reads from the npz (for the plan with rates, its
+    rows), velocities on every point, accelerations only where the plan records them (else a controller
+    interpolates cubically; the tables carry them always), and the three gripper commands at their segments'
+    starts, to the jaw widths the rows reach."""
+    from dualarm_cli.export.reader import JointCommand, read_export
+
+    plan = json.loads((files / plan_name).read_text())
+    export(files / plan_name, "npz", tmp_path / "table.npz")
+    table = np.load(tmp_path / "table.npz")
+    names = [str(n) for n in table["joint_names"]]
+    q = table["positions"]
+    if plan_name == "rates.json":
+        assert np.array_equal(q, joined_rows(plan, "q"))
+    segments = plan["motion"]["segments"]
+    starts = [segments[[s["kind"] for s in segments].index(k)]["t"][0] for k in ("transit", "grasp", "release")]
+    gripper = made.spec.arms["right"].gripper
+    for fmt, name in (("ros2-bag", "b"), ("ros2-bag", "b.mcap"), ("ros2-yaml", "m.yaml"), ("csv", "m.csv"),
+                      ("npz", "m.npz")):
+        export(files / plan_name, fmt, tmp_path / name, "--per-arm", "--start-time", "3")
+        back = read_export(tmp_path / name)
+        assert back.fmt == fmt and len(back.trajectories) == (2 if fmt.startswith("ros2") else 1)
+        for points in back.trajectories:
+            cols = [names.index(n) for n in points.names]
+            assert np.array_equal(points.q, q[:, cols]) and points.t[0] == 0.0
+            assert np.allclose(points.t, table["t"] - table["t"][0], rtol=0, atol=1e-9) and points.qd is not None
+            assert (points.qdd is not None) == (plan_name == "rates.json" or not fmt.startswith("ros2"))
+        spacing = float(table["t"][1] - table["t"][0])
+        assert np.allclose([c.t for c in back.commands], starts, atol=1e-9 if fmt.startswith("ros2") else spacing)
+        for command, kind in zip(back.commands, ("transit", "grasp", "release"), strict=True):
+            last = segments[[s["kind"] for s in segments].index(kind)]["q"][-1]
+            width = np.mean([(last[names.index(j)] - o) / p for j, o, p in
+                             zip(gripper.finger_joints, gripper.finger_offset, gripper.finger_per_width)])
+            if isinstance(command, JointCommand):
+                assert np.allclose(command.values, [last[names.index(j)] for j in command.names], atol=1e-12)
+            else:
+                assert command.side == "right" and command.width == pytest.approx(width, abs=1e-9)
+
+
+def test_a_malformed_export_is_named(files, tmp_path):
+    from dualarm_cli.errors import InputError
+    from dualarm_cli.export.reader import read_export
+
+    export(files / "rates.json", "csv", tmp_path / "m.csv")
+    text = (tmp_path / "m.csv").read_text()
+    (tmp_path / "event.csv").write_text(text.replace("grasp:right", "squeeze:right"))
+    (tmp_path / "number.csv").write_text(text.replace("\n0.0,", "\nzero,", 1))
+    (tmp_path / "m.txt").write_text(text)
+    for path, words in (("event.csv", "squeeze:right"), ("number.csv", "not a readable csv"),
+                        ("m.txt", "unknown kind"), ("none.npz", "no such file")):
+        with pytest.raises(InputError, match=words):
+            read_export(tmp_path / path)
+
+
+def test_the_controllers_interpolation_is_linear_cubic_or_quintic_by_what_the_points_carry():
+    """dualarm_cli/interpolation.py against the polynomials themselves: through points of a line it is np.interp;
+    given a cubic's values and slopes it is that cubic; given a quintic's values, slopes and curvatures it is that
+    quintic (and not with slopes alone); everywhere between the points, not only at them."""
+    from dualarm_cli.interpolation import PointEvaluator, controller_spline, interpolation_name
+
+    rng = np.random.default_rng(4)
+    t = np.cumsum(rng.uniform(0.05, 0.3, 9)) - 0.05
+    dense = np.linspace(t[0], t[-1], 501)
+    q = rng.normal(size=(len(t), 2))
+    assert np.allclose(controller_spline(t, q)(dense), np.column_stack([np.interp(dense, t, q[:, j]) for j in (0, 1)]))
+    for degree in (3, 5):
+        c = rng.normal(size=degree + 1)
+        p = np.polynomial.Polynomial(c)
+        values = [p(t)[:, None], p.deriv(1)(t)[:, None], p.deriv(2)(t)[:, None]]
+        spline = controller_spline(t, *values[:2], values[2] if degree == 5 else None)
+        assert np.allclose(spline(dense)[:, 0], p(dense), atol=1e-9)
+        assert np.allclose(spline.derivative(1)(dense)[:, 0], p.deriv(1)(dense), atol=1e-8)
+    assert not np.allclose(controller_spline(t, *values[:2])(dense)[:, 0], p(dense), atol=1e-6)   # cubic != quintic
+    assert [interpolation_name(v, a) for v, a in ((False, False), (True, False), (True, True), (False, True))] == \
+        ["linear", "cubic", "quintic", "linear"]
+    # the replay's one-time evaluator gives scipy's values and derivatives, at the points and between them
+    for fields in ((q,), (q, q[::-1]), (q, q[::-1], q * 2)):
+        spline = controller_spline(t, *fields)
+        evaluate = PointEvaluator(spline)
+        for u in np.concatenate([t, rng.uniform(t[0], t[-1], 50)]):
+            for k, value in enumerate(evaluate(u)):
+                assert np.allclose(value, spline.derivative(k)(u) if k else spline(u), rtol=1e-12, atol=1e-9)
