@@ -161,12 +161,49 @@ def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_po
     carried = [s["kind"] for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
     assert carried == ["lift", "transfer", "place"]
     sweep(plan, rests=[pose_from_json(plan["steps"][0]["object_pose"]), pose_from_json(plan["steps"][-1]["object_pose"])])
+    # the left approach ends with left_panda_joint7 at its lower position limit: the timed path keeps it there (no
+    # ringing past it, no rows clipped into it), so the controller's quintic through the rows keeps its acceleration
+    # limits too
+    j7 = plan["motion"]["joint_names"].index("left_panda_joint7")
+    lower = load_robot(load_robot_spec("dual_panda")).model.lowerPositionLimit[j7]
+    assert min(q[j7] for seg in plan["motion"]["segments"] for q in seg["q"]) == pytest.approx(lower, abs=1e-9)
     report = check_plan(plan, scene=scene)
-    # KNOWN GAP (issue 22's note): the left approach ends with left_panda_joint7 at its position limit; TOPP-RA's
-    # spline rings past it, the rows are clipped there, and a controller's quintic through those rows decelerates
-    # at 1.9x the joint's 20 rad/s^2 (check allows 1.7x). Every other claim holds; this one must stay the only failure.
-    assert all(f.claim == "controller.acceleration" and "left_panda_joint7" in f.detail for f in report.failures), \
-        report.failures
+    assert report.ok, report.failures
+
+
+def test_the_timed_path_never_leaves_the_limits_its_rows_keep():
+    """A right arm's polyline that drives right_w2 onto its upper limit and holds it there while right_w1 goes on (the
+    shape of an approach ending at a limit): the natural cubic spline through those rows swings past the limit
+    (scipy, independently), the timed path does not, and neither do the rows sampled from it every 10 ms, nor the
+    quintic through those rows a controller moves on; every row keeps the velocity and acceleration limits, measured
+    on the rows by finite differences."""
+    from scipy.interpolate import BPoly, CubicSpline
+
+    from dualarm_cli.motion.timing import parameterize, sample
+
+    robot = load_robot(load_robot_spec("baxter"))
+    arm = robot.arms["right"].q_index
+    lower, upper = robot.model.lowerPositionLimit[arm], robot.model.upperPositionLimit[arm]
+    v_max, a_max = robot.velocity_limit[arm], robot.acceleration_limit[arm]
+    w1, w2 = 5, 6
+    u = np.linspace(0.0, 1.0, 41)
+    rows = np.tile(robot.q_home[arm], (len(u), 1))
+    rows[:, w2] = upper[w2] - 0.6 * np.clip(1.0 - 2.0 * u, 0.0, None)    # onto the limit at u = 0.5, then held
+    rows[:, w1] = 0.4 * u
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(rows, axis=0), axis=1))])
+    dense_s = np.linspace(0.0, s[-1], 20001)
+    assert CubicSpline(s, rows, axis=0, bc_type="natural")(dense_s)[:, w2].max() > upper[w2] + 1e-4
+    timed = parameterize(rows, v_max, a_max, subdivide=4, bounds=(lower, upper))
+    path = timed.trajectory(np.linspace(0.0, timed.duration, 20001))
+    assert path[:, w2 - int(np.sum(~timed.moving[:w2]))].max() <= upper[w2]
+    q, qd, qdd, n, _ = sample(timed, 0.01, v_max, a_max)
+    assert np.all(q >= lower) and np.all(q <= upper) and np.array_equal(q[-1], rows[-1])
+    assert np.all(np.abs(qd) <= v_max) and np.all(np.abs(qdd) <= a_max)
+    v = np.diff(q, axis=0) / 0.01
+    assert np.all(np.abs(v) <= v_max * (1 + 1e-9)) and np.all(np.abs(np.diff(v, axis=0) / 0.01) <= a_max * (1 + 1e-9))
+    t = np.arange(n + 1) * 0.01
+    quintic = BPoly.from_derivatives(t, np.stack([q, qd, qdd], axis=1))(np.linspace(0.0, t[-1], 50001))
+    assert quintic[:, w2].max() <= upper[w2] + 1e-6                   # the check's limit_slack
 
 
 def test_one_arm_plan_from_an_initial_configuration(dbs, dualarm):

@@ -88,6 +88,8 @@ def test_rows_at_the_control_period_within_the_limits(plans, name):
     central = (q[2:] - q[:-2]) / (2 * PERIOD)                       # qd is the rows' derivative, not a label
     assert np.all(np.abs(qd[1:-1] - central) <= a_max * PERIOD + 1e-9)
     assert np.all(qd[[0, -1]] == 0)
+    # every row a point of the timed path, which keeps the limits its vertices keep (no clipping, no slack)
+    assert np.all(q >= robot.model.lowerPositionLimit) and np.all(q <= robot.model.upperPositionLimit)
 
 
 def test_sequential_keeps_the_planned_segments_one_arm_at_a_time_at_rest_at_every_boundary(plans):

@@ -178,9 +178,8 @@ def _time(planner, segments, stretch: Stretch, period: float, blend: float) -> N
     keep[[0, -1]] = True
     try:
         timed = parameterize(rows[keep], planner.v_max[cols], planner.a_max[cols], planner.params.limit_scale,
-                             subdivide=4)
-        q, qd, qdd, n, _ = sample(timed, period, planner.v_max[cols], planner.a_max[cols], ticks=len(stretch.members),
-                                  bounds=(planner.lower[cols], planner.upper[cols]))
+                             subdivide=4, bounds=(planner.lower[cols], planner.upper[cols]))
+        q, qd, qdd, n, _ = sample(timed, period, planner.v_max[cols], planner.a_max[cols], ticks=len(stretch.members))
     except ValueError as exc:
         raise MotionFailure(f"timing at the control period ({segments[stretch.members[0]].kind})", str(exc)) from None
     ends, last = [], 0

@@ -1,8 +1,9 @@
 """Time-optimal timing of a joint-space polyline with TOPP-RA (``toppra``).
 
-:func:`parameterize`: a natural cubic spline through the rows (against their cumulative joint
-distance) that TOPP-RA parameterizes under the joints' velocity limits (URDF) and acceleration
-limits (robot description), both scaled by ``limit_scale``, at rest at both ends.
+:func:`parameterize`: TOPP-RA over :func:`path_through` the rows (against their cumulative joint distance: the
+natural cubic spline, each joint that would ring past one of its limits a monotone PCHIP cubic instead, so the path
+keeps every limit its rows keep) under the joints' velocity limits (URDF) and acceleration limits (robot
+description), both scaled by ``limit_scale``, at rest at both ends.
 :func:`sample`: that parameterization's positions, velocities and accelerations every control
 period, its clock stretched to a whole number of periods (the rows a controller takes; the
 scheduler, :mod:`.schedule`, re-validates them). :func:`time_polyline`: a segment's own timing,
@@ -17,16 +18,17 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-import toppra
 import toppra.algorithm as algo
 import toppra.constraint as constraint
+from scipy.interpolate import CubicSpline, PchipInterpolator, PPoly
+from toppra.interpolator import AbstractGeometricPath
 from toppra.parametrizer import ParametrizeConstAccel
 
 from .validity import densify
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 
-_LIMIT_WINDOW = 3  # rows either side of a row clipped into a position limit whose rates are the rows' own
+_BEFORE_VERTEX = 1e-3  # a grid point this share of an interval before each inner vertex of the path
 _NO_LIMIT = 1e6   # joints without an acceleration limit (none moves here)
 
 
@@ -56,11 +58,69 @@ class Parameterization:
         return float(self.knots[-1])
 
 
+class Path(AbstractGeometricPath):
+    """TOPP-RA's geometric path over a scipy piecewise polynomial ``poly`` of the path parameter ``s`` (K,) (values
+    (K, m)): positions, first and second derivatives by ``path(s, order)``; ``smooth``: its second derivative is
+    continuous at the vertices ``s`` too."""
+
+    def __init__(self, s: np.ndarray, poly, smooth: bool = True):
+        self.s, self.poly, self.smooth = s, poly, smooth
+        self.derivatives = (poly, poly.derivative(), poly.derivative(2))
+
+    def __call__(self, path_positions, order: int = 0) -> np.ndarray:
+        return self.derivatives[order](path_positions)
+
+    @property
+    def dof(self) -> int:
+        return int(self.poly(self.s[:1]).shape[1])
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.s[0], self.s[-1]])
+
+
+def path_through(s: np.ndarray, q: np.ndarray, lower: np.ndarray | None = None,
+                 upper: np.ndarray | None = None) -> Path:
+    """The path through the vertices ``q`` (K, m) at ``s`` (K,), joint by joint: the natural cubic spline (smooth,
+    C2: a straight run of vertices stays a straight line), except for a joint whose natural spline leaves its limits
+    ``lower``/``upper`` (m,) between two vertices (it rings past a limit a vertex reaches): that joint's monotone cubic
+    (PCHIP), which stays between its values at every two consecutive vertices. So the path never leaves the limits
+    its vertices keep (docs/motion.md, "Timing with TOPP-RA", for the measured choice)."""
+    natural = CubicSpline(s, q, axis=0, bc_type="natural")
+    if lower is None or len(s) < 3:
+        return Path(s, natural)
+    low, high = spline_range(natural, s)
+    ring = (low < lower) | (high > upper)
+    if not ring.any():
+        return Path(s, natural)
+    c = natural.c.copy()
+    c[..., ring] = PchipInterpolator(s, q[:, ring], axis=0).c
+    return Path(s, PPoly(c, s), smooth=False)
+
+
+def spline_range(poly: PPoly, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each column's smallest and largest value (m,) of the cubic ``poly`` over ``[s[0], s[-1]]``: at the vertices and
+    where its derivative vanishes inside an interval (the roots of each piece's quadratic)."""
+    d = poly.c.shape[0] - 1 - np.arange(poly.c.shape[0])[:, None, None]
+    a, b, c = (poly.c[:-1] * d[:-1])                     # the derivative 3 a u^2 + 2 b u + c, u from the piece's start
+    h = np.diff(s)[:, None]
+    disc = np.sqrt(np.maximum(b ** 2 - 4 * a * c, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        roots = [np.where(a != 0, (-b + sign * disc) / (2 * a), np.where(b != 0, -c / b, 0.0)) for sign in (1, -1)]
+    values = [poly(s)]
+    for u in roots:
+        u = np.clip(np.nan_to_num(u), 0.0, h)
+        values.append(np.sum([poly.c[k] * u ** (3 - k) for k in range(4)], axis=0))
+    values = np.vstack(values)
+    return values.min(axis=0), values.max(axis=0)
+
+
 def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_scale: float = 0.95,
-                 subdivide: int = 1) -> Parameterization:
-    """TOPP-RA over the natural cubic spline through ``rows`` (K, n) against their cumulative joint distance, at rest
-    at both ends, under ``limit_scale`` of the velocity and acceleration limits; its grid the rows, each interval
-    cut into ``subdivide`` (TOPP-RA holds the limits at its grid points only)."""
+                 subdivide: int = 1, bounds: tuple[np.ndarray, np.ndarray] | None = None) -> Parameterization:
+    """TOPP-RA over :func:`path_through` ``rows`` (K, n) against their cumulative joint distance (within the joint
+    limits ``bounds``, lower and upper (n,), where given), at rest at both ends, under ``limit_scale`` of the velocity
+    and acceleration limits; its grid the rows, each interval cut into ``subdivide`` (TOPP-RA holds the limits at
+    its grid points only)."""
     q = np.asarray(rows, float)
     q = q[np.concatenate([[True], np.abs(np.diff(q, axis=0)).max(axis=1) > 1e-12])]
     if len(q) < 2:
@@ -68,8 +128,11 @@ def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_s
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
     moving = np.abs(q - q[0]).max(axis=0) > 0
     a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT) * limit_scale
-    path = toppra.SplineInterpolator(s, q[:, moving], bc_type="natural")
+    path = path_through(s, q[:, moving], *(b[moving] for b in bounds or ()))
     grid = np.interp(np.arange((len(s) - 1) * subdivide + 1) / subdivide, np.arange(len(s)), s)
+    if not path.smooth:   # and just before each inner vertex, where a PCHIP joint's second derivative jumps:
+        # TOPP-RA holds the limits at each grid point with the second derivative on its right only
+        grid = np.sort(np.concatenate([grid, s[1:-1] - _BEFORE_VERTEX * np.diff(s)[:-1]]))
     problem = algo.TOPPRA([constraint.JointVelocityConstraint(v_max[moving] * limit_scale),
                            constraint.JointAccelerationConstraint(a_lim[moving])],
                           path, gridpoints=grid, solver_wrapper="seidel")
@@ -79,18 +142,22 @@ def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_s
     sd = np.maximum(sd, 0.0)
     mean = 0.5 * (sd[:-1] + sd[1:])
     at_grid = np.concatenate([[0.0], np.cumsum(np.diff(grid) / np.maximum(mean, 1e-9))])
-    return Parameterization(ParametrizeConstAccel(path, grid, sd), q[0].copy(), moving, at_grid[::subdivide], q)
+    vertices = np.searchsorted(grid, s)
+    return Parameterization(ParametrizeConstAccel(path, grid, sd), q[0].copy(), moving, at_grid[vertices], q)
 
 
 def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.ndarray,
-           ticks: int | None = None, bounds: tuple[np.ndarray, np.ndarray] | None = None
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
+           ticks: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, float]:
     """Rows of ``timed`` every ``period`` s, its clock stretched to a whole number of periods (at least ``ticks``):
     ``q``, ``qd``, ``qdd`` (N + 1, n), the number of periods ``N`` and the stretch ``r`` >= 1 (time t of the rows is
     time t / r of the parameterization: velocities scale by 1 / r, accelerations by 1 / r^2). The last row is the
-    polyline's last vertex exactly; with ``bounds`` (lower, upper (n,)) the rows are clipped into them (the spline
-    rings past a position limit the rows reach, by less than 1 mrad). Where the rows' own finite differences or the sampled rates exceed the limits
-    (the constant path acceleration of TOPP-RA holds them at its grid only), the clock is stretched further."""
+    polyline's last vertex exactly; every row is a point of the path (within the limits it was built in). The first
+    and last rows are at rest, velocity and acceleration 0: the controller holds still there (with the
+    deceleration's value at the last row, a controller's quintic into the next, still row swings past it by a h^2 / 58,
+    1.6 um of a finger closed on a part; the quintic into the last row then peaks at 1.37 times the deceleration,
+    below the peaks elsewhere). Where the
+    rows' own finite differences or the sampled rates exceed the limits (the constant path acceleration of TOPP-RA
+    holds them at its grid only), the clock is stretched further."""
     a_lim = np.where(np.isfinite(a_max), a_max, _NO_LIMIT)
     n = max(1, int(np.ceil(timed.duration / period - 1e-9)), ticks or 1)
     for _ in range(8):
@@ -101,39 +168,15 @@ def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.
         for order, out, scale in ((0, q, 1.0), (1, qd, 1.0 / r), (2, qdd, 1.0 / r ** 2)):
             out[:, timed.moving] = timed.trajectory(tau, order) * scale
         q[-1] = timed.rows[-1]
-        if bounds is not None:        # the spline may ring past a limit the rows reach (a finger opened fully)
-            held = (q < bounds[0]) | (q > bounds[1])
-            if held.any():
-                q = np.clip(q, *bounds)
-                _rest_at_limits(q, qd, qdd, held, period)
-        qd[[0, -1]] = 0.0
+        qd[[0, -1]], qdd[[0, -1]] = 0.0, 0.0      # at rest, held: see the doc
         v, a = row_rates(np.arange(n + 1) * period, q)
-        # accelerations over the limit stretch the clock by their ratio, not its square root: where the rows were
-        # clipped into a position limit their finite differences shrink only as 1 / r
+        # velocities scale by 1 / r, accelerations by 1 / r^2: a stretch of the clock by this ratio brings both in
         ratio = max(float(np.max(np.abs(qd) / v_max)), float(np.max(np.abs(v) / v_max, initial=0.0)),
-                    float(np.max(np.abs(qdd) / a_lim)), float(np.max(np.abs(a) / a_lim, initial=0.0)))
+                    float(np.sqrt(np.max(np.abs(qdd) / a_lim))), float(np.sqrt(np.max(np.abs(a) / a_lim, initial=0.0))))
         if ratio <= 1.0:
             return q, qd, qdd, n, r
         n = int(np.ceil(n * ratio * 1.01))
     raise ValueError("the sampled rows exceed the limits however slowly they are timed")
-
-
-def _rest_at_limits(q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, held: np.ndarray, period: float) -> None:
-    """Rates (in place) that agree with rows ``q`` (N, n) clipped into a position limit where ``held``: at those rows
-    and ``_LIMIT_WINDOW`` rows either side the rows' central differences, the clipped rows at rest. With the spline's rates there a
-    controller's Hermite curve through the rows swings past the limit and accelerates at up to 2.6 times its limit;
-    with a velocity at a clipped row it dips past the limit between two of them."""
-    near = held.copy()
-    for _ in range(_LIMIT_WINDOW):
-        grown = near.copy()
-        grown[1:] |= near[:-1]
-        grown[:-1] |= near[1:]
-        near = grown
-    v = np.gradient(q, period, axis=0)
-    a = np.zeros_like(q)
-    a[1:-1] = (q[2:] - 2 * q[1:-1] + q[:-2]) / period ** 2
-    qd[near], qdd[near] = v[near], a[near]
-    qd[held] = 0.0
 
 
 def time_polyline(waypoints: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, grid_step: float,
