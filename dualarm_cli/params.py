@@ -165,8 +165,9 @@ class CheckParams:
     retreat_clearance: float = 0.01    # at the end (a retreat or transit), every robot link this far from the placed object
     rate_slack: float = 0.01           # velocities and accelerations may exceed their limits by this share
     controller_peak: float = 1.7       # the controller's polynomial may peak at this multiple of an acceleration limit:
-    # a trajectory within the limit, sampled at any rate, interpolated by cubic (quintic) Hermite peaks at up to 5/3
-    # (1.68) of it in an interval where it switches from +limit to -limit (docs/check.md, "The controller's trajectory")
+    # a trajectory within the limit interpolated by cubic (quintic) Hermite peaks at up to 5/3 (1.75) of it in an
+    # interval where it switches from +limit to -limit; the planner's, at 95 % of the limits, up to 1.66 (measured
+    # 1.65; docs/check.md, "The controller's trajectory": reviewed for issue 22, not lowered)
     row_match: float = 1e-6            # two rows (a step's q and a segment boundary) equal within this
 
 
