@@ -21,7 +21,7 @@ reach (``sum_j r_j |dq_j|``, the robot's reach without a held object, m; docs/cl
 ratio under the controller's quintic that `dualarm check` notes, its verdict, and the motion's duration.
 
 Run: ``nice .venv/bin/python bench/paths.py [--queries N] [--panda] [--only NAME ...]`` (the demo query alone and
-the panda query: about 5 minutes on an idle machine; the checks take most of it).
+the panda query, every candidate: 13 minutes at load 7-10 on 2 cores; the checks take most of it).
 """
 
 from __future__ import annotations
@@ -170,8 +170,9 @@ def measure(plan, planner, motions, scene, name: str) -> dict:
 
 def queries(count: int, panda: bool) -> list[tuple[str, object, object, dict]]:
     """(label, plan function, scene, keyword arguments) of each query."""
-    out = [(label, triple.OBJECT_DB, triple.SCENE, dict(T_world_start=T_start, T_world_goal=T_goal))
-           for label, T_start, T_goal in [triple.demo_query(), *triple.pairs(np.random.default_rng(0))][:count]]
+    out = [(f"{k + 1:2d} {label}", triple.OBJECT_DB, triple.SCENE, dict(T_world_start=T_start, T_world_goal=T_goal))
+           for k, (label, T_start, T_goal) in enumerate([triple.demo_query(),
+                                                         *triple.pairs(np.random.default_rng(0))][:count])]
     if panda:
         start, goal = np.eye(4), np.eye(4)
         start[:3, 3], goal[:3, 3] = [0.5, -0.2, 0.0301], [0.45, 0.0, 0.0301]
