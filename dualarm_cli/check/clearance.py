@@ -103,8 +103,8 @@ class SegmentClearance:
         self.reach = np.where(self.shared, 0.0, self.static[self.a] + self.static[self.b])
         self.revolute = np.zeros(len(robot.names), bool)
         self.revolute[robot.revolute_q] = True
-        self.moving = np.flatnonzero(self.static.any(axis=1))                  # the bodies some joint moves
-        self.bodies = world.bodies
+        self.moves = self.static.any(axis=1)                                   # the bodies some joint moves
+        self.bodies, self.shapes = world.bodies, len(robot.shapes)
         self.primitive = np.array([isinstance(g, _PRIMITIVES) for g in robot.geometries]      # fixtures, object: meshes
                                   + [False] * (len(self.bodies) - len(robot.geometries)))
         params = cell.params
@@ -118,16 +118,25 @@ class SegmentClearance:
         return robot.carried_reach(robot.tool_frame[side], invert(seg.holding[side].T_object_tool),
                                    self.cell.world.object.mesh.vertices)
 
-    def run(self, Q: np.ndarray, T: np.ndarray) -> None:
-        """Judge the straight pieces between the swept configurations ``Q`` (K, nq) at times ``T`` (K,)."""
+    def run(self, Q: np.ndarray, T: np.ndarray, probe=lambda k: None) -> None:
+        """Judge the straight pieces between the swept configurations ``Q`` (K, nq) at times ``T`` (K,); ``probe(k)``
+        is called with the robot and the object placed at configuration ``k`` (the sweep's collision claims share
+        its kinematics and boxes)."""
         everything = np.arange(len(self.a))
         if not len(everything):
+            for k in range(len(Q)):
+                self.cell.world.set_configuration(Q[k])
+                self.place_object(Q[k])
+                probe(k)
             return
         steps = [self._step((Q[k], T[k]), (Q[k + 1], T[k + 1])) for k in range(len(Q) - 1)]
         travel = np.array(steps).reshape(-1, Q.shape[1]) @ self.reach.T       # (K - 1, P)
         around = np.vstack([travel[:1], np.maximum(travel[:-1], travel[1:]), travel[-1:]]) if len(travel) else \
             np.zeros((1, len(everything)))
-        ends = [self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra) for k in range(len(Q))]
+        ends = []
+        for k in range(len(Q)):
+            ends.append(self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra))
+            probe(k)
         self.waiting: list = []                 # (bound, tie, end a, end b, pairs): pieces for _search
         for k in range(len(Q) - 1):
             self._piece(ends[k], ends[k + 1], everything)
@@ -138,23 +147,19 @@ class SegmentClearance:
         ``q`` (python-fcl's where the boxes are nearer than ``need``, else the boxes' gap) and ``R`` (B, nq) each
         body's farthest box corner from each revolute joint's axis there."""
         world, robot, clear = self.cell.world, self.cell.robot, self.clear
-        robot.frames(q)
-        robot.shape_poses()
+        world.set_configuration(q)
         self.place_object(q)
         clear.samples += 1
         centre, half = world.boxes()
         a, b = self.a[idx], self.b[idx]
         gap = np.linalg.norm(np.maximum(np.abs(centre[a] - centre[b]) - half[a] - half[b], 0.0), axis=1)
-        near = np.flatnonzero(gap < need)
-        n = len(robot.shapes)
-        for i in np.unique(np.concatenate([a[near], b[near]])):
-            if i < n:
-                robot.place_shape(int(i))
-        for k in near:
+        for k in np.flatnonzero(gap < need):
             gap[k] = d = self._distance(a[k], b[k])
             self._record(int(self.cls[idx[k]]), d, t, a[k], b[k])
         R = np.zeros_like(self.static)              # only the rows of the bodies of pairs idx are read
-        used = np.intersect1d(np.concatenate([a, b]), self.moving)
+        used = np.zeros(len(R), bool)
+        used[a] = used[b] = True
+        used = np.flatnonzero(used & self.moves)
         corners = centre[used, None, :] + _SIGNS[None] * half[used, None, :]
         R[used] = robot.axis_distances(corners)
         return q, t, gap, R
@@ -164,7 +169,8 @@ class SegmentClearance:
         when a mesh touches or overlaps anything (python-fcl gives meshes no depth, and -1 for some)."""
         self.clear.queries += 1
         both = self.primitive[a] and self.primitive[b]
-        d = float(fcl.distance(self.bodies[a], self.bodies[b], _SIGNED if both else _REQUEST, fcl.DistanceResult()))
+        body = lambda i: self.cell.robot.place_shape(i) if i < self.shapes else self.bodies[i]  # noqa: E731
+        d = float(fcl.distance(body(a), body(b), _SIGNED if both else _REQUEST, fcl.DistanceResult()))
         return d if d >= 0 or both else 0.0
 
     def _record(self, c: int, d: float, t: float, a: int, b: int) -> None:

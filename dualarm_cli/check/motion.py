@@ -209,19 +209,21 @@ def sweep(cell: Cell, tally: Tally, segments, rows, curve=None, prefix: str = "m
         exempt = _exempt_fingers(cell, segments, i) if doc.is_plan else set()
         resting_here = [seg.T_world_object] if not seg.holding and seg.T_world_object is not None else []
         swept = list(_swept(q, seg.t, params.sweep_step)) if curve is None else curve.swept(i, params.sweep_step)
-        for qs, ts in swept:
-            samples += 1
-            cell.world.set_configuration(qs)
-            _robot_collisions(cell, fail, i, ts)
-            if doc.is_plan:
-                _object_collisions(cell, fail, seg, i, ts, exempt, resting_here)
+        samples += len(swept)
         if curve is not None:
             curve.visit(cell, tally, i, swept)
+
+        def collisions(k: int, seg=seg, exempt=exempt, resting_here=resting_here) -> None:
+            """The collision claims at swept configuration ``k``, the robot placed there by the clearance pass."""
+            _robot_collisions(cell, fail, i, swept[k][1])
+            if doc.is_plan:
+                _object_collisions(cell, fail, seg, i, swept[k][1], exempt, resting_here)
+
         place = (lambda _q, seg=seg: cell.world.place_object(_object_pose(cell, seg))) if doc.is_plan else \
             (lambda _q: None)
         pieces = SegmentClearance if curve is None else curve.clearance
         pieces(cell, segments, i, q, seg.t, clear, place).run(np.array([s[0] for s in swept]),
-                                                              np.array([s[1] for s in swept]))
+                                                              np.array([s[1] for s in swept]), collisions)
     for claim in claims:
         if f"motion.{claim}" in fail.first:
             i, t, detail = fail.first[f"motion.{claim}"]

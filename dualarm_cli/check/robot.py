@@ -112,10 +112,11 @@ class CheckRobot:
                 self.below[self.model.idx_qs[j], self.model.idx_qs[k]] = True
         self._shape_frames = [sh.frame_id for sh in self.shapes]
         self._T_link_shape = np.array([sh.T_link_shape for sh in self.shapes]).reshape(-1, 4, 4)
+        self.pair_a, self.pair_b = np.array(sorted(self.self_pairs), dtype=int).reshape(-1, 2).T
         self.objects = [fcl.CollisionObject(g) for g in self.geometries]
-        self.manager = fcl.DynamicAABBTreeCollisionManager()
-        self.manager.registerObjects(self.objects)
-        self.manager.setup()
+        self._q: np.ndarray | None = None          # the configuration of the last frames() call
+        self._posed = False                         # T_world_shape and the boxes are those of _q
+        self._placed = np.zeros(len(self.shapes), bool)   # the fcl objects moved to T_world_shape
 
     def index(self, joint: str) -> int:
         if not self.model.existJointName(joint):
@@ -230,38 +231,39 @@ class CheckRobot:
         raise InputError(f"robot URDF {self.spec.urdf}: {where} has a collision <{g.tag}>, which the checker cannot read")
 
     def frames(self, q: np.ndarray) -> None:
-        """Forward kinematics of every frame at configuration ``q`` (nq,)."""
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        """Forward kinematics of every frame at configuration ``q`` (nq,); nothing is done again for the configuration
+        of the last call (the row sweep, its clearance and the collision claims share one)."""
+        q = np.asarray(q, dtype=float)
+        if self._q is not None and np.array_equal(q, self._q):
+            return
+        pin.framesForwardKinematics(self.model, self.data, q)
+        self._q, self._posed = q.copy(), False
 
     def tool_pose(self, side: str) -> np.ndarray:
         """``T_world_tool`` (4, 4) of ``side`` after :meth:`frames`."""
         return self.data.oMf[self.tool_frame[side]].homogeneous.copy()
 
     def shape_poses(self) -> np.ndarray:
-        """``T_world_shape`` (S, 4, 4) of every shape after :meth:`frames`, without moving the fcl objects (the clearance
-        places only the shapes it queries, with :meth:`place_shape`)."""
+        """``T_world_shape`` (S, 4, 4) of every shape after :meth:`frames`, and :attr:`box_world` (the centres and
+        half sizes (S, 3) of axis-aligned world boxes around them: each shape's box in its own frame turned into the
+        world, ``|R| @ half``), without moving the fcl objects (:meth:`place_shape` moves those that are queried)."""
+        if self._posed:
+            return self.T_world_shape
         T_world_frame = np.array([self.data.oMf[f].homogeneous for f in self._shape_frames])
-        self.T_world_shape = np.einsum("nij,njk->nik", T_world_frame, self._T_link_shape)
-        return self.T_world_shape
+        self.T_world_shape = T = np.einsum("nij,njk->nik", T_world_frame, self._T_link_shape)
+        R = T[:, :3, :3]
+        self.box_world = (np.einsum("nij,nj->ni", R, self.box_center) + T[:, :3, 3],
+                          np.einsum("nij,nj->ni", np.abs(R), self.box_half))
+        self._placed[:] = False
+        self._posed = True
+        return T
 
-    def place_shape(self, i: int) -> None:
-        """Move shape ``i``'s fcl object to its pose in :attr:`T_world_shape`."""
-        self.objects[i].setTransform(fcl_transform(self.T_world_shape[i]))
-
-    def place_shapes(self) -> None:
-        """Move the fcl objects to the poses of the last :meth:`frames` call and refit the broad phase.
-
-        ``at_translation`` then maps each object's translation (bytes) to the shapes placed there,
-        so that a broad-phase callback knows a pair before it runs the narrow phase.
-        """
-        self.at_translation: dict[bytes, tuple[int, ...]] = {}
-        self.T_world_shape = np.empty((len(self.shapes), 4, 4))
-        for i, (shape, obj) in enumerate(zip(self.shapes, self.objects)):
-            T = self.T_world_shape[i] = self.data.oMf[shape.frame_id].homogeneous @ shape.T_link_shape
-            obj.setTransform(fcl_transform(T))
-            key = obj.getTranslation().tobytes()
-            self.at_translation[key] = self.at_translation.get(key, ()) + (i,)
-        self.manager.update()
+    def place_shape(self, i: int) -> fcl.CollisionObject:
+        """Shape ``i``'s fcl object, moved to its pose in :attr:`T_world_shape` (once per configuration)."""
+        if not self._placed[i]:
+            self.objects[i].setTransform(fcl_transform(self.T_world_shape[i]))
+            self._placed[i] = True
+        return self.objects[i]
 
 
 def _extent(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,10 +1,9 @@
 """The validator's collision world: the robot's shapes, the fixtures and the object, in python-fcl.
 
-Queries go through python-fcl's dynamic AABB tree broad phase
-(``fcl.DynamicAABBTreeCollisionManager``): the robot's shapes in one manager, refitted per
-configuration and queried for its own pairs, against each fixture and against the object; the
-object against the few fixtures directly. Each pair the broad phase proposes is decided by
-``fcl.collide``; touching counts as a collision.
+The broad phase is a screen of axis-aligned world boxes around every body (:meth:`World.boxes`, in numpy for all
+pairs at once): two bodies whose boxes are apart cannot touch. Each pair whose boxes touch or overlap is decided
+by ``fcl.collide``, its robot shapes moved to their poses only then; touching counts as a collision. The boxes
+are the ones the clearance screens its distance queries with, computed once per configuration.
 """
 
 from __future__ import annotations
@@ -26,6 +25,14 @@ class Body:
 
     name: str
     mesh: trimesh.Trimesh
+
+
+_TOUCH = 1e-9          # m: boxes this near count as touching (rounding must not hide a contact from the screen)
+
+
+def _overlap(centre_a: np.ndarray, half_a: np.ndarray, centre_b: np.ndarray, half_b: np.ndarray) -> np.ndarray:
+    """The flat indices of the pairs of boxes (the (..., 3) arrays broadcast) that touch or overlap."""
+    return np.flatnonzero(np.all(np.abs(centre_a - centre_b) <= half_a + half_b + _TOUCH, axis=-1))
 
 
 def collide(a, b) -> bool:
@@ -54,48 +61,31 @@ class World:
             self.T_world_object = np.eye(4)
 
     def set_configuration(self, q: np.ndarray) -> None:
-        """Place the robot's shapes at configuration ``q`` (nq,)."""
+        """Pose the robot's shapes at configuration ``q`` (nq,) (their fcl objects move when a query needs them)."""
         self.robot.frames(q)
-        self.robot.place_shapes()
-
-    def _shapes_at(self, obj) -> tuple[int, ...]:
-        return self.robot.at_translation.get(obj.getTranslation().tobytes(), ())
+        self.robot.shape_poses()
 
     def self_collisions(self) -> list[tuple[int, int]]:
-        """Pairs of robot shapes (indices, i < j) in contact that the pair list checks.
+        """Pairs of robot shapes (indices, i < j) in contact that the pair list checks."""
+        robot = self.robot
+        centre, half = robot.box_world
+        a, b = robot.pair_a, robot.pair_b
+        near = _overlap(centre[a], half[a], centre[b], half[b])
+        return [(int(a[k]), int(b[k])) for k in near if collide(robot.place_shape(a[k]), robot.place_shape(b[k]))]
 
-        The broad phase proposes pairs of fcl objects; each is known by its translation
-        (:meth:`CheckRobot.place_shapes`), so a pair off the list is skipped before the narrow phase.
-        """
-        robot, pairs = self.robot, set()
-
-        def callback(o1, o2, _):
-            for i in self._shapes_at(o1):
-                for j in self._shapes_at(o2):
-                    pair = (min(i, j), max(i, j))
-                    if pair in robot.self_pairs and pair not in pairs and collide(robot.objects[i], robot.objects[j]):
-                        pairs.add(pair)
-            return False
-
-        robot.manager.collide(None, callback)
-        return sorted(pairs)
-
-    def _robot_hits(self, other) -> set[int]:
-        """Robot shapes touching the fcl object ``other``, through the robot's broad phase."""
-        hits: set[int] = set()
-
-        def callback(o1, o2, _):
-            for i in self._shapes_at(o1) + self._shapes_at(o2):
-                if i not in hits and collide(self.robot.objects[i], other):
-                    hits.add(i)
-            return False
-
-        self.robot.manager.collide(other, None, callback)
-        return hits
+    def _robot_hits(self, other, centre: np.ndarray, half: np.ndarray) -> set[int]:
+        """Robot shapes touching the fcl object ``other`` whose world box has ``centre`` and ``half`` sizes (3,)."""
+        robot = self.robot
+        near = _overlap(*robot.box_world, centre[None], half[None])
+        return {int(i) for i in near if collide(robot.place_shape(i), other)}
 
     def robot_fixture_collisions(self) -> list[tuple[int, int]]:
         """(robot shape, fixture) index pairs in contact."""
-        return sorted((i, k) for k, fx in enumerate(self.fixture_objects) for i in self._robot_hits(fx))
+        robot = self.robot
+        centre, half = robot.box_world
+        near = _overlap(centre[:, None], half[:, None], self.fixture_box[None, :, 0], self.fixture_box[None, :, 1])
+        pairs = [divmod(int(k), len(self.fixtures)) for k in near]
+        return sorted((i, f) for i, f in pairs if collide(robot.place_shape(i), self.fixture_objects[f]))
 
     def place_object(self, T_world_object: np.ndarray) -> None:
         self.T_world_object = T_world_object
@@ -111,25 +101,29 @@ class World:
             ["object"] if self.object is not None else [])
 
     def boxes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Centres and half sizes (B, 3) of axis-aligned world boxes around every body, as placed now: each robot
-        shape's box in its own frame turned into the world (``|R| @ half``), the fixtures', the object's."""
+        """Centres and half sizes (B, 3) of axis-aligned world boxes around every body, as placed now: the robot's
+        shapes' (:attr:`CheckRobot.box_world`), the fixtures', the object's."""
         robot = self.robot
-        R = robot.T_world_shape[:, :3, :3]
-        centres = [np.einsum("nij,nj->ni", R, robot.box_center) + robot.T_world_shape[:, :3, 3], self.fixture_box[:, 0]]
-        halves = [np.einsum("nij,nj->ni", np.abs(R), robot.box_half), self.fixture_box[:, 1]]
+        centres, halves = [robot.box_world[0], self.fixture_box[:, 0]], [robot.box_world[1], self.fixture_box[:, 1]]
         if self.object is not None:
-            T = self.T_world_object
-            centres.append((T[:3, :3] @ self.object_box[0] + T[:3, 3])[None])
-            halves.append((np.abs(T[:3, :3]) @ self.object_box[1])[None])
+            centre, half = self._object_box()
+            centres.append(centre[None])
+            halves.append(half[None])
         return np.vstack(centres), np.vstack(halves)
+
+    def _object_box(self) -> tuple[np.ndarray, np.ndarray]:
+        T = self.T_world_object
+        return T[:3, :3] @ self.object_box[0] + T[:3, 3], np.abs(T[:3, :3]) @ self.object_box[1]
 
     def object_robot_collisions(self) -> set[int]:
         """Robot shapes in contact with the object (after :meth:`place_object`)."""
-        return self._robot_hits(self.object_fcl)
+        return self._robot_hits(self.object_fcl, *self._object_box())
 
     def object_fixture_collisions(self) -> set[int]:
         """Fixtures in contact with the object (after :meth:`place_object`)."""
-        return {k for k, fx in enumerate(self.fixture_objects) if collide(self.object_fcl, fx)}
+        centre, half = self._object_box()
+        near = _overlap(self.fixture_box[:, 0], self.fixture_box[:, 1], centre[None], half[None])
+        return {int(k) for k in near if collide(self.object_fcl, self.fixture_objects[k])}
 
     def object_fixture_distance(self, k: int) -> float:
         """The distance (m) from the placed object to fixture ``k``; 0 when they touch or overlap."""
@@ -137,8 +131,8 @@ class World:
 
     def object_robot_distance(self) -> float:
         """The smallest distance (m) from the placed object to any robot shape (0 when touching)."""
-        return min(float(fcl.distance(self.object_fcl, o, fcl.DistanceRequest(), fcl.DistanceResult()))
-                   for o in self.robot.objects)
+        return min(float(fcl.distance(self.object_fcl, self.robot.place_shape(i), fcl.DistanceRequest(),
+                                      fcl.DistanceResult())) for i in range(len(self.robot.objects)))
 
     def shape_names(self, indices) -> list[str]:
         return [self.robot.shapes[i].name for i in indices]
