@@ -221,6 +221,34 @@ def test_grippers_are_hand_hand_only_at_a_handover(made, tmp_path):
     assert report.ok and report.clearance["hand_hand"] is None and report.clearance["arm_arm"] is not None
 
 
+def test_each_arm_of_a_concurrent_piece_is_judged_by_its_own_task(made, tmp_path, dualarm):
+    """The tip passes the pebble 5 mm off, the plan's robot_fixture margin 10 mm, hand_fixture_near 3 mm. As an
+    approach (the object resting) the right gripper is hand_fixture_near and passes. The same rows as a piece where
+    both arms move, the left approaching and the right only passing through (``tasks``, docs/contract.md): the right
+    gripper's transit keeps robot_fixture and fails. Judged by the piece's kind alone (before), it passed."""
+    plan_margins = {**margins(0.010), "hand_fixture_near": 0.003}
+    doc, _ = motion_document(made, tmp_path, 0.005, plan_margins, kind="approach")
+    report = check_plan(doc)
+    assert report.ok, report.failures
+    assert report.clearance["hand_fixture_near"]["shapes"][0].startswith("r_gripper")
+    doc["motion"]["segments"][0].update(arms=["right", "left"], tasks={"right": "transit", "left": "approach"})
+    report = check_plan(doc)
+    assert [f.claim for f in report.failures] == ["motion.clearance.robot_fixture", "controller.clearance.robot_fixture"]
+    assert "pebble" in failure(report, "motion.clearance.robot_fixture").detail
+    assert report.clearance["robot_fixture"]["shapes"] == [TIP + "/0", "pebble"]
+    doc["motion"]["segments"][0]["tasks"] = {"right": "approach", "left": "transit"}     # the right arm's own approach
+    assert check_plan(doc).ok
+    doc["motion"]["segments"][0]["tasks"] = {"right": "hover"}
+    path = tmp_path / "tasks.json"
+    path.write_text(json.dumps(doc))
+    r = dualarm("check", path)
+    assert r.returncode == 1 and "motion.form" in r.stdout and "'hover'" in r.stdout
+    doc["motion"]["segments"][0]["tasks"] = {"middle": "transit"}
+    path.write_text(json.dumps(doc))
+    r = dualarm("check", path)
+    assert r.returncode == 2 and "segments[0].tasks" in r.stderr and "middle" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_margins_are_read_strictly(made, tmp_path, dualarm):
     doc, _ = motion_document(made, tmp_path, 0.005, {"robot_fixture": -0.001})
     path = tmp_path / "motion.json"

@@ -9,7 +9,9 @@ on the arm's last joint) and the fingers (shapes on the finger joints). Per segm
   (``hand_hand``: the ``handover`` segment, the ``approach`` into it, the ``release`` and ``retreat`` out of it),
   else one arm vs the other (``arm_arm``), else ``self``;
 - robot shape vs fixture: the gripper of an arm that moves (its arm or finger joints) in an approach, grasp,
-  release or retreat while the object rests, or in a place (``hand_fixture_near``), else ``robot_fixture``;
+  release or retreat while the object rests, or in a place (``hand_fixture_near``), else ``robot_fixture``; each
+  arm by its own task (the segment's ``tasks`` where both arms move, else its ``kind``): the other arm's transit in
+  a piece whose kind is ``approach`` keeps ``robot_fixture``;
 - the object vs a robot shape: the fingers of a hand that holds it, closes on it (grasp, handover) or opens
   (release) are not judged (they touch it by design); that hand's last link, and the gripper of a hand in the
   approach into its grasp or handover or in the retreat out of its release, are ``fingers_object``; every other
@@ -119,8 +121,8 @@ def segment_classes(cell, segments: list[SegmentDoc], i: int, q: np.ndarray, a: 
     if _at_handover(segments, i):
         cls[robot_pair & grippers] = CLASSES.index("hand_hand")
     cls[fixture_pair] = CLASSES.index("robot_fixture")
-    if seg.kind == "place" or (seg.kind in _NEAR_REST and not seg.holding):
-        for s in _moving_sides(cell, q):
+    for s in _moving_sides(cell, q):
+        if seg.task(s) == "place" or (seg.task(s) in _NEAR_REST and not seg.holding):
             cls[fixture_pair & gripper[s][a]] = CLASSES.index("hand_fixture_near")
     if is_plan:
         object_robot, object_fixture = (b == n + f) & (a < n), (b == n + f) & (a >= n)

@@ -47,6 +47,11 @@ class SegmentDoc:
     margins_why: str | None = None
     qd: np.ndarray | None = None     # (K, nq) rad/s by joint_names, when the plan records velocities with its rows
     qdd: np.ndarray | None = None    # (K, nq) rad/s^2, when it records accelerations
+    tasks: dict[str, str] = field(default_factory=dict)   # side -> its own task, where both arms move (else: kind)
+
+    def task(self, side: str) -> str:
+        """What arm ``side`` does in the segment: its entry in ``tasks``, else the segment's ``kind``."""
+        return self.tasks.get(side, self.kind)
 
 
 @dataclass(frozen=True)
@@ -129,6 +134,18 @@ def _holding(table: Any, where: str) -> dict[str, Grasp]:
     return out
 
 
+def _tasks(table: Any, where: str) -> dict[str, str]:
+    """What each arm does (side -> a kind); which kinds are known is for ``motion.form`` to say."""
+    out = {}
+    for side, task in _kind(table, dict, where).items():
+        if side not in ("right", "left"):
+            raise InputError(f"{where}: unknown arm {side!r}; the arms are right and left")
+        if not isinstance(task, str):
+            raise InputError(f"{where}.{side}: expected a string (a kind such as 'transit'), got {task!r}")
+        out[side] = task
+    return out
+
+
 def _margins(table: Any, where: str) -> dict[str, float]:
     """Clearance margins by class name (m, finite, >= 0); which names are known is for the claims to say."""
     out = {str(k): _number(v, f"{where}.{k}") for k, v in _kind(table, dict, where).items()}
@@ -171,7 +188,8 @@ def _motion(table: Any, where: str) -> MotionDoc:
             raise InputError(f"{at}.margins_why: expected a string, got {why!r}")
         rates = [_rates(s.get(key), len(rows), len(names), f"{at}.{key}") for key in ("qd", "qdd")]
         segments.append(SegmentDoc(kind, _holding(s.get("holding", {}), at + ".holding"), pose, t, rows,
-                                   _margins(s.get("margins") or {}, at + ".margins"), why, *rates))
+                                   _margins(s.get("margins") or {}, at + ".margins"), why, *rates,
+                                   _tasks(s.get("tasks") or {}, at + ".tasks")))
     return MotionDoc([str(n) for n in names], segments)
 
 

@@ -62,6 +62,9 @@ def _form_claim(cell: Cell, tally: Tally) -> bool:
     for i, s in enumerate(motion.segments):
         if s.kind not in KINDS:
             problems.append(f"segment {i} has kind {s.kind!r}, not one of {sorted(KINDS)}")
+        for side, task in s.tasks.items():
+            if task not in KINDS:
+                problems.append(f"segment {i} gives the {side} arm the task {task!r}, not one of {sorted(KINDS)}")
         if len(s.t) != len(s.q) or not len(s.t):
             problems.append(f"segment {i} has {len(s.t)} times and {len(s.q)} rows")
         if any(len(row) != len(motion.joint_names) for row in s.q):
