@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import heapq
+import itertools
 
 import fcl
 import numpy as np
@@ -138,6 +139,7 @@ class SegmentClearance:
             ends.append(self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra))
             probe(k)
         self.waiting: list = []                 # (bound, tie, end a, end b, pairs): pieces for _search
+        self.tie = itertools.count()            # unique, so that equal bounds never compare the arrays behind them
         for k in range(len(Q) - 1):
             self._piece(ends[k], ends[k + 1], everything)
         self._search()
@@ -221,7 +223,7 @@ class SegmentClearance:
         at_floor = float(np.max(np.abs(eb[0] - ea[0]))) <= self.floor
         nearer = failed & (lb < self._goal(idx))
         if nearer.any() and not at_floor:
-            heapq.heappush(self.waiting, (float(lb[nearer].min()), len(self.waiting) + clear.added,
+            heapq.heappush(self.waiting, (float(lb[nearer].min()), next(self.tie),
                                           _sub(ea, nearer), _sub(eb, nearer), idx[nearer]))
         open_ = ~failed & ((lb < m) | (lb <= 0))
         settled = ~open_ | at_floor
@@ -268,7 +270,7 @@ class SegmentClearance:
             em = self._half(ea, eb, idx, self._goal(idx) + D / 2)
             for piece in ((ea, em), (em, eb)):
                 _, lb = self._bounds(*piece, idx)
-                heapq.heappush(self.waiting, (float(lb.min()), len(self.waiting) + self.clear.added, *piece, idx))
+                heapq.heappush(self.waiting, (float(lb.min()), next(self.tie), *piece, idx))
 
 
 def _sub(end: tuple, keep) -> tuple:
