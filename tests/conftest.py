@@ -102,6 +102,41 @@ def small_build_params(small_params):
     return load_build_params(small_params)
 
 
+@pytest.fixture(scope="session")
+def small_bracket(tmp_path_factory, small_build_params):
+    """Path of the L-bracket's database for Baxter with 60 grasps a hand and 12 handover poses (the small build:
+    handovers are rare), built once a session (tests/test_graph*.py, tests/test_check_claims.py); tests only read it."""
+    from dualarm_cli.builder import build_object_database
+    from dualarm_cli.db.hdf5 import write_database
+    from dualarm_cli.io.meshes import load_mesh
+    from dualarm_cli.io.robotfile import load_robot_spec
+
+    return write_database(tmp_path_factory.mktemp("small_bracket") / "l_bracket.h5", build_object_database(
+        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("baxter"), None, small_build_params))
+
+
+def bracket_build_params():
+    """The L-bracket build of the planning tests: 500 grasps a hand (fewer leave no two-handed pair for a 3 kg carry),
+    a regrasp set of 2 handover positions."""
+    from dualarm_cli.builder import BuildParams
+    from dualarm_cli.params import GraspParams, RegraspParams
+
+    return BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
+
+
+@pytest.fixture(scope="session")
+def bracket_db(tmp_path_factory):
+    """Path of the L-bracket's database for Baxter (:func:`bracket_build_params`), built once a session and shared by
+    tests/test_graph.py and tests/test_motion.py (about 10 s CPU each time); tests only read it."""
+    from dualarm_cli.builder import build_object_database
+    from dualarm_cli.db.hdf5 import write_database
+    from dualarm_cli.io.meshes import load_mesh
+    from dualarm_cli.io.robotfile import load_robot_spec
+
+    return write_database(tmp_path_factory.mktemp("bracket") / "l_bracket.h5", build_object_database(
+        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("baxter"), None, bracket_build_params()))
+
+
 def same_pose(a: dict, b: dict, tol: float = 1e-12) -> bool:
     """Two poses of the contract (``xyz``, ``quat_xyzw``) equal to ``tol``; q and -q are one rotation. A pose read
     into a matrix and written again may differ from its input in the last bit."""

@@ -28,12 +28,9 @@ from dualarm_cli.robot.model import load_robot
 
 
 @pytest.fixture(scope="module")
-def real(tmp_path_factory, small_params):
+def real(tmp_path_factory, small_bracket):
     dualarm = run_cli
-    out = tmp_path_factory.mktemp("claims")
-    db, tray = out / "l_bracket.h5", out / "tray.h5"
-    assert dualarm("build-db", "--object", OBJECTS / "l_bracket.stl", "--out", db,
-                   "--params", small_params).returncode == 0
+    db, tray = small_bracket, tmp_path_factory.mktemp("claims") / "tray.h5"     # conftest's small build
     assert dualarm("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
     place = dualarm("plan-place", "--object-db", db, "--env-db", tray, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1")

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from dualarm_cli.builder import BuildParams, build_object_database
+from dualarm_cli.builder import build_object_database
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.errors import NoSolution
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import GraphParams, GraspParams, RegraspParams
+from dualarm_cli.params import GraphParams
 from dualarm_cli.check import check_plan
 from dualarm_cli.io.scene import load_scene
 from dualarm_cli.contract.placement import GoalCandidate
@@ -30,7 +30,7 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
-from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, contact_only, no_plan_text, on_table
+from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, bracket_build_params, contact_only, no_plan_text, on_table
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -44,21 +44,19 @@ def plan_pickplace(*args, **kwargs):
 
 
 # 500 grasps a hand as the defaults, 96 handover poses (the default has 384) to keep the build short
-PARAMS = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
+PARAMS = bracket_build_params()       # the L-bracket's (conftest.py's bracket_db)
 CUBE = 0.025     # a 2.5 cm cube: each hand takes it, but two hands at once find no handover posture
 # ... with the contacts at the pad centres (pad_depths 1): along the pads both hands can hold it together
 CUBE_PARAMS = replace(PARAMS, grasp=replace(PARAMS.grasp, pad_depths=1))
 
 
 @pytest.fixture(scope="module")
-def dbs(tmp_path_factory):
+def dbs(tmp_path_factory, bracket_db):
     out = tmp_path_factory.mktemp("graph")
-    spec = load_robot_spec("baxter")
     cube = out / "cube.stl"
     trimesh.creation.box([CUBE] * 3).export(cube)
-    return {name: write_database(out / f"{name}.h5", build_object_database(load_mesh(mesh), spec, None, params))
-            for name, mesh, params in (("l_bracket", OBJECTS / "l_bracket.stl", PARAMS),
-                                       ("cube", cube, CUBE_PARAMS))}
+    return {"l_bracket": bracket_db, "cube": write_database(out / "cube.h5", build_object_database(
+        load_mesh(cube), load_robot_spec("baxter"), None, CUBE_PARAMS))}
 
 
 def checked(plan):
@@ -281,15 +279,6 @@ def test_a_goal_posture_whose_release_fails_is_dropped_and_the_search_goes_on(db
     assert any(same_posture(last, placed) for last in double.finished)      # tried, failed, and
     assert not same_posture(second.postures[-1], placed)                    # the plan places with another grasp
     assert second.finish_motion.before is second.postures[-1] and second.cost >= first.cost - 1e-9
-
-
-@pytest.fixture(scope="module")
-def small_bracket(tmp_path_factory, small_build_params):
-    """The L-bracket with 60 grasps a hand and 12 handover poses (conftest's small build): handovers are rare."""
-    out = tmp_path_factory.mktemp("graph_small") / "l_bracket.h5"
-    spec = load_robot_spec("baxter")
-    return write_database(out, build_object_database(load_mesh(OBJECTS / "l_bracket.stl"), spec, None,
-                                                     small_build_params))
 
 
 def in_rest(db_path, rest, x, y, yaw=0.0):

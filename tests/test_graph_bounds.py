@@ -29,7 +29,7 @@ from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
 
 from conftest import DEMO_SCENE, on_table
-from test_graph import SPLIT, dbs, in_rest, query, small_bracket  # noqa: F401  (the module fixtures)
+from test_graph import SPLIT, dbs, in_rest, query  # noqa: F401  (the module fixtures)
 
 
 @pytest.fixture(scope="module")

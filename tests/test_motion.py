@@ -9,11 +9,11 @@ import pytest
 import trimesh
 
 from dualarm_cli.check import check_plan
-from dualarm_cli.builder import BuildParams, build_environment_database, build_object_database
+from dualarm_cli.builder import build_environment_database, build_object_database
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import ClearanceParams, ContactParams, GraspParams, MeshParams, RegraspParams
+from dualarm_cli.params import ClearanceParams, ContactParams, MeshParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.poses import pose_to_json
@@ -21,17 +21,16 @@ from dualarm_cli.robot.collision import CollisionChecker, Obstacle
 from dualarm_cli.robot.model import load_robot
 
 from motion_sweep import dense, sweep
-from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, contact_only, on_table
+from conftest import DEMO_SCENE, OBJECTS, ROOT, SCENES, bracket_build_params, contact_only, on_table
 
 # 500 grasps a hand (as tests/test_graph.py): fewer leave no two-handed pair for the 3 kg carry
-SMALL = BuildParams(grasp=GraspParams(max_grasps=500), regrasp=RegraspParams(handover_grid=(1, 1, 2)), workers=2)
+SMALL = bracket_build_params()
 
 
 @pytest.fixture(scope="module")
-def dbs(tmp_path_factory):
+def dbs(tmp_path_factory, bracket_db):
     out = tmp_path_factory.mktemp("motion")
-    part = write_database(out / "l_bracket.h5", build_object_database(load_mesh(OBJECTS / "l_bracket.stl"),
-                                                                     load_robot_spec("baxter"), None, SMALL))
+    part = bracket_db                     # conftest.py's, built once a session with SMALL
     tray = write_database(out / "tray_env.h5", build_environment_database(
         load_mesh(OBJECTS / "fixtures" / "tray.stl", max_extent=MeshParams().max_environment_extent)))
     return part, tray
