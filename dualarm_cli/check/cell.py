@@ -93,6 +93,9 @@ class Cell:
         self.spec = load_robot_spec(doc.robot["description"])
         self.robot = CheckRobot(self.spec, tuple(Path(p) for p in doc.robot.get("package_dirs", [])))
         self.contact = judged_contact(doc, limits, tally)
+        # what the row sweep found at each configuration, by (segment, q's bytes), for the controller's pass: its
+        # curve passes through the rows, and a configuration bitwise equal in the same segment gets the same answers
+        self.found: dict = {}
         fixtures = doc.fixtures
         if scene_file is not None:
             fixtures = _scene_claim(doc, self.spec, scene_file, tally, params)

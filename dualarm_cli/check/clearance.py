@@ -61,7 +61,7 @@ class Clearances:
         self.judged = np.zeros(len(CLASSES), bool)
         self.failure: list[tuple[int, str] | None] = [None] * len(CLASSES)     # (segment, detail)
         self.verdict = ["proved"] * len(CLASSES)
-        self.samples = self.added = self.queries = 0
+        self.samples = self.added = self.queries = self.reused = 0
 
     def fail(self, c: int, segment: int, detail: str, verdict: str = "below") -> None:
         if self.failure[c] is None:
@@ -147,24 +147,46 @@ class SegmentClearance:
     def _sample(self, q, t, idx, need) -> tuple:
         """An end of a piece: ``(q, t, L, R)`` with ``L`` lower bounds (len(idx),) of the distances of pairs ``idx`` at
         ``q`` (python-fcl's where the boxes are nearer than ``need``, else the boxes' gap) and ``R`` (B, nq) each
-        body's farthest box corner from each revolute joint's axis there."""
-        world, robot, clear = self.cell.world, self.cell.robot, self.clear
-        world.set_configuration(q)
-        self.place_object(q)
+        body's farthest box corner from each revolute joint's axis there. What was found at a configuration bitwise
+        equal in this segment (:attr:`Cell.found`: the row sweep's, for the controller's curve through the rows) is
+        taken again; the robot is placed at ``q`` only for what is not."""
+        clear = self.clear
         clear.samples += 1
-        centre, half = world.boxes()
         a, b = self.a[idx], self.b[idx]
-        gap = np.linalg.norm(np.maximum(np.abs(centre[a] - centre[b]) - half[a] - half[b], 0.0), axis=1)
+        known = self.cell.found.setdefault((self.i, np.asarray(q, dtype=float).tobytes()), {})
+        whole = len(idx) == len(self.a)             # every pair: the gaps and R kept for the controller's pass
+        placed = not (whole and "gap" in known)
+        if not placed:
+            gap, R = known["gap"].copy(), known["R"]
+        else:
+            centre, half = self._place(q)
+            gap = np.linalg.norm(np.maximum(np.abs(centre[a] - centre[b]) - half[a] - half[b], 0.0), axis=1)
+            R = np.zeros_like(self.static)          # only the rows of the bodies of pairs idx are read
+            used = np.zeros(len(R), bool)
+            used[a] = used[b] = True
+            used = np.flatnonzero(used & self.moves)
+            R[used] = self.cell.robot.axis_distances(centre[used, None, :] + _SIGNS[None] * half[used, None, :])
+            if whole:
+                known["gap"], known["R"] = gap.copy(), R
         for k in np.flatnonzero(gap < need):
-            gap[k] = d = self._distance(a[k], b[k])
+            pair = (int(a[k]), int(b[k]))
+            d = known.get(pair)
+            if d is None:
+                if not placed:
+                    self._place(q)
+                    placed = True
+                d = known[pair] = self._distance(*pair)
+            else:
+                clear.reused += 1
+            gap[k] = d
             self._record(int(self.cls[idx[k]]), d, t, a[k], b[k])
-        R = np.zeros_like(self.static)              # only the rows of the bodies of pairs idx are read
-        used = np.zeros(len(R), bool)
-        used[a] = used[b] = True
-        used = np.flatnonzero(used & self.moves)
-        corners = centre[used, None, :] + _SIGNS[None] * half[used, None, :]
-        R[used] = robot.axis_distances(corners)
         return q, t, gap, R
+
+    def _place(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The robot and the object at ``q`` (nothing done again where they are), and every body's world box."""
+        self.cell.world.set_configuration(q)
+        self.place_object(q)
+        return self.cell.world.boxes()
 
     def _distance(self, a: int, b: int) -> float:
         """python-fcl's signed distance (m) of bodies ``a`` and ``b``: minus the depth when two primitives overlap, 0

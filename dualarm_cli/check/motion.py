@@ -217,10 +217,18 @@ def sweep(cell: Cell, tally: Tally, segments, rows, curve=None, prefix: str = "m
             curve.visit(cell, tally, i, swept)
 
         def collisions(k: int, seg=seg, exempt=exempt, resting_here=resting_here) -> None:
-            """The collision claims at swept configuration ``k``, the robot placed there by the clearance pass."""
-            _robot_collisions(cell, fail, i, swept[k][1])
-            if doc.is_plan:
-                _object_collisions(cell, fail, seg, i, swept[k][1], exempt, resting_here)
+            """The collision claims at swept configuration ``k``, the robot placed there by the clearance pass (the
+            failures found at the same configuration of the segment before, replayed)."""
+            known = cell.found.setdefault((i, swept[k][0].tobytes()), {})
+            if "collisions" not in known:
+                cell.world.set_configuration(swept[k][0])
+                found = known["collisions"] = []
+                record = lambda claim, _i, _t, detail: found.append((claim, detail))  # noqa: E731
+                _robot_collisions(cell, record, i, swept[k][1])
+                if doc.is_plan:
+                    _object_collisions(cell, record, seg, i, swept[k][1], exempt, resting_here)
+            for claim, detail in known["collisions"]:
+                fail(claim, i, swept[k][1], detail)
 
         place = (lambda _q, seg=seg: cell.world.place_object(_object_pose(cell, seg))) if doc.is_plan else \
             (lambda _q: None)
@@ -251,7 +259,9 @@ def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances, prefix: str =
                            f"{near.shapes[0]} and {near.shapes[1]} at t = {near.t:.4f} s (segment {near.segment})")
             tally.claim(clear.failure[c] is None, f"{prefix}.clearance.{name}", detail, segment=segment)
     tally.notes.append(f"the {prefix} clearances were bounded between {clear.samples} configurations ({clear.added} "
-                       f"added by halving pieces) with {clear.queries} python-fcl distance queries")
+                       f"added by halving pieces) with {clear.queries} python-fcl distance queries"
+                       + (f" ({clear.reused} more answered by those at the same configurations before)"
+                          if clear.reused else ""))
     if prefix != "motion":
         tally.controller_clearance = clear.to_json()
         return
