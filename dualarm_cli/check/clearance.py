@@ -26,6 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import heapq
+import itertools
 
 import fcl
 import numpy as np
@@ -60,7 +61,7 @@ class Clearances:
         self.judged = np.zeros(len(CLASSES), bool)
         self.failure: list[tuple[int, str] | None] = [None] * len(CLASSES)     # (segment, detail)
         self.verdict = ["proved"] * len(CLASSES)
-        self.samples = self.added = self.queries = 0
+        self.samples = self.added = self.queries = self.reused = 0
 
     def fail(self, c: int, segment: int, detail: str, verdict: str = "below") -> None:
         if self.failure[c] is None:
@@ -103,8 +104,8 @@ class SegmentClearance:
         self.reach = np.where(self.shared, 0.0, self.static[self.a] + self.static[self.b])
         self.revolute = np.zeros(len(robot.names), bool)
         self.revolute[robot.revolute_q] = True
-        self.moving = np.flatnonzero(self.static.any(axis=1))                  # the bodies some joint moves
-        self.bodies = world.bodies
+        self.moves = self.static.any(axis=1)                                   # the bodies some joint moves
+        self.bodies, self.shapes = world.bodies, len(robot.shapes)
         self.primitive = np.array([isinstance(g, _PRIMITIVES) for g in robot.geometries]      # fixtures, object: meshes
                                   + [False] * (len(self.bodies) - len(robot.geometries)))
         params = cell.params
@@ -118,17 +119,27 @@ class SegmentClearance:
         return robot.carried_reach(robot.tool_frame[side], invert(seg.holding[side].T_object_tool),
                                    self.cell.world.object.mesh.vertices)
 
-    def run(self, Q: np.ndarray, T: np.ndarray) -> None:
-        """Judge the straight pieces between the swept configurations ``Q`` (K, nq) at times ``T`` (K,)."""
+    def run(self, Q: np.ndarray, T: np.ndarray, probe=lambda k: None) -> None:
+        """Judge the straight pieces between the swept configurations ``Q`` (K, nq) at times ``T`` (K,); ``probe(k)``
+        is called with the robot and the object placed at configuration ``k`` (the sweep's collision claims share
+        its kinematics and boxes)."""
         everything = np.arange(len(self.a))
         if not len(everything):
+            for k in range(len(Q)):
+                self.cell.world.set_configuration(Q[k])
+                self.place_object(Q[k])
+                probe(k)
             return
         steps = [self._step((Q[k], T[k]), (Q[k + 1], T[k + 1])) for k in range(len(Q) - 1)]
         travel = np.array(steps).reshape(-1, Q.shape[1]) @ self.reach.T       # (K - 1, P)
         around = np.vstack([travel[:1], np.maximum(travel[:-1], travel[1:]), travel[-1:]]) if len(travel) else \
             np.zeros((1, len(everything)))
-        ends = [self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra) for k in range(len(Q))]
+        ends = []
+        for k in range(len(Q)):
+            ends.append(self._sample(Q[k], T[k], everything, self.margin + around[k] + self.extra))
+            probe(k)
         self.waiting: list = []                 # (bound, tie, end a, end b, pairs): pieces for _search
+        self.tie = itertools.count()            # unique, so that equal bounds never compare the arrays behind them
         for k in range(len(Q) - 1):
             self._piece(ends[k], ends[k + 1], everything)
         self._search()
@@ -136,35 +147,54 @@ class SegmentClearance:
     def _sample(self, q, t, idx, need) -> tuple:
         """An end of a piece: ``(q, t, L, R)`` with ``L`` lower bounds (len(idx),) of the distances of pairs ``idx`` at
         ``q`` (python-fcl's where the boxes are nearer than ``need``, else the boxes' gap) and ``R`` (B, nq) each
-        body's farthest box corner from each revolute joint's axis there."""
-        world, robot, clear = self.cell.world, self.cell.robot, self.clear
-        robot.frames(q)
-        robot.shape_poses()
-        self.place_object(q)
+        body's farthest box corner from each revolute joint's axis there. What was found at a configuration bitwise
+        equal in this segment (:attr:`Cell.found`: the row sweep's, for the controller's curve through the rows) is
+        taken again; the robot is placed at ``q`` only for what is not."""
+        clear = self.clear
         clear.samples += 1
-        centre, half = world.boxes()
         a, b = self.a[idx], self.b[idx]
-        gap = np.linalg.norm(np.maximum(np.abs(centre[a] - centre[b]) - half[a] - half[b], 0.0), axis=1)
-        near = np.flatnonzero(gap < need)
-        n = len(robot.shapes)
-        for i in np.unique(np.concatenate([a[near], b[near]])):
-            if i < n:
-                robot.place_shape(int(i))
-        for k in near:
-            gap[k] = d = self._distance(a[k], b[k])
+        known = self.cell.found.setdefault((self.i, np.asarray(q, dtype=float).tobytes()), {})
+        whole = len(idx) == len(self.a)             # every pair: the gaps and R kept for the controller's pass
+        placed = not (whole and "gap" in known)
+        if not placed:
+            gap, R = known["gap"].copy(), known["R"]
+        else:
+            centre, half = self._place(q)
+            gap = np.linalg.norm(np.maximum(np.abs(centre[a] - centre[b]) - half[a] - half[b], 0.0), axis=1)
+            R = np.zeros_like(self.static)          # only the rows of the bodies of pairs idx are read
+            used = np.zeros(len(R), bool)
+            used[a] = used[b] = True
+            used = np.flatnonzero(used & self.moves)
+            R[used] = self.cell.robot.axis_distances(centre[used, None, :] + _SIGNS[None] * half[used, None, :])
+            if whole:
+                known["gap"], known["R"] = gap.copy(), R
+        for k in np.flatnonzero(gap < need):
+            pair = (int(a[k]), int(b[k]))
+            d = known.get(pair)
+            if d is None:
+                if not placed:
+                    self._place(q)
+                    placed = True
+                d = known[pair] = self._distance(*pair)
+            else:
+                clear.reused += 1
+            gap[k] = d
             self._record(int(self.cls[idx[k]]), d, t, a[k], b[k])
-        R = np.zeros_like(self.static)              # only the rows of the bodies of pairs idx are read
-        used = np.intersect1d(np.concatenate([a, b]), self.moving)
-        corners = centre[used, None, :] + _SIGNS[None] * half[used, None, :]
-        R[used] = robot.axis_distances(corners)
         return q, t, gap, R
+
+    def _place(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """The robot and the object at ``q`` (nothing done again where they are), and every body's world box."""
+        self.cell.world.set_configuration(q)
+        self.place_object(q)
+        return self.cell.world.boxes()
 
     def _distance(self, a: int, b: int) -> float:
         """python-fcl's signed distance (m) of bodies ``a`` and ``b``: minus the depth when two primitives overlap, 0
         when a mesh touches or overlaps anything (python-fcl gives meshes no depth, and -1 for some)."""
         self.clear.queries += 1
         both = self.primitive[a] and self.primitive[b]
-        d = float(fcl.distance(self.bodies[a], self.bodies[b], _SIGNED if both else _REQUEST, fcl.DistanceResult()))
+        body = lambda i: self.cell.robot.place_shape(i) if i < self.shapes else self.bodies[i]  # noqa: E731
+        d = float(fcl.distance(body(a), body(b), _SIGNED if both else _REQUEST, fcl.DistanceResult()))
         return d if d >= 0 or both else 0.0
 
     def _record(self, c: int, d: float, t: float, a: int, b: int) -> None:
@@ -215,7 +245,7 @@ class SegmentClearance:
         at_floor = float(np.max(np.abs(eb[0] - ea[0]))) <= self.floor
         nearer = failed & (lb < self._goal(idx))
         if nearer.any() and not at_floor:
-            heapq.heappush(self.waiting, (float(lb[nearer].min()), len(self.waiting) + clear.added,
+            heapq.heappush(self.waiting, (float(lb[nearer].min()), next(self.tie),
                                           _sub(ea, nearer), _sub(eb, nearer), idx[nearer]))
         open_ = ~failed & ((lb < m) | (lb <= 0))
         settled = ~open_ | at_floor
@@ -262,7 +292,7 @@ class SegmentClearance:
             em = self._half(ea, eb, idx, self._goal(idx) + D / 2)
             for piece in ((ea, em), (em, eb)):
                 _, lb = self._bounds(*piece, idx)
-                heapq.heappush(self.waiting, (float(lb.min()), len(self.waiting) + self.clear.added, *piece, idx))
+                heapq.heappush(self.waiting, (float(lb.min()), next(self.tie), *piece, idx))
 
 
 def _sub(end: tuple, keep) -> tuple:

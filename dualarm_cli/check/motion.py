@@ -62,6 +62,9 @@ def _form_claim(cell: Cell, tally: Tally) -> bool:
     for i, s in enumerate(motion.segments):
         if s.kind not in KINDS:
             problems.append(f"segment {i} has kind {s.kind!r}, not one of {sorted(KINDS)}")
+        for side, task in s.tasks.items():
+            if task not in KINDS:
+                problems.append(f"segment {i} gives the {side} arm the task {task!r}, not one of {sorted(KINDS)}")
         if len(s.t) != len(s.q) or not len(s.t):
             problems.append(f"segment {i} has {len(s.t)} times and {len(s.q)} rows")
         if any(len(row) != len(motion.joint_names) for row in s.q):
@@ -209,19 +212,29 @@ def sweep(cell: Cell, tally: Tally, segments, rows, curve=None, prefix: str = "m
         exempt = _exempt_fingers(cell, segments, i) if doc.is_plan else set()
         resting_here = [seg.T_world_object] if not seg.holding and seg.T_world_object is not None else []
         swept = list(_swept(q, seg.t, params.sweep_step)) if curve is None else curve.swept(i, params.sweep_step)
-        for qs, ts in swept:
-            samples += 1
-            cell.world.set_configuration(qs)
-            _robot_collisions(cell, fail, i, ts)
-            if doc.is_plan:
-                _object_collisions(cell, fail, seg, i, ts, exempt, resting_here)
+        samples += len(swept)
         if curve is not None:
             curve.visit(cell, tally, i, swept)
+
+        def collisions(k: int, seg=seg, exempt=exempt, resting_here=resting_here) -> None:
+            """The collision claims at swept configuration ``k``, the robot placed there by the clearance pass (the
+            failures found at the same configuration of the segment before, replayed)."""
+            known = cell.found.setdefault((i, swept[k][0].tobytes()), {})
+            if "collisions" not in known:
+                cell.world.set_configuration(swept[k][0])
+                found = known["collisions"] = []
+                record = lambda claim, _i, _t, detail: found.append((claim, detail))  # noqa: E731
+                _robot_collisions(cell, record, i, swept[k][1])
+                if doc.is_plan:
+                    _object_collisions(cell, record, seg, i, swept[k][1], exempt, resting_here)
+            for claim, detail in known["collisions"]:
+                fail(claim, i, swept[k][1], detail)
+
         place = (lambda _q, seg=seg: cell.world.place_object(_object_pose(cell, seg))) if doc.is_plan else \
             (lambda _q: None)
         pieces = SegmentClearance if curve is None else curve.clearance
         pieces(cell, segments, i, q, seg.t, clear, place).run(np.array([s[0] for s in swept]),
-                                                              np.array([s[1] for s in swept]))
+                                                              np.array([s[1] for s in swept]), collisions)
     for claim in claims:
         if f"motion.{claim}" in fail.first:
             i, t, detail = fail.first[f"motion.{claim}"]
@@ -246,7 +259,9 @@ def _clearance_claims(cell: Cell, tally: Tally, clear: Clearances, prefix: str =
                            f"{near.shapes[0]} and {near.shapes[1]} at t = {near.t:.4f} s (segment {near.segment})")
             tally.claim(clear.failure[c] is None, f"{prefix}.clearance.{name}", detail, segment=segment)
     tally.notes.append(f"the {prefix} clearances were bounded between {clear.samples} configurations ({clear.added} "
-                       f"added by halving pieces) with {clear.queries} python-fcl distance queries")
+                       f"added by halving pieces) with {clear.queries} python-fcl distance queries"
+                       + (f" ({clear.reused} more answered by those at the same configurations before)"
+                          if clear.reused else ""))
     if prefix != "motion":
         tally.controller_clearance = clear.to_json()
         return
