@@ -84,7 +84,9 @@ class SegmentCheck:
                                      tuple(sorted(self.margins.items())))
         pair_margin = self.checker.margins(self.context)
         carried = self.carriers[self._carrier] if self._carrier else None
-        self.reach = self.checker.reach(self._carrier, carried)[self.active]
+        self._reach_all = self.checker.reach(self._carrier, carried)
+        self.reach = self._reach_all[self.active]
+        self._carried_by = self.checker.carrier(self._carrier, carried) if carried is not None else None
         # the object vs its support is the contact model's within this of the rest (beyond it: object_fixture)
         of = self.checker.pair_classes.classes(self.context) == "object_fixture"
         self._near_zone = max(self.rest_clearance, float(pair_margin[of].max()) if of.any() else 0.0)
@@ -116,9 +118,7 @@ class SegmentCheck:
         T = self.object_poses(q)
         if T is None or not self.rests or T.ndim == 2:
             return self.checker.collides_masked(q, self._mask, T, self.context)
-        near = np.zeros(len(q), bool)
-        for T_rest in self.rests:
-            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self._near_zone
+        near = self._near(T)
         out = np.zeros(len(q), bool)
         for sel, mask in ((near, self._mask_at_rest), (~near, self._mask)):
             if sel.any():
@@ -200,19 +200,46 @@ class SegmentCheck:
         verdict's is the first in contact along the motion (and names the pairs and classes there).
         """
         samples = self.samples(waypoints, step)
+        proven = self.proven(samples)
         first = np.zeros(len(samples), bool)
         first[::coarse] = True
         first[-1] = True
+        first &= ~proven
         hit = self._first(samples, first)
         if hit is None:
-            hit = self._first(samples, ~first)
+            hit = self._first(samples, ~first & ~proven)
         elif locate:
-            hit = self._first(samples, ~first & (np.arange(len(samples)) < hit), hit)
+            hit = self._first(samples, ~first & ~proven & (np.arange(len(samples)) < hit), hit)
         if hit is None:
             return Verdict(True)
         if not locate:
             return Verdict(False, samples[hit])
         return Verdict(False, samples[hit], tuple(self.colliding_pairs(samples[hit])), self.classes_at(samples[hit]))
+
+    def proven(self, samples: np.ndarray) -> np.ndarray:
+        """``(M,)`` bool: the samples (M, n_active) of a polyline the sphere screen proves free, windows of them at a time
+        (:meth:`~dualarm_cli.robot.screen.SphereScreen.free_motion`; none near a rest, where the contact model judges
+        the object). The others are for coal."""
+        screen = self.checker.screen
+        if screen is None or len(samples) < 2:
+            return np.zeros(len(samples), bool)
+        q = self.full(samples)
+        T = None if self._carried_by is not None else self.T_world_object if self.checker.has_object else None
+        free = screen.free_motion(q, self._mask, self.checker.margins(self.context), self._reach_all, T,
+                                  self._carried_by)
+        if self.rests and self._carried_by is not None:
+            free &= ~self._near(self.object_poses(q))
+        self.checks += int(free.sum())
+        self.checker.screened += len(q)
+        self.checker.screen_free += int(free.sum())
+        return free
+
+    def _near(self, T: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: object poses ``T`` (N, 4, 4) within the near zone of a rest (there the contact model judges)."""
+        near = np.zeros(len(T), bool)
+        for T_rest in self.rests:
+            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self._near_zone
+        return near
 
     def _first(self, samples: np.ndarray, which: np.ndarray, default: int | None = None) -> int | None:
         """The index of the first sample of ``which`` (bool mask) that collides, else ``default``."""

@@ -153,17 +153,10 @@ def _pairs_free(k, R, p, joint, start, cx, cy, cz, r, bx, by, bz, br, fitted, wx
 
 
 @numba.njit(cache=True)
-def screen(q, T_object, object_joint, ints, floats, values, pairs, clearance):
-    """``(N,)`` bool: configuration ``k`` of ``q`` (N, nq) is proved free with clearance ``clearance[1, e]`` on every
-    pair ``e``: geometries ``pairs[0, e]``, ``pairs[1, e]``, or ``pairs[0, e]`` and field ``pairs[2, e] >= 0``;
-    ``clearance[0, e]`` a lower bound on the pair's distance everywhere (-inf if none).
-
-    The model comes packed (:func:`dualarm_cli.robot.screen.pack_model`: few arguments, so a call costs little):
-    ``ints`` = J, G, F, then parent, q_index, kind (J each), joint (G), start (G + 1), fitted (G), shape (3F),
-    offset (F); ``floats`` = axis (3J), R_place (9J), p_place (3J), the spheres' cx, cy, cz, r (S each), the
-    bounds' bcx, bcy, bcz, br (G each), the fields' fR (9F), fp (3F), origin (3F), spacing (F), lo, hi (3F each).
-    Joint ``object_joint`` (when >= 0) is placed at ``T_object[k]`` (or ``T_object[0]`` for all, shape (1, 4, 4)).
-    """
+def _unpack(ints, floats, values):
+    """The model's arrays from the packed ``ints``, ``floats`` and ``values`` (the layout :func:`screen` documents):
+    ``parent, q_index, kind, axis, R_place, p_place, joint, start, cx, cy, cz, r, bcx, bcy, bcz, br, fitted, fR, fp,
+    origin, spacing, shape, offset, values, lo, hi``."""
     J, G, F = ints[0], ints[1], ints[2]
     parent, q_index, kind = ints[3:3 + J], ints[3 + J:3 + 2 * J], ints[3 + 2 * J:3 + 3 * J]
     o = 3 + 3 * J
@@ -181,40 +174,166 @@ def screen(q, T_object, object_joint, ints, floats, values, pairs, clearance):
     fR, fp = floats[o:o + 9 * F].reshape((F, 3, 3)), floats[o + 9 * F:o + 12 * F].reshape((F, 3))
     origin, spacing = floats[o + 12 * F:o + 15 * F].reshape((F, 3)), floats[o + 15 * F:o + 16 * F]
     lo, hi = floats[o + 16 * F:o + 19 * F].reshape((F, 3)), floats[o + 19 * F:o + 22 * F].reshape((F, 3))
-    return _screen(q, T_object, object_joint, parent, q_index, kind, axis, R_place, p_place, joint, start, cx, cy, cz,
-                   r, bcx, bcy, bcz, br, fitted, pairs[0], pairs[1], pairs[2], clearance[0], clearance[1],
-                   fR, fp, origin, spacing, shape, offset, values, lo, hi)
+    return (parent, q_index, kind, axis, R_place, p_place, joint, start, cx, cy, cz, r, bcx, bcy, bcz, br, fitted,
+            fR, fp, origin, spacing, shape, offset, values, lo, hi)
 
 
 @numba.njit(cache=True)
-def _screen(q, T_object, object_joint, parent, q_index, kind, axis, R_place, p_place,
-            joint, start, cx, cy, cz, r, bcx, bcy, bcz, br, fitted,
-            pair_a, pair_b, pair_fixture, floor, margin,
-            fR, fp, origin, spacing, shape, offset, values, lo, hi):
-    """:func:`screen` on the unpacked arrays."""
-    N = q.shape[0]
+def screen(q, T_object, object_joint, ints, floats, values, pairs, clearance):
+    """``(N,)`` bool: configuration ``k`` of ``q`` (N, nq) is proved free with clearance ``clearance[1, e]`` on every
+    pair ``e``: geometries ``pairs[0, e]``, ``pairs[1, e]``, or ``pairs[0, e]`` and field ``pairs[2, e] >= 0``;
+    ``clearance[0, e]`` a lower bound on the pair's distance everywhere (-inf if none).
+
+    The model comes packed (:func:`dualarm_cli.robot.screen.pack_model`: few arguments, so a call costs little):
+    ``ints`` = J, G, F, then parent, q_index, kind (J each), joint (G), start (G + 1), fitted (G), shape (3F),
+    offset (F); ``floats`` = axis (3J), R_place (9J), p_place (3J), the spheres' cx, cy, cz, r (S each), the
+    bounds' bcx, bcy, bcz, br (G each), the fields' fR (9F), fp (3F), origin (3F), spacing (F), lo, hi (3F each).
+    Joint ``object_joint`` (when >= 0) is placed at ``T_object[k]`` (or ``T_object[0]`` for all, shape (1, 4, 4)).
+    """
+    model = _unpack(ints, floats, values)
+    work = _workspace(model, object_joint)
+    free = np.zeros(q.shape[0], np.bool_)
+    T_none = np.eye(4)
+    for k in range(q.shape[0]):
+        _pose(q[k], T_object[min(k, T_object.shape[0] - 1)], object_joint, -1, T_none, model, work)
+        free[k] = _free_at(k, model, work, pairs, clearance[0], clearance[1])
+    return free
+
+
+@numba.njit(cache=True)
+def _workspace(model, object_joint):
+    """Scratch arrays of one call: joint rotations ``R`` (J, 3, 3) and origins ``p`` (J, 3) (the object's joint last),
+    world sphere centres ``wx, wy, wz``, bound centres ``bx, by, bz``, ``placed`` (which evaluation placed each)."""
+    parent, cx, joint = model[0], model[8], model[6]
     J = parent.shape[0] + (1 if object_joint >= 0 else 0)
-    G = joint.shape[0]
-    R = np.empty((J, 3, 3))
-    p = np.empty((J, 3))
-    wx, wy, wz = np.empty(cx.shape[0]), np.empty(cx.shape[0]), np.empty(cx.shape[0])
-    bx, by, bz = np.empty(G), np.empty(G), np.empty(G)
-    placed = np.full(G, -1)
-    free = np.zeros(N, np.bool_)
-    for k in range(N):
-        joint_poses(q[k], parent, q_index, kind, axis, R_place, p_place, R, p)
-        if object_joint >= 0:
-            T = T_object[min(k, T_object.shape[0] - 1)]
+    S, G = cx.shape[0], joint.shape[0]
+    return (np.empty((J, 3, 3)), np.empty((J, 3)), np.empty(S), np.empty(S), np.empty(S), np.empty(G), np.empty(G),
+            np.empty(G), np.full(G, -1))
+
+
+@numba.njit(cache=True)
+def _pose(qk, Tk, object_joint, object_parent, T_parent_object, model, work):
+    """Joint poses and bound centres at configuration ``qk``; the object's joint at ``Tk`` or, with ``object_parent``
+    >= 0, at that joint's pose times ``T_parent_object`` (4, 4) (a carried object)."""
+    parent, q_index, kind, axis, R_place, p_place, joint = model[0], model[1], model[2], model[3], model[4], \
+        model[5], model[6]
+    bcx, bcy, bcz = model[12], model[13], model[14]
+    R, p, bx, by, bz = work[0], work[1], work[5], work[6], work[7]
+    joint_poses(qk, parent, q_index, kind, axis, R_place, p_place, R, p)
+    if object_joint >= 0:
+        if object_parent >= 0:
             for a in range(3):
-                p[object_joint, a] = T[a, 3]
+                p[object_joint, a] = p[object_parent, a]
                 for b in range(3):
-                    R[object_joint, a, b] = T[a, b]
-        for g in range(G):
-            j = joint[g]
-            bx[g] = p[j, 0] + R[j, 0, 0] * bcx[g] + R[j, 0, 1] * bcy[g] + R[j, 0, 2] * bcz[g]
-            by[g] = p[j, 1] + R[j, 1, 0] * bcx[g] + R[j, 1, 1] * bcy[g] + R[j, 1, 2] * bcz[g]
-            bz[g] = p[j, 2] + R[j, 2, 0] * bcx[g] + R[j, 2, 1] * bcy[g] + R[j, 2, 2] * bcz[g]
-        free[k] = _pairs_free(k, R, p, joint, start, cx, cy, cz, r, bx, by, bz, br, fitted, wx, wy, wz, placed,
-                              pair_a, pair_b, pair_fixture, floor, margin, fR, fp, origin, spacing, shape, offset, values,
-                              lo, hi)
+                    p[object_joint, a] += R[object_parent, a, b] * T_parent_object[b, 3]
+                    R[object_joint, a, b] = R[object_parent, a, 0] * T_parent_object[0, b] + \
+                        R[object_parent, a, 1] * T_parent_object[1, b] + R[object_parent, a, 2] * T_parent_object[2, b]
+        else:
+            for a in range(3):
+                p[object_joint, a] = Tk[a, 3]
+                for b in range(3):
+                    R[object_joint, a, b] = Tk[a, b]
+    for g in range(joint.shape[0]):
+        j = joint[g]
+        bx[g] = p[j, 0] + R[j, 0, 0] * bcx[g] + R[j, 0, 1] * bcy[g] + R[j, 0, 2] * bcz[g]
+        by[g] = p[j, 1] + R[j, 1, 0] * bcx[g] + R[j, 1, 1] * bcy[g] + R[j, 1, 2] * bcz[g]
+        bz[g] = p[j, 2] + R[j, 2, 0] * bcx[g] + R[j, 2, 1] * bcy[g] + R[j, 2, 2] * bcz[g]
+
+
+@numba.njit(cache=True)
+def _free_at(k, model, work, pairs, floor, margin):
+    """:func:`_pairs_free` at the poses :func:`_pose` left in ``work`` (evaluation ``k``)."""
+    (parent, q_index, kind, axis, R_place, p_place, joint, start, cx, cy, cz, r, bcx, bcy, bcz, br, fitted,
+     fR, fp, origin, spacing, shape, offset, values, lo, hi) = model
+    R, p, wx, wy, wz, bx, by, bz, placed = work
+    return _pairs_free(k, R, p, joint, start, cx, cy, cz, r, bx, by, bz, br, fitted, wx, wy, wz, placed,
+                       pairs[0], pairs[1], pairs[2], floor, margin, fR, fp, origin, spacing, shape, offset, values,
+                       lo, hi)
+
+
+@numba.njit(cache=True)
+def _travel(g, j, stop, parent, q_index, kind, p, bx, by, bz, br, reach, L):
+    """A bound on how far any point of geometry ``g`` (moved by joint ``j`` and its ancestors) moves, relative to joint
+    ``stop`` (an ancestor of ``j``, or 0: the world), from where it is at the joint origins ``p`` while each coordinate
+    ``i`` moves at most ``L[i]`` along a polyline: ``sum_j L_j (|x - o_j| + sum_{i after j} L_i reach_i)`` over the
+    revolute joints ``j`` from ``j`` up to ``stop`` (``|x - o_j|`` bounded by the bounding sphere, the second term by how
+    far the joints after ``j`` can move it from ``o_j`` meanwhile) plus ``L_j`` of a prismatic one."""
+    total = 0.0
+    after = 0.0                    # sum over the joints after this one of L_i reach_i
+    while j > 0 and j != stop:
+        lj = L[q_index[j]]
+        if kind[j] == PRISMATIC:
+            total += lj
+        elif lj > 0.0:
+            dx, dy, dz = bx[g] - p[j, 0], by[g] - p[j, 1], bz[g] - p[j, 2]
+            total += lj * (np.sqrt(dx * dx + dy * dy + dz * dz) + br[g] + after)
+        after += lj * (1.0 if kind[j] == PRISMATIC else reach[q_index[j]])
+        j = parent[j]
+    return total
+
+
+@numba.njit(cache=True)
+def _common(a, b, parent):
+    """The deepest joint that joints ``a`` and ``b`` (0 or -1: the world) both descend from or are (0: the world)."""
+    while a > 0:
+        x = b
+        while x > 0:
+            if x == a:
+                return a
+            x = parent[x]
+        a = parent[a]
+    return 0
+
+
+@numba.njit(cache=True)
+def screen_motion(q, T_object, object_joint, object_parent, T_parent_object, ints, floats, values, pairs, clearance,
+                  reach, windows):
+    """``(M,)`` bool: the samples of the polyline ``q`` (M, nq) (consecutive rows joined by straight joint lines) proved
+    free as :func:`screen` proves a configuration, a window of them at a time: each window of ``windows[0]`` samples
+    (then, where that fails, of each smaller size of ``windows``, the last 1) is judged at its middle sample with each
+    geometry's clearance grown by how far it can move within the window (:func:`_travel`, with ``reach`` (nq,) the
+    checker's); proved, the whole stretch of the polyline between the window's ends keeps the clearance, so its
+    samples are free. A window of one sample is :func:`screen`'s test. The object is carried by joint
+    ``object_parent`` at ``T_parent_object`` (4, 4), or (``object_parent`` -1) at ``T_object`` as in :func:`screen`."""
+    model = _unpack(ints, floats, values)
+    work = _workspace(model, object_joint)
+    parent, q_index, kind, joint, br = model[0], model[1], model[2], model[6], model[15]
+    M, n, G = q.shape[0], q.shape[1], joint.shape[0]
+    cum = np.zeros((M, n))                 # path length of each coordinate from the first sample
+    for k in range(1, M):
+        for i in range(n):
+            cum[k, i] = cum[k - 1, i] + abs(q[k, i] - q[k - 1, i])
+    free = np.zeros(M, np.bool_)
+    P = pairs.shape[1]
+    L, margin = np.zeros(n), np.empty(P)
+    moved = joint.copy()                   # the joint that moves each geometry (a carried object: its carrier's)
+    for g in range(G):
+        if moved[g] == object_joint:
+            moved[g] = max(object_parent, 0)
+    common = np.zeros(P, np.int64)         # the pair's deepest shared joint: what moves both moves neither apart
+    for e in range(P):
+        if pairs[2, e] < 0:
+            common[e] = _common(moved[pairs[0, e]], moved[pairs[1, e]], parent)
+    evaluation = 0
+    for w in windows:
+        for a in range(0, M, w):
+            if free[a]:                    # within a larger window already proved (the sizes divide each other)
+                continue
+            b = min(a + w, M) - 1
+            mid = (a + b) // 2
+            for i in range(n):
+                L[i] = max(cum[mid, i] - cum[a, i], cum[b, i] - cum[mid, i])
+            _pose(q[mid], T_object[min(mid, T_object.shape[0] - 1)], object_joint, object_parent, T_parent_object,
+                  model, work)
+            for e in range(P):
+                g = pairs[0, e]
+                margin[e] = clearance[1, e] + _travel(g, moved[g], common[e], parent, q_index, kind, work[1], work[5],
+                                                      work[6], work[7], br, reach, L)
+                if pairs[2, e] < 0:
+                    g = pairs[1, e]
+                    margin[e] += _travel(g, moved[g], common[e], parent, q_index, kind, work[1], work[5], work[6],
+                                         work[7], br, reach, L)
+            if _free_at(evaluation, model, work, pairs, clearance[0], margin):
+                free[a:b + 1] = True
+            evaluation += 1
     return free

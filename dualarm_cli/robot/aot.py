@@ -38,9 +38,14 @@ SIGNATURE = ("Tuple((f8[:, ::1], b1[::1], f8[::1], f8[::1], i8[::1]))("
 # screen's (what SphereScreen.free passes: q, T_object, object_joint, ints, floats, values, pairs, clearance)
 SCREEN_SIGNATURE = "b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8[::1], f8[::1], f4[::1], i8[:, ::1], f8[:, ::1])"
 
+# screen_motion's (what SphereScreen.free_motion passes: q, T_object, object_joint, object_parent, T_parent_object, ints,
+# floats, values, pairs, clearance, reach, windows)
+MOTION_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8, f8[:, ::1], i8[::1], f8[::1], f4[::1], i8[:, ::1], "
+                    "f8[:, ::1], f8[::1], i8[::1])")
 # module -> (kernel source, kernel module, function, signature)
 KERNELS = {MODULE: (SOURCE, "_ik_kernel", "solve_batch", SIGNATURE),
-           "_sphere_aot": (HERE / "_sphere_kernel.py", "_sphere_kernel", "screen", SCREEN_SIGNATURE)}
+           "_sphere_aot": (HERE / "_sphere_kernel.py", "_sphere_kernel", "screen", SCREEN_SIGNATURE),
+           "_motion_aot": (HERE / "_sphere_kernel.py", "_sphere_kernel", "screen_motion", MOTION_SIGNATURE)}
 
 
 def source_hash(module: str = MODULE) -> int:

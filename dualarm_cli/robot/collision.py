@@ -162,6 +162,12 @@ class CollisionChecker:
         extra = {last: float(np.linalg.norm(points, axis=1).max())}
         return joint_reach(self.robot.model, self.robot.collision_model, extra)
 
+    def carrier(self, side: str, T_tool_object: np.ndarray) -> tuple[int, np.ndarray]:
+        """The joint that carries an object held at ``T_tool_object`` (4, 4) by the ``side`` tool, and the object's pose
+        in that joint's frame, ``T_joint_object`` (4, 4) (fixed by the grasp)."""
+        frame = self.robot.model.frames[self.robot.arms[side].tool_frame_id]
+        return int(frame.parentJoint), frame.placement.homogeneous @ np.asarray(T_tool_object, dtype=float)
+
     def _labels(self, gm: pin.GeometryModel, fixture_geoms: set[int]) -> list[str]:
         """What each collision pair is, for a person: ``fingers hit fixture table``, ``arm hit the object``,
         ``self collision`` (robot geometry: ``fingers``, ``hand`` (the last arm link), ``arm``)."""
@@ -255,22 +261,26 @@ class CollisionChecker:
                         context: MarginContext = MarginContext()) -> np.ndarray:
         """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`), at the margins of ``context``: the sphere
         screen first, coal for the configurations it does not prove free by those margins."""
-        q_full = self.full_configuration(q, T_world_object)
+        q = np.atleast_2d(np.asarray(q, dtype=float))
         margins = self.margins(context)
-        out = np.zeros(len(q_full), bool)
-        if not mask.any() or not len(q_full):
+        out = np.zeros(len(q), bool)
+        if not mask.any() or not len(q):
             return out
-        maybe = np.ones(len(q_full), bool)
-        if self.screen is not None and len(q_full) > 1:     # one configuration: coal alone (docs/collision.md)
-            maybe = ~self.screen.free(q_full[:, :self.nq_robot], T_world_object if self.has_object else None, mask,
-                                      margins)
-            self.screened += len(q_full)
-            self.screen_free += int(len(q_full) - maybe.sum())
+        maybe = np.ones(len(q), bool)
+        if self.screen is not None and len(q) > 1:     # one configuration: coal alone (docs/collision.md)
+            if q.shape[1] != self.nq_robot:
+                raise ValueError(f"expected configurations of {self.nq_robot} values, got shape {q.shape}")
+            maybe = ~self.screen.free(q, T_world_object if self.has_object else None, mask, margins)
+            self.screened += len(q)
+            self.screen_free += int(len(q) - maybe.sum())
         if maybe.any():
+            T = T_world_object
+            if T is not None and np.ndim(T) == 3 and len(T) > 1:
+                T = np.asarray(T)[maybe]
+            q_full = self.full_configuration(q[maybe], T)      # the object's pose only where coal needs it
             self._set_active(mask)
             self._set_margins(margins)
-            out[maybe] = pin.computeCollisionsInParallel(self.threads, self.pool,
-                                                         np.asfortranarray(q_full[maybe].T), True)
+            out[maybe] = pin.computeCollisionsInParallel(self.threads, self.pool, np.asfortranarray(q_full.T), True)
         return out
 
     def full_configuration(self, q: np.ndarray, T_world_object: np.ndarray | None = None) -> np.ndarray:

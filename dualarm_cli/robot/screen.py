@@ -29,20 +29,22 @@ _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), 
 PRISMATIC_JOINTS = {*_PRISMATIC, "JointModelPrismaticUnaligned"}
 
 
-_KERNEL = []
+_KERNEL: dict = {}
+_AOT_MODULE = {"screen": "_sphere_aot", "screen_motion": "_motion_aot"}     # kernel -> its compiled module (.aot)
+WINDOWS = np.array([32, 8], np.int64)   # samples a motion's windows hold, largest first (each divides the one before);
+#                                         the samples no window proves go to the screen one by one (SphereScreen.free)
 
 
-def kernel():
-    """:func:`._sphere_kernel.screen`: compiled ahead of time (:mod:`.aot`) when that module is current, else numba's
-    just-in-time kernel (the same code; the JIT costs ~0.5 s of start-up and its first compile several seconds)."""
-    if not _KERNEL:
-        module = aot.compiled("_sphere_aot")
+def kernel(name: str = "screen"):
+    """:func:`._sphere_kernel.screen` (or ``screen_motion``): compiled ahead of time (:mod:`.aot`) when that module is
+    current, else numba's just-in-time kernel (the same code; the JIT costs ~0.5 s of start-up and its first compile
+    several seconds)."""
+    if name not in _KERNEL:
+        module = aot.compiled(_AOT_MODULE[name])
         if module is None:
-            from ._sphere_kernel import screen
-        else:
-            screen = module.screen
-        _KERNEL.append(screen)
-    return _KERNEL[0]
+            from . import _sphere_kernel as module
+        _KERNEL[name] = getattr(module, name)
+    return _KERNEL[name]
 
 
 def joint_tree(model: pin.Model) -> tuple[np.ndarray, ...] | None:
@@ -148,6 +150,20 @@ class SphereScreen:
              margin: np.ndarray) -> np.ndarray:
         """``(N,)`` bool: robot configurations ``q`` (N, nq_robot), the object at ``T_world_object`` ((4, 4), (N, 4, 4) or
         None: the identity), proved free with ``margin`` (n_pairs,) m on every pair of ``mask`` (n_pairs,) bool."""
+        q = np.ascontiguousarray(q, dtype=float)
+        T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(-1, 4, 4)
+        T = np.ascontiguousarray(T)
+        object_moves = self.object_joint >= 0 and len(T) > 1 and bool(np.ptp(T, axis=0).any())
+        still_pairs, still_clearance, pairs, clearance = self._pairs(q, mask, margin, object_moves)
+        if still_pairs.shape[1] and not kernel()(q[:1], T[:1], self.object_joint, self.ints, self.floats,
+                                                 self.values, still_pairs, still_clearance)[0]:
+            return np.zeros(len(q), bool)
+        return kernel()(q, T, self.object_joint, self.ints, self.floats, self.values, pairs, clearance)
+
+    def _pairs(self, q: np.ndarray, mask: np.ndarray, margin: np.ndarray, object_moves: bool):
+        """The kernel's pairs and clearances of ``mask`` at ``margin`` (n_pairs,) for the batch ``q`` (N, nq_robot),
+        split in two (``still_pairs, still_clearance, pairs, clearance``): the pairs that no joint varying in the batch
+        moves (nor the object, unless ``object_moves``) have one answer for the whole batch, judged once."""
         margin = np.broadcast_to(np.asarray(margin, dtype=float), mask.shape)
         key = mask.tobytes() + margin.tobytes()
         if key not in self._masks:            # a motion's queries share a mask: its pair arrays are kept
@@ -155,24 +171,35 @@ class SphereScreen:
                 self._masks.clear()
             self._masks[key] = self._pair_list(mask, margin)
         pairs, clearance = self._masks[key]
+        if len(q) < SPLIT_BATCH:
+            return pairs[:, :0], clearance[:, :0], pairs, clearance
+        moving = self.depends[:, np.ptp(q, axis=0) > 0].any(axis=1)
+        if object_moves:
+            moving |= self.joint == self.object_joint
+        split = key + moving.tobytes()
+        if split not in self._masks:
+            still = ~moving[pairs[0]] & ((pairs[2] >= 0) | ~moving[np.maximum(pairs[1], 0)])
+            self._masks[split] = tuple(np.ascontiguousarray(x[:, sel]) for sel in (still, ~still)
+                                       for x in (pairs, clearance))
+        return self._masks[split]
+
+    def free_motion(self, q: np.ndarray, mask: np.ndarray, margin: np.ndarray, reach: np.ndarray,
+                    T_world_object: np.ndarray | None = None, carrier: tuple[int, np.ndarray] | None = None) -> np.ndarray:
+        """``(M,)`` bool: samples of the polyline ``q`` (M, nq_robot) proved free as :meth:`free` proves them, a window
+        of samples at a time (:func:`._sphere_kernel.screen_motion`; ``reach`` (nq_robot,) the checker's reach with any
+        carried object): the object rests at ``T_world_object`` (4, 4) (or None: the identity) or is carried by
+        ``carrier`` = (joint id, ``T_joint_object`` (4, 4))."""
         q = np.ascontiguousarray(q, dtype=float)
-        T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(-1, 4, 4)
+        T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(1, 4, 4)
         T = np.ascontiguousarray(T)
-        if len(q) >= SPLIT_BATCH:
-            # pairs that no joint varying in the batch moves have one answer for the whole batch: judged once
-            moving = self.depends[:, np.ptp(q, axis=0) > 0].any(axis=1)
-            if self.object_joint >= 0 and len(T) > 1 and np.ptp(T, axis=0).any():
-                moving |= self.joint == self.object_joint
-            split = key + moving.tobytes()
-            if split not in self._masks:
-                still = ~moving[pairs[0]] & ((pairs[2] >= 0) | ~moving[np.maximum(pairs[1], 0)])
-                self._masks[split] = tuple(np.ascontiguousarray(x[:, sel]) for sel in (still, ~still)
-                                           for x in (pairs, clearance))
-            still_pairs, still_clearance, pairs, clearance = self._masks[split]
-            if still_pairs.shape[1] and not kernel()(q[:1], T[:1], self.object_joint, self.ints, self.floats,
-                                                     self.values, still_pairs, still_clearance)[0]:
-                return np.zeros(len(q), bool)
-        return kernel()(q, T, self.object_joint, self.ints, self.floats, self.values, pairs, clearance)
+        parent, T_parent_object = (-1, np.eye(4)) if carrier is None or self.object_joint < 0 else carrier
+        still_pairs, still_clearance, pairs, clearance = self._pairs(q, mask, margin, parent >= 0)
+        if still_pairs.shape[1] and not kernel()(q[:1], T, self.object_joint, self.ints, self.floats, self.values,
+                                                 still_pairs, still_clearance)[0]:
+            return np.zeros(len(q), bool)
+        return kernel("screen_motion")(q, T, self.object_joint, int(parent),
+                                       np.ascontiguousarray(T_parent_object, dtype=float), self.ints, self.floats,
+                                       self.values, pairs, clearance, np.ascontiguousarray(reach, dtype=float), WINDOWS)
 
     def _pair_list(self, mask: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's ``pairs`` (3, P) and ``clearance`` (2, P) of a mask: a geometry's pairs with every fixture,
