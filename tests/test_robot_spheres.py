@@ -192,3 +192,59 @@ def test_the_cache_is_keyed_by_the_geometry(tmp_path, monkeypatch):
     changed.geometry = coal.Box(*(2 * np.asarray(changed.geometry.halfSide) + 0.001))
     assert sph.cached_spheres([changed, *hands["baxter"][1:]], "hand")[1] != path
     assert len(list(tmp_path.glob("spheres-hand-*.npz"))) == 3
+
+
+def carried_motions(robot, checker, n, seed):
+    """``n`` straight right-arm motions (start, end) of a :class:`SegmentCheck` carrying the peg 10 cm out of the right
+    tool (clear of the hand: a pair the grasp keeps at margin 0 inside the hand's spheres goes to coal, docs), from
+    random starts by random steps (0.4 rad each joint, typical of OMPL's), and the check."""
+    from dualarm_cli.motion.validity import SegmentCheck
+
+    T_tool_object = np.eye(4)
+    T_tool_object[2, 3] = 0.10
+    arm = robot.arms["right"].q_index
+    check = SegmentCheck(checker, robot.q_home.copy(), arm, {"right": T_tool_object}, None, ("right",))
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.arms["right"].lower, robot.arms["right"].upper
+    starts = rng.uniform(lo, hi, (n, 7))
+    return check, [(a, np.clip(a + rng.normal(0, 0.4, 7), lo, hi)) for a in starts]
+
+
+def test_the_kernel_carries_the_object_where_the_motion_layer_puts_it(robot):
+    peg = load_mesh(OBJECTS / "peg.stl")
+    checker = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces))
+    check, _ = carried_motions(robot, checker, 1, seed=3)
+    joint, T_joint_object = check._carried_by
+    data = robot.model.createData()
+    q = check.full(random_configurations(robot, 20, seed=4)[:, check.active])
+    for qk, T in zip(q, check.object_poses(q)):
+        pin.forwardKinematics(robot.model, data, qk)
+        assert np.allclose(data.oMi[joint].homogeneous @ T_joint_object, T, atol=1e-12)
+
+
+def test_a_window_the_screen_proves_keeps_the_margin_all_along(robot):
+    """Windows of samples proved at once (the swept bound, docs/collision.md): every point of the polyline between
+    proved samples, sampled 8 times finer than the continuous bound asks, keeps every pair's margin by coal."""
+    from dualarm_cli.params import ClearanceParams
+
+    peg = load_mesh(OBJECTS / "peg.stl")
+    checker = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), clearance=ClearanceParams())
+    coal_only = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), clearance=ClearanceParams(),
+                                 screen=False)
+    check, motions = carried_motions(robot, checker, 40, seed=8)
+    proved = total = single = 0
+    for a, b in motions:
+        samples = check.samples(np.stack([a, b]))
+        free = check.proven(samples)
+        full = check.full(samples)
+        single += int(checker.screen.free(full, check.object_poses(full), check._mask,
+                                          checker.margins(check.context)).sum())
+        total, proved = total + len(samples), proved + int(free.sum())
+        stretch = free[:-1] & free[1:]                 # between two proved samples: the polyline itself
+        if not stretch.any():
+            continue
+        u = np.linspace(0, 1, 9)[None, :, None]
+        dense = (samples[:-1][stretch][:, None] + u * (samples[1:] - samples[:-1])[stretch][:, None]).reshape(-1, 7)
+        q = check.full(dense)
+        assert not coal_only.collides_masked(q, check._mask, check.object_poses(q), check.context).any()
+    assert proved > 0.8 * single > 0.2 * total, (proved, single, total)   # the windows prove most of what it proves

@@ -39,7 +39,6 @@ import numpy as np
 FIT_VERSION = 1
 DELTA = 0.003          # m: the covering radius of the samples (primitives; a mesh's is its subdivision's)
 MAX_SPHERES = 48       # per geometry
-MIN_TARGET = 0.02      # m: the smallest target radius of a geometry's spheres
 _FIT_POINTS = 6000     # samples k-means sees (all of them set the radii)
 
 
@@ -178,7 +177,7 @@ def fit_spheres(points: np.ndarray, delta: float, seed: int = 0) -> tuple[np.nda
     centred = sample - sample.mean(axis=0)
     axes = np.linalg.svd(centred, full_matrices=False)[2] if len(sample) > 2 else np.eye(3)
     extent = np.sort(np.ptp(centred @ axes.T, axis=0))[::-1] if len(sample) > 1 else np.zeros(3)
-    target = float(np.clip(0.6 * extent[1], MIN_TARGET, 0.08))
+    target = float(np.clip(0.6 * extent[1], 0.02, 0.08))
     k = int(np.clip(np.ceil(extent[0] / (1.5 * target)), 1, MAX_SPHERES))
     while True:
         k = min(k, len(np.unique(sample, axis=0)))
@@ -251,7 +250,7 @@ def fit_geometries(objects, delta: float = DELTA) -> Spheres:
 def geometry_hash(objects, extra: str = "") -> str:
     """A hex digest of the shapes, placements and parent joints of pinocchio ``GeometryObject`` s and the fit's
     parameters: the cache key of their spheres."""
-    h = hashlib.sha256(f"spheres v{FIT_VERSION} delta {DELTA} max {MAX_SPHERES} min {MIN_TARGET} {extra}".encode())
+    h = hashlib.sha256(f"spheres v{FIT_VERSION} delta {DELTA} max {MAX_SPHERES} {extra}".encode())
     for obj in objects:
         g = obj.geometry
         h.update(f"{obj.name}|{obj.parentJoint}|{type(g).__name__}".encode())
