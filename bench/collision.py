@@ -7,7 +7,10 @@ checker with 1 and 2 threads, on all samples (a check stops at the first collidi
 on collision-free samples only (no early exit: the worst case), with a held part, next to a Python loop
 of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop. Then the sphere screen
 (robot/screen.py) on the same samples in the same run: its own time per configuration, the share it proves
-free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone.
+free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone. Last, the
+samples of 60 random carried motions of the right arm (the continuous bound's, clearance margins): proved a window at a
+time (SegmentCheck.proven, docs/collision.md) against the screen one by one and batched coal on the same samples, and
+SegmentCheck.motion with and without the windows.
 
     .venv/bin/python bench/collision.py [--samples 20000] [--seed 0]
 """
@@ -71,6 +74,7 @@ def main() -> None:
     print(f"with objects/peg.stl held by the right hand ({int(held.pair_mask(holding=('right',)).sum())} pairs), "
           f"1 thread: {rate(lambda: held.collides(q, T_world_object, holding=('right',)), len(q)):9.0f} checks/s all samples")
     sphere_screen(robot, fixtures, q, free, checkers[1], (peg.vertices, peg.faces), T_world_object)
+    motion_windows(robot, fixtures, (peg.vertices, peg.faces), args.seed)
     c = checkers[1]
     gm = c.geometry_model
     data, gd = c.model.createData(), gm.createData()
@@ -107,6 +111,45 @@ def sphere_screen(robot, fixtures, q, free, coal_only, peg, T_world_object) -> N
     decided = held.screen.free(q, T_world_object, hold, held.margins()).mean()
     print(f"with the peg held: checker with the screen {t_with * 1e6:6.2f} us, coal alone {t_coal * 1e6:6.2f} us "
           f"per configuration ({t_coal / t_with:.1f}x); the screen proves {decided:.0%} free alone")
+
+
+def motion_windows(robot, fixtures, peg, seed: int) -> None:
+    """A motion's samples proved a window at a time, one by one, by coal; and whole motion verdicts with and without."""
+    from dualarm_cli.motion.validity import SegmentCheck
+    from dualarm_cli.params import ClearanceParams
+
+    checker = CollisionChecker(robot, fixtures, peg, clearance=ClearanceParams())
+    plain = CollisionChecker(robot, fixtures, peg, clearance=ClearanceParams(), screen=False)
+    T_tool_object = np.eye(4)
+    T_tool_object[2, 3] = 0.10
+    arm = robot.arms["right"].q_index
+    check = SegmentCheck(checker, robot.q_home.copy(), arm, {"right": T_tool_object}, None, ("right",))
+    rng = np.random.default_rng(seed)
+    lo, hi = robot.arms["right"].lower, robot.arms["right"].upper
+    starts = rng.uniform(lo, hi, (60, 7))
+    lines = [check.samples(np.stack([a, np.clip(a + rng.normal(0, 0.4, 7), lo, hi)])) for a in starts]
+    full = [check.full(x) for x in lines]
+    poses = [check.object_poses(x) for x in full]
+    n = sum(len(x) for x in lines)
+    check.proven(lines[0])
+    t_windows = 1 / rate(lambda: [check.proven(x) for x in lines], n)
+    proved = sum(int(check.proven(x).sum()) for x in lines)
+    margins = checker.margins(check.context)
+    t_one = 1 / rate(lambda: [checker.screen.free(f, T, check._mask, margins) for f, T in zip(full, poses)], n)
+    one = sum(int(checker.screen.free(f, T, check._mask, margins).sum()) for f, T in zip(full, poses))
+    t_coal = 1 / rate(lambda: [plain.collides_masked(f, check._mask, T, check.context) for f, T in zip(full, poses)], n)
+    verdicts = lambda: [check.motion(x[[0, -1]]).free for x in lines]    # noqa: E731
+    t_motion = 1 / rate(verdicts, len(lines))
+    with_windows = verdicts()
+    proven, check.proven = check.proven, lambda x: np.zeros(len(x), bool)
+    t_plain = 1 / rate(verdicts, len(lines))
+    same = verdicts() == with_windows
+    check.proven = proven
+    print(f"a carried motion's samples ({n} of 60 motions, clearance margins): windows {t_windows * 1e6:5.2f} us a sample "
+          f"({proved / n:.0%} proved), the screen one by one {t_one * 1e6:5.2f} us ({one / n:.0%}), batched coal "
+          f"{t_coal * 1e6:5.2f} us ({t_coal / t_windows:.1f}x the windows' time); SegmentCheck.motion "
+          f"{t_motion * 1e3:6.2f} ms a motion with the windows, {t_plain * 1e3:6.2f} ms without "
+          f"({t_plain / t_motion:.1f}x; {sum(with_windows)} of 60 free, verdicts the same: {same})")
 
 
 if __name__ == "__main__":

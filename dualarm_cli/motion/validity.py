@@ -28,6 +28,11 @@ straight piece so that no point of any link (or of the carried object) moves mor
 reach ``r_j``) and checks each sample at ``margin + eps``: every point of the line then keeps
 ``margin``. A ``step`` override samples every ``step`` rad instead (OMPL's coarse checks inside
 the planner; the answer is always checked without one).
+
+Speed (docs/collision.md, "A motion's samples, a window at a time"): :meth:`SegmentCheck.motion`
+first hands all its samples to the sphere screen in one call (:meth:`SegmentCheck.proven`), which
+proves windows of 32 or 8 neighbouring samples free at once by a bound on how far each geometry
+moves within the window; only the samples it leaves are judged one by one (screen, then coal).
 """
 
 from __future__ import annotations
@@ -42,6 +47,8 @@ import pinocchio as pin
 from ..io.robotfile import SIDES
 from ..robot.clearance import MarginContext
 from ..robot.collision import CollisionChecker
+
+WINDOWED = 16      # samples from which a motion's samples go to the screen's windows first (SegmentCheck.proven)
 
 
 @dataclass
@@ -219,9 +226,10 @@ class SegmentCheck:
     def proven(self, samples: np.ndarray) -> np.ndarray:
         """``(M,)`` bool: the samples (M, n_active) of a polyline the sphere screen proves free, windows of them at a time
         (:meth:`~dualarm_cli.robot.screen.SphereScreen.free_motion`; none near a rest, where the contact model judges
-        the object). The others are for coal."""
+        the object); fewer than ``WINDOWED`` samples are left to the screen one by one (the call would cost more than it
+        saves). The others are for coal."""
         screen = self.checker.screen
-        if screen is None or len(samples) < 2:
+        if screen is None or len(samples) < WINDOWED:
             return np.zeros(len(samples), bool)
         q = self.full(samples)
         T = None if self._carried_by is not None else self.T_world_object if self.checker.has_object else None
