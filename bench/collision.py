@@ -8,7 +8,7 @@ on collision-free samples only (no early exit: the worst case), with a held part
 of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop. Then the sphere screen
 (robot/screen.py) on the same samples in the same run: its own time per configuration, the share it proves
 free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone. Last, the
-samples of 60 random carried motions of the right arm (the continuous bound's, clearance margins): proved a window at a
+samples of 60 random carried motions of the left arm about home (the continuous bound's, clearance margins): proved a window at a
 time (SegmentCheck.proven, docs/collision.md) against the screen one by one and batched coal on the same samples, and
 SegmentCheck.motion with and without the windows.
 
@@ -120,14 +120,15 @@ def motion_windows(robot, fixtures, peg, seed: int) -> None:
 
     checker = CollisionChecker(robot, fixtures, peg, clearance=ClearanceParams())
     plain = CollisionChecker(robot, fixtures, peg, clearance=ClearanceParams(), screen=False)
-    T_tool_object = np.eye(4)
-    T_tool_object[2, 3] = 0.10
-    arm = robot.arms["right"].q_index
-    check = SegmentCheck(checker, robot.q_home.copy(), arm, {"right": T_tool_object}, None, ("right",))
-    rng = np.random.default_rng(seed)
-    lo, hi = robot.arms["right"].lower, robot.arms["right"].upper
-    starts = rng.uniform(lo, hi, (60, 7))
-    lines = [check.samples(np.stack([a, np.clip(a + rng.normal(0, 0.4, 7), lo, hi)])) for a in starts]
+    side = "left"                          # the peg 8 cm out of the left tool, motions about home (as plans start)
+    grip = np.eye(4)
+    grip[:3, 3] = [0.0, 0.0, 0.08]
+    joints = robot.arms[side].q_index
+    check = SegmentCheck(checker, robot.q_home.copy(), joints, {side: grip}, None, (side,))
+    generator = np.random.default_rng(seed)
+    low, high = robot.arms[side].lower, robot.arms[side].upper
+    ends = np.clip(robot.q_home[joints] + generator.normal(0, 0.6, (2, 60, 7)), low, high)
+    lines = [check.samples(np.stack(pair)) for pair in zip(ends[0], ends[1])]
     full = [check.full(x) for x in lines]
     poses = [check.object_poses(x) for x in full]
     n = sum(len(x) for x in lines)

@@ -30,7 +30,7 @@ reach ``r_j``) and checks each sample at ``margin + eps``: every point of the li
 the planner; the answer is always checked without one).
 
 Speed (docs/collision.md, "A motion's samples, a window at a time"): :meth:`SegmentCheck.motion`
-first hands all its samples to the sphere screen in one call (:meth:`SegmentCheck.proven`), which
+first hands the continuous bound's samples (not a ``step``'s) to the sphere screen in one call (:meth:`SegmentCheck.proven`), which
 proves windows of 32 or 8 neighbouring samples free at once by a bound on how far each geometry
 moves within the window; only the samples it leaves are judged one by one (screen, then coal).
 """
@@ -202,12 +202,16 @@ class SegmentCheck:
         """Whether the polyline ``waypoints`` (K, n_active) is free: every point of it keeps the margins (the samples of
         :meth:`samples`; with ``step``, at those samples only).
 
-        Every ``coarse``-th configuration is checked first, so that a colliding motion costs few
+        The continuous bound's samples go to the sphere screen's windows first (:meth:`proven`); of the
+        others, every ``coarse``-th configuration is checked first, so that a colliding motion costs few
         checks; with ``locate``, a hit is followed by the configurations before it, so that the
         verdict's is the first in contact along the motion (and names the pairs and classes there).
         """
         samples = self.samples(waypoints, step)
-        proven = self.proven(samples)
+        # the continuous bound's samples (a few mm apart) are proved in windows; a step's (OMPL's, 0.05 rad apart) are
+        # too far apart for a window to hold (measured: docs/collision.md)
+        dense = step is None and self.checker.eps > 0
+        proven = self.proven(samples) if dense else np.zeros(len(samples), bool)
         first = np.zeros(len(samples), bool)
         first[::coarse] = True
         first[-1] = True
