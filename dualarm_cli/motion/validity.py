@@ -241,8 +241,8 @@ class SegmentCheck:
                                   self._carried_by)
         if self.rests and self._carried_by is not None:
             free &= ~self._near(self.object_poses(q))
-        self.checks += int(free.sum())
-        self.checker.screened += len(q)
+        self.checks += int(free.sum())          # the others are counted where they are judged (states)
+        self.checker.screened += int(free.sum())
         self.checker.screen_free += int(free.sum())
         return free
 
