@@ -195,19 +195,44 @@ def test_the_cache_is_keyed_by_the_geometry(tmp_path, monkeypatch):
 
 
 def carried_motions(robot, checker, n, seed):
-    """``n`` straight right-arm motions (start, end) of a :class:`SegmentCheck` carrying the peg 10 cm out of the right
-    tool (clear of the hand: a pair the grasp keeps at margin 0 inside the hand's spheres goes to coal, docs), from
-    random starts by random steps (0.4 rad each joint, typical of OMPL's), and the check."""
+    """``n`` straight right-arm motions (start, end) of a :class:`SegmentCheck` carrying the peg 5 cm out of the right
+    tool (on dual_panda inside the hand's spheres: that pair is settled once by coal, rigid), from random starts by
+    random steps (0.4 rad each joint, typical of OMPL's), and the check."""
     from dualarm_cli.motion.validity import SegmentCheck
 
     T_tool_object = np.eye(4)
-    T_tool_object[2, 3] = 0.10
+    T_tool_object[2, 3] = 0.05
     arm = robot.arms["right"].q_index
     check = SegmentCheck(checker, robot.q_home.copy(), arm, {"right": T_tool_object}, None, ("right",))
     rng = np.random.default_rng(seed)
     lo, hi = robot.arms["right"].lower, robot.arms["right"].upper
     starts = rng.uniform(lo, hi, (n, 7))
     return check, [(a, np.clip(a + rng.normal(0, 0.4, 7), lo, hi)) for a in starts]
+
+
+def test_a_carried_objects_pairs_with_its_carriers_links_are_settled_once_by_coal(robot):
+    """Rigid: their coal distances are the same at every configuration; settled where they keep their margins."""
+    from dualarm_cli.params import ClearanceParams
+
+    peg = load_mesh(OBJECTS / "peg.stl")
+    checker = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), clearance=ClearanceParams())
+    check, _ = carried_motions(robot, checker, 1, seed=3)
+    gm = checker.geometry_model
+    joint = check._carried_by[0]
+    settled = [int(k) for k in np.flatnonzero(check._settled)]
+    assert all(joint in {gm.geometryObjects[gm.collisionPairs[k].first].parentJoint,
+                         gm.geometryObjects[gm.collisionPairs[k].second].parentJoint} for k in settled)
+    q = check.full(random_configurations(robot, 5, seed=4)[:, check.active])
+    gd, data = pin.GeometryData(gm), checker.model.createData()
+    margins = checker.margins(check.context)
+    distances = []
+    for qk, T in zip(q, check.object_poses(q)):
+        pin.computeDistances(checker.model, data, gm, gd, checker.full_configuration(qk[None], T[None])[0])
+        distances.append([gd.distanceResults[k].min_distance for k in settled])
+    distances = np.array(distances)
+    assert (distances > margins[settled]).all() and np.ptp(distances, axis=0).max() < 1e-6
+    if robot.spec.name == "dual_panda":
+        assert len(settled) > 0          # the hand and the peg 5 cm out of its tool: inside the hand's spheres
 
 
 def test_the_kernel_carries_the_object_where_the_motion_layer_puts_it(robot):
@@ -237,7 +262,7 @@ def test_a_window_the_screen_proves_keeps_the_margin_all_along(robot):
         samples = check.samples(np.stack([a, b]))
         free = check.proven(samples)
         full = check.full(samples)
-        single += int(checker.screen.free(full, check.object_poses(full), check._mask,
+        single += int(checker.screen.free(full, check.object_poses(full), check._mask & ~check._settled,
                                           checker.margins(check.context)).sum())
         total, proved = total + len(samples), proved + int(free.sum())
         stretch = free[:-1] & free[1:]                 # between two proved samples: the polyline itself

@@ -94,6 +94,9 @@ class SegmentCheck:
         self._reach_all = self.checker.reach(self._carrier, carried)
         self.reach = self._reach_all[self.active]
         self._carried_by = self.checker.carrier(self._carrier, carried) if carried is not None else None
+        # the carried object's pairs with its carrier's own links: one coal distance settles them for the segment
+        self._settled = None if carried is None else \
+            self.checker.rigid_pairs(self._mask, self._carrier, carried, self.q_base, self.context)
         # the object vs its support is the contact model's within this of the rest (beyond it: object_fixture)
         of = self.checker.pair_classes.classes(self.context) == "object_fixture"
         self._near_zone = max(self.rest_clearance, float(pair_margin[of].max()) if of.any() else 0.0)
@@ -124,12 +127,12 @@ class SegmentCheck:
         self.checks += len(q)
         T = self.object_poses(q)
         if T is None or not self.rests or T.ndim == 2:
-            return self.checker.collides_masked(q, self._mask, T, self.context)
+            return self.checker.collides_masked(q, self._mask, T, self.context, self._settled)
         near = self._near(T)
         out = np.zeros(len(q), bool)
         for sel, mask in ((near, self._mask_at_rest), (~near, self._mask)):
             if sel.any():
-                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel], self.context)
+                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel], self.context, self._settled)
         if self.support is not None:
             for k in np.flatnonzero(near & ~out):
                 out[k] = self.support.contact(T[k], exact_depth=False).gap < -self.sink_allowance
@@ -237,7 +240,8 @@ class SegmentCheck:
             return np.zeros(len(samples), bool)
         q = self.full(samples)
         T = None if self._carried_by is not None else self.T_world_object if self.checker.has_object else None
-        free = screen.free_motion(q, self._mask, self.checker.margins(self.context), self._reach_all, T,
+        mask = self._mask if self._settled is None else self._mask & ~self._settled
+        free = screen.free_motion(q, mask, self.checker.margins(self.context), self._reach_all, T,
                                   self._carried_by)
         if self.rests and self._carried_by is not None:
             free &= ~self._near(self.object_poses(q))

@@ -38,6 +38,7 @@ from .model import Robot
 from .screen import SphereScreen
 
 OBJECT_JOINT = "dualarm_object"
+RIGID_SLACK = 1e-6     # m: a rigid pair is settled only this much beyond its margin (coal's distances vary ~1e-8 with the pose)
 
 
 @dataclass(frozen=True)
@@ -168,6 +169,28 @@ class CollisionChecker:
         frame = self.robot.model.frames[self.robot.arms[side].tool_frame_id]
         return int(frame.parentJoint), frame.placement.homogeneous @ np.asarray(T_tool_object, dtype=float)
 
+    def rigid_pairs(self, mask: np.ndarray, side: str, T_tool_object: np.ndarray, q: np.ndarray,
+                    context: MarginContext) -> np.ndarray:
+        """``(n_pairs,)`` bool: the pairs of ``mask`` between an object held at ``T_tool_object`` by the ``side`` tool and
+        the links of the joint that carries it that keep their margins (``context``) by coal at configuration ``q``
+        (nq,): rigidly attached, they keep them at every configuration of the carry."""
+        gm = self.geometry_model
+        joint = self.carrier(side, T_tool_object)[0]
+        obj = gm.getGeometryId("object")
+        rigid = np.array([mask[k] and obj in (p.first, p.second)
+                          and gm.geometryObjects[p.first + p.second - obj].parentJoint == joint
+                          for k, p in enumerate(gm.collisionPairs)], bool)
+        if not rigid.any():
+            return rigid
+        T = self.robot.tool_pose(side, np.asarray(q, float)[None]) @ T_tool_object
+        gd = pin.GeometryData(gm)
+        for k, on in enumerate(rigid):
+            gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
+        pin.computeDistances(self.model, self.model.createData(), gm, gd, self.full_configuration(q[None], T)[0])
+        margins = self.margins(context)
+        return rigid & np.array([gd.distanceResults[k].min_distance > margins[k] + RIGID_SLACK if on else False
+                                 for k, on in enumerate(rigid)])
+
     def _labels(self, gm: pin.GeometryModel, fixture_geoms: set[int]) -> list[str]:
         """What each collision pair is, for a person: ``fingers hit fixture table``, ``arm hit the object``,
         ``self collision`` (robot geometry: ``fingers``, ``hand`` (the last arm link), ``arm``)."""
@@ -258,9 +281,11 @@ class CollisionChecker:
         return self.collides_masked(q, self.pair_mask(hands_only=True))
 
     def collides_masked(self, q: np.ndarray, mask: np.ndarray, T_world_object: np.ndarray | None = None,
-                        context: MarginContext = MarginContext()) -> np.ndarray:
+                        context: MarginContext = MarginContext(), settled: np.ndarray | None = None) -> np.ndarray:
         """``(N,)`` bool over the pairs of ``mask`` (from :meth:`pair_mask`), at the margins of ``context``: the sphere
-        screen first, coal for the configurations it does not prove free by those margins."""
+        screen first, coal for the configurations it does not prove free by those margins. ``settled`` (n_pairs,) bool:
+        pairs known to keep their margins at every one of these configurations (a carried object and its carrier's
+        own links, :meth:`rigid_pairs`): the screen skips them; coal checks them still."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
         margins = self.margins(context)
         out = np.zeros(len(q), bool)
@@ -270,7 +295,8 @@ class CollisionChecker:
         if self.screen is not None and len(q) > 1:     # one configuration: coal alone (docs/collision.md)
             if q.shape[1] != self.nq_robot:
                 raise ValueError(f"expected configurations of {self.nq_robot} values, got shape {q.shape}")
-            maybe = ~self.screen.free(q, T_world_object if self.has_object else None, mask, margins)
+            maybe = ~self.screen.free(q, T_world_object if self.has_object else None,
+                                      mask if settled is None else mask & ~settled, margins)
             self.screened += len(q)
             self.screen_free += int(len(q) - maybe.sum())
         if maybe.any():
