@@ -28,6 +28,11 @@ straight piece so that no point of any link (or of the carried object) moves mor
 reach ``r_j``) and checks each sample at ``margin + eps``: every point of the line then keeps
 ``margin``. A ``step`` override samples every ``step`` rad instead (OMPL's coarse checks inside
 the planner; the answer is always checked without one).
+
+Speed (docs/collision.md, "A motion's samples, a window at a time"): :meth:`SegmentCheck.motion`
+first hands the continuous bound's samples (not a ``step``'s) to the sphere screen in one call (:meth:`SegmentCheck.proven`), which
+proves windows of 32 or 8 neighbouring samples free at once by a bound on how far each geometry
+moves within the window; only the samples it leaves are judged one by one (screen, then coal).
 """
 
 from __future__ import annotations
@@ -42,6 +47,8 @@ import pinocchio as pin
 from ..io.robotfile import SIDES
 from ..robot.clearance import MarginContext
 from ..robot.collision import CollisionChecker
+
+WINDOWED = 16      # samples from which a motion's samples go to the screen's windows first (SegmentCheck.proven)
 
 
 @dataclass
@@ -84,7 +91,12 @@ class SegmentCheck:
                                      tuple(sorted(self.margins.items())))
         pair_margin = self.checker.margins(self.context)
         carried = self.carriers[self._carrier] if self._carrier else None
-        self.reach = self.checker.reach(self._carrier, carried)[self.active]
+        self._reach_all = self.checker.reach(self._carrier, carried)
+        self.reach = self._reach_all[self.active]
+        self._carried_by = self.checker.carrier(self._carrier, carried) if carried is not None else None
+        # the carried object's pairs with its carrier's own links: one coal distance settles them for the segment
+        self._settled = None if carried is None else \
+            self.checker.rigid_pairs(self._mask, self._carrier, carried, self.q_base, self.context)
         # the object vs its support is the contact model's within this of the rest (beyond it: object_fixture)
         of = self.checker.pair_classes.classes(self.context) == "object_fixture"
         self._near_zone = max(self.rest_clearance, float(pair_margin[of].max()) if of.any() else 0.0)
@@ -115,14 +127,12 @@ class SegmentCheck:
         self.checks += len(q)
         T = self.object_poses(q)
         if T is None or not self.rests or T.ndim == 2:
-            return self.checker.collides_masked(q, self._mask, T, self.context)
-        near = np.zeros(len(q), bool)
-        for T_rest in self.rests:
-            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self._near_zone
+            return self.checker.collides_masked(q, self._mask, T, self.context, self._settled)
+        near = self._near(T)
         out = np.zeros(len(q), bool)
         for sel, mask in ((near, self._mask_at_rest), (~near, self._mask)):
             if sel.any():
-                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel], self.context)
+                out[sel] = self.checker.collides_masked(q[sel], mask, T[sel], self.context, self._settled)
         if self.support is not None:
             for k in np.flatnonzero(near & ~out):
                 out[k] = self.support.contact(T[k], exact_depth=False).gap < -self.sink_allowance
@@ -195,24 +205,57 @@ class SegmentCheck:
         """Whether the polyline ``waypoints`` (K, n_active) is free: every point of it keeps the margins (the samples of
         :meth:`samples`; with ``step``, at those samples only).
 
-        Every ``coarse``-th configuration is checked first, so that a colliding motion costs few
+        The continuous bound's samples go to the sphere screen's windows first (:meth:`proven`); of the
+        others, every ``coarse``-th configuration is checked first, so that a colliding motion costs few
         checks; with ``locate``, a hit is followed by the configurations before it, so that the
         verdict's is the first in contact along the motion (and names the pairs and classes there).
         """
         samples = self.samples(waypoints, step)
+        # the continuous bound's samples (a few mm apart) are proved in windows; a step's (OMPL's, 0.05 rad apart) are
+        # too far apart for a window to hold (measured: docs/collision.md)
+        dense = step is None and self.checker.eps > 0
+        proven = self.proven(samples) if dense else np.zeros(len(samples), bool)
         first = np.zeros(len(samples), bool)
         first[::coarse] = True
         first[-1] = True
+        first &= ~proven
         hit = self._first(samples, first)
         if hit is None:
-            hit = self._first(samples, ~first)
+            hit = self._first(samples, ~first & ~proven)
         elif locate:
-            hit = self._first(samples, ~first & (np.arange(len(samples)) < hit), hit)
+            hit = self._first(samples, ~first & ~proven & (np.arange(len(samples)) < hit), hit)
         if hit is None:
             return Verdict(True)
         if not locate:
             return Verdict(False, samples[hit])
         return Verdict(False, samples[hit], tuple(self.colliding_pairs(samples[hit])), self.classes_at(samples[hit]))
+
+    def proven(self, samples: np.ndarray) -> np.ndarray:
+        """``(M,)`` bool: the samples (M, n_active) of a polyline the sphere screen proves free, windows of them at a time
+        (:meth:`~dualarm_cli.robot.screen.SphereScreen.free_motion`; none near a rest, where the contact model judges
+        the object); fewer than ``WINDOWED`` samples are left to the screen one by one (the call would cost more than it
+        saves). The others are for coal."""
+        screen = self.checker.screen
+        if screen is None or len(samples) < WINDOWED:
+            return np.zeros(len(samples), bool)
+        q = self.full(samples)
+        T = None if self._carried_by is not None else self.T_world_object if self.checker.has_object else None
+        mask = self._mask if self._settled is None else self._mask & ~self._settled
+        free = screen.free_motion(q, mask, self.checker.margins(self.context), self._reach_all, T,
+                                  self._carried_by)
+        if self.rests and self._carried_by is not None:
+            free &= ~self._near(self.object_poses(q))
+        self.checks += int(free.sum())          # the others are counted where they are judged (states)
+        self.checker.screened += int(free.sum())
+        self.checker.screen_free += int(free.sum())
+        return free
+
+    def _near(self, T: np.ndarray) -> np.ndarray:
+        """``(N,)`` bool: object poses ``T`` (N, 4, 4) within the near zone of a rest (there the contact model judges)."""
+        near = np.zeros(len(T), bool)
+        for T_rest in self.rests:
+            near |= np.linalg.norm(T[:, :3, 3] - T_rest[:3, 3], axis=1) < self._near_zone
+        return near
 
     def _first(self, samples: np.ndarray, which: np.ndarray, default: int | None = None) -> int | None:
         """The index of the first sample of ``which`` (bool mask) that collides, else ``default``."""
