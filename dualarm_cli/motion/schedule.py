@@ -1,31 +1,35 @@
 """The scheduling pass (docs/motion.md, "Execution"): the planned segments re-timed for a controller, blended where
-nothing happens at a boundary, the two arms overlapped where they do not need each other, and re-validated as emitted.
+nothing happens at a boundary, the two arms overlapped where they do not need each other (across the key postures
+too), and re-validated as emitted.
 
 Input: the plan's :class:`EdgeMotion` records in order (the start, every edge, the finish), each segment timed on its
-own and carrying the :class:`~.validity.SegmentCheck` it was planned under. Per edge:
+own and carrying the :class:`~.validity.SegmentCheck` it was planned under. Their segments, in that order, are one
+list (the order they were planned in: each was planned in the state every earlier one leaves):
 
-1. *Stretches.* Consecutive segments that move the same joint groups (an arm with its fingers, or the joints of
-   neither arm) and change no grasp (``grasp``, ``handover``, ``release``) are one stretch: one TOPP-RA
+1. *Stretches.* Consecutive segments of one edge that move the same joint groups (an arm with its fingers, or the
+   joints of neither arm) and change no grasp (``grasp``, ``handover``, ``release``) are one stretch: one TOPP-RA
    parameterization over their joined rows, passing their boundaries at speed.
 2. *Rows.* Each stretch is sampled every ``period`` s, its clock stretched to a whole number of periods, so that it
    starts and ends at rest on a row of the grid, exactly at its first and last configuration; its inner
    boundaries are the rows nearest the times its spline passes them.
-3. *Overlap.* Each segment starts as soon as (a) the earlier stretches moving any of its joints have ended, (b) for
-   a segment at the object (``lift``, ``transfer``, ``place``, ``approach``, ``retreat`` or a grasp change), every
-   earlier segment at the object has ended (the object is where the segment expects it, and a hand that let go of
-   it is clear before it moves again), and (c) for a grasp change,
-   every earlier segment has ended (the taker closes on a part the giver holds still; the giver opens once the
-   taker holds). An edge ends when all its segments have: its last row is the key posture, as before.
-4. *Pieces.* The edge's rows are cut at every segment boundary; a piece where segments of both arms run lists both
-   ``arms`` and each arm's ``tasks``. Its holding is that of the earliest running segment (no grasp changes while an
-   earlier segment runs, by (c)), and it is validated over its emitted rows with the union of the running segments'
-   checks (joints, carriers, free fingers, rests, the tighter margins), the idle joints where they are.
+3. *Overlap.* Each segment starts as soon as (a) the earlier stretches moving any of its joints have ended (the
+   arm is free), and (b) for a segment at the object (``lift``, ``transfer``, ``place``, ``approach``,
+   ``retreat`` or a grasp change), every earlier segment at the object has ended (the object is free: the taker
+   closes on a part the giver holds still, the giver opens once the taker holds, an arm grasps a placed part once
+   the place and the placer's retreat are done). Nothing else waits: an arm's transit towards its next grasp runs
+   while the other arm still works at the object, in this edge or an earlier one; so the segments at the object
+   run one after another in the list's order, and the grasp state at any time is that of the last of them begun.
+4. *Pieces.* The rows are cut at every segment boundary; a piece where segments of both arms run lists both
+   ``arms`` and each arm's ``tasks`` (:mod:`.pieces`). It is validated over its emitted rows with the running
+   segments' checks: their joints and margins, the object as the segment at the object running then has it (else
+   still, held or at rest as the grasp state of the time says: :class:`~.pieces.GraspStates`).
 
-Where a piece fails that check the edge is scheduled again, repaired (:class:`Repair`): two stretches running in
-it are put one after the other; a stretch with a failing corner is split into its segments (each at rest at its
-ends; blending through the boundary row instead was slower than stopping there); a segment alone that fails (the other arm, done
-early, in its way) makes the whole edge sequential. ``sequential`` asks for every segment alone, one
-after another. :class:`MotionFailure` when a segment alone, after every earlier one, fails.
+Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`): two stretches running in
+it are put one after the other; a segment that fails alone (the other arm, early or late, in its way) has the other
+arm's stretches that ended before it end no earlier than it (then start after it), and waits for the earlier
+stretches still to come; a stretch with a failing corner is split into its segments; then the whole motion goes
+sequential. ``sequential`` asks for every segment alone, one after another. :class:`MotionFailure` when a segment
+alone, after every earlier one, fails.
 """
 
 from __future__ import annotations
@@ -36,17 +40,14 @@ from typing import Sequence
 import numpy as np
 
 from ..io.robotfile import SIDES
+from .pieces import AT_OBJECT, GRASP_CHANGES, GraspStates, cut
 from .records import EdgeMotion, MotionFailure, Segment
 from .timing import parameterize, sample
-
-GRASP_CHANGES = ("grasp", "handover", "release")
-OBJECT_KINDS = GRASP_CHANGES + ("lift", "transfer", "place")   # the segments that move the object or change its hold
-AT_OBJECT = OBJECT_KINDS + ("approach", "retreat")             # ... and the hands next to it
 
 
 @dataclass
 class Stretch:
-    """Consecutive segments (``members``: their indices in the edge) of one joint group set (``columns``), timed as
+    """Consecutive segments (``members``: their indices in the list) of one joint group set (``columns``), timed as
     one: rows ``q``, ``qd``, ``qdd`` (N + 1, len(columns)), the tick of each member's end within it (``ends``), and the
     tick it starts at once scheduled (``start``)."""
 
@@ -62,72 +63,84 @@ class Stretch:
     def ticks(self) -> int:
         return len(self.q) - 1
 
+    @property
+    def key(self) -> tuple[int, ...]:
+        return tuple(self.members)
+
 
 def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: bool = False) -> tuple[Segment, ...]:
-    """The segments of ``motions`` on one clock, rows every ``period`` s with ``qd`` and ``qdd`` (see the module doc);
-    ``planner``: the :class:`~.segments.SegmentPlanner` (limits, joint groups)."""
-    out, tick = [], 0
-    for motion in motions:
-        if not motion.segments:
-            continue
-        pieces, ticks = schedule_edge(planner, motion.segments, period, sequential)
-        for piece in pieces:
-            t = (tick + np.rint(piece.t / period)) * period
-            if out:
-                piece = replace(piece, q=np.vstack([out[-1].q[-1:], piece.q[1:]]))
-            out.append(replace(piece, t=t))
-        tick += ticks
-    return tuple(out)
-
-
-def schedule_edge(planner, segments: Sequence[Segment], period: float, sequential: bool) -> tuple[list[Segment], int]:
-    """The pieces of one edge (their ``t`` from 0) and its length in ticks, repaired where a piece fails its check
-    along its emitted rows: two stretches that fail together are put one after the other, a corner that fails is
-    blended through its boundary, then not at all; ``sequential``: every segment alone, one after another."""
+    """The segments of ``motions`` on one clock, rows every ``period`` s with ``qd`` and ``qdd`` (see the module doc),
+    repaired where a piece fails its check along its emitted rows; ``planner``: the
+    :class:`~.segments.SegmentPlanner` (limits, joint groups); ``sequential``: every segment alone, one after
+    another."""
+    segments = [s for m in motions for s in m.segments]
+    if not segments:
+        return ()
+    firsts = set(np.cumsum([0] + [len(m.segments) for m in motions])[:-1].tolist())   # an edge's first segment
     groups = joint_groups(planner, segments[0].q.shape[1])
     moved = [_moved_groups(groups, seg) for seg in segments]
-    repair = Repair(blend=planner.params.blend_radius, split=set(range(len(segments))) if sequential else set(),
-                    size=len(segments), overlap=not sequential)
+    states = GraspStates(segments)
+    repair = Repair(split=set(range(len(segments))) if sequential else set(), size=len(segments),
+                    overlap=not sequential)
+    timed: dict[tuple[int, ...], tuple] = {}     # stretch members -> its rows (its timing does not depend on when)
+    judged: dict = {}                            # a piece's running segments, state and rows -> valid
     while True:
-        stretches = _stretches(segments, moved, groups, repair.split)
+        stretches = _stretches(segments, moved, groups, repair.split | firsts)
         for stretch in stretches:
-            _time(planner, segments, stretch, period, repair.blend)
+            if stretch.key not in timed:
+                _time(planner, segments, stretch, period, planner.params.blend_radius)
+                timed[stretch.key] = (stretch.q, stretch.qd, stretch.qdd, stretch.ends)
+            stretch.q, stretch.qd, stretch.qdd, stretch.ends = timed[stretch.key]
         _place(segments, stretches, repair)
-        pieces, running, ticks = _pieces(planner, segments, stretches, period)
-        failed = next((k for k, p in enumerate(pieces) if not _valid(p)), None)
+        pieces, failed = cut(planner, segments, stretches, states, period, judged)
         if failed is None:
-            return pieces, ticks
-        if not repair.fix(stretches, running[failed]):
-            raise MotionFailure("timing at the control period", f"the rows of {pieces[failed].kind} resampled at "
-                                f"{pieces[failed].t[0]:.2f} s collide however they are scheduled")
+            return tuple(pieces)
+        running, tick = failed
+        if not repair.fix(stretches, running, tick):
+            piece = pieces[-1]
+            raise MotionFailure("timing at the control period", f"the rows of {piece.kind} resampled at "
+                                f"{piece.t[0]:.2f} s collide however they are scheduled")
 
 
 @dataclass
 class Repair:
-    """What an edge's schedule keeps from failing pieces: ``after`` (stretch members -> the members of the stretches
-    it waits for), the corners' ``blend`` radius (rad), the segments that start a stretch of their own (``split``),
-    ``overlap`` at all."""
+    """What a motion's schedule keeps from failing pieces: ``after`` (stretch members -> {the members of a stretch
+    it waits for: True to start after it ends, False to end no earlier than it}), the segments that start a stretch
+    of their own (``split``), ``overlap`` at all."""
 
-    blend: float
     split: set
-    size: int                      # the edge's segments
+    size: int                      # the motion's segments
     overlap: bool = True
     after: dict = field(default_factory=dict)
 
-    def fix(self, stretches: list[Stretch], running: list[int]) -> bool:
-        """Change the schedule so that the failing piece (its ``running`` segments) runs otherwise; False when nothing
-        is left to change (every segment alone, one after another)."""
+    def fix(self, stretches: list[Stretch], running: list[int], tick: int) -> bool:
+        """Change the schedule so that the failing piece (its ``running`` segments, from ``tick``) runs otherwise;
+        False when nothing is left to change (every segment alone, one after another)."""
         owners = [s for s in stretches if set(s.members) & set(running)]
         if len(owners) > 1:
             later = max(owners, key=lambda s: s.members[0])
-            self.after.setdefault(tuple(later.members), set()).update(
-                tuple(s.members) for s in owners if s is not later)
+            waits = self.after.setdefault(later.key, {})
+            waits.update({s.key: True for s in owners if s is not later})
             return True
-        members = tuple(owners[0].members)
-        if len(members) > 1:
-            self.split.update(members)
+        own = owners[0]
+        # the other arm done early where this one was planned without it: the later stretches that ended before
+        # end no earlier than this one (then, failing again, start after it)
+        early = [s for s in stretches if s.members[0] > own.members[0] and s.start + s.ticks <= tick]
+        fresh = [s for s in early if own.key not in self.after.get(s.key, {})]
+        for s in fresh or early:
+            self.after.setdefault(s.key, {})[own.key] = not fresh
+        if early:
             return True
-        if self.overlap or len(self.split) < self.size:     # the other arm, done early, is in the way: sequential
+        # ... or late: the earlier stretches not ended yet end before this one starts
+        late = [s for s in stretches if s.members[0] < own.members[0] and s.start + s.ticks > tick
+                and not self.after.get(own.key, {}).get(s.key)]
+        if late:
+            self.after.setdefault(own.key, {}).update({s.key: True for s in late})
+            return True
+        if len(own.members) > 1:
+            self.split.update(own.members)
+            return True
+        if self.overlap:                  # the resampled rows fail even so: the whole motion one arm at a time
             self.overlap, self.split = False, set(range(self.size))
             return True
         return False
@@ -197,110 +210,22 @@ def _place(segments, stretches: list[Stretch], repair: Repair) -> None:
     end_of: dict[int, int] = {}          # segment index -> its end tick
     for j, stretch in enumerate(stretches):
         offsets = [0] + stretch.ends[:-1]
-        waits = repair.after.get(tuple(stretch.members), set())
         start = 0
         for k, offset in zip(stretch.members, offsets):
             needs = _needs(segments, stretches[:j], stretch, k) if repair.overlap else list(end_of)
             for i in needs:
                 start = max(start, end_of[i] - offset)
-        for s in stretches[:j]:
-            if tuple(s.members) in waits:
-                start = max(start, end_of[s.members[-1]])
+        for key, whole in repair.after.get(stretch.key, {}).items():
+            if key[-1] in end_of:
+                start = max(start, end_of[key[-1]] - (0 if whole else stretch.ticks))
         stretch.start = start
         for k, end in zip(stretch.members, stretch.ends):
             end_of[k] = stretch.start + end
 
 
 def _needs(segments, earlier: list[Stretch], stretch: Stretch, k: int) -> list[int]:
-    """The earlier segments (indices) segment ``k`` of ``stretch`` waits for (rules (a) to (c) of the module doc)."""
-    kind = segments[k].kind
+    """The earlier segments (indices) segment ``k`` of ``stretch`` waits for (rules (a) and (b) of the module doc)."""
     out = [s.members[-1] for s in earlier if np.intersect1d(s.columns, stretch.columns).size]
-    before = [i for s in earlier for i in s.members]
-    if kind in GRASP_CHANGES:
-        out += before
-    elif kind in AT_OBJECT:
-        out += [i for i in before if segments[i].kind in AT_OBJECT]
+    if segments[k].kind in AT_OBJECT:
+        out += [i for s in earlier for i in s.members if segments[i].kind in AT_OBJECT]
     return out
-
-
-def _pieces(planner, segments, stretches: list[Stretch], period: float) -> tuple[list[Segment], list, int]:
-    """The edge's rows cut at every segment boundary into pieces (``t`` in s from 0), the segments running in each,
-    and the edge's ticks."""
-    total = max(s.start + s.ticks for s in stretches)
-    q = np.tile(segments[0].q[0], (total + 1, 1))
-    qd, qdd = np.zeros_like(q), np.zeros_like(q)
-    span = {}
-    for stretch in sorted(stretches, key=lambda s: s.start):
-        a, b = stretch.start, stretch.start + stretch.ticks
-        q[a:b + 1, stretch.columns] = stretch.q
-        q[b + 1:, stretch.columns] = stretch.q[-1]
-        qd[a:b + 1, stretch.columns], qdd[a:b + 1, stretch.columns] = stretch.qd, stretch.qdd
-        for k, s0, s1 in zip(stretch.members, [0] + stretch.ends[:-1], stretch.ends):
-            span[k] = (a + s0, a + s1)
-    cuts = sorted({0, total} | {v for ab in span.values() for v in ab})
-    pieces, runs = [], []
-    for a, b in zip(cuts[:-1], cuts[1:]):
-        running = [k for k in range(len(segments)) if span[k][0] <= a and span[k][1] >= b]
-        pieces.append(_piece(planner, [segments[k] for k in running], np.arange(a, b + 1) * period,
-                             q[a:b + 1], qd[a:b + 1], qdd[a:b + 1]))
-        runs.append(running)
-    return pieces, runs, total
-
-
-def _piece(planner, running: list[Segment], t, q, qd, qdd) -> Segment:
-    """One piece: the running segments (in the edge's order; the first gives the holding) over rows ``q``; where a
-    hand holds the object still on the fixtures (set down by a later segment while this one runs), the clearance
-    it keeps there is the piece's ``object_fixture`` margin, as the planner records it (``held_at_rest``)."""
-    first = running[0]
-    arms = tuple(s for s in SIDES if any(s in seg.arms for seg in running))
-    tasks = {s: next(seg.kind for seg in running if s in seg.arms) for s in arms} if len(running) > 1 else {}
-    margins: dict[str, float] = {}
-    for seg in running:
-        for c, m in seg.margins.items():
-            margins[c] = min(margins.get(c, np.inf), m)
-    why = [seg.margins_why for seg in running if seg.margins_why]
-    resting = planner.held_at_rest(first.holding, q)
-    if resting is not None and resting < margins.get("object_fixture", np.inf):
-        margins["object_fixture"] = resting
-        why.append(f"object_fixture {resting * 1000:.1f} mm: the held object rests on the fixtures here (a hand "
-                   "holds it still while the other moves)")
-    why = "; ".join(dict.fromkeys(why))
-    kind = next((seg.kind for seg in running if seg.kind in AT_OBJECT), first.kind)   # a transit's arm: in tasks
-    check = _combined_check(planner, running, q, margins)
-    return Segment(kind, arms, first.holding, None if first.holding else first.T_world_object, t, q, margins,
-                   why if margins else "", qd, qdd, tasks, check)
-
-
-def _combined_check(planner, running: list[Segment], q: np.ndarray, margins: dict[str, float]):
-    """The check of rows ``q`` where the ``running`` segments move at once: the union of their checks (the first's
-    holding; the object, where no running segment carries it, in a still holder's hand at the first row, or where
-    it rests), the joints not moving where they are in the first row, the piece's ``margins``; None where a segment
-    has no check (a test double's)."""
-    checks = [seg.check for seg in running]
-    if any(c is None for c in checks):
-        return None
-    holding = running[0].holding
-    T_world_object = running[0].T_world_object
-    if holding:
-        side = next(s for s in SIDES if s in holding)
-        T_world_object = planner.robot.tool_pose(side, q[:1])[0] @ np.linalg.inv(holding[side].T_object_tool)
-    changed = np.flatnonzero(np.abs(q - q[0]).max(axis=0) > 0)
-    active = np.unique(np.concatenate([np.asarray(c.active) for c in checks] + [changed])).astype(int)
-    carriers = {s: T for c in checks for s, T in c.carriers.items()}
-    for c in checks:
-        for k, m in c.margins.items():
-            margins = {**margins, k: min(margins.get(k, np.inf), m)}
-    base = checks[0]
-    return replace(base, q_base=q[0].copy(), active=active, carriers=carriers,
-                   T_world_object=None if carriers else T_world_object,
-                   fingers_free=tuple(dict.fromkeys(f for c in checks for f in c.fingers_free)),
-                   rests=tuple(r for c in checks for r in c.rests), taking=tuple(dict.fromkeys(
-                       s for c in checks for s in c.taking)), near=any(c.near for c in checks),
-                   near_sides=tuple(dict.fromkeys(s for c in checks for s in c.near_sides)), margins=margins,
-                   margins_why="; ".join(dict.fromkeys(c.margins_why for c in checks if c.margins_why)), checks=0)
-
-
-def _valid(piece: Segment) -> bool:
-    """Whether the piece's rows keep its check along every straight line between them (no check: not judged here)."""
-    check = piece.check
-    return check is None or check.motion(piece.q[:, check.active]).free

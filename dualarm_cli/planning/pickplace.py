@@ -174,7 +174,8 @@ class PickPlaceSession:
                          com=np.asarray(self.db.mesh.com, dtype=float))
         return Plan(strategy=result.strategy, robot=RobotRef.from_spec(self.spec), object=part,
                     fixtures=self.scene.fixtures, T_world_start=query.T_world_start,
-                    T_world_goal=query.goals[index].T_world_object, steps=plan_steps(self.robot, self.db.grasps, result),
+                    T_world_goal=query.goals[index].T_world_object,
+                    steps=steps_on_motion(self.robot, plan_steps(self.robot, self.db.grasps, result), executed),
                     timing_s=dict(timing), goal_index=index, cost_s=result.cost, contact=query.contact_of(index),
                     margins=self.scene.clearance.margins(),
                     motion=executed, initial_q=None if executed is None else dict(zip(self.robot.joint_names(),
@@ -290,6 +291,28 @@ def plan_steps(robot: Robot, grasps, result: PostureResult) -> tuple[Step, ...]:
                    for side, arm in posture.arms.items()}
         steps.append(Step(posture.name, posture.T_world_object, holding, dict(zip(names, q.tolist()))))
     return tuple(steps)
+
+
+def steps_on_motion(robot: Robot, steps: tuple[Step, ...], motion: Motion | None) -> tuple[Step, ...]:
+    """The steps as the ``motion`` passes them: each step's q the first row where one segment ends and the next begins
+    (at or after the previous step's) with the holding arms (and their fingers) at the step's posture; the other
+    arms where the motion has them then (on their way: the scheduler overlaps the arms across key postures; at home
+    ``--sequential``). RuntimeError (a bug) where the motion does not pass a step."""
+    if motion is None:
+        return steps
+    names = robot.joint_names()
+    boundaries = [s.q[-1] for s in motion.segments[:-1]]
+    out, position = [], 0
+    for step in steps:
+        q = np.array([step.q[n] for n in names])
+        cols = np.concatenate([np.r_[robot.arms[s].q_index, robot.finger_index[s]] for s in step.holding])
+        found = next((b for b in range(position, len(boundaries))
+                      if np.abs(boundaries[b][cols] - q[cols]).max() <= 1e-7), None)
+        if found is None:
+            raise RuntimeError(f"the motion passes no row with the arms of step {step.name!r} at its posture")
+        out.append(replace(step, q=dict(zip(names, boundaries[found].tolist()))))
+        position = found + 1
+    return tuple(out)
 
 
 def configuration_by_name(robot: Robot, values: Mapping[str, float], what: str) -> np.ndarray:

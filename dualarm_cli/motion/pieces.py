@@ -1,0 +1,155 @@
+"""The pieces of a scheduled motion (:mod:`.schedule`): its rows cut at every segment boundary of either arm, each piece
+a plan segment of its own, validated over its emitted rows (docs/motion.md, "Execution").
+
+A segment at the object (``approach`` to ``retreat``) is one piece, the other arm's boundaries within it cutting
+nothing; other pieces run between two boundaries of either arm. A piece's ``arms`` are the arms moving in it and,
+where segments of both arms run, ``tasks`` says what each does (the first of an arm's); its ``kind`` is the task at
+the object where there is one. The object is where the grasp state of the time has it:
+the segment at the object running then (at most one: they run one after another) carries it, or it stays still,
+held by the hands that hold it then (:class:`GraspStates`, from the grasp changes done) or at rest. The piece is
+validated with the union of the running segments' joints and margins and the object's state of the time: a
+segment planned in another grasp state (an arm's transit run early, while the other arm still picks) keeps its
+joints and margins, not its object.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import replace
+
+import numpy as np
+
+from ..io.robotfile import SIDES
+from .records import Segment
+
+GRASP_CHANGES = ("grasp", "handover", "release")
+OBJECT_KINDS = GRASP_CHANGES + ("lift", "transfer", "place")   # the segments that move the object or change its hold
+AT_OBJECT = OBJECT_KINDS + ("approach", "retreat")             # ... and the hands next to it
+
+
+class GraspStates:
+    """The grasp state (``holding``: side -> Grip, and the object's rest pose where nothing holds it) after each grasp
+    change of ``segments`` (in the order they were planned: each in the state the earlier ones leave)."""
+
+    def __init__(self, segments) -> None:
+        self.changes = [k for k, s in enumerate(segments) if s.kind in GRASP_CHANGES]
+        self.initial = (dict(segments[0].holding), segments[0].T_world_object)
+        self.after = {}
+        for g in self.changes:
+            seg = segments[g]
+            holding = dict(seg.holding)          # a grasp change's holding: the hands that hold throughout
+            if seg.kind != "release":            # ... and, once it is done, the hand that closed
+                for side in seg.arms:
+                    grip = next((s.holding[side] for s in segments[g + 1:] if side in s.holding), None)
+                    if side not in holding and grip is not None:
+                        holding[side] = grip
+            self.after[g] = (holding, None if holding else seg.T_world_object)
+
+    def at(self, ended: set[int]) -> tuple[int, tuple]:
+        """The index of the last grasp change among ``ended`` (-1: none) and the state it leaves."""
+        done = [g for g in self.changes if g in ended]
+        return (done[-1], self.after[done[-1]]) if done else (-1, self.initial)
+
+
+def cut(planner, segments, stretches, states: GraspStates, period: float, judged: dict):
+    """The rows of the placed ``stretches`` cut at every segment boundary into pieces (``t`` in s), each validated in
+    time order (``judged`` keeps the verdicts across repairs): the pieces up to the first failing one, and None or
+    that piece's running segments and first tick."""
+    total = max(s.start + s.ticks for s in stretches)
+    q = np.tile(segments[0].q[0], (total + 1, 1))
+    qd, qdd = np.zeros_like(q), np.zeros_like(q)
+    span = {}
+    for stretch in sorted(stretches, key=lambda s: s.start):
+        a, b = stretch.start, stretch.start + stretch.ticks
+        q[a:b + 1, stretch.columns] = stretch.q
+        q[b + 1:, stretch.columns] = stretch.q[-1]
+        qd[a:b + 1, stretch.columns], qdd[a:b + 1, stretch.columns] = stretch.qd, stretch.qdd
+        for k, s0, s1 in zip(stretch.members, [0] + stretch.ends[:-1], stretch.ends):
+            span[k] = (a + s0, a + s1)
+    # a segment at the object is one piece (what reads a plan judges it by its neighbours' kinds): the other arm's
+    # boundaries within it cut nothing
+    at = [span[k] for k in range(len(segments)) if segments[k].kind in AT_OBJECT]
+    cuts = sorted({0, total} | {v for ab in span.values() for v in ab if not any(a < v < b for a, b in at)})
+    pieces = []
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        running = [k for k in range(len(segments)) if span[k][0] < b and span[k][1] > a]
+        if not running:
+            raise RuntimeError(f"no segment runs from tick {a} to {b}")   # a bug: every stretch waits for an end
+        at_object = [k for k in running if segments[k].kind in AT_OBJECT]
+        state = states.at({k for k, (_, end) in span.items() if end <= a}) if not at_object else (at_object[0], None)
+        piece = _piece(planner, [segments[k] for k in running], state[1], np.arange(a, b + 1) * period,
+                       q[a:b + 1], qd[a:b + 1], qdd[a:b + 1])
+        pieces.append(piece)
+        key = (tuple(running), state[0], hashlib.sha1(q[a:b + 1].tobytes()).hexdigest())
+        if key not in judged:
+            judged[key] = _valid(piece)
+        if not judged[key]:
+            return pieces, (running, a)
+    return pieces, None
+
+
+def _piece(planner, running: list[Segment], state, t, q, qd, qdd) -> Segment:
+    """One piece: the running segments (in the list's order) over rows ``q``; ``state``: (holding, rest pose) of the
+    time where no running segment is at the object (else that segment's). Where a hand holds the object still on
+    the fixtures (set down by a later segment while this one runs), the clearance it keeps there is the piece's
+    ``object_fixture`` margin, as the planner records it (``held_at_rest``)."""
+    at_object = next((seg for seg in running if seg.kind in AT_OBJECT), None)
+    holding, T_rest = (at_object.holding, at_object.T_world_object) if at_object is not None else state
+    arms = tuple(s for s in SIDES if any(s in seg.arms for seg in running))
+    tasks = {s: next(seg.kind for seg in running if s in seg.arms) for s in arms} if len(running) > 1 else {}
+    margins: dict[str, float] = {}
+    for seg in running:
+        for c, m in seg.margins.items():
+            margins[c] = min(margins.get(c, np.inf), m)
+    why = [seg.margins_why for seg in running if seg.margins_why]
+    resting = planner.held_at_rest(holding, q)
+    if resting is not None and resting < margins.get("object_fixture", np.inf):
+        margins["object_fixture"] = resting
+        why.append(f"object_fixture {resting * 1000:.1f} mm: the held object rests on the fixtures here (a hand "
+                   "holds it still while the other moves)")
+    why = "; ".join(dict.fromkeys(why))
+    kind = at_object.kind if at_object is not None else running[0].kind    # a transit's arm: in tasks
+    check = _combined_check(planner, running, at_object, holding, T_rest, q, margins)
+    return Segment(kind, arms, holding, None if holding else T_rest, t, q, margins, why if margins else "", qd, qdd,
+                   tasks, check)
+
+
+def _combined_check(planner, running: list[Segment], at_object, holding, T_rest, q: np.ndarray,
+                    margins: dict[str, float]):
+    """The check of rows ``q`` where the ``running`` segments move at once: their joints (and every joint that
+    changes), their margins (the tighter of each class, with the piece's ``margins``), the gripper sides that keep
+    ``hand_fixture_near``; the object as ``at_object``'s check has it (the segment at the object running, carrying
+    it or touching it), else still: in the hands of ``holding`` where they are at the first row, or at ``T_rest``.
+    The joints not moving where they are in the first row; None where a segment has no check (a test double's)."""
+    checks = [seg.check for seg in running]
+    if any(c is None for c in checks):
+        return None
+    changed = np.flatnonzero(np.abs(q - q[0]).max(axis=0) > 0)
+    active = np.unique(np.concatenate([np.asarray(c.active) for c in checks] + [changed])).astype(int)
+    for c in checks:
+        for k, m in c.margins.items():
+            margins = {**margins, k: min(margins.get(k, np.inf), m)}
+    T_world_object = T_rest
+    if holding:
+        side = next(s for s in SIDES if s in holding)
+        T_world_object = planner.robot.tool_pose(side, q[:1])[0] @ np.linalg.inv(holding[side].T_object_tool)
+    if at_object is not None:
+        base = at_object.check
+        carriers = dict(base.carriers)
+        fingers_free, rests, taking = base.fingers_free, base.rests, base.taking
+    else:
+        base = checks[0]
+        carriers, rests, taking = {}, (), ()
+        fingers_free = tuple(s for s in SIDES if s in holding)
+    return replace(base, q_base=q[0].copy(), active=active, carriers=carriers,
+                   T_world_object=None if carriers else T_world_object, fingers_free=fingers_free, rests=rests,
+                   holding=base.holding if at_object is not None else tuple(s for s in SIDES if s in holding),
+                   taking=taking, near=any(c.near for c in checks),
+                   near_sides=tuple(dict.fromkeys(s for c in checks for s in c.near_sides)), margins=margins,
+                   margins_why="; ".join(dict.fromkeys(c.margins_why for c in checks if c.margins_why)), checks=0)
+
+
+def _valid(piece: Segment) -> bool:
+    """Whether the piece's rows keep its check along every straight line between them (no check: not judged here)."""
+    check = piece.check
+    return check is None or check.motion(piece.q[:, check.active]).free
