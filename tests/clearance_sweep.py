@@ -30,12 +30,14 @@ GRASP_CHANGES = {"grasp", "handover", "release"}
 def context_of(seg: dict) -> MarginContext:
     """The margins' context of a plan segment (JSON) as docs/clearance.md defines it."""
     holding = tuple(s for s in SIDES if s in seg["holding"])
-    others = tuple(s for s in seg["arms"] if s not in holding)
+    # where both arms move, an arm whose task (``tasks``) is not the segment's kind (a transit) is judged as travelling
+    own = tuple(s for s in seg["arms"] if seg.get("tasks", {}).get(s, seg["kind"]) == seg["kind"])
+    others = tuple(s for s in own if s not in holding)
     closing = others if seg["kind"] in GRASP_CHANGES else ()
     taking = others if seg["kind"] in ("approach", "retreat") else ()
     # hand_fixture_near: the moving grippers in a place, and in an approach, grasp, release or retreat while the
     # object rests; hand_hand: one hand holds while the other takes, closes, opens or leaves (a handover)
-    near = tuple(seg["arms"]) if seg["kind"] == "place" else others if seg["kind"] in NEAR_KINDS and not holding else ()
+    near = own if seg["kind"] == "place" else others if seg["kind"] in NEAR_KINDS and not holding else ()
     handover = len(holding) == 1 and len(set(closing) | set(taking)) == 1
     return MarginContext(holding, closing, taking, near, handover)
 

@@ -56,8 +56,8 @@ def test_a_concurrent_handover_moves_both_arms_and_keeps_every_margin(plans):
     for seg in both:
         assert set(seg["tasks"]) == set(SIDES) and seg["kind"] in seg["tasks"].values()
         robot = limits()[0]
-        for side in SIDES:          # each arm listed moves in it
-            q = np.array(seg["q"])[:, robot.arms[side].q_index]
+        for side in SIDES:          # each arm listed moves in it (its joints or, in a grasp change, its fingers)
+            q = np.array(seg["q"])[:, np.r_[robot.arms[side].q_index, robot.finger_index[side]]]
             assert np.abs(q - q[0]).max() > 0, (seg["kind"], side)
     tasks = {tuple(sorted(s["tasks"].values())) for s in both}
     assert ("transfer", "transit") in tasks          # the taker travels while the giver carries (or the reverse)
@@ -66,6 +66,57 @@ def test_a_concurrent_handover_moves_both_arms_and_keeps_every_margin(plans):
     assert_margins_kept(plan)
     assert_motion_executes_plan(plan)
     assert plan["motion"]["duration"] <= 0.8 * plans["sequential"]["motion"]["duration"]
+
+
+def test_the_arms_overlap_across_a_key_posture_and_keep_their_margins(plans):
+    """Across the place posture: the left arm sets the part down and lets go while the right arm, which let go at the
+    handover, is still on its way home (the scheduler of one edge at a time waited there for both arms). The place
+    step is a row of the motion with the left arm at its posture and the right arm passing at speed; where both
+    arms move, coal's distances between them along the rows (FK, swept every 0.004 rad) keep arm_arm and hand_hand."""
+    import clearance_sweep
+    from motion_sweep import cell
+
+    plan = plans["concurrent"]
+    segments, names = plan["motion"]["segments"], plan["motion"]["joint_names"]
+    robot = limits()[0]
+    right = robot.arms["right"].q_index
+    place = plan["steps"][-1]
+    assert list(place["holding"]) == ["left"]
+    q_place = np.array([place["q"][n] for n in names])
+    k = next(i for i, s in enumerate(segments[:-1]) if np.abs(np.array(s["q"][-1]) - q_place).max() <= 1e-6)
+    assert segments[k]["kind"] == "place" and segments[k + 1]["kind"] == "release"
+    assert np.abs(np.array(segments[k]["qd"][-1])[right]).max() > 0.05           # the right arm moves through it
+    assert np.abs(q_place[right] - robot.q_home[right]).max() > 0.01             # ... not yet home
+    assert segments[k + 1].get("tasks") == {"right": "transit", "left": "release"}
+    both = [s for s in segments if len(s["arms"]) == 2]
+    closest = arms_apart(plan, np.vstack([s["q"] for s in both]))
+    assert closest >= plan["margins"]["arm_arm"], f"the arms come {closest * 1000:.2f} mm close"
+    handover = np.array([plan["steps"][1]["q"][n] for n in names])     # the measure sees the hands meet there
+    assert arms_apart(plan, handover[None]) < min(0.08, closest)
+
+
+def arms_apart(plan, rows: np.ndarray) -> float:
+    """The least distance (m) between a body of the right arm and one of the left at the configurations ``rows``
+    (K, nq): pinocchio's FK of the robot's own model and coal's distance of every pair of the SRDF-filtered pair list
+    whose bodies hang on joints of different arms (``right_*``/``r_*`` against ``left_*``/``l_*``)."""
+    import pinocchio as pin
+    from motion_sweep import cell
+
+    _, robot, checker, _ = cell(plan)
+    model, gm = checker.model, checker.geometry_model
+    side = [next((s for s in SIDES if model.names[g.parentJoint].startswith((s, s[0] + "_"))), None)
+            for g in gm.geometryObjects]
+    cross = [k for k, p in enumerate(gm.collisionPairs)
+             if None not in (side[p.first], side[p.second]) and side[p.first] != side[p.second]]
+    assert len(cross) > 20, "no pairs between the arms"
+    data, gd = model.createData(), pin.GeometryData(gm)
+    for k in range(len(gm.collisionPairs)):
+        gd.activateCollisionPair(k) if k in set(cross) else gd.deactivateCollisionPair(k)
+    least = np.inf
+    for x in rows:
+        pin.computeDistances(model, data, gm, gd, checker.full_configuration(x[None], None)[0])
+        least = min(least, min(gd.distanceResults[k].min_distance for k in cross))
+    return float(least)
 
 
 @pytest.mark.parametrize("name", ["concurrent", "sequential"])

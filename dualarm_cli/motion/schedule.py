@@ -24,17 +24,17 @@ list (the order they were planned in: each was planned in the state every earlie
    segments' checks: their joints and margins, the object as the segment at the object running then has it (else
    still, held or at rest as the grasp state of the time says: :class:`~.pieces.GraspStates`).
 
-Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`): two stretches running in
-it are put one after the other; a segment that fails alone (the other arm, early or late, in its way) has the other
-arm's stretches that ended before it end no earlier than it (then start after it), and waits for the earlier
-stretches still to come; a stretch with a failing corner is split into its segments; then the whole motion goes
-sequential. ``sequential`` asks for every segment alone, one after another. :class:`MotionFailure` when a segment
-alone, after every earlier one, fails.
+Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`): of two stretches
+running in it the later starts half-way to the other's end (failing again, half-way again, at last after it); a
+segment that fails alone (the other arm, early or late, in its way) has the other arm's stretches that ended before
+it end no earlier than it (then start after it), and waits for the earlier stretches still to come; a stretch with a
+failing corner is split into its segments; then the whole motion goes sequential. ``sequential`` asks for every
+segment alone, one after another. :class:`MotionFailure` when a segment alone, after every earlier one, fails.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -104,9 +104,9 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
 
 @dataclass
 class Repair:
-    """What a motion's schedule keeps from failing pieces: ``after`` (stretch members -> {the members of a stretch
-    it waits for: True to start after it ends, False to end no earlier than it}), the segments that start a stretch
-    of their own (``split``), ``overlap`` at all."""
+    """What a motion's schedule keeps from failing pieces: ``after`` (stretch members -> {the members of an earlier
+    stretch -> the ticks it may start before that one ends at most: 0 to start after it}), the segments that start
+    a stretch of their own (``split``), ``overlap`` at all."""
 
     split: set
     size: int                      # the motion's segments
@@ -115,27 +115,31 @@ class Repair:
 
     def fix(self, stretches: list[Stretch], running: list[int], tick: int) -> bool:
         """Change the schedule so that the failing piece (its ``running`` segments, from ``tick``) runs otherwise;
-        False when nothing is left to change (every segment alone, one after another)."""
+        False when nothing is left to change (every segment alone, one after another). Every change lowers a lag
+        or splits a stretch, so the repairs end."""
         owners = [s for s in stretches if set(s.members) & set(running)]
-        if len(owners) > 1:
+        if len(owners) > 1:             # the later starts half-way to the end of each earlier one, at last after it
             later = max(owners, key=lambda s: s.members[0])
             waits = self.after.setdefault(later.key, {})
-            waits.update({s.key: True for s in owners if s is not later})
+            for s in owners:
+                if s is not later:
+                    gap = s.start + s.ticks - later.start
+                    waits[s.key] = min(waits.get(s.key, gap) - 1, gap // 2) if gap > 1 else 0
             return True
         own = owners[0]
         # the other arm done early where this one was planned without it: the later stretches that ended before
         # end no earlier than this one (then, failing again, start after it)
         early = [s for s in stretches if s.members[0] > own.members[0] and s.start + s.ticks <= tick]
-        fresh = [s for s in early if own.key not in self.after.get(s.key, {})]
-        for s in fresh or early:
-            self.after.setdefault(s.key, {})[own.key] = not fresh
+        for s in early:
+            waits = self.after.setdefault(s.key, {})
+            waits[own.key] = 0 if own.key in waits else s.ticks
         if early:
             return True
         # ... or late: the earlier stretches not ended yet end before this one starts
         late = [s for s in stretches if s.members[0] < own.members[0] and s.start + s.ticks > tick
-                and not self.after.get(own.key, {}).get(s.key)]
+                and self.after.get(own.key, {}).get(s.key) != 0]
         if late:
-            self.after.setdefault(own.key, {}).update({s.key: True for s in late})
+            self.after.setdefault(own.key, {}).update({s.key: 0 for s in late})
             return True
         if len(own.members) > 1:
             self.split.update(own.members)
@@ -215,9 +219,9 @@ def _place(segments, stretches: list[Stretch], repair: Repair) -> None:
             needs = _needs(segments, stretches[:j], stretch, k) if repair.overlap else list(end_of)
             for i in needs:
                 start = max(start, end_of[i] - offset)
-        for key, whole in repair.after.get(stretch.key, {}).items():
-            if key[-1] in end_of:
-                start = max(start, end_of[key[-1]] - (0 if whole else stretch.ticks))
+        for key, lag in repair.after.get(stretch.key, {}).items():
+            if key[-1] in end_of:        # (a stretch since split: its last segment)
+                start = max(start, end_of[key[-1]] - lag)
         stretch.start = start
         for k, end in zip(stretch.members, stretch.ends):
             end_of[k] = stretch.start + end
