@@ -304,6 +304,10 @@ def summary(rows: list[dict], failures: list[str], queries: int) -> None:
           f"(range {min(shorter):.0%}..{max(shorter):.0%}); --sequential passing `dualarm check` "
           f"{sum(bool(r['seq_ok']) for r in found) if CHECK_SEQUENTIAL else 'not checked'}/{len(found)}; scheduling (TOPP-RA, resampling, re-validation) "
           f"median {med('scheduling'):.3f} s a plan, worst {max(r['scheduling'] for r in found):.3f} s")
+    by = {s: [1 - r["duration"] / r["sequential"] for r in found if r["strategy"] == s]
+          for s in {r["strategy"] for r in found}}
+    print("  shorter by strategy: " + "; ".join(f"{s} median {np.median(v):.0%} ({len(v)} plans, worst {min(v):.0%})"
+                                               for s, v in sorted(by.items())))
     for line in failures:
         print(f"  {line}")
 

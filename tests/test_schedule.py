@@ -194,3 +194,56 @@ def test_plan_motion_rows_at_its_control_period(dualarm):
     t = np.concatenate([s["t"] for s in motion["segments"]])
     assert motion["control_period"] == 0.004 and np.allclose(np.diff(np.unique(t)), 0.004, atol=1e-9)
     assert np.all(np.array(motion["segments"][-1]["qd"])[-1] == 0)
+
+
+class _Cell:
+    """A planner double for the scheduler: each arm one joint and one finger (right 0, 1; left 2, 3), 1 rad/s and
+    1 rad/s^2, no checks (the segments carry none), no fixtures."""
+
+    hand_index = {"right": np.array([0, 1]), "left": np.array([2, 3])}
+    v_max, a_max = np.ones(4), np.ones(4)
+    lower, upper = np.full(4, -5.0), np.full(4, 5.0)
+    params = MotionParams()
+
+    @staticmethod
+    def held_at_rest(holders, q):
+        return None
+
+
+def _segment(kind, side, q0, joint, to, holding=()):
+    from dualarm_cli.motion.records import Grip, Segment
+
+    q = np.tile(np.asarray(q0, float), (9, 1))
+    q[:, joint] = np.linspace(q0[joint], to, 9)
+    grips = {s: Grip(np.eye(4), 0.04) for s in holding}
+    return Segment(kind, (side,), grips, None if grips else np.eye(4), np.linspace(0, 1, 9), q)
+
+
+def test_the_taker_travels_while_the_giver_still_picks_and_closes_only_after_the_giver():
+    """Two edges: the right arm travels, approaches and closes (the start), then the left travels, approaches and
+    closes on the part the right holds (the handover). The left's long transit starts while the right still picks
+    (across the edge boundary), its approach only once the right's grasp is done; every piece's holding is the grasp
+    state of its time."""
+    from dualarm_cli.motion.records import EdgeMotion
+    from dualarm_cli.motion.schedule import schedule
+
+    q = np.zeros(4)
+    start = [_segment("transit", "right", q, 0, 0.5)]
+    start.append(_segment("approach", "right", start[-1].q[-1], 0, 0.6))
+    start.append(_segment("grasp", "right", start[-1].q[-1], 1, 0.02))
+    edge = [_segment("transit", "left", start[-1].q[-1], 2, 3.0, holding=("right",))]
+    edge.append(_segment("approach", "left", edge[-1].q[-1], 2, 3.1, holding=("right",)))
+    edge.append(_segment("handover", "left", edge[-1].q[-1], 3, 0.02, holding=("right",)))
+    pieces = schedule(_Cell(), [EdgeMotion(tuple(start)), EdgeMotion(tuple(edge))], PERIOD)
+    t, rows = np.concatenate([p.t[:-1] for p in pieces]), np.vstack([p.q[:-1] for p in pieces])
+    left_moves = t[np.flatnonzero(np.abs(rows[:, 2]) > 0)[0] - 1]
+    grasp = next(p for p in pieces if p.kind == "grasp")
+    approach = next(p for p in pieces if "left" in p.arms and p.tasks.get("left", p.kind) == "approach")
+    assert left_moves < grasp.t[0]                       # the left arm is on its way during the right's pick
+    assert approach.t[0] >= grasp.t[-1] - 1e-9           # ... and reaches the part only once the right holds it
+    assert np.allclose(np.diff(np.concatenate([pieces[0].t] + [p.t[1:] for p in pieces[1:]])), PERIOD)
+    for p in pieces:                                     # the holding of each piece: the grasp state of its time
+        assert set(p.holding) == ({"right"} if p.t[0] >= grasp.t[-1] - 1e-9 else set()), (p.kind, p.t[0])
+    both = [p for p in pieces if len(p.arms) == 2]
+    assert both and all(p.tasks["left"] == "transit" for p in both)
+    assert pieces[-1].q[-1].tolist() == pytest.approx([0.6, 0.02, 3.1, 0.02], abs=1e-12)   # the key posture, exactly
