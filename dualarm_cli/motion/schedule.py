@@ -200,6 +200,10 @@ def _time(planner, segments, stretch: Stretch, period: float, blend: float) -> N
                                   bounds=(planner.lower[cols], planner.upper[cols]))
     except ValueError as exc:
         raise MotionFailure(f"timing at the control period ({segments[stretch.members[0]].kind})", str(exc)) from None
+    # at rest at both ends, its acceleration there 0: the row a stretch starts (ends) on is also the last (first) of
+    # the other arm's piece, where a controller's quintic with TOPP-RA's jump to the stretch's acceleration bent a
+    # still holding hand's fingers between rows (by 1 um on dual_panda's two-handed plan)
+    qdd[[0, -1]] = 0.0
     ends, last = [], 0
     for j, c in enumerate(corners):
         tick = last + 1 + int(np.argmin(np.linalg.norm(q[last + 1:] - rows[c], axis=1)))
