@@ -56,8 +56,8 @@ def test_a_concurrent_handover_moves_both_arms_and_keeps_every_margin(plans):
     for seg in both:
         assert set(seg["tasks"]) == set(SIDES) and seg["kind"] in seg["tasks"].values()
         robot = limits()[0]
-        for side in SIDES:          # each arm listed moves in it
-            q = np.array(seg["q"])[:, robot.arms[side].q_index]
+        for side in SIDES:          # each arm listed moves in it (its joints or, in a grasp change, its fingers)
+            q = np.array(seg["q"])[:, np.r_[robot.arms[side].q_index, robot.finger_index[side]]]
             assert np.abs(q - q[0]).max() > 0, (seg["kind"], side)
     tasks = {tuple(sorted(s["tasks"].values())) for s in both}
     assert ("transfer", "transit") in tasks          # the taker travels while the giver carries (or the reverse)
@@ -66,6 +66,57 @@ def test_a_concurrent_handover_moves_both_arms_and_keeps_every_margin(plans):
     assert_margins_kept(plan)
     assert_motion_executes_plan(plan)
     assert plan["motion"]["duration"] <= 0.8 * plans["sequential"]["motion"]["duration"]
+
+
+def test_the_arms_overlap_across_a_key_posture_and_keep_their_margins(plans):
+    """Across the place posture: the left arm sets the part down and lets go while the right arm, which let go at the
+    handover, is still on its way home (the scheduler of one edge at a time waited there for both arms). The place
+    step is a row of the motion with the left arm at its posture and the right arm passing at speed; where both
+    arms move, coal's distances between them along the rows (FK, swept every 0.004 rad) keep arm_arm and hand_hand."""
+    import clearance_sweep
+    from motion_sweep import cell
+
+    plan = plans["concurrent"]
+    segments, names = plan["motion"]["segments"], plan["motion"]["joint_names"]
+    robot = limits()[0]
+    right = robot.arms["right"].q_index
+    place = plan["steps"][-1]
+    assert list(place["holding"]) == ["left"]
+    q_place = np.array([place["q"][n] for n in names])
+    k = next(i for i, s in enumerate(segments[:-1]) if np.abs(np.array(s["q"][-1]) - q_place).max() <= 1e-6)
+    assert segments[k]["kind"] == "place" and segments[k + 1]["kind"] == "release"
+    assert np.abs(np.array(segments[k]["qd"][-1])[right]).max() > 0.05           # the right arm moves through it
+    assert np.abs(q_place[right] - robot.q_home[right]).max() > 0.01             # ... not yet home
+    assert segments[k + 1].get("tasks") == {"right": "transit", "left": "release"}
+    both = [s for s in segments if len(s["arms"]) == 2]
+    closest = arms_apart(plan, np.vstack([s["q"] for s in both]))
+    assert closest >= plan["margins"]["arm_arm"], f"the arms come {closest * 1000:.2f} mm close"
+    handover = np.array([plan["steps"][1]["q"][n] for n in names])     # the measure sees the hands meet there
+    assert arms_apart(plan, handover[None]) < min(0.08, closest)
+
+
+def arms_apart(plan, rows: np.ndarray) -> float:
+    """The least distance (m) between a body of the right arm and one of the left at the configurations ``rows``
+    (K, nq): pinocchio's FK of the robot's own model and coal's distance of every pair of the SRDF-filtered pair list
+    whose bodies hang on joints of different arms (``right_*``/``r_*`` against ``left_*``/``l_*``)."""
+    import pinocchio as pin
+    from motion_sweep import cell
+
+    _, robot, checker, _ = cell(plan)
+    model, gm = checker.model, checker.geometry_model
+    side = [next((s for s in SIDES if model.names[g.parentJoint].startswith((s, s[0] + "_"))), None)
+            for g in gm.geometryObjects]
+    cross = [k for k, p in enumerate(gm.collisionPairs)
+             if None not in (side[p.first], side[p.second]) and side[p.first] != side[p.second]]
+    assert len(cross) > 20, "no pairs between the arms"
+    data, gd = model.createData(), pin.GeometryData(gm)
+    for k in range(len(gm.collisionPairs)):
+        gd.activateCollisionPair(k) if k in set(cross) else gd.deactivateCollisionPair(k)
+    least = np.inf
+    for x in rows:
+        pin.computeDistances(model, data, gm, gd, checker.full_configuration(x[None], None)[0])
+        least = min(least, min(gd.distanceResults[k].min_distance for k in cross))
+    return float(least)
 
 
 @pytest.mark.parametrize("name", ["concurrent", "sequential"])
@@ -145,3 +196,56 @@ def test_plan_motion_rows_at_its_control_period(dualarm):
     t = np.concatenate([s["t"] for s in motion["segments"]])
     assert motion["control_period"] == 0.004 and np.allclose(np.diff(np.unique(t)), 0.004, atol=1e-9)
     assert np.all(np.array(motion["segments"][-1]["qd"])[-1] == 0)
+
+
+class _Cell:
+    """A planner double for the scheduler: each arm one joint and one finger (right 0, 1; left 2, 3), 1 rad/s and
+    1 rad/s^2, no checks (the segments carry none), no fixtures."""
+
+    hand_index = {"right": np.array([0, 1]), "left": np.array([2, 3])}
+    v_max, a_max = np.ones(4), np.ones(4)
+    lower, upper = np.full(4, -5.0), np.full(4, 5.0)
+    params = MotionParams()
+
+    @staticmethod
+    def held_at_rest(holders, q):
+        return None
+
+
+def _segment(kind, side, q0, joint, to, holding=()):
+    from dualarm_cli.motion.records import Grip, Segment
+
+    q = np.tile(np.asarray(q0, float), (9, 1))
+    q[:, joint] = np.linspace(q0[joint], to, 9)
+    grips = {s: Grip(np.eye(4), 0.04) for s in holding}
+    return Segment(kind, (side,), grips, None if grips else np.eye(4), np.linspace(0, 1, 9), q)
+
+
+def test_the_taker_travels_while_the_giver_still_picks_and_closes_only_after_the_giver():
+    """Two edges: the right arm travels, approaches and closes (the start), then the left travels, approaches and
+    closes on the part the right holds (the handover). The left's long transit starts while the right still picks
+    (across the edge boundary), its approach only once the right's grasp is done; every piece's holding is the grasp
+    state of its time."""
+    from dualarm_cli.motion.records import EdgeMotion
+    from dualarm_cli.motion.schedule import schedule
+
+    q = np.zeros(4)
+    start = [_segment("transit", "right", q, 0, 0.5)]
+    start.append(_segment("approach", "right", start[-1].q[-1], 0, 0.6))
+    start.append(_segment("grasp", "right", start[-1].q[-1], 1, 0.02))
+    edge = [_segment("transit", "left", start[-1].q[-1], 2, 3.0, holding=("right",))]
+    edge.append(_segment("approach", "left", edge[-1].q[-1], 2, 3.1, holding=("right",)))
+    edge.append(_segment("handover", "left", edge[-1].q[-1], 3, 0.02, holding=("right",)))
+    pieces = schedule(_Cell(), [EdgeMotion(tuple(start)), EdgeMotion(tuple(edge))], PERIOD)
+    t, rows = np.concatenate([p.t[:-1] for p in pieces]), np.vstack([p.q[:-1] for p in pieces])
+    left_moves = t[np.flatnonzero(np.abs(rows[:, 2]) > 0)[0] - 1]
+    grasp = next(p for p in pieces if p.kind == "grasp")
+    approach = next(p for p in pieces if "left" in p.arms and p.tasks.get("left", p.kind) == "approach")
+    assert left_moves < grasp.t[0]                       # the left arm is on its way during the right's pick
+    assert approach.t[0] >= grasp.t[-1] - 1e-9           # ... and reaches the part only once the right holds it
+    assert np.allclose(np.diff(np.concatenate([pieces[0].t] + [p.t[1:] for p in pieces[1:]])), PERIOD)
+    for p in pieces:                                     # the holding of each piece: the grasp state of its time
+        assert set(p.holding) == ({"right"} if p.t[0] >= grasp.t[-1] - 1e-9 else set()), (p.kind, p.t[0])
+    both = [p for p in pieces if len(p.arms) == 2]
+    assert both and all(p.tasks["left"] == "transit" for p in both)
+    assert pieces[-1].q[-1].tolist() == pytest.approx([0.6, 0.02, 3.1, 0.02], abs=1e-12)   # the key posture, exactly
