@@ -316,7 +316,7 @@ RANGES: dict[type, dict[str, Range]] = {
                     "grow_margin": Range(0.0, 1.0, above=True), "flat_angle": _ANGLE, "concave_fraction": _SHARE,
                     "convex_fraction": _SHARE, "min_contact_area": Range(0.0, 1.0), "hull_tolerance": Range(0.0, 0.1),
                     "wall_angle": Range(0.0, 1.5708)},
-    ContactParams: {"friction": Range(0.0, 10.0, above=True), "sink_allowance": Range(0.0, 0.05),
+    ContactParams: {"friction": Range(0.0, 10.0), "sink_allowance": Range(0.0, 0.05),
                     "band": Range(1e-9, 0.01), "force_cap": Range(0.0, 100.0, above=True)},
     GraspParams: {"pad_friction": Range(0.0, 10.0, above=True), "opposite_angle_deg": Range(0.0, 90.0, above=True),
                   "clearance": Range(0.0, 0.01), "min_patch_width": Range(0.0, 0.1), "contacts_per_pair": Range(1, 10000),

@@ -33,7 +33,7 @@ def test_placements_are_json_lines_nearest_first(dualarm, dbs):
 
 def test_friction_and_seed_flags_are_accepted_and_deterministic(dualarm, dbs):
     bar, tray = dbs
-    args = ["plan-place", "--object-db", bar, "--env-db", tray, "--point", "0,0,0.01", "--friction", "0.3",
+    args = ["plan-place", "--object-db", bar, "--env-db", tray, "--point", "0,0,0.01", "--friction", "0",
             "--seed", "7", "--top", "4"]
     first, second = dualarm(*args), dualarm(*args)
     assert first.returncode == 0 and first.stdout == second.stdout

@@ -1,6 +1,6 @@
 """One friction range for every input that sets it (issue 24): `--params` ([contact] friction), plan-place's and
-check's --friction, through the CLI as a user calls them. A value outside (0, 10] is refused by each, exit 2 with one
-line naming the flag (or key) and the range; the edge 10 is accepted by each."""
+check's --friction, through the CLI as a user calls them. A value outside [0, 10] is refused by each, exit 2 with one
+line naming the flag (or key) and the range; the edges are accepted by each (0: a frictionless rest, held by geometry)."""
 
 import json
 
@@ -13,8 +13,8 @@ from test_check_claims import box_plan, on_table
 
 from dualarm_cli.params import RANGES, ContactParams
 
-RANGE = str(RANGES[ContactParams]["friction"])   # "> 0 and <= 10"
-OUTSIDE = ["0", "-0.5", "10.5", "1e300"]
+RANGE = str(RANGES[ContactParams]["friction"])   # ">= 0 and <= 10"
+OUTSIDE = ["-0.5", "-1e-9", "10.5", "1e300"]
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +31,7 @@ def plan_file(tmp_path_factory):
 
 
 def test_the_range_is_the_one_of_params():
-    assert RANGE == "> 0 and <= 10"
+    assert RANGE == ">= 0 and <= 10"
 
 
 @pytest.mark.parametrize("value", OUTSIDE)
@@ -70,3 +70,7 @@ def test_the_edge_of_the_range_is_accepted_by_each(tmp_path, dbs, plan_file):
     assert json.loads(placed.stdout.splitlines()[0])["contact_params"]["friction"] == 10.0
     checked = run_cli("check", plan_file, "--friction", "10")
     assert checked.returncode == 0, checked.stdout
+    frictionless = run_cli("plan-place", "--object-db", bar, "--env-db", tray, "--point", "0,0,0.01", "--friction", "0",
+                           "--top", "1")
+    assert frictionless.returncode == 0, frictionless.stderr
+    assert json.loads(frictionless.stdout.splitlines()[0])["contact_params"]["friction"] == 0.0

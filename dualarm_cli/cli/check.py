@@ -18,7 +18,7 @@ from .common import PATH, contact_flags, echo_json, joint_values
               help="Joint values by name the motion must start from; they win over the initial_q the plan records "
                    "(a note in the report says when the two differ). Default: the plan's, else the robot's home.")
 @click.option("--friction", type=float, metavar="MU",
-              help="Your friction limit (> 0 and <= 10, default 0.5): stability is judged with it, or the plan's own "
+              help="Your friction limit (>= 0 and <= 10, default 0.5): stability is judged with it, or the plan's own "
                    "if smaller.")
 @click.option("--sink-allowance", "sink_allowance", type=float, metavar="M",
               help="How deep (m) a resting object may sink (default 0.002), or the plan's own if smaller.")

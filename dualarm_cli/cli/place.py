@@ -24,7 +24,7 @@ from .common import PATH, SEED, contact_flags, echo_json
 @click.option("--radius", default=0.1, show_default=True, type=float,
               help="Use environment clusters within this distance (m) of the point.")
 @click.option("--friction", default=None, type=float, metavar="MU",
-              help="Coulomb friction coefficient at the contacts, > 0 and <= 10  [default: 0.5]")
+              help="Coulomb friction coefficient at the contacts, >= 0 and <= 10 (0: frictionless)  [default: 0.5]")
 @click.option("--sink-allowance", default=None, type=float, metavar="M",
               help="How deep (m) a resting object may sink into its support  [default: 0.002]")
 @click.option("--band", default=None, type=float, metavar="M",
