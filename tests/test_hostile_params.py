@@ -40,7 +40,7 @@ def build(tmp_path, params_text, timeout=60):
     ("[regrasp]\nhandover_grid = [-1, 2, 2]\n", ["[regrasp] handover_grid = [-1, 2, 2]", ">= 1", "each element"]),
     ("[mesh]\ndefault_density = 0\n", ["[mesh] default_density = 0", "> 0"]),
     ("[mesh]\ndefault_density = -2700\n", ["[mesh] default_density = -2700", "> 0"]),
-    ("[contact]\nfriction = 0.0\n", ["[contact] friction = 0.0", "> 0 and <= 10"]),
+    ("[contact]\nfriction = -0.1\n", ["[contact] friction = -0.1", ">= 0 and <= 10"]),
     ("[regrasp]\nhandover_grid = [1000, 1000, 1000]\n", ["48,000,000,000 handover poses", "GiB", "at most 20,000"]),
     ("[regrasp]\nhandover_grid = [40, 40, 40]\n", ["3,072,000 handover poses", "at most 20,000"]),
     ("[regrasp]\norientation_subdivisions = 11\n", ["orientation_subdivisions", "<= 8"]),

@@ -73,8 +73,7 @@ def test_the_arms_overlap_across_a_key_posture_and_keep_their_margins(plans):
     handover, is still on its way home (the scheduler of one edge at a time waited there for both arms). The place
     step is a row of the motion with the left arm at its posture and the right arm passing at speed; where both
     arms move, coal's distances between them along the rows (FK, swept every 0.004 rad) keep arm_arm and hand_hand."""
-    import clearance_sweep
-    from motion_sweep import cell
+    from motion_sweep import dense
 
     plan = plans["concurrent"]
     segments, names = plan["motion"]["segments"], plan["motion"]["joint_names"]
@@ -89,7 +88,7 @@ def test_the_arms_overlap_across_a_key_posture_and_keep_their_margins(plans):
     assert np.abs(q_place[right] - robot.q_home[right]).max() > 0.01             # ... not yet home
     assert segments[k + 1].get("tasks") == {"right": "transit", "left": "release"}
     both = [s for s in segments if len(s["arms"]) == 2]
-    closest = arms_apart(plan, np.vstack([s["q"] for s in both]))
+    closest = arms_apart(plan, np.vstack([dense(np.array(s["q"]), 0.004) for s in both]))
     assert closest >= plan["margins"]["arm_arm"], f"the arms come {closest * 1000:.2f} mm close"
     handover = np.array([plan["steps"][1]["q"][n] for n in names])     # the measure sees the hands meet there
     assert arms_apart(plan, handover[None]) < min(0.08, closest)
