@@ -4,13 +4,14 @@ Between two consecutive points the controller moves on the lowest-order polynomi
 carry at both ends: a straight line of positions only, the cubic Hermite polynomial of positions and velocities,
 the quintic one of positions, velocities and accelerations. ``dualarm export`` samples this curve, ``dualarm
 check`` judges it (``controller.*``) and ``dualarm simulate --trajectory`` servos the robot along it: one
-implementation for the three (docs/export.md, "Between rows").
+implementation for the three (docs/export.md, "Between rows"). :func:`derive_rates`: the velocities and
+accelerations such points carry for rows recorded as positions only, the same for export and check.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import BPoly, PPoly
+from scipy.interpolate import BPoly, CubicSpline, PPoly
 
 
 def controller_spline(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None,
@@ -25,6 +26,20 @@ def controller_spline(t: np.ndarray, q: np.ndarray, qd: np.ndarray | None = None
         if qdd is not None:
             orders.append(np.asarray(qdd, float))
     return BPoly.from_derivatives(np.asarray(t, float), np.stack(orders, axis=1))
+
+
+def derive_rates(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Velocities and accelerations ``(K, nq)`` at the rows of one segment recorded as positions only, ``t`` (K,) s.
+
+    Such a plan starts and ends every segment at rest (docs/motion.md) and says nothing of its velocities between;
+    they are those of the clamped cubic spline through the segment's rows (``scipy.interpolate.CubicSpline``, zero
+    velocity at both ends): the one curve through the rows whose accelerations are continuous, so the cubic
+    Hermite a controller makes of these points is that spline itself. The accelerations are the spline's.
+    """
+    if len(t) < 2:
+        return np.zeros_like(q), np.zeros_like(q)
+    spline = CubicSpline(t, q, axis=0, bc_type="clamped")
+    return spline(t, 1), spline(t, 2)
 
 
 def interpolation_name(velocities: bool, accelerations: bool) -> str:

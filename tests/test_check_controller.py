@@ -13,8 +13,7 @@ from check_motion_plan import MotionPlan, description_with_accelerations
 from conftest import run_cli
 from controller_plan import smoothstep_rates, with_rates
 from dualarm_cli.check import check_plan
-from dualarm_cli.check.controller import derived_rates
-from dualarm_cli.export.trajectory import derive_rates
+from dualarm_cli.interpolation import derive_rates
 
 CONTROLLER = {"controller.velocity", "controller.acceleration", "controller.joint_limits", "controller.fingers",
               "controller.self_collision", "controller.robot_fixture_collision", "controller.object_robot_collision",
@@ -52,11 +51,12 @@ def test_a_plan_with_its_rates_passes_every_controller_claim(rated):
 
 def test_rows_only_velocities_are_the_splines_and_export_agrees(made):
     """The clamped spline through a smoothstep's rows is the smoothstep (a cubic with zero end velocities): check's
-    derivation and export's give its own velocities; the plan passes under the cubic interpolation."""
+    derivation and export's (one function, dualarm_cli/interpolation.py) give its own velocities; the plan passes under
+    the cubic interpolation."""
     for seg in made.json["motion"]["segments"]:
         t, q = np.array(seg["t"]), np.array(seg["q"])
         exact, exact_a = smoothstep_rates(t, q)
-        assert np.allclose(derived_rates(t, q), exact, atol=1e-9)
+        assert np.allclose(derive_rates(t, q)[0], exact, atol=1e-9)
         v, a = derive_rates(t, q)
         assert np.allclose(v, exact, atol=1e-9) and np.allclose(a, exact_a, atol=1e-7)
     report = check_plan(made.json)

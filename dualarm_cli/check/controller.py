@@ -3,7 +3,7 @@
 A ROS ``joint_trajectory_controller`` given points with positions and velocities moves between them on the cubic
 Hermite polynomial of those (quintic with accelerations too), not on the straight lines of the contract. This
 module builds that trajectory from the motion's rows, with the ``qd`` (and ``qdd``) the plan records or, for a
-plan that records none, with the velocities ``dualarm export`` derives (its own formula here), and judges it with
+plan that records none, with the velocities ``dualarm export`` derives (:func:`~dualarm_cli.interpolation.derive_rates`), and judges it with
 the claims of the rows: positions, velocities and accelerations within their limits, the fingers of a holding hand
 at its jaw width, and the sweep's collisions and clearance classes (:func:`.motion.sweep` along the curve).
 """
@@ -14,22 +14,13 @@ import functools
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
-from ..interpolation import controller_spline
+from ..interpolation import controller_spline, derive_rates
 from .cell import Cell, Tally
 from .clearance import SegmentClearance
 from .motion import sweep
 
 RATE_POINTS = 16              # velocities and accelerations are evaluated at this many + 1 points of each interval
-
-
-def derived_rates(t: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """The velocities ``(K, nq)`` a controller is sent for a segment recorded as positions ``q`` at ``t`` (K,) s: the
-    clamped cubic spline's through its rows (zero velocity at both ends, where such plans stop; docs/export.md)."""
-    if len(t) < 2:
-        return np.zeros_like(q)
-    return CubicSpline(t, q, axis=0, bc_type="clamped")(t, 1)
 
 
 class Curve:
@@ -44,7 +35,7 @@ class Curve:
         self.quintic = not self.derived and all(s.qdd is not None for s in segments)
         for i, (seg, rows_i) in enumerate(zip(segments, rows)):
             if self.derived:
-                v = derived_rates(np.asarray(seg.t, float), rows_i)
+                v = derive_rates(np.asarray(seg.t, float), rows_i)[0]
                 a = np.zeros_like(v)                   # not sent: the controller interpolates cubically
             else:
                 v = np.asarray(seg.qd)[:, column]

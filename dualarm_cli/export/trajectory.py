@@ -2,7 +2,7 @@
 
 The rows of every segment are joined into one table (a boundary row that two segments share is written once).
 A plan that records ``qd`` and ``qdd`` with its rows gives them; a plan that records positions only (made before
-the motion recorded velocities) gets them derived from its rows (:func:`derive_rates`). Between rows the
+the motion recorded velocities) gets them derived from its rows (:func:`~dualarm_cli.interpolation.derive_rates`). Between rows the
 trajectory is the piecewise polynomial a ROS ``joint_trajectory_controller`` makes of such points: the cubic
 Hermite of positions and velocities, or the quintic one when accelerations are recorded too (docs/export.md).
 """
@@ -12,10 +12,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BPoly, CubicSpline
+from scipy.interpolate import BPoly
 
 from ..errors import InputError
-from ..interpolation import controller_spline
+from ..interpolation import controller_spline, derive_rates
 
 SAME_TIME = 1e-9          # s: two times this close are one instant (a shared boundary row, a row on the grid)
 
@@ -39,20 +39,6 @@ class Trajectory:
     def spline(self) -> BPoly:
         """The controller's interpolation between rows: Hermite of (q, qd) or (q, qd, qdd) at every row."""
         return controller_spline(self.t, self.q, self.qd, self.qdd if self.quintic else None)
-
-
-def derive_rates(t: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Velocities and accelerations ``(K, nq)`` at the rows of one segment recorded as positions only, ``t`` (K,) s.
-
-    Such a plan starts and ends every segment at rest (docs/motion.md) and says nothing of its velocities between;
-    they are those of the clamped cubic spline through the segment's rows (``scipy.interpolate.CubicSpline``, zero
-    velocity at both ends): the one curve through the rows whose accelerations are continuous, so the cubic
-    Hermite a controller makes of these points is that spline itself. The accelerations are the spline's.
-    """
-    if len(t) < 2:
-        return np.zeros_like(q), np.zeros_like(q)
-    spline = CubicSpline(t, q, axis=0, bc_type="clamped")
-    return spline(t, 1), spline(t, 2)
 
 
 def _rates(item: dict, key: str, shape: tuple, where: str) -> np.ndarray | None:
