@@ -76,22 +76,13 @@ def released(obj: Database, env: Database, placements) -> list[tuple[float, floa
     return out
 
 
-# a hex prism standing on its end on one groove face, a long edge along the other (answer 4 of 5, stability margin
-# 2.1 mm): the LP's friction cones hold it (robustness 0.73), MuJoCo lets it creep about that edge, its end face
-# spinning on the face (1.0 mm, 3.3 deg in 1 s, 2.3 mm and 7.6 deg in 2 s; still at friction 1.0). Why the two
-# disagree (measured with dualarm_cli/simulate/rest.py's settle, friction 0.5, 1 s): the creep is a spin about the
-# face's normal. The planner's model resists it with a Coulomb cone at each corner of the end face's contact polygon,
-# lever arms up to the face's radius; MuJoCo resists it with a few contact points between convex pieces, each with
-# the torsional friction of a 5 mm pad patch (SimParams.patch_radius). With that patch at 20 mm (about the end face's
-# size) the prism stays (0.013 mm, 0.035 deg); stiffer contacts do not help (solref and time step halved: 4.5 mm,
-# 15 deg), nor do more noslip iterations (50: unchanged). So it is MuJoCo's contact model for a face on a face, not a
-# fault of the ranking; fixing it belongs to the simulation's contacts (the patch of a part's face), not to plan-place.
-CREEPS = {("v_groove", "hex_prism")}
-
-
-@pytest.mark.parametrize("fixture,part,point,top", [
-    pytest.param(*case, marks=pytest.mark.xfail(strict=True, reason="creeps in MuJoCo (see CREEPS)"))
-    if case[:2] in CREEPS else case for case in CASES], ids=[f"{c[1]}-on-{c[0]}" for c in CASES])
+# hex_prism-on-v_groove is the sharp case: answer 4 stands on its end on one groove face, a long edge along the
+# other, its centre 4.5 mm to the side of the corner in the groove's bottom, so only friction on the end face keeps
+# it from turning about that corner. At MuJoCo's default impedance (solimp 0.9 to 0.95) it crept 1.0 mm and 3.3 deg
+# in 1 s: MuJoCo regularizes each contact by (1 - d)/d of its effective mass (0.05 to 0.11 at d = 0.9 to 0.95), and
+# a regularized friction force lets the contact slip below its friction limit. At the world's 0.99 to 0.999 it stays
+# (0.02 mm, 0.07 deg; the sweep is in docs/simulate.md).
+@pytest.mark.parametrize("fixture,part,point,top", CASES, ids=[f"{c[1]}-on-{c[0]}" for c in CASES])
 def test_every_answer_on_the_shipped_fixtures_stays_at_rest(fixture, part, point, top):
     obj, env = part_db(part), fixture_db(fixture)
     try:
@@ -136,3 +127,46 @@ def test_a_valley_pushes_along_each_face_of_the_groove(carton_answers):
         for n in contact.normals[valley]:
             assert np.min(np.linalg.norm(faces - n, axis=1)) < 1e-6, n   # one of the faces' normals, no other
     assert valley_points > 0
+
+
+def block_on_a_slope(slope_deg: float, tilt_deg: float | None = None, mu: float = 0.5) -> tuple[float, float]:
+    """(mm, deg) a 4 x 4 x 14 cm block moved in 1 s of the rest world, released on a 40 cm slab inclined
+    ``slope_deg`` about x: lying along x; with ``tilt_deg`` standing on one edge of its end, tilted about x."""
+    from dualarm_cli.simulate.rest import settle
+    from scipy.spatial.transform import Rotation
+
+    slab = trimesh.creation.box([0.4, 0.4, 0.02])
+    block = trimesh.creation.box([0.14, 0.04, 0.04] if tilt_deg is None else [0.04, 0.04, 0.14])
+    R_world_slab = Rotation.from_euler("x", slope_deg, degrees=True).as_matrix()
+    T_world_slab = np.eye(4)
+    T_world_slab[:3, :3] = R_world_slab
+    R_slab_block = Rotation.from_euler("x", tilt_deg or 0.0, degrees=True).as_matrix()
+    edge = np.array([0.0, -0.02, -0.02 if tilt_deg is None else -0.07])   # a bottom edge (its frame) on the slab
+    T_world_block = np.eye(4)
+    T_world_block[:3, :3] = R_world_slab @ R_slab_block
+    T_world_block[:3, 3] = R_world_slab @ (np.array([0.0, 0.0, 0.01]) - R_slab_block @ edge)
+    s = settle([("slab", slab, T_world_slab)], block, 0.2, np.zeros(3), T_world_block, friction=mu, seconds=1.0)
+    return s.mm, s.deg
+
+
+@pytest.mark.parametrize("offset", [-1.0, 1.0])
+def test_a_block_on_a_slope_holds_below_the_friction_angle_and_slides_as_coulomb_says_above_it(offset):
+    """Coulomb's law through the rest world: at friction 0.5 a block lying on a slope holds 1 deg below
+    atan(0.5) = 26.57 deg and, 1 deg above it, slides ``g (sin - 0.5 cos) t^2 / 2`` = 96 mm in 1 s (within 10 %):
+    the contacts' impedance (docs/simulate.md) neither lets a held part creep nor holds one that should slide."""
+    slope = np.degrees(np.arctan(0.5)) + offset
+    mm, deg = block_on_a_slope(slope)
+    if offset < 0:
+        assert mm < 0.05 and deg < 0.05, (mm, deg)
+    else:
+        theta = np.radians(slope)
+        expected = 1000.0 * 0.5 * 9.81 * (np.sin(theta) - 0.5 * np.cos(theta))
+        assert abs(mm - expected) < 0.1 * expected and deg < DEG, (mm, expected, deg)
+
+
+def test_a_block_released_past_its_edge_falls():
+    """A placement that really falls fails the check: the block standing on one edge of its end, tilted so that its
+    centre of mass is 2 mm past that edge (a level slab), topples (81 mm, 72 deg in 1 s when measured)."""
+    tilt = -np.degrees(np.arctan2(0.002, 0.07)) - np.degrees(np.arctan2(0.02, 0.07))   # the COM 2 mm beyond the edge
+    mm, deg = block_on_a_slope(0.0, tilt_deg=tilt)
+    assert deg > 10.0 and mm > MM, (mm, deg)

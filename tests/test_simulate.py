@@ -147,7 +147,8 @@ def test_the_simulate_table_of_a_robot_description_and_the_ensemble(tmp_path):
     params = load_sim_params(robot)
     assert params.kp == 500.0 and params.grip_force == 20.0 and params.kv == SimParams().kv
     for table, word in (("gain = 1", "gain"), ("kp = -1", "kp"), ("squeeze = 0", "squeeze"),
-                        ("timestep = 0.01", "solref")):
+                        ("timestep = 0.01", "solref"), ("impedance_max = 1.0", "impedance_max"),
+                        ("impedance_min = 0.999\nimpedance_max = 0.99", "impedance_min")):
         robot.write_text(f"[simulate]\n{table}\n")
         with pytest.raises(InputError, match=word):
             load_sim_params(robot)

@@ -214,7 +214,7 @@ def _add_self_pairs(spec, geometry, parts: RobotParts, geom_names: dict[str, lis
     for pair in geometry.collisionPairs:
         for g1 in geom_names[objects[pair.first].name]:
             for g2 in geom_names[objects[pair.second].name]:
-                spec.add_pair(geomname1=g1, geomname2=g2, condim=3, solref=[sim.solref, 1.0],
+                spec.add_pair(geomname1=g1, geomname2=g2, condim=3, solref=[sim.solref, 1.0], solimp=sim.solimp(),
                               friction=[mu, mu, 2.0 / 3.0 * mu * sim.patch_radius, 1e-4, 1e-4])
         parts.self_pairs += 1
 

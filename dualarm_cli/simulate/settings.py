@@ -21,7 +21,9 @@ class SimParams:
     (N/m), ``finger_kv`` (N s/m) clamped to ``grip_force`` (N per finger); while a hand holds, its fingers are
     commanded ``squeeze`` (m) past the jaw width, so they press with the grip force. Contacts: Coulomb
     ``friction`` (None: the plan's contact_params), torsional friction of a pad patch of ``patch_radius`` (m),
-    ``solref`` time constant (s), ``noslip_iterations``; ``timestep`` (s); ``settle`` (s) simulated after the last
+    ``solref`` time constant (s), the constraint impedance from ``impedance_min`` (touching) to ``impedance_max``
+    (1 mm deep; MuJoCo's ``solimp``, in (0, 1): the share of a contact's force that is enforced rather than
+    regularized), ``noslip_iterations``; ``timestep`` (s); ``settle`` (s) simulated after the last
     row before the part's final pose is measured; ``drop_distance`` (m) of the part from the holding hand's
     grip that counts as a drop.
     """
@@ -37,10 +39,17 @@ class SimParams:
     friction: float | None = None
     patch_radius: float = 0.005
     solref: float = 0.004
+    impedance_min: float = 0.99
+    impedance_max: float = 0.999
     noslip_iterations: int = 5
     timestep: float = 0.001
     settle: float = 0.5
     drop_distance: float = 0.02
+
+    def solimp(self) -> list[float]:
+        """MuJoCo's ``solimp`` of every contact: the impedance from ``impedance_min`` (touching) to
+        ``impedance_max`` over 1 mm of penetration, MuJoCo's default midpoint and power."""
+        return [float(self.impedance_min), float(self.impedance_max), 0.001, 0.5, 2.0]
 
     def to_json(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -61,7 +70,13 @@ def load_sim_params(robot_toml: Path) -> SimParams:
         if not ok or (key != "noslip_iterations" and key != "friction" and value == 0):
             raise InputError(f"{where} {key} = {value!r}; give a positive number")
         values[key] = int(value) if key == "noslip_iterations" else float(value)
+    for key in ("impedance_min", "impedance_max"):
+        if key in values and values[key] >= 1.0:
+            raise InputError(f"{where} {key} = {values[key]!r}; give a number between 0 and 1 (MuJoCo's solimp)")
     params = SimParams(**values)
+    if params.impedance_min > params.impedance_max:
+        raise InputError(f"{where} impedance_min {params.impedance_min} is over impedance_max "
+                         f"{params.impedance_max}; give impedance_min <= impedance_max")
     if params.solref < 2 * params.timestep:
         raise InputError(f"{where} solref {params.solref} is under twice the timestep {params.timestep}; "
                          "MuJoCo needs solref >= 2 timestep")

@@ -3,8 +3,10 @@ free body of convex pieces with the plan's mass and centre of mass), contact and
 
 Contacts: every geom has the run's Coulomb friction (MuJoCo takes the larger of a pair's, so the pair has it),
 torsional friction ``2/3 mu r`` of a pad patch of radius ``r`` (condim 4 on the part), an elliptic friction cone
-with ``impratio`` 10, stiff contacts (``solref`` time constant, critically damped) and ``noslip`` iterations
-(MuJoCo's soft contacts otherwise let a squeezed part creep); the implicit-in-velocity integrator
+with ``impratio`` 10, stiff contacts (``solref`` time constant, critically damped), a high impedance (``solimp``
+0.99 to 0.999: at MuJoCo's default 0.9 to 0.95 a tenth of every friction force is regularized away and a part held
+by friction creeps, docs/simulate.md) and ``noslip`` iterations (MuJoCo's soft contacts otherwise let a squeezed
+part creep); the implicit-in-velocity integrator
 (``implicitfast``) keeps the servos' damping stable at 1 ms steps.
 """
 
@@ -96,6 +98,7 @@ def _finish(spec, parts: RobotParts | None, fixtures, part_mesh: trimesh.Trimesh
         mu = float(sim.friction)
         geom.friction = [mu, 2.0 / 3.0 * mu * sim.patch_radius, 0.0001]
         geom.solref = [sim.solref, 1.0]
+        geom.solimp = sim.solimp()
     model = spec.compile()
     hulls = sum(trimesh.convex.convex_hull(p).volume for p in pieces)
     return World(model=model, robot=parts, fixture_geoms=fixture_geoms, part_geoms=part_geoms,
