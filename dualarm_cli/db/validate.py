@@ -96,19 +96,35 @@ def read_contents(f: h5py.File, where: str, root: dict[str, Any] | None = None) 
     with ``where`` and naming it."""
     contents = Contents({}, {"/": read_attrs(f, "/", where) if root is None else root}, {"/"})
 
-    def visit(name: str, obj: h5py.HLObject) -> None:
-        name = "/" + name
-        contents.attrs[name] = read_attrs(obj, name, where)
-        if isinstance(obj, h5py.Dataset):
+    def visit(name: str) -> None:
+        path = "/" + name
+        try:
+            oid = h5py.h5o.open(f.id, name.encode())
+        except (ValueError, KeyError, OSError) as exc:
+            raise _fault(where, path, f"is unreadable ({exc})") from None
+        contents.attrs[path] = read_attrs(f[name], path, where) if h5py.h5a.get_num_attrs(oid) else {}
+        if isinstance(oid, h5py.h5d.DatasetID):
             try:
-                contents.datasets[name] = np.asarray(obj[()])
+                contents.datasets[path] = _read_dataset(oid, lambda: f[name][()])
             except (ValueError, TypeError, OSError) as exc:
-                raise _fault(where, name, f"is unreadable ({exc})") from None
+                raise _fault(where, path, f"is unreadable ({exc})") from None
         else:
-            contents.groups.add(name)
+            contents.groups.add(path)
 
-    f.visititems(visit)
+    f.visit(visit)   # names only: h5py's objects for every name cost more than reading the data (bench/README.md)
     return contents
+
+
+def _read_dataset(oid: h5py.h5d.DatasetID, fallback) -> np.ndarray:
+    """A dataset's values: numbers read straight into an array of its dtype and shape (what h5py's ``obj[()]``
+    gives for them), anything else (strings, compounds, an empty dataspace) by h5py's ``fallback``."""
+    dtype, shape = oid.dtype, oid.shape
+    if dtype.kind not in "biuf" or shape is None or dtype.subdtype is not None:
+        return np.asarray(fallback())
+    values = np.empty(shape, dtype)
+    if values.size:
+        oid.read(h5py.h5s.ALL, h5py.h5s.ALL, values)
+    return values
 
 
 def read_attrs(obj: h5py.HLObject, name: str, where: str) -> dict[str, Any]:
