@@ -17,7 +17,7 @@ Each answer is written as one line ``{"set", "id", "exit", "answer"}`` with ``ti
 the lines that differ between two such files.
 
 Run: ``.venv/bin/python bench/answers.py --out FILE [--sets demo-100,...]`` (about 4 minutes; builds
-the databases first if missing), then ``.venv/bin/python bench/answers.py --compare OLD NEW``.
+the databases first if missing or stale, bench/pickplace.py's ``stale``), then ``.venv/bin/python bench/answers.py --compare OLD NEW``.
 """
 
 from __future__ import annotations
@@ -80,10 +80,8 @@ def batches() -> dict[str, list[tuple[list[str], list[str]]]]:
 
 def place_commands() -> list[tuple[str, list[str]]]:
     for name in ("v_groove", "shelf"):
-        env = ROOT / "databases" / f"{name}_env.h5"
-        if not env.exists():
-            subprocess.run([*DUALARM, "build-db", "--environment", f"objects/fixtures/{name}.stl", "--out", str(env)],
-                           cwd=ROOT, check=True, stdout=subprocess.DEVNULL)
+        triple.ensure_database(ROOT / "databases" / f"{name}_env.h5",
+                               ["--environment", f"objects/fixtures/{name}.stl"], robot=False)
     tray = ["--env-db", str(triple.TRAY_DB), "--env-pose", "0.65,0.65,-0.18,0,0,0,1"]
     out = [(f"tray {p}", [*tray, "--point", p, "--top", "20"])
            for p in ("0,0,0.01", "0.04,0.02,0.01", "-0.05,-0.03,0.01", "0.02,-0.02,0.01", "0,0.03,0.02")]

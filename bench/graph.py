@@ -12,7 +12,7 @@ motions unless said), every plan run through `dualarm check`'s ``check_plan``:
   queries under ``auto`` with the motion layer (lazily along whole paths, docs/graph.md);
 - the split cell (scenes/split.toml: a bench under each arm, nothing where both reach) with
   the coarse L-bracket (60 grasps a hand, 12 handover poses; databases/l_bracket_coarse.h5,
-  built if missing): 48 queries from a random rest on the right bench to a random rest on the
+  built if missing or stale): 48 queries from a random rest on the right bench to a random rest on the
   left one (seed 0) under ``auto``, where a put-down is taken again only by the hand that made
   it, so auto chains two changes (turned over, then handed over, or the reverse) wherever no
   handover joins a start grasp to a goal grasp; then the first ``--motions N`` two-change
@@ -39,7 +39,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -80,15 +79,12 @@ def changes(strategy: str) -> int:
 
 
 def ensure_coarse_database() -> None:
-    """databases/l_bracket_coarse.h5: the L-bracket with 60 grasps a hand and 12 handover poses (`dualarm build-db`)."""
-    if COARSE_DB.exists():
-        return
+    """databases/l_bracket_coarse.h5: the L-bracket with 60 grasps a hand and 12 handover poses (`dualarm build-db`),
+    built when missing or stale (bench/pickplace.py's ``stale``)."""
     with tempfile.NamedTemporaryFile("w", suffix=".toml") as params:
         params.write(COARSE_PARAMS)
         params.flush()
-        subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", "--object", "objects/l_bracket.stl",
-                        "--params", params.name, "--out", str(COARSE_DB)], cwd=triple.ROOT, check=True,
-                       stdout=subprocess.DEVNULL)
+        triple.ensure_database(COARSE_DB, ["--object", "objects/l_bracket.stl", "--params", params.name], robot=True)
 
 
 def split_queries(rng: np.random.Generator) -> list[tuple[str, np.ndarray, np.ndarray]]:

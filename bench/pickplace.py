@@ -13,7 +13,7 @@ over all pairs. The whole command is ``dualarm plan-pickplace`` run as a subproc
 (the motion between the postures is bench/motion.py's), timed for every pair.
 
 Run: ``.venv/bin/python bench/pickplace.py`` (builds databases/l_bracket.h5 and
-databases/tray_env.h5 first if they are missing, as `make demo` does).
+databases/tray_env.h5 first if they are missing or stale, as `make demo` does: :func:`stale`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ import sys
 import time
 from pathlib import Path
 
+import h5py
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 
 from dualarm_cli.check import check_plan  # noqa: E402
 from dualarm_cli.db.hdf5 import read_database  # noqa: E402
+from dualarm_cli.db.schema import SCHEMA_VERSION  # noqa: E402
 from dualarm_cli.errors import NoSolution  # noqa: E402
 from dualarm_cli.placement.planner import plan_place  # noqa: E402
 from dualarm_cli.planning.pickplace import PickPlaceSession  # noqa: E402
@@ -43,6 +45,7 @@ GAP = 1e-4
 SCENE = ROOT / "scenes" / "demo.toml"
 OBJECT_DB = ROOT / "databases" / f"{PART}.h5"
 TRAY_DB = ROOT / "databases" / "tray_env.h5"
+SCHEMA_FILE = ROOT / "dualarm_cli" / "db" / "schema.py"
 T_WORLD_TRAY = np.array([[1, 0, 0, 0.65], [0, 1, 0, 0.65], [0, 0, 1, TABLE_TOP], [0, 0, 0, 1.0]])
 
 
@@ -91,11 +94,37 @@ def solve_and_check(session: PickPlaceSession, T_start, T_goal, strategy="auto",
     return seconds, plan, "", check_plan(plan.to_json())
 
 
+def stale(db: Path, deps: list[Path]) -> str:
+    """Why ``db`` must be (re)built, '' if it need not: missing, unreadable, written at another schema version, or
+    older than one of ``deps`` (the Makefile's rule: its mesh, the robot description, dualarm_cli/db/schema.py)."""
+    if not db.exists():
+        return "missing"
+    try:
+        with h5py.File(db, "r") as f:
+            version = int(f.attrs["schema_version"])
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        return f"unreadable ({exc})"
+    if version != SCHEMA_VERSION:
+        return f"schema {version}, not {SCHEMA_VERSION}"
+    newer = [str(d.relative_to(ROOT)) for d in deps if d.stat().st_mtime > db.stat().st_mtime]
+    return f"older than {', '.join(newer)}" if newer else ""
+
+
+def ensure_database(db: Path, args: list[str], robot: bool) -> None:
+    """Build ``db`` by `dualarm build-db ARGS --out DB` (ARGS: ``--object MESH`` or ``--environment MESH``, then any
+    flags) when :func:`stale` says so; an object database also depends on the robot description."""
+    deps = [ROOT / args[1], SCHEMA_FILE] + ([ROOT / "robots" / "baxter.toml"] if robot else [])
+    why = stale(db, deps)
+    if why:
+        print(f"building {db.relative_to(ROOT)} ({why})", file=sys.stderr, flush=True)
+        subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", *args, "--out", str(db)], cwd=ROOT,
+                       check=True, stdout=subprocess.DEVNULL)
+
+
 def ensure_databases() -> None:
-    """Build databases/l_bracket.h5 and databases/tray_env.h5 if they are missing (as `make demo` does)."""
-    for db, args in ((OBJECT_DB, ["--object", f"objects/{PART}.stl"]), (TRAY_DB, ["--environment", "objects/fixtures/tray.stl"])):
-        if not db.exists():
-            subprocess.run([sys.executable, "-m", "dualarm_cli", "build-db", *args, "--out", str(db)], cwd=ROOT, check=True)
+    """Build databases/l_bracket.h5 and databases/tray_env.h5 if they are missing or stale (as `make demo` does)."""
+    ensure_database(OBJECT_DB, ["--object", f"objects/{PART}.stl"], robot=True)
+    ensure_database(TRAY_DB, ["--environment", "objects/fixtures/tray.stl"], robot=False)
 
 
 def main() -> None:

@@ -111,7 +111,7 @@ def read_contents(f: h5py.File, where: str, root: dict[str, Any] | None = None) 
         else:
             contents.groups.add(path)
 
-    f.visit(visit)   # names only: h5py's objects for every name cost more than reading the data (bench/README.md)
+    f.visit(visit)   # names only, not an h5py object per name (bench/README.md, "Opening a database")
     return contents
 
 
