@@ -106,7 +106,7 @@ def stale(db: Path, deps: list[Path]) -> str:
         return f"unreadable ({exc})"
     if version != SCHEMA_VERSION:
         return f"schema {version}, not {SCHEMA_VERSION}"
-    newer = [str(d.relative_to(ROOT)) for d in deps if d.stat().st_mtime > db.stat().st_mtime]
+    newer = [d.name for d in deps if d.stat().st_mtime > db.stat().st_mtime]
     return f"older than {', '.join(newer)}" if newer else ""
 
 
