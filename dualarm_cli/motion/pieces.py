@@ -1,15 +1,18 @@
 """The pieces of a scheduled motion (:mod:`.schedule`): its rows cut at every segment boundary of either arm, each piece
 a plan segment of its own, validated over its emitted rows (docs/motion.md, "Execution").
 
-A segment at the object (``approach`` to ``retreat``) is one piece, the other arm's boundaries within it cutting
-nothing; other pieces run between two boundaries of either arm. A piece's ``arms`` are the arms moving in it and,
-where segments of both arms run, ``tasks`` says what each does (the first of an arm's); its ``kind`` is the task at
-the object where there is one. The object is where the grasp state of the time has it:
-the segment at the object running then (at most one: they run one after another) carries it, or it stays still,
-held by the hands that hold it then (:class:`GraspStates`, from the grasp changes done) or at rest. The piece is
-validated with the union of the running segments' joints and margins and the object's state of the time: a
-segment planned in another grasp state (an arm's transit run early, while the other arm still picks) keeps its
-joints and margins, not its object.
+A segment at the object (``approach`` to ``retreat``) is never cut, the other arm's boundaries within it cutting
+nothing (where two segments at the object run at once, the taker's approach beside the giver's carry, the taker's
+transfer beside the giver's retreat, they are one piece); other pieces run between two boundaries of either arm. A
+piece's ``arms`` are the arms moving in it and, where segments of both arms run, ``tasks`` says what each does (its
+segment at the object where it has one, else its first); its ``kind`` is the task at the object where there is one
+(of two, the approach or retreat beside the carry). The object is where the grasp state of the time has it: the carry
+running then carries it (else the one segment at the object running has it), or it stays still, held by the hands
+that hold it then (:class:`GraspStates`, from the grasp changes done) or at rest. The piece is validated with the
+union of the running segments' joints and margins, the hands near the object of both segments at the object, and the
+object's state of the time: a segment planned in another grasp state (an arm's transit run early, while the other arm
+still picks; an approach planned with the object already where the carry beside it brings it) keeps its joints and
+margins, not its object.
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ from ..io.robotfile import SIDES
 from .records import Segment
 
 GRASP_CHANGES = ("grasp", "handover", "release")
-OBJECT_KINDS = GRASP_CHANGES + ("lift", "transfer", "place")   # the segments that move the object or change its hold
+CARRIES = ("lift", "transfer", "place")                        # the segments that move the object
+OBJECT_KINDS = GRASP_CHANGES + CARRIES                         # ... or change its hold
 AT_OBJECT = OBJECT_KINDS + ("approach", "retreat")             # ... and the hands next to it
 
 
@@ -54,7 +58,7 @@ class GraspStates:
 def cut(planner, segments, stretches, states: GraspStates, period: float, judged: dict):
     """The rows of the placed ``stretches`` cut at every segment boundary into pieces (``t`` in s), each validated in
     time order (``judged`` keeps the verdicts across repairs): the pieces up to the first failing one, and None or
-    that piece's running segments and first tick."""
+    that piece's running segments, first tick and the tick (about) where its first contact is."""
     total = max(s.start + s.ticks for s in stretches)
     q = np.tile(segments[0].q[0], (total + 1, 1))
     qd, qdd = np.zeros_like(q), np.zeros_like(q)
@@ -82,9 +86,9 @@ def cut(planner, segments, stretches, states: GraspStates, period: float, judged
         pieces.append(piece)
         key = (tuple(running), state[0], hashlib.sha1(q[a:b + 1].tobytes()).hexdigest())
         if key not in judged:
-            judged[key] = _valid(piece)
-        if not judged[key]:
-            return pieces, (running, a)
+            judged[key] = _contact(piece)
+        if judged[key] is not None:
+            return pieces, (running, a, a + judged[key])
     return pieces, None
 
 
@@ -93,10 +97,14 @@ def _piece(planner, running: list[Segment], state, t, q, qd, qdd) -> Segment:
     time where no running segment is at the object (else that segment's). Where a hand holds the object still on
     the fixtures (set down by a later segment while this one runs), the clearance it keeps there is the piece's
     ``object_fixture`` margin, as the planner records it (``held_at_rest``)."""
-    at_object = next((seg for seg in running if seg.kind in AT_OBJECT), None)
-    holding, T_rest = (at_object.holding, at_object.T_world_object) if at_object is not None else state
+    at_object = [seg for seg in running if seg.kind in AT_OBJECT]
+    # the object is where the carry running has it (else the one segment at the object); the piece is the other's
+    carrier = next((seg for seg in at_object if seg.kind in CARRIES), at_object[0] if at_object else None)
+    task = next((seg for seg in at_object if seg.kind not in CARRIES), carrier)
+    holding, T_rest = (carrier.holding, carrier.T_world_object) if carrier is not None else state
     arms = tuple(s for s in SIDES if any(s in seg.arms for seg in running))
-    tasks = {s: next(seg.kind for seg in running if s in seg.arms) for s in arms} if len(running) > 1 else {}
+    tasks = {s: next(seg.kind for seg in at_object + running if s in seg.arms) for s in arms} if len(running) > 1 \
+        else {}
     margins: dict[str, float] = {}
     for seg in running:
         for c, m in seg.margins.items():
@@ -108,8 +116,8 @@ def _piece(planner, running: list[Segment], state, t, q, qd, qdd) -> Segment:
         why.append(f"object_fixture {resting * 1000:.1f} mm: the held object rests on the fixtures here (a hand "
                    "holds it still while the other moves)")
     why = "; ".join(dict.fromkeys(why))
-    kind = at_object.kind if at_object is not None else running[0].kind    # a transit's arm: in tasks
-    check = _combined_check(planner, running, at_object, holding, T_rest, q, margins)
+    kind = task.kind if task is not None else running[0].kind    # a transit's arm: in tasks
+    check = _combined_check(planner, running, carrier, holding, T_rest, q, margins)
     return Segment(kind, arms, holding, None if holding else T_rest, t, q, margins, why if margins else "", qd, qdd,
                    tasks, check)
 
@@ -133,10 +141,13 @@ def _combined_check(planner, running: list[Segment], at_object, holding, T_rest,
     if holding:
         side = next(s for s in SIDES if s in holding)
         T_world_object = planner.robot.tool_pose(side, q[:1])[0] @ np.linalg.inv(holding[side].T_object_tool)
-    if at_object is not None:
+    if at_object is not None:       # with the other segment at the object running beside it, if any: its hands
         base = at_object.check
         carriers = dict(base.carriers)
-        fingers_free, rests, taking = base.fingers_free, base.rests, base.taking
+        near_object = [seg.check for seg in running if seg.kind in AT_OBJECT]
+        fingers_free = tuple(dict.fromkeys(s for c in near_object for s in c.fingers_free))
+        taking = tuple(dict.fromkeys(s for c in near_object for s in c.taking))
+        rests = base.rests
     else:
         base = checks[0]
         carriers, rests, taking = {}, (), ()
@@ -149,7 +160,14 @@ def _combined_check(planner, running: list[Segment], at_object, holding, T_rest,
                    margins_why="; ".join(dict.fromkeys(c.margins_why for c in checks if c.margins_why)), checks=0)
 
 
-def _valid(piece: Segment) -> bool:
-    """Whether the piece's rows keep its check along every straight line between them (no check: not judged here)."""
+def _contact(piece: Segment) -> int | None:
+    """None where the piece's rows keep its check along every straight line between them (no check: not judged here),
+    else the row (its index) nearest the first contact."""
     check = piece.check
-    return check is None or check.motion(piece.q[:, check.active]).free
+    if check is None:
+        return None
+    rows = piece.q[:, check.active]
+    verdict = check.motion(rows, locate=True)
+    if verdict.free:
+        return None
+    return int(np.argmin(np.abs(rows - verdict.q_contact).max(axis=1)))

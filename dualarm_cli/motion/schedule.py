@@ -16,15 +16,20 @@ list (the order they were planned in: each was planned in the state every earlie
    arm is free), and (b) for a segment at the object (``lift``, ``transfer``, ``place``, ``approach``,
    ``retreat`` or a grasp change), every earlier segment at the object has ended (the object is free: the taker
    closes on a part the giver holds still, the giver opens once the taker holds, an arm grasps a placed part once
-   the place and the placer's retreat are done). Nothing else waits: an arm's transit towards its next grasp runs
-   while the other arm still works at the object, in this edge or an earlier one; so the segments at the object
-   run one after another in the list's order, and the grasp state at any time is that of the last of them begun.
+   the place and the placer's retreat are done), but the one right before it where the two may run at once
+   (:data:`CONCURRENT`, of the other arm): the taker's approach during the giver's transfer into the handover
+   (its close still waits for the transfer's end), the taker's transfer during the giver's retreat once the giver
+   has opened (its place waits for the retreat's end). Nothing else waits: an arm's transit towards its next grasp
+   runs while the other arm still works at the object, in this edge or an earlier one; so the grasp changes run
+   one after another in the list's order, never beside another segment at the object, and the grasp state at any
+   time is that of the last of them begun.
 4. *Pieces.* The rows are cut at every segment boundary; a piece where segments of both arms run lists both
    ``arms`` and each arm's ``tasks`` (:mod:`.pieces`). It is validated over its emitted rows with the running
    segments' checks: their joints and margins, the object as the segment at the object running then has it (else
    still, held or at rest as the grasp state of the time says: :class:`~.pieces.GraspStates`).
 
-Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`): of two stretches
+Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`): two segments at the object
+running at once in it, the later waits for the earlier after all (rule (b) in full); else of two stretches
 running in it the later starts half-way to the other's end (failing again, half-way again, at last after it); a
 segment that fails alone (the other arm, early or late, in its way) has the other arm's stretches that ended before
 it end no earlier than it (then start after it), and waits for the earlier stretches still to come; a stretch with a
@@ -43,6 +48,12 @@ from ..io.robotfile import SIDES
 from .pieces import AT_OBJECT, GRASP_CHANGES, GraspStates, cut
 from .records import EdgeMotion, MotionFailure, Segment
 from .timing import parameterize, sample
+
+# (a segment's kind, the kind of the other arm's segment at the object right before it) that may run at once: the
+# taker's approach during the giver's carry into the handover; the taker's transfer during the giver's retreat out of
+# it. The grasp changes never overlap: the taker closes once the carry has ended (the object still), the giver opens
+# once the taker holds (:func:`_needs`).
+CONCURRENT = frozenset({("approach", "transfer"), ("transfer", "retreat")})
 
 
 @dataclass
@@ -81,7 +92,7 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
     moved = [_moved_groups(groups, seg) for seg in segments]
     states = GraspStates(segments)
     repair = Repair(split=set(range(len(segments))) if sequential else set(), size=len(segments),
-                    overlap=not sequential)
+                    overlap=not sequential, beside=beside(segments))
     timed: dict[tuple[int, ...], tuple] = {}     # stretch members -> its rows (its timing does not depend on when)
     judged: dict = {}                            # a piece's running segments, state and rows -> valid
     while True:
@@ -95,8 +106,8 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
         pieces, failed = cut(planner, segments, stretches, states, period, judged)
         if failed is None:
             return tuple(pieces)
-        running, tick = failed
-        if not repair.fix(stretches, running, tick):
+        running, tick, hit = failed
+        if not repair.fix(stretches, running, tick, hit):
             piece = pieces[-1]
             raise MotionFailure("timing at the control period", f"the rows of {piece.kind} resampled at "
                                 f"{piece.t[0]:.2f} s collide however they are scheduled")
@@ -106,18 +117,33 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
 class Repair:
     """What a motion's schedule keeps from failing pieces: ``after`` (stretch members -> {the members of an earlier
     stretch -> the ticks it may start before that one ends at most: 0 to start after it}), the segments that start
-    a stretch of their own (``split``), ``overlap`` at all."""
+    a stretch of their own (``split``), ``overlap`` at all, and of the segments that may run beside the one at the
+    object before them (``beside``: :func:`beside`), how long before its end they may start (``lags``, ticks: at
+    first the shorter's duration) and those that wait for it after all (``strict``)."""
 
     split: set
     size: int                      # the motion's segments
     overlap: bool = True
     after: dict = field(default_factory=dict)
+    beside: dict = field(default_factory=dict)   # segment -> the one at the object before it it may run beside
+    lags: dict = field(default_factory=dict)     # ... -> the ticks it may start before that one's end
+    strict: set = field(default_factory=set)     # ... those of them that wait for it after all
 
-    def fix(self, stretches: list[Stretch], running: list[int], tick: int) -> bool:
-        """Change the schedule so that the failing piece (its ``running`` segments, from ``tick``) runs otherwise;
-        False when nothing is left to change (every segment alone, one after another). Every change lowers a lag
-        or splits a stretch, so the repairs end."""
-        owners = [s for s in stretches if set(s.members) & set(running)]
+    def fix(self, stretches: list[Stretch], running: list[int], tick: int, hit: int) -> bool:
+        """Change the schedule so that the failing piece (its ``running`` segments, from ``tick``, in contact about
+        ``hit``: the stretches moving then are its owners) runs otherwise; False when nothing is left to change (every
+        segment alone, one after another). Every change lowers a lag or splits a stretch, so the repairs end."""
+        span = {k: (s.start + s0, s.start + s1) for s in stretches
+                for k, s0, s1 in zip(s.members, [0] + s.ends[:-1], s.ends)}
+        moving = [k for k in running if span[k][0] <= hit + 1 and span[k][1] >= hit - 1] or running   # at the contact
+        owners = [s for s in stretches if set(s.members) & set(moving)]
+        beside = [k for k in running if self.beside.get(k) in running and k not in self.strict and span[k][0] <= hit]
+        if beside:                      # two segments at the object at once: the later overlaps half as much
+            for k in beside:
+                self.lags[k] //= 2
+                if not self.lags[k]:
+                    self.strict.add(k)
+            return True
         if len(owners) > 1:             # the later starts half-way to the end of each earlier one, at last after it
             later = max(owners, key=lambda s: s.members[0])
             waits = self.after.setdefault(later.key, {})
@@ -211,24 +237,45 @@ def _place(segments, stretches: list[Stretch], repair: Repair) -> None:
     """Each stretch's start tick: as soon as the rules of the module doc and the ``repair`` allow (after every earlier
     one without overlap)."""
     end_of: dict[int, int] = {}          # segment index -> its end tick
+    start_of: dict[int, int] = {}
     for j, stretch in enumerate(stretches):
         offsets = [0] + stretch.ends[:-1]
         start = 0
-        for k, offset in zip(stretch.members, offsets):
-            needs = _needs(segments, stretches[:j], stretch, k) if repair.overlap else list(end_of)
+        for k, offset, end in zip(stretch.members, offsets, stretch.ends):
+            needs = _needs(segments, stretches[:j], stretch, k, repair) if repair.overlap else list(end_of)
             for i in needs:
                 start = max(start, end_of[i] - offset)
+            i = repair.beside.get(k)
+            if repair.overlap and i is not None and k not in repair.strict:
+                # beside the one before it: from as late as ending together (or starting together, the shorter)
+                lag = repair.lags.setdefault(k, min(end - offset, end_of[i] - start_of[i]))
+                start = max(start, end_of[i] - lag - offset)
         for key, lag in repair.after.get(stretch.key, {}).items():
             if key[-1] in end_of:        # (a stretch since split: its last segment)
                 start = max(start, end_of[key[-1]] - lag)
         stretch.start = start
-        for k, end in zip(stretch.members, stretch.ends):
-            end_of[k] = stretch.start + end
+        for k, s0, end in zip(stretch.members, offsets, stretch.ends):
+            start_of[k], end_of[k] = stretch.start + s0, stretch.start + end
 
 
-def _needs(segments, earlier: list[Stretch], stretch: Stretch, k: int) -> list[int]:
+def _needs(segments, earlier: list[Stretch], stretch: Stretch, k: int, repair: Repair) -> list[int]:
     """The earlier segments (indices) segment ``k`` of ``stretch`` waits for (rules (a) and (b) of the module doc)."""
     out = [s.members[-1] for s in earlier if np.intersect1d(s.columns, stretch.columns).size]
     if segments[k].kind in AT_OBJECT:
-        out += [i for s in earlier for i in s.members if segments[i].kind in AT_OBJECT]
+        free = repair.beside.get(k) if k not in repair.strict else None
+        out += [i for s in earlier for i in s.members if segments[i].kind in AT_OBJECT and i != free]
+    return out
+
+
+def beside(segments) -> dict[int, int]:
+    """Segment -> the segment at the object right before it that it may run beside (:data:`CONCURRENT`: the other
+    arm's, a pair of kinds in the list), for every such segment of ``segments``."""
+    out, last = {}, None
+    for k, seg in enumerate(segments):
+        if seg.kind not in AT_OBJECT:
+            continue
+        if last is not None and (seg.kind, segments[last].kind) in CONCURRENT \
+                and not set(seg.arms) & set(segments[last].arms):
+            out[k] = last
+        last = k
     return out
