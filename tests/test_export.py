@@ -131,6 +131,31 @@ def test_csv_and_npz_hold_the_same_table(made, files, tmp_path):
     assert width[0] == pytest.approx(made.spec.arms["right"].gripper.min_width)  # home: fingers at 0, closed
 
 
+def test_a_jaw_move_cut_into_pieces_is_one_command(made, tmp_path):
+    """The right hand's jaw opens over its first transit; cut into three segments (as the other arm's boundaries cut a
+    concurrent transit), it is still one `open`, at the first piece's start, to the width at the last piece's end."""
+    plan = json.loads(json.dumps(made.json))
+    segments = plan["motion"]["segments"]
+    first = segments[0]
+    n = len(first["t"])
+    cuts = [0, n // 3, 2 * n // 3, n - 1]
+    segments[:1] = [{**first, "t": first["t"][a:b + 1], "q": first["q"][a:b + 1]} for a, b in zip(cuts, cuts[1:])]
+    (tmp_path / "cut.json").write_text(json.dumps(plan))
+    export(tmp_path / "cut.json", "npz", tmp_path / "cut.npz")
+    table = np.load(tmp_path / "cut.npz")
+    assert list(table["event_action"]) == ["open", "grasp", "release"]
+    gripper = made.spec.arms["right"].gripper
+    cols = [plan["motion"]["joint_names"].index(j) for j in gripper.finger_joints]
+    opened = np.mean((np.array(first["q"][-1])[cols] - gripper.finger_offset) / gripper.finger_per_width)
+    assert table["event_t"][0] == first["t"][0] and table["event_width"][0] == pytest.approx(opened, abs=1e-12)
+    assert opened - gripper.min_width > 0.005                 # the jaw does open over the transit
+    (tmp_path / "whole.json").write_text(json.dumps(made.json))
+    export(tmp_path / "whole.json", "npz", tmp_path / "whole.npz")
+    whole = np.load(tmp_path / "whole.npz")
+    for key in ("event_t", "event_side", "event_action", "event_width"):
+        assert np.array_equal(table[key], whole[key]), key
+
+
 def test_the_same_plan_gives_the_same_bytes(files, tmp_path):
     def digest(path):
         paths = sorted(path.rglob("*")) if path.is_dir() else [path]

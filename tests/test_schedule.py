@@ -60,7 +60,8 @@ def test_a_concurrent_handover_moves_both_arms_and_keeps_every_margin(plans):
             q = np.array(seg["q"])[:, np.r_[robot.arms[side].q_index, robot.finger_index[side]]]
             assert np.abs(q - q[0]).max() > 0, (seg["kind"], side)
     tasks = {tuple(sorted(s["tasks"].values())) for s in both}
-    assert ("transfer", "transit") in tasks          # the taker travels while the giver carries (or the reverse)
+    # the taker travels or approaches while the giver carries (or the reverse, the giver retreating)
+    assert tasks & {("transfer", "transit"), ("approach", "transfer"), ("retreat", "transfer")}, tasks
     # FK and coal distances swept every 0.004 rad between the emitted rows: every class (arm_arm, hand_hand, ...)
     # keeps its margin; the dense sweep and `dualarm check` (python-fcl) agree that the plan holds
     assert_margins_kept(plan)
@@ -87,11 +88,66 @@ def test_the_arms_overlap_across_a_key_posture_and_keep_their_margins(plans):
     assert np.abs(np.array(segments[k]["qd"][-1])[right]).max() > 0.05           # the right arm moves through it
     assert np.abs(q_place[right] - robot.q_home[right]).max() > 0.01             # ... not yet home
     assert segments[k + 1].get("tasks") == {"right": "transit", "left": "release"}
-    both = [s for s in segments if len(s["arms"]) == 2]
+    # (where one hand approaches or leaves the part the other holds, gripper to gripper is hand_hand's: measured
+    # class by class in the next test)
+    both = [s for s in segments if len(s["arms"]) == 2 and s["kind"] not in ("approach", "retreat")]
     closest = arms_apart(plan, np.vstack([dense(np.array(s["q"]), 0.004) for s in both]))
     assert closest >= plan["margins"]["arm_arm"], f"the arms come {closest * 1000:.2f} mm close"
     handover = np.array([plan["steps"][1]["q"][n] for n in names])     # the measure sees the hands meet there
     assert arms_apart(plan, handover[None]) < min(0.08, closest)
+
+
+def test_the_taker_approaches_while_the_giver_still_carries_and_closes_on_a_still_part(plans):
+    """Issue 22: the taker's approach runs while the giver still carries the part into the handover (one piece, both
+    arms moving: the object moves by the giver's FK while the taker's tool closes in on its grasp); the taker closes
+    only once the part is still. Along every row where both arms move and one hand is at the part while the other
+    holds it, python-fcl distances of the URDF's collision shapes placed by pinocchio's FK (tests/hand_distances.py,
+    swept every 0.004 rad between the rows) keep hand_hand, fingers_object, arm_arm and robot_object."""
+    from hand_distances import HandDistances
+    from motion_sweep import dense
+
+    from dualarm_cli.poses import pose_from_json
+
+    plan = plans["concurrent"]
+    segments, margins = plan["motion"]["segments"], plan["margins"]
+    h = next(k for k, s in enumerate(segments) if s["kind"] == "handover")
+    (giver, grip), = segments[h]["holding"].items()
+    taker = next(s for s in SIDES if s != giver)
+    assert segments[h - 1]["kind"] == "approach"
+    assert segments[h - 1].get("tasks") == {giver: "transfer", taker: "approach"}, segments[h - 1].get("tasks")
+    cell = HandDistances(plan)
+    T_object_taker = pose_from_json(segments[h + 1]["holding"][taker]["T_object_tool"])
+    rows = [(t, np.array(q)) for s in segments[:h] if giver in s["holding"] for t, q in zip(s["t"], s["q"])]
+    t = np.array([r[0] for r in rows])
+    p_object = np.array([cell.object_pose(q, giver, grip)[:3, 3] for _, q in rows])
+    tool = np.array([cell.tool_pose(q, taker) for _, q in rows])
+    moves = np.linalg.norm(np.diff(p_object, axis=0), axis=1) > 1e-7
+    carry_end = t[np.flatnonzero(moves)[-1] + 1]
+    assert segments[h]["t"][0] >= carry_end - 1e-9                  # the taker closes on a still part ...
+    hold = [cell.object_pose(np.array(q), giver, grip)[:3, 3] for q in segments[h]["q"]]
+    assert np.ptp(hold, axis=0).max() <= 1e-9                       # ... that stays still while it closes
+    # the taker's tool, in the object's frame, within the approach distance of its grasp, moving, while the part moves
+    off = [np.linalg.norm((np.linalg.inv(cell.object_pose(q, giver, grip)) @ T)[:3, 3] - T_object_taker[:3, 3])
+           for (_, q), T in zip(rows, tool)]
+    closing_in = moves & (np.linalg.norm(np.diff(tool[:, :3, 3], axis=0), axis=1) > 1e-6) & \
+        (np.array(off[:-1]) <= MotionParams().approach_distance + 0.005)
+    assert closing_in.sum() >= 3, "the taker's approach does not overlap the giver's carry"
+    worst = {}
+    for s in segments:
+        hands = [a for a in s["arms"] if a not in s["holding"]]
+        if len(s["arms"]) < 2 or s["kind"] not in ("approach", "retreat") or len(s["holding"]) != 1 or len(hands) != 1:
+            continue
+        (holder, hold_grip), = s["holding"].items()
+        free = hands[0]
+        pairs = {(f"{free} gripper", "object"): "fingers_object", (f"{free} gripper", f"{holder} gripper"): "hand_hand",
+                 (f"{free} gripper", f"{holder} arm"): "arm_arm", (f"{free} arm", f"{holder} gripper"): "arm_arm",
+                 (f"{free} arm", f"{holder} arm"): "arm_arm", (f"{free} arm", "object"): "robot_object"}
+        for x in dense(np.array(s["q"]), 0.004):
+            for pair, d in cell.at(x, cell.object_pose(x, holder, hold_grip), pairs).items():
+                worst[pairs[pair]] = min(worst.get(pairs[pair], np.inf), d)
+    assert set(worst) == {"fingers_object", "hand_hand", "arm_arm", "robot_object"}
+    for c, d in worst.items():
+        assert d >= margins[c], f"{c}: {d * 1000:.2f} mm < {margins[c] * 1000:.1f} mm"
 
 
 def arms_apart(plan, rows: np.ndarray) -> float:

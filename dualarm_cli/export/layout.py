@@ -6,7 +6,7 @@ Everything here is on the plan's records and the robot description; no file is w
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,9 +71,11 @@ def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
     i + 1 and not in i closes during i (``grasp``, to the held width); a hand that held in i - 1 and not in i opens
     during i (``release``, to the width of i's last row); a hand that holds in none of them and whose jaw width
     changes by more than :data:`WIDTH_CHANGE` over i (opening before an approach, closing after a retreat) is sent
-    ``open`` or ``close`` to the width of i's last row."""
+    ``open`` or ``close`` to the width of i's last row, once per move of the jaw: where the jaw goes on the same way
+    in i + 1 (a transit cut into pieces by the other arm's boundaries), the command of i takes that width instead."""
     names = tuple(motion.joint_names)
     events = []
+    moving: dict[str, tuple[int, str]] = {}     # side -> (its open or close command, the segment it reaches)
     for i, seg in enumerate(motion.segments):
         ends = widths(spec, names, seg.q[[0, -1]])
         for side in SIDES:
@@ -89,9 +91,16 @@ def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
                 action, width = ("open" if last > first else "close"), last
             else:
                 continue
-            values = spec.arms[side].gripper.finger_values(width)
-            events.append(GripperEvent(float(seg.t[0]), side, action, float(width), cols,
-                                       tuple(float(v) for v in values)))
+            values = tuple(float(v) for v in spec.arms[side].gripper.finger_values(width))
+            going = moving.pop(side, None)
+            if action in ("open", "close") and going is not None and going[1] == i - 1 \
+                    and events[going[0]].action == action:          # the same move of the jaw, on into this segment
+                events[going[0]] = replace(events[going[0]], width=float(width), values=values)
+                moving[side] = (going[0], i)
+                continue
+            if action in ("open", "close"):
+                moving[side] = (len(events), i)
+            events.append(GripperEvent(float(seg.t[0]), side, action, float(width), cols, values))
     return events
 
 
