@@ -106,8 +106,6 @@ def test_the_taker_approaches_while_the_giver_still_carries_and_closes_on_a_stil
     from hand_distances import HandDistances
     from motion_sweep import dense
 
-    from dualarm_cli.poses import pose_from_json
-
     plan = plans["concurrent"]
     segments, margins = plan["motion"]["segments"], plan["margins"]
     h = next(k for k, s in enumerate(segments) if s["kind"] == "handover")
@@ -116,7 +114,6 @@ def test_the_taker_approaches_while_the_giver_still_carries_and_closes_on_a_stil
     assert segments[h - 1]["kind"] == "approach"
     assert segments[h - 1].get("tasks") == {giver: "transfer", taker: "approach"}, segments[h - 1].get("tasks")
     cell = HandDistances(plan)
-    T_object_taker = pose_from_json(segments[h + 1]["holding"][taker]["T_object_tool"])
     rows = [(t, np.array(q)) for s in segments[:h] if giver in s["holding"] for t, q in zip(s["t"], s["q"])]
     t = np.array([r[0] for r in rows])
     p_object = np.array([cell.object_pose(q, giver, grip)[:3, 3] for _, q in rows])
@@ -126,12 +123,19 @@ def test_the_taker_approaches_while_the_giver_still_carries_and_closes_on_a_stil
     assert segments[h]["t"][0] >= carry_end - 1e-9                  # the taker closes on a still part ...
     hold = [cell.object_pose(np.array(q), giver, grip)[:3, 3] for q in segments[h]["q"]]
     assert np.ptp(hold, axis=0).max() <= 1e-9                       # ... that stays still while it closes
-    # the taker's tool, in the object's frame, within the approach distance of its grasp, moving, while the part moves
-    off = [np.linalg.norm((np.linalg.inv(cell.object_pose(q, giver, grip)) @ T)[:3, 3] - T_object_taker[:3, 3])
-           for (_, q), T in zip(rows, tool)]
-    closing_in = moves & (np.linalg.norm(np.diff(tool[:, :3, 3], axis=0), axis=1) > 1e-6) & \
-        (np.array(off[:-1]) <= MotionParams().approach_distance + 0.005)
-    assert closing_in.sum() >= 3, "the taker's approach does not overlap the giver's carry"
+    # the taker's approach, by FK: the run of rows up to its close where its tool keeps the grasp's orientation, on one
+    # straight line into the grasp (a straight tool line; the transit before it turns the hand). It begins while the
+    # part still moves (with main's scheduler it began once the carry had ended)
+    T_grasp = cell.tool_pose(np.array(segments[h]["q"][0]), taker)
+    turn = np.array([np.arccos(np.clip((np.trace(T_grasp[:3, :3].T @ T[:3, :3]) - 1) / 2, -1, 1)) for T in tool])
+    first = len(turn) - 1
+    while first > 0 and turn[first - 1] <= 2e-3:
+        first -= 1
+    offsets = tool[first:, :3, 3] - T_grasp[:3, 3]
+    line = offsets[0] / np.linalg.norm(offsets[0])
+    assert np.linalg.norm(offsets - np.outer(offsets @ line, line), axis=1).max() <= 1e-3     # one straight line
+    assert 0.005 <= np.linalg.norm(offsets[0]) <= MotionParams().approach_distance + 1e-3
+    assert t[first] <= carry_end - 0.1, f"the taker's approach starts at {t[first]:.2f} s, the carry ends {carry_end:.2f} s"
     worst = {}
     for s in segments:
         hands = [a for a in s["arms"] if a not in s["holding"]]

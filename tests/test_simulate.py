@@ -233,3 +233,31 @@ def test_an_export_that_is_not_the_plans_exits_2(handover, tmp_path):
     assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--joint-map", renames), "--trajectory")
     assert_input_error(run_cli("simulate", plan_path, "--scene", scene, "--trajectory", tmp_path / "nothing.csv"),
                        "nothing.csv", "no such file")
+
+
+@pytest.mark.parametrize("distance, a_max", [(0.0208, 1.0), (0.0208, 1e4), (0.004, 1.0), (0.01, np.inf)])
+def test_a_replayed_gripper_command_keeps_the_finger_limits(distance, a_max):
+    """A gripper command of an export replayed: the fingers go from rest to rest within the velocity limit (Baxter's
+    URDF: 5 m/s) and the acceleration limit (its description: 1 m/s^2), as quickly as those allow (a rest-to-rest
+    move over the distance takes at least 2 sqrt(d / a), or d / v + v / a once it reaches v), and end exactly at
+    the command. Judged by finite differences of the positions every 0.1 ms."""
+    from dualarm_cli.simulate.exported import GripMove, finger_travel
+
+    v_max = 5.0
+    duration, ramp = finger_travel(distance, v_max, a_max)
+    quickest = distance / v_max if not np.isfinite(a_max) else \
+        2 * np.sqrt(distance / a_max) if distance <= v_max ** 2 / a_max else distance / v_max + v_max / a_max
+    assert duration == pytest.approx(quickest, rel=1e-12)
+    start, end = np.array([0.0, 0.0]), np.array([distance, -distance])     # Baxter's two fingers, mirrored
+    move = GripMove(1.0, "right", start, end, duration, 0.0, 1.0, ramp)
+    t = 1.0 + np.arange(-20, int(duration / 1e-4) + 40) * 1e-4
+    q = np.array([start + move.progress(x)[0] * (end - start) for x in t])
+    qd = np.array([move.progress(x)[1] * (end - start) for x in t])
+    v = np.diff(q, axis=0) / 1e-4
+    assert np.abs(v).max() <= v_max * (1 + 1e-9)
+    assert np.abs(qd).max() <= v_max * (1 + 1e-9) and np.allclose(qd[[0, -1]], 0.0)
+    if np.isfinite(a_max):
+        assert np.abs(np.diff(v, axis=0) / 1e-4).max() <= a_max * (1 + 1e-6)
+        assert np.allclose((q[2:] - q[:-2]) / 2e-4, qd[1:-1], atol=a_max * 1e-4 + 1e-12)   # qd: q's rate
+    assert np.array_equal(q[0], start) and np.allclose(q[-1], end, rtol=0, atol=1e-15)
+    assert np.all(np.diff(q[:, 0]) >= 0)                                     # straight, never past the command

@@ -5,7 +5,9 @@ plan's with the ``--joint-map`` it was written with. Each trajectory is followed
 ``joint_trajectory_controller`` follows it (:func:`~dualarm_cli.interpolation.controller_spline`: quintic with
 accelerations, cubic with velocities only, linear with positions only), holding its first point before and its last
 point after. The fingers follow the export's gripper commands, not the plan's rows: from a command's time the
-fingers move in a straight line to the commanded values at their URDF velocity limit, and a hand that was commanded
+fingers move in a straight line to the commanded values as fast as their limits let them, from rest to rest (the
+URDF's velocity limit, 5 m/s on Baxter, and the robot description's acceleration limit: 1 m/s^2, a full stroke in
+about 0.3 s, as the plan's own finger moves), and a hand that was commanded
 to grasp squeezes (``[simulate] squeeze``) in step with that travel (one that was commanded to release stops
 squeezing in step with it). A joint of neither arm that the export leaves out (``--per-arm`` leaves out Baxter's
 ``head_pan``, and refuses a plan that moves it) rests at the plan's first row.
@@ -34,8 +36,9 @@ SAME_CONFIGURATION = 1e-6      # rad (m): the export's first and last points are
 @dataclass(frozen=True)
 class GripMove:
     """A gripper command executed: from ``t`` (plan clock, s) the ``side`` fingers go from ``start`` to ``end``
-    (finger values) in ``duration`` s, and the hand's squeeze from ``squeeze_from`` to ``squeeze_to`` (1 for a
-    command that closes the jaw, 0 for one that opens it)."""
+    (finger values) in ``duration`` s, from rest to rest, accelerating for ``ramp`` s at the start and braking as
+    long at the end (a trapezoid, or a triangle where ``2 ramp == duration``), and the hand's squeeze from
+    ``squeeze_from`` to ``squeeze_to`` (1 for a command that closes the jaw, 0 for one that opens it)."""
 
     t: float
     side: str
@@ -44,6 +47,34 @@ class GripMove:
     duration: float
     squeeze_from: float
     squeeze_to: float
+    ramp: float = 0.0
+
+    def progress(self, time: float) -> tuple[float, float]:
+        """The share (0..1) of the travel done at ``time`` (plan clock) and its rate (1/s)."""
+        tau, T, r = time - self.t, self.duration, self.ramp
+        if T <= 0 or tau >= T:
+            return 1.0, 0.0
+        if tau <= 0:
+            return 0.0, 0.0
+        peak = 1.0 / (T - r)                      # the cruise rate: the share covered is peak (T - r)
+        if tau < r:
+            return 0.5 * peak / r * tau ** 2, peak * tau / r
+        if tau > T - r:
+            return 1.0 - 0.5 * peak / r * (T - tau) ** 2, peak * (T - tau) / r
+        return peak * (tau - 0.5 * r), peak
+
+
+def finger_travel(distance: float, v_max: float, a_max: float) -> tuple[float, float]:
+    """(duration, ramp) s of the quickest rest-to-rest move over ``distance`` (m) within the speed ``v_max`` (m/s)
+    and the acceleration ``a_max`` (m/s^2; inf: none, the speed reached at once)."""
+    if distance <= 0:
+        return 0.0, 0.0
+    if not np.isfinite(a_max):
+        return distance / v_max, 0.0
+    if distance <= v_max ** 2 / a_max:           # a triangle: it never reaches v_max
+        ramp = float(np.sqrt(distance / a_max))
+        return 2 * ramp, ramp
+    return distance / v_max + v_max / a_max, v_max / a_max
 
 
 class ExportReference:
@@ -71,11 +102,11 @@ class ExportReference:
             if 0.0 < tau < end:
                 qd[columns], qdd[columns] = values[1], values[2]
         for side in SIDES:
-            move, progress = self._move(side, time)
+            move, _ = self._move(side, time)
             if move is not None:
-                q[self.fingers[side]] = move.start + progress * (move.end - move.start)
-                if progress < 1.0:
-                    qd[self.fingers[side]] = (move.end - move.start) / move.duration
+                share, rate = move.progress(time)
+                q[self.fingers[side]] = move.start + share * (move.end - move.start)
+                qd[self.fingers[side]] = rate * (move.end - move.start)
         return q, qd, qdd
 
     def grip_levels(self, time: float) -> dict[str, float]:
@@ -93,7 +124,7 @@ class ExportReference:
                 move = m
         if move is None:
             return None, 0.0
-        return move, float(np.clip((time - move.t) / move.duration, 0.0, 1.0)) if move.duration > 0 else 1.0
+        return move, move.progress(time)[0]
 
     def segment_at(self, time: float) -> int:
         return int(np.clip(np.searchsorted(self.segment_starts, time, side="right") - 1, 0,
@@ -181,7 +212,9 @@ def _moves(exported: ExportedTrajectory, back: dict, robot: Robot, first: np.nda
     presses on what it meets), one that widens it stops squeezing, whatever the command is called."""
     current = {side: np.asarray(first, float)[robot.finger_index[side]] for side in SIDES}
     squeeze = {side: 0.0 for side in SIDES}
-    speed = {side: robot.velocity_limit[robot.finger_index[side]] for side in SIDES}
+    # the slowest finger's limits: URDF velocity, the description's acceleration (all fingers of a hand move as one)
+    speed = {side: float(np.min(robot.velocity_limit[robot.finger_index[side]])) for side in SIDES}
+    accel = {side: float(np.min(robot.acceleration_limit[robot.finger_index[side]])) for side in SIDES}
     moves = []
     for command in exported.commands:
         if isinstance(command, JointCommand):
@@ -191,9 +224,9 @@ def _moves(exported: ExportedTrajectory, back: dict, robot: Robot, first: np.nda
         g = robot.spec.arms[side].gripper
         closing = np.mean((end - current[side]) / g.finger_per_width) < 0
         begin = current[side]
-        duration = float(np.max(np.abs(end - begin) / speed[side]))
+        duration, ramp = finger_travel(float(np.max(np.abs(end - begin))), speed[side], accel[side])
         moves.append(GripMove(start + float(command.t), side, begin, end, duration, squeeze[side],
-                              1.0 if closing else 0.0))
+                              1.0 if closing else 0.0, ramp))
         current[side], squeeze[side] = end, moves[-1].squeeze_to
     return moves
 
