@@ -67,7 +67,9 @@ def widths(spec: RobotSpec, joint_names: tuple[str, ...], q: np.ndarray) -> dict
 
 
 def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
-    """The gripper commands of a motion, in time order, each at the start of its segment i: a hand that holds in
+    """The gripper commands of a motion, in time order, each in its segment i at the row from which its jaw moves
+    there (the segment's start where it does not: a grasp change's fingers move from its first row; a jaw that
+    closes on the way home moves only once the retreat before it, in the same segment, is done): a hand that holds in
     i + 1 and not in i closes during i (``grasp``, to the held width); a hand that held in i - 1 and not in i opens
     during i (``release``, to the width of i's last row); a hand that holds in none of them and whose jaw width
     changes by more than :data:`WIDTH_CHANGE` over i (opening before an approach, closing after a retreat) is sent
@@ -75,14 +77,14 @@ def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
     in i + 1 (a transit cut into pieces by the other arm's boundaries), the command of i takes that width instead."""
     names = tuple(motion.joint_names)
     events = []
-    moving: dict[str, tuple[int, str]] = {}     # side -> (its open or close command, the segment it reaches)
+    moving: dict[str, tuple[int, int]] = {}     # side -> (its open or close command, the segment it reaches)
     for i, seg in enumerate(motion.segments):
-        ends = widths(spec, names, seg.q[[0, -1]])
+        jaws = widths(spec, names, seg.q)
         for side in SIDES:
             cols = tuple(names.index(j) for j in spec.arms[side].gripper.finger_joints)
             after = motion.segments[i + 1].holding if i + 1 < len(motion.segments) else {}
             before = motion.segments[i - 1].holding if i else {}
-            first, last = (float(w) for w in ends[side])
+            first, last = float(jaws[side][0]), float(jaws[side][-1])
             if side in after and side not in seg.holding:
                 action, width = "grasp", after[side].width
             elif side in before and side not in seg.holding:
@@ -100,8 +102,10 @@ def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
                 continue
             if action in ("open", "close"):
                 moving[side] = (len(events), i)
-            events.append(GripperEvent(float(seg.t[0]), side, action, float(width), cols, values))
-    return events
+            moves = np.flatnonzero(np.abs(np.diff(jaws[side])) > 1e-12)      # from the row the jaw leaves
+            events.append(GripperEvent(float(seg.t[moves[0] if len(moves) else 0]), side, action, float(width), cols,
+                                       values))
+    return sorted(events, key=lambda e: e.t)
 
 
 def read_joint_map(path: Path | None, joint_names: tuple[str, ...]) -> tuple[str, ...]:
