@@ -156,6 +156,26 @@ def test_a_jaw_move_cut_into_pieces_is_one_command(made, tmp_path):
         assert np.array_equal(table[key], whole[key]), key
 
 
+def test_a_gripper_command_starts_when_its_jaw_starts_to_move(made, tmp_path):
+    """A segment whose jaw stays still for its first rows (a giver retreating from the part, then closing on its
+    way home, in one piece while the taker carries the part away) sends its command at the row the jaw leaves,
+    not at the segment's start with the hand still at the part."""
+    plan = json.loads(json.dumps(made.json))
+    first = plan["motion"]["segments"][0]
+    gripper = made.spec.arms["right"].gripper
+    cols = [plan["motion"]["joint_names"].index(j) for j in gripper.finger_joints]
+    q = np.array(first["q"])
+    m = len(q) // 2
+    q[:m + 1, cols] = q[0, cols]                                     # still until row m, then on to where it was
+    q[m:, cols] = q[0, cols] + np.linspace(0, 1, len(q) - m)[:, None] * (q[-1, cols] - q[0, cols])
+    first["q"] = q.tolist()
+    (tmp_path / "late.json").write_text(json.dumps(plan))
+    export(tmp_path / "late.json", "npz", tmp_path / "late.npz")
+    table = np.load(tmp_path / "late.npz")
+    assert list(table["event_action"]) == ["open", "grasp", "release"]
+    assert table["event_t"][0] == pytest.approx(first["t"][m], abs=1e-12) and first["t"][m] > first["t"][0] + 0.1
+
+
 def test_the_same_plan_gives_the_same_bytes(files, tmp_path):
     def digest(path):
         paths = sorted(path.rglob("*")) if path.is_dir() else [path]
