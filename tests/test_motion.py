@@ -73,7 +73,9 @@ def assert_motion_executes_plan(answer):
 def test_handover_plan_with_motion_is_collision_free_and_keeps_the_part_in_hand(dbs, in_tray):
     plan = plan_pickplace(dbs[0], DEMO_SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1).to_json()
     assert plan["strategy"] == "handover"
-    kinds = [s["kind"] for s in plan["motion"]["segments"]]
+    # every kind, as a segment's or as an arm's task where both arms move (the giver's transfer runs beside the
+    # taker's approach, in a segment of kind approach)
+    kinds = [k for s in plan["motion"]["segments"] for k in [s["kind"], *s.get("tasks", {}).values()]]
     for kind in ("transit", "approach", "grasp", "lift", "transfer", "handover", "release", "retreat", "place"):
         assert kind in kinds
     closing = [(s["kind"], sorted(s["holding"])) for s in plan["motion"]["segments"] if s["kind"] in ("grasp", "handover")]

@@ -19,7 +19,9 @@ list (the order they were planned in: each was planned in the state every earlie
    the place and the placer's retreat are done), but the one right before it where the two may run at once
    (:data:`CONCURRENT`, of the other arm): the taker's approach during the giver's transfer into the handover
    (its close still waits for the transfer's end), the taker's transfer during the giver's retreat once the giver
-   has opened (its place waits for the retreat's end). Nothing else waits: an arm's transit towards its next grasp
+   has opened (its place waits for the retreat's end); such a segment starts at first so that the shorter of the
+   two runs wholly beside the other (the approach ends with the transfer, the transfer starts with the retreat).
+   Nothing else waits: an arm's transit towards its next grasp
    runs while the other arm still works at the object, in this edge or an earlier one; so the grasp changes run
    one after another in the list's order, never beside another segment at the object, and the grasp state at any
    time is that of the last of them begun.
@@ -28,9 +30,10 @@ list (the order they were planned in: each was planned in the state every earlie
    segments' checks: their joints and margins, the object as the segment at the object running then has it (else
    still, held or at rest as the grasp state of the time says: :class:`~.pieces.GraspStates`).
 
-Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`): two segments at the object
-running at once in it, the later waits for the earlier after all (rule (b) in full); else of two stretches
-running in it the later starts half-way to the other's end (failing again, half-way again, at last after it); a
+Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`), judged by the stretches
+moving where its first contact is: two segments at the object running at once in it, the later one begun by
+then, it starts half as early before the other's end (at last after it: rule (b) in full); else of two stretches
+moving there the later starts half-way to the other's end (failing again, half-way again, at last after it); a
 segment that fails alone (the other arm, early or late, in its way) has the other arm's stretches that ended before
 it end no earlier than it (then start after it), and waits for the earlier stretches still to come; a stretch with a
 failing corner is split into its segments; then the whole motion goes sequential. ``sequential`` asks for every
