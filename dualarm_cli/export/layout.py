@@ -24,6 +24,10 @@ class Group:
 
 
 WIDTH_CHANGE = 5e-4      # m: a hand whose jaw width changes more over a segment is sent a command for it
+# m: a jaw within this of its width at a segment's start has not begun its move (a blended retreat into a transit
+# home rings its fingers by under a micrometre from the retreat's first row: the spline of the joined rows), and one
+# that has moved by JAW_MOVED has
+JAW_STILL, JAW_MOVED = 1e-6, 1e-4
 ACTIONS = ("grasp", "release", "open", "close")     # what a gripper command does (GripperEvent.action)
 
 
@@ -68,16 +72,17 @@ def widths(spec: RobotSpec, joint_names: tuple[str, ...], q: np.ndarray) -> dict
 
 def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
     """The gripper commands of a motion, in time order, each in its segment i at the row from which its jaw moves
-    there (the segment's start where it does not: a grasp change's fingers move from its first row; a jaw that
+    there (:func:`_leaves`; the segment's start where it does not: a grasp change's fingers move from its first row; a jaw that
     closes on the way home moves only once the retreat before it, in the same segment, is done): a hand that holds in
     i + 1 and not in i closes during i (``grasp``, to the held width); a hand that held in i - 1 and not in i opens
     during i (``release``, to the width of i's last row); a hand that holds in none of them and whose jaw width
     changes by more than :data:`WIDTH_CHANGE` over i (opening before an approach, closing after a retreat) is sent
     ``open`` or ``close`` to the width of i's last row, once per move of the jaw: where the jaw goes on the same way
-    in i + 1 (a transit cut into pieces by the other arm's boundaries), the command of i takes that width instead."""
+    in i + 1 (a transit cut into pieces by the other arm's boundaries, by however little), the command of i takes
+    the width there instead."""
     names = tuple(motion.joint_names)
     events = []
-    moving: dict[str, tuple[int, int]] = {}     # side -> (its open or close command, the segment it reaches)
+    moving: dict[str, tuple] = {}     # side -> (its open or close command, the segment it reaches, +1 opening or -1)
     for i, seg in enumerate(motion.segments):
         jaws = widths(spec, names, seg.q)
         for side in SIDES:
@@ -85,27 +90,47 @@ def gripper_events(spec: RobotSpec, motion) -> list[GripperEvent]:
             after = motion.segments[i + 1].holding if i + 1 < len(motion.segments) else {}
             before = motion.segments[i - 1].holding if i else {}
             first, last = float(jaws[side][0]), float(jaws[side][-1])
-            if side in after and side not in seg.holding:
-                action, width = "grasp", after[side].width
-            elif side in before and side not in seg.holding:
-                action, width = "release", last
-            elif side not in seg.holding and abs(last - first) > WIDTH_CHANGE:
-                action, width = ("open" if last > first else "close"), last
-            else:
-                continue
-            values = tuple(float(v) for v in spec.arms[side].gripper.finger_values(width))
+            found = _command(side in seg.holding, side in before, side in after, first, last)
+            way = float(np.sign(last - first)) if abs(last - first) > 1e-12 else 0.0
             going = moving.pop(side, None)
-            if action in ("open", "close") and going is not None and going[1] == i - 1 \
-                    and events[going[0]].action == action:          # the same move of the jaw, on into this segment
-                events[going[0]] = replace(events[going[0]], width=float(width), values=values)
-                moving[side] = (going[0], i)
+            if going is not None and going[1] == i - 1 and way == going[2] and way \
+                    and (found is None or found[0] == events[going[0]].action):   # the same move, on into this one
+                values = tuple(float(v) for v in spec.arms[side].gripper.finger_values(last))
+                events[going[0]] = replace(events[going[0]], width=last, values=values)
+                moving[side] = (going[0], i, way)
                 continue
+            if found is None:
+                continue
+            action, width = found
+            if action == "grasp":
+                width = after[side].width
             if action in ("open", "close"):
-                moving[side] = (len(events), i)
-            moves = np.flatnonzero(np.abs(np.diff(jaws[side])) > 1e-12)      # from the row the jaw leaves
-            events.append(GripperEvent(float(seg.t[moves[0] if len(moves) else 0]), side, action, float(width), cols,
-                                       values))
+                moving[side] = (len(events), i, way)
+            values = tuple(float(v) for v in spec.arms[side].gripper.finger_values(width))
+            events.append(GripperEvent(float(seg.t[_leaves(jaws[side])]), side, action, float(width), cols, values))
     return sorted(events, key=lambda e: e.t)
+
+
+def _leaves(jaw: np.ndarray) -> int:
+    """The row a segment's jaw widths ``jaw`` (K,) leave their first value from: the last within :data:`JAW_STILL` of
+    it before they are :data:`JAW_MOVED` away (0 where they never are)."""
+    off = np.abs(jaw - jaw[0])
+    moved = np.flatnonzero(off > JAW_MOVED)
+    if not len(moved):
+        return 0
+    return int(np.flatnonzero(off[:moved[0]] <= JAW_STILL)[-1])
+
+
+def _command(holds: bool, held_before: bool, holds_after: bool, first: float, last: float):
+    """(action, width) of a hand's command in a segment (:func:`gripper_events`; a grasp's width is the next
+    segment's hold, given as None here), or None: the jaw widths at its ``first`` and ``last`` rows (m)."""
+    if holds_after and not holds:
+        return "grasp", None
+    if held_before and not holds:
+        return "release", last
+    if not holds and abs(last - first) > WIDTH_CHANGE:
+        return ("open" if last > first else "close"), last
+    return None
 
 
 def read_joint_map(path: Path | None, joint_names: tuple[str, ...]) -> tuple[str, ...]:
