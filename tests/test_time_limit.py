@@ -61,18 +61,19 @@ def test_a_search_stopped_early_answers_the_cheapest_plan_it_has_every_motion_of
 
 
 def test_a_query_cut_by_its_time_limit_answers_within_it(bracket):
-    """Whatever the machine's load: within the limit plus 1 s, the cheapest plan found so far (valid, incomplete) or
-    NoSolution naming the stage it stopped in and the limit."""
+    """Within the limit plus 1 s, the cheapest plan found so far (valid, incomplete) or NoSolution naming the stage it
+    stopped in and the limit. The session's one-time set-up (the motion layer's imports, on its first motion query)
+    is not the query's: it is ``timing_s.setup``, apart from the limit."""
     limit = 2.0
     T_start, T_goal = on_table(0.55, -0.3, 0.03), on_table(0.5, -0.12, 0.03)
     with PickPlaceSession(bracket, DEMO_SCENE, 1, graph_params=GraphParams(motion_suboptimality=1.0)) as session:
         session.plan(T_start, T_goal, postures_only=True)          # warm: the IK worker, the caches
-        started = time.perf_counter()
+        setup, started = session.setup_s, time.perf_counter()
         try:
             plan = session.plan(T_start, T_goal, time_limit=limit)
         except NoSolution as exc:
             plan, reason = None, exc.reason
-        elapsed = time.perf_counter() - started
+        elapsed = time.perf_counter() - started - (session.setup_s - setup)
     assert elapsed <= limit + 1.0, elapsed
     if plan is None:
         assert re.search(r"stage (graph search|motion planning): the time limit \(2 s\) ran out", reason), reason

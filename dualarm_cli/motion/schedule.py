@@ -42,6 +42,7 @@ segment alone, one after another. :class:`MotionFailure` when a segment alone, a
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -82,11 +83,13 @@ class Stretch:
         return tuple(self.members)
 
 
-def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: bool = False) -> tuple[Segment, ...]:
+def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: bool = False,
+             deadline: float | None = None) -> tuple[Segment, ...]:
     """The segments of ``motions`` on one clock, rows every ``period`` s with ``qd`` and ``qdd`` (see the module doc),
     repaired where a piece fails its check along its emitted rows; ``planner``: the
     :class:`~.segments.SegmentPlanner` (limits, joint groups); ``sequential``: every segment alone, one after
-    another."""
+    another; past ``deadline`` (``time.perf_counter()``, None: none) a failing piece is not repaired step by step:
+    the whole motion goes sequential at once."""
     segments = [s for m in motions for s in m.segments]
     if not segments:
         return ()
@@ -110,7 +113,9 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
         if failed is None:
             return tuple(pieces)
         running, tick, hit = failed
-        if not repair.fix(stretches, running, tick, hit):
+        if deadline is not None and repair.overlap and time.perf_counter() > deadline:
+            repair.one_arm_at_a_time()
+        elif not repair.fix(stretches, running, tick, hit):
             piece = pieces[-1]
             raise MotionFailure("timing at the control period", f"the rows of {piece.kind} resampled at "
                                 f"{piece.t[0]:.2f} s collide however they are scheduled")
@@ -174,9 +179,13 @@ class Repair:
             self.split.update(own.members)
             return True
         if self.overlap:                  # the resampled rows fail even so: the whole motion one arm at a time
-            self.overlap, self.split = False, set(range(self.size))
+            self.one_arm_at_a_time()
             return True
         return False
+
+    def one_arm_at_a_time(self) -> None:
+        """The last repair: every segment alone, one after another."""
+        self.overlap, self.split = False, set(range(self.size))
 
 
 def joint_groups(planner, nq: int) -> dict[str, np.ndarray]:

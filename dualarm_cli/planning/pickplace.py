@@ -267,13 +267,15 @@ def whole_motion(planner: MotionPlanner, q_initial: np.ndarray, contact: Contact
 def scheduled_motion(planner: MotionPlanner, motions, clock: QueryClock | None = None) -> Motion:
     """The motion a controller executes from the planned ``motions`` (EdgeMotion records in order): rows every
     ``control_period`` s with velocities and accelerations, blended and both arms at once unless ``sequential``
-    (:mod:`dualarm_cli.motion.schedule`); ``clock`` takes its time as ``motion_scheduling``."""
+    (:mod:`dualarm_cli.motion.schedule`, repaired step by step until the ``clock``'s end); ``clock`` takes its time
+    as ``motion_scheduling``."""
     from ..motion.records import Motion
     from ..motion.schedule import schedule
 
     started = time.perf_counter()
     params = planner.segments.params
-    segments = schedule(planner.segments, motions, params.control_period, params.sequential)
+    segments = schedule(planner.segments, motions, params.control_period, params.sequential,
+                        None if clock is None else clock.end)
     if clock is not None:
         clock.add("motion_scheduling", started)
     return Motion(tuple(planner.robot.joint_names()), segments, params.control_period)

@@ -43,10 +43,16 @@ class Query:
         return self.goals[candidate].contact or self.contact
 
 
+ANSWER_SHARE = 0.1    # of a query's time limit, kept for what follows the search (QueryClock)
+
+
 class QueryClock:
     """The seconds one query spent per stage (``timing``, the plan's ``timing_s``), its deadline and its progress.
 
-    ``time_limit`` (s, None: none) counts from the clock's creation. ``progress``: called with
+    ``time_limit`` (s, None: none) counts from the clock's creation. The search and its motions
+    stop at ``deadline``, :data:`ANSWER_SHARE` of the limit before its ``end``: that share is
+    kept for scheduling the best plan's motion (which falls back to the sequential timing at
+    ``end``, docs/motion.md) and writing the answer. ``progress``: called with
     the clock whenever :meth:`report` changes what it shows (the stage, the edges evaluated,
     the motions planned, the best plan's cost so far); the command rate-limits what it prints.
     """
@@ -54,7 +60,8 @@ class QueryClock:
     def __init__(self, time_limit: float | None = None, timing: dict[str, float] | None = None, progress=None):
         self.time_limit = time_limit
         self.started = time.perf_counter()
-        self.deadline = None if time_limit is None else self.started + float(time_limit)
+        self.end = None if time_limit is None else self.started + float(time_limit)
+        self.deadline = None if time_limit is None else self.end - ANSWER_SHARE * float(time_limit)
         self.timing: dict[str, float] = {} if timing is None else timing
         self.progress = progress
         self.stage = "set-up"
