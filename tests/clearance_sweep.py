@@ -4,7 +4,8 @@ Written apart from the motion layer: the rows of each segment are sampled every 
 joint travel on the straight lines between them, the object follows the first holding arm's
 tool by pinocchio's frame FK, and each pair's distance is coal's (``pinocchio.computeDistance``)
 for the pairs within ``NEAR`` of each other (found by a collision query with that security
-margin; farther pairs are clear by more than any margin). The class of each pair comes from
+margin, asked only of the pairs whose bounding spheres come that near; farther pairs are clear
+by more than any margin). The class of each pair comes from
 the segment's kind and holding as docs/clearance.md states them (the planner's
 ``PairClasses`` table of geometry parts is reused for the labels only). Used by
 tests/test_clearance.py and bench/clearance.py.
@@ -49,6 +50,7 @@ def smallest(answer: dict, checker, robot) -> dict[str, tuple[float, float, str]
     gm = checker.geometry_model
     gd = pin.GeometryData(gm)
     data = checker.model.createData()
+    centres, radii, first, second = bounding_spheres(gm)
     out: dict[str, tuple[float, float, str]] = {}
     for k, seg in enumerate(answer["motion"]["segments"]):
         ctx = context_of(seg)
@@ -59,7 +61,6 @@ def smallest(answer: dict, checker, robot) -> dict[str, tuple[float, float, str]
                                  object_fixtures=bool(holding) and seg["kind"] not in ("lift", "place"))
         mask &= classes != GRASP
         for n in range(len(mask)):
-            gd.activateCollisionPair(n) if mask[n] else gd.deactivateCollisionPair(n)
             gd.collisionRequests[n].security_margin = NEAR
         margins = {**plan_margins, **seg.get("margins", {})}
         for x in dense(np.array(seg["q"]), STEP):
@@ -73,9 +74,11 @@ def smallest(answer: dict, checker, robot) -> dict[str, tuple[float, float, str]
                 else:
                     T = pose_from_json(seg["object_pose"])
             q_full = checker.full_configuration(x[None], None if T is None else T[None])[0]
-            pin.computeCollisions(checker.model, data, gm, gd, q_full, False)
-            for n in np.flatnonzero(mask):
-                if not gd.collisionResults[int(n)].isCollision():
+            pin.updateGeometryPlacements(checker.model, data, gm, gd, q_full)
+            world = np.array([M.act(c) for M, c in zip(gd.oMg, centres)])
+            apart = np.linalg.norm(world[first] - world[second], axis=1) - radii[first] - radii[second]
+            for n in np.flatnonzero(mask & (apart < NEAR)):   # the others are farther apart than NEAR: no contact
+                if not pin.computeCollision(gm, gd, int(n)):    # coal's query with the security margin NEAR
                     continue
                 d = pin.computeDistance(gm, gd, int(n)).min_distance
                 c = str(classes[n])
@@ -85,3 +88,14 @@ def smallest(answer: dict, checker, robot) -> dict[str, tuple[float, float, str]
                     names = f"{gm.geometryObjects[pair.first].name}/{gm.geometryObjects[pair.second].name}"
                     out[c] = (float(d), m, f"segment {k} ({seg['kind']}) {names}")
     return out
+
+
+def bounding_spheres(gm) -> tuple[list, np.ndarray, np.ndarray, np.ndarray]:
+    """Each geometry's bounding sphere in its own frame (coal's: G centres (3,), radii (G,)) and the two geometries
+    of each collision pair (P,): pairs whose spheres are more than ``NEAR`` apart cannot be within it."""
+    for g in gm.geometryObjects:
+        g.geometry.computeLocalAABB()
+    centres = [g.geometry.aabb_center.copy() for g in gm.geometryObjects]
+    radii = np.array([g.geometry.aabb_radius for g in gm.geometryObjects])
+    pairs = np.array([(p.first, p.second) for p in gm.collisionPairs], dtype=int).reshape(-1, 2)
+    return centres, radii, pairs[:, 0], pairs[:, 1]
