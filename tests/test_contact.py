@@ -136,9 +136,9 @@ def test_a_large_flat_contact_is_a_bvh_query_not_points_times_triangles():
         plane = plane.subdivide()
     fixtures = Fixtures([Surface("plane", plane.vertices, plane.faces)], box.vertices, box.faces)
     T = on_top(box.vertices, xy=(0.013, 0.021))
-    started = time.perf_counter()
+    started = time.process_time()       # CPU seconds: wall time on a loaded machine measures the load too
     rest = fixtures.judge(T, np.zeros(3), 0.1)
-    assert time.perf_counter() - started < 1.0
+    assert time.process_time() - started < 1.0
     assert rest.ok and rest.margin == pytest.approx(0.02, abs=1e-6)
 
 
