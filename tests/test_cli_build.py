@@ -168,14 +168,14 @@ def test_help_on_every_command(dualarm):
         assert result.returncode == 0 and "Usage" in result.stdout
 
 
-def test_inconsistent_winding_is_repaired(dualarm, tmp_path):
+def test_inconsistent_winding_is_repaired(dualarm, tmp_path, small_params):
     mesh = trimesh.creation.box(extents=(0.02, 0.04, 0.10))
     faces = mesh.faces.copy()
     faces[[0, 5]] = faces[[0, 5], ::-1]                       # two faces wound inwards
     path = tmp_path / "flipped.stl"
     trimesh.Trimesh(mesh.vertices, faces, process=False).export(path)
     out = tmp_path / "flipped.h5"
-    result = dualarm("build-db", "--object", path, "--out", out)
+    result = dualarm("build-db", "--object", path, "--out", out, "--params", small_params)   # the clusters: a small build
     assert result.returncode == 0, result.stderr
     assert "re-oriented" in result.stderr
     with h5py.File(out, "r") as f:
