@@ -1,6 +1,8 @@
 """What the tests share: the checkout's paths, the CLI run as a user would (in a subprocess), a small build's
-parameters, pose comparison."""
+parameters, pose comparison; the order `make test` hands the files to its workers in."""
 
+import fcntl
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -126,15 +128,35 @@ def bracket_build_params():
 
 @pytest.fixture(scope="session")
 def bracket_db(tmp_path_factory):
-    """Path of the L-bracket's database for Baxter (:func:`bracket_build_params`), built once a session and shared by
-    tests/test_graph.py and tests/test_motion.py (about 10 s CPU each time); tests only read it."""
+    """Path of the L-bracket's database for Baxter (:func:`bracket_build_params`), built once a run (by the first
+    xdist worker that asks; :func:`made_once`) and shared by tests/test_graph*.py, tests/test_motion.py and
+    tests/test_schedule.py (about 10 s CPU each time); tests only read it."""
     from dualarm_cli.builder import build_object_database
     from dualarm_cli.db.hdf5 import write_database
     from dualarm_cli.io.meshes import load_mesh
     from dualarm_cli.io.robotfile import load_robot_spec
 
-    return write_database(tmp_path_factory.mktemp("bracket") / "l_bracket.h5", build_object_database(
-        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("baxter"), None, bracket_build_params()))
+    return made_once(tmp_path_factory, "l_bracket.h5", lambda path: write_database(path, build_object_database(
+        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("baxter"), None, bracket_build_params())))
+
+
+def made_once(tmp_path_factory, name: str, make) -> Path:
+    """The file ``name`` that ``make(path)`` writes, made once a run and shared by its xdist workers: in the run's
+    temporary folder (a new one every run, so never stale), the first worker makes it under a lock the others wait
+    on, written under another name and renamed (a failed ``make`` leaves nothing)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent                       # the run's folder above each worker's popen-gwN
+    folder = root / "made_once"
+    folder.mkdir(exist_ok=True)
+    path = folder / name
+    with open(folder / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not path.exists():
+            partial = folder / f"partial_{name}"
+            make(partial)
+            partial.rename(path)
+    return path
 
 
 def same_pose(a: dict, b: dict, tol: float = 1e-12) -> bool:
@@ -153,3 +175,21 @@ def bar_and_tray(folder: Path, params: Path) -> tuple[Path, Path]:
     assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", params).returncode == 0
     assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
     return bar, tray
+
+
+# The files that take longest, longest first (CPU seconds on 2 cores, `pytest --durations`): `make test` hands them to
+# its workers first, so that no long file starts near the end while the other worker has nothing left to do. The
+# rest follow in their own order. A file missing here or measured anew only moves in the queue.
+LONGEST_FIRST = ()
+
+
+def pytest_configure(config):
+    """Under xdist (``-n``), keep the files in the order :func:`pytest_collection_modifyitems` gives them: its default
+    reorders them by their number of tests, which put the few long tests of tests/test_view.py last."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))      # stable: each file's tests keep their order

@@ -30,7 +30,8 @@ from dualarm_cli.poses import pose_to_json
 from dualarm_cli.robot.collision import scene_obstacles
 from dualarm_cli.robot.model import load_robot
 from dualarm_cli.robot.parallel import ParallelIK
-from conftest import DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, bracket_build_params, contact_only, no_plan_text, on_table
+from conftest import (DEMO_SCENE, GAP, OBJECTS, SCENES, TABLE_TOP, bracket_build_params, contact_only, made_once,
+                      no_plan_text, on_table)
 
 
 def query(T_world_start, T_world_goal, **kwargs):
@@ -55,8 +56,9 @@ def dbs(tmp_path_factory, bracket_db):
     out = tmp_path_factory.mktemp("graph")
     cube = out / "cube.stl"
     trimesh.creation.box([CUBE] * 3).export(cube)
-    return {"l_bracket": bracket_db, "cube": write_database(out / "cube.h5", build_object_database(
-        load_mesh(cube), load_robot_spec("baxter"), None, CUBE_PARAMS))}
+    # built once a run, for this file and tests/test_graph_bounds.py (which imports this fixture)
+    return {"l_bracket": bracket_db, "cube": made_once(tmp_path_factory, "cube.h5", lambda path: write_database(
+        path, build_object_database(load_mesh(cube), load_robot_spec("baxter"), None, CUBE_PARAMS)))}
 
 
 def checked(plan):
