@@ -180,7 +180,10 @@ def bar_and_tray(folder: Path, params: Path) -> tuple[Path, Path]:
 # The files that take longest, longest first (CPU seconds on 2 cores, `pytest --durations`): `make test` hands them to
 # its workers first, so that no long file starts near the end while the other worker has nothing left to do. The
 # rest follow in their own order. A file missing here or measured anew only moves in the queue.
-LONGEST_FIRST = ()
+LONGEST_FIRST = ("test_motion.py", "test_view.py", "test_export.py", "test_simulate.py", "test_graph.py",
+                 "test_pad_depths.py", "test_schedule.py", "test_check_claims.py", "test_render.py", "test_place_settle.py",
+                 "test_time_limit.py", "test_graph_bounds.py", "test_catalogue.py", "test_check_clearance.py",
+                 "test_pickplace.py", "test_regrasp_set.py", "test_shells.py")
 
 
 def pytest_configure(config):
