@@ -177,13 +177,15 @@ def bar_and_tray(folder: Path, params: Path) -> tuple[Path, Path]:
     return bar, tray
 
 
-# The files that take longest, longest first (CPU seconds on 2 cores, `pytest --durations`): `make test` hands them to
-# its workers first, so that no long file starts near the end while the other worker has nothing left to do. The
-# rest follow in their own order. A file missing here or measured anew only moves in the queue.
-LONGEST_FIRST = ("test_motion.py", "test_view.py", "test_export.py", "test_simulate.py", "test_graph.py",
-                 "test_pad_depths.py", "test_schedule.py", "test_check_claims.py", "test_render.py", "test_place_settle.py",
-                 "test_time_limit.py", "test_graph_bounds.py", "test_catalogue.py", "test_check_clearance.py",
-                 "test_pickplace.py", "test_regrasp_set.py", "test_shells.py")
+# The files that take longest, longest first (their tests' `pytest --durations` summed over a full run, 2026-12-24):
+# `make test` hands them to its workers first, so that no long file starts near the end while the other worker has
+# nothing left to do. The rest follow in their own order. A file missing here or measured anew only moves in the queue.
+LONGEST_FIRST = ("test_motion.py", "test_export.py", "test_simulate.py", "test_pad_depths.py", "test_view.py",
+                 "test_graph.py", "test_render.py", "test_hostile_flags.py", "test_placement.py", "test_time_limit.py",
+                 "test_schedule.py", "test_cli_build.py", "test_place_settle.py", "test_check_claims.py",
+                 "test_shells.py", "test_pickplace.py", "test_regrasp_set.py", "test_hostile_files.py",
+                 "test_check_motion.py", "test_friction_range.py", "test_check_clearance.py", "test_cli_place.py",
+                 "test_graph_bounds.py", "test_jaw_width.py", "test_catalogue.py")
 
 
 def pytest_configure(config):
