@@ -344,7 +344,8 @@ def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: in
         walls = wall_queries(robot)
         params = session.motion_params
         print(f"  {len(demo)} of the {found} joint-space queries of the plans of {count} pairs whose straight line collides, "
-              f"{len(walls)} around a wall; {seeds} seeds each, {params.edge_time_limit:g} s budget, "
+              f"{len(walls)} around a wall; {seeds} seeds each, {params.edge_time_limit:g} s budget ("
+              f"{params.edge_time_limit * params.ompl_calls_per_second:.0f} validity calls), "
               f"planner step {params.planner_step} rad, then the path swept every {params.sweep_step} rad")
         print(f"  {'planner':<11} {'set':<5} {'solved':>7} {'swept ok':>8} {'median s':>8} {'mean s':>7} "
               f"{'CPU s':>6} {'length rad':>10}")
@@ -367,8 +368,9 @@ def planner_row(robot, params, name: str, what: str, items, seeds: int) -> None:
             total += 1
             wall, cpu = time.perf_counter(), time.process_time()
             try:
-                path = paths.ompl_path(check, a, b, lo, hi, params.edge_time_limit, seed + 1,
-                                       params.planner_step, "bench", name, params.planner_range)
+                budget = paths.Budget(round(params.edge_time_limit * params.ompl_calls_per_second))
+                path = paths.ompl_path(check, a, b, lo, hi, budget, seed + 1, params.planner_step, "bench", name,
+                                       params.planner_range)
             except NoSolution:
                 times.append(time.perf_counter() - wall)
                 cpus.append(time.process_time() - cpu)

@@ -227,14 +227,16 @@ class MotionParams:
     planner_range: float = 1.0         # rad (Euclidean): RRT-Connect's longest step (0: OMPL's, 20 % of the extent)
     sweep_step: float = 0.005          # rad: sampling without the continuous bound (a contact-only checker), the object
     #                                    path's OMPL checks, the two-handed drift's samples, lines' timing grid (x4)
-    edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan
-    time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit
+    edge_time_limit: float = 2.0       # s: OMPL's budget per joint-space query inside a plan (nominal: x the rate below)
+    time_limit: float = 5.0            # s: dualarm plan-motion's default --time-limit (its budget and its wall-clock cap)
+    ompl_calls_per_second: float = 1000.0  # OMPL's budgets in validity calls a nominal second (the same seed, the same
+    #                                    path under any load; the wall clock only caps them: docs/motion.md)
     limit_scale: float = 0.95          # TOPP-RA plans under this share of the velocity and acceleration limits
     closed_chain_drift: float = 0.001  # m: two hands agree on the object within this along a two-handed carry
     object_path_step: float = 0.005    # m: a two-handed transfer OMPL plans for the object is solved every 5 mm
     object_path_margin: float = 0.3    # m: ... in a box this much wider than its start and goal positions
     object_path_rise: float = 0.4      # m: ... and up to this much above the higher of them
-    object_path_time_limit: float = 0.5  # s: OMPL's budget for such an object path (a failing one takes all of it)
+    object_path_time_limit: float = 0.5  # s: OMPL's budget for such an object path (nominal, as edge_time_limit's)
     control_period: float = 0.01       # s: the plan's rows, resampled from TOPP-RA's parameterization (--control-period)
     blend_radius: float = 0.1         # rad: a blended corner's spline leaves out the rows this near the boundary
     sequential: bool = False           # one arm at a time, at rest at every segment boundary (--sequential)

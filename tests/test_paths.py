@@ -5,9 +5,11 @@ free when swept at a step ten times finer than the sweep's, within the query's t
 import time
 
 import numpy as np
+import pytest
 from ompl import base as ob
 
-from dualarm_cli.motion.paths import make_planner, ompl_path, plan_path
+from dualarm_cli.motion.paths import Budget, make_planner, ompl_path, plan_path
+from dualarm_cli.motion.records import MotionFailure, OutOfTime
 from dualarm_cli.params import MotionParams
 
 
@@ -65,13 +67,58 @@ def test_a_path_across_a_wall_thinner_than_the_planner_step_comes_back_mended_wi
     check = ThinWall()
     t0 = time.monotonic()
     path, planned = plan_path(check, np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([-0.5, -0.5]),
-                              np.array([1.5, 1.5]), 2.0, 7, 0.25, "test", planner_range=0.3)
+                              np.array([1.5, 1.5]), Budget(5000, time.perf_counter() + 2.0), 7, 0.25, "test",
+                              planner_range=0.3)
     assert time.monotonic() - t0 < 2.5
     assert planned and np.allclose(path[0], [0, 0]) and np.allclose(path[-1], [1, 0])
     dense = np.concatenate([a + np.linspace(0, 1, 2000)[:, None] * (b - a) for a, b in zip(path[:-1], path[1:])])
     assert not ThinWall.hit(dense).any()                    # swept every 0.0005 rad or finer: never in the wall
     # OMPL's own path (the same seed and step) goes through the wall: the answer above was mended
     raw = ompl_path(check, np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([-0.5, -0.5]), np.array([1.5, 1.5]),
-                    2.0, 7, 0.25, "test", planner_range=0.3)
+                    Budget(5000), 7, 0.25, "test", planner_range=0.3)
     assert ThinWall.hit(np.concatenate([a + np.linspace(0, 1, 2000)[:, None] * (b - a)
                                         for a, b in zip(raw[:-1], raw[1:])])).any()
+
+
+class SlowWall(ThinWall):
+    """ThinWall whose every check takes ``delay`` s more (a loaded machine); ``closed``: the wall 0.4 m thick and without
+    its door (no path)."""
+
+    def __init__(self, delay: float, closed: bool = False):
+        self.delay = delay
+        if closed:
+            self.hit = lambda q: (np.atleast_2d(q)[:, 0] >= 0.3) & (np.atleast_2d(q)[:, 0] <= 0.7)
+
+    def states(self, q):
+        time.sleep(self.delay)
+        return super().states(q)
+
+    def motion(self, waypoints, step=None):
+        time.sleep(self.delay)
+        return super().motion(waypoints, step)
+
+
+def test_the_same_seed_and_budget_give_the_same_path_however_slow_the_checks():
+    """OMPL stops on its budget of validity calls, not on the clock: checks 0.2 ms slower change neither the path nor
+    the calls it spent; a budget too small for the wall's door fails the same way both times (no time in the verdict),
+    and a wall-clock cap that passes first is reported as the time limit, not as a verdict."""
+    ends = (np.array([0.0, 0.0]), np.array([1.0, 0.0]), np.array([-0.5, -0.5]), np.array([1.5, 1.5]))
+    runs = []
+    for check in (ThinWall(), SlowWall(2e-4)):
+        budget = Budget(5000)
+        started = time.perf_counter()
+        path, _ = plan_path(check, *ends, budget, 11, 0.25, "test", planner_range=0.3)
+        runs.append((path.tobytes(), budget.calls, time.perf_counter() - started))
+    assert runs[0][:2] == runs[1][:2] and runs[1][1] < 5000
+    assert runs[1][2] > runs[0][2] + 1e-4 * (5000 - runs[1][1])     # the slow checks did take longer
+    reasons = []
+    for check in (SlowWall(0.0, closed=True), SlowWall(2e-4, closed=True)):
+        try:
+            ompl_path(check, *ends, Budget(300), 11, 0.25, "test", planner_range=0.3)
+        except MotionFailure as exc:
+            assert not isinstance(exc, OutOfTime)
+            reasons.append(exc.detail.split(";")[0])
+    assert len(reasons) == 2 and reasons[0] == reasons[1] and "budget of 300 validity calls" in reasons[0]
+    with pytest.raises(OutOfTime, match="time limit ran out"):
+        ompl_path(SlowWall(2e-3, closed=True), *ends, Budget(10**6, time.perf_counter() + 0.05), 11, 0.25, "test",
+                  planner_range=0.3)

@@ -43,13 +43,11 @@ def object_path(seg: SegmentPlanner, cur: Cursor, T_a: np.ndarray, T_b: np.ndarr
     lo, hi = _box(seg, T_a[:3, 3], T_b[:3, 3])
     seed = seg.next_seed()
     try:
-        limit = seg.budget(seg.params.object_path_time_limit, stage)
-        x = solve_box(search.valid, search.motion_valid, x_a, x_b, lo, hi, limit, seed, stage, seg.params.planner)
+        budget = seg.budget(seg.params.object_path_time_limit, stage)
+        x = solve_box(search.valid, search.motion_valid, x_a, x_b, lo, hi, budget, seed, stage, seg.params.planner)
     except OutOfTime:
         raise
     except MotionFailure as exc:
-        if limit < seg.params.object_path_time_limit:     # cut short by the query's deadline: no verdict
-            raise OutOfTime(stage, "the query's time limit ran out while the object's path was planned") from None
         raise MotionFailure(stage, f"the straight line fails ({straight}) and {exc.reason}") from None
     seg.ompl_queries += 1
     return search.rows(x)

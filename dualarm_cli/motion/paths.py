@@ -13,14 +13,17 @@ all within the query's one time limit. RRT-Connect's range is ``planner_range`` 
 docs/motion.md). The straight line from start to goal is checked first: when it is free, it
 is the path.
 
-OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), and the
-simplifier runs a fixed number of steps rather than for a time, so the same seed gives the
-same path.
+OMPL's random numbers are seeded before every query (``ompl.util.RNG.setSeed``), OMPL stops
+on a :class:`Budget` of validity calls (states and motions checked) rather than on the clock,
+and the simplifier runs a fixed number of steps rather than for a time, so the same seed gives
+the same path on an idle or a loaded machine; the budget's wall-clock deadline is only the
+outer cap (:class:`OutOfTime` when it stops a query first).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 from ompl import base as ob
@@ -44,20 +47,36 @@ class _MotionValidator(ob.MotionValidator):
         return self.motion_valid(s1, s2)
 
 
+@dataclass
+class Budget:
+    """What one joint-space query may spend: ``calls`` validity calls left (OMPL's state and motion checks: the
+    deterministic stop, shared by OMPL's path and its mending), and ``deadline`` (``time.perf_counter()`` s, None:
+    none), the wall-clock cap."""
+
+    calls: int
+    deadline: float | None = None
+
+    def late(self) -> bool:
+        """Whether the wall-clock cap has passed."""
+        return self.deadline is not None and time.perf_counter() >= self.deadline
+
+    def out(self) -> bool:
+        """Whether the query must stop: its calls are spent or its cap has passed."""
+        return self.calls <= 0 or self.late()
+
+
 PLANNERS = ("RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM", "RRT")   # those the ompl wheel exposes
 
 
 def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-              time_limit: float, seed: int, planner_step: float, stage: str,
-              planner: str = "RRTConnect", deadline: float | None = None,
-              planner_range: float = 0.0) -> tuple[np.ndarray, bool]:
+              budget: Budget, seed: int, planner_step: float, stage: str,
+              planner: str = "RRTConnect", planner_range: float = 0.0) -> tuple[np.ndarray, bool]:
     """A collision-free polyline ``(K, n)`` of the active joints from ``q_start`` to ``q_goal`` (n,), rad,
     and whether OMPL planned it (False: the straight line was free).
 
     :class:`MotionFailure` naming ``stage`` when the start or the goal collides or OMPL finds
-    no path within ``time_limit`` seconds (the whole query: OMPL's path and its mending), cut to
-    what is left until ``deadline`` (``time.perf_counter()`` s): :class:`OutOfTime` when that cut
-    it short.
+    no path within the :class:`Budget` (the whole query: OMPL's path and its mending);
+    :class:`OutOfTime` when the budget's wall-clock cap stopped it first (no verdict).
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for what, q in (("start", q_start), ("goal", q_goal)):
@@ -67,51 +86,45 @@ def plan_path(check: SegmentCheck, q_start: np.ndarray, q_goal: np.ndarray, lowe
     line = np.stack([q_start, q_goal])
     if check.motion(line).free:
         return line, False
-    now = time.perf_counter()
-    until = now + time_limit if deadline is None else min(now + time_limit, deadline)
-    if until <= now:
+    if budget.late():
         raise OutOfTime(stage, "the query's time limit ran out while its path was planned")
     steps = (planner_step / 4, None)      # None: OMPL's motions checked continuously, as the path is
-    try:
-        path = ompl_path(check, q_start, q_goal, lower, upper, until - now, seed, planner_step, stage, planner,
-                         planner_range)
-        return mended(check, path, steps, lower, upper, until, seed, stage, planner, planner_range), True
-    except MotionFailure:
-        if until < now + time_limit:    # cut short by the query's deadline: no verdict on the path
-            raise OutOfTime(stage, "the query's time limit ran out while its path was planned") from None
-        raise
+    path = ompl_path(check, q_start, q_goal, lower, upper, budget, seed, planner_step, stage, planner, planner_range)
+    return mended(check, path, steps, lower, upper, budget, seed, stage, planner, planner_range), True
 
 
-def mended(check: SegmentCheck, path: np.ndarray, steps: tuple[float | None, ...], lower, upper, deadline: float,
+def mended(check: SegmentCheck, path: np.ndarray, steps: tuple[float | None, ...], lower, upper, budget: Budget,
            seed: int, stage: str, planner: str, planner_range: float) -> np.ndarray:
     """``path`` (K, n) with each piece that fails the continuous check replaced by OMPL's path between its ends, its
     motions checked every ``steps[0]`` rad (None: continuously) and mended in turn with ``steps[1:]`` (the last is
-    None: a path checked so passes). :class:`MotionFailure` when the ``deadline`` (time.perf_counter) passes."""
+    None: a path checked so passes). :class:`MotionFailure` when the ``budget`` runs out (:class:`OutOfTime`: its
+    wall-clock cap)."""
     out = [path[:1]]
     for k, piece in enumerate(np.stack([path[:-1], path[1:]], axis=1)):
         if not check.motion(piece).free:
-            left = deadline - time.perf_counter()
-            if left <= 0:
+            if budget.late():
+                raise OutOfTime(stage, "the query's time limit ran out while OMPL's path was mended")
+            if budget.calls <= 0:
                 raise MotionFailure(stage, "OMPL's path failed the continuous check (docs/clearance.md) and no "
-                                           "time was left to mend it")
-            piece = ompl_path(check, piece[0], piece[1], lower, upper, left, seed + k + 1, steps[0], stage,
+                                           "budget was left to mend it")
+            piece = ompl_path(check, piece[0], piece[1], lower, upper, budget, seed + k + 1, steps[0], stage,
                               planner, planner_range)
             if len(steps) > 1:
-                piece = mended(check, piece, steps[1:], lower, upper, deadline, seed + 1000 * (k + 1), stage,
+                piece = mended(check, piece, steps[1:], lower, upper, budget, seed + 1000 * (k + 1), stage,
                                planner, planner_range)
         out.append(piece[1:])
     return np.concatenate(out)
 
 
-def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, time_limit: float, seed: int, step: float | None,
+def ompl_path(check: SegmentCheck, q_start, q_goal, lower, upper, budget: Budget, seed: int, step: float | None,
               stage: str, planner: str = "RRTConnect", planner_range: float = 0.0) -> np.ndarray:
     """OMPL's ``planner`` (a name of :data:`PLANNERS`) from ``q_start`` to ``q_goal``, simplified; motions checked every
     ``step`` rad (None: continuously, :meth:`~.validity.SegmentCheck.motion`). :class:`MotionFailure` naming
-    ``stage`` when it finds no exact path within ``time_limit`` s."""
+    ``stage`` when it finds no exact path within ``budget`` (:class:`OutOfTime`: stopped by its cap)."""
     return solve_box(lambda q: not check.states(q[None])[0],
                      lambda a, b: check.motion(np.stack([a, b]), step).free,
                      q_start, q_goal, np.minimum(lower, np.minimum(q_start, q_goal)),
-                     np.maximum(upper, np.maximum(q_start, q_goal)), time_limit, seed, stage, planner,
+                     np.maximum(upper, np.maximum(q_start, q_goal)), budget, seed, stage, planner,
                      lambda: f"{check.checks} configurations checked", planner_range)
 
 
@@ -124,13 +137,14 @@ def make_planner(si: ob.SpaceInformation, planner: str = "RRTConnect", planner_r
     return out
 
 
-def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, time_limit: float, seed: int, stage: str,
+def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, budget: Budget, seed: int, stage: str,
               planner: str = "RRTConnect", counted=lambda: "", planner_range: float = 0.0) -> np.ndarray:
     """OMPL's ``planner`` in the box ``[lo, hi]`` (n,) from ``x_start`` to ``x_goal``, simplified: a path ``(K, n)``.
 
     ``valid(x)`` judges a state (n,), ``motion_valid(a, b)`` the straight motion between two
-    valid states. :class:`MotionFailure` naming ``stage`` when no exact path is found within
-    ``time_limit`` s (``counted()`` says what was checked).
+    valid states; each call spends one of ``budget.calls`` (the simplifier's too). :class:`MotionFailure` naming
+    ``stage`` when no exact path is found before the calls run out (``counted()`` says what was checked),
+    :class:`OutOfTime` when the budget's wall-clock cap stopped the search first.
     """
     n = len(x_start)
     ou.RNG.setSeed(int(seed) % (2**31 - 1) + 1)     # OMPL ignores 0
@@ -145,8 +159,14 @@ def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, time_limit: float, s
     def vector(state) -> np.ndarray:
         return np.array([state[i] for i in range(n)])
 
-    si.setStateValidityChecker(lambda state: bool(valid(vector(state))))
-    si.setMotionValidator(_MotionValidator(si, lambda a, b: bool(motion_valid(vector(a), vector(b)))))
+    def spend(judge):
+        def call(*states) -> bool:
+            budget.calls -= 1
+            return bool(judge(*(vector(s) for s in states)))
+        return call
+
+    si.setStateValidityChecker(spend(valid))
+    si.setMotionValidator(_MotionValidator(si, spend(motion_valid)))
     si.setup()
     setup = og.SimpleSetup(si)
     start, goal = space.allocState(), space.allocState()
@@ -154,11 +174,15 @@ def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, time_limit: float, s
         start[i], goal[i] = float(x_start[i]), float(x_goal[i])
     setup.setStartAndGoalStates(start, goal)
     setup.setPlanner(make_planner(si, planner, planner_range))
-    solved = setup.solve(float(time_limit))
+    given = budget.calls
+    solved = setup.solve(ob.PlannerTerminationCondition(budget.out))
     if not setup.haveExactSolutionPath():
         what = counted()
-        raise MotionFailure(stage, f"OMPL's {planner} found no collision-free path within {time_limit:g} s "
-                                   f"({solved}){'; ' + what if what else ''}")
+        if budget.calls > 0:       # stopped by the wall clock, not by the budget: no verdict
+            raise OutOfTime(stage, f"the query's time limit ran out while OMPL's {planner} searched ({given - budget.calls} "
+                                   f"of its {given} validity calls spent{'; ' + what if what else ''})")
+        raise MotionFailure(stage, f"OMPL's {planner} found no collision-free path within its budget of {given} "
+                                   f"validity calls ({solved}){'; ' + what if what else ''}")
     path = setup.getSolutionPath()
     og.PathSimplifier(si).simplifyMax(path)
     return np.array([vector(path.getState(k)) for k in range(path.getStateCount())])

@@ -22,7 +22,7 @@ from ..robot.clearance import GRASP
 from ..robot.collision import CollisionChecker
 from ..robot.model import Robot
 from .cartesian import LineFailure, tool_line
-from .paths import plan_path
+from .paths import Budget, plan_path
 from .records import Grip, MotionFailure, OutOfTime, Segment
 from .timing import time_polyline
 from .validity import SegmentCheck, Verdict
@@ -52,8 +52,8 @@ class SegmentPlanner:
     contact model's ``Fixtures`` (world frame) or None; ``seed`` seeds OMPL, with
     :attr:`queries` counting the joint-space queries (each query's seed is
     ``seed * 100003 + queries``) and :attr:`ompl_queries` those the straight line did not solve.
-    :attr:`deadline` (``time.perf_counter()`` s, None: none): the query's; OMPL's budget of
-    each joint-space query is cut to what is left of it (:meth:`budget`).
+    :attr:`deadline` (``time.perf_counter()`` s, None: none): the query's, the wall-clock cap of
+    each joint-space query's budget of validity calls (:meth:`budget`).
     """
 
     def __init__(self, robot: Robot, checker: CollisionChecker, params: MotionParams, seed: int, support=None):
@@ -77,15 +77,17 @@ class SegmentPlanner:
         self.queries += 1
         return self.seed * 100003 + self.queries
 
-    def budget(self, limit: float, stage: str) -> float:
-        """OMPL's seconds for one query: ``limit``, cut to what is left until :attr:`deadline`; :class:`OutOfTime`
-        naming ``stage`` when nothing is."""
-        if self.deadline is None:
-            return limit
-        left = self.deadline - time.perf_counter()
-        if left <= 0:
+    def budget(self, seconds: float, stage: str, cap: float | None = None) -> Budget:
+        """OMPL's :class:`~.paths.Budget` for one query of nominal ``seconds``: ``seconds * ompl_calls_per_second``
+        validity calls (the same on any machine), capped by :attr:`deadline` and, when given, ``cap`` s of wall clock
+        from now; :class:`OutOfTime` naming ``stage`` when the deadline has passed."""
+        deadline = self.deadline
+        if cap is not None:
+            deadline = min(time.perf_counter() + cap, deadline if deadline is not None else np.inf)
+        budget = Budget(max(1, round(seconds * self.params.ompl_calls_per_second)), deadline)
+        if budget.late():
             raise OutOfTime(stage, "the query's time limit ran out before its path was planned")
-        return min(limit, left)
+        return budget
 
     def on_time(self, stage: str) -> None:
         """:class:`OutOfTime` naming ``stage`` once :attr:`deadline` has passed (the searches of many straight lines)."""
@@ -258,15 +260,14 @@ class SegmentPlanner:
         if np.allclose(cur.q[active], goal, atol=1e-12, rtol=0):
             return
         stage = f"{kind} of the {' and '.join(arms) or 'other'} joints, {where}"
-        limit = self.params.edge_time_limit if time_limit is None else time_limit
+        budget = self.budget(self.params.edge_time_limit if time_limit is None else time_limit, stage, time_limit)
         check = self.check(cur, active, carriers, rests=rests)
         ends = np.stack([cur.q[active], goal])
         check, _ = self.keep_or_relax(check, lambda c: _ends_verdict(c, ends), ends, may_tighten=True)
         seed = self.next_seed()
         try:
-            path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], limit, seed,
-                                   self.params.planner_step, stage, self.params.planner, self.deadline,
-                                   self.params.planner_range)
+            path, used = plan_path(check, cur.q[active], goal, self.lower[active], self.upper[active], budget, seed,
+                                   self.params.planner_step, stage, self.params.planner, self.params.planner_range)
         except OutOfTime:
             raise
         except MotionFailure:
@@ -279,8 +280,8 @@ class SegmentPlanner:
             check = self.check(cur, both, carriers, rests=rests).relaxed(check.margins, check.margins_why)
             stage += f" (the {idle[0]} arm stepping aside)"
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
-                                   self.upper[both], limit, seed, self.params.planner_step, stage,
-                                   self.params.planner, self.deadline, self.params.planner_range)
+                                   self.upper[both], budget, seed, self.params.planner_step, stage,
+                                   self.params.planner, self.params.planner_range)
             active = both
             arms = tuple(arms) + (idle[0],)
         self.ompl_queries += used

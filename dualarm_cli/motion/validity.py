@@ -280,17 +280,23 @@ def densify(waypoints: np.ndarray, step: float, min_pieces: int = 1, weights: np
     """The polyline ``waypoints`` (K, n) resampled so that no joint moves more than ``step`` between rows (with
     ``weights`` (n,): so that ``sum_j weights_j |dq_j|`` is at most ``step`` between rows).
 
-    Every waypoint is kept; each piece gets at least ``min_pieces`` pieces.
+    Every waypoint is kept; each piece gets at least ``min_pieces`` pieces. All pieces at once (the scheduler's rows
+    come hundreds at a time): row ``i`` of a piece ``a -> b`` cut in ``n`` is ``a + (i / n) (b - a)``, its last ``b``.
     """
     waypoints = np.atleast_2d(np.asarray(waypoints, dtype=float))
-    out = [waypoints[:1]]
-    for a, b in zip(waypoints[:-1], waypoints[1:]):
-        travel = np.abs(b - a).max() if weights is None else float(np.abs(b - a) @ weights)
-        n = max(min_pieces, int(np.ceil(travel / step)) if np.any(b != a) else 0)
-        if n == 0:
-            continue
-        u = np.arange(1, n + 1)[:, None] / n
-        piece = a + u * (b - a)
-        piece[-1] = b           # exactly: a + 1.0 * (b - a) may differ from b in the last bit
-        out.append(piece)
-    return np.concatenate(out)
+    a, b = waypoints[:-1], waypoints[1:]
+    delta = b - a
+    travel = np.abs(delta).max(axis=1) if weights is None else np.abs(delta) @ np.asarray(weights, dtype=float)
+    moves = np.any(b != a, axis=1)
+    n = np.maximum(min_pieces, np.where(moves, np.ceil(travel / step), 0)).astype(np.int64)
+    if len(n) == 1:                    # one piece (OMPL's motion checks, ~20 us): the same rows, less bookkeeping
+        rows = a + (np.arange(1, n[0] + 1) / n[0])[:, None] * delta
+        rows[-1:] = b
+        return np.concatenate([a, rows])
+    piece = np.repeat(np.arange(len(n)), n)
+    i = np.arange(len(piece)) - np.repeat(np.cumsum(n) - n, n) + 1          # 1..n within each piece
+    u = (i / n[piece])[:, None]
+    rows = a[piece] + u * delta[piece]
+    last = i == n[piece]
+    rows[last] = b[piece[last]]        # exactly: a + 1.0 * (b - a) may differ from b in the last bit
+    return np.concatenate([waypoints[:1], rows])
