@@ -47,6 +47,7 @@ import pinocchio as pin
 from ..io.robotfile import SIDES
 from ..robot.clearance import MarginContext
 from ..robot.collision import CollisionChecker
+from ..robot.screen import SINGLE, WINDOWS
 
 WINDOWED = 16      # samples from which a motion's samples go to the screen's windows first (SegmentCheck.proven)
 
@@ -212,9 +213,8 @@ class SegmentCheck:
         """
         samples = self.samples(waypoints, step)
         # the continuous bound's samples (a few mm apart) are proved in windows; a step's (OMPL's, 0.05 rad apart) are
-        # too far apart for a window to hold (measured: docs/collision.md)
-        dense = step is None and self.checker.eps > 0
-        proven = self.proven(samples) if dense else np.zeros(len(samples), bool)
+        # too far apart for a window to hold (measured: docs/collision.md): each is screened alone, in one call
+        proven = self.proven(samples, windowed=step is None and self.checker.eps > 0)
         first = np.zeros(len(samples), bool)
         first[::coarse] = True
         first[-1] = True
@@ -230,19 +230,20 @@ class SegmentCheck:
             return Verdict(False, samples[hit])
         return Verdict(False, samples[hit], tuple(self.colliding_pairs(samples[hit])), self.classes_at(samples[hit]))
 
-    def proven(self, samples: np.ndarray) -> np.ndarray:
+    def proven(self, samples: np.ndarray, windowed: bool = True) -> np.ndarray:
         """``(M,)`` bool: the samples (M, n_active) of a polyline the sphere screen proves free, windows of them at a time
         (:meth:`~dualarm_cli.robot.screen.SphereScreen.free_motion`; none near a rest, where the contact model judges
         the object); fewer than ``WINDOWED`` samples are left to the screen one by one (the call would cost more than it
-        saves). The others are for coal."""
+        saves). Not ``windowed``: each sample alone (:data:`~dualarm_cli.robot.screen.SINGLE`), all in one call, a
+        carried object placed by the kernel. The others are for coal."""
         screen = self.checker.screen
-        if screen is None or len(samples) < WINDOWED:
+        if screen is None or (windowed and len(samples) < WINDOWED):
             return np.zeros(len(samples), bool)
         q = self.full(samples)
         T = None if self._carried_by is not None else self.T_world_object if self.checker.has_object else None
         mask = self._mask if self._settled is None else self._mask & ~self._settled
         free = screen.free_motion(q, mask, self.checker.margins(self.context), self._reach_all, T,
-                                  self._carried_by)
+                                  self._carried_by, WINDOWS if windowed else SINGLE)
         if self.rests and self._carried_by is not None:
             free &= ~self._near(self.object_poses(q))
         self.checks += int(free.sum())          # the others are counted where they are judged (states)

@@ -311,9 +311,10 @@ def screen_motion(q, T_object, object_joint, object_parent, T_parent_object, int
         if moved[g] == object_joint:
             moved[g] = max(object_parent, 0)
     common = np.zeros(P, np.int64)         # the pair's deepest shared joint: what moves both moves neither apart
-    for e in range(P):
-        if pairs[2, e] < 0:
-            common[e] = _common(moved[pairs[0, e]], moved[pairs[1, e]], parent)
+    if windows[0] > 1:                     # (windows of one sample move nothing: no travel, no common joints)
+        for e in range(P):
+            if pairs[2, e] < 0:
+                common[e] = _common(moved[pairs[0, e]], moved[pairs[1, e]], parent)
     evaluation = 0
     for w in windows:
         for a in range(0, M, w):
@@ -326,9 +327,12 @@ def screen_motion(q, T_object, object_joint, object_parent, T_parent_object, int
             _pose(q[mid], T_object[min(mid, T_object.shape[0] - 1)], object_joint, object_parent, T_parent_object,
                   model, work)
             for e in range(P):
+                margin[e] = clearance[1, e]
+                if b == a:
+                    continue
                 g = pairs[0, e]
-                margin[e] = clearance[1, e] + _travel(g, moved[g], common[e], parent, q_index, kind, work[1], work[5],
-                                                      work[6], work[7], br, reach, L)
+                margin[e] += _travel(g, moved[g], common[e], parent, q_index, kind, work[1], work[5], work[6], work[7],
+                                     br, reach, L)
                 if pairs[2, e] < 0:
                     g = pairs[1, e]
                     margin[e] += _travel(g, moved[g], common[e], parent, q_index, kind, work[1], work[5], work[6],

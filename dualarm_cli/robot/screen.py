@@ -33,6 +33,8 @@ _KERNEL: dict = {}
 _AOT_MODULE = {"screen": "_sphere_aot", "screen_motion": "_motion_aot"}     # kernel -> its compiled module (.aot)
 WINDOWS = np.array([32, 8], np.int64)   # samples a motion's windows hold, largest first (each divides the one before);
 #                                         the samples no window proves go to the screen one by one (SphereScreen.free)
+SINGLE = np.array([1], np.int64)        # windows of one sample: the screen's own test of each, a carried object placed
+#                                         in the kernel (no forward kinematics in Python: OMPL's motion checks)
 
 
 def kernel(name: str = "screen"):
@@ -184,10 +186,12 @@ class SphereScreen:
         return self._masks[split]
 
     def free_motion(self, q: np.ndarray, mask: np.ndarray, margin: np.ndarray, reach: np.ndarray,
-                    T_world_object: np.ndarray | None = None, carrier: tuple[int, np.ndarray] | None = None) -> np.ndarray:
+                    T_world_object: np.ndarray | None = None, carrier: tuple[int, np.ndarray] | None = None,
+                    windows: np.ndarray = WINDOWS) -> np.ndarray:
         """``(M,)`` bool: samples of the polyline ``q`` (M, nq_robot) proved free as :meth:`free` proves them, a window
         of samples at a time (:func:`._sphere_kernel.screen_motion`; ``reach`` (nq_robot,) the checker's reach with any
-        carried object): the object rests at ``T_world_object`` (4, 4) (or None: the identity) or is carried by
+        carried object; ``windows``: their sizes, largest first, each dividing the one before; :data:`SINGLE`: each
+        sample alone): the object rests at ``T_world_object`` (4, 4) (or None: the identity) or is carried by
         ``carrier`` = (joint id, ``T_joint_object`` (4, 4))."""
         q = np.ascontiguousarray(q, dtype=float)
         T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(1, 4, 4)
@@ -199,7 +203,8 @@ class SphereScreen:
             return np.zeros(len(q), bool)
         return kernel("screen_motion")(q, T, self.object_joint, int(parent),
                                        np.ascontiguousarray(T_parent_object, dtype=float), self.ints, self.floats,
-                                       self.values, pairs, clearance, np.ascontiguousarray(reach, dtype=float), WINDOWS)
+                                       self.values, pairs, clearance, np.ascontiguousarray(reach, dtype=float),
+                                       np.ascontiguousarray(windows, dtype=np.int64))
 
     def _pair_list(self, mask: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The kernel's ``pairs`` (3, P) and ``clearance`` (2, P) of a mask: a geometry's pairs with every fixture,
