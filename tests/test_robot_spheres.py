@@ -273,3 +273,33 @@ def test_a_window_the_screen_proves_keeps_the_margin_all_along(robot):
         q = check.full(dense)
         assert not coal_only.collides_masked(q, check._mask, check.object_poses(q), check.context).any()
     assert proved > 0.8 * single > 0.2 * total, (proved, single, total)   # the windows prove most of what it proves
+
+
+def test_samples_screened_alone_in_one_call_are_the_screens_and_free_by_coal(robot):
+    """OMPL's motion checks (samples every planner_step: too far apart for windows) screen each sample alone in one
+    call, the carried object placed by the kernel: they prove the samples the screen proves one by one (the object
+    placed by the motion layer's forward kinematics), none of them in contact by coal, and every motion's verdict is
+    the verdict of coal alone."""
+    from dataclasses import replace
+
+    from dualarm_cli.params import ClearanceParams
+
+    peg = load_mesh(OBJECTS / "peg.stl")
+    checker = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), clearance=ClearanceParams())
+    coal_only = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), clearance=ClearanceParams(),
+                                 screen=False)
+    check, motions = carried_motions(robot, checker, 60, seed=9)
+    by_coal = replace(check, checker=coal_only)
+    proved = total = agree = 0
+    for a, b in motions:
+        samples = check.samples(np.stack([a, b]), 0.05)
+        alone = check.proven(samples, windowed=False)
+        full = check.full(samples)
+        one_by_one = checker.screen.free(full, check.object_poses(full), check._mask & ~check._settled,
+                                         checker.margins(check.context))
+        assert np.array_equal(alone, one_by_one)
+        assert not coal_only.collides_masked(full[alone], check._mask, check.object_poses(full[alone]),
+                                             check.context).any()
+        agree += check.motion(np.stack([a, b]), 0.05).free == by_coal.motion(np.stack([a, b]), 0.05).free
+        proved, total = proved + int(alone.sum()), total + len(samples)
+    assert agree == len(motions) and proved > 0.1 * total, (agree, proved, total)

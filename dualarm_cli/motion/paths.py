@@ -179,8 +179,9 @@ def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, budget: Budget, seed
     if not setup.haveExactSolutionPath():
         what = counted()
         if budget.calls > 0:       # stopped by the wall clock, not by the budget: no verdict
-            raise OutOfTime(stage, f"the query's time limit ran out while OMPL's {planner} searched ({given - budget.calls} "
-                                   f"of its {given} validity calls spent{'; ' + what if what else ''})")
+            raise OutOfTime(stage, f"the query's time limit ran out while OMPL's {planner} searched "
+                                   f"({given - budget.calls} of its {given} validity calls spent"
+                                   f"{'; ' + what if what else ''})")
         raise MotionFailure(stage, f"OMPL's {planner} found no collision-free path within its budget of {given} "
                                    f"validity calls ({solved}){'; ' + what if what else ''}")
     path = setup.getSolutionPath()
