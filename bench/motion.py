@@ -187,6 +187,10 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
               f"(of {1 - np.mean(base):.0%} free)")
     print(f"    Python loop of pinocchio.computeCollisions:      {loop * 1e6:7.1f} us per configuration "
           f"(baseline; {loop / batched:.1f}x the batched time)")
+    started = time.process_time()
+    verdicts = [check.motion(np.stack([q0[arm], e]), planner.segments.params.planner_step).free for e in ends]
+    print(f"    OMPL's motion check (SegmentCheck.motion, every planner_step): "
+          f"{(time.process_time() - started) / len(ends) * 1e3:.3f} ms CPU a motion ({np.mean(verdicts):.0%} free)")
 
 
 def plans(count: int | None, time_limit: float | None = 10.0, region: float = GraphParams().motion_region,
