@@ -120,7 +120,6 @@ class CollisionChecker:
         self._margins: dict[MarginContext, np.ndarray] = {}
         self._single: dict = {}
         self._reach = joint_reach(self.model, gm)[:self.nq_robot]
-        self._held: dict[tuple, np.ndarray] = {}      # a held object's reach and rigid pairs, by its grasp (rigid)
 
         self.screen = SphereScreen.build(robot, gm, fixture_geoms, fixtures, obj,
                                          self.model.njoints - 1 if self.has_object else -1) \
@@ -154,9 +153,6 @@ class CollisionChecker:
         held at ``T_tool_object`` (4, 4) by the ``side`` tool counted as geometry of that arm's last joint."""
         if side is None or T_tool_object is None or self.object_vertices is None:
             return self._reach
-        key = ("reach", side, np.asarray(T_tool_object, dtype=float).tobytes())
-        if key in self._held:
-            return self._held[key]
         last = self.robot.model.getJointId(self.robot.spec.arms[side].joints[-1])
         data = self.robot.model.createData()
         q = self.robot.q_home.copy()
@@ -165,8 +161,7 @@ class CollisionChecker:
         T_joint_object = data.oMi[last].inverse().homogeneous @ T_world_tool @ T_tool_object   # fixed by the grasp
         points = self.object_vertices @ T_joint_object[:3, :3].T + T_joint_object[:3, 3]
         extra = {last: float(np.linalg.norm(points, axis=1).max())}
-        self._held[key] = joint_reach(self.robot.model, self.robot.collision_model, extra)
-        return self._held[key]
+        return joint_reach(self.robot.model, self.robot.collision_model, extra)
 
     def carrier(self, side: str, T_tool_object: np.ndarray) -> tuple[int, np.ndarray]:
         """The joint that carries an object held at ``T_tool_object`` (4, 4) by the ``side`` tool, and the object's pose
@@ -178,13 +173,7 @@ class CollisionChecker:
                     context: MarginContext) -> np.ndarray:
         """``(n_pairs,)`` bool: the pairs of ``mask`` between an object held at ``T_tool_object`` by the ``side`` tool and
         the links of the joint that carries it that keep their margins (``context``) by coal at configuration ``q``
-        (nq,): rigidly attached, they keep them at every configuration of the carry (and of every carry of that grasp:
-        the answer is kept by mask, grasp and context, the first configuration's)."""
-        key = ("rigid", mask.tobytes(), side, np.asarray(T_tool_object, dtype=float).tobytes(), context)
-        if key in self._held:
-            return self._held[key]
-        if len(self._held) > 4096:
-            self._held.clear()
+        (nq,): rigidly attached, they keep them at every configuration of the carry."""
         gm = self.geometry_model
         joint = self.carrier(side, T_tool_object)[0]
         obj = gm.getGeometryId("object")
@@ -192,7 +181,6 @@ class CollisionChecker:
                           and gm.geometryObjects[p.first + p.second - obj].parentJoint == joint
                           for k, p in enumerate(gm.collisionPairs)], bool)
         if not rigid.any():
-            self._held[key] = rigid
             return rigid
         T = self.robot.tool_pose(side, np.asarray(q, float)[None]) @ T_tool_object
         gd = pin.GeometryData(gm)
@@ -200,10 +188,8 @@ class CollisionChecker:
             gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
         pin.computeDistances(self.model, self.model.createData(), gm, gd, self.full_configuration(q[None], T)[0])
         margins = self.margins(context)
-        kept = [gd.distanceResults[k].min_distance > margins[k] + RIGID_SLACK if on else False
-                for k, on in enumerate(rigid)]
-        self._held[key] = rigid & np.array(kept)
-        return self._held[key]
+        return rigid & np.array([gd.distanceResults[k].min_distance > margins[k] + RIGID_SLACK if on else False
+                                 for k, on in enumerate(rigid)])
 
     def _labels(self, gm: pin.GeometryModel, fixture_geoms: set[int]) -> list[str]:
         """What each collision pair is, for a person: ``fingers hit fixture table``, ``arm hit the object``,
