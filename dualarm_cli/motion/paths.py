@@ -178,7 +178,7 @@ def solve_box(valid, motion_valid, x_start, x_goal, lo, hi, budget: Budget, seed
     solved = setup.solve(ob.PlannerTerminationCondition(budget.out))
     if not setup.haveExactSolutionPath():
         what = counted()
-        if budget.calls > 0:       # stopped by the wall clock, not by the budget: no verdict
+        if budget.calls > 0 and budget.late():       # stopped by the wall clock, not by the budget: no verdict
             raise OutOfTime(stage, f"the query's time limit ran out while OMPL's {planner} searched "
                                    f"({given - budget.calls} of its {given} validity calls spent"
                                    f"{'; ' + what if what else ''})")
