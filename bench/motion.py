@@ -25,6 +25,9 @@ a plan the limit cut short (``"complete": false``) is marked ``cut`` beside its 
 ``--motion-region R`` sets ``GraphParams.motion_region`` (what the search learns from a failed
 motion, docs/graph.md; 0: only the failed edge is dropped, as before issue 23).
 
+``--profile OUT`` runs the plans under cProfile (CPU clock) and writes its stats (bench/README.md, "Where the motion
+planning's time goes").
+
 Run: ``nice .venv/bin/python bench/motion.py [--queries N] [--time-limit S] [--motion-region R]`` (a few
 minutes; builds the databases first if missing). ``--planners`` runs the planner comparison instead (see
 :func:`compare_planners`).
@@ -403,10 +406,18 @@ def main() -> None:
     parser.add_argument("--no-screen", action="store_true", help="coal alone (the sphere screen off): the figures before it")
     parser.add_argument("--check-sequential", action="store_true",
                         help="also `dualarm check` the --sequential schedule of every plan")
+    parser.add_argument("--profile", metavar="OUT", default=None,
+                        help="run the plans under cProfile with the CPU clock and write its stats to OUT (pstats)")
     args = parser.parse_args()
     global CHECK_SEQUENTIAL
     CHECK_SEQUENTIAL = args.check_sequential
-    if args.planners is None:
+    if args.planners is None and args.profile:
+        import cProfile
+
+        profile = cProfile.Profile(time.process_time)
+        profile.runcall(plans, args.queries, args.time_limit or None, args.motion_region, screen=not args.no_screen)
+        profile.dump_stats(args.profile)
+    elif args.planners is None:
         plans(args.queries, args.time_limit or None, args.motion_region, screen=not args.no_screen)
     else:
         compare_planners(args.queries or 2, args.planners or ["RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"])
