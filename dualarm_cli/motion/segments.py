@@ -260,7 +260,8 @@ class SegmentPlanner:
         if np.allclose(cur.q[active], goal, atol=1e-12, rtol=0):
             return
         stage = f"{kind} of the {' and '.join(arms) or 'other'} joints, {where}"
-        budget = self.budget(self.params.edge_time_limit if time_limit is None else time_limit, stage, time_limit)
+        seconds = self.params.edge_time_limit if time_limit is None else time_limit
+        budget = self.budget(seconds, stage, time_limit)
         check = self.check(cur, active, carriers, rests=rests)
         ends = np.stack([cur.q[active], goal])
         check, _ = self.keep_or_relax(check, lambda c: _ends_verdict(c, ends), ends, may_tighten=True)
@@ -279,6 +280,7 @@ class SegmentPlanner:
             both = np.concatenate([active, extra])
             check = self.check(cur, both, carriers, rests=rests).relaxed(check.margins, check.margins_why)
             stage += f" (the {idle[0]} arm stepping aside)"
+            budget = self.budget(seconds, stage, time_limit)            # a budget of its own, as the first had
             path, used = plan_path(check, cur.q[both], np.concatenate([goal, cur.q[extra]]), self.lower[both],
                                    self.upper[both], budget, seed, self.params.planner_step, stage,
                                    self.params.planner, self.params.planner_range)
