@@ -25,6 +25,9 @@ a plan the limit cut short (``"complete": false``) is marked ``cut`` beside its 
 ``--motion-region R`` sets ``GraphParams.motion_region`` (what the search learns from a failed
 motion, docs/graph.md; 0: only the failed edge is dropped, as before issue 23).
 
+``--profile OUT`` runs the plans under cProfile (CPU clock) and writes its stats (bench/README.md, "Where the motion
+planning's time goes").
+
 Run: ``nice .venv/bin/python bench/motion.py [--queries N] [--time-limit S] [--motion-region R]`` (a few
 minutes; builds the databases first if missing). ``--planners`` runs the planner comparison instead (see
 :func:`compare_planners`).
@@ -187,6 +190,10 @@ def validity_cost(session: PickPlaceSession, planner: MotionPlanner, postures) -
               f"(of {1 - np.mean(base):.0%} free)")
     print(f"    Python loop of pinocchio.computeCollisions:      {loop * 1e6:7.1f} us per configuration "
           f"(baseline; {loop / batched:.1f}x the batched time)")
+    started = time.process_time()
+    verdicts = [check.motion(np.stack([q0[arm], e]), planner.segments.params.planner_step).free for e in ends]
+    print(f"    OMPL's motion check (SegmentCheck.motion, every planner_step): "
+          f"{(time.process_time() - started) / len(ends) * 1e3:.3f} ms CPU a motion ({np.mean(verdicts):.0%} free)")
 
 
 def plans(count: int | None, time_limit: float | None = 10.0, region: float = GraphParams().motion_region,
@@ -344,7 +351,8 @@ def compare_planners(count: int, planners: list[str], seeds: int = 2, sample: in
         walls = wall_queries(robot)
         params = session.motion_params
         print(f"  {len(demo)} of the {found} joint-space queries of the plans of {count} pairs whose straight line collides, "
-              f"{len(walls)} around a wall; {seeds} seeds each, {params.edge_time_limit:g} s budget, "
+              f"{len(walls)} around a wall; {seeds} seeds each, {params.edge_time_limit:g} s budget ("
+              f"{params.edge_time_limit * params.ompl_calls_per_second:.0f} validity calls), "
               f"planner step {params.planner_step} rad, then the path swept every {params.sweep_step} rad")
         print(f"  {'planner':<11} {'set':<5} {'solved':>7} {'swept ok':>8} {'median s':>8} {'mean s':>7} "
               f"{'CPU s':>6} {'length rad':>10}")
@@ -367,8 +375,9 @@ def planner_row(robot, params, name: str, what: str, items, seeds: int) -> None:
             total += 1
             wall, cpu = time.perf_counter(), time.process_time()
             try:
-                path = paths.ompl_path(check, a, b, lo, hi, params.edge_time_limit, seed + 1,
-                                       params.planner_step, "bench", name, params.planner_range)
+                budget = paths.Budget(round(params.edge_time_limit * params.ompl_calls_per_second))
+                path = paths.ompl_path(check, a, b, lo, hi, budget, seed + 1, params.planner_step, "bench", name,
+                                       params.planner_range)
             except NoSolution:
                 times.append(time.perf_counter() - wall)
                 cpus.append(time.process_time() - cpu)
@@ -397,10 +406,18 @@ def main() -> None:
     parser.add_argument("--no-screen", action="store_true", help="coal alone (the sphere screen off): the figures before it")
     parser.add_argument("--check-sequential", action="store_true",
                         help="also `dualarm check` the --sequential schedule of every plan")
+    parser.add_argument("--profile", metavar="OUT", default=None,
+                        help="run the plans under cProfile with the CPU clock and write its stats to OUT (pstats)")
     args = parser.parse_args()
     global CHECK_SEQUENTIAL
     CHECK_SEQUENTIAL = args.check_sequential
-    if args.planners is None:
+    if args.planners is None and args.profile:
+        import cProfile
+
+        profile = cProfile.Profile(time.process_time)
+        profile.runcall(plans, args.queries, args.time_limit or None, args.motion_region, screen=not args.no_screen)
+        profile.dump_stats(args.profile)
+    elif args.planners is None:
         plans(args.queries, args.time_limit or None, args.motion_region, screen=not args.no_screen)
     else:
         compare_planners(args.queries or 2, args.planners or ["RRTConnect", "KPIECE1", "BKPIECE1", "LBKPIECE1", "PRM"])
