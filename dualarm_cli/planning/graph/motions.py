@@ -106,8 +106,9 @@ class EdgeMotions:
         try:
             return plan()
         except OutOfTime as exc:
-            raise SearchStopped("motion planning", f"the time limit ({clock.time_limit:g} s) ran out while planning "
-                                                   f"the motion {what} ({exc.stage})") from None
+            limit = "a stage's time limit" if clock.time_limit is None else f"the time limit ({clock.time_limit:g} s)"
+            raise SearchStopped("motion planning", f"{limit} ran out while planning the motion {what} "
+                                                   f"({exc.stage})") from None
         except NoSolution:
             self.failed += 1
             raise
