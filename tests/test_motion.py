@@ -13,7 +13,7 @@ from dualarm_cli.builder import build_environment_database, build_object_databas
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
-from dualarm_cli.params import ClearanceParams, ContactParams, MeshParams, MotionParams
+from dualarm_cli.params import ClearanceParams, ContactParams, MeshParams
 from dualarm_cli.placement.planner import plan_place
 from dualarm_cli.planning.pickplace import plan_pickplace
 from dualarm_cli.poses import pose_to_json
@@ -130,11 +130,9 @@ def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
     # the demo table, a 12 cm barrier across it at x 0.59; contact only: with the default margins no two-handed plan
     # (the pre-grasps' fingers within 3 mm of the table, the object path within 10 mm of the barrier)
     scene = contact_only(SCENES / "barrier.toml")
-    # OMPL's budget for the object path is wall time: 0.5 s finds it on an idle machine, not always on a loaded one
-    # (the test asserts the path, not the budget)
+    # OMPL's budget for the object path: the default (validity calls, the same on a loaded machine)
     plan = json.loads(json.dumps(plan_pickplace(dbs[0], scene, on_table(0.45, 0.0), on_table(0.73, 0.0), workers=1,
-                                                mass=3.0, motion_params=MotionParams(object_path_time_limit=3.0))
-                                 .to_json()))
+                                                mass=3.0).to_json()))
     assert plan["strategy"] == "both"
     robot = load_robot(load_robot_spec("baxter"))
     from dualarm_cli.poses import pose_from_json
