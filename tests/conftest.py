@@ -131,13 +131,23 @@ def bracket_db(tmp_path_factory):
     """Path of the L-bracket's database for Baxter (:func:`bracket_build_params`), built once a run (by the first
     xdist worker that asks; :func:`made_once`) and shared by tests/test_graph*.py, tests/test_motion.py and
     tests/test_schedule.py (about 10 s CPU each time); tests only read it."""
+    return robot_bracket_db(tmp_path_factory, "baxter")
+
+
+@pytest.fixture(scope="session")
+def panda_bracket_db(tmp_path_factory):
+    """The same for dual_panda (tests/test_motion.py's heavy carry and sunk start)."""
+    return robot_bracket_db(tmp_path_factory, "dual_panda")
+
+
+def robot_bracket_db(tmp_path_factory, robot: str) -> Path:
     from dualarm_cli.builder import build_object_database
     from dualarm_cli.db.hdf5 import write_database
     from dualarm_cli.io.meshes import load_mesh
     from dualarm_cli.io.robotfile import load_robot_spec
 
-    return made_once(tmp_path_factory, "l_bracket.h5", lambda path: write_database(path, build_object_database(
-        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("baxter"), None, bracket_build_params())))
+    return made_once(tmp_path_factory, f"l_bracket_{robot}.h5", lambda path: write_database(path, build_object_database(
+        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec(robot), None, bracket_build_params())))
 
 
 def made_once(tmp_path_factory, name: str, make) -> Path:

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from dualarm_cli.check import check_plan
-from dualarm_cli.builder import build_environment_database, build_object_database
+from dualarm_cli.builder import build_environment_database
 from dualarm_cli.db.hdf5 import read_database, write_database
 from dualarm_cli.io.meshes import load_mesh
 from dualarm_cli.io.robotfile import load_robot_spec
@@ -146,19 +146,17 @@ def test_a_two_handed_carry_goes_over_a_barrier_the_straight_line_meets(dbs):
     assert report.ok, report.failures
 
 
-def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_posture(tmp_path_factory):
+def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_posture(panda_bracket_db):
     """dual_panda (3 kg a Panda arm), 5 kg from (0.5, -0.2) to (0.45, 0.0): both hands carry. Solved forwards the
     redundant arms reached the place 0.24 rad from the graph's place posture (another IK branch) and the carry
     failed; the set-down is now solved backwards from the place posture and the transfer drifts onto its top. The
     plan passes the dense sweep and the independent validator."""
     from dualarm_cli.poses import pose_from_json
 
-    db = write_database(tmp_path_factory.mktemp("panda") / "l_bracket.h5", build_object_database(
-        load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec("dual_panda"), None, SMALL))
     scene = SCENES / "dual_panda.toml"
     start, goal = np.eye(4), np.eye(4)
     start[:3, 3], goal[:3, 3] = [0.5, -0.2, 0.0301], [0.45, 0.0, 0.0301]      # the part's rest 0, 0.1 mm above the table
-    plan = json.loads(json.dumps(plan_pickplace(db, scene, start, goal, workers=1, mass=5.0).to_json()))
+    plan = json.loads(json.dumps(plan_pickplace(panda_bracket_db, scene, start, goal, workers=1, mass=5.0).to_json()))
     assert plan["strategy"] == "both" and plan["robot"]["name"] == "dual_panda"
     carried = [s["kind"] for s in plan["motion"]["segments"] if len(s["holding"]) == 2]
     assert carried == ["lift", "transfer", "place"]
@@ -171,6 +169,22 @@ def test_the_second_robot_carries_a_heavy_part_with_both_hands_onto_its_place_po
     assert min(q[j7] for seg in plan["motion"]["segments"] for q in seg["q"]) == pytest.approx(lower, abs=1e-9)
     report = check_plan(plan, scene=scene)
     assert report.ok, report.failures
+
+
+def test_the_second_robot_lifts_a_part_that_starts_a_millimetre_into_its_table(panda_bracket_db, dualarm):
+    """dual_panda picks the L-bracket from 1 mm into the table (its rest is 0.1 mm above it; a camera's pose), as a
+    user calls it: a plan, and `dualarm check` finds it valid. The lift, tighter near the rest, had recorded the
+    smallest object-table distance over its planned samples less eps; the scheduler's rows lie elsewhere on the same
+    line and are checked at that margin plus eps, and every schedule failed ("the rows of lift ... collide however
+    they are scheduled")."""
+    scene = SCENES / "dual_panda.toml"
+    plan = dualarm("plan-pickplace", "--object-db", panda_bracket_db, "--scene", scene, "--start",
+                   "0.5,-0.2,0.0291,0,0,0,1", "--goal", "0.45,0.0,0.0301,0,0,0,1")
+    assert plan.returncode == 0, plan.stdout + plan.stderr
+    lift = [s for s in json.loads(plan.stdout)["motion"]["segments"] if s["kind"] == "lift"]
+    assert lift and 0 < lift[0]["margins"]["object_fixture"] < 0.01        # tighter than its 10 mm near the rest
+    check = dualarm("check", "-", "--scene", scene, input=plan.stdout)
+    assert check.returncode == 0 and json.loads(check.stdout)["status"] == "valid", check.stdout
 
 
 def test_the_timed_path_never_leaves_the_limits_its_rows_keep():

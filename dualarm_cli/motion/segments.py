@@ -114,8 +114,10 @@ class SegmentPlanner:
         the check with those classes' margins tightened to what the segment keeps, and the verdict then.
 
         First the failing classes keep 0 (contact-free along the whole line by the continuous
-        bound); the margin recorded is the smallest distance over ``samples`` (M, n_active) less
-        the bound's eps (floored to 0.1 mm). Where even that fails (open fingers that start
+        bound); the margin recorded is the smallest distance over ``samples`` (M, n_active, the bound's:
+        2 eps of travel apart) less twice the bound's eps (floored to 0.1 mm): every point of the line is within eps
+        of travel of a sample, so rows resampled anywhere along it (the scheduler's), checked at the margin plus eps,
+        keep it too. Where even that fails (open fingers that start
         within eps of the part: the jaw opens no wider), those classes are checked for contact
         at the samples only, recorded as 0 and said so. Only a segment near a rest
         (``check.near``: a tray wall, a groove, the hand at the part) or a transit's end next to
@@ -138,7 +140,7 @@ class SegmentPlanner:
             verdict = judge(relaxed)
         if relaxed is check or not verdict.free:
             return check, judge(check) if relaxed is not check else verdict
-        kept = {c: max(0.0, np.floor((d - eps) * 1e4) / 1e4)
+        kept = {c: max(0.0, np.floor((d - 2 * eps) * 1e4) / 1e4)
                 for c, d in relaxed.smallest(samples, sorted(tried - sampled)).items()}
         margins = self.checker.clearance.margins()
         where = "near the rest" if check.near else "at an end next to a rest"

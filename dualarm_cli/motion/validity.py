@@ -165,33 +165,35 @@ class SegmentCheck:
         return tuple(sorted({str(classes[k]) for k in self._colliding(q_active)}))
 
     def smallest(self, q_active: np.ndarray, classes) -> dict[str, float]:
-        """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (the object at
-        rest excepted: near a rest its support is the contact model's)."""
+        """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (consecutive
+        samples of a line). ``object_fixture`` leaves out the object near a rest, where its support is the contact
+        model's, but for the last sample before the object leaves the near zone and the first after it enters: so
+        the figure, less the sample spacing's travel, bounds every point of the line outside the zone too."""
         of_class = self.checker.pair_classes.classes(self.context)
         out = {}
         model, gm = self.checker.model, self.checker.geometry_model
         data = model.createData()
+        configurations = self.full(q_active)
+        T = self.object_poses(configurations)
+        poses = None if T is None else np.broadcast_to(T, (len(configurations), 4, 4)) if T.ndim == 2 else T
+        outside = np.ones(len(configurations), bool)
+        if poses is not None and self.rests:
+            outside = ~self._near(poses)
+        counted = outside.copy()
+        counted[1:] |= outside[:-1]
+        counted[:-1] |= outside[1:]
         for c in classes:
             mask = self._mask & (of_class == c)
             gd = self._geometry_data(mask)
             best = math.inf
-            for q in self.full(q_active):
-                T = self.object_poses(q[None])
-                if c == "object_fixture" and self._near_rest(T):
+            for k, q in enumerate(configurations):
+                if c == "object_fixture" and not counted[k]:
                     continue
-                q_full = self.checker.full_configuration(q[None], None if T is None else T.reshape(-1, 4, 4)[:1])[0]
+                q_full = self.checker.full_configuration(q[None], None if poses is None else poses[k:k + 1])[0]
                 pin.computeDistances(model, data, gm, gd, q_full)
-                best = min([best] + [gd.distanceResults[int(k)].min_distance for k in np.flatnonzero(mask)])
+                best = min([best] + [gd.distanceResults[int(i)].min_distance for i in np.flatnonzero(mask)])
             out[c] = best
         return out
-
-    def _near_rest(self, T: np.ndarray | None) -> bool:
-        """Whether the object at ``T`` (4, 4) or (1, 4, 4) is within the near zone of a rest (its support the contact
-        model's there)."""
-        if T is None:
-            return False
-        p = np.asarray(T).reshape(-1, 4, 4)[0, :3, 3]
-        return any(np.linalg.norm(p - R[:3, 3]) < self._near_zone for R in self.rests)
 
     def samples(self, waypoints: np.ndarray, step: float | None = None) -> np.ndarray:
         """The configurations (M, n_active) :meth:`motion` checks along the polyline ``waypoints`` (K, n_active): every
