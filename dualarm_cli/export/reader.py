@@ -21,6 +21,7 @@ from ..errors import InputError
 from ..io.robotfile import SIDES
 from .layout import ACTIONS
 from .ros import GRIPPER, TRAJECTORY
+from .table import RATES, WIDTH
 
 
 @dataclass(frozen=True)
@@ -191,9 +192,9 @@ def _npz_columns(path: Path) -> dict[str, np.ndarray]:
     with np.load(path, allow_pickle=False) as stored:
         names = [str(n) for n in stored["joint_names"]]
         out = {"t": stored["t"], "event": stored["event"]}
-        for key, prefix in (("positions", "pos"), ("velocities", "vel"), ("accelerations", "acc")):
+        for key, prefix in RATES:
             out.update({f"{prefix}.{n}": stored[key][:, k] for k, n in enumerate(names)})
-        out.update({f"width.{s}": stored["widths"][:, k] for k, s in enumerate(stored["sides"])})
+        out.update({f"{WIDTH}.{s}": stored["widths"][:, k] for k, s in enumerate(stored["sides"])})
         out["commands"] = [TableEvent(float(t), str(s), str(a), float(w)) for t, s, a, w in
                            zip(stored["event_t"], stored["event_side"], stored["event_action"], stored["event_width"])]
     return out
@@ -206,7 +207,8 @@ def _from_table(columns: dict, where: str) -> tuple[list[Points], list[TableEven
     for key in ("t", "event"):
         if key not in columns:
             raise InputError(f"{where}: has no {key!r} column; write it again with `dualarm export`")
-    names = tuple(c[4:] for c in columns if c.startswith("pos."))
+    (_, pos), (_, vel), (_, acc) = RATES
+    names = tuple(c[len(pos) + 1:] for c in columns if c.startswith(f"{pos}."))
     t = np.asarray(columns["t"], float)
 
     def block(prefix):
@@ -215,7 +217,7 @@ def _from_table(columns: dict, where: str) -> tuple[list[Points], list[TableEven
             return None
         return np.column_stack([np.asarray(columns[k], float) for k in keys]) if names else None
 
-    trajectory = _points(names, t - t[0], block("pos"), block("vel"), block("acc"), where)
+    trajectory = _points(names, t - t[0], block(pos), block(vel), block(acc), where)
     if "commands" in columns:
         return [trajectory], [TableEvent(c.t - t[0], c.side, c.action, c.width) for c in columns["commands"]]
     found = [(k, *cmd.split(":")) for k, cell in enumerate(columns["event"]) if cell for cmd in str(cell).split(";")]
@@ -226,5 +228,5 @@ def _from_table(columns: dict, where: str) -> tuple[list[Points], list[TableEven
                              f"{', '.join(ACTIONS)}")
         later = [j for j, _, s in found if s == side and j > k]
         until = (later[0] - 1) if later else len(t) - 1
-        events.append(TableEvent(float(t[k] - t[0]), side, action, float(columns[f"width.{side}"][until])))
+        events.append(TableEvent(float(t[k] - t[0]), side, action, float(columns[f"{WIDTH}.{side}"][until])))
     return [trajectory], events

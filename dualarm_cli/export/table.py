@@ -22,9 +22,14 @@ def event_column(export) -> list[str]:
     return [";".join(c) for c in cells]
 
 
+# the npz's per-joint arrays and the CSV's column prefix of each (``pos.<joint>``); the widths' columns ``width.<side>``
+RATES = (("positions", "pos"), ("velocities", "vel"), ("accelerations", "acc"))
+WIDTH = "width"
+
+
 def header(export) -> list[str]:
-    return (["t"] + [f"pos.{n}" for n in export.names] + [f"vel.{n}" for n in export.names]
-            + [f"acc.{n}" for n in export.names] + [f"width.{s}" for s in SIDES] + ["event"])
+    return (["t"] + [f"{prefix}.{n}" for _, prefix in RATES for n in export.names] + [f"{WIDTH}.{s}" for s in SIDES]
+            + ["event"])
 
 
 def write_csv(export, path: Path) -> None:
@@ -44,7 +49,7 @@ def write_npz(export, path: Path) -> None:
     (``event_t``, ``event_side``, ``event_action``, ``event_width``). Written without the zip's clock, so the same
     export gives the same bytes."""
     s = export.samples
-    arrays = {"t": s.t, "positions": s.q, "velocities": s.qd, "accelerations": s.qdd,
+    arrays = {"t": s.t, **dict(zip((key for key, _ in RATES), (s.q, s.qd, s.qdd))),
               "joint_names": np.array(export.names), "sides": np.array(SIDES),
               "widths": np.column_stack([export.widths[side] for side in SIDES]),
               "event": np.array(event_column(export)),
