@@ -11,7 +11,8 @@ A command passes when it exits 0, or with a status its comments allow (an exampl
 ``exit N`` in the comment lines right above it, an ``Error:`` (2) or ``Failed:`` (1) right after
 it), and prints no traceback. Its time limit is what its planning commands may take
 (``--time-limit``, else their defaults: 10 s plan-pickplace and plan-place, 5 s plan-motion) plus
-1 s each; a ``--queries`` batch counts each of its lines' limits, so it is not judged. The limits
+1 s each; a ``--queries`` batch counts each of its lines' limits, and a pipeline into ``dualarm check`` has the
+check's time too, so neither is judged. The limits
 count from a query's start after its set-up (docs/contract.md), so ``wall`` includes each
 process's start-up (imports, databases, about 1-2 s idle) that the limit does not: ``over`` marks
 a command past its limits plus that start-up as measured by ``--startup``.
@@ -94,8 +95,10 @@ def skipped(command: str) -> str | None:
 
 
 def limit(command: str) -> float | None:
-    """The seconds ``command``'s planning commands may take (each its limit plus 1 s), None for a batch."""
-    if "--queries" in command:
+    """The seconds ``command``'s planning commands may take (each its limit plus 1 s); None for a batch, or where
+    another command of ours runs too (``| dualarm check -``: its time has no limit)."""
+    others = set(re.findall(r"\bdualarm ([a-z-]+)", command)) - set(DEFAULT_LIMITS)
+    if "--queries" in command or others:
         return None
     total, found = 0.0, False
     for part in re.split(r"\|(?!\|)", command):

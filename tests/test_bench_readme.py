@@ -19,6 +19,7 @@ dualarm plan-place --object-db databases/a.h5 \\
 | dualarm plan-pickplace --object-db databases/a.h5 --goal - --time-limit 4 > databases/plan.json
 # a limit too short for any plan: exit 1
 dualarm plan-pickplace --object-db databases/a.h5 --time-limit 0.2
+dualarm plan-pickplace --object-db databases/a.h5 | dualarm check -
 python -c "import json
 print(1)"
 cat > databases/q.jsonl <<'END'
@@ -36,12 +37,13 @@ def test_the_readme_is_cut_into_the_commands_a_shell_runs_with_their_allowed_exi
     found = commands(README)
     heads = [c.split()[0:2] for c, _ in found]
     assert heads == [["dualarm", "plan-pickplace"], ["dualarm", "plan-place"], ["dualarm", "plan-pickplace"],
-                     ["python", "-c"], ["cat", ">"], ["dualarm", "simulate"], ["dualarm", "view"],
+                     ["dualarm", "plan-pickplace"], ["python", "-c"], ["cat", ">"], ["dualarm", "simulate"], ["dualarm", "view"],
                      ["dualarm", "view"]], heads
-    (synopsis, _), (pipeline, a), (short, b), (python, _), (heredoc, _), (_, c), (server, _), (record, _) = found
+    (synopsis, _), (pipeline, a), (short, b), (checked, _), (python, _), (heredoc, _), (_, c), (server, _), (record, _) = found
     assert "| dualarm plan-pickplace" in pipeline and a == {0}
     assert b == {0, 1} and c == {0, 2}
     assert python.endswith('print(1)"') and heredoc.endswith("END")
     assert skipped(synopsis) == "a synopsis" and skipped(server) == "a server that runs until stopped"
     assert skipped(pipeline) is None and skipped(record) is None
     assert limit(pipeline) == (10.0 + 1.0) + (4.0 + 1.0) and limit(short) == 1.2 and limit(record) is None
+    assert limit(checked) is None
