@@ -37,9 +37,10 @@ def test_the_readme_is_cut_into_the_commands_a_shell_runs_with_their_allowed_exi
     found = commands(README)
     heads = [c.split()[0:2] for c, _ in found]
     assert heads == [["dualarm", "plan-pickplace"], ["dualarm", "plan-place"], ["dualarm", "plan-pickplace"],
-                     ["dualarm", "plan-pickplace"], ["python", "-c"], ["cat", ">"], ["dualarm", "simulate"], ["dualarm", "view"],
-                     ["dualarm", "view"]], heads
-    (synopsis, _), (pipeline, a), (short, b), (checked, _), (python, _), (heredoc, _), (_, c), (server, _), (record, _) = found
+                     ["dualarm", "plan-pickplace"], ["python", "-c"], ["cat", ">"], ["dualarm", "simulate"],
+                     ["dualarm", "view"], ["dualarm", "view"]], heads
+    (synopsis, _), (pipeline, a), (short, b), (checked, _), (python, _), (heredoc, _), (_, c), (server, _), \
+        (record, _) = found
     assert "| dualarm plan-pickplace" in pipeline and a == {0}
     assert b == {0, 1} and c == {0, 2}
     assert python.endswith('print(1)"') and heredoc.endswith("END")
