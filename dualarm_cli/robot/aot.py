@@ -35,22 +35,29 @@ SIGNATURE = ("Tuple((f8[:, ::1], b1[::1], f8[::1], f8[::1], i8[::1]))("
              "f8[:, :, ::1], f8[:, ::1], f8[:, ::1], f8[:, :, ::1], f8[:, :, ::1], f8[:, ::1], f8[::1], "
              "f8[::1], f8[::1], f8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], b1[::1], "
              "u8, i8, i8, f8, f8, i8, f8, f8, f8, f8)")
-# screen's (what SphereScreen.free passes: q, T_object, object_joint, ints, floats, values, pairs, clearance)
-SCREEN_SIGNATURE = "b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8[::1], f8[::1], f4[::1], i8[:, ::1], f8[:, ::1])"
+# screen's (what SphereScreen.free passes: q, T_object, object_joint, ints, floats, values, pairs, clearance, clusters)
+SCREEN_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8[::1], f8[::1], f4[::1], i8[:, ::1], f8[:, ::1], "
+                    "i8[:, ::1])")
 
 # screen_motion's (what SphereScreen.free_motion passes: q, T_object, object_joint, object_parent, T_parent_object, ints,
-# floats, values, pairs, clearance, reach, windows)
+# floats, values, pairs, clearance, clusters, reach, windows)
 MOTION_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8, f8[:, ::1], i8[::1], f8[::1], f4[::1], i8[:, ::1], "
-                    "f8[:, ::1], f8[::1], i8[::1])")
+                    "f8[:, ::1], i8[:, ::1], f8[::1], i8[::1])")
 # module -> (kernel source, kernel module, function, signature)
 KERNELS = {MODULE: (SOURCE, "_ik_kernel", "solve_batch", SIGNATURE),
            "_sphere_aot": (HERE / "_sphere_kernel.py", "_sphere_kernel", "screen", SCREEN_SIGNATURE),
-           "_motion_aot": (HERE / "_sphere_kernel.py", "_sphere_kernel", "screen_motion", MOTION_SIGNATURE)}
+           "_motion_aot": (HERE / "_motion_kernel.py", "_motion_kernel", "screen_motion", MOTION_SIGNATURE)}
+# the sources each compiled module is built from besides its kernel's own (its hash covers them all)
+SHARED = {"_sphere_aot": (HERE / "distance_field.py", HERE / "kinematics.py"),
+          "_motion_aot": (HERE / "_sphere_kernel.py", HERE / "distance_field.py", HERE / "kinematics.py")}
 
 
 def source_hash(module: str = MODULE) -> int:
-    """The first 63 bits of the SHA-256 of the kernel source of ``module``, as the compiled module records it."""
-    return int.from_bytes(hashlib.sha256(KERNELS[module][0].read_bytes()).digest()[:8], "big") >> 1
+    """The first 63 bits of the SHA-256 of the kernel sources of ``module``, as the compiled module records it."""
+    h = hashlib.sha256(KERNELS[module][0].read_bytes())
+    for path in SHARED.get(module, ()):
+        h.update(path.read_bytes())
+    return int.from_bytes(h.digest()[:8], "big") >> 1
 
 
 def module_path(module: str = MODULE) -> Path:

@@ -12,14 +12,16 @@ than asked absorbs the round-off between this forward kinematics and pinocchio's
 
 from __future__ import annotations
 
+import importlib
+
 import coal
 import numpy as np
 import pinocchio as pin
 
 from . import aot
-from .distance_field import PAD, SPACING, cached_field, geometry_field
+from .distance_field import FIELD_ROW, PAD, SPACING, cached_field, geometry_field
 from .kinematics import PRISMATIC, REVOLUTE
-from .spheres import Spheres, cached_spheres, pack
+from .spheres import Spheres, bounding_sphere, cached_spheres, pack
 
 SCREEN_EPS = 1e-6      # m added to every margin
 SPLIT_BATCH = 8           # batches from this size judge the pairs nothing in them moves once
@@ -31,6 +33,7 @@ PRISMATIC_JOINTS = {*_PRISMATIC, "JointModelPrismaticUnaligned"}
 
 _KERNEL: dict = {}
 _AOT_MODULE = {"screen": "_sphere_aot", "screen_motion": "_motion_aot"}     # kernel -> its compiled module (.aot)
+_JIT_MODULE = {"screen": "_sphere_kernel", "screen_motion": "_motion_kernel"}   # kernel -> its numba source
 WINDOWS = np.array([32, 8], np.int64)   # samples a motion's windows hold, largest first (each divides the one before);
 #                                         the samples no window proves go to the screen one by one (SphereScreen.free)
 SINGLE = np.array([1], np.int64)        # windows of one sample: the screen's own test of each, a carried object placed
@@ -44,7 +47,7 @@ def kernel(name: str = "screen"):
     if name not in _KERNEL:
         module = aot.compiled(_AOT_MODULE[name])
         if module is None:
-            from . import _sphere_kernel as module
+            module = importlib.import_module(f".{_JIT_MODULE[name]}", __package__)
         _KERNEL[name] = getattr(module, name)
     return _KERNEL[name]
 
@@ -75,7 +78,7 @@ class SphereScreen:
     """Spheres and fields of a checker's geometry model (see the module doc); built by :meth:`build`."""
 
     def __init__(self, tree, joint: np.ndarray, spheres: Spheres, pairs: np.ndarray, fields, object_joint: int,
-                 merged: int = -1, n_fixtures: int = 0):
+                 merged: int = -1, n_fixtures: int = 0, fielded: frozenset = frozenset()):
         self.tree = tree
         # field ``merged`` (>= 0) is the union of the ``n_fixtures`` fixtures' fields (world frame): a geometry
         # checked against every fixture with one margin is checked against it once
@@ -88,7 +91,16 @@ class SphereScreen:
         self.pair_a, self.pair_b, self.pair_fixture, self.pair_floor = pairs
         self.object_joint = object_joint
         self.fields = fields
-        self.ints, self.floats, self.values = pack_model(tree, joint, spheres, fields)
+        # groups (the kernel's first test): the geometries of one joint share a sphere containing theirs; a geometry
+        # screened as a field (a fixture, a static robot part) stands alone
+        self.group = np.full(len(joint), -1, np.int64)
+        for g in range(len(joint)):
+            if g in fielded or self.group[g] >= 0:
+                continue
+            self.group[[h for h in range(len(joint)) if joint[h] == joint[g] and h not in fielded]] = self.group.max() + 1
+        for g in sorted(fielded):
+            self.group[g] = self.group.max() + 1
+        self.ints, self.floats, self.values = pack_model(tree, joint, spheres, fields, self.group)
         self._masks: dict[bytes, tuple[np.ndarray, ...]] = {}
         # depends[g, i]: configuration value i moves geometry g (a joint of its chain); the object's moves by T
         parent, q_index = tree[0], tree[1]
@@ -146,7 +158,8 @@ class SphereScreen:
                 merged = len(field_items)
                 field_items.append((cached_field(np.concatenate(world), faces), np.eye(4)))
         fields = _pack_fields(field_items)
-        return cls(tree, joint, spheres, (a, b, f, floor), fields, object_joint, merged, len(fixtures))
+        return cls(tree, joint, spheres, (a, b, f, floor), fields, object_joint, merged, len(fixtures),
+                   frozenset(fixture_geoms))
 
     def free(self, q: np.ndarray, T_world_object: np.ndarray | None, mask: np.ndarray,
              margin: np.ndarray) -> np.ndarray:
@@ -156,34 +169,50 @@ class SphereScreen:
         T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(-1, 4, 4)
         T = np.ascontiguousarray(T)
         object_moves = self.object_joint >= 0 and len(T) > 1 and bool(np.ptp(T, axis=0).any())
-        still_pairs, still_clearance, pairs, clearance = self._pairs(q, mask, margin, object_moves)
-        if still_pairs.shape[1] and not kernel()(q[:1], T[:1], self.object_joint, self.ints, self.floats,
-                                                 self.values, still_pairs, still_clearance)[0]:
+        still, moving = self._pairs(q, mask, margin, object_moves)
+        if still[0].shape[1] and not kernel()(q[:1], T[:1], self.object_joint, self.ints, self.floats, self.values,
+                                              *still)[0]:
             return np.zeros(len(q), bool)
-        return kernel()(q, T, self.object_joint, self.ints, self.floats, self.values, pairs, clearance)
+        return kernel()(q, T, self.object_joint, self.ints, self.floats, self.values, *moving)
 
     def _pairs(self, q: np.ndarray, mask: np.ndarray, margin: np.ndarray, object_moves: bool):
-        """The kernel's pairs and clearances of ``mask`` at ``margin`` (n_pairs,) for the batch ``q`` (N, nq_robot),
-        split in two (``still_pairs, still_clearance, pairs, clearance``): the pairs that no joint varying in the batch
-        moves (nor the object, unless ``object_moves``) have one answer for the whole batch, judged once."""
+        """The kernel's ``(pairs, clearance, clusters)`` (:meth:`_clustered`) of ``mask`` at ``margin`` (n_pairs,) for the
+        batch ``q`` (N, nq_robot), split in two (``still, moving``): the pairs that no joint varying in the batch moves
+        (nor the object, unless ``object_moves``) have one answer for the whole batch, judged once."""
         margin = np.broadcast_to(np.asarray(margin, dtype=float), mask.shape)
         key = mask.tobytes() + margin.tobytes()
         if key not in self._masks:            # a motion's queries share a mask: its pair arrays are kept
             if len(self._masks) > 64:
                 self._masks.clear()
-            self._masks[key] = self._pair_list(mask, margin)
-        pairs, clearance = self._masks[key]
+            pairs, clearance = self._pair_list(mask, margin)
+            self._masks[key] = (pairs, clearance, self._clustered(pairs, clearance))
+        pairs, clearance, whole = self._masks[key]
         if len(q) < SPLIT_BATCH:
-            return pairs[:, :0], clearance[:, :0], pairs, clearance
+            return self._clustered(pairs[:, :0], clearance[:, :0]), whole
         moving = self.depends[:, np.ptp(q, axis=0) > 0].any(axis=1)
         if object_moves:
             moving |= self.joint == self.object_joint
         split = key + moving.tobytes()
         if split not in self._masks:
             still = ~moving[pairs[0]] & ((pairs[2] >= 0) | ~moving[np.maximum(pairs[1], 0)])
-            self._masks[split] = tuple(np.ascontiguousarray(x[:, sel]) for sel in (still, ~still)
-                                       for x in (pairs, clearance))
+            self._masks[split] = tuple(self._clustered(pairs[:, sel], clearance[:, sel]) for sel in (still, ~still))
         return self._masks[split]
+
+    def _clustered(self, pairs: np.ndarray, clearance: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``pairs`` (3, P) and ``clearance`` (2, P) ordered by cluster, and the ``clusters`` (4, C) (the layout
+        :func:`._sphere_kernel.screen` documents): the pairs between two groups, or between a group and a field, in
+        the order of their first pair."""
+        f = pairs[2]
+        first, second = self.group[pairs[0]], np.where(f >= 0, -1, self.group[np.maximum(pairs[1], 0)])
+        swap = (f < 0) & (second < first)
+        key = np.stack([np.where(swap, second, first), np.where(swap, first, second), f], axis=1)
+        kinds, which, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        rank = np.argsort(np.argsort(which))           # clusters in the order of their first pair
+        order = np.argsort(rank[inverse.ravel()], kind="stable")
+        ends = np.cumsum(np.bincount(rank[inverse.ravel()], minlength=len(kinds)))
+        clusters = np.concatenate([kinds[np.argsort(rank)].T, ends[None]]).astype(np.int64)
+        return (np.ascontiguousarray(pairs[:, order]), np.ascontiguousarray(clearance[:, order]),
+                np.ascontiguousarray(clusters.reshape(4, -1)))
 
     def free_motion(self, q: np.ndarray, mask: np.ndarray, margin: np.ndarray, reach: np.ndarray,
                     T_world_object: np.ndarray | None = None, carrier: tuple[int, np.ndarray] | None = None,
@@ -197,13 +226,13 @@ class SphereScreen:
         T = np.eye(4)[None] if T_world_object is None else np.asarray(T_world_object, dtype=float).reshape(1, 4, 4)
         T = np.ascontiguousarray(T)
         parent, T_parent_object = (-1, np.eye(4)) if carrier is None or self.object_joint < 0 else carrier
-        still_pairs, still_clearance, pairs, clearance = self._pairs(q, mask, margin, parent >= 0)
-        if still_pairs.shape[1] and not kernel()(q[:1], T, self.object_joint, self.ints, self.floats, self.values,
-                                                 still_pairs, still_clearance)[0]:
+        still, moving = self._pairs(q, mask, margin, parent >= 0)
+        if still[0].shape[1] and not kernel()(q[:1], T, self.object_joint, self.ints, self.floats, self.values,
+                                              *still)[0]:
             return np.zeros(len(q), bool)
         return kernel("screen_motion")(q, T, self.object_joint, int(parent),
                                        np.ascontiguousarray(T_parent_object, dtype=float), self.ints, self.floats,
-                                       self.values, pairs, clearance, np.ascontiguousarray(reach, dtype=float),
+                                       self.values, *moving, np.ascontiguousarray(reach, dtype=float),
                                        np.ascontiguousarray(windows, dtype=np.int64))
 
     def _pair_list(self, mask: np.ndarray, margin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -275,16 +304,27 @@ def _ancestry(model: pin.Model, j: int) -> list[int]:
     return out
 
 
-def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The kernel's ``ints``, ``floats`` and ``values`` (the layout :func:`._sphere_kernel.screen` documents)."""
+def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields,
+               group: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The kernel's ``ints``, ``floats`` and ``values`` (the layout :func:`._sphere_kernel.screen` documents); ``group``
+    (G,) each geometry's group (one joint's), whose sphere contains the group's spheres (infinite when one of them has
+    none: its test never settles anything)."""
     parent, q_index, kind, axis, R_place, p_place = tree
     fR, fp, origin, spacing, shape, offset, values, lo, hi = fields
-    J, G, F = len(parent), len(joint), len(spacing)
-    ints = np.concatenate([[J, G, F], parent, q_index, kind, joint, spheres.start, spheres.fitted.astype(np.int64),
-                           shape.ravel(), offset]).astype(np.int64)
+    J, G, F, H = len(parent), len(joint), len(spacing), int(group.max()) + 1 if len(group) else 0
+    group_joint, centre, radius = np.zeros(H, np.int64), np.zeros((H, 3)), np.full(H, np.inf)
+    for h in range(H):
+        members = np.flatnonzero(group == h)
+        group_joint[h] = joint[members[0]]
+        mine = np.concatenate([np.arange(spheres.start[g], spheres.start[g + 1]) for g in members])
+        if spheres.fitted[members].all() and len(mine):
+            centre[h], radius[h] = bounding_sphere(spheres.centre[mine], spheres.radius[mine])
+    field_rows = np.column_stack([fR.reshape(F, 9), fp, origin, spacing, lo, hi]).reshape(F, FIELD_ROW)
+    ints = np.concatenate([[J, G, F, H], parent, q_index, kind, joint, spheres.start, spheres.fitted.astype(np.int64),
+                           np.column_stack([shape, offset]).ravel(), group_joint]).astype(np.int64)
     floats = np.concatenate([axis.ravel(), R_place.ravel(), p_place.ravel(), *spheres.centre.T, spheres.radius,
-                             *spheres.bound_centre.T, spheres.bound_radius, fR.ravel(), fp.ravel(), origin.ravel(),
-                             spacing, lo.ravel(), hi.ravel()]).astype(np.float64)
+                             *spheres.bound_centre.T, spheres.bound_radius, field_rows.ravel(), *centre.T,
+                             radius]).astype(np.float64)
     return ints, floats, np.ascontiguousarray(values, dtype=np.float32)
 
 
