@@ -7,7 +7,8 @@ checker with 1 and 2 threads, on all samples (a check stops at the first collidi
 on collision-free samples only (no early exit: the worst case), with a held part, next to a Python loop
 of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop. Then the sphere screen
 (robot/screen.py) on the same samples in the same run: its own time per configuration, the share it proves
-free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone. Last, the
+free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone (the best
+of 3 runs each, taking turns). Last, the
 samples of 60 random carried motions of the left arm about home (the continuous bound's, clearance margins): proved a window at a
 time (SegmentCheck.proven, docs/collision.md) against the screen one by one and batched coal on the same samples, and
 SegmentCheck.motion with and without the windows.
@@ -89,16 +90,27 @@ def main() -> None:
           "checks/s for the same pairs (placements not even counted)")
 
 
+def best(fns: dict, n: int, repeats: int = 3) -> dict:
+    """Seconds per item of each of ``fns`` (name -> callable over ``n`` items): the best of ``repeats`` runs, the
+    callables taking turns (on a shared machine the best run is the one least disturbed, for each alike)."""
+    times = {name: np.inf for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            times[name] = min(times[name], 1 / rate(fn, n))
+    return times
+
+
 def sphere_screen(robot, fixtures, q, free, coal_only, peg, T_world_object) -> None:
-    """The screen alone, the checker with it, and the batched coal checker without it, on the same samples."""
+    """The screen alone, the checker with it, and the batched coal checker without it, on the same samples (each the
+    best of 3 runs, taking turns)."""
     screened = CollisionChecker(robot, fixtures)
     mask = screened.pair_mask()
     screened.screen.free(q[:10], None, mask, screened.margins())
     for label, sample in (("all samples", q), ("collision-free samples", free)):
-        t_screen = 1 / rate(lambda: screened.screen.free(sample, None, mask, screened.margins()), len(sample))
+        times = best({"screen": lambda: screened.screen.free(sample, None, mask, screened.margins()),
+                      "with": lambda: screened.collides(sample), "coal": lambda: coal_only.collides(sample)}, len(sample))
+        t_screen, t_with, t_coal = times["screen"], times["with"], times["coal"]
         decided = screened.screen.free(sample, None, mask, screened.margins()).mean()
-        t_with = 1 / rate(lambda: screened.collides(sample), len(sample))
-        t_coal = 1 / rate(lambda: coal_only.collides(sample), len(sample))
         print(f"sphere screen, {label}: {t_screen * 1e6:6.2f} us per configuration alone ({t_coal / t_screen:.1f}x "
               f"faster than batched coal's {t_coal * 1e6:.2f} us), proves {decided:.0%} free alone; "
               f"checker with the screen {t_with * 1e6:6.2f} us ({t_coal / t_with:.1f}x)")
@@ -142,7 +154,7 @@ def motion_windows(robot, fixtures, peg, seed: int) -> None:
     verdicts = lambda: [check.motion(x[[0, -1]]).free for x in lines]    # noqa: E731
     t_motion = 1 / rate(verdicts, len(lines))
     with_windows = verdicts()
-    proven, check.proven = check.proven, lambda x: np.zeros(len(x), bool)
+    proven, check.proven = check.proven, lambda x, windowed=True: np.zeros(len(x), bool)
     t_plain = 1 / rate(verdicts, len(lines))
     same = verdicts() == with_windows
     check.proven = proven

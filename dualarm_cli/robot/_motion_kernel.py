@@ -78,13 +78,29 @@ def screen_motion(q, T_object, object_joint, object_parent, T_parent_object, int
     with ``reach`` (nq,) the checker's); proved, the whole stretch of the polyline between the window's ends keeps the
     clearance, so its samples are free. A window of one sample is the screen's test. The object is carried by joint
     ``object_parent`` at ``T_parent_object`` (4, 4), or (``object_parent`` -1) at ``T_object`` as in the screen."""
-    tree, joint, start, fitted, sph, bnd, fd, fi, group_joint, grp = unpack(ints, floats)
+    model = unpack(ints, floats)
+    tree, joint = model[0], model[1]
+    work = workspace(tree[0].shape[0], object_joint, model[4], model[5], model[9])
+    cum, moved, common = _setup(q, joint, object_joint, object_parent, tree[0], pairs, windows)
+    free = np.zeros(q.shape[0], np.bool_)
+    C = clusters.shape[1]
+    scratch = (np.zeros(q.shape[1]), np.empty(pairs.shape[1]), np.empty(C), np.empty(C), np.empty(C))
+    _windows(q, T_object, object_joint, object_parent, T_parent_object, model, values, work, pairs, clearance,
+             clusters, reach, windows, cum, moved, common, scratch, free)
+    return free
+
+
+@numba.njit(cache=True, _nrt=False)
+def _windows(q, T_object, object_joint, object_parent, T_parent_object, model, values, work, pairs, clearance,
+             clusters, reach, windows, cum, moved, common, scratch, free):
+    """:func:`screen_motion`'s loop over the windows into ``free``, without reference counting (as
+    :func:`._sphere_kernel._judge`); ``scratch``: ``L`` (n,), the pairs' and the clusters' margins, the clusters'
+    reaches and gaps (:func:`._sphere_kernel._free_at`)."""
+    tree, joint, start, fitted, sph, bnd, fd, fi, group_joint, grp = model
     parent, q_index, kind = tree[0], tree[1], tree[2]
-    R, p, ws, wb, wg, placed, bounded = workspace(parent.shape[0], object_joint, sph, bnd, grp)
-    cum, moved, common = _setup(q, joint, object_joint, object_parent, parent, pairs, windows)
+    R, p, ws, wb, wg, placed, bounded = work
+    L, margin, cmargin, reach, gap = scratch
     M, n, P = q.shape[0], q.shape[1], pairs.shape[1]
-    free = np.zeros(M, np.bool_)
-    L, margin, cmargin = np.zeros(n), np.empty(P), np.empty(clusters.shape[1])
     evaluation = 0
     for w in windows:
         for a in range(0, M, w):
@@ -107,9 +123,9 @@ def screen_motion(q, T_object, object_joint, object_parent, T_parent_object, int
                     if pairs[2, e] < 0:
                         g = pairs[1, e]
                         margin[e] += _travel(g, moved[g], common[e], parent, q_index, kind, p, wb, bnd, reach, L)
-            _cluster_margins(clusters, clearance[0], margin, cmargin)
+            _cluster_margins(clusters, clearance[0], margin, grp, cmargin, reach)
             if _free_at(evaluation, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters,
-                        clearance[0], margin, cmargin, grp, wg, fd, fi, values):
-                free[a:b + 1] = True
+                        clearance[0], margin, cmargin, reach, gap, grp, wg, fd, fi, values):
+                for i in range(a, b + 1):
+                    free[i] = True
             evaluation += 1
-    return free

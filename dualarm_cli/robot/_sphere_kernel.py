@@ -25,6 +25,26 @@ from .kinematics import PRISMATIC, REVOLUTE
 
 
 @numba.njit(cache=True, inline="always")
+def _sincos(v):
+    """``sin(v), cos(v)`` to about 1e-14 (joint angles, |v| of a few radians): ``v`` less the nearest multiple ``n``
+    of pi/2 (two-part pi/2: exact products for small ``n``), the Taylor series to the 13th and 14th power on the
+    remainder (|r| <= pi/4: the next terms under 2e-14), the quadrant ``n mod 4`` swapping them without a branch (a
+    random angle's quadrant is unpredictable); cheaper than libm's two calls, in the forward kinematics of every
+    configuration."""
+    n = np.rint(v * 0.6366197723675814)
+    r = (v - n * 1.5707963267948966) - n * 6.123233995736766e-17
+    x = r * r
+    s = r * (1.0 + x * (-1.0 / 6 + x * (1.0 / 120 + x * (-1.0 / 5040 + x * (1.0 / 362880 + x * (-1.0 / 39916800 + x * (
+        1.0 / 6227020800)))))))
+    c = 1.0 + x * (-0.5 + x * (1.0 / 24 + x * (-1.0 / 720 + x * (1.0 / 40320 + x * (-1.0 / 3628800 + x * (
+        1.0 / 479001600 + x * (-1.0 / 87178291200)))))))
+    quadrant = np.int64(n) & 3                # sin, cos of quadrants 0..3: (s, c), (c, -s), (-s, -c), (-c, s)
+    odd = (quadrant & 1) == 1
+    return (c if odd else s) * (1.0 - 2.0 * ((quadrant >> 1) & 1)), \
+        (s if odd else c) * (1.0 - 2.0 * (((quadrant + 1) >> 1) & 1))
+
+
+@numba.njit(cache=True, inline="always")
 def joint_poses(q, parent, q_index, kind, axis, R_place, p_place, R, p):
     """World rotations ``R`` (J, 3, 3) and origins ``p`` (J, 3) of joints 1..J-1 (joint 0: the world) at ``q``.
 
@@ -43,7 +63,7 @@ def joint_poses(q, parent, q_index, kind, axis, R_place, p_place, R, p):
         v = q[q_index[j]]
         t0, t1, t2 = p_place[j, 0], p_place[j, 1], p_place[j, 2]
         if kind[j] == REVOLUTE:
-            s, c = np.sin(v), np.cos(v)
+            s, c = _sincos(v)
             if x == 0.0 and y == 0.0 and z == 1.0:
                 for a in range(3):
                     P0, P1 = R_place[j, a, 0], R_place[j, a, 1]
@@ -84,18 +104,29 @@ def _transform(j, R, p, c, i, w, out):
 
 
 @numba.njit(cache=True, inline="always")
-def _field_clear(f, x, y, z, need, fd, fi, values):
-    """True when world point (x, y, z) is at least ``need`` from field ``f``'s geometry (distance_field.py; ``fd[f]``
-    its :data:`FIELD_ROW` floats, ``fi[f]`` its grid's shape and offset into ``values``): the distance to its bounding
-    box first (no memory touched), then the grid's bound at the nearest node."""
+def _box_distance2(f, x, y, z, fd):
+    """The squared distance from world point (x, y, z) to field ``f``'s bounding box (``fd[f]``: :func:`_field_clear`),
+    and the point in the field's frame."""
     u = fd[f, 9] + fd[f, 0] * x + fd[f, 1] * y + fd[f, 2] * z
     v = fd[f, 10] + fd[f, 3] * x + fd[f, 4] * y + fd[f, 5] * z
     w = fd[f, 11] + fd[f, 6] * x + fd[f, 7] * y + fd[f, 8] * z
     bu = max(0.0, max(fd[f, 16] - u, u - fd[f, 19]))
     bv = max(0.0, max(fd[f, 17] - v, v - fd[f, 20]))
     bw = max(0.0, max(fd[f, 18] - w, w - fd[f, 21]))
-    if bu * bu + bv * bv + bw * bw >= need * need:
+    return bu * bu + bv * bv + bw * bw, u, v, w
+
+
+@numba.njit(cache=True, inline="always")
+def _field_clear(f, x, y, z, need, fd, fi, values):
+    """True when world point (x, y, z) is at least ``need`` from field ``f``'s geometry (distance_field.py; ``fd[f]``
+    its :data:`FIELD_ROW` floats, ``fi[f]`` its grid's shape and offset into ``values``): the distance to its bounding
+    box first (no memory touched), then, if its largest value (``fd[f, 22]``) could, the grid's bound at the nearest
+    node (a memory access that often misses the caches)."""
+    d2, u, v, w = _box_distance2(f, x, y, z, fd)
+    if d2 >= need * need:
         return True
+    if need > fd[f, 22]:
+        return False
     h = fd[f, 15]
     i = min(max(np.rint((u - fd[f, 12]) / h), 0.0), fi[f, 0] - 1.0)
     j = min(max(np.rint((v - fd[f, 13]) / h), 0.0), fi[f, 1] - 1.0)
@@ -165,20 +196,10 @@ def _pair_free(k, e, m, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bo
 
 
 @numba.njit(cache=True, inline="always")
-def _groups_apart(c, m, clusters, grp, wg, fd, fi, values):
-    """True when cluster ``c``'s two groups' spheres (or its group's sphere and its field) are at least ``m`` apart:
-    then so is every pair of the cluster."""
-    A, B, f = clusters[0, c], clusters[1, c], clusters[2, c]
-    if f >= 0:
-        return _field_clear(f, wg[0, A], wg[1, A], wg[2, A], grp[3, A] + m, fd, fi, values)
-    dx, dy, dz = wg[0, A] - wg[0, B], wg[1, A] - wg[1, B], wg[2, A] - wg[2, B]
-    reach = grp[3, A] + grp[3, B] + m
-    return dx * dx + dy * dy + dz * dz >= reach * reach
-
-
-@numba.njit(cache=True, inline="always")
-def _cluster_margins(clusters, floor, margin, out):
-    """``out[c]``: the largest margin of cluster ``c``'s pairs that their floors do not settle (-inf: none left)."""
+def _cluster_margins(clusters, floor, margin, grp, out, reach):
+    """``out[c]``: the largest margin of cluster ``c``'s pairs that their floors do not settle (-inf: none left);
+    ``reach[c]``: how far apart its two groups' centres (or its group's centre and its field's box) must be to settle
+    it (the radii plus ``out[c]``; 0 when nothing is left to settle)."""
     e = 0
     for c in range(clusters.shape[1]):
         out[c] = -np.inf
@@ -186,25 +207,35 @@ def _cluster_margins(clusters, floor, margin, out):
             if floor[e] < margin[e]:
                 out[c] = max(out[c], margin[e])
             e += 1
+        A, B = clusters[0, c], clusters[1, c]
+        reach[c] = 0.0 if out[c] == -np.inf else grp[3, A] + out[c] + (grp[3, B] if clusters[2, c] < 0 else 0.0)
 
 
 @numba.njit(cache=True, inline="always")
 def _free_at(k, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters, floor, margin,
-             cmargin, grp, wg, fd, fi, values):
+             cmargin, reach, gap, grp, wg, fd, fi, values):
     """True when every cluster's pairs are proved apart by their margins at the joint poses ``R, p`` (evaluation
-    ``k``, group centres ``wg``): the cluster's groups first (at ``cmargin``, :func:`_cluster_margins`), then its
-    pairs (a pair whose distance ``floor`` bounds at every configuration by at least its margin needs no test)."""
-    e = 0
+    ``k``, group centres ``wg``): first every cluster's two groups (or group and field's box) at once (``reach``,
+    :func:`_cluster_margins`: a loop without data-dependent branches into ``gap``), then, for each cluster that fails,
+    its group against its field's grid (at ``cmargin``) and its pairs (a pair whose distance ``floor`` bounds at every configuration by at least its margin needs no test)."""
     for c in range(clusters.shape[1]):
-        end = clusters[3, c]
-        if cmargin[c] == -np.inf or _groups_apart(c, cmargin[c], clusters, grp, wg, fd, fi, values):
-            e = end
+        A, B, f = clusters[0, c], clusters[1, c], clusters[2, c]
+        if f >= 0:                                # (the clusters of fields come last: a branch predicted right)
+            d2 = _box_distance2(f, wg[0, A], wg[1, A], wg[2, A], fd)[0]
+        else:
+            dx, dy, dz = wg[0, A] - wg[0, B], wg[1, A] - wg[1, B], wg[2, A] - wg[2, B]
+            d2 = dx * dx + dy * dy + dz * dz
+        gap[c] = d2 - reach[c] * reach[c]
+    for c in range(clusters.shape[1]):
+        if gap[c] >= 0.0:
             continue
-        while e < end:
+        A, f = clusters[0, c], clusters[2, c]
+        if f >= 0 and _field_clear(f, wg[0, A], wg[1, A], wg[2, A], grp[3, A] + cmargin[c], fd, fi, values):
+            continue
+        for e in range(clusters[3, c - 1] if c else 0, clusters[3, c]):
             if floor[e] < margin[e] and not _pair_free(k, e, margin[e], joint, R, p, start, sph, ws, bnd, wb, fitted,
                                                        placed, bounded, pairs, fd, fi, values):
                 return False
-            e += 1
     return True
 
 
@@ -264,17 +295,28 @@ def screen(q, T_object, object_joint, ints, floats, values, pairs, clearance, cl
     each), each field's :data:`FIELD_ROW` floats (F rows), the groups' x, y, z, r (H each).
     Joint ``object_joint`` (when >= 0) is placed at ``T_object[k]`` (or ``T_object[0]`` for all, shape (1, 4, 4)).
     """
-    tree, joint, start, fitted, sph, bnd, fd, fi, group_joint, grp = unpack(ints, floats)
-    R, p, ws, wb, wg, placed, bounded = workspace(tree[0].shape[0], object_joint, sph, bnd, grp)
-    cmargin = np.empty(clusters.shape[1])
-    _cluster_margins(clusters, clearance[0], clearance[1], cmargin)
+    model = unpack(ints, floats)
+    work = workspace(model[0][0].shape[0], object_joint, model[4], model[5], model[9])
+    cmargin, reach, gap = np.empty(clusters.shape[1]), np.empty(clusters.shape[1]), np.empty(clusters.shape[1])
+    _cluster_margins(clusters, clearance[0], clearance[1], model[9], cmargin, reach)
     free = np.zeros(q.shape[0], np.bool_)
-    T_none = np.eye(4)
+    _judge(q, T_object, object_joint, model, values, work, pairs, clearance[0], clearance[1], clusters,
+           (cmargin, reach, gap), free)
+    return free
+
+
+@numba.njit(cache=True, _nrt=False)
+def _judge(q, T_object, object_joint, model, values, work, pairs, floor, margin, clusters, per_cluster, free):
+    """:func:`screen`'s loop over the configurations into ``free``, compiled without numba's reference counting (which
+    costs more than the tests: an atomic count per array at every inlined helper; this loop allocates nothing)."""
+    tree, joint, start, fitted, sph, bnd, fd, fi, group_joint, grp = model
+    R, p, ws, wb, wg, placed, bounded = work
+    cmargin, reach, gap = per_cluster
+    T_none = T_object[0]
     for k in range(q.shape[0]):
         _pose(q[k], T_object[min(k, T_object.shape[0] - 1)], object_joint, -1, T_none, tree, R, p, group_joint, grp, wg)
-        free[k] = _free_at(k, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters,
-                           clearance[0], clearance[1], cmargin, grp, wg, fd, fi, values)
-    return free
+        free[k] = _free_at(k, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters, floor,
+                           margin, cmargin, reach, gap, grp, wg, fd, fi, values)
 
 
 @numba.njit(cache=True)

@@ -200,14 +200,14 @@ class SphereScreen:
 
     def _clustered(self, pairs: np.ndarray, clearance: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``pairs`` (3, P) and ``clearance`` (2, P) ordered by cluster, and the ``clusters`` (4, C) (the layout
-        :func:`._sphere_kernel.screen` documents): the pairs between two groups, or between a group and a field, in
-        the order of their first pair."""
+        :func:`._sphere_kernel.screen` documents): the pairs between two groups, then those between a group and a
+        field, each in the order of their first pair."""
         f = pairs[2]
         first, second = self.group[pairs[0]], np.where(f >= 0, -1, self.group[np.maximum(pairs[1], 0)])
         swap = (f < 0) & (second < first)
         key = np.stack([np.where(swap, second, first), np.where(swap, first, second), f], axis=1)
         kinds, which, inverse = np.unique(key, axis=0, return_index=True, return_inverse=True)
-        rank = np.argsort(np.argsort(which))           # clusters in the order of their first pair
+        rank = np.argsort(np.argsort(which + len(f) * (kinds[:, 2] >= 0)))   # by their first pair, the fields' last
         order = np.argsort(rank[inverse.ravel()], kind="stable")
         ends = np.cumsum(np.bincount(rank[inverse.ravel()], minlength=len(kinds)))
         clusters = np.concatenate([kinds[np.argsort(rank)].T, ends[None]]).astype(np.int64)
@@ -319,7 +319,8 @@ def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields,
         mine = np.concatenate([np.arange(spheres.start[g], spheres.start[g + 1]) for g in members])
         if spheres.fitted[members].all() and len(mine):
             centre[h], radius[h] = bounding_sphere(spheres.centre[mine], spheres.radius[mine])
-    field_rows = np.column_stack([fR.reshape(F, 9), fp, origin, spacing, lo, hi]).reshape(F, FIELD_ROW)
+    top = [float(values[o:o + np.prod(n)].max()) if np.prod(n) else 0.0 for o, n in zip(offset, shape)]
+    field_rows = np.column_stack([fR.reshape(F, 9), fp, origin, spacing, lo, hi, top]).reshape(F, FIELD_ROW)
     ints = np.concatenate([[J, G, F, H], parent, q_index, kind, joint, spheres.start, spheres.fitted.astype(np.int64),
                            np.column_stack([shape, offset]).ravel(), group_joint]).astype(np.int64)
     floats = np.concatenate([axis.ravel(), R_place.ravel(), p_place.ravel(), *spheres.centre.T, spheres.radius,
