@@ -7,8 +7,8 @@ checker with 1 and 2 threads, on all samples (a check stops at the first collidi
 on collision-free samples only (no early exit: the worst case), with a held part, next to a Python loop
 of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop. Then the sphere screen
 (robot/screen.py) on the same samples in the same run: its own time per configuration, the share it proves
-free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone (the best
-of 3 runs each, taking turns). Last, the
+free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone (CPU time,
+the best of 3 runs each, taking turns). Last, the
 samples of 60 random carried motions of the left arm about home (the continuous bound's, clearance margins): proved a window at a
 time (SegmentCheck.proven, docs/collision.md) against the screen one by one and batched coal on the same samples, and
 SegmentCheck.motion with and without the windows.
@@ -91,12 +91,15 @@ def main() -> None:
 
 
 def best(fns: dict, n: int, repeats: int = 3) -> dict:
-    """Seconds per item of each of ``fns`` (name -> callable over ``n`` items): the best of ``repeats`` runs, the
-    callables taking turns (on a shared machine the best run is the one least disturbed, for each alike)."""
+    """CPU seconds per item of each of ``fns`` (name -> callable over ``n`` items, each on this one thread): the best
+    of ``repeats`` runs, the callables taking turns (on a shared machine the CPU time is what the load disturbs least,
+    and the best run the one least disturbed, for each alike)."""
     times = {name: np.inf for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
-            times[name] = min(times[name], 1 / rate(fn, n))
+            t0 = time.process_time()
+            fn()
+            times[name] = min(times[name], (time.process_time() - t0) / n)
     return times
 
 
@@ -111,8 +114,8 @@ def sphere_screen(robot, fixtures, q, free, coal_only, peg, T_world_object) -> N
                       "with": lambda: screened.collides(sample), "coal": lambda: coal_only.collides(sample)}, len(sample))
         t_screen, t_with, t_coal = times["screen"], times["with"], times["coal"]
         decided = screened.screen.free(sample, None, mask, screened.margins()).mean()
-        print(f"sphere screen, {label}: {t_screen * 1e6:6.2f} us per configuration alone ({t_coal / t_screen:.1f}x "
-              f"faster than batched coal's {t_coal * 1e6:.2f} us), proves {decided:.0%} free alone; "
+        print(f"sphere screen, {label}: {t_screen * 1e6:6.2f} CPU us per configuration alone ({t_coal / t_screen:.1f}x "
+              f"faster than batched coal's {t_coal * 1e6:.2f} us), proves {decided:.1%} free alone; "
               f"checker with the screen {t_with * 1e6:6.2f} us ({t_coal / t_with:.1f}x)")
     held = CollisionChecker(robot, fixtures, peg)
     plain = CollisionChecker(robot, fixtures, peg, screen=False)

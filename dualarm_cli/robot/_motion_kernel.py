@@ -84,7 +84,8 @@ def screen_motion(q, T_object, object_joint, object_parent, T_parent_object, int
     cum, moved, common = _setup(q, joint, object_joint, object_parent, tree[0], pairs, windows)
     free = np.zeros(q.shape[0], np.bool_)
     C = clusters.shape[1]
-    scratch = (np.zeros(q.shape[1]), np.empty(pairs.shape[1]), np.empty(C), np.empty(C), np.empty(C))
+    scratch = (np.zeros(q.shape[1]), np.empty(pairs.shape[1]), np.empty(C), np.empty(C), np.empty(C),
+               np.empty(joint.shape[0]))
     _windows(q, T_object, object_joint, object_parent, T_parent_object, model, values, work, pairs, clearance,
              clusters, reach, windows, cum, moved, common, scratch, free)
     return free
@@ -95,11 +96,11 @@ def _windows(q, T_object, object_joint, object_parent, T_parent_object, model, v
              clusters, reach, windows, cum, moved, common, scratch, free):
     """:func:`screen_motion`'s loop over the windows into ``free``, without reference counting (as
     :func:`._sphere_kernel._judge`); ``scratch``: ``L`` (n,), the pairs' and the clusters' margins, the clusters'
-    reaches and gaps (:func:`._sphere_kernel._free_at`)."""
+    reaches and gaps (:func:`._sphere_kernel._free_at`), each geometry's travel relative to the world."""
     tree, joint, start, fitted, sph, bnd, fd, fi, group_joint, grp = model
     parent, q_index, kind = tree[0], tree[1], tree[2]
     R, p, ws, wb, wg, placed, bounded = work
-    L, margin, cmargin, reach, gap = scratch
+    L, margin, cmargin, reach, gap, world = scratch
     M, n, P = q.shape[0], q.shape[1], pairs.shape[1]
     evaluation = 0
     for w in windows:
@@ -112,17 +113,19 @@ def _windows(q, T_object, object_joint, object_parent, T_parent_object, model, v
                 L[i] = max(cum[mid, i] - cum[a, i], cum[b, i] - cum[mid, i])
             _pose(q[mid], T_object[min(mid, T_object.shape[0] - 1)], object_joint, object_parent, T_parent_object,
                   tree, R, p, group_joint, grp, wg)
-            for g in range(joint.shape[0]):        # every bound: the travels measure from them
-                _transform(joint[g], R, p, bnd, g, g, wb)
+            for g in range(joint.shape[0]):        # every bound (the travels measure from them), each geometry's
+                _transform(joint[g], R, p, bnd, g, g, wb)          # travel in the world (most pairs share no joint)
                 bounded[g] = evaluation
+                world[g] = _travel(g, moved[g], 0, parent, q_index, kind, p, wb, bnd, reach, L) if b > a else 0.0
             for e in range(P):
                 margin[e] = clearance[1, e]
                 if b > a:
-                    g = pairs[0, e]
-                    margin[e] += _travel(g, moved[g], common[e], parent, q_index, kind, p, wb, bnd, reach, L)
+                    g, h, c = pairs[0, e], pairs[1, e], common[e]
+                    margin[e] += world[g] if c == 0 else _travel(g, moved[g], c, parent, q_index, kind, p, wb, bnd,
+                                                                 reach, L)
                     if pairs[2, e] < 0:
-                        g = pairs[1, e]
-                        margin[e] += _travel(g, moved[g], common[e], parent, q_index, kind, p, wb, bnd, reach, L)
+                        margin[e] += world[h] if c == 0 else _travel(h, moved[h], c, parent, q_index, kind, p, wb,
+                                                                     bnd, reach, L)
             _cluster_margins(clusters, clearance[0], margin, grp, cmargin, reach)
             if _free_at(evaluation, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters,
                         clearance[0], margin, cmargin, reach, gap, grp, wg, fd, fi, values):

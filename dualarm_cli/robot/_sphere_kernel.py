@@ -215,13 +215,17 @@ def _cluster_margins(clusters, floor, margin, grp, out, reach):
 def _free_at(k, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters, floor, margin,
              cmargin, reach, gap, grp, wg, fd, fi, values):
     """True when every cluster's pairs are proved apart by their margins at the joint poses ``R, p`` (evaluation
-    ``k``, group centres ``wg``): first every cluster's two groups (or group and field's box) at once (``reach``,
+    ``k``, group centres ``wg``): first every cluster's two groups (or group and the world box around its field's box,
+    no transform) at once (``reach``,
     :func:`_cluster_margins`: a loop without data-dependent branches into ``gap``), then, for each cluster that fails,
     its group against its field's grid (at ``cmargin``) and its pairs (a pair whose distance ``floor`` bounds at every configuration by at least its margin needs no test)."""
     for c in range(clusters.shape[1]):
         A, B, f = clusters[0, c], clusters[1, c], clusters[2, c]
         if f >= 0:                                # (the clusters of fields come last: a branch predicted right)
-            d2 = _box_distance2(f, wg[0, A], wg[1, A], wg[2, A], fd)[0]
+            bu = max(0.0, max(fd[f, 23] - wg[0, A], wg[0, A] - fd[f, 26]))      # the world box around the field's box
+            bv = max(0.0, max(fd[f, 24] - wg[1, A], wg[1, A] - fd[f, 27]))
+            bw = max(0.0, max(fd[f, 25] - wg[2, A], wg[2, A] - fd[f, 28]))
+            d2 = bu * bu + bv * bv + bw * bw
         else:
             dx, dy, dz = wg[0, A] - wg[0, B], wg[1, A] - wg[1, B], wg[2, A] - wg[2, B]
             d2 = dx * dx + dy * dy + dz * dz

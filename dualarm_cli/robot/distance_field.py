@@ -26,8 +26,9 @@ SPACING = 0.01        # m between nodes
 PAD = 0.10            # m around the mesh's box; also the cap of the stored bounds
 DELTA = 0.003         # m: covering radius of the samples the node distances are measured to
 FIELD_VERSION = 1
-FIELD_ROW = 23        # floats of a field in the screen's kernel: T_field_world's rotation (9) and translation (3),
-#                       origin (3), spacing, lo (3), hi (3), the grid's largest value (screen.pack_model)
+FIELD_ROW = 29        # floats of a field in the screen's kernel: T_field_world's rotation (9) and translation (3),
+#                       origin (3), spacing, lo (3), hi (3), the grid's largest value, the world box around its box
+#                       (lo (3), hi (3)) (screen.pack_model)
 
 
 @dataclass(frozen=True)

@@ -320,7 +320,12 @@ def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields,
         if spheres.fitted[members].all() and len(mine):
             centre[h], radius[h] = bounding_sphere(spheres.centre[mine], spheres.radius[mine])
     top = [float(values[o:o + np.prod(n)].max()) if np.prod(n) else 0.0 for o, n in zip(offset, shape)]
-    field_rows = np.column_stack([fR.reshape(F, 9), fp, origin, spacing, lo, hi, top]).reshape(F, FIELD_ROW)
+    # the world box around each field's box (its corners through T_world_field): nearer than the box, a cheaper bound
+    corners = np.array([[(l, h)[(c >> a) & 1] for a, (l, h) in enumerate(zip(*box))] for box in zip(lo, hi)
+                        for c in range(8)]).reshape(F, 8, 3)
+    world = np.einsum("fba,fcb->fca", fR, corners - fp[:, None, :])        # R^T (x - t): T_field_world's inverse
+    field_rows = np.column_stack([fR.reshape(F, 9), fp, origin, spacing, lo, hi, top, world.min(axis=1),
+                                  world.max(axis=1)]).reshape(F, FIELD_ROW)
     ints = np.concatenate([[J, G, F, H], parent, q_index, kind, joint, spheres.start, spheres.fitted.astype(np.int64),
                            np.column_stack([shape, offset]).ravel(), group_joint]).astype(np.int64)
     floats = np.concatenate([axis.ravel(), R_place.ravel(), p_place.ravel(), *spheres.centre.T, spheres.radius,
