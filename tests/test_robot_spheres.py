@@ -1,7 +1,8 @@
 """The sphere screen in front of coal: its spheres hold every point of each link (dense samples drawn here, not the
 fit's), its forward kinematics is pinocchio's, its distance fields bound the distance from below, it never calls a
 configuration free that coal finds colliding (random configurations of both robots, with fixtures, a held and a
-resting object, with and without margins), and its cache is keyed by the geometry."""
+resting object, with and without margins), its groups of spheres hold their geometries' spheres and its clusters hold each
+pair once, and its cache is keyed by the geometry."""
 
 import coal
 import numpy as np
@@ -155,6 +156,39 @@ def test_a_batch_moving_one_arm_is_judged_as_coal_judges_it(robot):
         assert (got == truth).all()
         assert truth.mean() > 0.95 if colliding else 0.05 < truth.mean() < 0.95, truth.mean()
         assert np.ptp(q[:, right], axis=0).all() and not np.ptp(q[:, left], axis=0).any()
+
+
+def test_each_pair_is_in_one_cluster_whose_group_spheres_hold_its_spheres(robot):
+    """The kernel's coarse level (a cluster's groups apart settles its pairs) is sound only if each group's sphere
+    holds every sphere of its geometries, all on one joint, and each pair of a mask sits in exactly one cluster, between
+    its geometries' groups (or its geometry's group and its field)."""
+    peg = load_mesh(OBJECTS / "peg.stl")
+    checker = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces))
+    screen, s = checker.screen, checker.screen.spheres
+    n_floats = len(screen.floats)
+    H = int(screen.group.max()) + 1
+    centre, radius = screen.floats[n_floats - 4 * H:n_floats - H].reshape(3, H).T, screen.floats[n_floats - H:]
+    for h in range(H):
+        members = np.flatnonzero(screen.group == h)
+        assert len(set(screen.joint[members])) == 1
+        for g in members:
+            c, r = s.of(g)
+            if not s.fitted[g] or not len(r):
+                assert radius[h] == np.inf
+                continue
+            assert (np.linalg.norm(c - centre[h], axis=1) + r <= radius[h] + 1e-12).all(), (h, g)
+    for holding in (None, ("right",)):
+        mask = checker.pair_mask(holding=holding)
+        pairs, clearance, clusters = screen._pairs(np.zeros((1, robot.model.nq)), mask, checker.margins(), False)[1]
+        assert sorted(map(tuple, screen._pair_list(mask, checker.margins())[0].T)) == sorted(map(tuple, pairs.T))
+        begin = np.concatenate([[0], clusters[3, :-1]])
+        for (A, B, f, end), start in zip(clusters.T, begin):
+            a, b, fields = pairs[0, start:end], pairs[1, start:end], pairs[2, start:end]
+            assert end > start and (fields == f).all()
+            if f >= 0:
+                assert B == -1 and (screen.group[a] == A).all()
+            else:
+                assert {frozenset(x) for x in zip(screen.group[a], screen.group[b])} == {frozenset((A, B))}
 
 
 def test_a_configuration_the_screen_calls_free_keeps_the_margin(robot):
