@@ -20,7 +20,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from .distance_field import FIELD_ROW
+from .distance_field import FIELD_ROW, FIELD_UNIT
 from .kinematics import PRISMATIC, REVOLUTE
 
 
@@ -133,7 +133,7 @@ def _field_clear(f, x, y, z, need, fd, fi, values):
     k = min(max(np.rint((w - fd[f, 14]) / h), 0.0), fi[f, 2] - 1.0)
     du, dv, dw = u - (fd[f, 12] + h * i), v - (fd[f, 13] + h * j), w - (fd[f, 14] + h * k)
     n = fi[f, 3] + (np.int64(i) * fi[f, 1] + np.int64(j)) * fi[f, 2] + np.int64(k)
-    return values[n] - np.sqrt(du * du + dv * dv + dw * dw) >= need
+    return values[n] * FIELD_UNIT - np.sqrt(du * du + dv * dv + dw * dw) >= need
 
 
 @numba.njit(cache=True, inline="always")

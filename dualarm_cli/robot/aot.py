@@ -36,12 +36,12 @@ SIGNATURE = ("Tuple((f8[:, ::1], b1[::1], f8[::1], f8[::1], i8[::1]))("
              "f8[::1], f8[::1], f8[::1], f8[::1], f8[:, :, ::1], f8[:, ::1], f8[:, ::1], b1[::1], "
              "u8, i8, i8, f8, f8, i8, f8, f8, f8, f8)")
 # screen's (what SphereScreen.free passes: q, T_object, object_joint, ints, floats, values, pairs, clearance, clusters)
-SCREEN_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8[::1], f8[::1], f4[::1], i8[:, ::1], f8[:, ::1], "
+SCREEN_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8[::1], f8[::1], u1[::1], i8[:, ::1], f8[:, ::1], "
                     "i8[:, ::1])")
 
 # screen_motion's (what SphereScreen.free_motion passes: q, T_object, object_joint, object_parent, T_parent_object, ints,
 # floats, values, pairs, clearance, clusters, reach, windows)
-MOTION_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8, f8[:, ::1], i8[::1], f8[::1], f4[::1], i8[:, ::1], "
+MOTION_SIGNATURE = ("b1[::1](f8[:, ::1], f8[:, :, ::1], i8, i8, f8[:, ::1], i8[::1], f8[::1], u1[::1], i8[:, ::1], "
                     "f8[:, ::1], i8[:, ::1], f8[::1], i8[::1])")
 # module -> (kernel source, kernel module, function, signature)
 KERNELS = {MODULE: (SOURCE, "_ik_kernel", "solve_batch", SIGNATURE),

@@ -26,6 +26,8 @@ SPACING = 0.01        # m between nodes
 PAD = 0.10            # m around the mesh's box; also the cap of the stored bounds
 DELTA = 0.003         # m: covering radius of the samples the node distances are measured to
 FIELD_VERSION = 1
+FIELD_UNIT = 0.0005   # m: the screen's kernel reads a field's bounds as whole units of this (one byte each, rounded
+#                       down, at most 255 units: still lower bounds; a quarter of float32's memory, so fewer cache misses)
 FIELD_ROW = 29        # floats of a field in the screen's kernel: T_field_world's rotation (9) and translation (3),
 #                       origin (3), spacing, lo (3), hi (3), the grid's largest value, the world box around its box
 #                       (lo (3), hi (3)) (screen.pack_model)

@@ -19,13 +19,13 @@ import numpy as np
 import pinocchio as pin
 
 from . import aot
-from .distance_field import FIELD_ROW, PAD, SPACING, cached_field, geometry_field
+from .distance_field import FIELD_ROW, FIELD_UNIT, PAD, SPACING, cached_field, geometry_field
 from .kinematics import PRISMATIC, REVOLUTE
 from .spheres import Spheres, bounding_sphere, cached_spheres, pack
 
 SCREEN_EPS = 1e-6      # m added to every margin
 SPLIT_BATCH = 8           # batches from this size judge the pairs nothing in them moves once
-MERGED_NODES = 4_000_000   # largest grid of the fixtures' union (nodes; 16 MB of float32)
+MERGED_NODES = 4_000_000   # largest grid of the fixtures' union (nodes; 4 MB in the kernel)
 _REVOLUTE = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0), "JointModelRZ": (0.0, 0.0, 1.0)}
 _PRISMATIC = {"JointModelPX": (1.0, 0.0, 0.0), "JointModelPY": (0.0, 1.0, 0.0), "JointModelPZ": (0.0, 0.0, 1.0)}
 PRISMATIC_JOINTS = {*_PRISMATIC, "JointModelPrismaticUnaligned"}
@@ -306,7 +306,8 @@ def _ancestry(model: pin.Model, j: int) -> list[int]:
 
 def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields,
                group: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The kernel's ``ints``, ``floats`` and ``values`` (the layout :func:`._sphere_kernel.screen` documents); ``group``
+    """The kernel's ``ints``, ``floats`` and ``values`` (the layout :func:`._sphere_kernel.screen` documents; ``values``
+    the fields' bounds in whole :data:`FIELD_UNIT` s, rounded down, one byte each); ``group``
     (G,) each geometry's group (one joint's), whose sphere contains the group's spheres (infinite when one of them has
     none: its test never settles anything)."""
     parent, q_index, kind, axis, R_place, p_place = tree
@@ -319,7 +320,8 @@ def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields,
         mine = np.concatenate([np.arange(spheres.start[g], spheres.start[g + 1]) for g in members])
         if spheres.fitted[members].all() and len(mine):
             centre[h], radius[h] = bounding_sphere(spheres.centre[mine], spheres.radius[mine])
-    top = [float(values[o:o + np.prod(n)].max()) if np.prod(n) else 0.0 for o, n in zip(offset, shape)]
+    top = [float(np.floor(min(values[o:o + np.prod(n)].max(), 255 * FIELD_UNIT) / FIELD_UNIT) * FIELD_UNIT)
+           if np.prod(n) else 0.0 for o, n in zip(offset, shape)]
     # the world box around each field's box (its corners through T_world_field): nearer than the box, a cheaper bound
     corners = np.array([[(l, h)[(c >> a) & 1] for a, (l, h) in enumerate(zip(*box))] for box in zip(lo, hi)
                         for c in range(8)]).reshape(F, 8, 3)
@@ -331,7 +333,8 @@ def pack_model(tree, joint: np.ndarray, spheres: Spheres, fields,
     floats = np.concatenate([axis.ravel(), R_place.ravel(), p_place.ravel(), *spheres.centre.T, spheres.radius,
                              *spheres.bound_centre.T, spheres.bound_radius, field_rows.ravel(), *centre.T,
                              radius]).astype(np.float64)
-    return ints, floats, np.ascontiguousarray(values, dtype=np.float32)
+    units = np.floor(np.asarray(values, dtype=np.float64) / FIELD_UNIT)                   # rounded down: lower bounds
+    return ints, floats, np.ascontiguousarray(np.clip(units, 0, 255), dtype=np.uint8)
 
 
 def _pack_fields(items) -> tuple[np.ndarray, ...]:
