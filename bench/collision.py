@@ -7,8 +7,8 @@ checker with 1 and 2 threads, on all samples (a check stops at the first collidi
 on collision-free samples only (no early exit: the worst case), with a held part, next to a Python loop
 of ``pinocchio.computeCollisions`` and a lower bound for a python-fcl pair loop. Then the sphere screen
 (robot/screen.py) on the same samples in the same run: its own time per configuration, the share it proves
-free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone (CPU time,
-the best of 3 runs each, taking turns). Last, the
+free alone, and the checker with it (screen, then coal for the rest) against the batched coal checker alone (the
+thread's CPU time, the best of 3 runs each, taking turns). Last, the
 samples of 60 random carried motions of the left arm about home (the continuous bound's, clearance margins): proved a window at a
 time (SegmentCheck.proven, docs/collision.md) against the screen one by one and batched coal on the same samples, and
 SegmentCheck.motion with and without the windows.
@@ -91,15 +91,17 @@ def main() -> None:
 
 
 def best(fns: dict, n: int, repeats: int = 3) -> dict:
-    """CPU seconds per item of each of ``fns`` (name -> callable over ``n`` items, each on this one thread): the best
-    of ``repeats`` runs, the callables taking turns (on a shared machine the CPU time is what the load disturbs least,
-    and the best run the one least disturbed, for each alike)."""
+    """CPU seconds of this thread per item of each of ``fns`` (name -> callable over ``n`` items, all its work on this
+    thread: the screen, and coal's batched checker with 1 thread): the best of ``repeats`` runs, the callables taking
+    turns (on a shared machine the CPU time is what the load disturbs least, and the best run the one least disturbed,
+    for each alike; the thread's own time leaves out the 2-thread checker's idle OpenMP workers, which spin for a
+    while after each parallel call and would be charged to whatever runs next)."""
     times = {name: np.inf for name in fns}
     for _ in range(repeats):
         for name, fn in fns.items():
-            t0 = time.process_time()
+            t0 = time.thread_time()
             fn()
-            times[name] = min(times[name], (time.process_time() - t0) / n)
+            times[name] = min(times[name], (time.thread_time() - t0) / n)
     return times
 
 
