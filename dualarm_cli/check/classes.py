@@ -14,10 +14,12 @@ on the arm's last joint) and the fingers (shapes on the finger joints). Per segm
   a piece whose kind is ``approach`` keeps ``robot_fixture``;
 - the object vs a robot shape: the fingers of a hand that holds it, closes on it (grasp, handover) or opens
   (release) are not judged (they touch it by design); that hand's last link, and the gripper of a hand in the
-  approach into its grasp or handover or in the retreat out of its release, are ``fingers_object``; every other
-  shape ``robot_object``;
-- the carried object vs a fixture: ``object_fixture`` in a holding segment that is not a ``lift`` or ``place``
-  (those start or end at a rest, where the sinking claims judge contact); a resting object is not judged.
+  approach into its grasp or handover or in the retreat out of its release (the segment's kind or an arm's task:
+  the regrasping hand's approach beside the other's retreat), are ``fingers_object``; every other shape
+  ``robot_object``;
+- the carried object vs a fixture: ``object_fixture`` in a holding segment where no arm lifts or places (those
+  start or end at a rest, where the sinking claims judge contact; the kind or an arm's task, as a taker's lift beside
+  the giver's retreat); a resting object is not judged.
 """
 
 from __future__ import annotations
@@ -93,11 +95,17 @@ def _object_roles(segments, i: int) -> tuple[set[str], set[str]]:
     seg = segments[i]
     gripping = gripping_sides(segments, i)
     near = set(gripping)
-    if seg.kind == "approach" and i + 1 < len(segments) and segments[i + 1].kind in ("grasp", "handover"):
+    tasks = _tasks(seg)
+    if "approach" in tasks and i + 1 < len(segments) and segments[i + 1].kind in ("grasp", "handover"):
         near |= gripping_sides(segments, i + 1) - set(seg.holding)
-    if seg.kind == "retreat" and i > 0 and segments[i - 1].kind in ("release", "handover"):
+    if "retreat" in tasks and i > 0 and segments[i - 1].kind in ("release", "handover"):
         near |= gripping_sides(segments, i - 1) - set(seg.holding)
     return gripping, near
+
+
+def _tasks(seg: SegmentDoc) -> set[str]:
+    """What the arms do in ``seg``: its kind and, where both arms move, each arm's task."""
+    return {seg.kind, *seg.tasks.values()}
 
 
 def segment_classes(cell, segments: list[SegmentDoc], i: int, q: np.ndarray, a: np.ndarray, b: np.ndarray,
@@ -132,7 +140,7 @@ def segment_classes(cell, segments: list[SegmentDoc], i: int, q: np.ndarray, a: 
             cls[object_robot & gripper[s][a]] = CLASSES.index("fingers_object")
         for s in gripping:
             cls[object_robot & fingers[s][a]] = NOT_JUDGED
-        if seg.holding and seg.kind not in ("lift", "place"):
+        if seg.holding and not _tasks(seg) & {"lift", "place"}:
             cls[object_fixture] = CLASSES.index("object_fixture")
     return cls
 

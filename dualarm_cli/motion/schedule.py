@@ -55,9 +55,11 @@ from .timing import parameterize, sample
 
 # (a segment's kind, the kind of the other arm's segment at the object right before it) that may run at once: the
 # taker's approach during the giver's carry into the handover; the taker's transfer during the giver's retreat out of
-# it. The grasp changes never overlap: the taker closes once the carry has ended (the object still), the giver opens
-# once the taker holds (:func:`_needs`).
-CONCURRENT = frozenset({("approach", "transfer"), ("transfer", "retreat")})
+# it (its lift, where the two hands held the part at rest); in a put-down and regrasp by the other hand, its approach
+# during the retreat of the hand that set the part down and opened (the part rests). The grasp changes never overlap:
+# the taker closes once the carry has ended (the object still), the giver opens once the taker holds, the regrasping
+# hand closes once the other has retreated (:func:`_needs`).
+CONCURRENT = frozenset({("approach", "transfer"), ("transfer", "retreat"), ("lift", "retreat"), ("approach", "retreat")})
 
 
 @dataclass
@@ -98,7 +100,8 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
     moved = [_moved_groups(groups, seg) for seg in segments]
     states = GraspStates(segments)
     repair = Repair(split=set(range(len(segments))) if sequential else set(), size=len(segments),
-                    overlap=not sequential, beside=beside(segments))
+                    overlap=not sequential, beside=beside(segments),
+                    at_object=frozenset(k for k, s in enumerate(segments) if s.kind in AT_OBJECT))
     timed: dict[tuple[int, ...], tuple] = {}     # stretch members -> its rows (its timing does not depend on when)
     judged: dict = {}                            # a piece's running segments, state and rows -> valid
     while True:
@@ -136,6 +139,7 @@ class Repair:
     beside: dict = field(default_factory=dict)   # segment -> the one at the object before it it may run beside
     lags: dict = field(default_factory=dict)     # ... -> the ticks it may start before that one's end
     strict: set = field(default_factory=set)     # ... those of them that wait for it after all
+    at_object: frozenset = frozenset()           # the segments at the object
 
     def fix(self, stretches: list[Stretch], running: list[int], tick: int, hit: int) -> bool:
         """Change the schedule so that the failing piece (its ``running`` segments, from ``tick``, in contact about
@@ -146,6 +150,13 @@ class Repair:
         moving = [k for k in running if span[k][0] <= hit + 1 and span[k][1] >= hit - 1] or running   # at the contact
         owners = [s for s in stretches if set(s.members) & set(moving)]
         beside = [k for k in running if self.beside.get(k) in running and k not in self.strict and span[k][0] <= hit]
+        # the way to one (its arm's transit, run early for it) meets the other arm at the object before it: the place
+        # it goes to is not free yet, it waits after all
+        blocked = [k for s in owners for k in s.members if k in self.beside and k not in self.strict
+                 and span[k][0] > hit and any(j in self.at_object and j <= self.beside[k] for j in moving)]
+        if blocked:
+            self.strict.update(blocked)
+            return True
         if beside:                      # two segments at the object at once: the later overlaps half as much
             for k in beside:
                 self.lags[k] //= 2
