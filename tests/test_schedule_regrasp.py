@@ -54,7 +54,7 @@ def test_the_regrasping_arm_approaches_while_the_other_retreats_and_closes_on_a_
     opening, opened = _first(t, rows[:, 1] > 0.01 + 1e-9), _first(t, rows[:, 1] >= 0.04 - 1e-9)
     assert opened <= retreated <= closing                   # the right hand lets go and leaves before the left closes
     assert np.all(rows[t >= closing - 1e-9, 0] <= 0.5 + 1e-9)
-    for p in pieces:                # held by the right up to its release, then at rest (no hand holds it), then the left's
+    for p in pieces:            # held by the right up to its release, then at rest (no hand holds it), then the left's
         done = p.t[0] >= closing - 1e-9
         assert set(p.holding) == ({"left"} if done else {"right"} if p.t[-1] <= opening else set()), p.kind
         assert (p.T_world_object is None) == bool(p.holding)
@@ -142,8 +142,8 @@ def test_a_put_down_taken_by_the_other_hand_closes_on_a_resting_part_and_passes_
     assert r.returncode == 0 and json.loads(r.stdout)["status"] == "valid", r.stdout[:2000]
 
 
-@pytest.mark.xfail(strict=True, reason="MuJoCo: the left hand's regrasp lets the part slip 20 mm in the hand during its "
-                   "lift (the same plan and schedule as main's; found by overlap3, not fixed)")
+@pytest.mark.xfail(strict=True, reason="MuJoCo: the left hand's regrasp lets the part slip 20 mm in the hand during "
+                   "its lift (the same plan and schedule as main's; found by overlap3, not fixed)")
 def test_the_put_down_and_regrasp_replays_in_physics_to_its_goal(regrasp, dualarm):
     _, path = regrasp
     r = dualarm("simulate", path, "--scene", DEMO_SCENE)

@@ -32,12 +32,15 @@ list (the order they were planned in: each was planned in the state every earlie
 
 Where a piece fails that check the motion is scheduled again, repaired (:class:`Repair`), judged by the stretches
 moving where its first contact is: two segments at the object running at once in it, the later one begun by
-then, it starts half as early before the other's end (at last after it: rule (b) in full); else of two stretches
-moving there the later starts half-way to the other's end (failing again, half-way again, at last after it); a
-segment that fails alone (the other arm, early or late, in its way) has the other arm's stretches that ended before
-it end no earlier than it (then start after it), and waits for the earlier stretches still to come; a stretch with a
-failing corner is split into its segments; then the whole motion goes sequential. ``sequential`` asks for every
-segment alone, one after another. :class:`MotionFailure` when a segment alone, after every earlier one, fails.
+then, it starts half as early before the other's end (at last after it: rule (b) in full); where the way to one
+beside a retreat (its arm's transit, run early for it) meets the other arm still at the object, it waits for the
+retreat at once (where it goes is not free; halving the lag there cost a re-validation each for nothing); else of
+two stretches moving there the later starts half-way to the other's end (failing again, half-way again, at last
+after it); a segment that fails alone (the other arm, early or late, in its way) has the other arm's stretches that
+ended before it end no earlier than it (then start after it), and waits for the earlier stretches still to come; a
+stretch with a failing corner is split into its segments; then the whole motion goes sequential. ``sequential``
+asks for every segment alone, one after another. :class:`MotionFailure` when a segment alone, after every earlier
+one, fails.
 """
 
 from __future__ import annotations
@@ -59,7 +62,8 @@ from .timing import parameterize, sample
 # during the retreat of the hand that set the part down and opened (the part rests). The grasp changes never overlap:
 # the taker closes once the carry has ended (the object still), the giver opens once the taker holds, the regrasping
 # hand closes once the other has retreated (:func:`_needs`).
-CONCURRENT = frozenset({("approach", "transfer"), ("transfer", "retreat"), ("lift", "retreat"), ("approach", "retreat")})
+CONCURRENT = frozenset({("approach", "transfer"), ("transfer", "retreat"), ("lift", "retreat"),
+                        ("approach", "retreat")})
 
 
 @dataclass
@@ -101,7 +105,7 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
     states = GraspStates(segments)
     repair = Repair(split=set(range(len(segments))) if sequential else set(), size=len(segments),
                     overlap=not sequential, beside=beside(segments),
-                    at_object=frozenset(k for k, s in enumerate(segments) if s.kind in AT_OBJECT))
+                    kinds=tuple(s.kind for s in segments))
     timed: dict[tuple[int, ...], tuple] = {}     # stretch members -> its rows (its timing does not depend on when)
     judged: dict = {}                            # a piece's running segments, state and rows -> valid
     while True:
@@ -130,7 +134,7 @@ class Repair:
     stretch -> the ticks it may start before that one ends at most: 0 to start after it}), the segments that start
     a stretch of their own (``split``), ``overlap`` at all, and of the segments that may run beside the one at the
     object before them (``beside``: :func:`beside`), how long before its end they may start (``lags``, ticks: at
-    first the shorter's duration) and those that wait for it after all (``strict``)."""
+    first the shorter's duration) and those that wait for it after all (``strict``); ``kinds``: each segment's."""
 
     split: set
     size: int                      # the motion's segments
@@ -139,7 +143,7 @@ class Repair:
     beside: dict = field(default_factory=dict)   # segment -> the one at the object before it it may run beside
     lags: dict = field(default_factory=dict)     # ... -> the ticks it may start before that one's end
     strict: set = field(default_factory=set)     # ... those of them that wait for it after all
-    at_object: frozenset = frozenset()           # the segments at the object
+    kinds: tuple = ()                            # each segment's kind
 
     def fix(self, stretches: list[Stretch], running: list[int], tick: int, hit: int) -> bool:
         """Change the schedule so that the failing piece (its ``running`` segments, from ``tick``, in contact about
@@ -150,10 +154,12 @@ class Repair:
         moving = [k for k in running if span[k][0] <= hit + 1 and span[k][1] >= hit - 1] or running   # at the contact
         owners = [s for s in stretches if set(s.members) & set(moving)]
         beside = [k for k in running if self.beside.get(k) in running and k not in self.strict and span[k][0] <= hit]
-        # the way to one (its arm's transit, run early for it) meets the other arm at the object before it: the place
-        # it goes to is not free yet, it waits after all
-        blocked = [k for s in owners for k in s.members if k in self.beside and k not in self.strict
-                 and span[k][0] > hit and any(j in self.at_object and j <= self.beside[k] for j in moving)]
+        # the way to one beside a retreat (its arm's transit, run early for it) meets the other arm still at the object
+        # (setting it down, opening, retreating): where it goes is not free yet, it waits for the retreat after all
+        blocked = [k for s in owners for k in s.members
+                   if k in self.beside and self.kinds[self.beside[k]] == "retreat" and k not in self.strict
+                   and span[k][0] > hit
+                   and any(self.kinds[j] in AT_OBJECT and j <= self.beside[k] for j in moving)]
         if blocked:
             self.strict.update(blocked)
             return True
