@@ -10,9 +10,10 @@ import pytest
 
 from dualarm_cli.motion import schedule as scheduler
 from dualarm_cli.motion.records import EdgeMotion
+from dualarm_cli.poses import pose_from_json
 
-from conftest import DEMO_SCENE, on_table
-from test_motion import dbs, in_tray  # noqa: F401 (fixtures)
+from conftest import DEMO_SCENE
+from test_motion import dbs  # noqa: F401 (fixtures)
 from test_schedule import PERIOD, _Cell, _segment
 
 WITHOUT = scheduler.CONCURRENT - {("approach", "retreat")}     # the pairs of main's scheduler before this one
@@ -93,50 +94,121 @@ def test_the_taker_lifts_while_the_giver_retreats_from_the_part_both_held_at_res
 
 
 @pytest.fixture(scope="module")
-def regrasp(dbs, in_tray, tmp_path_factory):  # noqa: F811
-    """The demo query forced to put the part down and take it again (the right hand sets it down, the left takes it:
-    the graph's cheapest), planned as a user plans it, and its JSON file."""
+def regrasp(dbs, tmp_path_factory):  # noqa: F811
+    """bench/motion.py's third query (the second pair of bench/pickplace.py: the part on the table at the right into
+    the tray) forced to put the part down and take it again: the right hand sets it down in the middle of the table,
+    the left takes it (the graph's cheapest), planned as a user plans it; and its JSON file."""
+    from dualarm_cli.planning import pickplace
     from dualarm_cli.planning.pickplace import execution_params, plan_pickplace
 
-    plan = plan_pickplace(dbs[0], DEMO_SCENE, on_table(0.7, -0.7), in_tray, strategy="place-regrasp", workers=1,
-                          motion_params=execution_params(PERIOD, False), time_limit=120)
+    start = pose_from_json({"xyz": [0.751659, -0.655165, -0.1499], "quat_xyzw": [0, 0, 0.136623, 0.990623]})
+    goal = pose_from_json({"xyz": [0.683507, 0.658951, -0.155], "quat_xyzw": [0, 0.707107, -0.707107, 0]})
+    planned = []
+    plain = pickplace.scheduled_motion
+
+    def keep(planner, motions, clock=None):
+        planned.append((planner, list(motions)))
+        return plain(planner, motions, clock)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(pickplace, "scheduled_motion", keep)
+        plan = plan_pickplace(dbs[0], DEMO_SCENE, start, goal, strategy="place-regrasp", workers=1,
+                              motion_params=execution_params(PERIOD, False), time_limit=120)
+        mp.setattr(scheduler, "CONCURRENT", WITHOUT)
+        main = scheduler.schedule(planned[-1][0].segments, planned[-1][1], PERIOD)      # main's, the same paths
     answer = json.loads(json.dumps(plan.to_json()))
     path = tmp_path_factory.mktemp("regrasp") / "plan.json"
     path.write_text(json.dumps(answer))
-    return answer, path
+    return answer, path, [{"kind": p.kind, "t": p.t, "q": p.q} for p in main]
 
 
-def test_a_put_down_taken_by_the_other_hand_closes_on_a_resting_part_and_passes_check_and_physics(regrasp, dualarm):
-    """The plan's put-down is taken again by the other hand: from the setting-down hand's release to the other's close
-    no hand holds the part, which lies still at the put-down pose; by FK the closing hand's tool holds still while it
-    closes, the other hand has opened (its fingers wider than its grip at its release) and is off the part by
-    then. `dualarm check`
-    passes the plan (every claim, the margins swept)."""
+def _straight_run(tools: np.ndarray, T_ref: np.ndarray, forward: bool) -> int:
+    """The other end of the run of tool poses ``tools`` (K, 4, 4) that keep ``T_ref``'s orientation (2 mrad), the run
+    starting at the first pose (``forward``: its last index) or ending at the last (its first index)."""
+    turn = np.array([np.arccos(np.clip((np.trace(T_ref[:3, :3].T @ T[:3, :3]) - 1) / 2, -1, 1)) for T in tools])
+    k = 0 if forward else len(tools) - 1
+    step = 1 if forward else -1
+    while 0 <= k + step < len(tools) and turn[k + step] <= 2e-3:
+        k += step
+    return k
+
+
+def _approach_and_retreat(cell, segments, setter: str, taker: str) -> tuple[float, float, float]:
+    """By FK along the rows of ``segments`` (dicts with ``kind``, ``t``, ``q``) from the setter's release to the taker's
+    close: (when the taker's tool reaches its approach line, the straight line into its grasp keeping the grasp's
+    orientation within 2 mrad; when the setter's tool, on the straight line out of its release, has left that line by
+    2 mm, turning into its transit home; when the taker closes)."""
+    release = next(k for k, s in enumerate(segments) if s["kind"] == "release")
+    close = next(k for k, s in enumerate(segments) if k > release and s["kind"] == "grasp")
+    t = np.concatenate([s["t"] for s in segments[release:close]])
+    q = np.vstack([s["q"] for s in segments[release:close]])
+    taker_tool, setter_tool = (np.array([cell.tool_pose(x, side) for x in q]) for side in (taker, setter))
+    into = _straight_run(taker_tool, cell.tool_pose(np.asarray(segments[close]["q"][0]), taker), forward=False)
+    out = _straight_run(setter_tool, setter_tool[0], forward=True)
+    for tools, a, b in ((setter_tool, 0, out), (taker_tool, into, len(q) - 1)):     # each a straight tool line
+        offsets = tools[a:b + 1, :3, 3] - tools[a, :3, 3]
+        line = offsets[-1] / np.linalg.norm(offsets[-1])
+        assert np.linalg.norm(offsets - np.outer(offsets @ line, line), axis=1).max() <= 1e-3
+        assert 0.005 <= np.linalg.norm(offsets[-1]) <= 0.061
+    p = setter_tool[:, :3, 3] - setter_tool[0, :3, 3]
+    line = p[out] / np.linalg.norm(p[out])
+    off = np.linalg.norm(p - np.outer(p @ line, line), axis=1)
+    return float(t[into]), float(t[np.flatnonzero(off > 0.002)[0]]), float(segments[close]["t"][0])
+
+
+def test_the_other_hand_approaches_while_the_setter_retreats_and_closes_on_the_resting_part(regrasp, dualarm):
+    """By FK and python-fcl: the right hand sets the part down and opens; the left's approach (a straight tool line
+    into its grasp, the orientation of the grasp) begins while the right's retreat (a straight line out of its
+    release) still runs, and the left closes only after the right has retreated, its hand still, on the part that lies
+    where the right put it (no hand holds it from the release to the close). Where the two hands are at the part at
+    once, the URDF's collision shapes placed by pinocchio's FK (tests/hand_distances.py, swept every 0.004 rad between
+    the rows) keep fingers_object (the setter's hand at the plan's margin, the taker's at its approach's), arm_arm
+    (gripper to gripper: no handover) and robot_object. `dualarm
+    check` passes the plan. With main's scheduler the approach began after the retreat."""
     from hand_distances import HandDistances
+    from motion_sweep import dense
     from test_motion import assert_motion_executes_plan
 
-    plan, path = regrasp
+    plan, path, main = regrasp
     put, take = plan["steps"][1], plan["steps"][2]
     assert (put["name"], take["name"]) == ("regrasp_place", "regrasp_pick")
     (setter, grip), = put["holding"].items()
     (taker, _), = take["holding"].items()
     assert setter != taker
-    segments, names = plan["motion"]["segments"], plan["motion"]["joint_names"]
+    segments, names, margins = plan["motion"]["segments"], plan["motion"]["joint_names"], plan["margins"]
     release = next(k for k, s in enumerate(segments) if s["kind"] == "release" and setter in s["arms"])
     close = next(k for k, s in enumerate(segments) if k > release and s["kind"] == "grasp")
-    rest = np.array(segments[release]["object_pose"]["xyz"])
+    rest = segments[release]["object_pose"]
     for s in segments[release:close + 1]:                        # nothing holds it: it lies still where it was put
-        assert s["holding"] == {} and np.allclose(s["object_pose"]["xyz"], rest, atol=1e-9)
+        assert s["holding"] == {} and np.allclose(s["object_pose"]["xyz"], rest["xyz"], atol=1e-9)
     cell = HandDistances(plan)
+    approaching, leaving, closing = _approach_and_retreat(cell, segments, setter, taker)
+    assert approaching < leaving <= closing, (approaching, leaving, closing)     # at once, and closes once it is out
+    approaching, leaving, _ = _approach_and_retreat(cell, main, setter, taker)
+    assert approaching > leaving, (approaching, leaving)                          # main's: one after the other
     q_close = np.array(segments[close]["q"])
-    tool = np.array([cell.tool_pose(q, taker)[:3, 3] for q in q_close])
-    assert np.ptp(tool, axis=0).max() <= 1e-9                    # the closing hand holds still
+    assert np.ptp([cell.tool_pose(q, taker)[:3, 3] for q in q_close], axis=0).max() <= 1e-9    # its hand still
     finger = names.index(next(n for n in names if n.startswith(setter[0] + "_gripper") and "finger" in n))
     opened = np.array(segments[release]["q"])[[0, -1], finger]
-    assert abs(opened[1]) > abs(opened[0]) + 1e-3                # the setter opened before it went ...
-    T_part = cell.object_pose(np.array(segments[release]["q"][0]), setter, grip)
-    off = cell.at(q_close[0], T_part, [(f"{setter} gripper", "object")])[(f"{setter} gripper", "object")]
-    assert off >= plan["margins"]["fingers_object"]              # ... and is off the part when the other closes
+    assert abs(opened[1]) > abs(opened[0]) + 1e-3                                # the setter opened at its release
+    T_rest = pose_from_json(rest)
+    # the setter's hand keeps the plan's fingers_object; the taker's closes in on its grasp as its approach alone does
+    # (within its recorded margin: its fingertips pass the part closer than the bound's 1.5 mm, checked for contact)
+    pairs = {(f"{setter} gripper", "object"): "fingers_object", (f"{taker} gripper", "object"): "taker",
+             (f"{setter} gripper", f"{taker} gripper"): "arm_arm", (f"{setter} arm", f"{taker} arm"): "arm_arm",
+             (f"{setter} arm", f"{taker} gripper"): "arm_arm", (f"{taker} arm", f"{setter} gripper"): "arm_arm",
+             (f"{setter} arm", "object"): "robot_object", (f"{taker} arm", "object"): "robot_object"}
+    both = [s for s in segments[release:close] if set(s.get("tasks", {}).values()) == {"approach", "retreat"}]
+    assert both
+    for s in both:                 # each class at its margin there (the segment's own where it records a tighter one)
+        worst = {}
+        for x in dense(np.array(s["q"]), 0.004):
+            for pair, d in cell.at(x, T_rest, pairs).items():
+                worst[pairs[pair]] = min(worst.get(pairs[pair], np.inf), d)
+        assert set(worst) == set(pairs.values())
+        for c, d in worst.items():
+            m = s.get("margins", {}).get("fingers_object", margins["fingers_object"]) if c == "taker" else margins[c]
+            assert d >= m, f"{c}: {d * 1000:.2f} mm < {m * 1000:.1f} mm"
     assert_motion_executes_plan(plan)
     r = dualarm("check", path, "--scene", DEMO_SCENE)
     assert r.returncode == 0 and json.loads(r.stdout)["status"] == "valid", r.stdout[:2000]
@@ -145,7 +217,7 @@ def test_a_put_down_taken_by_the_other_hand_closes_on_a_resting_part_and_passes_
 @pytest.mark.xfail(strict=True, reason="MuJoCo: the left hand's regrasp lets the part slip 20 mm in the hand during "
                    "its lift (the same plan and schedule as main's; found by overlap3, not fixed)")
 def test_the_put_down_and_regrasp_replays_in_physics_to_its_goal(regrasp, dualarm):
-    _, path = regrasp
+    _, path, _ = regrasp
     r = dualarm("simulate", path, "--scene", DEMO_SCENE)
     assert r.returncode == 0, (r.stdout[:2000], r.stderr)
     (run,) = json.loads(r.stdout)["runs"]
@@ -163,7 +235,7 @@ def test_check_judges_each_arm_by_its_task_beside_a_retreat(regrasp):
     from dualarm_cli.check.classes import CLASSES, NOT_JUDGED, body_pairs, segment_classes
     from dualarm_cli.check.document import read_document
 
-    plan, _ = regrasp
+    plan, _, _ = regrasp
     cell = Cell(read_document(plan), Tally(), DEMO_SCENE)
     segments = cell.doc.motion.segments
     (setter, _), = plan["steps"][1]["holding"].items()
