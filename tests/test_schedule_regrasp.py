@@ -214,8 +214,9 @@ def test_the_other_hand_approaches_while_the_setter_retreats_and_closes_on_the_r
     assert r.returncode == 0 and json.loads(r.stdout)["status"] == "valid", r.stdout[:2000]
 
 
-@pytest.mark.xfail(strict=True, reason="MuJoCo: the left hand's regrasp lets the part slip 20 mm in the hand during "
-                   "its lift (the same plan and schedule as main's; found by overlap3, not fixed)")
+@pytest.mark.xfail(strict=True, reason="MuJoCo: the part slips 20 mm in the left hand 0.4 s after it closes, in its "
+                   "lift; main's schedule of the same plan too (13.76 s against 13.24 s here); found by overlap3, not "
+                   "fixed")
 def test_the_put_down_and_regrasp_replays_in_physics_to_its_goal(regrasp, dualarm):
     _, path, _ = regrasp
     r = dualarm("simulate", path, "--scene", DEMO_SCENE)
