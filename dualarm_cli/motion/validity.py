@@ -37,7 +37,6 @@ moves within the window; only the samples it leaves are judged one by one (scree
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Mapping
 
@@ -166,32 +165,18 @@ class SegmentCheck:
 
     def smallest(self, q_active: np.ndarray, classes) -> dict[str, float]:
         """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (the object at
-        rest excepted: near a rest its support is the contact model's)."""
+        rest excepted: near a rest its support is the contact model's); coal measures only the pairs and
+        configurations a bounding-sphere broad phase leaves (:mod:`~dualarm_cli.robot.nearest`), the same numbers."""
         of_class = self.checker.pair_classes.classes(self.context)
+        q = self.full(q_active)
+        T = self.object_poses(q)
+        q_full = self.checker.full_configuration(q, T)
+        near = np.zeros(len(q), bool) if T is None else np.broadcast_to(self._near(T.reshape(-1, 4, 4)), (len(q),))
         out = {}
-        model, gm = self.checker.model, self.checker.geometry_model
-        data = model.createData()
         for c in classes:
-            mask = self._mask & (of_class == c)
-            gd = self._geometry_data(mask)
-            best = math.inf
-            for q in self.full(q_active):
-                T = self.object_poses(q[None])
-                if c == "object_fixture" and self._near_rest(T):
-                    continue
-                q_full = self.checker.full_configuration(q[None], None if T is None else T.reshape(-1, 4, 4)[:1])[0]
-                pin.computeDistances(model, data, gm, gd, q_full)
-                best = min([best] + [gd.distanceResults[int(k)].min_distance for k in np.flatnonzero(mask)])
-            out[c] = best
+            rows = ~near if c == "object_fixture" else np.ones(len(q), bool)
+            out[c] = self.checker.nearest.smallest(q_full[rows], np.flatnonzero(self._mask & (of_class == c)))
         return out
-
-    def _near_rest(self, T: np.ndarray | None) -> bool:
-        """Whether the object at ``T`` (4, 4) or (1, 4, 4) is within the near zone of a rest (its support the contact
-        model's there)."""
-        if T is None:
-            return False
-        p = np.asarray(T).reshape(-1, 4, 4)[0, :3, 3]
-        return any(np.linalg.norm(p - R[:3, 3]) < self._near_zone for R in self.rests)
 
     def samples(self, waypoints: np.ndarray, step: float | None = None) -> np.ndarray:
         """The configurations (M, n_active) :meth:`motion` checks along the polyline ``waypoints`` (K, n_active): every

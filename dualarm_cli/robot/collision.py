@@ -22,6 +22,7 @@ reports contact only (the regrasp set's offline build).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
@@ -35,6 +36,7 @@ from ..params import ClearanceParams, MeshParams
 from ..part import coal_mesh
 from .clearance import MarginContext, PairClasses, joint_reach
 from .model import Robot
+from .nearest import Nearest
 from .screen import SphereScreen
 
 OBJECT_JOINT = "dualarm_object"
@@ -132,6 +134,11 @@ class CollisionChecker:
         if context not in self._margins:
             self._margins[context] = self.pair_classes.margins(context, self.clearance, self.eps)
         return self._margins[context]
+
+    @cached_property
+    def nearest(self) -> Nearest:
+        """The smallest distance of pairs over configurations, a broad phase first (:mod:`.nearest`), built at first use."""
+        return Nearest(self.model, self.geometry_model)
 
     def geometry_data(self, mask: np.ndarray, context: MarginContext = MarginContext()) -> pin.GeometryData:
         """A geometry data (for single queries: the pairs in contact, distances) checking the pairs of ``mask`` at the
