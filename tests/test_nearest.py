@@ -49,32 +49,37 @@ def afresh(gd: pin.GeometryData) -> pin.GeometryData:
 
 def brute_force(check: SegmentCheck, q_active: np.ndarray, c: str) -> float:
     """Every pair of class ``c`` of the check's mask at every sample, by computeDistances (the object's support pairs
-    skipped near a rest, as the check does)."""
+    skipped near a rest but at the samples next to one outside the zone, as the check does)."""
     checker = check.checker
     mask = check._mask & (checker.pair_classes.classes(check.context) == c)
     gd, data = afresh(pin.GeometryData(checker.geometry_model)), checker.model.createData()
     for k, on in enumerate(mask):
         gd.activateCollisionPair(k) if on else gd.deactivateCollisionPair(k)
+    configurations = check.full(q_active)
+    poses = [check.object_poses(q[None]) for q in configurations]
+    poses = [None if T is None else np.asarray(T).reshape(-1, 4, 4)[:1] for T in poses]
+    near = [T is not None and any(np.linalg.norm(T[0, :3, 3] - R[:3, 3]) < check._near_zone for R in check.rests)
+            for T in poses]
     best = math.inf
-    for q in check.full(q_active):
-        T = check.object_poses(q[None])
-        T = None if T is None else np.asarray(T).reshape(-1, 4, 4)[:1]
-        if c == "object_fixture" and T is not None and \
-                any(np.linalg.norm(T[0, :3, 3] - R[:3, 3]) < check._near_zone for R in check.rests):
+    for k, (q, T) in enumerate(zip(configurations, poses)):
+        if c == "object_fixture" and all(near[max(0, k - 1):k + 2]):     # near, and so are its neighbours
             continue
         pin.computeDistances(checker.model, data, checker.geometry_model, gd, checker.full_configuration(q[None], T)[0])
         best = min([best] + [gd.distanceResults[int(k)].min_distance for k in np.flatnonzero(mask)])
     return best
 
 
-def checks(robot, checker):
-    """A carry in the right hand (the bracket 6 cm out of the tool) and the bracket resting on the table (near its
-    rest: there its support pairs are the contact model's)."""
+def checks(robot, checker, q_first):
+    """A carry in the right hand (the bracket 6 cm out of the tool) from a rest at the arm's ``q_first``, and the bracket
+    resting there (near its rest: there its support pairs are the contact model's)."""
     T_tool_object = np.eye(4)
     T_tool_object[2, 3] = 0.06
     arm = robot.arms["right"].q_index
-    carry = SegmentCheck(checker, robot.q_home.copy(), arm, {"right": T_tool_object}, None, ("right",))
-    T_world_object = robot.tool_pose("right", robot.q_home[None])[0] @ T_tool_object
+    q = robot.q_home.copy()
+    q[arm] = q_first
+    T_world_object = robot.tool_pose("right", q[None])[0] @ T_tool_object
+    carry = SegmentCheck(checker, robot.q_home.copy(), arm, {"right": T_tool_object}, None, ("right",),
+                         rests=(T_world_object,), rest_clearance=0.5)      # a wide near zone: some samples in it
     resting = SegmentCheck(checker, robot.q_home.copy(), arm, T_world_object=T_world_object, taking=("right",),
                            rests=(T_world_object,))
     return carry, resting
@@ -84,7 +89,7 @@ def checks(robot, checker):
 def test_the_smallest_distance_of_each_class_is_the_brute_forces(cell, seed):
     robot, checker = cell
     q_active = right_arm_samples(robot, seed)
-    for check in checks(robot, checker):
+    for check in checks(robot, checker, q_active[0]):
         of_class = checker.pair_classes.classes(check.context)
         classes = sorted({str(c) for c in of_class[check._mask]})
         got = check.smallest(q_active, classes)
@@ -92,13 +97,18 @@ def test_the_smallest_distance_of_each_class_is_the_brute_forces(cell, seed):
             want = brute_force(check, q_active, c)
             assert got[c] == want or abs(got[c] - want) <= 1e-12, (c, got[c], want)
         assert any(math.isfinite(v) for v in got.values())
+    carry = checks(robot, checker, q_active[0])[0]
+    T = carry.object_poses(carry.full(q_active))
+    near = np.linalg.norm(T[:, :3, 3] - carry.rests[0][:3, 3], axis=1) < carry._near_zone
+    # the carry's samples start in the near zone (some with both neighbours in it: left out) and leave it
+    assert not near.all() and any(near[max(0, k - 1):k + 2].all() for k in range(len(near)))
 
 
 def test_the_broad_phase_bounds_every_pair_from_below(cell):
     """Each pair's bound at each sample is at most its coal distance (computeDistances, every pair of the model)."""
     robot, checker = cell
     q_active = right_arm_samples(robot, seed=3, n=2)[::4]
-    carry = checks(robot, checker)[0]
+    carry = checks(robot, checker, q_active[0])[0]
     q = carry.full(q_active)
     q_full = checker.full_configuration(q, carry.object_poses(q))
     nearest, gm = checker.nearest, checker.geometry_model

@@ -164,17 +164,22 @@ class SegmentCheck:
         return tuple(sorted({str(classes[k]) for k in self._colliding(q_active)}))
 
     def smallest(self, q_active: np.ndarray, classes) -> dict[str, float]:
-        """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (the object at
-        rest excepted: near a rest its support is the contact model's); coal measures only the pairs and
-        configurations a bounding-sphere broad phase leaves (:mod:`~dualarm_cli.robot.nearest`), the same numbers."""
+        """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (consecutive
+        samples of a line). ``object_fixture`` leaves out the object near a rest, where its support is the contact
+        model's, but for the last sample before the object leaves the near zone and the first after it enters: so
+        the figure, less the sample spacing's travel, bounds every point of the line outside the zone too. Coal
+        measures only the pairs and samples a broad phase leaves (:mod:`~dualarm_cli.robot.nearest`), the same numbers."""
         of_class = self.checker.pair_classes.classes(self.context)
         q = self.full(q_active)
         T = self.object_poses(q)
         q_full = self.checker.full_configuration(q, T)
-        near = np.zeros(len(q), bool) if T is None else np.broadcast_to(self._near(T.reshape(-1, 4, 4)), (len(q),))
+        outside = np.ones(len(q), bool) if T is None else ~np.broadcast_to(self._near(T.reshape(-1, 4, 4)), (len(q),))
+        counted = outside.copy()
+        counted[1:] |= outside[:-1]
+        counted[:-1] |= outside[1:]
         out = {}
         for c in classes:
-            rows = ~near if c == "object_fixture" else np.ones(len(q), bool)
+            rows = counted if c == "object_fixture" else np.ones(len(q), bool)
             out[c] = self.checker.nearest.smallest(q_full[rows], np.flatnonzero(self._mask & (of_class == c)))
         return out
 
