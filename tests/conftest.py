@@ -179,12 +179,29 @@ def same_pose(a: dict, b: dict, tol: float = 1e-12) -> bool:
                 and min(np.abs(qa - qb).max(), np.abs(qa + qb).max()) <= tol)
 
 
-def bar_and_tray(folder: Path, params: Path) -> tuple[Path, Path]:
-    """The bar's database (built with ``params``) and the tray's environment database, in ``folder``."""
-    bar, tray = folder / "bar.h5", folder / "tray.h5"
-    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", params).returncode == 0
-    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
-    return bar, tray
+def bar_and_tray(tmp_path_factory, params: Path) -> tuple[Path, Path]:
+    """The bar's database (built with ``params``) and the tray's environment database, each built once a run by
+    `dualarm build-db` as a user builds them (:func:`made_once`: about 2 and 1.3 s CPU a build; tests only read them,
+    editing copies)."""
+    import hashlib
+
+    key = hashlib.sha256(params.read_bytes()).hexdigest()[:12]
+    bar = made_once(tmp_path_factory, f"bar_{key}.h5", lambda path: cli_built(
+        "build-db", "--object", OBJECTS / "bar.stl", "--out", path, "--params", params))
+    return bar, tray_db(tmp_path_factory)
+
+
+def tray_db(tmp_path_factory) -> Path:
+    """Path of the tray's environment database, built once a run by `dualarm build-db --environment` (as a user builds
+    it; :func:`made_once`); tests only read it."""
+    return made_once(tmp_path_factory, "tray_env.h5", lambda path: cli_built(
+        "build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", path))
+
+
+def cli_built(*args) -> None:
+    """Run a `dualarm build-db ...` that must succeed."""
+    result = run_cli(*args)
+    assert result.returncode == 0, result.stderr
 
 
 # The files that take longest, longest first (their tests' `pytest --durations` summed over a full run, 2026-12-24):

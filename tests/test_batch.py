@@ -10,7 +10,7 @@ import pytest
 from dualarm_cli.contract.placement import goals_from_lines
 from dualarm_cli.errors import InputError
 from dualarm_cli.poses import pose_to_json
-from conftest import DEMO_SCENE, OBJECTS, same_pose
+from conftest import DEMO_SCENE, OBJECTS, same_pose, tray_db
 
 TRAY_POSE = "0.65,0.65,-0.18,0,0,0,1"
 RIGHT_ONLY = "0.7,-0.7,-0.1499,0,0,0,1"       # on the table where only the right arm reaches
@@ -24,10 +24,8 @@ def cell(tmp_path_factory, dualarm_module):
     out = tmp_path_factory.mktemp("batch")
     params = out / "params.toml"
     params.write_text("[grasp]\nmax_grasps = 120\n\n[regrasp]\nhandover_grid = [1, 1, 2]\n")
-    part, tray = out / "l_bracket.h5", out / "tray_env.h5"
+    part, tray = out / "l_bracket.h5", tray_db(tmp_path_factory)      # the tray's built once a run (conftest.py)
     r = dualarm_module("build-db", "--object", OBJECTS / "l_bracket.stl", "--out", part, "--params", params)
-    assert r.returncode == 0, r.stderr
-    r = dualarm_module("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray)
     assert r.returncode == 0, r.stderr
     place = dualarm_module("plan-place", "--object-db", part, "--env-db", tray, "--env-pose", TRAY_POSE,
                            "--point", "0,0,0.01", "--top", "3")

@@ -12,7 +12,7 @@ import pytest
 import trimesh
 
 from check_motion_plan import HALF, TABLE_TOP, box_cell, resting, top_grasp
-from conftest import DEMO_SCENE, OBJECTS, ROOT, run_cli
+from conftest import DEMO_SCENE, ROOT, run_cli, tray_db
 from dualarm_cli.check import check_plan
 from dualarm_cli.check.cell import Cell, Tally
 from dualarm_cli.check.contact import equilibrium, resting_contact
@@ -30,8 +30,7 @@ from dualarm_cli.robot.model import load_robot
 @pytest.fixture(scope="module")
 def real(tmp_path_factory, small_bracket):
     dualarm = run_cli
-    db, tray = small_bracket, tmp_path_factory.mktemp("claims") / "tray.h5"     # conftest's small build
-    assert dualarm("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
+    db, tray = small_bracket, tray_db(tmp_path_factory)     # conftest's small build, its tray built once a run
     place = dualarm("plan-place", "--object-db", db, "--env-db", tray, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1")
     # forced: the claims below need a put-down (regrasp_place) step

@@ -10,7 +10,7 @@ from conftest import bar_and_tray
 
 @pytest.fixture(scope="module")
 def dbs(tmp_path_factory, small_params):
-    return bar_and_tray(tmp_path_factory.mktemp("place"), small_params)
+    return bar_and_tray(tmp_path_factory, small_params)
 
 
 def test_placements_are_json_lines_nearest_first(dualarm, dbs):

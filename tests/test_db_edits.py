@@ -13,7 +13,7 @@ from conftest import DEMO_SCENE, assert_input_error, bar_and_tray, run_cli
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory, small_params):
-    return bar_and_tray(tmp_path_factory.mktemp("edits"), small_params)
+    return bar_and_tray(tmp_path_factory, small_params)
 
 
 def replace(f, name, data):

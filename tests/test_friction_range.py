@@ -19,7 +19,7 @@ OUTSIDE = ["-0.5", "-1e-9", "10.5", "1e300"]
 
 @pytest.fixture(scope="module")
 def dbs(tmp_path_factory, small_params):
-    return bar_and_tray(tmp_path_factory.mktemp("friction"), small_params)
+    return bar_and_tray(tmp_path_factory, small_params)
 
 
 @pytest.fixture(scope="module")

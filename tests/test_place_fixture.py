@@ -5,17 +5,15 @@ import json
 
 import pytest
 
-from conftest import DEMO_SCENE, OBJECTS, assert_input_error, run_cli
+from conftest import DEMO_SCENE, OBJECTS, assert_input_error, bar_and_tray, run_cli
 
 TRAY_POSE = "0.65,0.65,-0.18,0,0,0,1"        # the tray's pose in scenes/demo.toml
 
 
 @pytest.fixture(scope="module")
 def dbs(tmp_path_factory, small_params):
-    folder = tmp_path_factory.mktemp("fixture")
-    bar, tray, groove = folder / "bar.h5", folder / "tray.h5", folder / "groove.h5"
-    assert run_cli("build-db", "--object", OBJECTS / "bar.stl", "--out", bar, "--params", small_params).returncode == 0
-    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
+    groove = tmp_path_factory.mktemp("fixture") / "groove.h5"
+    bar, tray = bar_and_tray(tmp_path_factory, small_params)      # built once a run (conftest.py)
     assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "v_groove.stl", "--out", groove).returncode == 0
     return bar, tray, groove
 

@@ -12,7 +12,7 @@ import pytest
 import trimesh
 
 from dualarm_cli.poses import pose_to_json
-from conftest import DEMO_SCENE, OBJECTS, TABLE_TOP
+from conftest import DEMO_SCENE, OBJECTS, TABLE_TOP, tray_db
 
 PART = "l_bracket"
 
@@ -22,11 +22,10 @@ def dbs(tmp_path_factory, small_params):
     from conftest import run_cli
 
     out = tmp_path_factory.mktemp("resting")
-    obj, env = out / f"{PART}.h5", out / "tray_env.h5"
+    obj = out / f"{PART}.h5"
     assert run_cli("build-db", "--object", OBJECTS / f"{PART}.stl", "--out", obj, "--params", small_params,
                    "--workers", "1").returncode == 0
-    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", env).returncode == 0
-    return obj, env
+    return obj, tray_db(tmp_path_factory)        # built once a run (conftest.py)
 
 
 def resting_starts(count=2):

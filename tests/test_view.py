@@ -15,7 +15,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from conftest import DEMO_SCENE, OBJECTS, ROOT, assert_input_error, build_params_toml, run_cli
+from conftest import DEMO_SCENE, OBJECTS, ROOT, assert_input_error, build_params_toml, run_cli, tray_db
 
 pytestmark = pytest.mark.slow
 CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox",
@@ -27,10 +27,10 @@ def demo(tmp_path_factory):
     """The demo's question on a database of 200 grasps a hand (60 have no handover), forced to a handover: (plan
     path, decoded plan, object db)."""
     out = tmp_path_factory.mktemp("view")
-    db, tray, params = out / "l_bracket.h5", out / "tray.h5", out / "params.toml"
+    db, params = out / "l_bracket.h5", out / "params.toml"
     params.write_text(build_params_toml(200).replace("handover_grid = [1, 1, 1]\norientation_spins = 1\n", ""))
     assert run_cli("build-db", "--object", OBJECTS / "l_bracket.stl", "--out", db, "--params", params).returncode == 0
-    assert run_cli("build-db", "--environment", OBJECTS / "fixtures" / "tray.stl", "--out", tray).returncode == 0
+    tray = tray_db(tmp_path_factory)        # built once a run (conftest.py)
     place = run_cli("plan-place", "--object-db", db, "--env-db", tray, "--env-pose", "0.65,0.65,-0.18,0,0,0,1",
                     "--point", "0,0,0.01", "--top", "1")
     assert place.returncode == 0, place.stderr
