@@ -201,6 +201,17 @@ def test_yaml_holds_the_messages_ros2_topic_pub_takes(files, tmp_path):
     assert docs[2]["type"] == "sensor_msgs/msg/JointState" and docs[2]["message"]["name"][0].startswith("r_gripper")
 
 
+def test_yaml_numbers_read_back_as_numbers_by_ros2_topic_pubs_parser():
+    """PyYAML (YAML 1.1, what ros2 topic pub parses with) reads every number the export writes as that number: a
+    YAML 1.2 writer's 2e-05 is a string to it."""
+    import yaml
+
+    from dualarm_cli.export.ros import yaml_text
+
+    values = [2e-05, -3e-07, 1e-300, 0.1, 1.5, 12345678.9, 0.0, -0.0, 1e20]
+    assert yaml.safe_load(yaml_text([{"position": values}])) == {"position": values}
+
+
 def test_a_joint_map_renames_and_names_what_it_does_not_know(files, tmp_path):
     good = tmp_path / "map.toml"
     good.write_text('right_s0 = "arm_r_joint1"\nr_gripper_l_finger_joint = "r_finger"\n')

@@ -7,7 +7,6 @@ Topics (docs/contract.md, "dualarm export"): ``/robot/limb/<side>/follow_joint_t
 
 from __future__ import annotations
 
-import io
 import os
 import shutil
 import tempfile
@@ -63,13 +62,18 @@ def messages(export) -> list[tuple[str, str, int, dict]]:
 def write_yaml(export, path: Path) -> None:
     """A YAML stream, one document per message: ``{topic, type, message}`` with ``message`` as ``ros2 topic pub``
     takes it (``{trajectory: message}`` is the goal of a ``control_msgs/action/FollowJointTrajectory``)."""
-    from ruamel.yaml import YAML
+    path.write_text(yaml_text([{"topic": t, "type": ty, "message": m} for t, ty, _, m in messages(export)]),
+                    encoding="utf-8")
 
-    yaml = YAML(typ="safe", pure=True)
-    yaml.default_flow_style = None
-    text = io.StringIO()
-    yaml.dump_all([{"topic": t, "type": ty, "message": m} for t, ty, _, m in messages(export)], text)
-    path.write_text(text.getvalue(), encoding="utf-8")
+
+def yaml_text(documents: list) -> str:
+    """``documents`` as a YAML stream written by PyYAML, the parser of ``ros2 topic pub`` (YAML 1.1: ruamel's 1.2
+    writer wrote 2e-05, which 1.1 reads as a string; PyYAML writes 2.0e-05), with libyaml's emitter where it is built
+    (the demo plan's stream in 0.3 s of CPU instead of ruamel's pure-Python 2.6 s)."""
+    import yaml
+
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    return yaml.dump_all(documents, Dumper=dumper, default_flow_style=None)
 
 
 def _typed(store, typename: str, value):
