@@ -37,7 +37,6 @@ moves within the window; only the samples it leaves are judged one by one (scree
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Mapping
 
@@ -168,31 +167,20 @@ class SegmentCheck:
         """The smallest coal distance (m) of each of ``classes`` over configurations ``(N, n_active)`` (consecutive
         samples of a line). ``object_fixture`` leaves out the object near a rest, where its support is the contact
         model's, but for the last sample before the object leaves the near zone and the first after it enters: so
-        the figure, less the sample spacing's travel, bounds every point of the line outside the zone too."""
+        the figure, less the sample spacing's travel, bounds every point of the line outside the zone too. Coal
+        measures only the pairs and samples a broad phase leaves (:mod:`~dualarm_cli.robot.nearest`), the same numbers."""
         of_class = self.checker.pair_classes.classes(self.context)
-        out = {}
-        model, gm = self.checker.model, self.checker.geometry_model
-        data = model.createData()
-        configurations = self.full(q_active)
-        T = self.object_poses(configurations)
-        poses = None if T is None else np.broadcast_to(T, (len(configurations), 4, 4)) if T.ndim == 2 else T
-        outside = np.ones(len(configurations), bool)
-        if poses is not None and self.rests:
-            outside = ~self._near(poses)
+        q = self.full(q_active)
+        T = self.object_poses(q)
+        q_full = self.checker.full_configuration(q, T)
+        outside = np.ones(len(q), bool) if T is None else ~np.broadcast_to(self._near(T.reshape(-1, 4, 4)), (len(q),))
         counted = outside.copy()
         counted[1:] |= outside[:-1]
         counted[:-1] |= outside[1:]
+        out = {}
         for c in classes:
-            mask = self._mask & (of_class == c)
-            gd = self._geometry_data(mask)
-            best = math.inf
-            for k, q in enumerate(configurations):
-                if c == "object_fixture" and not counted[k]:
-                    continue
-                q_full = self.checker.full_configuration(q[None], None if poses is None else poses[k:k + 1])[0]
-                pin.computeDistances(model, data, gm, gd, q_full)
-                best = min([best] + [gd.distanceResults[int(i)].min_distance for i in np.flatnonzero(mask)])
-            out[c] = best
+            rows = counted if c == "object_fixture" else np.ones(len(q), bool)
+            out[c] = self.checker.nearest.smallest(q_full[rows], np.flatnonzero(self._mask & (of_class == c)))
         return out
 
     def samples(self, waypoints: np.ndarray, step: float | None = None) -> np.ndarray:
