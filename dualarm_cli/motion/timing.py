@@ -15,16 +15,41 @@ stretched by the ratio where one exceeds its limit.
 from __future__ import annotations
 
 import logging
+import sys
+import types
+from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
-import toppra.algorithm as algo
-import toppra.constraint as constraint
-from scipy.interpolate import CubicSpline, PchipInterpolator, PPoly
-from toppra.interpolator import AbstractGeometricPath
-from toppra.parametrizer import ParametrizeConstAccel
 
-from .validity import densify
+
+@contextmanager
+def _without_pyplot():
+    """Within: ``import matplotlib.pyplot`` gives an empty stand-in, unless matplotlib is imported already. toppra
+    imports pyplot at import for its plotting helpers only, which the motion layer never calls: 0.4-0.6 s of CPU of
+    a process's first motion query (measured). The stand-in leaves ``sys.modules`` after, so a later import of
+    matplotlib (``dualarm show``'s filmstrips) loads the real one."""
+    names = ("matplotlib", "matplotlib.pyplot")
+    if any(n in sys.modules for n in names):
+        yield
+        return
+    sys.modules.update({n: types.ModuleType(n) for n in names})
+    try:
+        yield
+    finally:
+        for n in names:
+            del sys.modules[n]
+
+
+with _without_pyplot():
+    import toppra.algorithm as algo  # noqa: E402
+    import toppra.constraint as constraint  # noqa: E402
+    from toppra.interpolator import AbstractGeometricPath  # noqa: E402
+    from toppra.parametrizer import ParametrizeConstAccel  # noqa: E402
+from scipy.interpolate import CubicSpline, PchipInterpolator, PPoly  # noqa: E402
+
+from .validity import densify  # noqa: E402
 
 logging.getLogger("toppra").setLevel(logging.WARNING)
 
@@ -133,8 +158,7 @@ def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_s
     if not path.smooth:   # and just before each inner vertex, where a PCHIP joint's second derivative jumps:
         # TOPP-RA holds the limits at each grid point with the second derivative on its right only
         grid = np.sort(np.concatenate([grid, s[1:-1] - _BEFORE_VERTEX * np.diff(s)[:-1]]))
-    problem = algo.TOPPRA([constraint.JointVelocityConstraint(v_max[moving] * limit_scale),
-                           constraint.JointAccelerationConstraint(a_lim[moving])],
+    problem = algo.TOPPRA(list(_constraints(tuple(v_max[moving] * limit_scale), tuple(a_lim[moving]))),
                           path, gridpoints=grid, solver_wrapper="seidel")
     _, sd, _ = problem.compute_parameterization(0.0, 0.0)
     if sd is None or not np.all(np.isfinite(sd)):
@@ -144,6 +168,14 @@ def parameterize(rows: np.ndarray, v_max: np.ndarray, a_max: np.ndarray, limit_s
     at_grid = np.concatenate([[0.0], np.cumsum(np.diff(grid) / np.maximum(mean, 1e-9))])
     vertices = np.searchsorted(grid, s)
     return Parameterization(ParametrizeConstAccel(path, grid, sd), q[0].copy(), moving, at_grid[vertices], q)
+
+
+@lru_cache(maxsize=64)
+def _constraints(v_lim: tuple[float, ...], a_lim: tuple[float, ...]) -> tuple:
+    """TOPP-RA's joint velocity and acceleration constraints of these limits (rad/s, rad/s^2 a joint), kept: they
+    are the same few sets of limits every time (an arm, a hand), TOPP-RA does not change them, and making one formats
+    its limits into a description (a third of a short segment's timing, measured)."""
+    return (constraint.JointVelocityConstraint(np.array(v_lim)), constraint.JointAccelerationConstraint(np.array(a_lim)))
 
 
 def sample(timed: Parameterization, period: float, v_max: np.ndarray, a_max: np.ndarray,
