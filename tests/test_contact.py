@@ -161,3 +161,34 @@ def test_the_verdict_without_forces_is_the_lps():
             elif exact.equilibrium is not None:
                 solved += 1
     assert skipped and solved
+
+
+def test_the_sink_question_answers_as_the_whole_contact_model():
+    """``Fixtures.sinks`` (the motion checks' question near a rest, without the touching set) says what the whole
+    model's gap says, ``contact(T, exact_depth=False).gap < -depth``, for a cube and an L-bracket-like union of boxes
+    standing, tipped and turned on the slab and beside its rim, above it, touching, and sunk less and more than the
+    depth; and by hand: a cube sunk 1.5 mm sinks deeper than 1 mm, not deeper than 2 mm."""
+    table = slab()
+    ell = trimesh.util.concatenate([trimesh.creation.box(extents=(0.06, 0.02, 0.01)),
+                                    trimesh.creation.box(extents=(0.01, 0.02, 0.05),
+                                                         transform=trimesh.transformations.translation_matrix(
+                                                             (0.025, 0.0, 0.02)))])
+    rng = np.random.default_rng(7)
+    answers = set()
+    for mesh in (trimesh.creation.box(extents=(0.04, 0.04, 0.04)), ell):
+        fixtures = Fixtures([Surface("table", table.vertices, table.faces)], mesh.vertices, mesh.faces)
+        for _ in range(60):
+            R = Rotation.from_rotvec(rng.normal(0, 0.3, 3) * rng.integers(0, 2)).as_matrix()
+            xy = rng.choice([0.0, 0.49, 0.51]) * np.array([1.0, 0.0]) + rng.uniform(-0.01, 0.01, 2)
+            T = on_top(mesh.vertices, R, lift=rng.uniform(-0.006, 0.004), xy=xy)
+            gap = fixtures.contact(T, exact_depth=False).gap
+            for depth in (0.0, 0.001, 0.002, 0.004):
+                assert fixtures.sinks(T, depth) == (gap < -depth), (gap, depth)
+                answers.add(gap < -depth)
+    assert answers == {True, False}
+    cube, fixtures = cube_on_slab()
+    T = on_top(cube.vertices, lift=-0.0015)
+    assert fixtures.sinks(T, 0.001) and not fixtures.sinks(T, 0.002)
+    assert not fixtures.sinks(on_top(cube.vertices, lift=0.2), 0.0)        # far above: clear
+    with pytest.raises(ValueError, match="depth must be at least 0"):
+        fixtures.sinks(T, -0.001)

@@ -112,19 +112,7 @@ class Fixtures:
         (coal's distance from each of its vertices inside the fixture to the fixture's surface) with
         ``exact_depth``, else a lower bound (more than the allowance), which is all a search needs.
         """
-        R, t = T_frame_object[:3, :3], T_frame_object[:3, 3]
-        placed = self._vertices @ R.T + t
-        box = np.array([placed.min(axis=0), placed.max(axis=0)])
-        tf = coal.Transform3s(np.ascontiguousarray(R), np.ascontiguousarray(t))
-        margins = (2.0 * params.band + 1e-7, params.sink_allowance + 2.0 * params.band + 1e-7)
-        near = np.flatnonzero(np.all(self._box[:, 0] <= box[1] + margins[0], axis=1)
-                              & np.all(self._box[:, 1] >= box[0] - margins[0], axis=1))
-        fixture_gap = np.full(len(self.names), np.inf)
-        pieces = []
-        for k in near:
-            piece, fixture_gap[k] = self._fixture_gap(k, tf, R, t, placed, margins, params, exact_depth)
-            if piece is not None:
-                pieces.append(piece)
+        fixture_gap, pieces, tf = self._gaps(T_frame_object, params, exact_depth)
         if np.any(fixture_gap < -params.sink_allowance - ROUND_OFF):
             empty = np.zeros((0, 3))
             return Contact(float(fixture_gap.min()), fixture_gap, empty, empty, np.zeros(0, np.int64),
@@ -137,15 +125,45 @@ class Fixtures:
                            np.zeros(0, np.int64), np.zeros(0, np.int64))
         return _touching_set(pieces, float(fixture_gap.min()), fixture_gap, params)
 
+    def sinks(self, T_frame_object: np.ndarray, depth: float, params: ContactParams = ContactParams()) -> bool:
+        """Whether the object at ``T_frame_object`` (4, 4) sinks deeper than ``depth`` (m, at least 0) into a fixture:
+        ``contact(T_frame_object, params, exact_depth=False).gap < -depth``, without what only the touching set
+        needs (the corners' push directions, the set, and the distances of an object clear of every fixture, whose
+        gap is at least 0 then). The motion checks' question near a rest, asked at every sample there."""
+        if not depth >= 0.0:
+            raise ValueError(f"sinks: depth must be at least 0, got {depth!r}")
+        fixture_gap, _, _ = self._gaps(T_frame_object, params, exact_depth=False, pushes=False)
+        return bool(fixture_gap.min(initial=np.inf) < -depth)
+
+    def _gaps(self, T_frame_object: np.ndarray, params: ContactParams, exact_depth: bool,
+              pushes: bool = True) -> tuple[np.ndarray, list[Pieces], coal.Transform3s]:
+        """Steps 1-4 of the module doc at ``T_frame_object``: the signed gap (m) to each fixture (K,) (``inf``: clear
+        of it), the facing pieces (``pushes``: with their push directions) and the object's coal transform."""
+        R, t = T_frame_object[:3, :3], T_frame_object[:3, 3]
+        placed = self._vertices @ R.T + t
+        box = np.array([placed.min(axis=0), placed.max(axis=0)])
+        tf = coal.Transform3s(np.ascontiguousarray(R), np.ascontiguousarray(t))
+        margins = (2.0 * params.band + 1e-7, params.sink_allowance + 2.0 * params.band + 1e-7)
+        near = np.flatnonzero(np.all(self._box[:, 0] <= box[1] + margins[0], axis=1)
+                              & np.all(self._box[:, 1] >= box[0] - margins[0], axis=1))
+        fixture_gap = np.full(len(self.names), np.inf)
+        pieces = []
+        for k in near:
+            piece, fixture_gap[k] = self._fixture_gap(k, tf, R, t, placed, margins, params, exact_depth, pushes)
+            if piece is not None:
+                pieces.append(piece)
+        return fixture_gap, pieces, tf
+
     def _fixture_gap(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray, placed: np.ndarray,
                      margins: tuple[float, float], params: ContactParams,
-                     exact_depth: bool) -> tuple[Pieces | None, float]:
+                     exact_depth: bool, pushes: bool = True) -> tuple[Pieces | None, float]:
         """The facing pieces of the object (its vertices ``placed`` (V, 3) at ``R``, ``t``) over fixture ``k``
-        (None when there are none or the object sinks deeper than the margins reach), and its signed gap (m)
-        to fixture ``k`` (``inf``: clear of it). See :meth:`contact`."""
+        (None when there are none or the object sinks deeper than the margins reach; ``pushes``: with their push
+        directions), and its signed gap (m) to fixture ``k`` (``inf``: clear of it). See :meth:`contact`."""
         for margin in margins:
             piece, overlaps, crossing = self._pieces(k, tf, R, t, margin,
-                                                     np.inf if exact_depth else params.sink_allowance + ROUND_OFF)
+                                                     np.inf if exact_depth else params.sink_allowance + ROUND_OFF,
+                                                     pushes)
             # Exact once the margin holds the deepest facing piece and it explains how deep crossing faces
             # reach; clear (or touching edge to edge) when nothing faces the object within the margin and
             # coal finds no overlap. Otherwise a larger margin finds the faces the object sinks behind.
@@ -199,7 +217,7 @@ class Fixtures:
 
 
     def _pieces(self, k: int, tf: coal.Transform3s, R: np.ndarray, t: np.ndarray, margin: float,
-                depth_limit: float = np.inf) -> tuple[Pieces | None, bool, float]:
+                depth_limit: float = np.inf, pushes: bool = True) -> tuple[Pieces | None, bool, float]:
         """The pieces of the object over fixture ``k``'s faces and of its faces under the object's, within
         ``margin``; whether coal finds the object touching or overlapping the fixture; and how deep (m) the
         faces that cross each other without facing (a side face through the table top) reach behind one
@@ -227,7 +245,7 @@ class Fixtures:
                 return None, True, 2.0 * depth_limit
         creases = (self._crease[k][b[facing]], self._object_crease[a[facing]])
         piece = self._facing_pieces(k, object_tri[facing], object_normal[facing], fixture_tri[facing],
-                                    fixture_normal[facing], b[facing], creases) if np.any(facing) else None
+                                    fixture_normal[facing], b[facing], creases, pushes) if np.any(facing) else None
         crossing = meets & ~facing
         depth = 0.0
         if np.any(crossing) and (piece is None or piece.gap > -margin):
@@ -245,9 +263,11 @@ class Fixtures:
 
     @staticmethod
     def _facing_pieces(k: int, object_tri: np.ndarray, object_normal: np.ndarray, fixture_tri: np.ndarray,
-                       fixture_normal: np.ndarray, b: np.ndarray, creases: tuple[np.ndarray, np.ndarray]) -> Pieces | None:
+                       fixture_normal: np.ndarray, b: np.ndarray, creases: tuple[np.ndarray, np.ndarray],
+                       pushes: bool = True) -> Pieces | None:
         """The pieces of facing triangle pairs (world triangles and unit normals, fixture face indices ``b``;
-        ``creases`` (N, 3) bool each: which edges of the fixture's and of the object's triangles are creases)."""
+        ``creases`` (N, 3) bool each: which edges of the fixture's and of the object's triangles are creases); not
+        ``pushes``: without their push directions (``push`` None)."""
         # the object's faces over the fixture's (pushed along the fixture's normal), and the fixture's
         # faces under the object's (a rim, an edge: pushed against the object face's normal), in one batch
         n = len(object_tri)
@@ -263,8 +283,9 @@ class Fixtures:
         # (a knife edge, a rim's corner), as inside the object they measure to one face, maybe not the nearest
         up = (np.arange(len(poly)) < n)[:, None] & valid
         gap = float(np.min(s[up] if np.any(up) else s[valid]))
-        push = _pushes(poly, tri, base, base_normal, n, np.concatenate(creases), np.concatenate(creases[::-1]))
-        return Pieces(poly[keep], count[keep], s[keep], is_corner_of(poly, tri)[keep], push[keep], k,
+        push = _pushes(poly, tri, base, base_normal, n, np.concatenate(creases), np.concatenate(creases[::-1]))[keep] \
+            if pushes else None
+        return Pieces(poly[keep], count[keep], s[keep], is_corner_of(poly, tri)[keep], push, k,
                       np.concatenate([b, b])[keep], gap)
 
     @staticmethod

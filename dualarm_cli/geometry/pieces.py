@@ -146,13 +146,13 @@ class Pieces(NamedTuple):
     signed gaps ``s`` (N, 6), ``vertex`` (N, 6) where a corner is a vertex of its triangle; ``push`` (N, 6, 3)
     the force direction on the object at each corner (the base face's normal, or the clipped face's where the
     corner lies on a crease of the base: a rim pushes along the face it touches); ``fixture`` index, fixture
-    triangle ``face`` (N,), smallest ``gap``."""
+    triangle ``face`` (N,), smallest ``gap``. (``push`` None where only the gap is asked: ``Fixtures.sinks``.)"""
 
     poly: np.ndarray
     count: np.ndarray
     s: np.ndarray
     vertex: np.ndarray
-    push: np.ndarray
+    push: np.ndarray | None
     fixture: int
     face: np.ndarray
     gap: float

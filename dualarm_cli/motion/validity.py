@@ -136,7 +136,7 @@ class SegmentCheck:
                 out[sel] = self.checker.collides_masked(q[sel], mask, T[sel], self.context, self._settled)
         if self.support is not None:
             for k in np.flatnonzero(near & ~out):
-                out[k] = self.support.contact(T[k], exact_depth=False).gap < -self.sink_allowance
+                out[k] = self.support.sinks(T[k], self.sink_allowance)
         return out
 
     def colliding_pairs(self, q_active: np.ndarray) -> list[str]:
