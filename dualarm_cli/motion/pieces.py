@@ -81,15 +81,28 @@ def cut(planner, segments, stretches, states: GraspStates, period: float, judged
             raise RuntimeError(f"no segment runs from tick {a} to {b}")   # a bug: every stretch waits for an end
         at_object = [k for k in running if segments[k].kind in AT_OBJECT]
         state = states.at({k for k, (_, end) in span.items() if end <= a}) if not at_object else (at_object[0], None)
-        piece = _piece(planner, [segments[k] for k in running], state[1], np.arange(a, b + 1) * period,
-                       q[a:b + 1], qd[a:b + 1], qdd[a:b + 1])
+        piece, contact = _judged(planner, segments, running, state, a, q[a:b + 1], qd[a:b + 1], qdd[a:b + 1], period,
+                                 judged)
         pieces.append(piece)
-        key = (tuple(running), state[0], hashlib.sha1(q[a:b + 1].tobytes()).hexdigest())
-        if key not in judged:
-            judged[key] = _contact(piece)
-        if judged[key] is not None:
-            return pieces, (running, a, a + judged[key])
+        if contact is not None:
+            return pieces, (running, a, a + contact)
     return pieces, None
+
+
+def _judged(planner, segments, running: list[int], state: tuple, a: int, q, qd, qdd, period: float, judged: dict):
+    """The piece of the ``running`` segments over rows ``q``, ``qd``, ``qdd`` from tick ``a`` in grasp ``state`` (the
+    index of the last grasp change done and what it leaves) and its :func:`_contact`, each made once: ``judged`` keeps
+    them by what they are made of (the running segments, the grasp change, the rows' bytes), so that a repair, which
+    moves some stretches, makes and checks again only the pieces whose rows it changes; a kept piece gets its new
+    times."""
+    key = (tuple(running), state[0], hashlib.sha1(b"".join(x.tobytes() for x in (q, qd, qdd))).hexdigest())
+    t = np.arange(a, a + len(q)) * period
+    if key in judged:
+        piece, contact = judged[key]
+        return replace(piece, t=t), contact
+    piece = _piece(planner, [segments[k] for k in running], state[1], t, q, qd, qdd)
+    judged[key] = piece, _contact(piece)
+    return judged[key]
 
 
 def _piece(planner, running: list[Segment], state, t, q, qd, qdd) -> Segment:

@@ -100,7 +100,7 @@ def schedule(planner, motions: Sequence[EdgeMotion], period: float, sequential: 
     repair = Repair(split=set(range(len(segments))) if sequential else set(), size=len(segments),
                     overlap=not sequential, beside=beside(segments))
     timed: dict[tuple[int, ...], tuple] = {}     # stretch members -> its rows (its timing does not depend on when)
-    judged: dict = {}                            # a piece's running segments, state and rows -> valid
+    judged: dict = {}                            # a piece's running segments, state and rows -> it, its contact
     while True:
         stretches = _stretches(segments, moved, groups, repair.split | firsts)
         for stretch in stretches:
