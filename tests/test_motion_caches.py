@@ -148,3 +148,20 @@ def test_toppra_is_imported_without_pyplot_and_pyplot_still_works_after(first):
             "fig = plt.figure(); fig.add_subplot().plot([0, 1]); fig.canvas.draw(); print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
+
+
+def test_the_held_objects_reach_kept_by_grasp_is_the_one_computed(planned):
+    """The continuous bound's reach with a held object, kept by (side, grasp), is the one computed for that grasp,
+    bit for bit; another grasp (the object 5 cm away along its own z) gets its own."""
+    _, motions = planned
+    check = next(s.check for m in motions for s in m.segments if s.check is not None and s.check.carriers)
+    checker = check.checker
+    side, T_tool_object = next(iter(check.carriers.items()))
+    kept = checker.reach(side, T_tool_object)
+    assert kept is checker.reach(side, T_tool_object.copy())
+    assert np.array_equal(kept, checker._reach_holding(side, T_tool_object)) and not kept.flags.writeable
+    further = T_tool_object.copy()
+    further[:3, 3] += further[:3, 2] * 0.05
+    other = checker.reach(side, further)
+    assert np.array_equal(other, checker._reach_holding(side, further))
+    assert not np.array_equal(other, kept)

@@ -120,6 +120,7 @@ class CollisionChecker:
         self._margins: dict[MarginContext, np.ndarray] = {}
         self._single: dict = {}
         self._reach = joint_reach(self.model, gm)[:self.nq_robot]
+        self._held_reach: dict = {}        # (side, T_tool_object's bytes) -> reach (:meth:`reach`)
 
         self.screen = SphereScreen.build(robot, gm, fixture_geoms, fixtures, obj,
                                          self.model.njoints - 1 if self.has_object else -1) \
@@ -153,6 +154,16 @@ class CollisionChecker:
         held at ``T_tool_object`` (4, 4) by the ``side`` tool counted as geometry of that arm's last joint."""
         if side is None or T_tool_object is None or self.object_vertices is None:
             return self._reach
+        key = (side, np.asarray(T_tool_object, dtype=float).tobytes())
+        if key not in self._held_reach:      # kept: a function of the grasp alone, asked by every check of a carry
+            if len(self._held_reach) > 256:
+                self._held_reach.clear()
+            self._held_reach[key] = self._reach_holding(side, T_tool_object)
+            self._held_reach[key].setflags(write=False)
+        return self._held_reach[key]
+
+    def _reach_holding(self, side: str, T_tool_object: np.ndarray) -> np.ndarray:
+        """:meth:`reach` with the object held, computed."""
         last = self.robot.model.getJointId(self.robot.spec.arms[side].joints[-1])
         data = self.robot.model.createData()
         q = self.robot.q_home.copy()
