@@ -150,6 +150,22 @@ def robot_bracket_db(tmp_path_factory, robot: str) -> Path:
         load_mesh(OBJECTS / "l_bracket.stl"), load_robot_spec(robot), None, bracket_build_params())))
 
 
+def plan_and_capture(*args, **kwargs):
+    """``plan_pickplace(*args, **kwargs)`` and the segment planner and motions it handed the scheduler last."""
+    from dualarm_cli.planning import pickplace
+
+    captured, plain = [], pickplace.scheduled_motion
+
+    def keep(planner, motions, clock=None):
+        captured.append((planner, list(motions)))
+        return plain(planner, motions, clock)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(pickplace, "scheduled_motion", keep)
+        plan = pickplace.plan_pickplace(*args, **kwargs)
+    return plan, *captured[-1]
+
+
 def made_once(tmp_path_factory, name: str, make) -> Path:
     """The file ``name`` that ``make(path)`` writes, made once a run and shared by its xdist workers: in the run's
     temporary folder (a new one every run, so never stale), the first worker makes it under a lock the others wait

@@ -12,10 +12,9 @@ from dualarm_cli.io.robotfile import SIDES
 from dualarm_cli.motion import pieces, timing
 from dualarm_cli.motion.pieces import GraspStates
 from dualarm_cli.motion.schedule import schedule
-from dualarm_cli.planning import pickplace
-from dualarm_cli.planning.pickplace import execution_params, plan_pickplace
+from dualarm_cli.planning.pickplace import execution_params
 
-from conftest import DEMO_SCENE, on_table
+from conftest import DEMO_SCENE, on_table, plan_and_capture
 from test_motion import dbs, in_tray  # noqa: F401 (fixtures)
 
 PERIOD = 0.01
@@ -24,18 +23,8 @@ PERIOD = 0.01
 @pytest.fixture(scope="module")
 def planned(dbs, in_tray):  # noqa: F811
     """The demo handover's segment planner and the motions it handed to the scheduler."""
-    captured = []
-    plain = pickplace.scheduled_motion
-
-    def keep(planner, motions, clock=None):
-        captured.append((planner, list(motions)))
-        return plain(planner, motions, clock)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(pickplace, "scheduled_motion", keep)
-        plan_pickplace(dbs[0], DEMO_SCENE, on_table(0.7, -0.7), in_tray, strategy="handover", workers=1,
-                       motion_params=execution_params(PERIOD), time_limit=120)
-    planner, motions = captured[-1]
+    _, planner, motions = plan_and_capture(dbs[0], DEMO_SCENE, on_table(0.7, -0.7), in_tray, strategy="handover",
+                                           workers=1, motion_params=execution_params(PERIOD), time_limit=120)
     return planner.segments, motions
 
 

@@ -12,7 +12,7 @@ from dualarm_cli.motion import schedule as scheduler
 from dualarm_cli.motion.records import EdgeMotion
 from dualarm_cli.poses import pose_from_json
 
-from conftest import DEMO_SCENE
+from conftest import DEMO_SCENE, plan_and_capture
 from test_motion import dbs  # noqa: F401 (fixtures)
 from test_schedule import PERIOD, _Cell, _segment
 
@@ -98,24 +98,15 @@ def regrasp(dbs, tmp_path_factory):  # noqa: F811
     """bench/motion.py's third query (the second pair of bench/pickplace.py: the part on the table at the right into
     the tray) forced to put the part down and take it again: the right hand sets it down in the middle of the table,
     the left takes it (the graph's cheapest), planned as a user plans it; and its JSON file."""
-    from dualarm_cli.planning import pickplace
-    from dualarm_cli.planning.pickplace import execution_params, plan_pickplace
+    from dualarm_cli.planning.pickplace import execution_params
 
     start = pose_from_json({"xyz": [0.751659, -0.655165, -0.1499], "quat_xyzw": [0, 0, 0.136623, 0.990623]})
     goal = pose_from_json({"xyz": [0.683507, 0.658951, -0.155], "quat_xyzw": [0, 0.707107, -0.707107, 0]})
-    planned = []
-    plain = pickplace.scheduled_motion
-
-    def keep(planner, motions, clock=None):
-        planned.append((planner, list(motions)))
-        return plain(planner, motions, clock)
-
+    plan, planner, motions = plan_and_capture(dbs[0], DEMO_SCENE, start, goal, strategy="place-regrasp", workers=1,
+                                              motion_params=execution_params(PERIOD, False), time_limit=120)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(pickplace, "scheduled_motion", keep)
-        plan = plan_pickplace(dbs[0], DEMO_SCENE, start, goal, strategy="place-regrasp", workers=1,
-                              motion_params=execution_params(PERIOD, False), time_limit=120)
         mp.setattr(scheduler, "CONCURRENT", WITHOUT)
-        main = scheduler.schedule(planned[-1][0].segments, planned[-1][1], PERIOD)      # main's, the same paths
+        main = scheduler.schedule(planner.segments, motions, PERIOD)      # main's, the same paths
     answer = json.loads(json.dumps(plan.to_json()))
     path = tmp_path_factory.mktemp("regrasp") / "plan.json"
     path.write_text(json.dumps(answer))

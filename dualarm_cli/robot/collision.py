@@ -162,9 +162,7 @@ class CollisionChecker:
         if side is None or T_tool_object is None or self.object_vertices is None:
             return self._reach
         key = (side, np.asarray(T_tool_object, dtype=float).tobytes())
-        if key not in self._held_reach:      # kept: a function of the grasp alone, asked by every check of a carry
-            if len(self._held_reach) > 256:
-                self._held_reach.clear()
+        if key not in self._held_reach:      # kept (one per grasp): a function of the grasp alone, asked by every check
             self._held_reach[key] = self._reach_holding(side, T_tool_object)
             self._held_reach[key].setflags(write=False)
         return self._held_reach[key]
