@@ -309,6 +309,29 @@ def test_a_window_the_screen_proves_keeps_the_margin_all_along(robot):
     assert proved > 0.8 * single > 0.2 * total, (proved, single, total)   # the windows prove most of what it proves
 
 
+def test_a_windows_proof_grows_each_clearance_by_the_joints_reach(robot):
+    """A window's samples are proved at its middle with each clearance grown by how far the joints can move the
+    geometries within it, by the checker's reach of each joint: with every reach a billion times larger no window of more
+    than one sample proves anything (only the polyline's last sample may be left alone in a window), while at the
+    true reach they prove most samples. (A scratch array of the kernel once shadowed the reach: the proofs changed
+    from one process to the next.)"""
+    from dualarm_cli.params import ClearanceParams
+    from dualarm_cli.robot.screen import WINDOWS
+
+    peg = load_mesh(OBJECTS / "peg.stl")
+    checker = CollisionChecker(robot, cell(robot), (peg.vertices, peg.faces), clearance=ClearanceParams())
+    check, motions = carried_motions(robot, checker, 20, seed=8)
+    margins, proved = checker.margins(check.context), 0
+    for a, b in motions:
+        full = check.full(check.samples(np.stack([a, b])))
+        args = (full, check._mask & ~check._settled, margins)
+        near = checker.screen.free_motion(*args, check._reach_all, None, check._carried_by, WINDOWS)
+        far = checker.screen.free_motion(*args, check._reach_all * 1e9, None, check._carried_by, WINDOWS)
+        assert not far[:-1].any() and far[-1] <= near[-1]
+        proved += int(near.sum())
+    assert proved > 0
+
+
 def test_samples_screened_alone_in_one_call_are_the_screens_and_free_by_coal(robot):
     """OMPL's motion checks (samples every planner_step: too far apart for windows) screen each sample alone in one
     call, the carried object placed by the kernel: they prove the samples the screen proves one by one (the object

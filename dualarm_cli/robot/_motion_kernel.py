@@ -100,7 +100,7 @@ def _windows(q, T_object, object_joint, object_parent, T_parent_object, model, v
     tree, joint, start, fitted, sph, bnd, fd, fi, group_joint, grp = model
     parent, q_index, kind = tree[0], tree[1], tree[2]
     R, p, ws, wb, wg, placed, bounded = work
-    L, margin, cmargin, reach, gap, world = scratch
+    L, margin, cmargin, creach, gap, world = scratch      # (creach: the clusters', not the joints' ``reach``)
     M, n, P = q.shape[0], q.shape[1], pairs.shape[1]
     evaluation = 0
     for w in windows:
@@ -126,9 +126,9 @@ def _windows(q, T_object, object_joint, object_parent, T_parent_object, model, v
                     if pairs[2, e] < 0:
                         margin[e] += world[h] if c == 0 else _travel(h, moved[h], c, parent, q_index, kind, p, wb,
                                                                      bnd, reach, L)
-            _cluster_margins(clusters, clearance[0], margin, grp, cmargin, reach)
+            _cluster_margins(clusters, clearance[0], margin, grp, cmargin, creach)
             if _free_at(evaluation, joint, R, p, start, sph, ws, bnd, wb, fitted, placed, bounded, pairs, clusters,
-                        clearance[0], margin, cmargin, reach, gap, grp, wg, fd, fi, values):
+                        clearance[0], margin, cmargin, creach, gap, grp, wg, fd, fi, values):
                 for i in range(a, b + 1):
                     free[i] = True
             evaluation += 1
