@@ -106,7 +106,11 @@ def test_the_page_shows_the_handover(demo):
             "moving the timeline to the handover did not change the picture"
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        try:        # Ctrl-C ends it: within 0.4 s alone, but in two fresh-clone suites it took over 60 s (not explained)
+            out, err = proc.communicate(timeout=240)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            pytest.fail(f"dualarm view did not end within 240 s of Ctrl-C: {proc.communicate()[1][-2000:]}")
     assert proc.returncode == 0 and "Traceback" not in err, err
     assert json.loads(out.strip().splitlines()[-1])["status"] == "ok"
 
