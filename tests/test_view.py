@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -106,7 +107,7 @@ def test_the_page_shows_the_handover(demo):
             "moving the timeline to the handover did not change the picture"
     finally:
         proc.send_signal(signal.SIGINT)
-        try:        # Ctrl-C ends it: within 0.4 s alone, but in two fresh-clone suites it took over 60 s (not explained)
+        try:        # Ctrl-C ends it: within 0.4 s alone; in three fresh-clone suites it outlived 60 s (not explained)
             out, err = proc.communicate(timeout=240)
         except subprocess.TimeoutExpired:
             proc.kill()
@@ -161,7 +162,10 @@ def replayed_without_a_server(recording, site):
             clock.wait_for(timeout=120_000)
             before = float(clock.input_value())
             shot = page.locator("canvas").first.screenshot(timeout=240_000)
-            after = float(clock.input_value())
+            after, waited = float(clock.input_value()), time.perf_counter()
+            while after <= before and time.perf_counter() - waited < 60:       # a loaded machine plays slowly
+                page.wait_for_timeout(500)
+                after = float(clock.input_value())
             browser.close()
         assert after > before, "the player's clock does not advance"
         assert blank_share(pixels(shot)) < 0.97, "the replayed scene is blank"
