@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib
-import os
 import sys
 
 import click
@@ -63,9 +62,6 @@ def view_cmd(source, scene_file, host, port, geometry, record) -> None:
         echo_json(record_motion(source, scene_file, check_writable(record, "--record"), geometry))
         return
     echo_json(serve(source, form, scene_file, host, port, geometry, _announce))
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)     # ended by Ctrl-C: the background check (plan view) is abandoned, not waited for at exit
 
 
 def _announce(line: dict) -> None:
